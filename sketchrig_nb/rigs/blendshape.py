@@ -1,0 +1,102 @@
+"""Blend-shape rigs: ``neutral + sum_k x_k * delta_k``."""
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+from .._validation import as_bounds, as_faces, as_points
+from .base import Rig
+
+__all__ = ["BlendShapeRig"]
+
+
+class BlendShapeRig(Rig):
+    """A linear rig of blend-shape deltas.
+
+    Parameters
+    ----------
+    neutral : (V, 3) float
+        The rest mesh, world units.
+    deltas : (d, V, 3) float
+        Per-shape displacements ``shape - neutral``.
+    faces : (f, 3) int
+        Triangles.
+    names : sequence of d str
+        Shape names (ARKit-style where the source has them).
+    bounds : (d, 2) float, optional
+        Parameter ranges; ``[0, 1]`` for every shape by default.
+
+    Notes
+    -----
+    Deltas are kept twice, prepared once: dense ``(V, 3, d)`` for subset
+    evaluation (a gather of the k vertices under a curve, then a (3k, d)
+    matrix product) and as a sparse CSC ``(3V, d)`` matrix holding only the
+    non-zero entries for full-mesh evaluation, since artist shapes move only
+    part of a face.
+    """
+
+    is_linear = True
+
+    def __init__(self, neutral, deltas, faces, names, bounds=None):
+        neutral = as_points(neutral, "neutral", min_count=3)
+        vertex_count = len(neutral)
+        deltas = np.array(deltas, dtype=np.float64, copy=True)
+        if deltas.ndim != 3 or deltas.shape[1:] != (vertex_count, 3):
+            raise ValueError(
+                f"deltas must be (d, {vertex_count}, 3) to match the neutral mesh's "
+                f"{vertex_count} vertices, got shape {deltas.shape}"
+            )
+        if not np.all(np.isfinite(deltas)):
+            raise ValueError("deltas must be finite, got NaN or infinite values")
+        names = tuple(str(name) for name in names)
+        if len(names) != len(deltas):
+            raise ValueError(f"need one name per shape: {len(deltas)} shapes, got {len(names)} names")
+        if len(set(names)) != len(names):
+            raise ValueError("shape names must be unique")
+        faces = as_faces(faces, vertex_count)
+        if bounds is None:
+            bounds = np.tile([0.0, 1.0], (len(names), 1))
+        bounds = as_bounds(bounds, len(names))
+        self.names = names
+        self.rest_vertices = neutral
+        self.faces = faces
+        self.bounds = bounds
+        self.rest = np.clip(np.zeros(len(names)), bounds[:, 0], bounds[:, 1])
+        self.deltas = deltas
+        # (V, 3, d): one contiguous gather per vertex subset.
+        self._by_vertex = np.ascontiguousarray(np.moveaxis(deltas, 0, -1))
+        self._sparse = sparse.csc_matrix(self._by_vertex.reshape(vertex_count * 3, len(names)))
+        self._sparse.eliminate_zeros()
+        for array in (self.rest_vertices, self.faces, self.bounds, self.deltas, self._by_vertex):
+            array.setflags(write=False)
+
+    def _deform(self, x, vertex_ids):
+        if vertex_ids is None:
+            flat = self.rest_vertices.reshape(-1) + self._sparse @ x
+            return flat.reshape(-1, 3)
+        return self.rest_vertices[vertex_ids] + self._by_vertex[vertex_ids] @ x
+
+    def jacobian(self, x, vertex_ids):
+        ids = self.check_vertex_ids(vertex_ids)
+        return self._by_vertex[ids].copy()
+
+    def subset_basis(self, vertex_ids):
+        ids = self.check_vertex_ids(vertex_ids)
+        return self.rest_vertices[ids].copy(), self._by_vertex[ids].copy()
+
+    def influence(self, vertex_ids):
+        ids = self.check_vertex_ids(vertex_ids)
+        span = np.abs(self.bounds).max(axis=1)
+        return np.abs(self._by_vertex[ids]).max(axis=(0, 1), initial=0.0) * span
+
+    def subset(self, names) -> "BlendShapeRig":
+        """A rig of only the named shapes, in the given order."""
+        missing = [name for name in names if name not in self.names]
+        if missing:
+            raise ValueError(f"unknown shape names {missing}; this rig has {list(self.names)}")
+        index = [self.names.index(name) for name in names]
+        return BlendShapeRig(self.rest_vertices, self.deltas[index], self.faces, names, self.bounds[index])
+
+    def __repr__(self):
+        return (f"BlendShapeRig({len(self.names)} shapes, {self.n_vertices} vertices, "
+                f"{len(self.faces)} faces)")
