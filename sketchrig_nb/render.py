@@ -134,10 +134,13 @@ def _fragments(pixels, depth, faces, width, height, near, far):
         Screen-space barycentrics of the first two corners (the third is 1 - sum).
     """
     z = depth[faces]
-    keep = np.all(z > near, axis=1) & np.any(z < far, axis=1)
+    # Elementwise column ops: several times faster than reductions over a length-3 axis.
+    z0, z1, z2 = z[:, 0], z[:, 1], z[:, 2]
+    keep = (z0 > near) & (z1 > near) & (z2 > near) & ((z0 < far) | (z1 < far) | (z2 < far))
     index = np.flatnonzero(keep)
     tri = pixels[faces[index]]
-    lo, hi = tri.min(axis=1), tri.max(axis=1)
+    p0, p1, p2 = tri[:, 0], tri[:, 1], tri[:, 2]
+    lo, hi = np.minimum(np.minimum(p0, p1), p2), np.maximum(np.maximum(p0, p1), p2)
     # Columns whose centre j + 0.5 lies in [xmin, xmax], clipped to the view.
     x0 = np.maximum(np.ceil(lo[:, 0] - 0.5), 0).astype(np.int64)
     x1 = np.minimum(np.floor(hi[:, 0] - 0.5), width - 1).astype(np.int64)

@@ -1,0 +1,495 @@
+"""Sketch-based posing (paper §3.1): find the rig parameters that carry a
+reference curve on the mesh onto a sketched target curve.
+
+The energy is the paper's: eq. 2, the summed distance between corresponding
+reference and target points, plus eq. 3 for every constraint curve, the
+summed distance its points move from where they were. Two solvers minimise
+it:
+
+``"simplex"``
+    The paper's downhill simplex (Numerical Recipes' amoeba) with its
+    fractional tolerance of 0.05, and no knowledge of the rig.
+``"irls"`` (default)
+    Iteratively reweighted least squares on the same sum of norms: each
+    norm ||r|| is majorised by ||r||^2 / (2 ||r0||) + ||r0|| / 2, so every
+    step is a box-constrained quadratic programme in d unknowns, solved
+    exactly by an active-set method. For linear rigs (blend shapes) the
+    residuals and their Jacobian are exact; for other rigs they are
+    re-linearised each step (Levenberg-Marquardt damped), over only the
+    vertices under the curves.
+
+Correspondence. The paper pairs the points once, by arc length, and puts the
+target at the reference's depths (``correspondence="fixed"``). When a pose
+stretches the curve unevenly or moves it in depth, even the exact optimum of
+that problem leaves the posed curve off what was drawn. The default,
+``"reproject"``, re-pairs the points a few times: each posed reference point
+takes the target point at its own arc-length fraction of the posed curve's
+image, at its own posed distance from the camera, and the solve is repeated
+from there. The energy minimised in every round is still eq. 2 + eq. 3.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._validation import as_stroke, as_vector
+from .camera import Camera
+from .curves import arc_length_parameters, orient_like, polyline_length, resample, sample_at
+from .rigs.base import Rig
+from .solvers import downhill_simplex, solve_box_qp
+from .surface import SurfaceCurve
+
+__all__ = ["pose", "PoseResult", "PoseProblem", "SOLVERS", "DEFAULT_CLEANUP_THRESHOLD"]
+
+SOLVERS = ("irls", "simplex")
+
+#: Cleanup (§3.1) resets a parameter when returning it to its start raises the
+#: energy by less than this fraction of the reference curve's length per
+#: curve point. 2e-3 of a 5 cm lip is 0.1 mm a point: invisible, and ten
+#: times more than the ~1e-4 cm leaks of ICT's brow and blink shapes into the
+#: lips could ever buy.
+DEFAULT_CLEANUP_THRESHOLD = 2e-3
+
+
+class PoseResult(dict):
+    """The outcome of :func:`pose`, with attribute access like scipy's OptimizeResult.
+
+    Attributes
+    ----------
+    x : (d,) float
+        The pose found, after cleanup.
+    energy : float
+        Eq. 2 + eq. 3 at ``x`` (world units), with the final correspondence.
+    nit, nfev : int
+        Solver iterations and energy (or linearisation) evaluations.
+    reset : tuple of int
+        Parameters the cleanup stage returned to their start.
+    reset_names : tuple of str
+    message : str
+    success : bool
+    pixel_error : float
+        Mean image-space distance (pixels) from each posed reference point
+        to its target point.
+    active : (a,) int
+        Parameters that were searched (those that can move the curves).
+    target_points : (n, 3) float
+        The 3D target points of the final correspondence.
+    time : float
+        Wall-clock seconds of the whole call.
+    """
+
+    __getattr__ = dict.get
+
+    def __setattr__(self, key, value):
+        self[key] = value
+
+    def __repr__(self):
+        keys = ("x", "energy", "pixel_error", "nit", "nfev", "reset_names", "message", "time")
+        return "PoseResult(\n" + "\n".join(f"  {k}={self.get(k)!r}," for k in keys) + "\n)"
+
+
+def _check_curve(curve, name, vertex_count):
+    if not isinstance(curve, SurfaceCurve):
+        raise TypeError(f"{name} must be a SurfaceCurve (see project_stroke), got {type(curve).__name__}")
+    if curve.corners.max() >= vertex_count:
+        raise ValueError(f"{name} refers to vertex {curve.corners.max()} but the rig has {vertex_count} vertices")
+    return curve
+
+
+@dataclass
+class PoseProblem:
+    """Eq. 2 + eq. 3 for one reference/target pair and its constraints, prepared once.
+
+    Only the vertices under the curves are ever evaluated. For linear rigs
+    the curve points are ``P0 + A @ x`` with ``A`` precomputed here.
+    """
+
+    rig: Rig
+    camera: Camera
+    reference: SurfaceCurve
+    target_pixels: np.ndarray
+    constraints: tuple = ()
+    x_start: np.ndarray = None
+    constraint_weight: float = 1.0
+    vertex_ids: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        curves = (self.reference, *self.constraints)
+        self.vertex_ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
+        position = {v: i for i, v in enumerate(self.vertex_ids.tolist())}
+        # Per curve: (n, k_all) barycentric matrix onto the shared subset.
+        self._matrices = []
+        for curve in curves:
+            matrix = np.zeros((len(curve), len(self.vertex_ids)))
+            local = np.vectorize(position.get)(curve.corners)
+            np.add.at(matrix, (np.repeat(np.arange(len(curve)), 3), local.ravel()), curve.barycentric.ravel())
+            self._matrices.append(matrix)
+        self._stacked = np.vstack(self._matrices)
+        self._sizes = [len(c) for c in curves]
+        self.linear = bool(self.rig.is_linear)
+        if self.linear:
+            base, basis = self.rig.subset_basis(self.vertex_ids)
+            self._base = self._stacked @ base                                  # (N, 3)
+            self._basis = np.einsum("nk,kcd->ncd", self._stacked, basis)       # (N, 3, d)
+        start_points = self.curve_points(self.x_start)
+        n_ref = self._sizes[0]
+        self.constraint_targets = start_points[n_ref:]
+        self.reference_start = start_points[:n_ref]
+        pixels, depth = self.camera.project(self.reference_start)
+        if np.any(depth <= 0):
+            raise ValueError("the reference curve is behind the camera: pose with the camera that drew it")
+        self.reference_start_pixels = pixels
+        self.target_pixels = orient_like(self.target_pixels, pixels)
+        self.scale = max(polyline_length(self.reference_start), 1e-12)
+        self.weights = np.concatenate(
+            [np.ones(n_ref), np.full(len(start_points) - n_ref, float(self.constraint_weight))]
+        )
+
+    # ----------------------------------------------------------- evaluation
+    def curve_points(self, x) -> np.ndarray:
+        """Reference then constraint points (N, 3) at pose x."""
+        if self.linear:
+            return self._base + self._basis @ x
+        return self._stacked @ self.rig._deform(np.asarray(x, dtype=np.float64), self.vertex_ids)
+
+    def curve_jacobian(self, x) -> np.ndarray:
+        """d(curve points)/dx: (N, 3, d)."""
+        if self.linear:
+            return self._basis
+        jac = self.rig.jacobian(x, self.vertex_ids)
+        return np.einsum("nk,kcd->ncd", self._stacked, jac)
+
+    def targets_fixed(self) -> np.ndarray:
+        """The paper's target: resampled by arc length, at the reference's start distances."""
+        n = self._sizes[0]
+        pixels = resample(self.target_pixels, n)
+        return self.camera.unproject(pixels, self.camera.distances(self.reference_start))
+
+    def targets_from(self, reference_points) -> np.ndarray:
+        """Targets re-paired to posed reference points (n, 3): same arc-length fraction, same distance."""
+        pixels, _ = self.camera.project(reference_points)
+        fractions = arc_length_parameters(pixels)
+        target = sample_at(self.target_pixels, fractions)
+        return self.camera.unproject(target, self.camera.distances(reference_points))
+
+    def goal(self, targets) -> np.ndarray:
+        """Where every curve point should be: targets, then the constraints' start points."""
+        return np.vstack([targets, self.constraint_targets])
+
+    def energy(self, x, goal) -> float:
+        """Eq. 2 + eq. 3 (world units)."""
+        residual = self.curve_points(x) - goal
+        return float(self.weights @ np.linalg.norm(residual, axis=1))
+
+    def pixel_error(self, x, targets) -> float:
+        n = self._sizes[0]
+        posed, _ = self.camera.project(self.curve_points(x)[:n])
+        wanted, _ = self.camera.project(targets)
+        return float(np.linalg.norm(posed - wanted, axis=1).mean())
+
+
+# ------------------------------------------------------------------- IRLS
+@dataclass
+class _Regularisation:
+    l2: float = 0.0
+    l1: float = 0.0
+
+
+def _irls(problem: PoseProblem, targets, x, lo, hi, active, tol, max_iterations, regularisation, rest, stop,
+          repair: bool):
+    """Minimise eq. 2 + eq. 3 (+ optional regularisation) over the active parameters.
+
+    Each iteration majorises every norm at the current residual, giving a
+    box-constrained QP for the step. With ``repair`` the target points are
+    re-paired to the posed reference before each step (the "reproject"
+    correspondence), so pairing and pose converge together.
+
+    Returns (x, targets, energy, iterations, evaluations, stopped).
+    """
+    weights = problem.weights
+    floor = 1e-9 * problem.scale
+    n_ref = len(targets)
+    x = x.copy()
+    damping = 0.0 if problem.linear else 1e-3
+    nfev = iterations = 0
+    previous = np.inf
+    for iterations in range(1, max_iterations + 1):
+        points = problem.curve_points(x)
+        if repair:
+            targets = problem.targets_from(points[:n_ref])
+        goal = problem.goal(targets)
+        residual = points - goal
+        norms = np.linalg.norm(residual, axis=1)
+        objective = float(weights @ norms) + _penalty(x, rest, regularisation)
+        nfev += 1
+        if stop is not None and stop(x, objective):
+            return x, targets, objective, iterations, nfev, True
+        # Converged: the step gained less than tol of the energy, or every
+        # point is already within 1e-5 of the curve's length of its target.
+        if previous - objective <= tol * objective or objective <= 1e-5 * problem.scale * len(norms):
+            break
+        previous = objective
+        jac = problem.curve_jacobian(x)[:, :, active]                    # (N, 3, a)
+        flat = jac.reshape(-1, jac.shape[2])
+        wflat = np.repeat(weights / np.maximum(norms, floor), 3)
+        hessian = flat.T @ (flat * wflat[:, None])
+        gradient = flat.T @ (wflat * residual.reshape(-1))
+        hessian, gradient = _regularise(hessian, gradient, x[active], rest[active], regularisation, floor)
+        hessian[np.diag_indices_from(hessian)] += 1e-12 * (np.trace(hessian) + 1e-300)
+        step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
+        while True:
+            h = hessian + damping * np.diag(np.diag(hessian))
+            step = solve_box_qp(h, gradient, step_lo, step_hi)
+            candidate = x.copy()
+            candidate[active] = np.clip(x[active] + step, lo[active], hi[active])
+            if problem.linear:
+                break
+            value = problem.energy(candidate, goal) + _penalty(candidate, rest, regularisation)
+            nfev += 1
+            if value <= objective or damping > 1e8:
+                damping /= 4
+                break
+            damping = max(damping * 8, 1e-4)
+        if np.max(np.abs(candidate - x), initial=0.0) < 1e-12:
+            break
+        x = candidate
+    points = problem.curve_points(x)
+    if repair:
+        targets = problem.targets_from(points[:n_ref])
+    energy = problem.energy(x, problem.goal(targets)) + _penalty(x, rest, regularisation)
+    return x, targets, energy, iterations, nfev, False
+
+
+def _penalty(x, rest, regularisation):
+    z = x - rest
+    return regularisation.l2 * float(z @ z) + regularisation.l1 * float(np.abs(z).sum())
+
+
+def _regularise(hessian, gradient, x, rest, regularisation, floor):
+    """Add the majorised regularisation terms to a step's quadratic model."""
+    if regularisation.l2 == 0 and regularisation.l1 == 0:
+        return hessian, gradient
+    z = x - rest
+    diagonal = 2 * regularisation.l2 + regularisation.l1 / np.maximum(np.abs(z), floor)
+    hessian = hessian + np.diag(diagonal)
+    gradient = gradient + diagonal * z
+    return hessian, gradient
+
+
+# ------------------------------------------------------------------ public
+def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=(), x0=None,
+         solver: str = "irls", cleanup: bool = True, callback=None, *, tol: float | None = None,
+         correspondence: str = "reproject", max_rounds: int = 6, cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
+         active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
+         max_evaluations: int | None = None) -> PoseResult:
+    """Pose a rig so that a reference curve meets a sketched target (paper §3.1).
+
+    Parameters
+    ----------
+    rig : Rig
+        Any articulation space (blend shapes, sketch deformers, ...).
+    camera : Camera
+        The camera the strokes were drawn through.
+    reference : SurfaceCurve
+        The curve on the mesh to move (its anchors follow the pose).
+    target : (m, 2) float
+        The target stroke in canvas pixels; reversed if its end is nearer
+        the reference's start than its start is (§3.1), and resampled to
+        the reference's point count (eq. 1).
+    constraints : sequence of SurfaceCurve
+        Curves to keep where they are at the start pose (eq. 3).
+    x0 : (d,) float, optional
+        Start pose (warm start); the rig's rest pose by default. Cleanup
+        returns parameters to these values.
+    solver : {"irls", "simplex"}
+        ``"simplex"`` is always the paper's downhill simplex.
+    cleanup : bool
+        Run the cleanup stage: every parameter whose return to its start
+        raises the energy by less than ``cleanup_threshold`` x (reference
+        length) per curve point goes back to its start.
+    callback : callable, optional
+        ``callback(intermediate_result)`` with ``x`` and ``energy``
+        attributes after each iteration; raise ``StopIteration`` to stop.
+    tol : float, optional
+        Simplex: the fractional tolerance (0.05, the paper's, by default).
+        IRLS: relative energy decrease below which it stops (1e-3 by default;
+        it also stops once every point is within 1e-5 of the reference's
+        length of its target).
+    correspondence : {"reproject", "fixed"}
+        ``"fixed"`` is the paper's one-off arc-length pairing at the
+        reference's depths; ``"reproject"`` re-pairs points from the posed
+        curve for up to ``max_rounds`` rounds (see the module docstring).
+    active : "auto", None or sequence of int
+        Parameters to search. ``"auto"`` keeps those that can move the
+        curves at all (paper §6's remedy for large rigs); ``None`` all.
+    l2, l1 : float
+        Optional regularisation towards the rest pose, added to the energy
+        as ``l2 * ||x - rest||^2 + l1 * ||x - rest||_1`` (world units per
+        unit of x); off by default. Use for sketches that leave the pose
+        under-determined; l1 prefers sparse poses.
+    constraint_weight : float
+        Weight of eq. 3 relative to eq. 2 (the paper's 1).
+
+    Returns
+    -------
+    PoseResult
+
+    Raises
+    ------
+    ValueError, TypeError
+        On bad input; nothing is changed.
+    """
+    started = time.perf_counter()
+    if not isinstance(rig, Rig):
+        raise TypeError(f"rig must be a Rig (e.g. BlendShapeRig), got {type(rig).__name__}")
+    if not isinstance(camera, Camera):
+        raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    if correspondence not in ("reproject", "fixed"):
+        raise ValueError(f"correspondence must be 'reproject' or 'fixed', got {correspondence!r}")
+    target = as_stroke(target, "target")
+    reference = _check_curve(reference, "reference", rig.n_vertices)
+    constraints = tuple(_check_curve(c, f"constraints[{i}]", rig.n_vertices) for i, c in enumerate(constraints))
+    x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
+    lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
+    if np.any(x_start < lo) or np.any(x_start > hi):
+        raise ValueError("x0 must lie within the rig's bounds")
+    if l1 < 0 or l2 < 0:
+        raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
+    problem = PoseProblem(rig, camera, reference, target, constraints, x_start, constraint_weight)
+    active_ids = _active_parameters(rig, problem.vertex_ids, active, problem.scale)
+    regularisation = _Regularisation(l2=l2, l1=l1)
+
+    run = _run_simplex if solver == "simplex" else _run_irls
+    x, goal, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, correspondence, max_rounds,
+                                      regularisation, callback, max_evaluations)
+    reset = ()
+    if cleanup:
+        x, reset, extra = _cleanup(problem, x, x_start, goal, regularisation, cleanup_threshold)
+        nfev += extra
+    targets = goal[: len(reference)]
+    result = PoseResult(
+        x=x, energy=problem.energy(x, goal), nit=nit, nfev=nfev, reset=reset,
+        reset_names=tuple(rig.names[i] for i in reset), message=message,
+        success=not message.startswith("stopped"), pixel_error=problem.pixel_error(x, targets),
+        active=active_ids, target_points=targets, solver=solver, correspondence=correspondence,
+    )
+    result.time = time.perf_counter() - started
+    return result
+
+
+def _active_parameters(rig, vertex_ids, active, scale):
+    if active is None:
+        return np.arange(rig.n_params)
+    if isinstance(active, str):
+        if active != "auto":
+            raise ValueError(f"active must be 'auto', None or parameter indices, got {active!r}")
+        reach = rig.influence(vertex_ids)
+        ids = np.flatnonzero(reach > 1e-12 * scale)
+        if ids.size == 0:
+            raise ValueError(
+                "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"
+            )
+        return ids
+    ids = np.unique(np.asarray(active, dtype=np.int64))
+    if ids.size == 0 or ids.min() < 0 or ids.max() >= rig.n_params:
+        raise ValueError(f"active must index parameters 0..{rig.n_params - 1}, got {ids.tolist()}")
+    return ids
+
+
+def _intermediate(x, energy):
+    return PoseResult(x=x, energy=energy)
+
+
+def _run_irls(problem, x_start, lo, hi, active, tol, correspondence, max_rounds, regularisation, callback,
+              max_evaluations):
+    tol = 1e-3 if tol is None else float(tol)
+    max_iterations = 200 if max_evaluations is None else max(1, int(max_evaluations))
+    stop = None
+    if callback is not None:
+        def stop(x, energy):
+            try:
+                callback(_intermediate(x.copy(), energy))
+            except StopIteration:
+                return True
+            return False
+    repair = correspondence == "reproject"
+    x, targets, _, nit, nfev, stopped = _irls(problem, problem.targets_fixed(), x_start, lo, hi, active, tol,
+                                               max_iterations, regularisation, problem.rig.rest, stop, repair)
+    message = "stopped by the callback" if stopped else "converged"
+    return x, problem.goal(targets), nit, nfev, message
+
+
+def _run_simplex(problem, x_start, lo, hi, active, tol, correspondence, max_rounds, regularisation, callback,
+                 max_evaluations):
+    tol = 0.05 if tol is None else float(tol)
+    rest = problem.rig.rest
+    targets = problem.targets_fixed()
+    x = x_start.copy()
+    nit = nfev = 0
+    rounds = 1 if correspondence == "fixed" else max_rounds
+    message = ""
+    wrapped = None
+    if callback is not None:
+        def wrapped(sub_x, value):
+            full = x.copy()
+            full[active] = sub_x
+            callback(_intermediate(full, value))
+    for _ in range(rounds):
+        goal = problem.goal(targets)
+
+        def objective(sub_x, goal=goal):
+            full = x.copy()
+            full[active] = sub_x
+            return problem.energy(full, goal) + _penalty(full, rest, regularisation)
+
+        sub, _, iterations, evaluations, message = downhill_simplex(
+            objective, x[active], lo[active], hi[active], tol, max_evaluations, wrapped)
+        x = x.copy()
+        x[active] = sub
+        nit, nfev = nit + iterations, nfev + evaluations
+        if message.startswith("stopped") or correspondence == "fixed":
+            break
+        new_targets = problem.targets_from(problem.curve_points(x)[: len(targets)])
+        moved = np.abs(problem.camera.project(new_targets)[0] - problem.camera.project(targets)[0]).max()
+        targets = new_targets
+        if moved < 1e-2:
+            break
+    return x, problem.goal(targets), nit, nfev, message
+
+
+def _cleanup(problem, x, x_start, goal, regularisation, threshold):
+    """The cleanup stage of §3.1: return to its start every parameter that barely matters.
+
+    Parameters are tried one at a time, the one whose return costs least
+    first, and each reset is kept before the next is tried, so that many
+    tiny changes cannot add up to a visible one.
+    """
+    rest = problem.rig.rest
+    limit = threshold * problem.scale * len(problem.weights)
+
+    def objective(values):
+        return problem.energy(values, goal) + _penalty(values, rest, regularisation)
+
+    current = objective(x)
+    evaluations = 1
+    changed = np.flatnonzero(x != x_start)
+    costs = []
+    for k in changed:
+        trial = x.copy()
+        trial[k] = x_start[k]
+        costs.append(objective(trial) - current)
+        evaluations += 1
+    reset = []
+    for k in changed[np.argsort(costs)]:
+        trial = x.copy()
+        trial[k] = x_start[k]
+        value = objective(trial)
+        evaluations += 1
+        if value - current < limit:
+            x, current = trial, value
+            reset.append(int(k))
+    return x, tuple(sorted(reset)), evaluations
