@@ -5,11 +5,13 @@ import numpy as np
 from scipy import sparse
 
 from .._validation import as_bounds, as_faces, as_points
+from ..io import register_rig
 from .base import Rig
 
 __all__ = ["BlendShapeRig"]
 
 
+@register_rig("blendshape")
 class BlendShapeRig(Rig):
     """A linear rig of blend-shape deltas.
 
@@ -88,6 +90,16 @@ class BlendShapeRig(Rig):
         ids = self.check_vertex_ids(vertex_ids)
         span = np.abs(self.bounds).max(axis=1)
         return np.abs(self._by_vertex[ids]).max(axis=(0, 1), initial=0.0) * span
+
+    def to_state(self):
+        """(meta, arrays) for :func:`sketchrig_nb.io.save_rig`."""
+        meta = {"names": list(self.names)}
+        arrays = {"neutral": self.rest_vertices, "deltas": self.deltas, "faces": self.faces, "bounds": self.bounds}
+        return meta, arrays
+
+    @classmethod
+    def from_state(cls, meta, arrays):
+        return cls(arrays["neutral"], arrays["deltas"], arrays["faces"], meta["names"], arrays["bounds"])
 
     def subset(self, names) -> "BlendShapeRig":
         """A rig of only the named shapes, in the given order."""
