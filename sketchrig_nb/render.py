@@ -272,7 +272,7 @@ def _vertex_normals(vertices, faces, face_normals) -> np.ndarray:
     flat = faces.ravel()
     normals = np.column_stack([
         np.bincount(flat, np.repeat(face_normals[:, k], 3), minlength=len(vertices)) for k in range(3)
-    ])
+    ]).astype(np.float64).reshape(len(vertices), 3)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
 
@@ -363,15 +363,10 @@ def _draw_polyline(image, pixels, colour, width):
 
 def _visible_runs(pixels, depth, near):
     """Split a projected polyline where it passes behind the near plane (such points cannot be drawn)."""
-    front = depth > near
-    runs, start = [], None
-    for k, ok in enumerate(np.append(front, False)):
-        if ok and start is None:
-            start = k
-        elif not ok and start is not None:
-            runs.append(pixels[start:k])
-            start = None
-    return runs
+    front = np.r_[False, depth > near, False]
+    starts = np.flatnonzero(~front[:-1] & front[1:])
+    stops = np.flatnonzero(front[:-1] & ~front[1:])
+    return [pixels[a:b] for a, b in zip(starts, stops)]
 
 
 def _draw_overlays(image, camera, curves, strokes, points, curve_width):
@@ -501,10 +496,11 @@ def snapshot(vertices, faces, camera, curves=(), path=None, *, vertex_colors=Non
         colour = colours_f[face]
     else:
         colour = np.broadcast_to(base, (face.size, 3))
-    normals = _pixel_normals(vertices, faces, view, face, bary, smooth)
     image = np.empty((view.width * view.height, 3))
     image[:] = np.asarray(background) / 255.0
-    image[covered] = _shade(normals, colour, light, ambient)
+    if covered.size:
+        normals = _pixel_normals(vertices, faces, view, face, bary, smooth)
+        image[covered] = _shade(normals, colour, light, ambient)
     image = image.reshape(view.height, view.width, 3)
     if wireframe:
         image[_wireframe_mask(face_id.reshape(view.height, view.width))] *= 0.35
