@@ -35,7 +35,9 @@ def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=
     the paper cites, is the fractional spread of the simplex's values,
     ``2 |f_hi - f_lo| / (|f_hi| + |f_lo|) < tol``. We use that test, and
     also stop when the simplex has shrunk to nothing. Trial points are
-    clipped into the bounds.
+    folded back into the bounds (mirrored at the violated bound, then
+    clipped): plain clipping would flatten the simplex onto a bound face and
+    lose a dimension, which starting at x = 0 for blend shapes makes common.
 
     Parameters
     ----------
@@ -65,7 +67,7 @@ def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=
     tiny = 1e-12
 
     def trial(factor, centroid, worst):
-        point = np.clip(centroid + factor * (worst - centroid), lo, hi)
+        point = _fold_into(centroid + factor * (worst - centroid), lo, hi)
         return point, func(point)
 
     message = "maximum number of evaluations reached"
@@ -113,6 +115,13 @@ def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=
                 break
     best = int(np.argmin(values))
     return simplex[best].copy(), float(values[best]), nit, nfev, message
+
+
+def _fold_into(point, lo, hi):
+    """Mirror a point at the bounds it crosses, then clip what is still outside."""
+    point = np.where(point < lo, 2 * lo - point, point)
+    point = np.where(point > hi, 2 * hi - point, point)
+    return np.clip(point, lo, hi)
 
 
 def _solve_symmetric(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:

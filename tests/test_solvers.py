@@ -1,0 +1,67 @@
+"""The box-constrained QP and the paper's downhill simplex."""
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from sketchrig_nb.solvers import downhill_simplex, initial_simplex, solve_box_qp
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_box_qp_matches_a_general_solver(seed):
+    rng = np.random.default_rng(seed)
+    d = 12
+    a = rng.normal(size=(30, d))
+    hessian = a.T @ a
+    gradient = rng.normal(size=d) * 5
+    lo, hi = np.zeros(d), np.ones(d)
+    x = solve_box_qp(hessian, gradient, lo, hi)
+    reference = minimize(lambda z: 0.5 * z @ hessian @ z + gradient @ z, np.full(d, 0.5),
+                         jac=lambda z: hessian @ z + gradient, bounds=list(zip(lo, hi)), method="L-BFGS-B",
+                         options=dict(ftol=1e-15, gtol=1e-12)).x
+    value = lambda z: 0.5 * z @ hessian @ z + gradient @ z
+    assert np.all(x >= lo) and np.all(x <= hi)
+    assert value(x) <= value(reference) + 1e-9
+    # KKT: the gradient vanishes on free variables and points outward at bounds.
+    grad = hessian @ x + gradient
+    free = (x > 1e-12) & (x < 1 - 1e-12)
+    np.testing.assert_allclose(grad[free], 0, atol=1e-8)
+    assert np.all(grad[x <= 1e-12] >= -1e-8) and np.all(grad[x >= 1 - 1e-12] <= 1e-8)
+
+
+def test_box_qp_handles_a_singular_hessian():
+    hessian = np.diag([1.0, 0.0])
+    x = solve_box_qp(hessian, np.array([-2.0, 0.0]), np.array([0.0, -1.0]), np.array([1.0, 1.0]))
+    assert x[0] == pytest.approx(1.0)
+    assert -1 <= x[1] <= 1
+
+
+def test_initial_simplex_is_scaled_to_the_bounds_and_stays_inside():
+    x0 = np.array([0.0, 1.0, 0.5])
+    lo, hi = np.array([0.0, 0.0, -10.0]), np.array([1.0, 1.0, 10.0])
+    simplex = initial_simplex(x0, lo, hi)
+    assert simplex.shape == (4, 3)
+    steps = np.abs(simplex[1:] - x0).max(axis=1)
+    np.testing.assert_allclose(steps, [0.25, 0.25, 5.0])
+    assert np.all(simplex >= lo) and np.all(simplex <= hi)
+
+
+def test_simplex_finds_a_bounded_minimum():
+    target = np.array([0.3, 0.8, 0.1])
+    func = lambda x: float(np.sum(np.abs(x - target)))
+    x, f, nit, nfev, message = downhill_simplex(func, np.zeros(3), np.zeros(3), np.ones(3), tol=1e-10,
+                                                max_evaluations=5000)
+    np.testing.assert_allclose(x, target, atol=1e-4)
+    assert nfev < 5000 and "maximum" not in message
+
+
+def test_simplex_callback_can_stop():
+    calls = []
+
+    def callback(x, f):
+        calls.append(f)
+        if len(calls) == 3:
+            raise StopIteration
+
+    *_, message = downhill_simplex(lambda x: float(x @ x), np.ones(2), -np.ones(2) * 2, np.ones(2) * 2,
+                                   tol=1e-12, callback=callback)
+    assert len(calls) == 3 and "callback" in message
