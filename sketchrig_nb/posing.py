@@ -30,13 +30,14 @@ from there. The energy minimised in every round is still eq. 2 + eq. 3.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ._validation import as_stroke, as_vector
 from .camera import Camera
-from .curves import arc_length_parameters, orient_like, polyline_length, resample, sample_at
+from .correspondence import CameraModel, TargetCurve, fixed_targets, reprojected_residual, reprojected_targets
+from .curves import orient_like, polyline_length
 from .rigs.base import Rig
 from .solvers import downhill_simplex, solve_box_qp
 from .surface import SurfaceCurve
@@ -98,56 +99,51 @@ def _check_curve(curve, name, vertex_count):
     return curve
 
 
-@dataclass
 class PoseProblem:
     """Eq. 2 + eq. 3 for one reference/target pair and its constraints, prepared once.
 
     Only the vertices under the curves are ever evaluated. For linear rigs
     the curve points are ``P0 + A @ x`` with ``A`` precomputed here.
+
+    Parameters
+    ----------
+    rig, camera, reference, target_pixels, constraints
+        As for :func:`pose`.
+    x_start : (d,) float
+        The start pose; constraint curves stay where they are in it.
+    correspondence : {"reproject", "fixed"}
+    constraint_weight : float
     """
 
-    rig: Rig
-    camera: Camera
-    reference: SurfaceCurve
-    target_pixels: np.ndarray
-    constraints: tuple = ()
-    x_start: np.ndarray = None
-    constraint_weight: float = 1.0
-    vertex_ids: np.ndarray = field(init=False)
-
-    def __post_init__(self):
-        curves = (self.reference, *self.constraints)
+    def __init__(self, rig, camera, reference, target_pixels, constraints, x_start, correspondence="reproject",
+                 constraint_weight=1.0):
+        self.rig, self.camera = rig, camera
+        self.reference, self.constraints = reference, tuple(constraints)
+        self.correspondence = correspondence
+        curves = (reference, *self.constraints)
         self.vertex_ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
-        position = {v: i for i, v in enumerate(self.vertex_ids.tolist())}
-        # Per curve: (n, k_all) barycentric matrix onto the shared subset.
-        self._matrices = []
-        for curve in curves:
-            matrix = np.zeros((len(curve), len(self.vertex_ids)))
-            local = np.vectorize(position.get)(curve.corners)
-            np.add.at(matrix, (np.repeat(np.arange(len(curve)), 3), local.ravel()), curve.barycentric.ravel())
-            self._matrices.append(matrix)
-        self._stacked = np.vstack(self._matrices)
-        self._sizes = [len(c) for c in curves]
-        self.linear = bool(self.rig.is_linear)
+        self._stacked = np.vstack([_curve_matrix(c, self.vertex_ids) for c in curves])  # (N, k)
+        self.n_reference = len(reference)
+        self.linear = bool(rig.is_linear)
         if self.linear:
-            base, basis = self.rig.subset_basis(self.vertex_ids)
+            base, basis = rig.subset_basis(self.vertex_ids)
             self._base = self._stacked @ base                                  # (N, 3)
             self._basis = np.einsum("nk,kcd->ncd", self._stacked, basis)       # (N, 3, d)
-        start_points = self.curve_points(self.x_start)
-        n_ref = self._sizes[0]
-        self.constraint_targets = start_points[n_ref:]
-        self.reference_start = start_points[:n_ref]
-        pixels, depth = self.camera.project(self.reference_start)
+        self.model = CameraModel(camera)
+        start_points = self.curve_points(x_start)
+        self.reference_start = start_points[: self.n_reference]
+        self.constraint_targets = start_points[self.n_reference:]
+        pixels, _, depth = self.model.project(self.reference_start)
         if np.any(depth <= 0):
             raise ValueError("the reference curve is behind the camera: pose with the camera that drew it")
-        self.reference_start_pixels = pixels
-        self.target_pixels = orient_like(self.target_pixels, pixels)
+        self.target = TargetCurve(orient_like(target_pixels, pixels))
+        self.fixed = fixed_targets(self.model, self.target, self.reference_start)
         self.scale = max(polyline_length(self.reference_start), 1e-12)
         self.weights = np.concatenate(
-            [np.ones(n_ref), np.full(len(start_points) - n_ref, float(self.constraint_weight))]
-        )
+            [np.ones(self.n_reference), np.full(len(start_points) - self.n_reference, float(constraint_weight))])
+        #: True when the residual is affine in x, so one quadratic model is exact.
+        self.affine = self.linear and correspondence == "fixed"
 
-    # ----------------------------------------------------------- evaluation
     def curve_points(self, x) -> np.ndarray:
         """Reference then constraint points (N, 3) at pose x."""
         if self.linear:
@@ -158,36 +154,46 @@ class PoseProblem:
         """d(curve points)/dx: (N, 3, d)."""
         if self.linear:
             return self._basis
-        jac = self.rig.jacobian(x, self.vertex_ids)
-        return np.einsum("nk,kcd->ncd", self._stacked, jac)
+        return np.einsum("nk,kcd->ncd", self._stacked, self.rig.jacobian(x, self.vertex_ids))
 
-    def targets_fixed(self) -> np.ndarray:
-        """The paper's target: resampled by arc length, at the reference's start distances."""
-        n = self._sizes[0]
-        pixels = resample(self.target_pixels, n)
-        return self.camera.unproject(pixels, self.camera.distances(self.reference_start))
+    def residuals(self, x, active=None):
+        """Per-point residuals (N, 3) and, for ``active`` parameters, their Jacobian (N, 3, a)."""
+        points = self.curve_points(x)
+        jac = None if active is None else self.curve_jacobian(x)[:, :, active]
+        n = self.n_reference
+        if self.correspondence == "fixed":
+            return points - np.vstack([self.fixed, self.constraint_targets]), jac
+        reference, d_reference = reprojected_residual(self.model, self.target, points[:n],
+                                                      None if jac is None else jac[:n])
+        residual = np.vstack([reference, points[n:] - self.constraint_targets])
+        if jac is not None:
+            jac = np.concatenate([d_reference, jac[n:]], axis=0)
+        return residual, jac
 
-    def targets_from(self, reference_points) -> np.ndarray:
-        """Targets re-paired to posed reference points (n, 3): same arc-length fraction, same distance."""
-        pixels, _ = self.camera.project(reference_points)
-        fractions = arc_length_parameters(pixels)
-        target = sample_at(self.target_pixels, fractions)
-        return self.camera.unproject(target, self.camera.distances(reference_points))
-
-    def goal(self, targets) -> np.ndarray:
-        """Where every curve point should be: targets, then the constraints' start points."""
-        return np.vstack([targets, self.constraint_targets])
-
-    def energy(self, x, goal) -> float:
-        """Eq. 2 + eq. 3 (world units)."""
-        residual = self.curve_points(x) - goal
+    def energy(self, x) -> float:
+        """Eq. 2 + eq. 3 (world units), with this problem's correspondence."""
+        residual, _ = self.residuals(x)
         return float(self.weights @ np.linalg.norm(residual, axis=1))
 
-    def pixel_error(self, x, targets) -> float:
-        n = self._sizes[0]
-        posed, _ = self.camera.project(self.curve_points(x)[:n])
-        wanted, _ = self.camera.project(targets)
+    def targets(self, x) -> np.ndarray:
+        """The 3D target points (n, 3) paired with the reference at pose x."""
+        if self.correspondence == "fixed":
+            return self.fixed
+        return reprojected_targets(self.model, self.target, self.curve_points(x)[: self.n_reference])
+
+    def pixel_error(self, x) -> float:
+        """Mean image distance (pixels) between posed reference points and their targets."""
+        posed = self.model.project(self.curve_points(x)[: self.n_reference])[0]
+        wanted = self.model.project(self.targets(x))[0]
         return float(np.linalg.norm(posed - wanted, axis=1).mean())
+
+
+def _curve_matrix(curve, vertex_ids):
+    """(n, k) barycentric matrix of a curve onto the shared vertex subset."""
+    local = np.searchsorted(vertex_ids, curve.corners)
+    matrix = np.zeros((len(curve), len(vertex_ids)))
+    np.add.at(matrix, (np.repeat(np.arange(len(curve)), 3), local.ravel()), curve.barycentric.ravel())
+    return matrix
 
 
 # ------------------------------------------------------------------- IRLS
@@ -195,93 +201,77 @@ class PoseProblem:
 class _Regularisation:
     l2: float = 0.0
     l1: float = 0.0
+    rest: np.ndarray = None
+
+    def penalty(self, x):
+        if self.l2 == 0 and self.l1 == 0:
+            return 0.0
+        z = x - self.rest
+        return self.l2 * float(z @ z) + self.l1 * float(np.abs(z).sum())
+
+    def add_to(self, hessian, gradient, x, active, floor):
+        """Add the majorised regularisation terms to a step's quadratic model."""
+        if self.l2 == 0 and self.l1 == 0:
+            return hessian, gradient
+        z = x[active] - self.rest[active]
+        diagonal = 2 * self.l2 + self.l1 / np.maximum(np.abs(z), floor)
+        return hessian + np.diag(diagonal), gradient + diagonal * z
 
 
-def _irls(problem: PoseProblem, targets, x, lo, hi, active, tol, max_iterations, regularisation, rest, stop,
-          repair: bool):
+def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularisation, stop):
     """Minimise eq. 2 + eq. 3 (+ optional regularisation) over the active parameters.
 
-    Each iteration majorises every norm at the current residual, giving a
-    box-constrained QP for the step. With ``repair`` the target points are
-    re-paired to the posed reference before each step (the "reproject"
-    correspondence), so pairing and pose converge together.
+    Each iteration majorises every norm ||f_i|| at the current residual by
+    ||f_i||^2 / (2 ||f_i0||) + const and linearises f (exact for blend
+    shapes with fixed pairing), giving a box-constrained QP for the step;
+    Levenberg-Marquardt damping keeps steps that do not lower the energy
+    from being taken.
 
-    Returns (x, targets, energy, iterations, evaluations, stopped).
+    Returns (x, objective, iterations, evaluations, stopped).
     """
     weights = problem.weights
     floor = 1e-9 * problem.scale
-    n_ref = len(targets)
+    done = 1e-5 * problem.scale * len(weights)
     x = x.copy()
-    damping = 0.0 if problem.linear else 1e-3
-    nfev = iterations = 0
-    previous = np.inf
+    residual, jac = problem.residuals(x, active)
+    norms = np.linalg.norm(residual, axis=1)
+    objective = float(weights @ norms) + regularisation.penalty(x)
+    nfev, damping, iterations = 1, 0.0, 0
     for iterations in range(1, max_iterations + 1):
-        points = problem.curve_points(x)
-        if repair:
-            targets = problem.targets_from(points[:n_ref])
-        goal = problem.goal(targets)
-        residual = points - goal
-        norms = np.linalg.norm(residual, axis=1)
-        objective = float(weights @ norms) + _penalty(x, rest, regularisation)
-        nfev += 1
-        if stop is not None and stop(x, objective):
-            return x, targets, objective, iterations, nfev, True
-        # Converged: the step gained less than tol of the energy, or every
-        # point is already within 1e-5 of the curve's length of its target.
-        if previous - objective <= tol * objective or objective <= 1e-5 * problem.scale * len(norms):
-            break
-        previous = objective
-        jac = problem.curve_jacobian(x)[:, :, active]                    # (N, 3, a)
         flat = jac.reshape(-1, jac.shape[2])
         wflat = np.repeat(weights / np.maximum(norms, floor), 3)
         hessian = flat.T @ (flat * wflat[:, None])
         gradient = flat.T @ (wflat * residual.reshape(-1))
-        hessian, gradient = _regularise(hessian, gradient, x[active], rest[active], regularisation, floor)
+        hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
         hessian[np.diag_indices_from(hessian)] += 1e-12 * (np.trace(hessian) + 1e-300)
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
-            h = hessian + damping * np.diag(np.diag(hessian))
-            step = solve_box_qp(h, gradient, step_lo, step_hi)
+            step = solve_box_qp(hessian + damping * np.diag(np.diag(hessian)), gradient, step_lo, step_hi)
             candidate = x.copy()
             candidate[active] = np.clip(x[active] + step, lo[active], hi[active])
-            if problem.linear:
-                break
-            value = problem.energy(candidate, goal) + _penalty(candidate, rest, regularisation)
+            new_residual, new_jac = problem.residuals(candidate, active)
+            new_norms = np.linalg.norm(new_residual, axis=1)
+            value = float(weights @ new_norms) + regularisation.penalty(candidate)
             nfev += 1
-            if value <= objective or damping > 1e8:
-                damping /= 4
+            # The majoriser guarantees descent when the residual is affine.
+            if problem.affine or value <= objective or damping > 1e6:
+                damping = damping / 4 if damping > 1e-6 else 0.0
                 break
-            damping = max(damping * 8, 1e-4)
-        if np.max(np.abs(candidate - x), initial=0.0) < 1e-12:
+            damping = max(damping * 8, 1e-3)
+        improvement = objective - value
+        if value <= objective:
+            x, objective, residual, jac, norms = candidate, value, new_residual, new_jac, new_norms
+        if stop is not None and stop(x, objective):
+            return x, objective, iterations, nfev, True
+        if objective <= done or improvement <= tol * objective:
             break
-        x = candidate
-    points = problem.curve_points(x)
-    if repair:
-        targets = problem.targets_from(points[:n_ref])
-    energy = problem.energy(x, problem.goal(targets)) + _penalty(x, rest, regularisation)
-    return x, targets, energy, iterations, nfev, False
-
-
-def _penalty(x, rest, regularisation):
-    z = x - rest
-    return regularisation.l2 * float(z @ z) + regularisation.l1 * float(np.abs(z).sum())
-
-
-def _regularise(hessian, gradient, x, rest, regularisation, floor):
-    """Add the majorised regularisation terms to a step's quadratic model."""
-    if regularisation.l2 == 0 and regularisation.l1 == 0:
-        return hessian, gradient
-    z = x - rest
-    diagonal = 2 * regularisation.l2 + regularisation.l1 / np.maximum(np.abs(z), floor)
-    hessian = hessian + np.diag(diagonal)
-    gradient = gradient + diagonal * z
-    return hessian, gradient
+    return x, objective, iterations, nfev, False
 
 
 # ------------------------------------------------------------------ public
 def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=(), x0=None,
          solver: str = "irls", cleanup: bool = True, callback=None, *, tol: float | None = None,
-         correspondence: str = "reproject", max_rounds: int = 6, cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
+         correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
          max_evaluations: int | None = None) -> PoseResult:
     """Pose a rig so that a reference curve meets a sketched target (paper §3.1).
@@ -320,7 +310,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     correspondence : {"reproject", "fixed"}
         ``"fixed"`` is the paper's one-off arc-length pairing at the
         reference's depths; ``"reproject"`` re-pairs points from the posed
-        curve for up to ``max_rounds`` rounds (see the module docstring).
+        curve at every evaluation (see the module docstring).
     active : "auto", None or sequence of int
         Parameters to search. ``"auto"`` keeps those that can move the
         curves at all (paper §6's remedy for large rigs); ``None`` all.
@@ -359,23 +349,21 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         raise ValueError("x0 must lie within the rig's bounds")
     if l1 < 0 or l2 < 0:
         raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
-    problem = PoseProblem(rig, camera, reference, target, constraints, x_start, constraint_weight)
+    problem = PoseProblem(rig, camera, reference, target, constraints, x_start, correspondence, constraint_weight)
     active_ids = _active_parameters(rig, problem.vertex_ids, active, problem.scale)
-    regularisation = _Regularisation(l2=l2, l1=l1)
+    regularisation = _Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
 
     run = _run_simplex if solver == "simplex" else _run_irls
-    x, goal, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, correspondence, max_rounds,
-                                      regularisation, callback, max_evaluations)
+    x, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback, max_evaluations)
     reset = ()
-    if cleanup:
-        x, reset, extra = _cleanup(problem, x, x_start, goal, regularisation, cleanup_threshold)
+    if cleanup and not message.startswith("stopped"):
+        x, reset, extra = _cleanup(problem, x, x_start, regularisation, cleanup_threshold)
         nfev += extra
-    targets = goal[: len(reference)]
     result = PoseResult(
-        x=x, energy=problem.energy(x, goal), nit=nit, nfev=nfev, reset=reset,
+        x=x, energy=problem.energy(x), nit=nit, nfev=nfev, reset=reset,
         reset_names=tuple(rig.names[i] for i in reset), message=message,
-        success=not message.startswith("stopped"), pixel_error=problem.pixel_error(x, targets),
-        active=active_ids, target_points=targets, solver=solver, correspondence=correspondence,
+        success=not message.startswith("stopped"), pixel_error=problem.pixel_error(x),
+        active=active_ids, target_points=problem.targets(x), solver=solver, correspondence=correspondence,
     )
     result.time = time.perf_counter() - started
     return result
@@ -404,75 +392,61 @@ def _intermediate(x, energy):
     return PoseResult(x=x, energy=energy)
 
 
-def _run_irls(problem, x_start, lo, hi, active, tol, correspondence, max_rounds, regularisation, callback,
-              max_evaluations):
+def _callback_stop(callback):
+    """Adapt a scipy-style callback to a ``stop(x, energy) -> bool`` test."""
+    if callback is None:
+        return None
+
+    def stop(x, energy):
+        try:
+            callback(_intermediate(x.copy(), energy))
+        except StopIteration:
+            return True
+        return False
+    return stop
+
+
+def _run_irls(problem, x_start, lo, hi, active, tol, regularisation, callback, max_evaluations):
     tol = 1e-3 if tol is None else float(tol)
-    max_iterations = 200 if max_evaluations is None else max(1, int(max_evaluations))
-    stop = None
-    if callback is not None:
-        def stop(x, energy):
-            try:
-                callback(_intermediate(x.copy(), energy))
-            except StopIteration:
-                return True
-            return False
-    repair = correspondence == "reproject"
-    x, targets, _, nit, nfev, stopped = _irls(problem, problem.targets_fixed(), x_start, lo, hi, active, tol,
-                                               max_iterations, regularisation, problem.rig.rest, stop, repair)
-    message = "stopped by the callback" if stopped else "converged"
-    return x, problem.goal(targets), nit, nfev, message
+    max_iterations = 100 if max_evaluations is None else max(1, int(max_evaluations))
+    x, _, nit, nfev, stopped = _irls(problem, x_start, lo, hi, active, tol, max_iterations, regularisation,
+                                     _callback_stop(callback))
+    return x, nit, nfev, "stopped by the callback" if stopped else "converged"
 
 
-def _run_simplex(problem, x_start, lo, hi, active, tol, correspondence, max_rounds, regularisation, callback,
-                 max_evaluations):
+def _run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback, max_evaluations):
     tol = 0.05 if tol is None else float(tol)
-    rest = problem.rig.rest
-    targets = problem.targets_fixed()
-    x = x_start.copy()
-    nit = nfev = 0
-    rounds = 1 if correspondence == "fixed" else max_rounds
-    message = ""
-    wrapped = None
-    if callback is not None:
-        def wrapped(sub_x, value):
-            full = x.copy()
-            full[active] = sub_x
-            callback(_intermediate(full, value))
-    for _ in range(rounds):
-        goal = problem.goal(targets)
+    stop = _callback_stop(callback)
 
-        def objective(sub_x, goal=goal):
-            full = x.copy()
-            full[active] = sub_x
-            return problem.energy(full, goal) + _penalty(full, rest, regularisation)
+    def full(sub_x):
+        values = x_start.copy()
+        values[active] = sub_x
+        return values
 
-        sub, _, iterations, evaluations, message = downhill_simplex(
-            objective, x[active], lo[active], hi[active], tol, max_evaluations, wrapped)
-        x = x.copy()
-        x[active] = sub
-        nit, nfev = nit + iterations, nfev + evaluations
-        if message.startswith("stopped") or correspondence == "fixed":
-            break
-        new_targets = problem.targets_from(problem.curve_points(x)[: len(targets)])
-        moved = np.abs(problem.camera.project(new_targets)[0] - problem.camera.project(targets)[0]).max()
-        targets = new_targets
-        if moved < 1e-2:
-            break
-    return x, problem.goal(targets), nit, nfev, message
+    def objective(sub_x):
+        values = full(sub_x)
+        return problem.energy(values) + regularisation.penalty(values)
+
+    def wrapped(sub_x, value):
+        if stop is not None and stop(full(sub_x), value):
+            raise StopIteration
+
+    sub, _, nit, nfev, message = downhill_simplex(objective, x_start[active], lo[active], hi[active], tol,
+                                                  max_evaluations, wrapped)
+    return full(sub), nit, nfev, message
 
 
-def _cleanup(problem, x, x_start, goal, regularisation, threshold):
+def _cleanup(problem, x, x_start, regularisation, threshold):
     """The cleanup stage of §3.1: return to its start every parameter that barely matters.
 
     Parameters are tried one at a time, the one whose return costs least
     first, and each reset is kept before the next is tried, so that many
     tiny changes cannot add up to a visible one.
     """
-    rest = problem.rig.rest
     limit = threshold * problem.scale * len(problem.weights)
 
     def objective(values):
-        return problem.energy(values, goal) + _penalty(values, rest, regularisation)
+        return problem.energy(values) + regularisation.penalty(values)
 
     current = objective(x)
     evaluations = 1
@@ -484,7 +458,7 @@ def _cleanup(problem, x, x_start, goal, regularisation, threshold):
         costs.append(objective(trial) - current)
         evaluations += 1
     reset = []
-    for k in changed[np.argsort(costs)]:
+    for k in changed[np.argsort(costs, kind="stable")]:
         trial = x.copy()
         trial[k] = x_start[k]
         value = objective(trial)

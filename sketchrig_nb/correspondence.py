@@ -1,0 +1,149 @@
+"""Pairing reference points with the drawn target, and its derivative.
+
+The paper (§3.1) pairs point i of the reference with the target point at
+arc-length fraction (i-1)/(n-1), placed at the reference point's distance
+from the camera, once, before the solve (:func:`fixed_targets`).
+
+``reprojected_residual`` re-establishes that pairing from the *posed*
+curve: point i pairs with the target at the fraction s_i(x) of the arc
+length that the posed reference has in the image at i, at the posed point's
+own distance r_i(x) from the eye:
+
+    t_i(x) = eye + r_i(x) * ray(T(s_i(x))),    f_i(x) = p_i(x) - t_i(x)
+
+so that sum_i ||f_i|| is eq. 2 with the pairing of the current pose, and
+its zero set is exactly "the posed curve lies on the drawn curve, spread as
+the pose spreads it". Its Jacobian is computed in closed form through the
+projection, the arc lengths and the ray directions, so Gauss-Newton on it
+converges in a few steps where alternating "solve, re-pair" creeps.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import Camera
+
+__all__ = ["CameraModel", "TargetCurve", "fixed_targets", "reprojected_residual"]
+
+
+class CameraModel:
+    """The parts of a :class:`Camera` the pairing needs, unpacked once."""
+
+    def __init__(self, camera: Camera):
+        self.eye = np.asarray(camera.position, dtype=np.float64)
+        self.rotation = camera.rotation
+        self.top = np.tan(np.radians(camera.fov) / 2) / camera.zoom
+        self.right = self.top * camera.aspect
+        self.width, self.height = float(camera.width), float(camera.height)
+
+    def project(self, points):
+        """Pixels (n, 2), camera-space points (n, 3) and depth (n,) of world points."""
+        local = (points - self.eye) @ self.rotation
+        depth = -local[:, 2]
+        pixels = np.column_stack([
+            (local[:, 0] / (depth * self.right) + 1) * 0.5 * self.width,
+            (1 - local[:, 1] / (depth * self.top)) * 0.5 * self.height,
+        ])
+        return pixels, local, depth
+
+    def ray_directions(self, pixels):
+        """Unit world directions (n, 3) through pixels and the unnormalised camera-space m (n, 3)."""
+        m = np.column_stack([
+            (pixels[:, 0] / self.width * 2 - 1) * self.right,
+            (1 - pixels[:, 1] / self.height * 2) * self.top,
+            -np.ones(len(pixels)),
+        ])
+        return (m / np.linalg.norm(m, axis=1, keepdims=True)) @ self.rotation.T, m
+
+
+class TargetCurve:
+    """A drawn target stroke (m, 2) pixels with its arc-length parameterisation."""
+
+    def __init__(self, pixels: np.ndarray):
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(pixels, axis=0), axis=1) > 0])
+        self.pixels = pixels[keep]
+        segment = np.linalg.norm(np.diff(self.pixels, axis=0), axis=1)
+        self.length = float(segment.sum())
+        if len(self.pixels) < 2 or self.length <= 0:
+            raise ValueError("the target stroke has zero length: draw a line rather than a dot")
+        self.s = np.concatenate([[0.0], np.cumsum(segment)]) / self.length
+        # Pixels per unit of s on each segment: the derivative dT/ds.
+        self.tangents = np.diff(self.pixels, axis=0) / np.diff(self.s)[:, None]
+
+    def at(self, s):
+        """Points T(s) (n, 2) and derivatives dT/ds (n, 2) at fractions s (n,)."""
+        s = np.clip(s, 0.0, 1.0)
+        segment = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
+        u = s - self.s[segment]
+        tangent = self.tangents[segment]
+        return self.pixels[segment] + u[:, None] * tangent, tangent
+
+
+def fixed_targets(model: CameraModel, target: TargetCurve, reference_points):
+    """The paper's targets (n, 3): even arc-length fractions, at the reference's distances."""
+    n = len(reference_points)
+    pixels, _ = target.at(np.linspace(0.0, 1.0, n))
+    directions, _ = model.ray_directions(pixels)
+    distances = np.linalg.norm(reference_points - model.eye, axis=1)
+    return model.eye + directions * distances[:, None]
+
+
+def reprojected_targets(model: CameraModel, target: TargetCurve, points):
+    """Targets (n, 3) re-paired to posed reference points (n, 3)."""
+    return _reprojected(model, target, points, None)[0]
+
+
+def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobian=None):
+    """f_i(x) = p_i - t_i(x) (n, 3) and, given dp/dx (n, 3, d), df/dx (n, 3, d)."""
+    targets, d_targets = _reprojected(model, target, points, jacobian)
+    residual = points - targets
+    if jacobian is None:
+        return residual, None
+    return residual, jacobian - d_targets
+
+
+def _reprojected(model, target, points, jacobian):
+    pixels, local, depth = model.project(points)
+    edges = np.diff(pixels, axis=0)
+    lengths = np.linalg.norm(edges, axis=1)
+    cumulative = np.concatenate([[0.0], np.cumsum(lengths)])
+    total = cumulative[-1] if cumulative[-1] > 0 else 1.0
+    s = cumulative / total
+    target_pixels, d_target_ds = target.at(s)
+    directions, m = model.ray_directions(target_pixels)
+    distance = np.linalg.norm(points - model.eye, axis=1)
+    targets = model.eye + directions * distance[:, None]
+    if jacobian is None:
+        return targets, None
+    d_pixels = _pixel_jacobian(model, local, depth, jacobian)                       # (n, 2, d)
+    units = edges / np.maximum(lengths, 1e-300)[:, None]
+    d_lengths = np.einsum("jc,jcd->jd", units, d_pixels[1:] - d_pixels[:-1])       # (n-1, d)
+    d_cumulative = np.vstack([np.zeros((1, d_lengths.shape[1])), np.cumsum(d_lengths, axis=0)])
+    d_s = (d_cumulative - s[:, None] * d_cumulative[-1][None, :]) / total           # (n, d)
+    d_target_pixels = d_target_ds[:, :, None] * d_s[:, None, :]                     # (n, 2, d)
+    d_directions = _direction_jacobian(model, m, d_target_pixels)                   # (n, 3, d)
+    unit_offset = (points - model.eye) / np.maximum(distance, 1e-300)[:, None]
+    d_distance = np.einsum("nc,ncd->nd", unit_offset, jacobian)                     # (n, d)
+    d_targets = directions[:, :, None] * d_distance[:, None, :] + distance[:, None, None] * d_directions
+    return targets, d_targets
+
+
+def _pixel_jacobian(model, local, depth, jacobian):
+    """d(pixels)/dx (n, 2, d) from d(world points)/dx (n, 3, d)."""
+    d_local = np.einsum("ck,ncd->nkd", model.rotation, jacobian)                    # R^T dp
+    d_depth = -d_local[:, 2]
+    inv = 1.0 / depth
+    dx = (d_local[:, 0] * inv[:, None] - (local[:, 0] * inv ** 2)[:, None] * d_depth)
+    dy = (d_local[:, 1] * inv[:, None] - (local[:, 1] * inv ** 2)[:, None] * d_depth)
+    return np.stack([dx * (0.5 * model.width / model.right), -dy * (0.5 * model.height / model.top)], axis=1)
+
+
+def _direction_jacobian(model, m, d_pixels):
+    """d(unit world ray)/dx (n, 3, d) from d(pixels)/dx (n, 2, d)."""
+    norm = np.linalg.norm(m, axis=1)
+    unit = m / norm[:, None]
+    d_m = np.zeros((len(m), 3, d_pixels.shape[2]))
+    d_m[:, 0] = d_pixels[:, 0] * (2 * model.right / model.width)
+    d_m[:, 1] = d_pixels[:, 1] * (-2 * model.top / model.height)
+    d_unit = (d_m - unit[:, :, None] * np.einsum("nc,ncd->nd", unit, d_m)[:, None, :]) / norm[:, None, None]
+    return np.einsum("kc,ncd->nkd", model.rotation, d_unit)
