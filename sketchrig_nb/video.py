@@ -1,0 +1,593 @@
+"""Video in, tracked feature curves out (paper §4).
+
+The paper follows eyebrow, eyelid and lip curves through a video and uses
+their frame-to-frame changes to pose a face. This module reads the video,
+tracks curves drawn on its first frame with pyramidal Lucas-Kanade optical
+flow, and imports curves from landmark detectors (Multi-PIE 68 points,
+MediaPipe face mesh). Retargeting (eq. 8) is in :mod:`sketchrig_nb.retarget`.
+
+Pixel convention: as everywhere in the package, ``(x, y)`` pixels with the
+origin at the top-left of the frame, x to the right and y down; the centre of
+pixel ``(row i, column j)`` is ``(j, i)`` (OpenCV's convention for tracking).
+
+Side convention: ``_L`` and ``_R`` name the *subject's* left and right, as
+ARKit's ``eyeBlink_L`` does. In an unmirrored frontal video the subject's
+left side is on the image's right. Every named curve runs from its image-left
+end to its image-right end.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .curves import arc_length_parameters, resample
+from .io import load_bundle, save_bundle
+
+__all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "curves_from_landmarks",
+           "LANDMARK_LAYOUTS", "FEATURE_NAMES", "draw_tracks"]
+
+#: The feature curves every landmark layout provides, in this order.
+FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
+                 "outer_upper_lip", "outer_lower_lip", "inner_upper_lip", "inner_lower_lip")
+
+#: Landmark index lists per layout; each curve runs image-left to image-right.
+#:
+#: ``"68"``: the Multi-PIE 68-point markup (iBUG 300-W; dlib, OpenFace, FAN
+#: and ICT-FaceKit's ``idx_to_landmark_verts``), 0-based: jaw 0-16, the
+#: subject's right brow 17-21 (outer to inner), left brow 22-26 (inner to
+#: outer), nose 27-35, right eye 36-41 (36 outer corner, 37-38 upper lid,
+#: 39 inner corner, 40-41 lower lid), left eye 42-47 (42 inner corner, 43-44
+#: upper, 45 outer corner, 46-47 lower), outer lips 48-59 (48 and 54 the
+#: corners, 49-53 upper, 55-59 lower), inner lips 60-67 (60 and 64 the
+#: corners, 61-63 upper, 65-67 lower).
+#:
+#: ``"mediapipe"``: MediaPipe Face Mesh (468 points, 478 with irises), from
+#: the edge lists ``FACEMESH_LIPS``, ``FACEMESH_LEFT_EYE``,
+#: ``FACEMESH_RIGHT_EYE``, ``FACEMESH_LEFT_EYEBROW`` and
+#: ``FACEMESH_RIGHT_EYEBROW`` of ``mediapipe/python/solutions/
+#: face_mesh_connections.py``, chained into polylines. MediaPipe's LEFT is the
+#: subject's left, as here. Brows use the upper edge of each brow's two rows
+#: (70-63-105-66-107 and 336-296-334-293-300).
+LANDMARK_LAYOUTS = {
+    "68": {
+        "count": (68,),
+        "curves": {
+            "brow_R": [17, 18, 19, 20, 21],
+            "brow_L": [22, 23, 24, 25, 26],
+            "upper_lid_R": [36, 37, 38, 39],
+            "lower_lid_R": [36, 41, 40, 39],
+            "upper_lid_L": [42, 43, 44, 45],
+            "lower_lid_L": [42, 47, 46, 45],
+            "outer_upper_lip": [48, 49, 50, 51, 52, 53, 54],
+            "outer_lower_lip": [48, 59, 58, 57, 56, 55, 54],
+            "inner_upper_lip": [60, 61, 62, 63, 64],
+            "inner_lower_lip": [60, 67, 66, 65, 64],
+        },
+    },
+    "mediapipe": {
+        "count": (468, 478),
+        "curves": {
+            "brow_R": [70, 63, 105, 66, 107],
+            "brow_L": [336, 296, 334, 293, 300],
+            "upper_lid_R": [33, 246, 161, 160, 159, 158, 157, 173, 133],
+            "lower_lid_R": [33, 7, 163, 144, 145, 153, 154, 155, 133],
+            "upper_lid_L": [362, 398, 384, 385, 386, 387, 388, 466, 263],
+            "lower_lid_L": [362, 382, 381, 380, 374, 373, 390, 249, 263],
+            "outer_upper_lip": [61, 185, 40, 39, 37, 0, 267, 269, 270, 409, 291],
+            "outer_lower_lip": [61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291],
+            "inner_upper_lip": [78, 191, 80, 81, 82, 13, 312, 311, 310, 415, 308],
+            "inner_lower_lip": [78, 95, 88, 178, 87, 14, 317, 402, 318, 324, 308],
+        },
+    },
+}
+
+
+# ------------------------------------------------------------------ reading
+@dataclass(frozen=True)
+class Video:
+    """Decoded frames in memory.
+
+    Attributes
+    ----------
+    frames : (F, H, W, 3) uint8
+        Colour frames in OpenCV's **BGR** channel order.
+    fps : float
+        Frames per second.
+    """
+
+    frames: np.ndarray
+    fps: float
+
+    @property
+    def count(self) -> int:
+        """F, the number of frames."""
+        return len(self.frames)
+
+    @property
+    def size(self) -> tuple:
+        """(width, height) in pixels."""
+        return int(self.frames.shape[2]), int(self.frames.shape[1])
+
+    def gray(self, index: int) -> np.ndarray:
+        """Frame ``index`` as (H, W) uint8 grey levels."""
+        return cv2.cvtColor(self.frames[index], cv2.COLOR_BGR2GRAY)
+
+    def rgb(self, index: int) -> np.ndarray:
+        """Frame ``index`` as (H, W, 3) uint8 RGB (for display)."""
+        return np.ascontiguousarray(self.frames[index][..., ::-1])
+
+    def __repr__(self):
+        width, height = self.size
+        return f"Video({self.count} frames, {width}x{height}, {self.fps:g} fps)"
+
+
+def _read_file(path: Path, max_frames):
+    if not path.exists():
+        raise FileNotFoundError(f"no video file at {path}")
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        raise ValueError(f"OpenCV cannot open {path} as a video (unknown format or codec)")
+    try:
+        fps = float(capture.get(cv2.CAP_PROP_FPS))
+        frames = []
+        while max_frames is None or len(frames) < max_frames:
+            ok, frame = capture.read()
+            if not ok:
+                break
+            frames.append(frame)
+    finally:
+        capture.release()
+    if not frames:
+        raise ValueError(f"{path} holds no decodable frames")
+    return np.stack(frames), fps
+
+
+def read_video(source, fps: float | None = None, channel_order: str = "bgr", max_frames: int | None = None) -> Video:
+    """Read a video file or wrap an array of frames.
+
+    Parameters
+    ----------
+    source : str, Path, Video or array
+        A file anything ``cv2.VideoCapture`` reads, or frames as
+        (F, H, W, 3) / (F, H, W) uint8 arrays.
+    fps : float, optional
+        Frame rate; for files it overrides what the file says (25 when the
+        file reports none), for arrays the default is 25.
+    channel_order : {"bgr", "rgb"}
+        Channel order of array input (``render.snapshot`` gives RGB). Frames
+        are stored as BGR either way.
+    max_frames : int, optional
+        Read at most this many frames from the start.
+
+    Returns
+    -------
+    Video
+
+    Raises
+    ------
+    FileNotFoundError
+        For a path that does not exist.
+    ValueError
+        For an unreadable or empty video, or one of a single frame (nothing
+        to track).
+    """
+    if isinstance(source, Video):
+        frames, file_fps = source.frames, source.fps
+    elif isinstance(source, (str, Path)):
+        frames, file_fps = _read_file(Path(source), max_frames)
+    else:
+        frames, file_fps = _frames_from_array(source, channel_order), 25.0
+        if max_frames is not None:
+            frames = frames[:max_frames]
+    rate = float(fps if fps is not None else (file_fps if file_fps and file_fps > 0 else 25.0))
+    if not np.isfinite(rate) or rate <= 0:
+        raise ValueError(f"fps must be positive, got {rate}")
+    if len(frames) < 2:
+        raise ValueError(f"the video has {len(frames)} frame(s); tracking needs at least 2")
+    frames.setflags(write=False)
+    return Video(frames, rate)
+
+
+def _frames_from_array(source, channel_order) -> np.ndarray:
+    if channel_order not in ("bgr", "rgb"):
+        raise ValueError(f"channel_order must be 'bgr' or 'rgb', got {channel_order!r}")
+    frames = np.asarray(source)
+    if frames.dtype != np.uint8:
+        raise TypeError(f"frames must be uint8 (0..255), got dtype {frames.dtype}")
+    if frames.ndim == 3:
+        frames = np.repeat(frames[..., None], 3, axis=3)
+    if frames.ndim != 4 or frames.shape[3] != 3 or 0 in frames.shape:
+        raise ValueError(f"frames must be (F, H, W, 3) or (F, H, W) uint8, got shape {frames.shape}")
+    if channel_order == "rgb":
+        frames = frames[..., ::-1]
+    return np.ascontiguousarray(frames)
+
+
+# ---------------------------------------------------------------- tracks
+@dataclass
+class TrackedCurves:
+    """Feature curves through a video.
+
+    Attributes
+    ----------
+    points : (F, C, P, 2) float64
+        Pixel positions of P points on each of C curves in every frame.
+        Lost points hold the curve's re-formed estimate (see ``valid``).
+    valid : (F, C, P) bool
+        True where a point was measured in that frame (tracked through the
+        forward-backward check, re-detected, or given by landmarks); False
+        where it was estimated from the curve's surviving points.
+    names : tuple of C str
+    fps : float
+    image_size : (width, height) or None
+    """
+
+    points: np.ndarray
+    valid: np.ndarray
+    names: tuple
+    fps: float = 25.0
+    image_size: tuple | None = None
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.points = np.asarray(self.points, dtype=np.float64)
+        self.valid = np.asarray(self.valid, dtype=bool)
+        self.names = tuple(str(n) for n in self.names)
+        if self.points.ndim != 4 or self.points.shape[3] != 2:
+            raise ValueError(f"points must be (F, C, P, 2), got shape {self.points.shape}")
+        if self.valid.shape != self.points.shape[:3]:
+            raise ValueError(f"valid must be {self.points.shape[:3]}, got {self.valid.shape}")
+        if len(self.names) != self.points.shape[1] or len(set(self.names)) != len(self.names):
+            raise ValueError(f"need {self.points.shape[1]} unique curve names, got {self.names}")
+
+    @property
+    def n_frames(self) -> int:
+        return self.points.shape[0]
+
+    @property
+    def lost(self) -> np.ndarray:
+        """(F, C) bool: frames in which no point of a curve was measured."""
+        return ~self.valid.any(axis=2)
+
+    def curve(self, name) -> np.ndarray:
+        """(F, P, 2) pixels of one curve, by name or index."""
+        index = self.names.index(name) if isinstance(name, str) else int(name)
+        return self.points[:, index]
+
+    def __getitem__(self, name):
+        return self.curve(name)
+
+    def save(self, path) -> Path:
+        """Write path.json + path.npz (no pickle); :meth:`load` reads them back exactly."""
+        meta = {"names": list(self.names), "fps": self.fps,
+                "image_size": None if self.image_size is None else list(self.image_size), "info": self.info}
+        return save_bundle(path, "tracked_curves", meta, {"points": self.points, "valid": self.valid})
+
+    @classmethod
+    def load(cls, path) -> "TrackedCurves":
+        meta, arrays = load_bundle(path, "tracked_curves")
+        size = meta.get("image_size")
+        return cls(arrays["points"], arrays["valid"], meta["names"], meta["fps"],
+                   None if size is None else tuple(size), meta.get("info", {}))
+
+
+def _named_curves(curves) -> tuple:
+    if isinstance(curves, dict):
+        items = list(curves.items())
+    elif isinstance(curves, np.ndarray) and curves.ndim == 2:
+        items = [("0", curves)]
+    else:
+        items = [(str(i), c) for i, c in enumerate(curves)]
+    if not items:
+        raise ValueError("give at least one curve to track")
+    names, arrays = [], []
+    for name, curve in items:
+        array = np.asarray(curve, dtype=np.float64)
+        if array.ndim != 2 or array.shape[1] != 2:
+            raise ValueError(f"curve {name!r} must be (n, 2) pixels, got shape {array.shape}")
+        if len(array) < 2:
+            raise ValueError(f"curve {name!r} needs at least 2 points, got {len(array)}: draw a line")
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"curve {name!r} holds NaN or infinite pixels")
+        names.append(str(name))
+        arrays.append(array)
+    return tuple(names), arrays
+
+
+# ------------------------------------------------------------- tracking
+def _track(image_from, image_to, points, guess, win, levels, fb_threshold, size):
+    """LK from one grey frame to another with a forward-backward check.
+
+    Returns (positions (n, 2), ok (n,) bool): ok where both directions
+    converged, the round trip returns within ``fb_threshold`` px and the
+    point stays inside the frame.
+    """
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+    p0 = points.astype(np.float32).reshape(-1, 1, 2)
+    flags = 0
+    p1 = None
+    if guess is not None:
+        p1, flags = guess.astype(np.float32).reshape(-1, 1, 2).copy(), cv2.OPTFLOW_USE_INITIAL_FLOW
+    forward, status, _ = cv2.calcOpticalFlowPyrLK(image_from, image_to, p0, p1, winSize=(win, win), maxLevel=levels,
+                                                  criteria=criteria, flags=flags)
+    backward, status_back, _ = cv2.calcOpticalFlowPyrLK(image_to, image_from, forward, p0.copy(), winSize=(win, win),
+                                                        maxLevel=levels, criteria=criteria,
+                                                        flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+    forward, backward = forward.reshape(-1, 2).astype(np.float64), backward.reshape(-1, 2)
+    error = np.linalg.norm(backward - points, axis=1)
+    width, height = size
+    inside = (forward[:, 0] >= 0) & (forward[:, 0] <= width - 1) & (forward[:, 1] >= 0) & (forward[:, 1] <= height - 1)
+    ok = (status.ravel() == 1) & (status_back.ravel() == 1) & (error < fb_threshold) & inside
+    return forward, ok
+
+
+def _smooth_displacement(start, measured, ok, width, outlier):
+    """Re-form one curve from its measured points by kernel regression.
+
+    The displacement of every point from frame 0 becomes a Gaussian-weighted
+    mean (``width`` points, along the curve's point index) of the measured
+    points' displacements. Two passes: points further than ``outlier`` px
+    from the first estimate are dropped before the second.
+
+    Why: optical flow sees motion only across an edge, so points slide
+    along lids and lips and now and then jump to the neighbouring edge; a
+    weighted mean of neighbours' motion removes both, and re-forms lost
+    points from the survivors' motion. It is a convex combination of
+    measured displacements, so it never extrapolates beyond them (a
+    polynomial fit does, wildly, when the survivors bunch at one end).
+
+    start, measured : (P, 2); ok : (P,) bool. Returns (positions (P, 2),
+    inliers (P,) bool), or (None, all-False) when no point survived.
+    """
+    index = np.arange(len(start), dtype=np.float64)
+    kernel = np.exp(-0.5 * ((index[:, None] - index[None, :]) / width) ** 2)
+    displacement = measured - start
+    keep = ok.copy()
+    for _ in range(2):
+        if not keep.any():
+            return None, keep
+        weights = kernel[:, keep]
+        fitted = start + weights @ displacement[keep] / weights.sum(axis=1, keepdims=True)
+        keep = ok & (np.linalg.norm(measured - fitted, axis=1) <= outlier)
+    return fitted, keep
+
+
+def _reform(start, previous, measured, ok, width, outlier):
+    """Re-form every curve (C, P, 2) from its measured points; see :func:`_smooth_displacement`.
+
+    ``width`` 0 keeps measured points as they are and moves lost ones with
+    their neighbours. Returns (positions (C, P, 2), measured-and-consistent
+    (C, P) bool); a curve with no survivor keeps its previous positions.
+    """
+    positions = previous.copy()
+    inliers = np.zeros(ok.shape, dtype=bool)
+    for c in range(len(start)):
+        if width == 0:
+            fitted, keep = _interpolate(previous[c], measured[c], ok[c]), ok[c]
+        else:
+            fitted, keep = _smooth_displacement(start[c], measured[c], ok[c], width, outlier)
+        if fitted is not None:
+            positions[c], inliers[c] = fitted, keep
+    return positions, inliers
+
+
+def _interpolate(previous, measured, ok):
+    """Without a shape model: measured points as they are, lost ones moved by
+    their neighbours' displacement interpolated along the curve."""
+    if not ok.any():
+        return None
+    index = np.arange(len(previous))
+    moved = measured[ok] - previous[ok]
+    result = measured.copy()
+    for k in range(2):
+        result[~ok, k] = previous[~ok, k] + np.interp(index[~ok], index[ok], moved[:, k])
+    return result
+
+
+def track_curves(video, curves, n_points: int = 16, *, win_size: int = 21, max_level: int = 3,
+                 fb_threshold: float = 1.0, anchor: bool = True, anchor_tolerance: float = 2.0,
+                 smoothing: float = 1.5, outlier: float = 2.0, progress: bool = False) -> TrackedCurves:
+    """Track pixel polylines drawn on frame 0 through a video (paper §4).
+
+    Every curve is resampled to ``n_points`` points evenly spaced by arc
+    length (eq. 1), and the points are followed frame to frame by pyramidal
+    Lucas-Kanade on grey levels. A point is kept only when the backward
+    track returns within ``fb_threshold`` px of where it started; otherwise
+    it is marked lost in ``valid`` and re-estimated from its curve's
+    surviving points.
+
+    Drift control: with ``anchor`` each point is also tracked straight from
+    frame 0 (its original template), starting at the frame-to-frame
+    estimate. When that track passes the same forward-backward check and
+    lands within ``anchor_tolerance`` px of the estimate, it replaces it.
+    This removes the slow accumulation of frame-to-frame error, and it
+    re-detects lost points when their feature looks like itself again.
+
+    Parameters
+    ----------
+    video : Video, path or frames
+        Anything :func:`read_video` accepts (at least 2 frames).
+    curves : sequence or dict of (n_i, 2) float
+        Pixel polylines on frame 0 (n_i >= 2), a list or a name -> array map.
+    n_points : int
+        Points per curve, P.
+    win_size, max_level : int
+        LK window (pixels) and pyramid levels.
+    fb_threshold : float
+        Forward-backward error above which a point is lost, pixels.
+    anchor : bool
+        Re-track from frame 0 for drift control (see above).
+    anchor_tolerance : float
+        Largest correction, pixels, the frame-0 track may make.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    TrackedCurves
+        ``points`` (F, C, P, 2), ``valid`` (F, C, P); frames where every
+        point of a curve is lost show in ``lost``.
+
+    Raises
+    ------
+    ValueError
+        For a curve of fewer than 2 points, a curve off frame 0, a video of
+        one frame, or bad settings.
+    """
+    video = read_video(video)
+    names, polylines = _named_curves(curves)
+    if int(n_points) != n_points or n_points < 2:
+        raise ValueError(f"n_points must be a whole number >= 2, got {n_points}")
+    if win_size < 3 or max_level < 0 or fb_threshold <= 0 or anchor_tolerance < 0 or outlier <= 0:
+        raise ValueError("need win_size >= 3, max_level >= 0, fb_threshold > 0, anchor_tolerance >= 0 and "
+                         f"outlier > 0; got {win_size}, {max_level}, {fb_threshold}, {anchor_tolerance}, {outlier}")
+    if not smoothing >= 0:
+        raise ValueError(f"smoothing must be >= 0 points, got {smoothing}")
+    width, height = video.size
+    for name, line in zip(names, polylines):
+        outside = (line[:, 0] < 0) | (line[:, 0] > width - 1) | (line[:, 1] < 0) | (line[:, 1] > height - 1)
+        if outside.any():
+            raise ValueError(f"curve {name!r} has {int(outside.sum())} point(s) off the {width}x{height} frame")
+    start = np.stack([resample(line, int(n_points)) for line in polylines])     # (C, P, 2)
+    frames, shape = video.count, start.shape
+    points = np.empty((frames, *shape))
+    valid = np.zeros((frames, *shape[:2]), dtype=bool)
+    points[0], valid[0] = start, True
+    first = start.reshape(-1, 2)
+    settings = (win_size, max_level, fb_threshold, video.size)
+    gray_first = gray_prev = video.gray(0)
+    steps = range(1, frames)
+    if progress:
+        from tqdm.auto import tqdm
+        steps = tqdm(steps, desc="tracking", unit="frame")
+    for f in steps:
+        gray = video.gray(f)
+        previous = points[f - 1]
+        moved, ok = _track(gray_prev, gray, previous.reshape(-1, 2), None, *settings)
+        measured, ok = moved.reshape(shape), ok.reshape(shape[:2])
+        if anchor:
+            guess, _ = _reform(start, previous, measured, ok, smoothing, outlier)
+            again, ok_again = _track(gray_first, gray, first, guess.reshape(-1, 2), *settings)
+            close = np.linalg.norm(again - guess.reshape(-1, 2), axis=1) <= anchor_tolerance
+            use = (ok_again & close).reshape(shape[:2])
+            measured = np.where(use[..., None], again.reshape(shape), measured)
+            ok = ok | use
+        estimate, ok = _reform(start, previous, measured, ok, smoothing, outlier)
+        estimate[..., 0] = np.clip(estimate[..., 0], 0, width - 1)
+        estimate[..., 1] = np.clip(estimate[..., 1], 0, height - 1)
+        points[f], valid[f] = estimate, ok
+        gray_prev = gray
+    info = {"method": "pyramidal Lucas-Kanade, forward-backward check", "win_size": win_size,
+            "max_level": max_level, "fb_threshold": fb_threshold, "anchor": anchor,
+            "anchor_tolerance": anchor_tolerance, "smoothing": smoothing, "outlier": outlier}
+    return TrackedCurves(points, valid, names, video.fps, video.size, info)
+
+
+# ------------------------------------------------------------- landmarks
+def curves_from_landmarks(landmarks, layout: str = "68", n_points: int = 16, fps: float = 25.0,
+                          image_size=None, names=None) -> TrackedCurves:
+    """Named feature curves from per-frame landmarks another tool produced.
+
+    Each curve of :data:`LANDMARK_LAYOUTS` is resampled to ``n_points``
+    points at fixed positions between its landmarks (arc-length spacing of
+    frame 0), so a point is the same blend of the same two landmarks in
+    every frame and its change from frame 0 is a real motion (eq. 8).
+
+    Parameters
+    ----------
+    landmarks : (F, N, 2) or (F, N, 3) float
+        Pixels per frame (a third coordinate, depth, is dropped). N = 68 for
+        ``layout="68"``, 468 or 478 for ``"mediapipe"``. NaN marks a
+        landmark the detector missed; its curves are lost in that frame and
+        carry their previous positions.
+    layout : {"68", "mediapipe"}
+    n_points : int
+        Points per curve, P.
+    fps : float
+    image_size : (width, height), optional
+        When given, coordinates are taken as normalised to [0, 1]
+        (MediaPipe's output) and scaled to pixels.
+    names : sequence of str, optional
+        A subset of :data:`FEATURE_NAMES`; all by default.
+
+    Returns
+    -------
+    TrackedCurves
+
+    Raises
+    ------
+    ValueError
+        For an unknown layout or landmark arrays of the wrong shape.
+    """
+    if layout not in LANDMARK_LAYOUTS:
+        raise ValueError(f"layout must be one of {sorted(LANDMARK_LAYOUTS)}, got {layout!r}")
+    spec = LANDMARK_LAYOUTS[layout]
+    array = np.array(landmarks, dtype=np.float64)
+    if array.ndim == 2:
+        array = array[None]
+    if array.ndim != 3 or array.shape[1] not in spec["count"] or array.shape[2] not in (2, 3):
+        raise ValueError(f"layout {layout!r} needs landmarks of shape (F, {' or '.join(map(str, spec['count']))}, "
+                         f"2 or 3), got {np.shape(landmarks)}")
+    if int(n_points) != n_points or n_points < 2:
+        raise ValueError(f"n_points must be a whole number >= 2, got {n_points}")
+    array = array[..., :2]
+    if image_size is not None:
+        array = array * np.asarray(image_size, dtype=np.float64)
+    names = FEATURE_NAMES if names is None else tuple(names)
+    unknown = [n for n in names if n not in spec["curves"]]
+    if unknown:
+        raise ValueError(f"unknown curve names {unknown}; layouts provide {list(FEATURE_NAMES)}")
+    frames = len(array)
+    points = np.empty((frames, len(names), int(n_points), 2))
+    valid = np.zeros((frames, len(names), int(n_points)), dtype=bool)
+    for c, name in enumerate(names):
+        chain = array[:, spec["curves"][name]]                                   # (F, k, 2)
+        points[:, c], valid[:, c] = _fixed_blend(chain, int(n_points), name)
+    return TrackedCurves(points, valid, names, fps,
+                         None if image_size is None else tuple(int(v) for v in image_size),
+                         {"method": f"landmarks, layout {layout}"})
+
+
+def _fixed_blend(chain, n_points, name):
+    """Sample a landmark chain (F, k, 2) at frame-0 arc-length fractions; carry missing frames."""
+    ok = np.all(np.isfinite(chain), axis=(1, 2))
+    if not ok.any():
+        raise ValueError(f"curve {name!r} has no frame in which all its landmarks are finite")
+    reference = chain[int(np.argmax(ok))]
+    knots = arc_length_parameters(reference)
+    t = np.linspace(0.0, 1.0, n_points)
+    segment = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
+    span = np.maximum(knots[segment + 1] - knots[segment], 1e-12)
+    weight = np.clip((t - knots[segment]) / span, 0.0, 1.0)[:, None]
+    sampled = (1 - weight) * chain[:, segment] + weight * chain[:, segment + 1]
+    # Missing frames carry the last good curve (or the first good one at the start).
+    last = int(np.argmax(ok))
+    for f in range(len(chain)):
+        if ok[f]:
+            last = f
+        else:
+            sampled[f] = sampled[last]
+    return sampled, np.repeat(ok[:, None], n_points, axis=1)
+
+
+def draw_tracks(image, tracks: TrackedCurves, frame: int, thickness: int = 1, scale: int = 1) -> np.ndarray:
+    """A copy of an (H, W, 3) uint8 image with one frame's curves drawn.
+
+    Curves are yellow polylines; measured points green, estimated (lost)
+    points red. ``scale`` enlarges the picture first (nearest-free cubic)
+    so that small faces can be inspected.
+    """
+    canvas = np.ascontiguousarray(image).copy()
+    if scale != 1:
+        canvas = cv2.resize(canvas, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
+    for c in range(len(tracks.names)):
+        pts = tracks.points[frame, c] * scale
+        cv2.polylines(canvas, [np.round(pts * 16).astype(np.int32)], False, (0, 220, 255), thickness,
+                      cv2.LINE_AA, shift=4)
+        for p, ok in zip(pts, tracks.valid[frame, c]):
+            cv2.circle(canvas, (int(round(p[0] * 16)), int(round(p[1] * 16))), 2 * 16 if scale > 1 else 16,
+                       (0, 200, 0) if ok else (0, 0, 255), -1, cv2.LINE_AA, shift=4)
+    return canvas
