@@ -1,0 +1,11 @@
+"""Notebook tools: sketch on a 3D face to pose a rig or build one.
+
+``PosingTool`` and ``ArticulationTool`` are displayed like any widget; a
+``Viewport`` is the pythreejs view with its ipycanvas sketch layer, and a
+``Player`` plays an ``Animation`` beside its video. Constructors never call
+``display()``.
+"""
+from .posing_tool import PosingTool
+from .viewport import Overlay, Viewport
+
+__all__ = ["PosingTool", "Viewport", "Overlay"]

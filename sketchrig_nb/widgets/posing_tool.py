@@ -1,0 +1,577 @@
+"""PosingTool: pose any rig by sketching a reference curve and a target stroke (paper §3.1).
+
+Draw a reference curve on the face (green), then a target stroke where it
+should go (blue): the face follows the pen while the target is being drawn
+(a throttled stream of partial strokes, each solved from the pose the stroke
+started at) and is posed properly when the pen lifts. Constraint curves
+(orange) stay where they are. Every pose goes on an undo stack; one slider
+per rig parameter shows the pose and sets it.
+
+The tool holds no maths: strokes go to :func:`sketchrig_nb.surface.project_stroke`
+and :func:`sketchrig_nb.posing.pose`, and the mesh shown is ``rig.deform(x)``.
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import ipywidgets as widgets
+import numpy as np
+import traitlets
+
+from ..camera import Camera
+from ..curves import polyline_length
+from ..io import load_curves, load_rig, save_curves, save_rig
+from ..posing import pose as solve_pose
+from ..rigs.base import Rig
+from ..surface import Surface, SurfaceCurve, project_stroke
+from ._events import Throttle, smooth_stroke
+from ._tool import ToolBase, write_json
+from .viewport import COLORS, Overlay, Viewport, default_camera
+
+__all__ = ["PosingTool"]
+
+MODES = ("reference", "target", "constraint", "view")
+SESSION_FORMAT = 1
+
+HELP = {
+    "reference": "<b>Reference</b>: draw along the feature you want to move (a lip, a brow). "
+                 "It is shown in <span style='color:#1aa31a'>green</span>; then draw the target.",
+    "target": "<b>Target</b>: draw where the green curve should go. The face follows your pen and is "
+              "posed when you release. Draw again to refine, or draw a new reference.",
+    "constraint": "<b>Constraint</b>: draw a curve that must stay where it is while posing "
+                  "(<span style='color:#ff8c00'>orange</span>).",
+    "view": "<b>View</b>: drag to orbit, scroll to zoom, right-drag to pan. Choose a sketch mode to draw again; "
+            "curves stay on the surface.",
+}
+
+
+class PosingTool(ToolBase):
+    """Sketch-based posing of a rig in a notebook.
+
+    Parameters
+    ----------
+    rig : Rig
+        A ``BlendShapeRig``, a ``SketchRig`` or any :class:`~sketchrig_nb.rigs.Rig`.
+    camera : Camera, optional
+        The initial view (a front view fitting the mesh by default).
+    width, height : int
+        Viewport size in pixels.
+    autosave : str or Path, optional
+        A folder; after every change the tool writes ``rig.json/.npz``
+        (when the rig changes), ``curves.json/.npz`` and ``session.json``
+        there, each atomically. :meth:`from_autosave` restores them.
+    solver : str
+        Passed to :func:`~sketchrig_nb.posing.pose` (``"irls"`` or ``"simplex"``).
+    live : bool
+        Pose while the target stroke is being drawn.
+    live_rate : float
+        Most live solves per second.
+    pose_options : dict, optional
+        Further keyword arguments for ``pose`` (``l2``, ``cleanup``, ...).
+
+    Attributes
+    ----------
+    pose : list of float
+        The current parameters, one per rig parameter; assign to set them.
+    mode : {"reference", "target", "constraint", "view"}
+    revision : int
+        Incremented after every change a notebook may want to react to.
+    """
+
+    pose = traitlets.List(traitlets.Float())
+    mode = traitlets.Enum(MODES, default_value="reference")
+    energy = traitlets.Float(None, allow_none=True)
+    revision = traitlets.Int(0)
+
+    def __init__(self, rig: Rig, camera: Camera | None = None, width: int = 640, height: int = 480,
+                 autosave=None, solver: str = "irls", live: bool = True, live_rate: float = 20.0,
+                 pose_options: dict | None = None, **kwargs):
+        if not isinstance(rig, Rig):
+            raise TypeError(f"rig must be a Rig (e.g. BlendShapeRig or SketchRig), got {type(rig).__name__}")
+        self.rig = rig
+        self.solver = solver
+        self.live = bool(live)
+        self.pose_options = dict(pose_options or {})
+        self.autosave = None if autosave is None else Path(autosave)
+        self.reference = None
+        self.constraints: list = []
+        self.previous_references: list = []
+        self.target_stroke = None
+        self.target_points = None
+        self.result = None
+        self.counts = {"reference": 0, "target": 0, "constraint": 0}
+        self.live_solves: list = []
+        self._reference_used = False
+        self._history: list = [(np.array(rig.rest, dtype=np.float64), "rest")]
+        self._position = 0
+        self._surface_cache = None
+        self._stroke_start = None
+        self._updating_sliders = False
+        self._live_throttle = Throttle(self._live_solve, 1.0 / live_rate)
+        vertices = rig.deform(rig.rest)
+        camera = camera or default_camera(vertices, width, height)
+        self.viewport = Viewport(vertices, rig.faces, camera, width, height)
+        self.viewport.on_error = self.fail
+        self.viewport.on_stroke(self._on_stroke_start, "start")
+        self.viewport.on_stroke(self._on_stroke_move, "move")
+        self.viewport.on_stroke(self._on_stroke_end, "end")
+        self.viewport.observe(self._on_camera, names="camera")
+        self._ready = False
+        self._build_status()
+        self._build_controls()
+        super().__init__(children=self._layout(), **kwargs)
+        traitlets.link((self.mode_buttons, "value"), (self, "mode"))
+        self.pose = [float(v) for v in rig.rest]
+        self._show_help()
+        self.say("Draw a reference curve on the face.")
+        self._ready = True
+        self._autosave(rig_changed=True)
+
+    # ----------------------------------------------------------- building
+    def _build_controls(self):
+        self.mode_buttons = widgets.ToggleButtons(
+            options=[("Reference", "reference"), ("Target", "target"), ("Constraint", "constraint"),
+                     ("View", "view")],
+            tooltips=["Draw the curve to move", "Draw where it should go", "Draw a curve to keep in place",
+                      "Orbit, zoom and pan the camera"],
+            style={"button_width": "86px"},
+        )
+        button = lambda text, tip, icon: widgets.Button(description=text, tooltip=tip, icon=icon,  # noqa: E731
+                                                        layout=widgets.Layout(width="auto"))
+        self.undo_button = button("Undo", "Undo the last pose change", "undo")
+        self.redo_button = button("Redo", "Redo the pose change undone", "repeat")
+        self.reset_button = button("Reset", "Return every parameter to the rest pose", "home")
+        self.constraint_button = button("Reference → constraint",
+                                        "Keep the last reference curve where it is from now on", "lock")
+        self.clear_button = button("Clear curves", "Forget the reference, target and constraints", "eraser")
+        self.undo_button.on_click(lambda _: self._run(self.undo))
+        self.redo_button.on_click(lambda _: self._run(self.redo))
+        self.reset_button.on_click(lambda _: self._run(self.reset))
+        self.constraint_button.on_click(lambda _: self._run(self.reference_to_constraint))
+        self.clear_button.on_click(lambda _: self._run(self.clear_curves))
+        self._build_sliders()
+
+    def _build_sliders(self):
+        self.sliders = []
+        for k, name in enumerate(self.rig.names):
+            low, high = (float(v) for v in self.rig.bounds[k])
+            slider = widgets.FloatSlider(
+                value=float(self.rig.rest[k]), min=low, max=high, step=(high - low) / 500 or 0.01,
+                description=name, readout_format=".2f", continuous_update=True,
+                style={"description_width": "120px"}, layout=widgets.Layout(width="330px"),
+            )
+            slider.observe(lambda change, k=k: self._on_slider(k, change), names="value")
+            self.sliders.append(slider)
+        self.slider_box = widgets.VBox(
+            self.sliders, layout=widgets.Layout(height=f"{self.viewport.height}px", overflow="auto",
+                                                width="350px", flex="0 0 auto"))
+
+    def _layout(self):
+        toolbar = widgets.HBox([self.mode_buttons, self.busy_indicator],
+                               layout=widgets.Layout(align_items="center", flex_flow="row wrap"))
+        actions = widgets.HBox([self.undo_button, self.redo_button, self.reset_button,
+                                self.constraint_button, self.clear_button],
+                               layout=widgets.Layout(flex_flow="row wrap"))
+        body = widgets.HBox([self.viewport, self.slider_box], layout=widgets.Layout(align_items="flex-start"))
+        return [toolbar, actions, self.help, body, self.status, self.output]
+
+    # -------------------------------------------------------------- state
+    @property
+    def x(self) -> np.ndarray:
+        """The current pose as a (d,) float64 array (a copy)."""
+        return np.array(self.pose, dtype=np.float64)
+
+    @property
+    def camera(self) -> Camera:
+        """The camera on screen."""
+        return self.viewport.camera
+
+    @property
+    def can_undo(self) -> bool:
+        return self._position > 0
+
+    @property
+    def can_redo(self) -> bool:
+        return self._position < len(self._history) - 1
+
+    @traitlets.validate("pose")
+    def _validate_pose(self, proposal):
+        x = self.rig.check_x(proposal["value"])
+        low, high = self.rig.bounds[:, 0], self.rig.bounds[:, 1]
+        if np.any(x < low) or np.any(x > high):
+            raise traitlets.TraitError(
+                f"pose must lie within the rig's bounds; {np.count_nonzero((x < low) | (x > high))} value(s) do not")
+        return [float(v) for v in x]
+
+    @traitlets.observe("pose")
+    def _on_pose(self, change):
+        # Assigning tool.pose from a notebook is a change like any other: keep it undoable.
+        x = self.x
+        if not np.array_equal(x, self._history[self._position][0]):
+            self._record(x, "assigned")
+        vertices = self.rig.deform(x)
+        self._surface_cache = None
+        self.viewport.set_vertices(vertices)
+        self._sync_sliders(x)
+        self._draw_curves(vertices)
+        self._changed()
+
+    def _record(self, x, kind):
+        """Push a pose on the undo stack; consecutive moves of one slider make one step."""
+        top_x, top_kind = self._history[self._position]
+        del self._history[self._position + 1:]
+        if kind == top_kind and isinstance(kind, tuple) and self._position > 0:
+            self._history[self._position] = (x.copy(), kind)
+        else:
+            self._history.append((x.copy(), kind))
+            self._position += 1
+
+    def _commit_pose(self, x, kind, flush: bool = True):
+        """Make ``x`` the pose, recorded for undo, and show it."""
+        x = np.asarray(x, dtype=np.float64)
+        if not np.array_equal(x, self._history[self._position][0]):
+            self._record(x, kind)
+        self.pose = [float(v) for v in x]
+        if flush:
+            self.viewport.flush()
+
+    def _changed(self):
+        self.undo_button.disabled = not self.can_undo
+        self.redo_button.disabled = not self.can_redo
+        self.constraint_button.disabled = self._last_reference() is None
+        self._autosave()
+        self.revision += 1
+
+    def _run(self, action, *args):
+        with self.guarded():
+            action(*args)
+
+    # ------------------------------------------------------------ sliders
+    def _sync_sliders(self, x):
+        self._updating_sliders = True
+        try:
+            for slider, value in zip(self.sliders, x):
+                if slider.value != value:
+                    slider.value = float(value)
+        finally:
+            self._updating_sliders = False
+
+    def _on_slider(self, k, change):
+        if self._updating_sliders:
+            return
+        with self.guarded():
+            x = self.x
+            x[k] = change["new"]
+            self._commit_pose(x, ("slider", k), flush=False)
+            self.say(f"{self.rig.names[k]} = {change['new']:.3f}")
+
+    # -------------------------------------------------------------- modes
+    @traitlets.observe("mode")
+    def _on_mode(self, change):
+        self.viewport.mode = "view" if change["new"] == "view" else "sketch"
+        self.viewport.stroke_color = COLORS.get(change["new"], COLORS["live"])
+        self._show_help()
+
+    def _show_help(self):
+        self.help.value = f'<div style="color:#444">{HELP[self.mode]}</div>'
+
+    # ------------------------------------------------------------- curves
+    def _surface(self) -> Surface:
+        """The posed mesh prepared for picking, built once per pose."""
+        if self._surface_cache is None:
+            self._surface_cache = Surface(self.viewport.vertices, self.rig.faces)
+        return self._surface_cache
+
+    def _draw_curves(self, vertices=None):
+        vertices = self.viewport.vertices if vertices is None else vertices
+        overlays = [Overlay(c.points(vertices), COLORS["previous"], 1.5, dashed=True)
+                    for c in self.previous_references[-3:]]
+        overlays += [Overlay(c.points(vertices), COLORS["constraint"]) for c in self.constraints]
+        if self.reference is not None:
+            overlays.append(Overlay(self.reference.points(vertices), COLORS["reference"]))
+        if self.target_points is not None:
+            overlays.append(Overlay(self.target_points, COLORS["target"], 2.0, dashed=True))
+        elif self.target_stroke is not None:
+            overlays.append(Overlay(self.target_stroke, COLORS["target"], 2.0, dashed=True))
+        self.viewport.set_overlays("curves", overlays)
+
+    def _last_reference(self):
+        if self.reference is not None and self._reference_used:
+            return self.reference
+        return self.previous_references[-1] if self.previous_references else None
+
+    def set_reference(self, stroke) -> None:
+        """Project a stroke (n, 2) pixels onto the face as the new reference curve."""
+        curve = project_stroke(self._surface(), self.camera, stroke)
+        if self.reference is not None and self._reference_used:
+            self.previous_references.append(self.reference)
+        self.reference, self._reference_used = curve, False
+        self.target_stroke = self.target_points = None
+        self.counts["reference"] += 1
+        self._draw_curves()
+        self.say(f"Reference curve of {len(curve)} points. Now draw the target.")
+        if self.mode == "reference":
+            self.mode = "target"
+        self._changed()
+
+    def add_constraint(self, stroke) -> None:
+        """Project a stroke (n, 2) pixels onto the face as a constraint curve (eq. 3)."""
+        curve = project_stroke(self._surface(), self.camera, stroke)
+        self.constraints = [*self.constraints, curve]
+        self.counts["constraint"] += 1
+        self._draw_curves()
+        self.say(f"{len(self.constraints)} constraint curve(s): they stay in place while posing.")
+        self._changed()
+
+    def reference_to_constraint(self) -> None:
+        """Turn the last reference curve used for posing into a constraint, in one click."""
+        curve = self._last_reference()
+        if curve is None:
+            raise ValueError("there is no reference curve yet: draw one and pose with it first")
+        if curve is self.reference:
+            self.reference, self._reference_used = None, False
+            self.target_stroke = self.target_points = None
+        else:
+            self.previous_references = [c for c in self.previous_references if c is not curve]
+        self.constraints = [*self.constraints, curve]
+        self._draw_curves()
+        self.say("The last reference is now a constraint. Draw a new reference.")
+        self.mode = "reference"
+        self._changed()
+
+    def clear_curves(self) -> None:
+        """Forget the reference, target, constraints and previous references (the pose stays)."""
+        self.reference, self._reference_used = None, False
+        self.constraints, self.previous_references = [], []
+        self.target_stroke = self.target_points = None
+        self._draw_curves()
+        self.say("Curves cleared. Draw a reference curve.")
+        self.mode = "reference"
+        self._changed()
+
+    # ------------------------------------------------------------ posing
+    def _solve(self, stroke, x0, reference=None, **overrides):
+        if self.reference is None:
+            raise ValueError("draw a reference curve first (Reference mode), then the target")
+        options = {"solver": self.solver, **self.pose_options, **overrides}
+        reference = self.reference if reference is None else reference
+        return solve_pose(self.rig, self.camera, reference, stroke, self.constraints, x0=x0, **options)
+
+    def _live_reference(self, partial):
+        """The part of the reference that a partial target stroke stands for.
+
+        A half-drawn target is half of the target: pairing it with the whole
+        reference would squeeze the whole curve onto it and the face would
+        lurch. So the stroke takes the reference's anchors from the end
+        nearer its first point, as many as its length covers of the
+        reference's length on screen (at least a fifth, at most all).
+        """
+        curve = self.reference
+        pixels = self.camera.project(curve.points(self.rig.deform(self._stroke_start)))[0]
+        if np.linalg.norm(partial[0] - pixels[-1]) < np.linalg.norm(partial[0] - pixels[0]):
+            curve, pixels = curve.reversed(), pixels[::-1]
+        fraction = np.clip(polyline_length(partial) / max(polyline_length(pixels), 1e-9), 0.2, 1.0)
+        count = max(2, int(np.ceil(fraction * len(curve))))
+        if count >= len(curve):
+            return curve
+        return SurfaceCurve(curve.corners[:count], curve.barycentric[:count])
+
+    def pose_to(self, stroke) -> None:
+        """Pose so that the reference curve meets a target stroke (n, 2) pixels; undoable."""
+        stroke = np.asarray(stroke, dtype=np.float64)
+        self.busy = True
+        try:
+            result = self._solve(stroke, self.x)
+        finally:
+            self.busy = False
+        reset = f"; reset {', '.join(result.reset_names)}" if result.reset_names else ""
+        self.say(f"Posed in {result.time * 1000:.0f} ms: {result.pixel_error:.1f} px from the stroke{reset}.")
+        self.result, self.energy = result, float(result.energy)
+        self.target_stroke, self.target_points = stroke, np.asarray(result.target_points)
+        self._reference_used = True
+        self.counts["target"] += 1
+        self._commit_pose(result.x, "pose")
+
+    def _live_solve(self, raw):
+        """Pose to the partial target stroke; the mesh follows the pen, nothing is recorded."""
+        stroke = smooth_stroke(raw)
+        if len(stroke) < 2 or polyline_length(stroke) < 8 or self._stroke_start is None:
+            return
+        started = time.perf_counter()
+        with self.guarded():
+            result = self._solve(stroke, self._stroke_start, cleanup=False,
+                                 reference=self._live_reference(stroke))
+            vertices = self.rig.deform(result.x)
+            self.viewport.set_vertices(vertices)
+            self._draw_live(vertices, result)
+            self.live_solves.append((started, time.perf_counter() - started))
+
+    def _draw_live(self, vertices, result):
+        overlays = [Overlay(c.points(vertices), COLORS["constraint"]) for c in self.constraints]
+        overlays.append(Overlay(self.reference.points(vertices), COLORS["reference"]))
+        self.viewport.set_overlays("curves", overlays)
+
+    # ------------------------------------------------------------ events
+    def _on_stroke_start(self, x, y):
+        self._stroke_start = self.x
+        self._live_throttle.cancel()
+
+    def _on_stroke_move(self, raw):
+        if self.live and self.mode == "target" and self.reference is not None:
+            self._live_throttle(raw)
+
+    def _on_stroke_end(self, stroke):
+        self._live_throttle.cancel()
+        with self.guarded():
+            try:
+                self._handle_stroke(stroke)
+            except Exception:
+                # Put back what a live solve showed: the state is unchanged.
+                self.viewport.set_vertices(self.rig.deform(self.x), flush=True)
+                self._draw_curves()
+                raise
+            finally:
+                self._stroke_start = None
+
+    def _handle_stroke(self, stroke):
+        if self.mode == "reference":
+            self.set_reference(stroke)
+        elif self.mode == "target":
+            self.pose_to(stroke)
+        elif self.mode == "constraint":
+            self.add_constraint(stroke)
+
+    def _on_camera(self, change):
+        self._changed()
+
+    def stroke(self, points, mode: str | None = None) -> None:
+        """Replay a stroke (n, 2) pixels as pointer events, optionally in another mode first."""
+        if mode is not None:
+            self.mode = mode
+        self.viewport.drag(points)
+
+    # ------------------------------------------------------- undo / redo
+    def undo(self) -> None:
+        """Go back to the previous pose."""
+        if not self.can_undo:
+            raise ValueError("nothing to undo")
+        self._position -= 1
+        self.say("Undone.")
+        self.pose = [float(v) for v in self._history[self._position][0]]
+        self.viewport.flush()
+
+    def redo(self) -> None:
+        """Reapply the pose last undone."""
+        if not self.can_redo:
+            raise ValueError("nothing to redo")
+        self._position += 1
+        self.say("Redone.")
+        self.pose = [float(v) for v in self._history[self._position][0]]
+        self.viewport.flush()
+
+    def reset(self) -> None:
+        """Return every parameter to the rig's rest pose (undoable)."""
+        self.say("Back to the rest pose.")
+        self._commit_pose(self.rig.rest, "reset")
+
+    def set_rig(self, rig: Rig) -> None:
+        """Pose another rig over the same mesh (e.g. a SketchRig that gained deformers).
+
+        The pose keeps the values of parameters whose names remain; the undo
+        history restarts; curves stay, since they are anchored to the mesh.
+        """
+        if not isinstance(rig, Rig):
+            raise TypeError(f"rig must be a Rig, got {type(rig).__name__}")
+        if rig.n_vertices != self.rig.n_vertices:
+            raise ValueError(f"the new rig has {rig.n_vertices} vertices, this tool's mesh {self.rig.n_vertices}")
+        old = dict(zip(self.rig.names, self.x))
+        x = np.array([old.get(name, rest) for name, rest in zip(rig.names, rig.rest)], dtype=np.float64)
+        x = np.clip(x, rig.bounds[:, 0], rig.bounds[:, 1])
+        self.rig = rig
+        self._history, self._position = [(x.copy(), "rig")], 0
+        self._build_sliders()
+        self.children = self._layout()
+        self.pose = [float(v) for v in x]
+        self.viewport.flush()
+        self._autosave(rig_changed=True)
+        self.say(f"Posing {len(rig.names)} parameters.")
+
+    # ---------------------------------------------------------- autosave
+    def curves(self) -> dict:
+        """The curves drawn, by name: ``reference``, ``constraint_i``, ``previous_i``."""
+        named = {}
+        if self.reference is not None:
+            named["reference"] = self.reference
+        named.update({f"constraint_{i}": c for i, c in enumerate(self.constraints)})
+        named.update({f"previous_{i}": c for i, c in enumerate(self.previous_references)})
+        return named
+
+    def state(self) -> dict:
+        """A JSON-ready summary of the tool (what the session file holds)."""
+        return {
+            "format": SESSION_FORMAT, "names": list(self.rig.names), "pose": list(self.pose),
+            "history": [list(map(float, x)) for x, _ in self._history], "position": self._position,
+            "camera": self.camera.to_dict(), "mode": self.mode, "counts": dict(self.counts),
+            "energy": self.energy, "message": self.message, "error": self.error,
+            "reference_used": self._reference_used,
+            "target_stroke": None if self.target_stroke is None else np.asarray(self.target_stroke).tolist(),
+            "target_points": None if self.target_points is None else np.asarray(self.target_points).tolist(),
+            "pose_time": None if self.result is None else float(self.result.time),
+            "pixel_error": None if self.result is None else float(self.result.pixel_error),
+        }
+
+    def save(self, folder, rig: bool = True) -> Path:
+        """Write the rig, the curves and the session into ``folder`` (each file atomically)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        if rig:
+            save_rig(folder / "rig", self.rig)
+        save_curves(folder / "curves", self.curves())
+        write_json(folder / "session.json", self.state())
+        return folder
+
+    def _autosave(self, rig_changed: bool = False):
+        if self.autosave is None or not getattr(self, "_ready", False):
+            return
+        try:
+            self.save(self.autosave, rig=rig_changed)
+        except OSError as error:
+            self.error = f"autosave to {self.autosave} failed: {error}"
+
+    @classmethod
+    def from_autosave(cls, folder, **kwargs) -> "PosingTool":
+        """A tool restored from an autosave folder: rig, curves, pose, history and camera."""
+        folder = Path(folder)
+        rig = load_rig(folder / "rig")
+        curves = load_curves(folder / "curves")
+        session = json.loads((folder / "session.json").read_text())
+        kwargs.setdefault("camera", Camera.from_dict(session["camera"]))
+        kwargs.setdefault("autosave", folder)
+        tool = cls(rig, **kwargs)
+        tool._restore(session, curves)
+        return tool
+
+    def _restore(self, session, curves):
+        self.reference = curves.get("reference")
+        self.constraints = [curves[k] for k in sorted((k for k in curves if k.startswith("constraint_")),
+                                                      key=lambda k: int(k.split("_")[1]))]
+        self.previous_references = [curves[k] for k in sorted((k for k in curves if k.startswith("previous_")),
+                                                              key=lambda k: int(k.split("_")[1]))]
+        self._reference_used = bool(session.get("reference_used"))
+        if session.get("target_points") is not None:
+            self.target_points = np.array(session["target_points"], dtype=np.float64)
+        self.counts.update(session.get("counts", {}))
+        self._history = [(np.array(x, dtype=np.float64), "restored") for x in session["history"]]
+        self._position = int(session["position"])
+        self.pose = [float(v) for v in session["pose"]]
+        self.viewport.flush()
+        self._draw_curves()
+        self.say("Restored from autosave.")
+
+    # ----------------------------------------------------------- display
+    def _repr_mimebundle_(self, **kwargs):
+        bundle = super()._repr_mimebundle_(**kwargs)
+        bundle.update({k: v for k, v in self.viewport._repr_mimebundle_().items() if k == "image/png"})
+        return bundle

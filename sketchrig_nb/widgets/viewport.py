@@ -1,0 +1,494 @@
+"""A pythreejs view of a mesh with an ipycanvas sketch layer exactly over it.
+
+The renderer and the transparent canvas share one ``GridBox`` cell (both
+``grid_area='stack'``, the same pixel size), so a canvas pixel is a
+renderer pixel and :class:`~sketchrig_nb.camera.Camera` projections land on
+what is drawn. In *view* mode the canvas gets a CSS class with
+``pointer-events: none`` and OrbitControls receives the drag; the Python
+camera is rebuilt from the position, quaternion and target that
+OrbitControls sends back when a drag ends (``matrixWorld`` stays identity on
+the Python side, so we never read it).
+
+This module is the only place that casts arrays for the browser
+(:func:`to_browser`).
+"""
+from __future__ import annotations
+
+import base64
+import io
+from dataclasses import dataclass
+
+import ipywidgets as widgets
+import numpy as np
+import pythreejs as three
+import traitlets
+from ipycanvas import Canvas, hold_canvas
+from scipy import sparse
+
+from ..camera import Camera
+from ..render import snapshot
+from ._events import StrokeCapture, Throttle
+
+__all__ = ["Viewport", "Overlay", "to_browser", "COLORS", "default_camera"]
+
+#: The paper's figure colours: reference green, target blue, constraints orange.
+COLORS = {
+    "reference": "#1aa31a",
+    "target": "#1f4fe0",
+    "constraint": "#ff8c00",
+    "previous": "#8fbf8f",
+    "lasso": "#d01b8a",
+    "live": "#1f4fe0",
+}
+BASE_COLOR = (205, 190, 180)
+PASSTHROUGH_CLASS = "sketchrig-passthrough"
+_STYLE = f"<style>.{PASSTHROUGH_CLASS} {{ pointer-events: none !important; }}</style>"
+
+
+def to_browser(array, dtype=np.float32) -> np.ndarray:
+    """The one place arrays are cast for the browser: contiguous ``float32`` (or ``dtype``).
+
+    WebGL takes float32 positions, normals and colours and uint32 indices;
+    the core keeps float64/int64 everywhere else.
+    """
+    return np.ascontiguousarray(np.asarray(array), dtype=dtype)
+
+
+def default_camera(vertices, width: int, height: int, fov: float = 30.0) -> Camera:
+    """A front camera (looking down -z) that fits the mesh's bounding box in the view."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    centre = (low + high) / 2
+    half = (high - low) / 2
+    aspect = width / height
+    tan = np.tan(np.radians(fov) / 2)
+    fit = max(half[1] / tan, half[0] / (tan * aspect)) * 1.15 + half[2]
+    distance = max(fit, 1e-6)
+    return Camera.look_at(centre + [0, 0, distance], centre, fov=fov, width=width, height=height,
+                          near=distance / 100, far=distance * 100)
+
+
+@dataclass(frozen=True)
+class Overlay:
+    """A polyline drawn on the sketch layer.
+
+    Parameters
+    ----------
+    points : (n, 3) world or (n, 2) pixel coordinates
+        World polylines are re-projected whenever the camera moves; pixel
+        polylines belong to the view they were drawn in.
+    color : str
+        CSS colour.
+    width : float
+        Line width, pixels.
+    closed : bool
+        Join the last point to the first (lassos).
+    """
+
+    points: np.ndarray
+    color: str = COLORS["reference"]
+    width: float = 2.5
+    closed: bool = False
+    dashed: bool = False
+
+
+class _VertexNormals:
+    """Area-weighted vertex normals, with the face-to-vertex sum prepared once."""
+
+    def __init__(self, faces, vertex_count):
+        faces = np.asarray(faces, dtype=np.int64)
+        rows = faces.ravel()
+        columns = np.repeat(np.arange(len(faces)), 3)
+        self.faces = faces
+        self.incidence = sparse.csr_matrix((np.ones(len(rows)), (rows, columns)),
+                                           shape=(vertex_count, len(faces)))
+
+    def __call__(self, vertices) -> np.ndarray:
+        a, b, c = (vertices[self.faces[:, k]] for k in range(3))
+        # The unnormalised cross product weights each face by its area.
+        normals = self.incidence @ np.cross(b - a, c - a)
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        return np.divide(normals, length, out=np.tile([0.0, 0.0, 1.0], (len(normals), 1)),
+                         where=length > 0)
+
+
+def _png_data(image: np.ndarray) -> str:
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format="PNG")
+    return base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+class Viewport(widgets.GridBox):
+    """A mesh in pythreejs under a transparent ipycanvas layer for sketching.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        World positions.
+    faces : (f, 3) int
+        Triangles.
+    camera : Camera, optional
+        The initial view; by default a front view fitting the mesh. Its
+        width and height are replaced by the viewport's.
+    width, height : int
+        Size in pixels of both the renderer and the canvas.
+    colors : (V, 3) uint8, optional
+        Per-vertex colours; a skin tone by default.
+    fps : float
+        Most geometry pushes per second (the browser has no back-pressure).
+
+    Attributes
+    ----------
+    mode : {"sketch", "view"}
+        Sketch: pointer drags draw strokes. View: they orbit (left), zoom
+        (wheel) and pan (right) the camera.
+    camera : Camera
+        Always what is on screen (updated after every orbit).
+    stroke_color : str
+        CSS colour of the stroke being drawn.
+    """
+
+    mode = traitlets.Enum(("sketch", "view"), default_value="sketch")
+    camera = traitlets.Instance(Camera)
+    stroke_color = traitlets.Unicode(COLORS["live"])
+
+    def __init__(self, vertices, faces, camera: Camera | None = None, width: int = 640,
+                 height: int = 480, colors=None, fps: float = 30.0, **kwargs):
+        vertices = np.array(vertices, dtype=np.float64)
+        faces = np.asarray(faces, dtype=np.int64)
+        width, height = int(width), int(height)
+        camera = default_camera(vertices, width, height) if camera is None else camera.with_size(width, height)
+        self._size = (width, height)
+        self._vertices = vertices
+        self._faces = faces
+        self._normals = _VertexNormals(faces, len(vertices))
+        self._colors = np.tile(np.array(BASE_COLOR, np.uint8), (len(vertices), 1)) if colors is None \
+            else np.asarray(colors, dtype=np.uint8)
+        self._overlays: dict[str, list] = {}
+        self._capture = StrokeCapture()
+        self._callbacks = {"start": [], "move": [], "end": [], "camera": []}
+        self._syncing = False
+        self.on_error = None
+        self._push = Throttle(self._push_vertices, 1.0 / fps)
+        self._build_scene(camera)
+        self._build_canvas()
+        style = widgets.HTML(_STYLE, layout=widgets.Layout(grid_area="stack", width="0px", height="0px"))
+        layout = widgets.Layout(grid_template_areas='"stack"', grid_template_columns=f"{width}px",
+                                grid_template_rows=f"{height}px", width=f"{width}px", height=f"{height}px")
+        super().__init__(children=[style, self.renderer, self.canvas], layout=layout, **kwargs)
+        self.camera = camera
+        self._apply_mode()
+
+    # ------------------------------------------------------------ building
+    def _build_scene(self, camera: Camera):
+        width, height = self._size
+        self.geometry = three.BufferGeometry(
+            index=three.BufferAttribute(to_browser(self._faces.ravel(), np.uint32), normalized=False),
+            attributes={
+                "position": three.BufferAttribute(to_browser(self._vertices), normalized=False),
+                "normal": three.BufferAttribute(to_browser(self._normals(self._vertices)), normalized=False),
+                "color": three.BufferAttribute(to_browser(self._colors / 255.0), normalized=False),
+            },
+        )
+        material = three.MeshPhongMaterial(vertexColors="VertexColors", side="DoubleSide", shininess=12,
+                                           specular="#222222")
+        self.mesh = three.Mesh(self.geometry, material, frustumCulled=False)
+        self.three_camera = three.PerspectiveCamera(
+            fov=camera.fov, aspect=width / height, near=camera.near, far=camera.far, zoom=camera.zoom,
+            position=tuple(camera.position), quaternion=tuple(camera.quaternion),
+            # A light that moves with the camera: the face stays lit from the front as you orbit.
+            children=[three.PointLight(color="white", intensity=0.65, position=(0, 0, 0))],
+        )
+        self.controls = three.OrbitControls(controlling=self.three_camera, target=tuple(camera.target))
+        self.markers = three.Points(
+            three.BufferGeometry(attributes={
+                "position": three.BufferAttribute(to_browser(np.zeros((1, 3))), normalized=False),
+                "color": three.BufferAttribute(to_browser(np.zeros((1, 3))), normalized=False),
+            }),
+            three.PointsMaterial(size=7, sizeAttenuation=False, vertexColors="VertexColors",
+                                 depthTest=False),
+            visible=False, frustumCulled=False,
+        )
+        self.scene = three.Scene(children=[self.mesh, self.markers, self.three_camera,
+                                           three.AmbientLight(color="white", intensity=0.4)],
+                                 background="white")
+        self.renderer = three.Renderer(
+            scene=self.scene, camera=self.three_camera, controls=[self.controls], width=width,
+            height=height, antialias=True,
+            layout=widgets.Layout(grid_area="stack", width=f"{width}px", height=f"{height}px"),
+        )
+        self.three_camera.observe(self._on_three_camera, names=["position", "quaternion"])
+        self.controls.observe(self._on_three_camera, names=["target"])
+
+    def _build_canvas(self):
+        width, height = self._size
+        self.canvas = Canvas(width=width, height=height,
+                             layout=widgets.Layout(grid_area="stack", width=f"{width}px", height=f"{height}px"))
+        self.canvas.on_mouse_down(self.handle_mouse_down)
+        self.canvas.on_mouse_move(self.handle_mouse_move)
+        self.canvas.on_mouse_up(self.handle_mouse_up)
+        self.canvas.on_mouse_out(self.handle_mouse_out)
+
+    # ---------------------------------------------------------------- size
+    @property
+    def width(self) -> int:
+        return self._size[0]
+
+    @property
+    def height(self) -> int:
+        return self._size[1]
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """The mesh as last set, (V, 3) float64 world units (read-only view)."""
+        view = self._vertices.view()
+        view.setflags(write=False)
+        return view
+
+    @property
+    def faces(self) -> np.ndarray:
+        return self._faces
+
+    # --------------------------------------------------------------- modes
+    @traitlets.observe("mode")
+    def _on_mode(self, change):
+        self._capture.cancel()
+        self._apply_mode()
+        self.redraw()
+
+    def _apply_mode(self):
+        # The canvas sits on top: in view mode it must let the pointer through.
+        if self.mode == "view":
+            self.canvas.add_class(PASSTHROUGH_CLASS)
+        else:
+            self.canvas.remove_class(PASSTHROUGH_CLASS)
+        self.controls.enabled = self.mode == "view"
+
+    # -------------------------------------------------------------- camera
+    def set_camera(self, camera: Camera) -> None:
+        """Show the view of ``camera`` (its size is replaced by the viewport's)."""
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        camera = camera.with_size(*self._size)
+        self._syncing = True
+        try:
+            with self.three_camera.hold_sync():
+                self.three_camera.position = tuple(camera.position)
+                self.three_camera.quaternion = tuple(camera.quaternion)
+                self.three_camera.fov = camera.fov
+                self.three_camera.near = camera.near
+                self.three_camera.far = camera.far
+                self.three_camera.zoom = camera.zoom
+            self.controls.target = tuple(camera.target)
+        finally:
+            self._syncing = False
+        self.camera = camera
+
+    def _camera_from_three(self) -> Camera:
+        c = self.three_camera
+        return Camera(np.array(c.position, float), np.array(c.quaternion, float), fov=c.fov,
+                      width=self._size[0], height=self._size[1], near=c.near, far=c.far, zoom=c.zoom,
+                      target=np.array(self.controls.target, float))
+
+    def _on_three_camera(self, change):
+        if self._syncing:
+            return
+        self.camera = self._camera_from_three()
+
+    @traitlets.observe("camera")
+    def _on_camera(self, change):
+        self.redraw()
+        self._dispatch("camera", change["new"])
+
+    # ------------------------------------------------------------ geometry
+    def set_vertices(self, vertices, flush: bool = False) -> None:
+        """Show the mesh at new positions (V, 3); pushes are throttled to ``fps``.
+
+        The latest positions always arrive: a throttled push is delivered
+        when the interval has passed (or at once with ``flush=True``).
+        Overlays in world coordinates are redrawn at once: they are cheap,
+        and the tools pass curve points computed from the same vertices.
+        """
+        vertices = np.asarray(vertices, dtype=np.float64)
+        if vertices.shape != self._vertices.shape:
+            raise ValueError(f"vertices must be {self._vertices.shape}, got shape {vertices.shape}")
+        self._vertices = vertices.copy()
+        self._push(self._vertices)
+        if flush:
+            self._push.flush()
+
+    def flush(self) -> None:
+        """Deliver a throttled geometry push now."""
+        self._push.flush()
+
+    def _push_vertices(self, vertices):
+        attributes = self.geometry.attributes
+        attributes["position"].array = to_browser(vertices)
+        attributes["normal"].array = to_browser(self._normals(vertices))
+
+    @property
+    def pushes(self) -> int:
+        """How many geometry pushes were sent (for tests and benchmarks)."""
+        return self._push.calls
+
+    def set_colors(self, colors=None) -> None:
+        """Per-vertex colours (V, 3) uint8; ``None`` restores the skin tone."""
+        colors = np.tile(np.array(BASE_COLOR, np.uint8), (len(self._vertices), 1)) if colors is None \
+            else np.asarray(colors)
+        if colors.shape != self._vertices.shape:
+            raise ValueError(f"colors must be {self._vertices.shape} RGB, got shape {colors.shape}")
+        self._colors = colors.astype(np.uint8)
+        self.geometry.attributes["color"].array = to_browser(self._colors / 255.0)
+
+    def set_markers(self, points=None, colors=None, size: float = 7.0) -> None:
+        """Draw world points (n, 3) as squares of ``size`` pixels, never hidden by the mesh.
+
+        The square's centre is the point's projection, which makes markers
+        a precise check that the Python camera matches the screen.
+        """
+        if points is None or len(points) == 0:
+            self.markers.visible = False
+            return
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        colors = np.tile([255, 0, 0], (len(points), 1)) if colors is None else np.asarray(colors)
+        geometry = self.markers.geometry
+        geometry.attributes["position"].array = to_browser(points)
+        geometry.attributes["color"].array = to_browser(np.asarray(colors, float).reshape(-1, 3) / 255.0)
+        self.markers.material.size = float(size)
+        self.markers.visible = True
+
+    # ------------------------------------------------------------ overlays
+    def set_overlays(self, layer: str, overlays) -> None:
+        """Replace one named layer of overlays (a list of :class:`Overlay`) and redraw."""
+        self._overlays[layer] = [item for item in overlays if item is not None]
+        self.redraw()
+
+    def overlays(self, layer: str | None = None) -> list:
+        """The overlays of one layer, or of all layers in drawing order."""
+        if layer is not None:
+            return list(self._overlays.get(layer, []))
+        return [item for items in self._overlays.values() for item in items]
+
+    def overlay_pixels(self, overlay: Overlay) -> np.ndarray:
+        """Where an overlay is drawn now: (n, 2) pixels, points behind the eye dropped."""
+        points = np.asarray(overlay.points, dtype=np.float64)
+        if points.shape[1] == 2:
+            return points
+        pixels, depth = self.camera.project(points)
+        return pixels[depth > 0]
+
+    def redraw(self) -> None:
+        """Clear the sketch layer and draw every overlay from the current camera."""
+        with hold_canvas():
+            self.canvas.clear()
+            for overlay in self.overlays():
+                self._draw(overlay)
+            if self._capture.active:
+                self._draw(Overlay(self._capture.points, self.stroke_color))
+
+    def _draw(self, overlay: Overlay):
+        pixels = self.overlay_pixels(overlay)
+        if len(pixels) < 2:
+            return
+        if overlay.closed:
+            pixels = np.vstack([pixels, pixels[:1]])
+        self.canvas.stroke_style = overlay.color
+        self.canvas.line_width = overlay.width
+        self.canvas.line_cap = "round"
+        self.canvas.line_join = "round"
+        self.canvas.set_line_dash([6, 4] if overlay.dashed else [])
+        self.canvas.stroke_lines(pixels)
+        # A dot at the start shows the curve's direction.
+        self.canvas.fill_style = overlay.color
+        self.canvas.fill_circle(float(pixels[0, 0]), float(pixels[0, 1]), overlay.width * 1.2)
+
+    # -------------------------------------------------------------- events
+    def on_stroke(self, callback, event: str = "end", remove: bool = False) -> None:
+        """Register ``callback`` for strokes.
+
+        ``event`` is ``"start"`` (callback(x, y)), ``"move"`` (callback(raw
+        (n, 2) pixels so far)) or ``"end"`` (callback(smoothed (m, 2)
+        pixels)); ``"camera"`` gives callback(Camera) after a view change.
+        """
+        if event not in self._callbacks:
+            raise ValueError(f"event must be one of {sorted(self._callbacks)}, got {event!r}")
+        if remove:
+            self._callbacks[event].remove(callback)
+        else:
+            self._callbacks[event].append(callback)
+
+    def _dispatch(self, event, *args):
+        for callback in list(self._callbacks[event]):
+            try:
+                callback(*args)
+            except Exception as error:  # noqa: BLE001 - reported, never raised into the comm
+                if self.on_error is None:
+                    raise
+                self.on_error(error)
+
+    def handle_mouse_down(self, x, y):
+        """Canvas pixels of a press: starts a stroke in sketch mode."""
+        if self.mode != "sketch":
+            return
+        self._capture.down(x, y)
+        self._dispatch("start", float(x), float(y))
+
+    def handle_mouse_move(self, x, y):
+        """Canvas pixels of a pointer move: extends and draws the stroke in progress."""
+        if not self._capture.active:
+            return
+        previous = self._capture.points[-1]
+        if not self._capture.move(x, y):
+            return
+        with hold_canvas():
+            self.canvas.stroke_style = self.stroke_color
+            self.canvas.line_width = 2.5
+            self.canvas.line_cap = "round"
+            self.canvas.set_line_dash([])
+            self.canvas.stroke_line(float(previous[0]), float(previous[1]), float(x), float(y))
+        self._dispatch("move", self._capture.points)
+
+    def handle_mouse_up(self, x, y):
+        """Canvas pixels of a release: ends the stroke and hands it to the tool."""
+        if not self._capture.active:
+            return
+        stroke = self._capture.up(x, y)
+        self.redraw()
+        if stroke is not None:
+            self._dispatch("end", stroke)
+
+    def handle_mouse_out(self, x, y):
+        """The pointer left the canvas: the release will never arrive, so end the stroke here."""
+        self.handle_mouse_up(x, y)
+
+    def drag(self, points) -> None:
+        """Replay a whole stroke (n, 2) as down, moves and up: for scripts and tests."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        self.handle_mouse_down(*points[0])
+        for point in points[1:-1]:
+            self.handle_mouse_move(*point)
+        self.handle_mouse_up(*points[-1])
+
+    # ------------------------------------------------------------- picture
+    def snapshot(self, **kwargs) -> np.ndarray:
+        """A static picture (H, W, 3) uint8 of the mesh and world overlays, without a browser."""
+        curves = [{"points": np.asarray(o.points), "color": _rgb(o.color), "width": max(int(o.width), 1)}
+                  for o in self.overlays() if np.asarray(o.points).shape[1] == 3]
+        strokes = [{"points": np.asarray(o.points), "color": _rgb(o.color), "width": max(int(o.width), 1)}
+                   for o in self.overlays() if np.asarray(o.points).shape[1] == 2]
+        return snapshot(self._vertices, self._faces, self.camera, curves=curves, strokes=strokes,
+                        vertex_colors=self._colors, **kwargs)
+
+    def _repr_mimebundle_(self, **kwargs):
+        # A saved notebook opened without a widget manager shows this picture.
+        bundle = super()._repr_mimebundle_(**kwargs)
+        bundle["image/png"] = _png_data(self.snapshot())
+        return bundle
+
+
+def _rgb(color: str) -> tuple:
+    """'#rrggbb' as an (r, g, b) tuple of 0..255."""
+    color = color.lstrip("#")
+    return tuple(int(color[i:i + 2], 16) for i in (0, 2, 4))

@@ -1,0 +1,461 @@
+"""Widgets without a browser: drive the tools with synthetic pointer events, assert on core state."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import traitlets
+
+from sketchrig_nb import BlendShapeRig
+from sketchrig_nb.curves import polyline_length, resample
+from sketchrig_nb.io import load_curves, load_rig
+from sketchrig_nb.curves import orient_like
+from sketchrig_nb.widgets import PosingTool, Viewport
+from sketchrig_nb.widgets._events import StrokeCapture, Throttle, smooth_stroke
+from sketchrig_nb.widgets.viewport import PASSTHROUGH_CLASS, Overlay, to_browser
+
+
+# --------------------------------------------------------------------------- fixtures
+def sheet_face(n: int = 41) -> BlendShapeRig:
+    """A small bumpy sheet facing +z with a 'mouth' that opens, widens, and a 'brow'."""
+    u, v = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n))
+    z = 0.3 * np.exp(-(u ** 2 + v ** 2) * 2)
+    vertices = np.column_stack([u.ravel(), v.ravel(), z.ravel()])
+    a = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+    faces = np.vstack([np.column_stack([a, a + 1, a + n + 1]), np.column_stack([a, a + n + 1, a + n])])
+    mouth = np.exp(-(vertices[:, 0] ** 2 / 0.2 + (vertices[:, 1] + 0.4) ** 2 / 0.05))
+    brow = np.exp(-((vertices[:, 0] - 0.4) ** 2 + (vertices[:, 1] - 0.4) ** 2) / 0.05)
+    open_ = np.zeros_like(vertices)
+    open_[:, 1] = -0.3 * mouth
+    wide = np.zeros_like(vertices)
+    wide[:, 0] = 0.2 * mouth * vertices[:, 0]
+    raise_ = np.zeros_like(vertices)
+    raise_[:, 1] = 0.2 * brow
+    return BlendShapeRig(vertices, np.stack([open_, wide, raise_]), faces, ["jawOpen", "mouthWide", "browUp"])
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return sheet_face()
+
+
+def feature_pixels(tool, y, x_range=(-0.4, 0.4)):
+    """Pixels of the rest mesh's vertices along the row nearest height ``y``, left to right."""
+    vertices = tool.rig.rest_vertices
+    row = vertices[:, 1][np.argmin(np.abs(vertices[:, 1] - y))]
+    ids = np.flatnonzero((vertices[:, 1] == row) & (vertices[:, 0] >= x_range[0]) & (vertices[:, 0] <= x_range[1]))
+    ids = ids[np.argsort(vertices[ids, 0])]
+    return tool.camera.project(vertices[ids])[0]
+
+
+def drag(target, points, steps_per_segment=1):
+    """Pointer down, moves and up through ``points`` (canvas pixels), as the canvas sends them."""
+    points = np.asarray(points, dtype=float)
+    viewport = target.viewport if hasattr(target, "viewport") else target
+    viewport.handle_mouse_down(*points[0])
+    for p, q in zip(points[:-1], points[1:]):
+        for t in np.linspace(0, 1, steps_per_segment + 1)[1:]:
+            viewport.handle_mouse_move(*(p + t * (q - p)))
+    viewport.handle_mouse_up(*points[-1])
+
+
+def stroke_error(tool, curve, stroke, x):
+    """Mean pixel distance between the posed curve and the stroke, both resampled alike."""
+    pixels = tool.camera.project(curve.points(tool.rig.deform(x)))[0]
+    wanted = resample(stroke, len(pixels))
+    if np.linalg.norm(wanted[0] - pixels[0]) > np.linalg.norm(wanted[-1] - pixels[0]):
+        wanted = wanted[::-1]
+    return float(np.linalg.norm(resample(pixels, len(pixels)) - wanted, axis=1).mean())
+
+
+def eq2_energy(tool, curve, stroke, x_start, x):
+    """Eq. 2 with the paper's pairing: targets at the reference's start depths, by arc length."""
+    start = curve.points(tool.rig.deform(x_start))
+    pixels = tool.camera.project(start)[0]
+    wanted = resample(orient_like(stroke, pixels), len(start))
+    targets = tool.camera.unproject(wanted, tool.camera.distances(start))
+    return float(np.linalg.norm(curve.points(tool.rig.deform(x)) - targets, axis=1).sum())
+
+
+class FakeClock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+# --------------------------------------------------------------------------- events
+def test_stroke_capture_smooths_and_ignores_clicks():
+    capture = StrokeCapture()
+    capture.down(10, 10)
+    rng = np.random.default_rng(0)
+    for x in range(11, 60):
+        capture.move(x, 10 + rng.normal(0, 0.8))
+    stroke = capture.up(60, 10)
+    assert stroke.shape[1] == 2 and len(stroke) > 10
+    assert np.allclose(stroke[0], [10, 10]) and np.allclose(stroke[-1], [60, 10])
+    assert np.std(stroke[1:-1, 1] - 10) < 0.8  # jitter reduced
+    capture.down(5, 5)
+    assert capture.up(6, 5) is None  # a click is not a stroke
+    assert capture.up(1, 1) is None  # no stroke in progress
+
+
+def test_smooth_stroke_keeps_straight_lines_straight():
+    line = np.column_stack([np.linspace(0, 100, 51), np.full(51, 20.0)])
+    assert np.allclose(smooth_stroke(line)[:, 1], 20.0)
+
+
+def test_throttle_drops_intermediate_calls_but_delivers_the_last():
+    clock, seen = FakeClock(), []
+    throttle = Throttle(seen.append, 0.1, clock=clock)
+    assert throttle(1)
+    for value in (2, 3, 4):
+        clock.now += 0.01
+        assert not throttle(value)
+    assert seen == [1] and throttle.pending
+    throttle.flush()
+    assert seen == [1, 4] and not throttle.pending
+    clock.now += 0.2
+    assert throttle(5) and seen == [1, 4, 5]
+
+
+def test_throttle_interval_counts_from_the_end_of_a_slow_call():
+    clock = FakeClock()
+
+    def slow(_):
+        clock.now += 0.5  # the call itself takes longer than the interval
+
+    throttle = Throttle(slow, 0.1, clock=clock)
+    throttle(1)
+    clock.now += 0.05
+    assert not throttle(2)  # the kernel gets time to drain queued events
+
+
+# --------------------------------------------------------------------------- viewport
+def test_viewport_buffers_are_float32_and_normals_unit(rig):
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=320, height=240)
+    position = viewport.geometry.attributes["position"].array
+    normal = viewport.geometry.attributes["normal"].array
+    assert position.dtype == np.float32 and normal.dtype == np.float32
+    assert viewport.geometry.index.array.dtype == np.uint32
+    assert np.allclose(np.linalg.norm(normal, axis=1), 1, atol=1e-5)
+    # The sheet faces +z: its normals point at the camera in front of it.
+    assert np.all(normal[:, 2] > 0.5)
+    assert to_browser(np.zeros((2, 3))).flags["C_CONTIGUOUS"]
+
+
+def test_viewport_pushes_are_throttled_and_latest_wins(rig):
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=320, height=240, fps=30)
+    clock = FakeClock()
+    viewport._push.clock = clock
+    viewport._push._last = -1.0
+    before = viewport.pushes
+    frames = [rig.deform(np.array([a, 0, 0])) for a in np.linspace(0, 1, 10)]
+    for frame in frames:
+        viewport.set_vertices(frame)
+        clock.now += 0.001
+    assert viewport.pushes == before + 1  # ten updates in 10 ms: one push now ...
+    viewport.flush()
+    assert viewport.pushes == before + 2  # ... and the latest when the interval ends
+    assert np.allclose(viewport.geometry.attributes["position"].array, frames[-1], atol=1e-6)
+    # Normals were recomputed for the moved mesh.
+    moved = viewport.geometry.attributes["normal"].array
+    assert not np.allclose(moved, Viewport(rig.rest_vertices, rig.faces).geometry.attributes["normal"].array)
+
+
+def test_viewport_modes_route_the_pointer(rig):
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=320, height=240)
+    assert PASSTHROUGH_CLASS not in viewport.canvas._dom_classes and not viewport.controls.enabled
+    viewport.mode = "view"
+    assert PASSTHROUGH_CLASS in viewport.canvas._dom_classes and viewport.controls.enabled
+    strokes = []
+    viewport.on_stroke(strokes.append)
+    drag(viewport, [[10, 10], [50, 50]], 5)
+    assert strokes == []  # no sketching in view mode
+    viewport.mode = "sketch"
+    drag(viewport, [[10, 10], [50, 50]], 5)
+    assert len(strokes) == 1
+
+
+def test_viewport_camera_follows_orbit_controls_and_overlays_reproject(rig):
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=320, height=240)
+    camera = viewport.camera
+    # The quaternion we set at creation is the one on screen (OrbitControls never sends its first lookAt).
+    assert np.allclose(viewport.three_camera.quaternion, camera.quaternion)
+    assert viewport.three_camera.aspect == pytest.approx(320 / 240)
+    points = rig.rest_vertices[:50]
+    viewport.set_overlays("test", [Overlay(points)])
+    before = viewport.overlay_pixels(viewport.overlays("test")[0])
+    orbited = camera.orbit(azimuth=25, elevation=10)
+    # What OrbitControls sends back at the end of a drag: position, quaternion, target.
+    with viewport.three_camera.hold_trait_notifications():
+        viewport.three_camera.position = tuple(orbited.position)
+        viewport.three_camera.quaternion = tuple(orbited.quaternion)
+    assert viewport.camera == orbited.with_size(320, 240)
+    after = viewport.overlay_pixels(viewport.overlays("test")[0])
+    assert np.allclose(after, orbited.project(points)[0])
+    assert np.abs(after - before).max() > 5
+
+
+def test_viewport_set_camera_updates_three(rig):
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=300, height=200)
+    camera = viewport.camera.orbit(azimuth=-30)
+    viewport.set_camera(camera)
+    assert np.allclose(viewport.three_camera.position, camera.position)
+    assert np.allclose(viewport.three_camera.quaternion, camera.quaternion)
+    assert viewport.camera.width == 300 and viewport.camera.height == 200
+
+
+def test_viewport_static_picture(rig):
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=160, height=120)
+    bundle = viewport._repr_mimebundle_()
+    assert "image/png" in bundle and "application/vnd.jupyter.widget-view+json" in bundle
+    image = viewport.snapshot()
+    assert image.shape == (120, 160, 3) and image.std() > 1
+
+
+# --------------------------------------------------------------------------- posing tool
+@pytest.fixture
+def tool(rig):
+    return PosingTool(rig, width=400, height=300, live=False)
+
+
+def test_constructor_never_displays(rig, monkeypatch):
+    import IPython.display
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("display() called by a constructor")
+
+    monkeypatch.setattr(IPython.display, "display", refuse)
+    PosingTool(rig, width=200, height=150)
+
+
+def test_reference_stroke_makes_a_curve_on_the_surface(tool):
+    stroke = feature_pixels(tool, -0.4)
+    drag(tool, stroke, 3)
+    curve = tool.reference
+    assert curve is not None and len(curve) >= 8 and tool.error == ""
+    # Its anchors lie on the mesh and project back onto the stroke.
+    pixels = tool.camera.project(curve.points(tool.rig.rest_vertices))[0]
+    dense = resample(stroke, 2000)
+    distance = np.min(np.linalg.norm(pixels[:, None] - dense[None], axis=2), axis=1)
+    assert distance.max() < 1.0
+    assert tool.mode == "target" and tool.counts["reference"] == 1
+    assert [o.color for o in tool.viewport.overlays("curves")] == ["#1aa31a"]
+
+
+def test_target_stroke_poses_and_lowers_the_energy(tool):
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    target = feature_pixels(tool, -0.4) + [0, 25]
+    x0 = tool.x
+    busy = []
+    tool.observe(lambda change: busy.append(change["new"]), names="busy")
+    drag(tool, target, 3)
+    assert busy == [True, False]
+    assert tool.error == "" and tool.counts["target"] == 1
+    assert tool.pose[0] > 0.3  # the mouth opened
+    assert eq2_energy(tool, tool.reference, target, x0, tool.x) < 0.5 * eq2_energy(tool, tool.reference, target, x0, x0)
+    assert stroke_error(tool, tool.reference, target, tool.x) < stroke_error(tool, tool.reference, target, x0) / 3
+    # The mesh on screen is the posed one (flushed, not waiting for the throttle).
+    assert np.allclose(tool.viewport.geometry.attributes["position"].array, tool.rig.deform(tool.x), atol=1e-5)
+    assert tool.energy == pytest.approx(tool.result.energy)
+    # The target is drawn in 3D, so it stays on the face when the camera moves.
+    assert [o.points.shape[1] for o in tool.viewport.overlays("curves")] == [3, 3]
+
+
+def test_undo_redo_reset(tool):
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
+    first = tool.x
+    drag(tool, feature_pixels(tool, -0.4) + [0, 35], 3)
+    second = tool.x
+    assert not np.allclose(first, second)
+    tool.undo()
+    assert np.allclose(tool.x, first)
+    tool.undo()
+    assert np.allclose(tool.x, tool.rig.rest)
+    assert not tool.can_undo
+    tool.undo_button.click()  # nothing to undo: a message, no exception, no change
+    assert "nothing to undo" in tool.error and np.allclose(tool.x, tool.rig.rest)
+    tool.redo()
+    tool.redo()
+    assert np.allclose(tool.x, second)
+    tool.reset_button.click()
+    assert np.allclose(tool.x, tool.rig.rest)
+    tool.undo()
+    assert np.allclose(tool.x, second)
+
+
+def test_sliders_and_pose_stay_in_sync_both_ways(tool):
+    tool.sliders[1].value = 0.4
+    assert tool.pose[1] == pytest.approx(0.4)
+    assert np.allclose(tool.viewport.vertices, tool.rig.deform(tool.x))
+    tool.pose = [0.2, 0.1, 0.7]
+    assert [s.value for s in tool.sliders] == pytest.approx([0.2, 0.1, 0.7])
+    # A slider dragged through many values is one undo step.
+    for value in np.linspace(0, 1, 11):
+        tool.sliders[2].value = float(value)
+    tool.undo()
+    assert tool.pose == pytest.approx([0.2, 0.1, 0.7])
+    assert tool.sliders[2].value == pytest.approx(0.7)
+
+
+def test_bad_pose_assignment_is_refused(tool):
+    with pytest.raises(traitlets.TraitError):
+        tool.pose = [2.0, 0.0, 0.0]
+    with pytest.raises((ValueError, traitlets.TraitError)):
+        tool.pose = [0.0, 0.0]
+    assert np.allclose(tool.x, tool.rig.rest)
+
+
+def test_errors_are_shown_and_state_is_unchanged(tool):
+    # A target before any reference.
+    tool.mode = "target"
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    assert "reference" in tool.error and np.allclose(tool.x, tool.rig.rest)
+    assert "reference" in tool.status.value
+    # A reference stroke that misses the mesh (the sheet does not reach the corners of the view).
+    tool.mode = "reference"
+    drag(tool, [[2, 2], [60, 3]], 4)
+    assert "missed the mesh" in tool.error and tool.reference is None
+    # A good reference, then a bad stroke: the good one survives.
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    good = tool.reference
+    tool.mode = "reference"
+    drag(tool, [[2, 2], [60, 3]], 4)
+    assert tool.reference is good and tool.error
+    # The next success clears the error line.
+    drag(tool, feature_pixels(tool, -0.4) + [0, 10], 3)
+    assert tool.error == ""
+
+
+def test_unexpected_errors_leave_a_traceback_in_the_output(tool, monkeypatch):
+    drag(tool, feature_pixels(tool, -0.4), 3)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("solver exploded")
+
+    monkeypatch.setattr("sketchrig_nb.widgets.posing_tool.solve_pose", broken)
+    drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
+    assert "RuntimeError: solver exploded" in tool.error
+    assert tool.busy is False and np.allclose(tool.x, tool.rig.rest)
+    assert any("solver exploded" in item.get("text", "") for item in tool.output.outputs)
+    assert np.allclose(tool.viewport.vertices, tool.rig.rest_vertices)
+
+
+def test_previous_reference_becomes_a_constraint_in_one_click(tool):
+    lip = feature_pixels(tool, -0.35)
+    drag(tool, lip, 3)
+    drag(tool, lip + [0, 15], 3)
+    used = tool.reference
+    tool.constraint_button.click()
+    assert tool.constraints == [used] and tool.reference is None and tool.mode == "reference"
+    # Now move the brow while the lip constraint holds the mouth in place.
+    brow = feature_pixels(tool, 0.4, (0.2, 0.6))
+    held = used.points(tool.viewport.vertices)
+    drag(tool, brow, 3)
+    drag(tool, brow - [0, 12], 3)
+    assert tool.error == ""
+    assert tool.pose[2] > 0.2
+    assert np.abs(used.points(tool.viewport.vertices) - held).max() < 1e-4  # brow moves ~0.1
+    colors = [o.color for o in tool.viewport.overlays("curves")]
+    assert colors.count("#ff8c00") == 1
+
+
+def test_constraint_mode_adds_a_constraint(tool):
+    tool.mode = "constraint"
+    drag(tool, feature_pixels(tool, 0.4, (0.2, 0.6)), 3)
+    assert len(tool.constraints) == 1 and tool.error == ""
+    tool.clear_button.click()
+    assert tool.constraints == [] and tool.reference is None
+
+
+def test_live_posing_follows_the_pen(rig):
+    tool = PosingTool(rig, width=400, height=300, live=True, live_rate=1e9)
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    shown = []
+    original = tool.viewport.set_vertices
+
+    def spy(vertices, flush=False):
+        shown.append(tool.reference.points(vertices)[:, 1].mean())
+        original(vertices, flush)
+
+    tool.viewport.set_vertices = spy
+    target = feature_pixels(tool, -0.4) + [0, 30]
+    viewport = tool.viewport
+    viewport.handle_mouse_down(*target[0])
+    for point in target[1:]:
+        viewport.handle_mouse_move(*point)
+    assert len(tool.live_solves) >= 3
+    assert np.allclose(tool.x, tool.rig.rest)  # live solves are previews, not poses
+    rest = tool.reference.points(rig.rest_vertices)[:, 1].mean()
+    assert len(shown) >= 3 and all(y < rest - 0.01 for y in shown)  # the mouth opened while drawing
+    viewport.handle_mouse_up(*target[-1])
+    assert tool.pose[0] > 0.3 and len(tool._history) == 2
+    final = tool.reference.points(tool.viewport.vertices)[:, 1].mean()
+    assert abs(shown[-2] - final) < 0.1 * abs(final - rest)  # the last preview was nearly the pose
+
+
+def test_autosave_writes_loadable_files_atomically(rig, tmp_path):
+    folder = tmp_path / "session"
+    tool = PosingTool(rig, width=400, height=300, autosave=folder, live=False)
+    assert (folder / "rig.json").exists() and (folder / "rig.npz").exists()
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
+    session = json.loads((folder / "session.json").read_text())
+    assert session["pose"] == pytest.approx(tool.pose) and session["counts"]["target"] == 1
+    curves = load_curves(folder / "curves")
+    assert np.array_equal(curves["reference"].corners, tool.reference.corners)
+    loaded = load_rig(folder / "rig")
+    assert np.array_equal(loaded.deltas, rig.deltas)
+    assert not [p for p in folder.iterdir() if p.name.endswith(".tmp")]  # written then renamed
+    restored = PosingTool.from_autosave(folder, width=400, height=300)
+    assert restored.pose == pytest.approx(tool.pose)
+    assert np.array_equal(restored.reference.barycentric, tool.reference.barycentric)
+    restored.undo()
+    assert np.allclose(restored.x, rig.rest)
+
+
+def test_tools_of_different_sizes_coexist(rig):
+    small = PosingTool(rig, width=240, height=180, live=False)
+    large = PosingTool(rig, width=640, height=480, live=False)
+    assert (small.camera.width, small.camera.height) == (240, 180)
+    assert large.viewport.renderer.width == 640 and large.viewport.canvas.width == 640
+    drag(small, feature_pixels(small, -0.4), 3)
+    drag(small, feature_pixels(small, -0.4) + [0, 12], 3)
+    assert small.pose[0] > 0.1 and np.allclose(large.x, rig.rest) and large.reference is None
+
+
+def test_camera_orbit_keeps_curves_on_the_surface(tool):
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
+    revision = tool.revision
+    orbited = tool.camera.orbit(azimuth=20)
+    tool.viewport.set_camera(orbited)
+    assert tool.revision > revision
+    reference = [o for o in tool.viewport.overlays("curves") if o.color == "#1aa31a"][0]
+    expected = orbited.project(tool.reference.points(tool.rig.deform(tool.x)))[0]
+    assert np.allclose(tool.viewport.overlay_pixels(reference), expected)
+    # Strokes drawn in the new view are picked with the new camera.
+    tool.mode = "reference"
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    assert tool.error == "" and polyline_length(tool.reference.points(tool.rig.rest_vertices)) > 0
+
+
+def test_demo_face_lip_stroke_opens_the_jaw():
+    datasets = pytest.importorskip("sketchrig_nb.datasets")
+    try:
+        rig = datasets.demo_face()
+        features = datasets.demo_face_features()
+        camera = datasets.demo_camera(480, 360)
+    except (AttributeError, ImportError) as error:  # the demo face is still being written
+        pytest.skip(f"demo face unavailable: {error}")
+    tool = PosingTool(rig, camera=camera, width=480, height=360, live=False)
+    lip = tool.camera.project(rig.rest_vertices[features["lower_lip"]])[0]
+    drag(tool, lip, 2)
+    drag(tool, lip + [0, 25], 2)
+    assert tool.error == ""
+    assert tool.pose[rig.names.index("jawOpen")] > 0.1
