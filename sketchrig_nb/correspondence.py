@@ -23,7 +23,13 @@ import numpy as np
 
 from .camera import Camera
 
-__all__ = ["CameraModel", "TargetCurve", "fixed_targets", "reprojected_residual"]
+__all__ = ["CameraModel", "TargetCurve", "fixed_targets", "reprojected_residual", "reprojected_targets",
+           "reprojected_distances"]
+
+
+def _norms(vectors):
+    """Row norms of (..., k) arrays; cheaper than np.linalg.norm on small arrays."""
+    return np.sqrt(np.einsum("...k,...k->...", vectors, vectors))
 
 
 class CameraModel:
@@ -35,25 +41,24 @@ class CameraModel:
         self.top = np.tan(np.radians(camera.fov) / 2) / camera.zoom
         self.right = self.top * camera.aspect
         self.width, self.height = float(camera.width), float(camera.height)
+        self._pixel_scale = np.array([0.5 * self.width / self.right, -0.5 * self.height / self.top])
+        self._pixel_offset = np.array([0.5 * self.width, 0.5 * self.height])
+        self._ray_scale = np.array([2 * self.right / self.width, -2 * self.top / self.height])
+        self._ray_offset = np.array([-self.right, self.top])
 
     def project(self, points):
         """Pixels (n, 2), camera-space points (n, 3) and depth (n,) of world points."""
         local = (points - self.eye) @ self.rotation
         depth = -local[:, 2]
-        pixels = np.column_stack([
-            (local[:, 0] / (depth * self.right) + 1) * 0.5 * self.width,
-            (1 - local[:, 1] / (depth * self.top)) * 0.5 * self.height,
-        ])
+        pixels = local[:, :2] / depth[:, None] * self._pixel_scale + self._pixel_offset
         return pixels, local, depth
 
     def ray_directions(self, pixels):
         """Unit world directions (n, 3) through pixels and the unnormalised camera-space m (n, 3)."""
-        m = np.column_stack([
-            (pixels[:, 0] / self.width * 2 - 1) * self.right,
-            (1 - pixels[:, 1] / self.height * 2) * self.top,
-            -np.ones(len(pixels)),
-        ])
-        return (m / np.linalg.norm(m, axis=1, keepdims=True)) @ self.rotation.T, m
+        m = np.empty((len(pixels), 3))
+        m[:, :2] = pixels * self._ray_scale + self._ray_offset
+        m[:, 2] = -1.0
+        return (m / _norms(m)[:, None]) @ self.rotation.T, m
 
 
 class TargetCurve:
@@ -73,7 +78,7 @@ class TargetCurve:
     def at(self, s):
         """Points T(s) (n, 2) and derivatives dT/ds (n, 2) at fractions s (n,)."""
         s = np.clip(s, 0.0, 1.0)
-        segment = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
+        segment = np.minimum(np.searchsorted(self.s, s, side="right") - 1, len(self.s) - 2)
         u = s - self.s[segment]
         tangent = self.tangents[segment]
         return self.pixels[segment] + u[:, None] * tangent, tangent
@@ -93,6 +98,29 @@ def reprojected_targets(model: CameraModel, target: TargetCurve, points):
     return _reprojected(model, target, points, None)[0]
 
 
+def reprojected_distances(model: CameraModel, target: TargetCurve, points):
+    """||p_i - t_i(x)|| for a batch of posed curves: points (m, n, 3) -> (m, n).
+
+    The same pairing as :func:`reprojected_residual`, vectorised over m
+    candidate poses (the cleanup stage tries one per parameter).
+    """
+    m, n, _ = points.shape
+    local = (points - model.eye) @ model.rotation
+    depth = -local[..., 2]
+    pixels = np.stack([
+        (local[..., 0] / (depth * model.right) + 1) * 0.5 * model.width,
+        (1 - local[..., 1] / (depth * model.top)) * 0.5 * model.height,
+    ], axis=-1)
+    lengths = np.linalg.norm(np.diff(pixels, axis=1), axis=2)
+    cumulative = np.concatenate([np.zeros((m, 1)), np.cumsum(lengths, axis=1)], axis=1)
+    total = np.where(cumulative[:, -1:] > 0, cumulative[:, -1:], 1.0)
+    target_pixels, _ = target.at((cumulative / total).ravel())
+    directions, _ = model.ray_directions(target_pixels)
+    distance = np.linalg.norm(points - model.eye, axis=2)
+    targets = model.eye + directions.reshape(m, n, 3) * distance[..., None]
+    return np.linalg.norm(points - targets, axis=2)
+
+
 def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobian=None):
     """f_i(x) = p_i - t_i(x) (n, 3) and, given dp/dx (n, 3, d), df/dx (n, 3, d)."""
     targets, d_targets = _reprojected(model, target, points, jacobian)
@@ -104,14 +132,14 @@ def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobi
 
 def _reprojected(model, target, points, jacobian):
     pixels, local, depth = model.project(points)
-    edges = np.diff(pixels, axis=0)
-    lengths = np.linalg.norm(edges, axis=1)
+    edges = pixels[1:] - pixels[:-1]
+    lengths = _norms(edges)
     cumulative = np.concatenate([[0.0], np.cumsum(lengths)])
     total = cumulative[-1] if cumulative[-1] > 0 else 1.0
     s = cumulative / total
     target_pixels, d_target_ds = target.at(s)
     directions, m = model.ray_directions(target_pixels)
-    distance = np.linalg.norm(points - model.eye, axis=1)
+    distance = _norms(points - model.eye)
     targets = model.eye + directions * distance[:, None]
     if jacobian is None:
         return targets, None
@@ -140,7 +168,7 @@ def _pixel_jacobian(model, local, depth, jacobian):
 
 def _direction_jacobian(model, m, d_pixels):
     """d(unit world ray)/dx (n, 3, d) from d(pixels)/dx (n, 2, d)."""
-    norm = np.linalg.norm(m, axis=1)
+    norm = _norms(m)
     unit = m / norm[:, None]
     d_m = np.zeros((len(m), 3, d_pixels.shape[2]))
     d_m[:, 0] = d_pixels[:, 0] * (2 * model.right / model.width)

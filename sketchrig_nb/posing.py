@@ -36,7 +36,8 @@ import numpy as np
 
 from ._validation import as_stroke, as_vector
 from .camera import Camera
-from .correspondence import CameraModel, TargetCurve, fixed_targets, reprojected_residual, reprojected_targets
+from .correspondence import (CameraModel, _norms, TargetCurve, fixed_targets, reprojected_distances, reprojected_residual,
+                             reprojected_targets)
 from .curves import orient_like, polyline_length
 from .rigs.base import Rig
 from .solvers import downhill_simplex, solve_box_qp
@@ -173,7 +174,21 @@ class PoseProblem:
     def energy(self, x) -> float:
         """Eq. 2 + eq. 3 (world units), with this problem's correspondence."""
         residual, _ = self.residuals(x)
-        return float(self.weights @ np.linalg.norm(residual, axis=1))
+        return float(self.weights @ _norms(residual))
+
+    def energies(self, poses) -> np.ndarray:
+        """Eq. 2 + eq. 3 for a batch of poses (m, d) -> (m,), vectorised for linear rigs."""
+        poses = np.atleast_2d(poses)
+        if not self.linear:
+            return np.array([self.energy(x) for x in poses])
+        points = self._base[None] + np.einsum("ncd,md->mnc", self._basis, poses)   # (m, N, 3)
+        n = self.n_reference
+        if self.correspondence == "fixed":
+            reference = np.linalg.norm(points[:, :n] - self.fixed, axis=2)
+        else:
+            reference = reprojected_distances(self.model, self.target, points[:, :n])
+        constraint = np.linalg.norm(points[:, n:] - self.constraint_targets, axis=2)
+        return np.concatenate([reference, constraint], axis=1) @ self.weights
 
     def targets(self, x) -> np.ndarray:
         """The 3D target points (n, 3) paired with the reference at pose x."""
@@ -234,7 +249,7 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
     done = 1e-5 * problem.scale * len(weights)
     x = x.copy()
     residual, jac = problem.residuals(x, active)
-    norms = np.linalg.norm(residual, axis=1)
+    norms = _norms(residual)
     objective = float(weights @ norms) + regularisation.penalty(x)
     nfev, damping, iterations = 1, 0.0, 0
     for iterations in range(1, max_iterations + 1):
@@ -250,7 +265,7 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
             candidate = x.copy()
             candidate[active] = np.clip(x[active] + step, lo[active], hi[active])
             new_residual, new_jac = problem.residuals(candidate, active)
-            new_norms = np.linalg.norm(new_residual, axis=1)
+            new_norms = _norms(new_residual)
             value = float(weights @ new_norms) + regularisation.penalty(candidate)
             nfev += 1
             # The majoriser guarantees descent when the residual is affine.
@@ -439,31 +454,34 @@ def _run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback
 def _cleanup(problem, x, x_start, regularisation, threshold):
     """The cleanup stage of §3.1: return to its start every parameter that barely matters.
 
-    Parameters are tried one at a time, the one whose return costs least
-    first, and each reset is kept before the next is tried, so that many
-    tiny changes cannot add up to a visible one.
+    The limit is ``threshold`` x (reference length) x (number of curve
+    points). A parameter is a candidate when returning it alone raises the
+    energy by less than the limit; candidates are returned cheapest first,
+    each kept only while the energy of all returns together stays within
+    the limit of the solver's, so that many tiny changes cannot add up to
+    a visible one.
     """
     limit = threshold * problem.scale * len(problem.weights)
 
-    def objective(values):
-        return problem.energy(values) + regularisation.penalty(values)
+    def objectives(poses):
+        return problem.energies(poses) + np.array([regularisation.penalty(p) for p in poses])
 
-    current = objective(x)
-    evaluations = 1
+    solved = float(objectives(x[None])[0])
     changed = np.flatnonzero(x != x_start)
-    costs = []
-    for k in changed:
-        trial = x.copy()
-        trial[k] = x_start[k]
-        costs.append(objective(trial) - current)
-        evaluations += 1
+    if changed.size == 0:
+        return x, (), 1
+    trials = np.repeat(x[None], len(changed), axis=0)
+    trials[np.arange(len(changed)), changed] = x_start[changed]
+    costs = objectives(trials) - solved
+    evaluations = 1 + len(changed)
     reset = []
     for k in changed[np.argsort(costs, kind="stable")]:
+        if costs[list(changed).index(k)] >= limit:
+            break
         trial = x.copy()
         trial[k] = x_start[k]
-        value = objective(trial)
         evaluations += 1
-        if value - current < limit:
-            x, current = trial, value
+        if float(objectives(trial[None])[0]) - solved < limit:
+            x = trial
             reset.append(int(k))
     return x, tuple(sorted(reset)), evaluations

@@ -135,12 +135,15 @@ def _solve_symmetric(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     """Minimise ``0.5 x^T H x + g^T x`` subject to ``lo <= x <= hi``.
 
-    A primal active-set method: Newton steps on the free variables, a ratio
+    Block principal pivoting first (Judice & Pires): guess which variables
+    sit at which bound, solve for the rest, and move every variable that
+    violates feasibility or its multiplier's sign at once; this settles in
+    two or three d x d solves on posing problems. If it has not settled
+    after a few rounds (it can cycle), a primal active-set method takes
+    over from the best point: Newton steps on the free variables, a ratio
     test that fixes the first variable to reach a bound, and release of
-    fixed variables whose multiplier has the wrong sign. Exact (up to
-    round-off) in finitely many steps for positive definite H; a warm start
-    ``x0`` near the answer makes it one or two factorisations of a d x d
-    matrix.
+    fixed variables whose multiplier has the wrong sign; exact in finitely
+    many steps for positive definite H.
 
     Parameters
     ----------
@@ -148,21 +151,50 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     gradient : (d,) float
     lo, hi : (d,) float, may be infinite
     x0 : (d,) float, optional
+        Start for the active-set phase.
 
     Returns
     -------
     (d,) float
     """
-    d = len(gradient)
     # Fast path: the unconstrained minimiser is often inside the box.
     unconstrained = _solve_symmetric(hessian, -gradient)
     if np.all(unconstrained >= lo) and np.all(unconstrained <= hi):
         return unconstrained
-    x = np.zeros(d) if x0 is None else np.asarray(x0, dtype=np.float64).copy()
-    x = np.clip(x, lo, hi)
-    at_lo, at_hi = x <= lo, x >= hi
+    x = _block_pivoting(hessian, gradient, lo, hi, unconstrained)
+    if x is not None:
+        return x
+    return _active_set(hessian, gradient, lo, hi, np.clip(unconstrained if x0 is None else x0, lo, hi),
+                       max_iterations)
+
+
+def _block_pivoting(hessian, gradient, lo, hi, guess, rounds=8):
+    """Block principal pivoting; None when it does not settle within ``rounds``."""
+    at_lo, at_hi = guess < lo, guess > hi
+    for _ in range(rounds):
+        free = ~(at_lo | at_hi)
+        x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
+        if free.any():
+            rows = hessian[free]
+            x[free] = _solve_symmetric(rows[:, free], -(gradient[free] + rows[:, ~free] @ x[~free]))
+        grad = hessian @ x + gradient
+        below, above = free & (x < lo), free & (x > hi)
+        release = (at_lo & (grad < 0)) | (at_hi & (grad > 0))
+        if not (below.any() or above.any() or release.any()):
+            return x
+        at_lo = (at_lo & ~release) | below
+        at_hi = (at_hi & ~release) | above
+        if not np.all(np.isfinite(np.where(at_lo, lo, 0.0))) or not np.all(np.isfinite(np.where(at_hi, hi, 0.0))):
+            return None
+    return None
+
+
+def _active_set(hessian, gradient, lo, hi, x, max_iterations=None):
+    """Primal active-set method for the box QP, from a feasible x."""
+    d = len(gradient)
+    x = x.astype(np.float64, copy=True)
     grad = hessian @ x + gradient
-    free = ~((at_lo & (grad > 0)) | (at_hi & (grad < 0)))
+    free = ~(((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0)))
     max_iterations = 3 * d + 10 if max_iterations is None else max_iterations
     for _ in range(max_iterations):
         if free.any():
@@ -178,8 +210,9 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
             t = min(1.0, float(limit.min(initial=np.inf)))
             x[free] += t * step
             if t < 1.0:
-                blocking = np.flatnonzero(free)[limit <= t * (1 + 1e-12)]
-                x[blocking] = np.where(step[limit <= t * (1 + 1e-12)] < 0, lo[blocking], hi[blocking])
+                hit = limit <= t * (1 + 1e-12)
+                blocking = np.flatnonzero(free)[hit]
+                x[blocking] = np.where(step[hit] < 0, lo[blocking], hi[blocking])
                 free[blocking] = False
                 continue
         grad = hessian @ x + gradient
