@@ -1,0 +1,574 @@
+"""Animating a rig from retargeted curves, frame by frame (paper §4).
+
+Every frame is posed (§3.1) with the previous frame's pose as the start, so
+a face moves continuously and each solve starts near its answer.
+
+Several curves per frame. :func:`~sketchrig_nb.posing.pose` takes one
+reference curve. With several (lips, brows, lids) ``animate`` poses them
+*jointly* by default (``multi="joint"``): one problem whose energy is the
+sum of eq. 2 over every reference/target pair plus eq. 3 for the
+constraints, built from one :class:`~sketchrig_nb.posing.PoseProblem` per
+pair and minimised by the same IRLS scheme (or the paper's simplex), then
+the §3.1 cleanup over the joint energy. Parameters shared by two curves
+(a jaw moves both lips) are thus fitted to both at once.
+``multi="sequential"`` instead calls ``pose`` once per pair, each
+warm-started from the previous pair's result.
+
+Scale-out. Frames split into chunks of ``chunk_size``; each chunk starts
+from ``x0`` (or the rest pose) at its first frame, so chunks are
+independent and can run on any :class:`concurrent.futures.Executor`.
+Chunk boundaries restart the warm start: a chunked run equals, in order and
+value, the serial run *with the same chunking* (``executor=None``), not the
+unchunked one.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._validation import as_vector
+from .camera import Camera
+from .io import atomic_write, load_bundle, save_bundle
+from .posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, pose
+from .retarget import RetargetedCurves
+from .rigs.base import Rig
+from .solvers import downhill_simplex, solve_box_qp
+from .surface import SurfaceCurve
+
+__all__ = ["Animation", "animate", "smooth_poses"]
+
+
+# -------------------------------------------------------------- Animation
+@dataclass
+class Animation:
+    """One rig parameter vector per video frame.
+
+    Attributes
+    ----------
+    x : (F, d) float64
+        Poses (smoothed when ``smoothing`` is set; the raw poses are then in
+        ``x_raw``).
+    energy : (F,) float64
+        Eq. 2 + eq. 3 of each raw pose (world units); NaN where no pose was
+        solved.
+    pixel_error : (F,) float64
+        Mean image distance (pixels) of posed reference points to targets.
+    time : (F,) float64
+        Seconds spent posing each frame.
+    names : tuple of d str
+    fps : float
+    failed : (F,) bool
+        Frames whose solve raised; they carry the previous pose.
+    lost : (F,) bool
+        Frames in which at least one tracked curve was lost (those curves
+        were left out of the frame's problem; all lost: pose carried).
+    messages : tuple of F str
+        Solver message or the error text, per frame.
+    chunk_starts : tuple of int
+        First frame of every chunk (warm starts restart there).
+    """
+
+    x: np.ndarray
+    energy: np.ndarray
+    pixel_error: np.ndarray
+    time: np.ndarray
+    names: tuple
+    fps: float = 25.0
+    failed: np.ndarray = None
+    lost: np.ndarray = None
+    messages: tuple = ()
+    chunk_starts: tuple = (0,)
+    x_raw: np.ndarray | None = None
+    smoothing: dict | None = None
+
+    def __post_init__(self):
+        self.x = np.asarray(self.x, dtype=np.float64)
+        frames = len(self.x)
+        for name in ("energy", "pixel_error", "time"):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=np.float64).reshape(frames))
+        for name in ("failed", "lost"):
+            value = getattr(self, name)
+            setattr(self, name, np.zeros(frames, bool) if value is None else np.asarray(value, bool).reshape(frames))
+        self.names = tuple(str(n) for n in self.names)
+        self.messages = tuple(self.messages) if self.messages else ("",) * frames
+        self.chunk_starts = tuple(int(c) for c in self.chunk_starts)
+        if self.x.ndim != 2 or self.x.shape[1] != len(self.names):
+            raise ValueError(f"x must be (F, {len(self.names)}), got shape {self.x.shape}")
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.x)
+
+    @property
+    def times(self) -> np.ndarray:
+        """(F,) seconds of each frame in the video: frame / fps."""
+        return np.arange(self.n_frames) / self.fps
+
+    def parameter(self, name) -> np.ndarray:
+        """(F,) values of one parameter, by name."""
+        return self.x[:, self.names.index(name)]
+
+    def frame_vertices(self, rig: Rig, frame: int) -> np.ndarray:
+        """(V, 3) posed vertices of ``rig`` at ``frame`` (for playback)."""
+        if tuple(rig.names) != self.names:
+            raise ValueError("this animation was made for a rig with other parameter names")
+        return rig.deform(self.x[int(frame)])
+
+    def smoothed(self, bounds=None, **options) -> "Animation":
+        """A copy with :func:`smooth_poses` applied to the raw poses."""
+        raw = self.x if self.x_raw is None else self.x_raw
+        copy = Animation(**{**self.__dict__})
+        copy.x_raw, copy.smoothing = raw.copy(), dict(options)
+        copy.x = smooth_poses(raw, bounds=bounds, **options)
+        return copy
+
+    def __repr__(self):
+        solved = int((~self.failed).sum())
+        return (f"Animation({self.n_frames} frames x {len(self.names)} parameters at {self.fps:g} fps, "
+                f"{solved} posed, {int(self.failed.sum())} failed, {int(self.lost.sum())} with lost curves)")
+
+    # ---------------------------------------------------------------- files
+    def save(self, path):
+        """Write path.json + path.npz (no pickle); :meth:`load` restores it exactly."""
+        arrays = {k: getattr(self, k) for k in ("x", "energy", "pixel_error", "time", "failed", "lost")}
+        if self.x_raw is not None:
+            arrays["x_raw"] = self.x_raw
+        meta = {"names": list(self.names), "fps": self.fps, "messages": list(self.messages),
+                "chunk_starts": list(self.chunk_starts), "smoothing": self.smoothing}
+        return save_bundle(path, "animation", meta, arrays)
+
+    @classmethod
+    def load(cls, path) -> "Animation":
+        meta, arrays = load_bundle(path, "animation")
+        return cls(arrays["x"], arrays["energy"], arrays["pixel_error"], arrays["time"], meta["names"], meta["fps"],
+                   arrays["failed"], arrays["lost"], meta["messages"], meta["chunk_starts"], arrays.get("x_raw"),
+                   meta.get("smoothing"))
+
+    def to_csv(self, path):
+        """Per-frame parameters as CSV: header ``frame,time_s,<names...>``, one row per frame."""
+        lines = [",".join(["frame", "time_s", *self.names])]
+        for f, (t, row) in enumerate(zip(self.times, self.x)):
+            lines.append(",".join([str(f), f"{t:.6g}", *(f"{v:.9g}" for v in row)]))
+        text = ("\n".join(lines) + "\n").encode()
+        atomic_write(path, lambda stream: stream.write(text))
+        return path
+
+
+def smooth_poses(x, method: str = "gaussian", sigma: float = 1.0, window: int = 7, order: int = 2,
+                 bounds=None) -> np.ndarray:
+    """Temporal smoothing of poses (F, d), each parameter on its own.
+
+    Parameters
+    ----------
+    method : {"gaussian", "savgol"}
+        A Gaussian of ``sigma`` frames, or a Savitzky-Golay filter of
+        ``window`` frames (odd; shortened to fit) and polynomial ``order``.
+        Ends are handled by repeating the edge (Gaussian) or fitting the
+        end window (Savitzky-Golay), so a still start stays still.
+    bounds : (d, 2) float, optional
+        The result is clipped into them (smoothing can overshoot).
+    """
+    from scipy.ndimage import gaussian_filter1d
+    from scipy.signal import savgol_filter
+
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 2:
+        raise ValueError(f"x must be (F, d) poses, got shape {x.shape}")
+    if method == "gaussian":
+        if not sigma > 0:
+            raise ValueError(f"sigma must be > 0 frames, got {sigma}")
+        result = gaussian_filter1d(x, float(sigma), axis=0, mode="nearest")
+    elif method == "savgol":
+        window = min(int(window), len(x) if len(x) % 2 else len(x) - 1)
+        if window <= order:
+            return x.copy()
+        result = savgol_filter(x, window, int(order), axis=0, mode="interp")
+    else:
+        raise ValueError(f"method must be 'gaussian' or 'savgol', got {method!r}")
+    if bounds is not None:
+        bounds = np.asarray(bounds, dtype=np.float64)
+        result = np.clip(result, bounds[:, 0], bounds[:, 1])
+    return result
+
+
+# ----------------------------------------------------------- joint poses
+class _JointProblem:
+    """Eq. 2 summed over several reference/target pairs (+ eq. 3), from one PoseProblem each."""
+
+    def __init__(self, problems):
+        self.problems = problems
+        self.weights = np.concatenate([p.weights for p in problems])
+        self.sizes = [len(p.weights) for p in problems]
+        self.affine = all(p.affine for p in problems)
+        self.limit_scale = sum(p.scale * len(p.weights) for p in problems)
+
+    def residuals(self, x, active):
+        parts = [p.residuals(x, active) for p in self.problems]
+        return np.vstack([r for r, _ in parts]), np.concatenate([j for _, j in parts], axis=0)
+
+    def energy(self, x) -> float:
+        return float(sum(p.energy(x) for p in self.problems))
+
+    def energies(self, poses) -> np.ndarray:
+        return np.sum([p.energies(poses) for p in self.problems], axis=0)
+
+    def pixel_error(self, x) -> float:
+        counts = np.array([p.n_reference for p in self.problems], dtype=np.float64)
+        return float(np.array([p.pixel_error(x) for p in self.problems]) @ counts / counts.sum())
+
+
+def _irls(problem, x, lo, hi, active, tol, max_iterations):
+    """IRLS on a sum of norms with Levenberg-Marquardt damping (as posing's IRLS)."""
+    weights, floor = problem.weights, 1e-9 * problem.limit_scale / len(problem.weights)
+    residual, jac = problem.residuals(x, active)
+    norms = np.linalg.norm(residual, axis=1)
+    objective, damping, nfev, iterations = float(weights @ norms), 0.0, 1, 0
+    for iterations in range(1, max_iterations + 1):
+        flat = jac.reshape(-1, jac.shape[2])
+        wflat = np.repeat(weights / np.maximum(norms, floor), 3)
+        hessian = flat.T @ (flat * wflat[:, None])
+        gradient = flat.T @ (wflat * residual.reshape(-1))
+        hessian[np.diag_indices_from(hessian)] += 1e-12 * (np.trace(hessian) + 1e-300)
+        while True:
+            step = solve_box_qp(hessian + damping * np.diag(np.diag(hessian)), gradient,
+                                lo[active] - x[active], hi[active] - x[active])
+            candidate = x.copy()
+            candidate[active] = np.clip(x[active] + step, lo[active], hi[active])
+            new_residual, new_jac = problem.residuals(candidate, active)
+            new_norms = np.linalg.norm(new_residual, axis=1)
+            value = float(weights @ new_norms)
+            nfev += 1
+            if problem.affine or value <= objective or damping > 1e6:
+                damping = damping / 4 if damping > 1e-6 else 0.0
+                break
+            damping = max(damping * 8, 1e-3)
+        improvement = objective - value
+        if value <= objective:
+            x, objective, residual, jac, norms = candidate, value, new_residual, new_jac, new_norms
+        if objective <= 1e-5 * problem.limit_scale or improvement <= tol * objective:
+            break
+    return x, iterations, nfev
+
+
+def _cleanup(problem, x, x_start, threshold):
+    """§3.1 cleanup over the joint energy: return barely-mattering parameters to their start.
+
+    The limit is ``threshold`` x (curve length) x (curve points), summed
+    over the pairs, as in :func:`~sketchrig_nb.posing.pose`. Candidates
+    (returning one alone costs less than the limit) are returned cheapest
+    first, and the longest run of them whose returns together stay within
+    the limit is kept; all runs are evaluated in one batch.
+    """
+    limit = threshold * problem.limit_scale
+    solved = float(problem.energies(x[None])[0])
+    changed = np.flatnonzero(x != x_start)
+    if changed.size == 0:
+        return x
+    trials = np.repeat(x[None], len(changed), axis=0)
+    trials[np.arange(len(changed)), changed] = x_start[changed]
+    costs = problem.energies(trials) - solved
+    order = np.argsort(costs, kind="stable")
+    candidates = changed[order[costs[order] < limit]]
+    if candidates.size == 0:
+        return x
+    runs = np.repeat(x[None], len(candidates), axis=0)
+    for k, index in enumerate(candidates):
+        runs[k:, index] = x_start[index]
+    within = np.flatnonzero(problem.energies(runs) - solved < limit)
+    return runs[within.max()] if within.size else x
+
+
+_JOINT_OPTIONS = {"tol", "correspondence", "cleanup_threshold", "active", "constraint_weight", "max_evaluations"}
+
+
+def pose_jointly(rig, camera, references, targets, constraints=(), x0=None, solver="irls", cleanup=True, *,
+                 tol=None, correspondence="reproject", cleanup_threshold=DEFAULT_CLEANUP_THRESHOLD, active="auto",
+                 constraint_weight=1.0, max_evaluations=None):
+    """Pose several reference/target pairs at once: eq. 2 summed over pairs, plus eq. 3.
+
+    Parameters are those of :func:`~sketchrig_nb.posing.pose`, with
+    ``references`` a list of SurfaceCurve and ``targets`` a list of (m, 2)
+    pixel strokes; ``constraints`` are held at ``x0``.
+
+    Returns
+    -------
+    (x (d,), energy, pixel_error, message)
+    """
+    x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
+    problems = [PoseProblem(rig, camera, ref, np.asarray(tgt, dtype=np.float64), constraints if k == 0 else (),
+                            x_start, correspondence, constraint_weight)
+                for k, (ref, tgt) in enumerate(zip(references, targets))]
+    problem = _JointProblem(problems)
+    lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
+    if isinstance(active, str):
+        ids = np.unique(np.concatenate([p.vertex_ids for p in problems]))
+        active = np.flatnonzero(rig.influence(ids) > 1e-12 * min(p.scale for p in problems))
+    active = np.arange(rig.n_params) if active is None else np.unique(np.asarray(active, dtype=np.int64))
+    if active.size == 0:
+        raise ValueError("no rig parameter moves the reference curves")
+    if solver == "simplex":
+        def objective(sub):
+            values = x_start.copy()
+            values[active] = sub
+            return problem.energy(values)
+        sub, _, _, _, message = downhill_simplex(objective, x_start[active], lo[active], hi[active],
+                                                 0.05 if tol is None else tol, max_evaluations)
+        x = x_start.copy()
+        x[active] = sub
+    elif solver == "irls":
+        iterations = 100 if max_evaluations is None else max(1, int(max_evaluations))
+        x, _, _ = _irls(problem, x_start.copy(), lo, hi, active, 1e-3 if tol is None else tol, iterations)
+        message = "converged"
+    else:
+        raise ValueError(f"solver must be 'irls' or 'simplex', got {solver!r}")
+    if cleanup:
+        x = _cleanup(problem, x, x_start, cleanup_threshold)
+    return x, problem.energy(x), problem.pixel_error(x), message
+
+
+# --------------------------------------------------------------- frames
+@dataclass
+class _Job:
+    """Everything a worker needs to pose frames; plain data, so it pickles."""
+
+    rig: Rig
+    camera: object
+    references: list
+    constraints: tuple
+    solver: str
+    multi: str
+    x_start: np.ndarray
+    options: dict = field(default_factory=dict)
+
+
+def _pose_frame(job, x_previous, targets, lost):
+    """One frame: (x, energy, pixel_error, message); raises on solver failure."""
+    keep = [k for k in range(len(job.references)) if not lost[k]]
+    if not keep:
+        return x_previous.copy(), np.nan, np.nan, "every curve lost in this frame: pose carried"
+    references = [job.references[k] for k in keep]
+    strokes = [targets[k] for k in keep]
+    if len(keep) == 1 or job.multi == "sequential":
+        x, energy, error, message = x_previous, 0.0, [], ""
+        for reference, stroke in zip(references, strokes):
+            result = pose(job.rig, job.camera, reference, stroke, job.constraints, x0=x, solver=job.solver,
+                          **job.options)
+            x, energy, message = result.x, energy + result.energy, result.message
+            error.append(result.pixel_error)
+        return x, energy, float(np.mean(error)), message
+    return pose_jointly(job.rig, job.camera, references, strokes, job.constraints, x0=x_previous, solver=job.solver,
+                        **job.options)
+
+
+def _pose_chunk(job, targets, lost, tick=None):
+    """Pose consecutive frames from ``job.x_start``; failures are kept per frame, never raised.
+
+    targets: list over curves of (f, n_k, 2); lost: (f, K). Returns a dict of arrays.
+    """
+    frames = len(lost)
+    out = {"x": np.empty((frames, job.rig.n_params)), "energy": np.full(frames, np.nan),
+           "pixel_error": np.full(frames, np.nan), "time": np.zeros(frames), "failed": np.zeros(frames, bool),
+           "messages": [""] * frames}
+    x = job.x_start.copy()
+    f = 0
+    try:
+        for f in range(frames):
+            started = time.perf_counter()
+            try:
+                x, out["energy"][f], out["pixel_error"][f], out["messages"][f] = _pose_frame(
+                    job, x, [t[f] for t in targets], lost[f])
+            except Exception as error:  # noqa: BLE001 - any solver failure is kept per frame, the run goes on
+                out["failed"][f], out["messages"][f] = True, f"{type(error).__name__}: {error}"
+            out["x"][f] = x
+            out["time"][f] = time.perf_counter() - started
+            if tick is not None:
+                tick()
+    except KeyboardInterrupt:
+        # Keep what is posed; the interrupted frame and the rest are marked.
+        out["x"][f:], out["failed"][f:] = x, True
+        out["messages"][f:] = ["not posed: interrupted"] * (frames - f)
+        out["interrupted"] = True
+    return out
+
+
+def _as_inputs(references, targets):
+    """(list of SurfaceCurve, list of (F, n_k, 2), lost (F, K), fps or None)."""
+    fps = None
+    if isinstance(references, SurfaceCurve):
+        references = [references]
+    if isinstance(references, dict):
+        names = list(references)
+        if not hasattr(targets, "keys"):
+            raise TypeError("references is a dict, so targets must map the same names to (F, n, 2) strokes")
+        missing = [n for n in names if n not in list(targets.keys())]
+        if missing:
+            raise ValueError(f"no targets for references {missing}")
+        strokes = [np.asarray(targets[n], dtype=np.float64) for n in names]
+        references = [references[n] for n in names]
+        index = [list(targets.keys()).index(n) for n in names]
+    else:
+        references = list(references)
+        strokes = [np.asarray(t, dtype=np.float64) for t in (targets.values() if hasattr(targets, "keys") else
+                                                               ([targets] if np.ndim(targets) == 3 else targets))]
+        index = list(range(len(strokes)))
+    if len(strokes) != len(references):
+        raise ValueError(f"need one target sequence per reference: {len(references)} references, got {len(strokes)}")
+    for k, (ref, stroke) in enumerate(zip(references, strokes)):
+        if not isinstance(ref, SurfaceCurve):
+            raise TypeError(f"references[{k}] must be a SurfaceCurve, got {type(ref).__name__}")
+        if stroke.ndim != 3 or stroke.shape[2] != 2 or stroke.shape[1] < 2 or not np.all(np.isfinite(stroke)):
+            raise ValueError(f"targets[{k}] must be finite (F, n, 2) pixels with n >= 2, got shape {stroke.shape}")
+    frames = {len(s) for s in strokes}
+    if len(frames) != 1:
+        raise ValueError(f"every target sequence needs the same number of frames, got {sorted(frames)}")
+    lost = np.zeros((frames.pop(), len(strokes)), bool)
+    if isinstance(targets, RetargetedCurves):
+        lost, fps = targets.lost[:, index], targets.fps
+    return references, strokes, lost, fps
+
+
+def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solver: str = "irls", smoothing=None,
+            executor=None, chunk_size: int | None = None, progress: bool = True, multi: str = "joint",
+            fps: float | None = None, **pose_kwargs) -> Animation:
+    """Pose every frame of retargeted curves (paper §4), warm-starting from the previous frame.
+
+    Parameters
+    ----------
+    rig : Rig
+    camera : Camera
+        The view the reference curves and targets are drawn in.
+    references : SurfaceCurve, list or dict of SurfaceCurve
+    targets : RetargetedCurves, list of (F, n_k, 2) or dict
+        Target strokes per reference per frame (pixels), e.g. from
+        :func:`~sketchrig_nb.retarget.retarget`; a dict (or
+        RetargetedCurves) is matched by name when ``references`` is a dict.
+    constraints : sequence of SurfaceCurve
+        Held where they are in each frame's start pose (eq. 3).
+    x0 : (d,) float, optional
+        Start pose of every chunk; the rig's rest pose by default.
+    solver : {"irls", "simplex"}
+    smoothing : None, float or dict
+        Off by default. A number is a Gaussian sigma in frames; a dict holds
+        :func:`smooth_poses` options. Results are clipped to the bounds.
+    executor : concurrent.futures.Executor, optional
+        Pose chunks on it (a process or thread pool, a Dask client's
+        ``get_executor()``); without ``chunk_size`` the frames split into
+        about four chunks per worker.
+    chunk_size : int, optional
+        Frames per chunk; each chunk warm-starts from ``x0`` at its first
+        frame. Serial and executor runs with the same chunks agree exactly.
+    progress : bool
+        A tqdm.auto bar (frames serially, chunks on an executor).
+    multi : {"joint", "sequential"}
+        How several references per frame are posed (module docstring).
+    fps : float, optional
+        Frame rate; taken from ``targets`` when it is RetargetedCurves, else 25.
+    **pose_kwargs
+        Passed to the solver: ``tol``, ``correspondence``, ``cleanup``,
+        ``cleanup_threshold``, ``active``, ``constraint_weight``,
+        ``max_evaluations`` (and for ``multi="sequential"`` anything
+        :func:`~sketchrig_nb.posing.pose` takes).
+
+    Returns
+    -------
+    Animation
+        A failing frame is marked in ``failed`` with its error in
+        ``messages`` and carries the previous pose; an interrupt
+        (KeyboardInterrupt) ends the run early, keeping the frames posed so
+        far and marking the rest as not posed.
+    """
+    if not isinstance(rig, Rig):
+        raise TypeError(f"rig must be a Rig, got {type(rig).__name__}")
+    if not isinstance(camera, Camera):
+        raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+    if multi not in ("joint", "sequential"):
+        raise ValueError(f"multi must be 'joint' or 'sequential', got {multi!r}")
+    if solver not in ("irls", "simplex"):
+        raise ValueError(f"solver must be 'irls' or 'simplex', got {solver!r}")
+    if multi == "joint" and set(pose_kwargs) - _JOINT_OPTIONS - {"cleanup"}:
+        raise TypeError(f"unknown options {sorted(set(pose_kwargs) - _JOINT_OPTIONS - {'cleanup'})} for joint "
+                        f"posing; it takes {sorted(_JOINT_OPTIONS | {'cleanup'})}")
+    references, strokes, lost, target_fps = _as_inputs(references, targets)
+    constraints = tuple(constraints)
+    for k, curve in enumerate([*references, *constraints]):
+        if not isinstance(curve, SurfaceCurve):
+            raise TypeError(f"constraints must be SurfaceCurves, got {type(curve).__name__}")
+        if curve.corners.max() >= rig.n_vertices:
+            raise ValueError(f"curve {k} refers to vertex {curve.corners.max()} but the rig has {rig.n_vertices}")
+    x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
+    if np.any(x_start < rig.bounds[:, 0]) or np.any(x_start > rig.bounds[:, 1]):
+        raise ValueError("x0 must lie within the rig's bounds")
+    frames = len(lost)
+    job = _Job(rig, camera, references, constraints, solver, multi, x_start, dict(pose_kwargs))
+    chunks = _chunks(frames, chunk_size, executor)
+    results = _run(job, strokes, lost, chunks, executor, progress)
+    animation = _assemble(results, chunks, rig, lost, fps or target_fps or 25.0)
+    if smoothing is not None:
+        options = {"sigma": float(smoothing)} if np.isscalar(smoothing) else dict(smoothing)
+        animation = animation.smoothed(bounds=rig.bounds, **options)
+    return animation
+
+
+def _chunks(frames, chunk_size, executor):
+    if chunk_size is None:
+        workers = getattr(executor, "_max_workers", None) or 4
+        chunk_size = frames if executor is None else max(1, -(-frames // (4 * workers)))
+    if int(chunk_size) != chunk_size or chunk_size < 1:
+        raise ValueError(f"chunk_size must be a whole number >= 1, got {chunk_size}")
+    return [(s, min(s + int(chunk_size), frames)) for s in range(0, frames, int(chunk_size))]
+
+
+def _run(job, strokes, lost, chunks, executor, progress):
+    """Results per chunk, in order; a chunk that could not run is returned as failed frames."""
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=len(lost) if executor is None else len(chunks), desc="posing",
+                   unit="frame" if executor is None else "chunk")
+    results = [None] * len(chunks)
+    try:
+        if executor is None:
+            for i, (s, e) in enumerate(chunks):
+                results[i] = _pose_chunk(job, [t[s:e] for t in strokes], lost[s:e],
+                                         None if bar is None else bar.update)
+                if results[i].get("interrupted"):
+                    warnings.warn(f"animate interrupted at frame {s + int(np.argmax(results[i]['failed']))}: "
+                                  "the frames posed so far are kept, the rest are marked failed")
+                    break
+        else:
+            futures = [executor.submit(_pose_chunk, job, [t[s:e] for t in strokes], lost[s:e]) for s, e in chunks]
+            try:
+                for i, future in enumerate(futures):
+                    try:
+                        results[i] = future.result()
+                    except Exception as error:  # noqa: BLE001 - a dead worker or unpicklable job: keep the rest
+                        results[i] = _not_posed(job, chunks[i], f"chunk failed: {type(error).__name__}: {error}")
+                    if bar is not None:
+                        bar.update()
+            except KeyboardInterrupt:
+                for future in futures:
+                    future.cancel()
+                warnings.warn("animate interrupted: the chunks posed so far are kept, the rest are marked failed")
+    finally:
+        if bar is not None:
+            bar.close()
+    return [r if r is not None else _not_posed(job, c, "not posed: interrupted") for r, c in zip(results, chunks)]
+
+
+def _not_posed(job, chunk, message):
+    frames = chunk[1] - chunk[0]
+    return {"x": np.repeat(job.x_start[None], frames, axis=0), "energy": np.full(frames, np.nan),
+            "pixel_error": np.full(frames, np.nan), "time": np.zeros(frames), "failed": np.ones(frames, bool),
+            "messages": [message] * frames}
+
+
+def _assemble(results, chunks, rig, lost, fps):
+    def join(key):
+        return np.concatenate([r[key] for r in results]) if results else np.zeros(0)
+    x = np.vstack([r["x"] for r in results]) if results else np.zeros((0, rig.n_params))
+    messages = [m for r in results for m in r["messages"]]
+    return Animation(x, join("energy"), join("pixel_error"), join("time"), rig.names, fps, join("failed"),
+                     lost.any(axis=1), messages, [s for s, _ in chunks])

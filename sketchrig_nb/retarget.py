@@ -1,0 +1,201 @@
+"""Retargeting tracked curves onto curves drawn on the mesh (paper §4, eq. 8).
+
+The subject's features do not match the mesh's, so the paper applies the
+*changes* of a tracked curve, not its positions: for a tracked curve C_v
+(frame 0: C_v0) and a curve C_u the user drew on the mesh view,
+reparameterised to the tracked curve's n points d_1..d_n,
+
+    d'_i = d_i + c_i |C_u| / |C_v0|                                   (8)
+
+where c_i is the change of tracked point i from frame 0 and |.| is a
+polyline's length in pixels. The ratio scales the motion for the size
+difference between the subject in the video and the mesh on screen.
+
+Orientation. A frontal, unmirrored video and a mesh seen from the front
+show the subject's left on the image's right alike, so changes apply as
+they are (``mirror=False``). A mirrored video (a webcam preview, a selfie)
+shows the subject's left on the left: pass ``mirror=True`` to negate the
+horizontal component of every change. Point order: C_u is reversed when it
+runs against its tracked curve (their end-to-end directions, after the
+mirror, point opposite ways), so that d_1 pairs with the tracked curve's
+first point whichever way the user drew it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._validation import as_stroke
+from .camera import Camera
+from .curves import polyline_length, resample
+from .surface import SurfaceCurve
+from .video import TrackedCurves
+
+__all__ = ["retarget", "RetargetedCurves", "reference_strokes"]
+
+
+@dataclass
+class RetargetedCurves:
+    """Target strokes per curve per frame (eq. 8), ready for :func:`~sketchrig_nb.animation.animate`.
+
+    Behaves as a read-only mapping ``name -> (F, n, 2)`` pixels.
+
+    Attributes
+    ----------
+    strokes : (F, C, n, 2) float64
+        Target pixels on the mesh view, frame by frame.
+    names : tuple of C str
+    lost : (F, C) bool
+        Frames in which the tracked curve was lost entirely (its target is
+        then the last one before it).
+    fps : float
+    scale : (C,) float
+        The eq. 8 factor |C_u| / |C_v0| applied to each curve.
+    reversed : (C,) bool
+        Whether C_u was reversed to run like its tracked curve.
+    """
+
+    strokes: np.ndarray
+    names: tuple
+    lost: np.ndarray
+    fps: float = 25.0
+    scale: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    reversed: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+
+    @property
+    def n_frames(self) -> int:
+        return self.strokes.shape[0]
+
+    def __getitem__(self, name) -> np.ndarray:
+        index = self.names.index(name) if isinstance(name, str) else int(name)
+        return self.strokes[:, index]
+
+    def __iter__(self):
+        return iter(self.names)
+
+    def __len__(self):
+        return len(self.names)
+
+    def keys(self):
+        return self.names
+
+    def items(self):
+        return [(name, self[name]) for name in self.names]
+
+    def values(self):
+        return [self[name] for name in self.names]
+
+
+def reference_strokes(rig, camera: Camera, references, x=None) -> dict | list:
+    """Project reference curves on the mesh to pixel polylines: natural C_u for eq. 8.
+
+    Parameters
+    ----------
+    rig : Rig
+    camera : Camera
+    references : SurfaceCurve, list or dict of SurfaceCurve
+    x : (d,) float, optional
+        The pose to project at; the rig's rest pose by default.
+
+    Returns
+    -------
+    (n, 2) pixels for one curve, or a list / dict of them, matching ``references``.
+    """
+    x = rig.rest if x is None else x
+    vertices = rig.deform(x)
+
+    def project(curve):
+        if not isinstance(curve, SurfaceCurve):
+            raise TypeError(f"references must be SurfaceCurves, got {type(curve).__name__}")
+        return camera.project(curve.points(vertices))[0]
+
+    if isinstance(references, SurfaceCurve):
+        return project(references)
+    if isinstance(references, dict):
+        return {name: project(curve) for name, curve in references.items()}
+    return [project(curve) for curve in references]
+
+
+def _pair(tracks: TrackedCurves, curves) -> list:
+    """(track index, name, C_u) triples, by name for a dict, by position for a list."""
+    if isinstance(curves, dict):
+        unknown = [name for name in curves if name not in tracks.names]
+        if unknown:
+            raise ValueError(f"no tracked curve named {unknown}; the tracks have {list(tracks.names)}")
+        return [(tracks.names.index(name), str(name), as_stroke(c, f"curves[{name!r}]")) for name, c in curves.items()]
+    curves = list(curves)
+    if len(curves) != len(tracks.names):
+        raise ValueError(f"give one drawn curve per tracked curve: {len(tracks.names)} tracked, got {len(curves)}; "
+                         "or pass a dict name -> curve to use some of them")
+    return [(i, tracks.names[i], as_stroke(c, f"curves[{i}]")) for i, c in enumerate(curves)]
+
+
+def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 1.0,
+             reference_frame: int = 0) -> RetargetedCurves:
+    """Apply tracked curves' changes from frame 0 to curves drawn on the mesh (eq. 8).
+
+    Parameters
+    ----------
+    tracks : TrackedCurves
+        From :func:`~sketchrig_nb.video.track_curves` or
+        :func:`~sketchrig_nb.video.curves_from_landmarks`; ``points``
+        (F, C, n, 2).
+    curves : list or dict of (m, 2) float
+        C_u, pixel polylines on the mesh view (see :func:`reference_strokes`):
+        one per tracked curve in order, or a dict matching tracked names
+        (then only those curves are retargeted, in the dict's order).
+    mirror : bool
+        Negate the horizontal component of the changes, for a mirrored
+        video (see the module docstring). Off by default.
+    gain : float
+        Extra factor on every change (1 is eq. 8 as written).
+    reference_frame : int
+        The frame whose curves match C_u as drawn (the paper's frame 0):
+        changes c_i and the length |C_v0| are taken from it. Choose a frame
+        in which the subject's face is as neutral as the mesh's (mouth
+        closed, for a mesh at rest), when frame 0 is not.
+
+    Returns
+    -------
+    RetargetedCurves
+        ``strokes`` (F, C, n, 2): d'_i per frame, in C_u's pixels; at
+        ``reference_frame`` it is C_u itself, reparameterised (eq. 1).
+
+    Raises
+    ------
+    ValueError, TypeError
+        For unknown names, a count mismatch, a curve of fewer than 2 points,
+        or a tracked curve of zero length at frame 0.
+    """
+    if not isinstance(tracks, TrackedCurves):
+        raise TypeError(f"tracks must be TrackedCurves (from track_curves), got {type(tracks).__name__}")
+    if not np.isfinite(gain):
+        raise ValueError(f"gain must be finite, got {gain}")
+    if int(reference_frame) != reference_frame or not 0 <= reference_frame < tracks.n_frames:
+        raise ValueError(f"reference_frame must be a frame index in 0..{tracks.n_frames - 1}, got {reference_frame}")
+    r = int(reference_frame)
+    pairs = _pair(tracks, curves)
+    n = tracks.points.shape[2]
+    flip = np.array([-1.0, 1.0]) if mirror else np.ones(2)
+    strokes, scales, flipped, names = [], [], [], []
+    for index, name, drawn in pairs:
+        track = tracks.points[:, index]                                       # (F, n, 2)
+        length = polyline_length(track[r])
+        if length <= 0:
+            raise ValueError(f"tracked curve {name!r} has zero length at frame {r}; it cannot set a scale")
+        # c_i: change of point i from the reference frame, in the mesh view's orientation.
+        change = (track - track[r]) * flip
+        d = resample(drawn, n)
+        run_tracked = (track[r, -1] - track[r, 0]) * flip
+        backwards = float(np.dot(d[-1] - d[0], run_tracked)) < 0
+        if backwards:
+            d = d[::-1].copy()
+        scale = polyline_length(d) / length
+        strokes.append(d[None] + gain * scale * change)
+        scales.append(scale)
+        flipped.append(backwards)
+        names.append(name)
+    lost = tracks.lost[:, [index for index, _, _ in pairs]]
+    return RetargetedCurves(np.stack(strokes, axis=1), tuple(names), lost, tracks.fps, np.array(scales),
+                            np.array(flipped))
