@@ -1,0 +1,246 @@
+"""Posing (paper §3.1): eq. 2 + eq. 3, the simplex, the IRLS solver, cleanup, correspondence."""
+import numpy as np
+import pytest
+
+from sketchrig_nb.datasets import demo_camera, demo_face_features
+from sketchrig_nb.posing import PoseProblem, pose
+from sketchrig_nb.rigs import BlendShapeRig, Rig
+from sketchrig_nb.surface import Surface, project_stroke
+
+
+def feature_curve(rig, camera, name, vertices=None):
+    """A reference curve drawn along a named feature of the demo face."""
+    vertices = rig.rest_vertices if vertices is None else vertices
+    ids = demo_face_features()[name]
+    stroke = camera.project(vertices[ids])[0]
+    return project_stroke(Surface(vertices, rig.faces), camera, stroke)
+
+
+def target_from_pose(rig, camera, curve, x):
+    """The stroke a person would draw: the reference's anchors posed at x, projected."""
+    return camera.project(curve.points(rig.deform(x)))[0]
+
+
+def image_error(rig, camera, curve, x_found, target):
+    """Mean pixel distance of the posed anchors from where the known pose puts them."""
+    found = camera.project(curve.points(rig.deform(x_found)))[0]
+    return float(np.linalg.norm(found - target, axis=1).mean())
+
+
+def random_pose(rng, rig, active_fraction=0.6, high=0.8):
+    x = rng.uniform(0.0, high, rig.n_params)
+    return x * (rng.uniform(size=rig.n_params) < active_fraction)
+
+
+@pytest.fixture(scope="module")
+def camera():
+    return demo_camera(640, 480)
+
+
+@pytest.fixture(scope="module")
+def lower_lip(demo15, camera):
+    return feature_curve(demo15, camera, "lower_lip")
+
+
+def test_energy_is_zero_at_the_true_pose(demo15, camera, lower_lip, rng):
+    x_true = random_pose(rng, demo15)
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    problem = PoseProblem(demo15, camera, lower_lip, target, (), demo15.rest.copy())
+    assert problem.energy(x_true) < 1e-9 * problem.scale
+    assert problem.energy(demo15.rest) > 1e-3 * problem.scale
+
+
+def test_energy_is_the_papers_sum_of_distances(demo15, camera, lower_lip):
+    target = camera.project(lower_lip.points(demo15.rest_vertices))[0] + [0.0, 12.0]
+    problem = PoseProblem(demo15, camera, lower_lip, target, (), demo15.rest.copy(), correspondence="fixed")
+    x = np.full(demo15.n_params, 0.2)
+    points = lower_lip.points(demo15.deform(x))
+    expected = np.linalg.norm(points - problem.fixed, axis=1).sum()   # eq. 2
+    assert problem.energy(x) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("trial", range(4))
+def test_recovers_known_demo_poses_to_under_a_pixel(demo15, camera, lower_lip, trial):
+    rng = np.random.default_rng(100 + trial)
+    x_true = random_pose(rng, demo15)
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    result = pose(demo15, camera, lower_lip, target, tol=1e-10)
+    error = image_error(demo15, camera, lower_lip, result.x, target)
+    assert error < 1.0, f"posed lip is {error:.2f} px off the drawn target"
+    assert np.all(result.x >= demo15.bounds[:, 0]) and np.all(result.x <= demo15.bounds[:, 1])
+
+
+def test_default_settings_need_few_evaluations(demo15, camera, lower_lip, rng):
+    """Milliseconds, not seconds: a handful of QP steps where the simplex needs hundreds of evaluations."""
+    x_true = random_pose(rng, demo15)
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    fast = pose(demo15, camera, lower_lip, target)
+    paper = pose(demo15, camera, lower_lip, target, solver="simplex")
+    assert fast.nit <= 10 and fast.nfev <= 60
+    assert paper.nfev > 5 * fast.nfev
+    assert fast.energy <= paper.energy * 1.01 + 1e-9
+    assert image_error(demo15, camera, lower_lip, fast.x, target) < 1.0
+
+
+def test_paper_simplex_lowers_the_energy(demo15, camera, lower_lip, rng):
+    x_true = random_pose(rng, demo15)
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    problem = PoseProblem(demo15, camera, lower_lip, target, (), demo15.rest.copy(), correspondence="fixed")
+    result = pose(demo15, camera, lower_lip, target, solver="simplex", correspondence="fixed", cleanup=False)
+    assert result.energy < problem.energy(demo15.rest)
+    assert result.energy == pytest.approx(problem.energy(result.x))
+    assert "tolerance 0.05" in result.message
+
+
+def test_reprojected_correspondence_beats_the_fixed_one(demo15, camera, lower_lip, rng):
+    x_true = random_pose(rng, demo15, high=1.0)
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    fixed = pose(demo15, camera, lower_lip, target, correspondence="fixed", tol=1e-10)
+    repaired = pose(demo15, camera, lower_lip, target, tol=1e-10)
+    assert image_error(demo15, camera, lower_lip, repaired.x, target) <= \
+        image_error(demo15, camera, lower_lip, fixed.x, target) + 1e-6
+
+
+def test_reversed_target_stroke_gives_the_same_pose(demo15, camera, lower_lip, rng):
+    target = target_from_pose(demo15, camera, lower_lip, random_pose(rng, demo15))
+    forward = pose(demo15, camera, lower_lip, target)
+    backward = pose(demo15, camera, lower_lip, target[::-1])
+    np.testing.assert_allclose(forward.x, backward.x, atol=1e-6)
+
+
+def test_cleanup_resets_a_parameter_that_does_not_move_the_curve(demo15, camera, lower_lip, rng):
+    # A "leak": a shape that moves the lip by 1e-5 of the face and the brow a lot.
+    leak = np.zeros_like(demo15.deltas[0])
+    leak[lower_lip.vertex_ids] = 1e-5
+    rig = BlendShapeRig(demo15.rest_vertices, np.concatenate([demo15.deltas, leak[None]]), demo15.faces,
+                        demo15.names + ("leak",))
+    x_true = np.append(random_pose(rng, demo15), 0.0)
+    target = target_from_pose(rig, camera, lower_lip, x_true)
+    kept = pose(rig, camera, lower_lip, target, cleanup=False, x0=np.append(np.zeros(15), 0.0))
+    cleaned = pose(rig, camera, lower_lip, target)
+    assert "leak" in cleaned.reset_names
+    assert cleaned.x[-1] == 0.0
+    assert cleaned.energy - kept.energy < 2e-3 * 0.5 * len(lower_lip) * 10
+
+
+def test_constraint_curves_stay_in_place(demo15, camera, lower_lip):
+    """Eq. 3: an upper-lip constraint keeps the upper lip where it was while the lower lip moves."""
+    upper = feature_curve(demo15, camera, "upper_lip")
+    wanted = np.zeros(demo15.n_params)
+    wanted[demo15.names.index("mouthPucker")] = 0.9
+    wanted[demo15.names.index("mouthSmile_L")] = 0.5
+    target = target_from_pose(demo15, camera, lower_lip, wanted)
+    free = pose(demo15, camera, lower_lip, target)
+    held = pose(demo15, camera, lower_lip, target, constraints=[upper], constraint_weight=5.0)
+
+    def moved(x):
+        return np.linalg.norm(upper.points(demo15.deform(x)) - upper.points(demo15.rest_vertices), axis=1).mean()
+    assert moved(free.x) > 0.05, "the unconstrained pose should move the upper lip"
+    assert moved(held.x) < 0.5 * moved(free.x)
+
+
+def test_callback_sees_progress_and_can_stop(demo15, camera, lower_lip, rng):
+    target = target_from_pose(demo15, camera, lower_lip, random_pose(rng, demo15))
+    seen = []
+
+    def callback(intermediate):
+        seen.append(intermediate.energy)
+        raise StopIteration
+
+    for solver in ("irls", "simplex"):
+        seen.clear()
+        result = pose(demo15, camera, lower_lip, target, solver=solver, callback=callback)
+        assert len(seen) == 1 and "callback" in result.message and not result.success
+
+
+def test_warm_start_at_the_answer_stays_there(demo15, camera, lower_lip, rng):
+    x_true = random_pose(rng, demo15)
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    result = pose(demo15, camera, lower_lip, target, x0=x_true)
+    np.testing.assert_allclose(result.x, x_true, atol=1e-9)
+    assert result.nit <= 1
+
+
+def test_active_parameters_are_found_from_the_rig(demo15, camera, lower_lip, rng):
+    target = target_from_pose(demo15, camera, lower_lip, random_pose(rng, demo15))
+    result = pose(demo15, camera, lower_lip, target)
+    names = {demo15.names[i] for i in result.active}
+    assert "jawOpen" in names and "browInnerUp" not in names and "eyeBlink_L" not in names
+
+
+def test_l2_regularisation_pulls_towards_rest(demo15, camera, lower_lip, rng):
+    target = target_from_pose(demo15, camera, lower_lip, random_pose(rng, demo15))
+    plain = pose(demo15, camera, lower_lip, target, cleanup=False)
+    shrunk = pose(demo15, camera, lower_lip, target, cleanup=False, l2=50.0)
+    assert np.abs(shrunk.x).sum() < np.abs(plain.x).sum()
+
+
+class NonLinear(Rig):
+    """A blend-shape rig hidden behind the generic (finite-difference) path."""
+
+    def __init__(self, rig):
+        self.inner = rig
+        self.names, self.rest, self.bounds = rig.names, rig.rest, rig.bounds
+        self.faces, self.rest_vertices = rig.faces, rig.rest_vertices
+
+    def _deform(self, x, vertex_ids):
+        return self.inner._deform(x, vertex_ids)
+
+
+def test_generic_rigs_are_posed_through_finite_differences(demo15, camera, lower_lip, rng):
+    rig = NonLinear(demo15)
+    x_true = random_pose(rng, demo15)
+    target = target_from_pose(rig, camera, lower_lip, x_true)
+    result = pose(rig, camera, lower_lip, target)
+    assert image_error(rig, camera, lower_lip, result.x, target) < 1.0
+
+
+@pytest.mark.parametrize("kwargs, error, message", [
+    (dict(target=np.zeros((1, 2))), ValueError, "at least 2"),
+    (dict(target=np.array([[1.0, 2.0], [np.nan, 3.0]])), ValueError, "finite"),
+    (dict(x0=np.zeros(3)), ValueError, "length 15"),
+    (dict(solver="bfgs"), ValueError, "solver"),
+    (dict(correspondence="nearest"), ValueError, "correspondence"),
+    (dict(reference="lip"), TypeError, "SurfaceCurve"),
+    (dict(l2=-1.0), ValueError, "regularisation"),
+])
+def test_bad_input_is_refused(demo15, camera, lower_lip, kwargs, error, message):
+    args = dict(target=camera.project(lower_lip.points(demo15.rest_vertices))[0], reference=lower_lip)
+    args.update(kwargs)
+    before = demo15.deform(np.full(15, 0.3)).copy()
+    with pytest.raises(error, match=message):
+        pose(demo15, camera, args.pop("reference"), args.pop("target"), **args)
+    np.testing.assert_array_equal(demo15.deform(np.full(15, 0.3)), before)
+
+
+def test_blendshape_rig_refuses_bad_shapes():
+    with pytest.raises(ValueError, match=r"deltas must be \(d, 4, 3\)"):
+        BlendShapeRig(np.zeros((4, 3)), np.zeros((2, 5, 3)), [[0, 1, 2]], ["a", "b"])
+    with pytest.raises(ValueError, match="lo <= hi"):
+        BlendShapeRig(np.zeros((4, 3)), np.zeros((1, 4, 3)), [[0, 1, 2]], ["a"], bounds=[[1.0, 0.0]])
+    with pytest.raises(ValueError, match="one name per shape"):
+        BlendShapeRig(np.zeros((4, 3)), np.zeros((2, 4, 3)), [[0, 1, 2]], ["a"])
+
+
+# ------------------------------------------------------------------ ICT face
+def ict_curve(rig, camera, landmarks, ids):
+    stroke = camera.project(rig.rest_vertices[landmarks[list(ids)]])[0]
+    return project_stroke(Surface(rig.rest_vertices, rig.faces), camera, stroke)
+
+
+@pytest.mark.data
+@pytest.mark.parametrize("lip", ["lower", "upper"])
+def test_recovers_known_ict_poses_to_under_a_pixel(ict15, ict_landmarks, lip):
+    from sketchrig_nb.camera import Camera
+    camera = Camera.look_at([0, -5, 60], [0, -5, 0], fov=30, width=640, height=480)
+    # Multi-PIE 68: outer lip 48..59; lower lip 54..59 + 48, upper 48..54.
+    ids = [54, 55, 56, 57, 58, 59, 48] if lip == "lower" else [48, 49, 50, 51, 52, 53, 54]
+    curve = ict_curve(ict15, camera, ict_landmarks, ids)
+    rng = np.random.default_rng(7)
+    errors = []
+    for _ in range(3):
+        x_true = random_pose(rng, ict15)
+        target = target_from_pose(ict15, camera, curve, x_true)
+        result = pose(ict15, camera, curve, target, tol=1e-10)
+        errors.append(image_error(ict15, camera, curve, result.x, target))
+    assert max(errors) < 1.0, f"ICT {lip} lip: mean pixel errors {np.round(errors, 3)}"
