@@ -1,0 +1,464 @@
+"""From strokes to deformers (paper §3.2.1–3.2.2): regions, weights, curves.
+
+Four strokes make one deformer:
+
+1. a general lasso C_g selects the region V_g (:func:`select_general`);
+2. a specific lasso C_s selects V_s and gives the weights of eq. 4
+   (:func:`select_specific`; both steps at once: :func:`select_regions`);
+3. a reference curve is estimated from V_s (:func:`estimate_reference_curve`,
+   eq. 5) or sketched (:func:`reference_from_stroke`);
+4. a target stroke becomes the 3D target curve (:func:`target_curve`).
+
+:func:`make_deformer` runs all four. Lassos and strokes are ``(n, 2)`` canvas
+pixels (origin top-left, y down); lassos are closed implicitly. Every check
+happens before anything is built, so bad input changes nothing.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+from scipy.signal import fftconvolve
+from scipy.sparse.csgraph import connected_components
+
+from ._validation import as_faces, as_points, as_stroke
+from .camera import Camera
+from .curves import orient_like, polyline_length, resample, triangle_smooth
+from .rigs.sketch import SketchDeformer
+from .surface import Surface, project_stroke
+
+__all__ = [
+    "GeneralRegion", "Regions", "select_general", "select_specific", "select_regions",
+    "articulation_weights", "estimate_reference_curve", "reference_from_stroke", "target_curve",
+    "make_deformer", "points_in_polygon", "distance_to_polygon", "MIN_COMPONENT",
+]
+
+#: V_g must be a connected set of more than this many vertices (§3.2.1).
+MIN_COMPONENT = 10
+
+
+# ------------------------------------------------------------ 2D geometry
+def _as_lasso(lasso, name: str) -> np.ndarray:
+    """A closed lasso polygon (m, 2) pixels with m >= 3 and non-zero area."""
+    polygon = as_stroke(lasso, name, min_count=3)
+    x, y = polygon[:, 0], polygon[:, 1]
+    area = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    if area < 1.0:
+        raise ValueError(f"{name} encloses no area ({area:.3g} px²): draw a loop around the region")
+    return polygon
+
+
+def points_in_polygon(points, polygon) -> np.ndarray:
+    """Whether each pixel (n, 2) lies inside a closed polygon (m, 2) (even-odd rule), (n,) bool."""
+    points = np.asarray(points, dtype=np.float64)
+    polygon = np.asarray(polygon, dtype=np.float64)
+    x, y = points[:, 0:1], points[:, 1:2]
+    ax, ay = polygon[:, 0], polygon[:, 1]
+    bx, by = np.roll(ax, -1), np.roll(ay, -1)
+    # Edges that straddle the horizontal line through the point, and where they cross it.
+    straddle = (ay > y) != (by > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossing = ax + (y - ay) * (bx - ax) / (by - ay)
+    return np.count_nonzero(straddle & (x < crossing), axis=1) % 2 == 1
+
+
+def distance_to_polygon(points, polygon) -> np.ndarray:
+    """Distance (n,) in pixels from each pixel (n, 2) to a closed polygon's outline (m, 2)."""
+    points = np.asarray(points, dtype=np.float64)
+    start = np.asarray(polygon, dtype=np.float64)
+    edge = np.roll(start, -1, axis=0) - start
+    length2 = np.maximum(np.einsum("ij,ij->i", edge, edge), 1e-300)
+    best = np.full(len(points), np.inf)
+    for lo in range(0, len(points), 2048):          # bound memory at chunk x m
+        chunk = points[lo:lo + 2048]
+        rel = chunk[:, None, :] - start[None]
+        u = np.clip(np.einsum("nmk,mk->nm", rel, edge) / length2, 0.0, 1.0)
+        best[lo:lo + 2048] = np.linalg.norm(rel - u[..., None] * edge[None], axis=2).min(axis=1)
+    return best
+
+
+# ------------------------------------------------------------------ regions
+@dataclass(frozen=True)
+class GeneralRegion:
+    """The region of general interest V_g (step 1 of §3.2.1).
+
+    Attributes
+    ----------
+    vertex_ids : (g,) int64
+        V_g, sorted.
+    g : (g,) float
+        Each V_g vertex's 2D distance to the lasso C_g, pixels.
+    pixels : (g, 2) float
+        V_g projected, pixels.
+    camera : Camera
+        The view the lasso was drawn in; the specific lasso must use it too.
+    lasso : (m, 2) float
+        C_g, pixels.
+    vertex_count : int
+        V, the mesh's vertex count.
+    """
+
+    vertex_ids: np.ndarray
+    g: np.ndarray
+    pixels: np.ndarray
+    camera: Camera
+    lasso: np.ndarray
+    vertex_count: int
+
+
+@dataclass(frozen=True)
+class Regions:
+    """Both regions of interest and the articulation weights (§3.2.1, eq. 4).
+
+    Attributes
+    ----------
+    general : (g,) int64
+        V_g vertex ids.
+    specific : (s,) int64
+        V_s vertex ids, V_s ⊆ V_g.
+    weights : (V,) float
+        w_i of eq. 4 for every mesh vertex (0 outside V_g).
+    g, c : (g,) float
+        Per V_g vertex: distance to C_g and to C_s, pixels.
+    camera : Camera
+    general_lasso, specific_lasso : (m, 2) float
+        The lassos, pixels.
+    """
+
+    general: np.ndarray
+    specific: np.ndarray
+    weights: np.ndarray
+    g: np.ndarray
+    c: np.ndarray
+    camera: Camera
+    general_lasso: np.ndarray
+    specific_lasso: np.ndarray
+
+
+def _mesh_arrays(surface_or_mesh):
+    """(vertices, faces) of a Surface, trimesh, Rig or (vertices, faces) pair."""
+    if isinstance(surface_or_mesh, tuple) and len(surface_or_mesh) == 2:
+        vertices, faces = surface_or_mesh
+    else:
+        vertices = getattr(surface_or_mesh, "rest_vertices", getattr(surface_or_mesh, "vertices", None))
+        faces = getattr(surface_or_mesh, "faces", None)
+        if vertices is None or faces is None:
+            raise TypeError("expected a Surface, a trimesh.Trimesh, a Rig or a (vertices, faces) pair, "
+                            f"got {type(surface_or_mesh).__name__}")
+    vertices = as_points(vertices, "vertices", min_count=3)
+    return vertices, as_faces(faces, len(vertices))
+
+
+def _check_camera(camera):
+    if not isinstance(camera, Camera):
+        raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+    return camera
+
+
+def _components(faces, vertex_count, selected):
+    """Connected-component label (V,) over mesh edges whose both ends are selected."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = edges[selected[edges[:, 0]] & selected[edges[:, 1]]]
+    graph = sparse.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])),
+                              shape=(vertex_count, vertex_count))
+    return connected_components(graph, directed=False)[1]
+
+
+def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMPONENT,
+                   candidates=None) -> GeneralRegion:
+    """Select the region of general interest V_g with a lasso (§3.2.1).
+
+    V_a holds the vertices in front of the camera whose projections fall
+    inside the lasso. V_g is the connected part of V_a (over mesh edges)
+    that contains the vertex nearest the camera among connected parts of
+    more than ``min_component`` vertices, so vertices behind the surface
+    (the back of the head) or on other pieces of mesh are left out.
+
+    Parameters
+    ----------
+    surface_or_mesh : Surface, trimesh.Trimesh, Rig or (vertices, faces)
+    camera : Camera
+    lasso : (m, 2) float
+        C_g in canvas pixels, m >= 3, closed implicitly.
+    min_component : int
+        Connected parts of at most this many vertices are ignored (10).
+    candidates : (V,) bool or (k,) int, optional
+        Only these vertices may be selected (e.g. the skin, not the eyeballs).
+
+    Returns
+    -------
+    GeneralRegion
+
+    Raises
+    ------
+    ValueError
+        When the lasso is degenerate or selects no connected set large enough.
+    """
+    vertices, faces = _mesh_arrays(surface_or_mesh)
+    camera = _check_camera(camera)
+    polygon = _as_lasso(lasso, "the general lasso")
+    pixels, depth = camera.project(vertices)
+    inside = (depth > camera.near) & points_in_polygon(pixels, polygon)
+    if candidates is not None:
+        inside &= _as_mask(candidates, len(vertices))
+    if not inside.any():
+        raise ValueError("the general lasso selects no vertex: draw it around a part of the mesh you can see")
+    labels = _components(faces, len(vertices), inside)
+    sizes = np.bincount(labels[inside], minlength=labels.max() + 1)
+    eligible = inside & (sizes[labels] > min_component)
+    if not eligible.any():
+        raise ValueError(f"the general lasso selects no connected set of more than {min_component} vertices: "
+                         "draw a larger loop, or zoom in so the region covers more of the view")
+    distance = np.where(eligible, camera.distances(vertices), np.inf)
+    chosen = labels[int(np.argmin(distance))]
+    ids = np.flatnonzero(inside & (labels == chosen))
+    region_pixels = pixels[ids]
+    return GeneralRegion(_frozen(ids), _frozen(distance_to_polygon(region_pixels, polygon)),
+                         _frozen(region_pixels), camera, _frozen(polygon), len(vertices))
+
+
+def _as_mask(candidates, count):
+    candidates = np.asarray(candidates)
+    if candidates.dtype == bool:
+        if candidates.shape != (count,):
+            raise ValueError(f"candidates must be a ({count},) mask, got shape {candidates.shape}")
+        return candidates
+    mask = np.zeros(count, dtype=bool)
+    mask[candidates.astype(np.int64)] = True
+    return mask
+
+
+def _frozen(array):
+    array = np.array(array, copy=True)
+    array.setflags(write=False)
+    return array
+
+
+def articulation_weights(g, c, in_specific) -> np.ndarray:
+    """Eq. 4: w_i = 1 on V_s, g_i / (g_i + c_i) elsewhere in V_g; shape (g,)."""
+    g, c = np.asarray(g, dtype=np.float64), np.asarray(c, dtype=np.float64)
+    total = g + c
+    ratio = np.divide(g, total, out=np.zeros_like(g), where=total > 0)
+    return np.where(in_specific, 1.0, ratio)
+
+
+def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None) -> Regions:
+    """Select V_s ⊆ V_g with a second lasso and compute the weights of eq. 4 (§3.2.1).
+
+    Parameters
+    ----------
+    general : GeneralRegion
+        From :func:`select_general`.
+    lasso : (m, 2) float
+        C_s in canvas pixels.
+    camera : Camera, optional
+        The camera the lasso was drawn in; must be the general lasso's,
+        since g_i and c_i are distances in one image.
+
+    Returns
+    -------
+    Regions
+    """
+    if not isinstance(general, GeneralRegion):
+        raise TypeError(f"general must be the GeneralRegion of select_general, got {type(general).__name__}")
+    if camera is not None and _check_camera(camera) != general.camera:
+        raise ValueError("the camera moved between the two lassos; the weights compare distances in one image, "
+                         "so draw the specific lasso in the view of the general one (or redo both)")
+    polygon = _as_lasso(lasso, "the specific lasso")
+    in_specific = points_in_polygon(general.pixels, polygon)
+    if not in_specific.any():
+        raise ValueError("the specific lasso selects no vertex of the general region: draw it inside the "
+                         "general lasso, around the part that should move fully")
+    c = distance_to_polygon(general.pixels, polygon)
+    weights = np.zeros(general.vertex_count)
+    weights[general.vertex_ids] = articulation_weights(general.g, c, in_specific)
+    return Regions(general.vertex_ids, _frozen(general.vertex_ids[in_specific]), _frozen(weights), general.g,
+                   _frozen(c), general.camera, general.lasso, _frozen(polygon))
+
+
+def select_regions(surface_or_mesh, camera, general_lasso, specific_lasso, min_component: int = MIN_COMPONENT,
+                   *, specific_camera: Camera | None = None, candidates=None) -> Regions:
+    """Both lassos of §3.2.1 at once: :func:`select_general` then :func:`select_specific`.
+
+    ``specific_camera`` is the camera of the specific lasso when it was
+    drawn in another view (which is refused); ``camera`` by default.
+    """
+    general = select_general(surface_or_mesh, camera, general_lasso, min_component, candidates)
+    return select_specific(general, specific_lasso, camera if specific_camera is None else specific_camera)
+
+
+# ------------------------------------------------------------------- curves
+def _anchor_count(length_px: float) -> int:
+    """Points of a reference curve: about one per 6 px, 8 to 40 (enough for eq. 7's rotations)."""
+    return int(np.clip(round(length_px / 6.0) + 1, 8, 40))
+
+
+def _regularise(points, camera, count, smoothing):
+    """Resample, lightly smooth (triangle filter) and resample again to regular spacing (§3.2.2)."""
+    if polyline_length(points) <= 0:
+        raise ValueError("the reference curve has no length: select or draw a longer region")
+    if count is None:
+        pixels, _ = camera.project(points)
+        count = _anchor_count(polyline_length(pixels))
+    dense = resample(points, max(4 * count, 16))
+    dense = triangle_smooth(dense, int(smoothing) * 4) if smoothing else dense
+    return resample(dense, count)
+
+
+def _triangle_filter(points, size):
+    """Eq. 5 with the window truncated and renormalised at the ends.
+
+    :func:`curves.triangle_smooth` pins the endpoints, which suits a drawn
+    curve; here the points are a whole region ordered by x, and its first
+    and last vertices sit anywhere across the region's width. Averaging the
+    ends over the half-window puts them on the region's middle line instead.
+    """
+    half = max(int(size) // 2, 0)
+    if half == 0 or len(points) < 3:
+        return points.copy()
+    kernel = (half + 1 - np.abs(np.arange(-half, half + 1))).astype(np.float64)
+    # FFT convolution: a region may hold tens of thousands of vertices and
+    # the kernel a third of them.
+    norm = fftconvolve(np.ones(len(points)), kernel, mode="same")
+    return fftconvolve(points, kernel[:, None], mode="same", axes=0) / norm[:, None]
+
+
+def estimate_reference_curve(vertices, regions: Regions, camera: Camera | None = None, count: int | None = None,
+                             smoothing: int = 5) -> np.ndarray:
+    """Estimate a skeletal reference curve C_r from V_s (§3.2.2, eq. 5).
+
+    V_s is ordered by projected x, or by y when its y extent is larger; the
+    ordered 3D points are smoothed by a triangle filter of width |C_r|/3
+    (eq. 5), then lightly smoothed again and resampled to regular spacing.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Rest mesh, world units.
+    regions : Regions
+    camera : Camera, optional
+        The regions' camera by default.
+    count : int, optional
+        Points of the result; by default about one per 6 px of its image.
+    smoothing : int
+        Width of the light smoothing, in result points (0: none).
+
+    Returns
+    -------
+    (count, 3) float
+        World points.
+    """
+    if not isinstance(regions, Regions):
+        raise TypeError(f"regions must be the Regions of select_regions, got {type(regions).__name__}")
+    vertices = as_points(vertices, "vertices", min_count=3)
+    camera = regions.camera if camera is None else _check_camera(camera)
+    if len(regions.specific) < 2:
+        raise ValueError("the specific region holds fewer than 2 vertices: draw a larger specific lasso "
+                         "or sketch the reference curve")
+    points = vertices[regions.specific]
+    pixels, _ = camera.project(points)
+    extent = pixels.max(axis=0) - pixels.min(axis=0)
+    axis = 1 if extent[1] > extent[0] else 0
+    ordered = points[np.argsort(pixels[:, axis], kind="stable")]
+    smoothed = _triangle_filter(ordered, len(ordered) // 3)
+    return _regularise(smoothed, camera, count, smoothing)
+
+
+def reference_from_stroke(surface, camera, stroke, count: int | None = None, smoothing: int = 5) -> np.ndarray:
+    """A sketched reference curve: the stroke projected onto the mesh (§3.2.2), smoothed, resampled.
+
+    Parameters
+    ----------
+    surface : Surface or (vertices, faces)
+    camera : Camera
+    stroke : (m, 2) float
+        Canvas pixels.
+    count, smoothing
+        As for :func:`estimate_reference_curve`.
+
+    Returns
+    -------
+    (count, 3) float
+        World points on (or, after smoothing, just under) the surface.
+    """
+    if not isinstance(surface, Surface):
+        surface = Surface(*_mesh_arrays(surface))
+    camera = _check_camera(camera)
+    curve = project_stroke(surface, camera, stroke, count=64)
+    return _regularise(curve.points(surface.vertices), camera, count, smoothing)
+
+
+def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
+    """The 3D target curve C_t of §3.2.2 from a target stroke.
+
+    The stroke is reversed by the reversal rule, resampled to the
+    reference's n points, and each point is put on its pixel ray at the
+    distance of the matching reference point from the camera (d_1..d_n).
+
+    Parameters
+    ----------
+    camera : Camera
+        The camera the target stroke was drawn in (it may differ from the
+        regions' camera: the view may move after the reference is made).
+    reference : (n, 3) float
+        World points.
+    stroke : (m, 2) float
+        Canvas pixels.
+
+    Returns
+    -------
+    (n, 3) float
+        World points.
+    """
+    camera = _check_camera(camera)
+    reference = as_points(reference, "reference", min_count=2)
+    stroke = as_stroke(stroke, "target stroke")
+    if polyline_length(stroke) <= 0:
+        raise ValueError("the target stroke has zero length: draw a line rather than a dot")
+    reference_pixels, depth = camera.project(reference)
+    if np.any(depth <= camera.near):
+        raise ValueError("the reference curve is behind this camera, so the target cannot be placed at its "
+                         "depth: turn the camera back towards the region before drawing the target")
+    pixels = resample(orient_like(stroke, reference_pixels), len(reference))
+    target = camera.unproject(pixels, camera.distances(reference))
+    target_depth = camera.project(target)[1]
+    if np.any(target_depth <= camera.near) or np.any(target_depth >= camera.far):
+        raise ValueError("the target stroke does not reach the mesh's depth range in this view (its ends run "
+                         "off towards the edge of the view): draw it nearer the reference curve")
+    return target
+
+
+# ----------------------------------------------------------------- all four
+def make_deformer(mesh, camera: Camera, general_lasso, specific_lasso, target_stroke, reference_stroke=None, *,
+                  target_camera: Camera | None = None, name: str = "deformer", candidates=None,
+                  **options) -> SketchDeformer:
+    """One deformer from the four strokes of §3.2 (Figure 4).
+
+    Parameters
+    ----------
+    mesh : Surface, trimesh.Trimesh, Rig or (vertices, faces)
+        The rest mesh.
+    camera : Camera
+        The view of the lassos (and of the reference stroke).
+    general_lasso, specific_lasso : (m, 2) float
+        C_g and C_s, pixels.
+    target_stroke : (m, 2) float
+        C_t, pixels, drawn through ``target_camera`` (``camera`` by default).
+    reference_stroke : (m, 2) float, optional
+        A sketched C_r; estimated from V_s when omitted.
+    name : str
+    candidates : optional
+        Vertices that may be selected (see :func:`select_general`).
+    **options
+        Passed to :class:`SketchDeformer` (``interpolation``, ``sphere``,
+        ``constraint``, ``bounds``, ``threshold_px``).
+    """
+    vertices, faces = _mesh_arrays(mesh)
+    regions = select_regions((vertices, faces), camera, general_lasso, specific_lasso, candidates=candidates)
+    if reference_stroke is None:
+        reference = estimate_reference_curve(vertices, regions)
+    else:
+        reference = reference_from_stroke(Surface(vertices, faces), camera, reference_stroke)
+    target = target_curve(camera if target_camera is None else target_camera, reference, target_stroke)
+    return SketchDeformer(vertices, regions, reference, target, camera, name=name, **options)
