@@ -101,30 +101,38 @@ def _check_curve(curve, name, vertex_count):
 
 
 class PoseProblem:
-    """Eq. 2 + eq. 3 for one reference/target pair and its constraints, prepared once.
+    """Eq. 2 + eq. 3 for reference/target pairs and constraints, prepared once.
 
-    Only the vertices under the curves are ever evaluated. For linear rigs
-    the curve points are ``P0 + A @ x`` with ``A`` precomputed here.
+    Several reference/target pairs are allowed (a frame of video poses lips,
+    brows and lids together); their eq. 2 terms add up. Only the vertices
+    under the curves are ever evaluated. For linear rigs the curve points
+    are ``P0 + A @ x`` with ``A`` precomputed here.
 
     Parameters
     ----------
-    rig, camera, reference, target_pixels, constraints
+    rig, camera, constraints
         As for :func:`pose`.
+    references : sequence of SurfaceCurve
+    target_strokes : sequence of (m, 2) float, one per reference
     x_start : (d,) float
         The start pose; constraint curves stay where they are in it.
     correspondence : {"reproject", "fixed"}
     constraint_weight : float
     """
 
-    def __init__(self, rig, camera, reference, target_pixels, constraints, x_start, correspondence="reproject",
+    def __init__(self, rig, camera, references, target_strokes, constraints, x_start, correspondence="reproject",
                  constraint_weight=1.0):
+        if isinstance(references, SurfaceCurve):
+            references, target_strokes = (references,), (target_strokes,)
         self.rig, self.camera = rig, camera
-        self.reference, self.constraints = reference, tuple(constraints)
+        self.references, self.constraints = tuple(references), tuple(constraints)
         self.correspondence = correspondence
-        curves = (reference, *self.constraints)
+        curves = (*self.references, *self.constraints)
         self.vertex_ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
         self._stacked = np.vstack([_curve_matrix(c, self.vertex_ids) for c in curves])  # (N, k)
-        self.n_reference = len(reference)
+        bounds = np.cumsum([0] + [len(c) for c in self.references])
+        self._slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.n_reference = int(bounds[-1])
         self.linear = bool(rig.is_linear)
         if self.linear:
             base, basis = rig.subset_basis(self.vertex_ids)
@@ -137,9 +145,11 @@ class PoseProblem:
         pixels, _, depth = self.model.project(self.reference_start)
         if np.any(depth <= 0):
             raise ValueError("the reference curve is behind the camera: pose with the camera that drew it")
-        self.target = TargetCurve(orient_like(target_pixels, pixels))
-        self.fixed = fixed_targets(self.model, self.target, self.reference_start)
-        self.scale = max(polyline_length(self.reference_start), 1e-12)
+        self.target_curves = [TargetCurve(orient_like(stroke, pixels[part]))
+                              for stroke, part in zip(target_strokes, self._slices)]
+        self.fixed = np.vstack([fixed_targets(self.model, target, self.reference_start[part])
+                                for target, part in zip(self.target_curves, self._slices)])
+        self.scale = max(sum(polyline_length(self.reference_start[part]) for part in self._slices), 1e-12)
         self.weights = np.concatenate(
             [np.ones(self.n_reference), np.full(len(start_points) - self.n_reference, float(constraint_weight))])
         #: True when the residual is affine in x, so one quadratic model is exact.
@@ -164,12 +174,15 @@ class PoseProblem:
         n = self.n_reference
         if self.correspondence == "fixed":
             return points - np.vstack([self.fixed, self.constraint_targets]), jac
-        reference, d_reference = reprojected_residual(self.model, self.target, points[:n],
-                                                      None if jac is None else jac[:n])
-        residual = np.vstack([reference, points[n:] - self.constraint_targets])
+        residual, d_residual = points - np.vstack([np.zeros((n, 3)), self.constraint_targets]), jac
         if jac is not None:
-            jac = np.concatenate([d_reference, jac[n:]], axis=0)
-        return residual, jac
+            d_residual = jac.copy()
+        for target, part in zip(self.target_curves, self._slices):
+            residual[part], d_part = reprojected_residual(self.model, target, points[part],
+                                                          None if jac is None else jac[part])
+            if jac is not None:
+                d_residual[part] = d_part
+        return residual, d_residual
 
     def energy(self, x) -> float:
         """Eq. 2 + eq. 3 (world units), with this problem's correspondence."""
@@ -184,17 +197,20 @@ class PoseProblem:
         points = self._base[None] + np.einsum("ncd,md->mnc", self._basis, poses)   # (m, N, 3)
         n = self.n_reference
         if self.correspondence == "fixed":
-            reference = np.linalg.norm(points[:, :n] - self.fixed, axis=2)
+            reference = _norms(points[:, :n] - self.fixed)
         else:
-            reference = reprojected_distances(self.model, self.target, points[:, :n])
-        constraint = np.linalg.norm(points[:, n:] - self.constraint_targets, axis=2)
+            reference = np.concatenate([reprojected_distances(self.model, target, points[:, part])
+                                        for target, part in zip(self.target_curves, self._slices)], axis=1)
+        constraint = _norms(points[:, n:] - self.constraint_targets)
         return np.concatenate([reference, constraint], axis=1) @ self.weights
 
     def targets(self, x) -> np.ndarray:
-        """The 3D target points (n, 3) paired with the reference at pose x."""
+        """The 3D target points (n, 3) paired with the references at pose x."""
         if self.correspondence == "fixed":
             return self.fixed
-        return reprojected_targets(self.model, self.target, self.curve_points(x)[: self.n_reference])
+        points = self.curve_points(x)
+        return np.vstack([reprojected_targets(self.model, target, points[part])
+                          for target, part in zip(self.target_curves, self._slices)])
 
     def pixel_error(self, x) -> float:
         """Mean image distance (pixels) between posed reference points and their targets."""
@@ -297,9 +313,10 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         Any articulation space (blend shapes, sketch deformers, ...).
     camera : Camera
         The camera the strokes were drawn through.
-    reference : SurfaceCurve
-        The curve on the mesh to move (its anchors follow the pose).
-    target : (m, 2) float
+    reference : SurfaceCurve or list of SurfaceCurve
+        The curve on the mesh to move (its anchors follow the pose). A list
+        poses several pairs at once (their eq. 2 terms add up).
+    target : (m, 2) float, or a list of them (one per reference)
         The target stroke in canvas pixels; reversed if its end is nearer
         the reference's start than its start is (§3.1), and resampled to
         the reference's point count (eq. 1).
@@ -355,8 +372,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     if correspondence not in ("reproject", "fixed"):
         raise ValueError(f"correspondence must be 'reproject' or 'fixed', got {correspondence!r}")
-    target = as_stroke(target, "target")
-    reference = _check_curve(reference, "reference", rig.n_vertices)
+    references, targets = _as_pairs(reference, target, rig.n_vertices)
     constraints = tuple(_check_curve(c, f"constraints[{i}]", rig.n_vertices) for i, c in enumerate(constraints))
     x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
     lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
@@ -364,7 +380,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         raise ValueError("x0 must lie within the rig's bounds")
     if l1 < 0 or l2 < 0:
         raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
-    problem = PoseProblem(rig, camera, reference, target, constraints, x_start, correspondence, constraint_weight)
+    problem = PoseProblem(rig, camera, references, targets, constraints, x_start, correspondence, constraint_weight)
     active_ids = _active_parameters(rig, problem.vertex_ids, active, problem.scale)
     regularisation = _Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
 
@@ -382,6 +398,21 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     )
     result.time = time.perf_counter() - started
     return result
+
+
+def _as_pairs(reference, target, vertex_count):
+    """Validate one reference and target, or equally long sequences of them."""
+    if isinstance(reference, SurfaceCurve):
+        return (_check_curve(reference, "reference", vertex_count),), (as_stroke(target, "target"),)
+    if not isinstance(reference, (list, tuple)) or not reference:
+        raise TypeError(f"reference must be a SurfaceCurve (see project_stroke) or a list of them, "
+                        f"got {type(reference).__name__}")
+    if not isinstance(target, (list, tuple)) or len(target) != len(reference):
+        raise ValueError(f"give one target stroke per reference curve: {len(reference)} references, "
+                         f"got {len(target) if isinstance(target, (list, tuple)) else 'a single stroke'}")
+    references = tuple(_check_curve(c, f"reference[{i}]", vertex_count) for i, c in enumerate(reference))
+    targets = tuple(as_stroke(t, f"target[{i}]") for i, t in enumerate(target))
+    return references, targets
 
 
 def _active_parameters(rig, vertex_ids, active, scale):

@@ -244,3 +244,16 @@ def test_recovers_known_ict_poses_to_under_a_pixel(ict15, ict_landmarks, lip):
         result = pose(ict15, camera, curve, target, tol=1e-10)
         errors.append(image_error(ict15, camera, curve, result.x, target))
     assert max(errors) < 1.0, f"ICT {lip} lip: mean pixel errors {np.round(errors, 3)}"
+
+
+def test_several_pairs_are_posed_together(demo15, camera, lower_lip, rng):
+    upper = feature_curve(demo15, camera, "upper_lip")
+    brow = feature_curve(demo15, camera, "brow_L")
+    x_true = random_pose(rng, demo15)
+    curves = [lower_lip, upper, brow]
+    targets = [target_from_pose(demo15, camera, c, x_true) for c in curves]
+    result = pose(demo15, camera, curves, targets, tol=1e-10)
+    for curve, target in zip(curves, targets):
+        assert image_error(demo15, camera, curve, result.x, target) < 1.0
+    with pytest.raises(ValueError, match="one target stroke per reference"):
+        pose(demo15, camera, curves, targets[:2])
