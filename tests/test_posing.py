@@ -17,13 +17,16 @@ def feature_curve(rig, camera, name, vertices=None):
 
 
 def target_from_pose(rig, camera, curve, x):
-    """The stroke a person would draw: the reference's anchors posed at x, projected."""
-    return camera.project(curve.points(rig.deform(x)))[0]
+    """The stroke a person would draw: the reference's anchors posed at x, projected.
+
+    Evaluated on the curve's own vertices (the exact float64 path posing uses).
+    """
+    return camera.project(curve.points_from_subset(rig.deform(x, curve.vertex_ids)))[0]
 
 
 def image_error(rig, camera, curve, x_found, target):
     """Mean pixel distance of the posed anchors from where the known pose puts them."""
-    found = camera.project(curve.points(rig.deform(x_found)))[0]
+    found = camera.project(curve.points_from_subset(rig.deform(x_found, curve.vertex_ids)))[0]
     return float(np.linalg.norm(found - target, axis=1).mean())
 
 
@@ -54,7 +57,7 @@ def test_energy_is_the_papers_sum_of_distances(demo15, camera, lower_lip):
     target = camera.project(lower_lip.points(demo15.rest_vertices))[0] + [0.0, 12.0]
     problem = PoseProblem(demo15, camera, lower_lip, target, (), demo15.rest.copy(), correspondence="fixed")
     x = np.full(demo15.n_params, 0.2)
-    points = lower_lip.points(demo15.deform(x))
+    points = lower_lip.points_from_subset(demo15.deform(x, lower_lip.vertex_ids))
     expected = np.linalg.norm(points - problem.fixed, axis=1).sum()   # eq. 2
     assert problem.energy(x) == pytest.approx(expected, rel=1e-12)
 

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
 
 from .._validation import as_bounds, as_faces, as_points
 from ..io import register_rig
@@ -30,11 +29,13 @@ class BlendShapeRig(Rig):
 
     Notes
     -----
-    Deltas are kept twice, prepared once: dense ``(V, 3, d)`` for subset
-    evaluation (a gather of the k vertices under a curve, then a (3k, d)
-    matrix product) and as a sparse CSC ``(3V, d)`` matrix holding only the
-    non-zero entries for full-mesh evaluation, since artist shapes move only
-    part of a face.
+    Deltas are kept twice, prepared once: dense float64 ``(V, 3, d)`` for
+    subset evaluation (a gather of the k vertices under a curve, then a
+    (3k, d) matrix product: exact, used by posing) and as a float32 ``(d,
+    3V)`` matrix for full-mesh evaluation (display, video, export), where
+    only the shapes with a non-zero weight are summed. Full-mesh positions
+    therefore carry float32 rounding of the displacement, about 1e-7 of a
+    shape's largest motion (far below a pixel); the rest pose is exact.
     """
 
     is_linear = True
@@ -67,15 +68,21 @@ class BlendShapeRig(Rig):
         self.deltas = deltas
         # (V, 3, d): one contiguous gather per vertex subset.
         self._by_vertex = np.ascontiguousarray(np.moveaxis(deltas, 0, -1))
-        self._sparse = sparse.csc_matrix(self._by_vertex.reshape(vertex_count * 3, len(names)))
-        self._sparse.eliminate_zeros()
+        self._rows32 = np.ascontiguousarray(deltas.reshape(len(names), -1), dtype=np.float32)
+        self._flat_rest = self.rest_vertices.reshape(-1)
         for array in (self.rest_vertices, self.faces, self.bounds, self.deltas, self._by_vertex):
             array.setflags(write=False)
 
     def _deform(self, x, vertex_ids):
         if vertex_ids is None:
-            flat = self.rest_vertices.reshape(-1) + self._sparse @ x
-            return flat.reshape(-1, 3)
+            used = np.flatnonzero(x)
+            if used.size == 0:
+                return self.rest_vertices.copy()
+            if used.size == len(x):
+                motion = x.astype(np.float32) @ self._rows32
+            else:
+                motion = x[used].astype(np.float32) @ self._rows32[used]
+            return (self._flat_rest + motion).reshape(-1, 3)
         return self.rest_vertices[vertex_ids] + self._by_vertex[vertex_ids] @ x
 
     def jacobian(self, x, vertex_ids):
