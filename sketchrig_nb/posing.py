@@ -390,6 +390,12 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     if cleanup and not message.startswith("stopped"):
         x, reset, extra = _cleanup(problem, x, x_start, regularisation, cleanup_threshold)
         nfev += extra
+        kept = np.setdiff1d(active_ids, reset)
+        if reset and solver == "irls" and kept.size:
+            # Let the parameters that stay make up for the ones returned.
+            x, more_nit, more_nfev, _ = _run_irls(problem, x, lo, hi, kept, tol, regularisation, None,
+                                                   max_evaluations)
+            nit, nfev = nit + more_nit, nfev + more_nfev
     result = PoseResult(
         x=x, energy=problem.energy(x), nit=nit, nfev=nfev, reset=reset,
         reset_names=tuple(rig.names[i] for i in reset), message=message,
@@ -487,10 +493,10 @@ def _cleanup(problem, x, x_start, regularisation, threshold):
 
     The limit is ``threshold`` x (reference length) x (number of curve
     points). A parameter is a candidate when returning it alone raises the
-    energy by less than the limit; candidates are returned cheapest first,
-    each kept only while the energy of all returns together stays within
-    the limit of the solver's, so that many tiny changes cannot add up to
-    a visible one.
+    energy by less than the limit. Candidates are taken cheapest first, and
+    the longest run of them whose returns *together* stay within the limit
+    goes back, so that many tiny changes cannot add up to a visible one.
+    All trial poses are evaluated as one batch.
     """
     limit = threshold * problem.scale * len(problem.weights)
 
@@ -501,18 +507,21 @@ def _cleanup(problem, x, x_start, regularisation, threshold):
     changed = np.flatnonzero(x != x_start)
     if changed.size == 0:
         return x, (), 1
-    trials = np.repeat(x[None], len(changed), axis=0)
-    trials[np.arange(len(changed)), changed] = x_start[changed]
-    costs = objectives(trials) - solved
+    singles = np.repeat(x[None], len(changed), axis=0)
+    singles[np.arange(len(changed)), changed] = x_start[changed]
+    costs = objectives(singles) - solved
+    order = np.argsort(costs, kind="stable")
+    candidates = changed[order][costs[order] < limit]
     evaluations = 1 + len(changed)
-    reset = []
-    for k in changed[np.argsort(costs, kind="stable")]:
-        if costs[list(changed).index(k)] >= limit:
-            break
-        trial = x.copy()
-        trial[k] = x_start[k]
-        evaluations += 1
-        if float(objectives(trial[None])[0]) - solved < limit:
-            x = trial
-            reset.append(int(k))
-    return x, tuple(sorted(reset)), evaluations
+    if candidates.size == 0:
+        return x, (), evaluations
+    # Row j returns the j+1 cheapest candidates together.
+    prefixes = np.repeat(x[None], len(candidates), axis=0)
+    for j, k in enumerate(candidates):
+        prefixes[j:, k] = x_start[k]
+    within = np.flatnonzero(objectives(prefixes) - solved < limit)
+    evaluations += len(candidates)
+    if within.size == 0:
+        return x, (), evaluations
+    keep = int(within.max()) + 1
+    return prefixes[keep - 1].copy(), tuple(sorted(int(k) for k in candidates[:keep])), evaluations

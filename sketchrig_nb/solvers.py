@@ -138,9 +138,8 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     Block principal pivoting first (Judice & Pires): guess which variables
     sit at which bound, solve for the rest, and move every variable that
     violates feasibility or its multiplier's sign at once; this settles in
-    two or three d x d solves on posing problems. If it has not settled
-    after a few rounds (it can cycle), a primal active-set method takes
-    over from the best point: Newton steps on the free variables, a ratio
+    a few d x d solves on posing problems. If it stalls (singular blocks),
+    a primal active-set method takes over: Newton steps on the free variables, a ratio
     test that fixes the first variable to reach a bound, and release of
     fixed variables whose multiplier has the wrong sign; exact in finitely
     many steps for positive definite H.
@@ -168,24 +167,42 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
                        max_iterations)
 
 
-def _block_pivoting(hessian, gradient, lo, hi, guess, rounds=8):
-    """Block principal pivoting; None when it does not settle within ``rounds``."""
+def _block_pivoting(hessian, gradient, lo, hi, guess, backups=3):
+    """Block principal pivoting with Murty's single-pivot safeguard; None if it stalls.
+
+    While the count of infeasible variables keeps falling, every one is
+    flipped at once; after ``backups`` rounds without progress only the
+    highest-index one is flipped, which terminates (Portugal, Judice and
+    Vicente 1994).
+    """
+    d = len(gradient)
     at_lo, at_hi = guess < lo, guess > hi
-    for _ in range(rounds):
+    best, spare = d + 1, backups
+    for _ in range(10 * d + 10):
         free = ~(at_lo | at_hi)
         x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
+        if not np.all(np.isfinite(x[~free])):
+            return None
         if free.any():
             rows = hessian[free]
             x[free] = _solve_symmetric(rows[:, free], -(gradient[free] + rows[:, ~free] @ x[~free]))
         grad = hessian @ x + gradient
         below, above = free & (x < lo), free & (x > hi)
         release = (at_lo & (grad < 0)) | (at_hi & (grad > 0))
-        if not (below.any() or above.any() or release.any()):
+        infeasible = below | above | release
+        count = int(infeasible.sum())
+        if count == 0:
             return x
+        if count < best:
+            best, spare = count, backups
+        elif spare > 0:
+            spare -= 1
+        else:
+            only = np.zeros(d, dtype=bool)
+            only[np.flatnonzero(infeasible)[-1]] = True
+            below, above, release = below & only, above & only, release & only
         at_lo = (at_lo & ~release) | below
         at_hi = (at_hi & ~release) | above
-        if not np.all(np.isfinite(np.where(at_lo, lo, 0.0))) or not np.all(np.isfinite(np.where(at_hi, hi, 0.0))):
-            return None
     return None
 
 

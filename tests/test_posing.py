@@ -161,7 +161,7 @@ def test_warm_start_at_the_answer_stays_there(demo15, camera, lower_lip, rng):
     target = target_from_pose(demo15, camera, lower_lip, x_true)
     result = pose(demo15, camera, lower_lip, target, x0=x_true)
     np.testing.assert_allclose(result.x, x_true, atol=1e-9)
-    assert result.nit <= 1
+    assert result.nit <= 2  # one step to confirm, one more after cleanup returns round-off values
 
 
 def test_active_parameters_are_found_from_the_rig(demo15, camera, lower_lip, rng):

@@ -1,0 +1,191 @@
+"""Posing benchmark: rig evaluation and `pose` against the paper's downhill simplex.
+
+Run from the repository root::
+
+    python benchmarks/bench_posing.py            # demo face, plus ICT when SKETCHRIG_DATA is set
+    python benchmarks/bench_posing.py --quick    # fewer targets, no converged simplex on 53 shapes
+
+Every figure is a median over repeats measured side by side in one run on
+this machine; ratios matter more than absolute times on a shared machine.
+Targets are made by projecting the reference curve's anchors posed at known
+random parameters, so the true pose is known and the image-space error is
+the mean pixel distance of the posed anchors from where the true pose puts
+them.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from sketchrig_nb import datasets
+from sketchrig_nb.camera import Camera
+from sketchrig_nb.posing import pose
+from sketchrig_nb.rigs import BlendShapeRig
+from sketchrig_nb.surface import Surface, project_stroke
+
+DEMO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
+                "mouthFunnel", "browInnerUp", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff",
+                "mouthClose", "mouthLeft", "mouthRight")
+ICT_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
+               "mouthFunnel", "browInnerUp_L", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff_L",
+               "mouthLowerDown_L", "mouthLowerDown_R", "mouthUpperUp_L")
+ICT_CAMERA = Camera.look_at([0, -5, 60], [0, -5, 0], fov=30, width=640, height=480)
+LOWER_LIP_LANDMARKS = [54, 55, 56, 57, 58, 59, 48]
+
+
+def median_seconds(func, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def demo_case():
+    rig = datasets.demo_face().subset(DEMO_FIFTEEN)
+    camera = datasets.demo_camera(640, 480)
+    ids = datasets.demo_face_features()["lower_lip"]
+    return rig, camera, _curve(rig, camera, rig.rest_vertices[ids])
+
+
+def ict_cases():
+    path = datasets.ict_facekit_path()
+    if path is None:
+        return []
+    rig53 = datasets.load_ict_facekit(path)
+    landmarks = datasets.ict_landmarks(path)
+    curve = _curve(rig53, ICT_CAMERA, rig53.rest_vertices[landmarks[LOWER_LIP_LANDMARKS]])
+    return [("ICT 15 shapes", rig53.subset(ICT_FIFTEEN), ICT_CAMERA, curve),
+            ("ICT 53 shapes", rig53, ICT_CAMERA, curve)]
+
+
+def _curve(rig, camera, points):
+    return project_stroke(Surface(rig.rest_vertices, rig.faces), camera, camera.project(points)[0])
+
+
+def targets_for(rig, camera, curve, count, seed):
+    """(x_true, target stroke) pairs from known random poses (about half the shapes on)."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for _ in range(count):
+        x = rng.uniform(0, 0.8, rig.n_params) * (rng.uniform(size=rig.n_params) < 0.5)
+        cases.append((x, project_anchors(rig, camera, curve, x)))
+    return cases
+
+
+def project_anchors(rig, camera, curve, x):
+    return camera.project(curve.points_from_subset(rig.deform(x, curve.vertex_ids)))[0]
+
+
+def evaluation_row(name, rig, curve, repeats=200):
+    x = np.random.default_rng(0).uniform(0, 1, rig.n_params)
+    full = median_seconds(lambda: rig.deform(x), repeats)
+    subset = median_seconds(lambda: rig.deform(x, curve.vertex_ids), repeats * 5)
+    print(f"| {name} | {rig.n_vertices} | {rig.n_params} | {full * 1e3:.2f} ms ({1 / full:,.0f}/s) | "
+          f"{len(curve.vertex_ids)} | {subset * 1e6:.0f} us |")
+
+
+SOLVERS = {
+    "irls (default)": dict(),
+    "simplex tol 0.05 (paper)": dict(solver="simplex"),
+    "simplex converged": dict(solver="simplex", tol=1e-10, max_evaluations=40000),
+}
+
+
+def solve_rows(name, rig, camera, curve, cases, solvers):
+    """Median time, energy, pixel error per solver; returns per-solver arrays."""
+    results = {}
+    for label, kwargs in solvers.items():
+        times, energies, errors = [], [], []
+        for x_true, target in cases:
+            result = pose(rig, camera, curve, target, **kwargs)
+            times.append(result.time)
+            energies.append(result.energy)
+            found = project_anchors(rig, camera, curve, result.x)
+            errors.append(np.linalg.norm(found - target, axis=1).mean())
+        results[label] = (np.array(times), np.array(energies), np.array(errors))
+        print(f"| {name} | {label} | {np.median(times) * 1e3:.1f} ms | {np.median(energies):.4f} | "
+              f"{np.median(errors):.3f} px | {np.max(errors):.3f} px |")
+    return results
+
+
+def ratios(name, results):
+    fast_t, fast_e, _ = results["irls (default)"]
+    line = f"| {name} |"
+    for label in ("simplex tol 0.05 (paper)", "simplex converged"):
+        if label not in results:
+            line += " - | - |"
+            continue
+        slow_t, slow_e, _ = results[label]
+        no_worse = np.mean(fast_e <= slow_e * 1.01 + 1e-9)
+        line += f" {np.median(slow_t) / np.median(fast_t):,.0f}x | {no_worse:.0%} |"
+    print(line)
+
+
+def scaling(base_rig, camera, curve, sizes, seed=3, count=5):
+    """Synthetic linear rigs of many parameters: random sparse mixtures of the real shapes."""
+    rng = np.random.default_rng(seed)
+    print("\n### Scaling: synthetic linear rigs over the same mesh\n")
+    print("| parameters | searched (auto) | median pose | median error | max error |")
+    print("|---|---|---|---|---|")
+    for size in sizes:
+        mix = rng.uniform(0, 1, (size, base_rig.n_params)) * (rng.uniform(size=(size, base_rig.n_params)) < 0.1)
+        mix /= np.maximum(mix.sum(axis=1, keepdims=True), 1e-9)
+        deltas = np.einsum("sk,kvc->svc", mix, base_rig.deltas)
+        rig = BlendShapeRig(base_rig.rest_vertices, deltas, base_rig.faces, [f"p{i}" for i in range(size)])
+        cases = targets_for(rig, camera, curve, count, seed + size)
+        times, errors, searched = [], [], 0
+        for x_true, target in cases:
+            result = pose(rig, camera, curve, target)
+            times.append(result.time)
+            searched = len(result.active)
+            errors.append(np.linalg.norm(project_anchors(rig, camera, curve, result.x) - target, axis=1).mean())
+        print(f"| {size} | {searched} | {np.median(times) * 1e3:.1f} ms | {np.median(errors):.3f} px | "
+              f"{np.max(errors):.3f} px |")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="fewer targets; skip the slowest simplex runs")
+    parser.add_argument("--targets", type=int, default=None, help="targets per rig (default 10, quick 4)")
+    args = parser.parse_args(argv)
+    count = args.targets or (4 if args.quick else 10)
+
+    cases = [("demo face 15 shapes", *demo_case())] + ict_cases()
+    if len(cases) == 1:
+        print("(SKETCHRIG_DATA is not set: ICT-FaceKit rows skipped)")
+
+    print("### Rig evaluation (paper: ~90 poses/s for blend shapes)\n")
+    print("| rig | vertices | parameters | full mesh | curve vertices | subset |")
+    print("|---|---|---|---|---|---|")
+    for name, rig, camera, curve in cases:
+        evaluation_row(name, rig, curve)
+
+    print(f"\n### pose(): {count} targets from known poses, lower-lip curve (paper: < 5 s a pose)\n")
+    print("| rig | solver | median time | median energy | median error | max error |")
+    print("|---|---|---|---|---|---|")
+    all_results = {}
+    for name, rig, camera, curve in cases:
+        solvers = dict(SOLVERS)
+        if args.quick and rig.n_params > 20:
+            solvers.pop("simplex converged")
+        all_results[name] = solve_rows(name, rig, camera, curve, targets_for(rig, camera, curve, count, 11),
+                                       solvers)
+
+    print("\n### Ratios (irls against the simplex, same targets)\n")
+    print("| rig | speed-up vs paper's simplex | energy no higher | speed-up vs converged | energy no higher |")
+    print("|---|---|---|---|---|")
+    for name, results in all_results.items():
+        ratios(name, results)
+
+    name, rig, camera, curve = cases[-1]
+    base = rig if rig.n_params >= 15 else cases[0][1]
+    sizes = (15, 50, 100) if args.quick else (15, 50, 100, 200, 500)
+    scaling(base, camera, curve, sizes)
+
+
+if __name__ == "__main__":
+    main()
