@@ -32,6 +32,7 @@ import numpy as np
 from ._validation import as_vector
 from .camera import Camera
 from .io import atomic_write, load_bundle, save_bundle
+from .curves import polyline_length
 from .posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, pose
 from .retarget import RetargetedCurves
 from .rigs.base import Rig
@@ -194,145 +195,16 @@ def smooth_poses(x, method: str = "gaussian", sigma: float = 1.0, window: int = 
     return result
 
 
-# ----------------------------------------------------------- joint poses
-class _JointProblem:
-    """Eq. 2 summed over several reference/target pairs (+ eq. 3), from one PoseProblem each."""
-
-    def __init__(self, problems):
-        self.problems = problems
-        self.weights = np.concatenate([p.weights for p in problems])
-        self.sizes = [len(p.weights) for p in problems]
-        self.affine = all(p.affine for p in problems)
-        self.limit_scale = sum(p.scale * len(p.weights) for p in problems)
-
-    def residuals(self, x, active):
-        parts = [p.residuals(x, active) for p in self.problems]
-        return np.vstack([r for r, _ in parts]), np.concatenate([j for _, j in parts], axis=0)
-
-    def energy(self, x) -> float:
-        return float(sum(p.energy(x) for p in self.problems))
-
-    def energies(self, poses) -> np.ndarray:
-        return np.sum([p.energies(poses) for p in self.problems], axis=0)
-
-    def pixel_error(self, x) -> float:
-        counts = np.array([p.n_reference for p in self.problems], dtype=np.float64)
-        return float(np.array([p.pixel_error(x) for p in self.problems]) @ counts / counts.sum())
-
-
-def _irls(problem, x, lo, hi, active, tol, max_iterations):
-    """IRLS on a sum of norms with Levenberg-Marquardt damping (as posing's IRLS)."""
-    weights, floor = problem.weights, 1e-9 * problem.limit_scale / len(problem.weights)
-    residual, jac = problem.residuals(x, active)
-    norms = np.linalg.norm(residual, axis=1)
-    objective, damping, nfev, iterations = float(weights @ norms), 0.0, 1, 0
-    for iterations in range(1, max_iterations + 1):
-        flat = jac.reshape(-1, jac.shape[2])
-        wflat = np.repeat(weights / np.maximum(norms, floor), 3)
-        hessian = flat.T @ (flat * wflat[:, None])
-        gradient = flat.T @ (wflat * residual.reshape(-1))
-        hessian[np.diag_indices_from(hessian)] += 1e-12 * (np.trace(hessian) + 1e-300)
-        while True:
-            step = solve_box_qp(hessian + damping * np.diag(np.diag(hessian)), gradient,
-                                lo[active] - x[active], hi[active] - x[active])
-            candidate = x.copy()
-            candidate[active] = np.clip(x[active] + step, lo[active], hi[active])
-            new_residual, new_jac = problem.residuals(candidate, active)
-            new_norms = np.linalg.norm(new_residual, axis=1)
-            value = float(weights @ new_norms)
-            nfev += 1
-            if problem.affine or value <= objective or damping > 1e6:
-                damping = damping / 4 if damping > 1e-6 else 0.0
-                break
-            damping = max(damping * 8, 1e-3)
-        improvement = objective - value
-        if value <= objective:
-            x, objective, residual, jac, norms = candidate, value, new_residual, new_jac, new_norms
-        if objective <= 1e-5 * problem.limit_scale or improvement <= tol * objective:
-            break
-    return x, iterations, nfev
-
-
-def _cleanup(problem, x, x_start, threshold):
-    """§3.1 cleanup over the joint energy: return barely-mattering parameters to their start.
-
-    The limit is ``threshold`` x (curve length) x (curve points), summed
-    over the pairs, as in :func:`~sketchrig_nb.posing.pose`. Candidates
-    (returning one alone costs less than the limit) are returned cheapest
-    first, and the longest run of them whose returns together stay within
-    the limit is kept; all runs are evaluated in one batch.
-    """
-    limit = threshold * problem.limit_scale
-    solved = float(problem.energies(x[None])[0])
-    changed = np.flatnonzero(x != x_start)
-    if changed.size == 0:
-        return x
-    trials = np.repeat(x[None], len(changed), axis=0)
-    trials[np.arange(len(changed)), changed] = x_start[changed]
-    costs = problem.energies(trials) - solved
-    order = np.argsort(costs, kind="stable")
-    candidates = changed[order[costs[order] < limit]]
-    if candidates.size == 0:
-        return x
-    runs = np.repeat(x[None], len(candidates), axis=0)
-    for k, index in enumerate(candidates):
-        runs[k:, index] = x_start[index]
-    within = np.flatnonzero(problem.energies(runs) - solved < limit)
-    return runs[within.max()] if within.size else x
-
-
-_JOINT_OPTIONS = {"tol", "correspondence", "cleanup_threshold", "active", "constraint_weight", "max_evaluations"}
-
-
-def pose_jointly(rig, camera, references, targets, constraints=(), x0=None, solver="irls", cleanup=True, *,
-                 tol=None, correspondence="reproject", cleanup_threshold=DEFAULT_CLEANUP_THRESHOLD, active="auto",
-                 constraint_weight=1.0, max_evaluations=None):
-    """Pose several reference/target pairs at once: eq. 2 summed over pairs, plus eq. 3.
-
-    Parameters are those of :func:`~sketchrig_nb.posing.pose`, with
-    ``references`` a list of SurfaceCurve and ``targets`` a list of (m, 2)
-    pixel strokes; ``constraints`` are held at ``x0``.
-
-    Returns
-    -------
-    (x (d,), energy, pixel_error, message)
-    """
-    x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
-    problems = [PoseProblem(rig, camera, ref, np.asarray(tgt, dtype=np.float64), constraints if k == 0 else (),
-                            x_start, correspondence, constraint_weight)
-                for k, (ref, tgt) in enumerate(zip(references, targets))]
-    problem = _JointProblem(problems)
-    lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
-    if isinstance(active, str):
-        ids = np.unique(np.concatenate([p.vertex_ids for p in problems]))
-        active = np.flatnonzero(rig.influence(ids) > 1e-12 * min(p.scale for p in problems))
-    active = np.arange(rig.n_params) if active is None else np.unique(np.asarray(active, dtype=np.int64))
-    if active.size == 0:
-        raise ValueError("no rig parameter moves the reference curves")
-    if solver == "simplex":
-        def objective(sub):
-            values = x_start.copy()
-            values[active] = sub
-            return problem.energy(values)
-        sub, _, _, _, message = downhill_simplex(objective, x_start[active], lo[active], hi[active],
-                                                 0.05 if tol is None else tol, max_evaluations)
-        x = x_start.copy()
-        x[active] = sub
-    elif solver == "irls":
-        iterations = 100 if max_evaluations is None else max(1, int(max_evaluations))
-        x, _, _ = _irls(problem, x_start.copy(), lo, hi, active, 1e-3 if tol is None else tol, iterations)
-        message = "converged"
-    else:
-        raise ValueError(f"solver must be 'irls' or 'simplex', got {solver!r}")
-    if cleanup:
-        x = _cleanup(problem, x, x_start, cleanup_threshold)
-    return x, problem.energy(x), problem.pixel_error(x), message
-
-
-# --------------------------------------------------------------- frames
+# ------------------------------------------------------------ one frame
 @dataclass
 class _Job:
-    """Everything a worker needs to pose frames; plain data, so it pickles."""
+    """Everything a worker needs to pose frames; plain data, so it pickles.
+
+    ``budgets`` (K,) and ``moves`` (K, d) are the per-pair cleanup budgets
+    (threshold x reference length x points, at ``x_start``) and which
+    parameters move each pair's curves; they do not change from frame to
+    frame, so they are computed once.
+    """
 
     rig: Rig
     camera: object
@@ -342,25 +214,162 @@ class _Job:
     multi: str
     x_start: np.ndarray
     options: dict = field(default_factory=dict)
+    budgets: np.ndarray = None
+    moves: np.ndarray = None
+
+    def __post_init__(self):
+        threshold = self.options.get("cleanup_threshold", DEFAULT_CLEANUP_THRESHOLD)
+        vertices = self.rig.deform(self.x_start)
+        self.budgets = np.array([threshold * max(polyline_length(r.points(vertices)), 1e-12) * len(r)
+                                 for r in self.references])
+        self.moves = np.stack([self.rig.influence(r.vertex_ids) > 0 for r in self.references])
+
+
+class _Objective:
+    """A PoseProblem's eq. 2 + eq. 3 plus pose()'s optional regularisation towards the rest pose."""
+
+    def __init__(self, problem, rest, l2, l1):
+        self.problem, self.rest, self.l2, self.l1 = problem, rest, float(l2), float(l1)
+        self.weights, self.affine = problem.weights, problem.affine
+        self.floor = 1e-9 * problem.scale
+
+    def residuals(self, x, active):
+        return self.problem.residuals(x, active)
+
+    def penalties(self, poses):
+        z = np.atleast_2d(poses) - self.rest
+        return self.l2 * np.einsum("md,md->m", z, z) + self.l1 * np.abs(z).sum(axis=1)
+
+    def energies(self, poses):
+        return self.problem.energies(poses) + self.penalties(poses)
+
+    def regularise(self, hessian, gradient, x, active):
+        """The regularisation's majoriser; |z| >= 0.01 in it, so a parameter at rest can still leave."""
+        if self.l2 == 0 and self.l1 == 0:
+            return hessian, gradient
+        z = x[active] - self.rest[active]
+        diagonal = 2 * self.l2 + self.l1 / np.maximum(np.abs(z), 1e-2)
+        return hessian + np.diag(diagonal), gradient + diagonal * z
+
+
+def _irls(objective, x, lo, hi, active, tol, max_iterations):
+    """IRLS on eq. 2 + eq. 3 with Levenberg-Marquardt damping, as :func:`~sketchrig_nb.posing.pose` does.
+
+    Own copy because animation needs the search to start at the previous
+    frame while constraints and cleanup refer to the rest pose; ``pose``
+    ties both to ``x0``.
+    """
+    weights = objective.weights
+    residual, jac = objective.residuals(x, active)
+    norms = np.linalg.norm(residual, axis=1)
+    value = float(weights @ norms) + objective.penalties(x)[0]
+    damping = 0.0
+    for _ in range(max_iterations):
+        flat = jac.reshape(-1, jac.shape[2])
+        wflat = np.repeat(weights / np.maximum(norms, objective.floor), 3)
+        hessian, gradient = objective.regularise(flat.T @ (flat * wflat[:, None]),
+                                                 flat.T @ (wflat * residual.reshape(-1)), x, active)
+        hessian[np.diag_indices_from(hessian)] += 1e-12 * (np.trace(hessian) + 1e-300)
+        while True:
+            step = solve_box_qp(hessian + damping * np.diag(np.diag(hessian)), gradient,
+                                lo[active] - x[active], hi[active] - x[active])
+            trial = x.copy()
+            trial[active] = np.clip(x[active] + step, lo[active], hi[active])
+            new_residual, new_jac = objective.residuals(trial, active)
+            new_norms = np.linalg.norm(new_residual, axis=1)
+            new_value = float(weights @ new_norms) + objective.penalties(trial)[0]
+            if objective.affine or new_value <= value or damping > 1e6:
+                damping = damping / 4 if damping > 1e-6 else 0.0
+                break
+            damping = max(damping * 8, 1e-3)
+        gain = value - new_value
+        if new_value <= value:
+            x, value, residual, jac, norms = trial, new_value, new_residual, new_jac, new_norms
+        if value <= 1e-5 * objective.problem.scale * len(weights) or gain <= tol * value:
+            break
+    return x
+
+
+def _cleanup(objective, x, rest, budgets, moves):
+    """§3.1 cleanup towards the rest pose with one budget per reference/target pair.
+
+    Returning a set of parameters may raise the energy by at most the summed
+    budgets of the pairs they move: a brow parameter is judged by the brow
+    curve's budget, not by every curve's in the frame (one shared budget
+    grows with the number of curves and swallows real motion). Candidates
+    (within budget alone) return cheapest first; the longest run within
+    the run's budget is kept. All trials are evaluated in two batches.
+    Returns (x, returned parameter ids).
+    """
+    solved = float(objective.energies(x[None])[0])
+    changed = np.flatnonzero(x != rest)
+    if changed.size == 0:
+        return x, changed
+    singles = np.repeat(x[None], len(changed), axis=0)
+    singles[np.arange(len(changed)), changed] = rest[changed]
+    slack = objective.energies(singles) - solved - moves[:, changed].T @ budgets
+    candidates = changed[np.argsort(slack, kind="stable")][np.sort(slack) < 0]
+    if candidates.size == 0:
+        return x, candidates
+    runs = np.repeat(x[None], len(candidates), axis=0)
+    for j, k in enumerate(candidates):
+        runs[j:, k] = rest[k]
+    touched = np.logical_or.accumulate(moves[:, candidates].T, axis=0)        # (runs, K)
+    within = np.flatnonzero(objective.energies(runs) - solved < touched @ budgets)
+    if within.size == 0:
+        return x, candidates[:0]
+    return runs[within.max()].copy(), candidates[: within.max() + 1]
 
 
 def _pose_frame(job, x_previous, targets, lost):
-    """One frame: (x, energy, pixel_error, message); raises on solver failure."""
+    """Pose one frame from the previous pose: (x, energy, pixel_error, message); raises on failure."""
     keep = [k for k in range(len(job.references)) if not lost[k]]
     if not keep:
         return x_previous.copy(), np.nan, np.nan, "every curve lost in this frame: pose carried"
-    references = [job.references[k] for k in keep]
-    strokes = [targets[k] for k in keep]
-    if len(keep) == 1 or job.multi == "sequential":
-        x, energy, error, message = x_previous, 0.0, [], ""
+    options = dict(job.options)
+    cleanup = options.pop("cleanup", True)
+    options.pop("cleanup_threshold", None)
+    references, strokes = [job.references[k] for k in keep], [targets[k] for k in keep]
+    problem = PoseProblem(job.rig, job.camera, references, strokes, job.constraints, job.x_start,
+                          options.get("correspondence", "reproject"), options.get("constraint_weight", 1.0))
+    objective = _Objective(problem, job.rig.rest, options.get("l2", 0.0), options.get("l1", 0.0))
+    moves, budgets = job.moves[keep], job.budgets[keep]
+    lo, hi = job.rig.bounds[:, 0], job.rig.bounds[:, 1]
+    active = options.get("active", "auto")
+    active = (np.flatnonzero(moves.any(axis=0)) if isinstance(active, str) else
+              np.arange(job.rig.n_params) if active is None else np.unique(np.asarray(active, dtype=np.int64)))
+    if active.size == 0:
+        raise ValueError("no rig parameter moves the reference curves")
+    tol, limit = options.get("tol"), options.get("max_evaluations")
+    message = "converged"
+    if job.multi == "sequential":
+        x = x_previous
         for reference, stroke in zip(references, strokes):
             result = pose(job.rig, job.camera, reference, stroke, job.constraints, x0=x, solver=job.solver,
-                          **job.options)
-            x, energy, message = result.x, energy + result.energy, result.message
-            error.append(result.pixel_error)
-        return x, energy, float(np.mean(error)), message
-    return pose_jointly(job.rig, job.camera, references, strokes, job.constraints, x0=x_previous, solver=job.solver,
-                        **job.options)
+                          cleanup=False, **{k: v for k, v in options.items() if k != "active"})
+            x, message = result.x, result.message
+    elif job.solver == "simplex":
+        def energy(sub):
+            values = x_previous.copy()
+            values[active] = sub
+            return float(objective.energies(values[None])[0])
+        sub, _, _, _, message = downhill_simplex(energy, x_previous[active], lo[active], hi[active],
+                                                 0.05 if tol is None else tol, limit)
+        x = x_previous.copy()
+        x[active] = sub
+    else:
+        x = _irls(objective, x_previous.copy(), lo, hi, active, 1e-3 if tol is None else tol,
+                  100 if limit is None else max(1, int(limit)))
+    if cleanup:
+        # No re-solve of the parameters that stay (pose() does one): the
+        # next frame's solve starts here, and the returns cost less than
+        # their budget by construction.
+        x, _ = _cleanup(objective, x, job.x_start, budgets, moves)
+    return x, float(objective.energies(x[None])[0]), problem.pixel_error(x), message
+
+
+_OPTIONS = {"tol", "correspondence", "cleanup", "cleanup_threshold", "active", "constraint_weight",
+            "max_evaluations", "l1", "l2"}
 
 
 def _pose_chunk(job, targets, lost, tick=None):
@@ -488,9 +497,8 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
         raise ValueError(f"multi must be 'joint' or 'sequential', got {multi!r}")
     if solver not in ("irls", "simplex"):
         raise ValueError(f"solver must be 'irls' or 'simplex', got {solver!r}")
-    if multi == "joint" and set(pose_kwargs) - _JOINT_OPTIONS - {"cleanup"}:
-        raise TypeError(f"unknown options {sorted(set(pose_kwargs) - _JOINT_OPTIONS - {'cleanup'})} for joint "
-                        f"posing; it takes {sorted(_JOINT_OPTIONS | {'cleanup'})}")
+    if set(pose_kwargs) - _OPTIONS:
+        raise TypeError(f"unknown options {sorted(set(pose_kwargs) - _OPTIONS)}; animate takes {sorted(_OPTIONS)}")
     references, strokes, lost, target_fps = _as_inputs(references, targets)
     constraints = tuple(constraints)
     for k, curve in enumerate([*references, *constraints]):

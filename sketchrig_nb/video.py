@@ -27,7 +27,7 @@ from .curves import arc_length_parameters, resample
 from .io import load_bundle, save_bundle
 
 __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "curves_from_landmarks",
-           "LANDMARK_LAYOUTS", "FEATURE_NAMES", "draw_tracks"]
+           "LANDMARK_LAYOUTS", "FEATURE_NAMES", "draw_tracks", "render_video", "marked_colors"]
 
 #: The feature curves every landmark layout provides, in this order.
 FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
@@ -325,32 +325,42 @@ def _track(image_from, image_to, points, guess, win, levels, fb_threshold, size)
 
 
 def _smooth_displacement(start, measured, ok, width, outlier):
-    """Re-form one curve from its measured points by kernel regression.
+    """Re-form one curve from its measured points by local linear regression.
 
-    The displacement of every point from frame 0 becomes a Gaussian-weighted
-    mean (``width`` points, along the curve's point index) of the measured
-    points' displacements. Two passes: points further than ``outlier`` px
-    from the first estimate are dropped before the second.
+    The displacement of every point from frame 0 is estimated from the
+    measured points' displacements by a line fitted locally along the
+    curve's point index, with Gaussian weights of ``width`` points (a
+    local-linear kernel smoother). Two passes: points further than
+    ``outlier`` px from the first estimate are dropped before the second.
 
     Why: optical flow sees motion only across an edge, so points slide
     along lids and lips and now and then jump to the neighbouring edge; a
-    weighted mean of neighbours' motion removes both, and re-forms lost
-    points from the survivors' motion. It is a convex combination of
-    measured displacements, so it never extrapolates beyond them (a
-    polynomial fit does, wildly, when the survivors bunch at one end).
+    local fit to the neighbours' motion removes both, and re-forms lost
+    points from the survivors' motion. A local *line* rather than a local
+    mean keeps the ends' motion (mouth corners, inner brow ends move most),
+    which a mean pulls towards the interior's.
 
     start, measured : (P, 2); ok : (P,) bool. Returns (positions (P, 2),
     inliers (P,) bool), or (None, all-False) when no point survived.
     """
     index = np.arange(len(start), dtype=np.float64)
-    kernel = np.exp(-0.5 * ((index[:, None] - index[None, :]) / width) ** 2)
+    offset = index[None, :] - index[:, None]                      # (P out, P in)
+    kernel = np.exp(-0.5 * (offset / width) ** 2)
     displacement = measured - start
     keep = ok.copy()
     for _ in range(2):
         if not keep.any():
             return None, keep
-        weights = kernel[:, keep]
-        fitted = start + weights @ displacement[keep] / weights.sum(axis=1, keepdims=True)
+        w = kernel * keep[None, :]
+        s0, s1, s2 = w.sum(1), (w * offset).sum(1), (w * offset ** 2).sum(1)
+        t0, t1 = w @ displacement, (w * offset) @ displacement
+        det = s0 * s2 - s1 ** 2
+        # Where the survivors cannot fix a slope (one of them, or all far
+        # to one side), fall back to the local mean rather than extrapolate.
+        steady = det > 1e-3 * s0 ** 2
+        safe = np.where(steady, det, 1.0)[:, None]
+        local = np.where(steady[:, None], (s2[:, None] * t0 - s1[:, None] * t1) / safe, t0 / s0[:, None])
+        fitted = start + local
         keep = ok & (np.linalg.norm(measured - fitted, axis=1) <= outlier)
     return fitted, keep
 
@@ -591,3 +601,45 @@ def draw_tracks(image, tracks: TrackedCurves, frame: int, thickness: int = 1, sc
             cv2.circle(canvas, (int(round(p[0] * 16)), int(round(p[1] * 16))), 2 * 16 if scale > 1 else 16,
                        (0, 200, 0) if ok else (0, 0, 255), -1, cv2.LINE_AA, shift=4)
     return canvas
+
+
+# ---------------------------------------------------------- synthetic video
+def marked_colors(vertices, dark_ids=(), radius: float = 0.25, texture: float = 0.15, seed: int = 0,
+                  base=(205, 170, 150), dark=(60, 30, 30)) -> np.ndarray:
+    """Per-vertex colours (V, 3) uint8 that optical flow can follow.
+
+    Skin of colour ``base`` with a smooth pseudo-random mottling of relative
+    amplitude ``texture`` (sums of random plane waves in world space, seeded),
+    and dark marks on every vertex within ``radius`` (world units) of the
+    vertices ``dark_ids`` (feature lines: lips, brows, lid margins). A flat
+    shaded mesh has no texture to track; real faces do.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    size = float(np.ptp(vertices, axis=0).max()) or 1.0
+    waves = rng.normal(size=(12, 3)) * (2 * np.pi / size) * rng.uniform(4, 16, size=(12, 1))
+    phases = rng.uniform(0, 2 * np.pi, 12)
+    pattern = np.sin(vertices @ waves.T + phases).mean(axis=1) * np.sqrt(2)
+    colors = np.asarray(base, dtype=np.float64)[None] * (1 + texture * pattern[:, None])
+    dark_ids = np.asarray(dark_ids, dtype=np.int64)
+    if dark_ids.size:
+        from scipy.spatial import cKDTree
+        near = cKDTree(vertices[dark_ids]).query(vertices, distance_upper_bound=radius)[0] < radius
+        colors[near] = dark
+    return np.clip(np.round(colors), 0, 255).astype(np.uint8)
+
+
+def render_video(rig, camera, poses, vertex_colors=None, faces=None, fps: float = 25.0, **snapshot_options) -> Video:
+    """Render a rig through poses (F, d) with :func:`~sketchrig_nb.render.snapshot`: a test video.
+
+    ``faces`` may restrict drawing to the triangles that can be seen (a
+    front half), which is faster and changes nothing in view. Returns a
+    :class:`Video` (frames stored BGR like every Video).
+    """
+    from .render import snapshot
+
+    poses = np.atleast_2d(np.asarray(poses, dtype=np.float64))
+    faces = rig.faces if faces is None else faces
+    frames = [snapshot(rig.deform(x), faces, camera, vertex_colors=vertex_colors, **snapshot_options)
+              for x in poses]
+    return read_video(np.stack(frames), fps=fps, channel_order="rgb")
