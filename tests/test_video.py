@@ -1,0 +1,326 @@
+"""Tests of video.py: reading, Lucas-Kanade curve tracking with lost-point marking, landmark layouts.
+
+The real-clip test (GRID, when SKETCHRIG_DATA is set) tracks lips, brows and
+eyelids from curves placed by hand on frame 0 and bounds their drift.
+"""
+import numpy as np
+import pytest
+import cv2
+
+from sketchrig_nb.curves import resample
+from sketchrig_nb.video import (FEATURE_NAMES, LANDMARK_LAYOUTS, TrackedCurves, Video, curves_from_landmarks,
+                                draw_tracks, marked_colors, read_video, track_curves)
+
+W, H = 160, 120
+
+
+def texture(rng, width=W + 60, height=H + 60):
+    """A smooth random grey texture (uint8) with structure at several scales."""
+    noise = rng.uniform(0, 255, (height, width)).astype(np.float32)
+    image = sum(cv2.GaussianBlur(noise, (0, 0), s) * w for s, w in ((1.5, 0.5), (3, 1.0), (6, 1.5)))
+    image = (image - image.min()) / np.ptp(image) * 255
+    return image.astype(np.uint8)
+
+
+def shifted_video(rng, shifts):
+    """Frames of one texture translated by (dx, dy) per frame (sub-pixel, bicubic); RGB uint8."""
+    base = texture(rng)
+    frames = []
+    for dx, dy in shifts:
+        matrix = np.float32([[1, 0, dx - 30], [0, 1, dy - 30]])
+        warped = cv2.warpAffine(base, matrix, (W, H), flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
+        frames.append(np.repeat(warped[..., None], 3, axis=2))
+    return np.stack(frames)
+
+
+def two_curves():
+    return {"arc": np.array([[40.0, 60.0], [60, 50], [80, 48], [100, 52]]),
+            "line": np.array([[50.0, 90.0], [110.0, 85.0]])}
+
+
+# ------------------------------------------------------------------ reading
+def test_read_video_wraps_arrays_and_reports_size(rng):
+    frames = rng.integers(0, 256, (5, H, W, 3), dtype=np.uint8)
+    video = read_video(frames, fps=30, channel_order="rgb")
+    assert isinstance(video, Video)
+    assert (video.count, video.size, video.fps) == (5, (W, H), 30.0)
+    # Stored BGR: the RGB input comes back through rgb().
+    assert np.array_equal(video.rgb(2), frames[2])
+    assert np.array_equal(video.frames[2], frames[2][..., ::-1])
+    assert video.gray(0).shape == (H, W)
+    grey = read_video(frames[..., 0])
+    assert grey.frames.shape == (5, H, W, 3) and grey.fps == 25.0
+
+
+def test_read_video_from_file(tmp_path, rng):
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 20.0, (W, H))
+    assert writer.isOpened(), "OpenCV cannot write MJPG here"
+    for k in range(6):
+        writer.write(np.full((H, W, 3), 40 * k, dtype=np.uint8))
+    writer.release()
+    video = read_video(path)
+    assert (video.count, video.size, video.fps) == (6, (W, H), 20.0)
+    assert abs(int(video.frames[3].mean()) - 120) <= 3
+    assert read_video(path, max_frames=4).count == 4
+
+
+def test_read_video_errors(tmp_path, rng):
+    with pytest.raises(FileNotFoundError):
+        read_video(tmp_path / "missing.mp4")
+    junk = tmp_path / "junk.avi"
+    junk.write_bytes(b"not a video at all" * 10)
+    with pytest.raises(ValueError):
+        read_video(junk)
+    with pytest.raises(ValueError, match="at least 2"):
+        read_video(rng.integers(0, 256, (1, H, W, 3), dtype=np.uint8))
+    with pytest.raises(ValueError):
+        read_video(np.zeros((0, H, W, 3), np.uint8))
+    with pytest.raises(TypeError, match="uint8"):
+        read_video(np.zeros((3, H, W, 3), np.float32))
+    with pytest.raises(ValueError):
+        read_video(np.zeros((3, H, W, 4), np.uint8))
+
+
+# ----------------------------------------------------------------- tracking
+def test_tracking_follows_a_known_translation(rng):
+    shifts = np.cumsum(np.r_[[[0.0, 0.0]], rng.uniform(-1.5, 1.5, (11, 2))], axis=0)
+    video = read_video(shifted_video(rng, shifts), channel_order="rgb")
+    tracks = track_curves(video, two_curves(), n_points=12)
+    assert tracks.points.shape == (12, 2, 12, 2) and tracks.valid.shape == (12, 2, 12)
+    assert tracks.names == ("arc", "line") and tracks.fps == 25.0 and tracks.image_size == (W, H)
+    assert np.allclose(tracks.points[0, 0], resample(two_curves()["arc"], 12))
+    error = tracks.points - tracks.points[0] - shifts[:, None, None, :]
+    assert np.abs(error).max() < 0.15, f"tracking error {np.abs(error).max():.3f} px on a pure translation"
+    assert tracks.valid.all() and not tracks.lost.any()
+
+
+def test_occluded_points_are_marked_and_re_formed(rng):
+    shifts = np.c_[np.linspace(0, 6, 10), np.linspace(0, -3, 10)]
+    frames = shifted_video(rng, shifts)
+    # Frames 4-6: a flat grey patch hides the right end of "arc" (x > 80).
+    frames[4:7, 35:65, 82:115] = 128
+    # Frame 8: the whole of "line" is hidden.
+    frames[8, 70:110, 40:130] = 128
+    tracks = track_curves(read_video(frames, channel_order="rgb"), two_curves(), n_points=12, anchor=True)
+    arc_x = tracks.points[0, 0, :, 0]
+    # Points whose whole 21 px window lies on the flat patch cannot be tracked.
+    hidden = (arc_x + shifts[6, 0] > 93) & (arc_x + shifts[4, 0] < 104)
+    assert hidden.sum() >= 2
+    assert not tracks.valid[4:7, 0][:, hidden].any(), "points under the patch must be marked lost"
+    assert tracks.valid[4:7, 0][:, arc_x < 70].all()
+    # Re-formed from the survivors' motion (a translation): near the truth. Not
+    # exact: points at the patch's edge still track, half pulled by the still edge.
+    truth = tracks.points[0, 0] + shifts[5]
+    assert np.abs(tracks.points[5, 0] - truth).max() < 1.5
+    # Frame 8: "line" is lost entirely, flagged, and carries its last positions.
+    assert tracks.lost[8, 1] and not tracks.lost[8, 0]
+    assert np.allclose(tracks.points[8, 1], tracks.points[7, 1])
+    # After the occlusions the frame-0 anchor re-detects the points.
+    assert tracks.valid[9].all()
+    assert np.abs(tracks.points[9] - tracks.points[0] - shifts[9]).max() < 0.3
+
+
+def test_anchor_removes_drift_on_a_back_and_forth_motion(rng):
+    steps = np.r_[np.linspace(0, 8, 15), np.linspace(8, 0, 15)]
+    shifts = np.c_[steps, 0.5 * steps]
+    video = read_video(shifted_video(rng, shifts), channel_order="rgb")
+    with_anchor = track_curves(video, two_curves(), anchor=True)
+    assert np.abs(with_anchor.points[-1] - with_anchor.points[0]).max() < 0.1
+
+
+def test_tracking_bad_input(rng):
+    video = read_video(shifted_video(rng, [(0, 0), (1, 0)]), channel_order="rgb")
+    with pytest.raises(ValueError, match="at least 2 points"):
+        track_curves(video, [np.array([[50.0, 50.0]])])
+    with pytest.raises(ValueError, match="off the"):
+        track_curves(video, {"out": np.array([[10.0, 10.0], [W + 5.0, 20.0]])})
+    with pytest.raises(ValueError, match="at least 2"):
+        track_curves(video.frames[:1], two_curves())
+    with pytest.raises(ValueError):
+        track_curves(video, [])
+    with pytest.raises(ValueError):
+        track_curves(video, two_curves(), n_points=1)
+    with pytest.raises(ValueError):
+        track_curves(video, [np.array([[1.0, np.nan], [3.0, 4.0]])])
+
+
+def test_tracked_curves_save_and_load_exactly(tmp_path, rng):
+    points = rng.normal(50, 10, (4, 2, 6, 2))
+    valid = rng.random((4, 2, 6)) > 0.3
+    tracks = TrackedCurves(points, valid, ("a", "b"), 30.0, (W, H), {"method": "test"})
+    tracks.save(tmp_path / "tracks")
+    again = TrackedCurves.load(tmp_path / "tracks")
+    assert np.array_equal(again.points, points) and np.array_equal(again.valid, valid)
+    assert (again.names, again.fps, again.image_size, again.info) == (("a", "b"), 30.0, (W, H), {"method": "test"})
+    assert np.array_equal(again["b"], points[:, 1])
+    with pytest.raises(ValueError):
+        TrackedCurves(points, valid[:, :1], ("a", "b"))
+
+
+def test_draw_tracks_and_marked_colors(rng):
+    tracks = TrackedCurves(np.full((1, 1, 4, 2), 20.0) + np.arange(4)[None, None, :, None] * 5,
+                           np.array([[[True, True, False, True]]]), ("c",))
+    image = draw_tracks(np.zeros((40, 60, 3), np.uint8), tracks, 0)
+    assert image.shape == (40, 60, 3) and image.any()
+    assert draw_tracks(np.zeros((40, 60, 3), np.uint8), tracks, 0, scale=2).shape == (80, 120, 3)
+    vertices = rng.normal(size=(200, 3))
+    colours = marked_colors(vertices, [0, 1], radius=1e-6)
+    assert colours.dtype == np.uint8 and colours.shape == (200, 3)
+    assert (colours[:2] == (60, 30, 30)).all() and (colours[2:].mean(axis=0) > 100).all()
+
+
+# ---------------------------------------------------------------- landmarks
+def fake_68(frames=3):
+    """68 landmarks laid out roughly like a face (pixels), one frame per row."""
+    rng = np.random.default_rng(3)
+    base = rng.uniform(50, 150, (68, 2))
+    return np.stack([base + [2.0 * f, -1.0 * f] for f in range(frames)])
+
+
+def test_landmark_layouts_are_well_formed():
+    for layout, spec in LANDMARK_LAYOUTS.items():
+        assert tuple(spec["curves"]) == FEATURE_NAMES
+        for name, ids in spec["curves"].items():
+            assert len(ids) == len(set(ids)) >= 4, (layout, name)
+            assert max(ids) < min(spec["count"])
+        curves = spec["curves"]
+        # Upper and lower lid, outer and inner lips share their corners.
+        for upper, lower in (("upper_lid_L", "lower_lid_L"), ("upper_lid_R", "lower_lid_R"),
+                             ("outer_upper_lip", "outer_lower_lip"), ("inner_upper_lip", "inner_lower_lip")):
+            assert (curves[upper][0], curves[upper][-1]) == (curves[lower][0], curves[lower][-1])
+    spec = LANDMARK_LAYOUTS["68"]["curves"]
+    assert spec["brow_R"] == list(range(17, 22)) and spec["brow_L"] == list(range(22, 27))
+    assert sorted(spec["outer_upper_lip"] + spec["outer_lower_lip"][1:-1]) == list(range(48, 60))
+    assert sorted(spec["inner_upper_lip"] + spec["inner_lower_lip"][1:-1]) == list(range(60, 68))
+
+
+def test_curves_from_68_landmarks_follow_the_landmarks():
+    landmarks = fake_68()
+    tracks = curves_from_landmarks(landmarks, "68", n_points=9, fps=30)
+    assert tracks.names == FEATURE_NAMES and tracks.points.shape == (3, 10, 9, 2)
+    assert tracks.valid.all() and tracks.fps == 30
+    brow = tracks["brow_R"]
+    # End points are the end landmarks; a translation of the landmarks translates every point.
+    assert np.allclose(brow[:, 0], landmarks[:, 17]) and np.allclose(brow[:, -1], landmarks[:, 21])
+    assert np.allclose(brow[2] - brow[0], [4.0, -2.0])
+    # Every point lies on the landmark polyline of its frame.
+    chain = landmarks[1, LANDMARK_LAYOUTS["68"]["curves"]["brow_R"]]
+    dense = resample(chain, 2000)
+    assert np.min(np.linalg.norm(brow[1][:, None] - dense[None], axis=2), axis=1).max() < 0.2
+
+
+def test_curves_from_mediapipe_landmarks_scaled_and_with_gaps():
+    rng = np.random.default_rng(5)
+    landmarks = rng.uniform(0.2, 0.8, (4, 478, 3))
+    landmarks[2, 61] = np.nan                                 # a missed lip corner in frame 2
+    tracks = curves_from_landmarks(landmarks, "mediapipe", image_size=(640, 480), names=["outer_upper_lip",
+                                                                                            "brow_L"])
+    assert tracks.names == ("outer_upper_lip", "brow_L") and tracks.image_size == (640, 480)
+    assert np.allclose(tracks["brow_L"][0, 0], landmarks[0, 336, :2] * [640, 480])
+    assert tracks.lost[2, 0] and not tracks.lost[2, 1]
+    assert np.array_equal(tracks["outer_upper_lip"][2], tracks["outer_upper_lip"][1])
+    assert curves_from_landmarks(landmarks[:, :468], "mediapipe").points.shape[1] == 10
+
+
+def test_landmarks_of_the_wrong_shape():
+    with pytest.raises(ValueError, match="layout '68'"):
+        curves_from_landmarks(np.zeros((3, 67, 2)), "68")
+    with pytest.raises(ValueError):
+        curves_from_landmarks(np.zeros((3, 68, 4)), "68")
+    with pytest.raises(ValueError):
+        curves_from_landmarks(np.zeros((3, 470, 2)), "mediapipe")
+    with pytest.raises(ValueError, match="layout"):
+        curves_from_landmarks(fake_68(), "dlib5")
+    with pytest.raises(ValueError, match="unknown curve"):
+        curves_from_landmarks(fake_68(), "68", names=["nose"])
+    with pytest.raises(ValueError, match="no frame"):
+        curves_from_landmarks(np.full((2, 68, 2), np.nan), "68")
+
+
+# -------------------------------------------------------------- a real clip
+#: Feature curves on frame 0 of GRID's id2_vcd_swwp2s.mpg, placed by hand and
+#: checked by looking at frame 0 with the curves drawn at 6x (the test writes
+#: that picture to artifacts/). Subject's left (_L) is on the image's right.
+GRID_CURVES = {
+    "brow_R": [(139, 146.5), (146, 144), (153, 143), (160, 143.5), (167, 145.5)],
+    "brow_L": [(193, 145.5), (200, 143.5), (207, 143), (214, 144), (222, 146.5)],
+    "upper_lid_R": [(142.5, 155), (148, 152.5), (153, 151.7), (159, 152.3), (164, 154)],
+    "lower_lid_R": [(143, 156.5), (148, 158.5), (153, 159.2), (159, 158.5), (164, 156.5)],
+    "upper_lid_L": [(192, 154), (197, 152), (201.7, 151.3), (207, 152), (213, 154)],
+    "lower_lid_L": [(192.5, 156.5), (197, 159), (201.7, 159.7), (207, 159), (212.5, 156.5)],
+    "outer_upper_lip": [(155.8, 211.7), (161.7, 208.3), (167, 206.5), (173.3, 205.8), (180, 206.5),
+                        (185, 208.3), (191.7, 215)],
+    "outer_lower_lip": [(155.8, 211.7), (161.7, 220), (167, 223.3), (173.3, 224.6), (180, 223.6),
+                        (186.7, 220), (191.7, 215)],
+    "inner_upper_lip": [(158, 212), (161.7, 211.7), (167, 211), (173.3, 210.8), (180, 211.3), (185, 212.5),
+                        (189, 214)],
+    "inner_lower_lip": [(158, 212.5), (161.7, 214.5), (167, 217), (173.3, 218.3), (180, 218), (185, 216.5),
+                        (189, 214.5)],
+}
+
+
+def grid_clip():
+    from sketchrig_nb.datasets import grid_path
+    folder = grid_path()
+    if folder is None or not (folder / "id2_vcd_swwp2s.mpg").exists():
+        pytest.skip("SKETCHRIG_DATA does not point at a folder holding grid/id2_vcd_swwp2s.mpg")
+    return read_video(folder / "id2_vcd_swwp2s.mpg")
+
+
+def mouth_opening(video, tracks):
+    """An image measure of the mouth's opening, independent of the lip tracks' shape.
+
+    Rows of non-lip pixels (teeth or the dark mouth; lips are red: R - G is
+    high) in the middle third of the mouth, between the tracked outer lips.
+    """
+    upper, lower = tracks["outer_upper_lip"], tracks["outer_lower_lip"]
+    middle = slice(upper.shape[1] // 3, -(upper.shape[1] // 3))
+    rows = []
+    for f, frame in enumerate(video.frames.astype(np.float64)):
+        x0, x1 = int(upper[f, middle, 0].min()), int(upper[f, middle, 0].max()) + 1
+        y0, y1 = int(round(upper[f, middle, 1].mean())), int(round(lower[f, middle, 1].mean())) + 1
+        band = frame[y0:y1, x0:x1].mean(axis=1)
+        redness = band[:, 2] - band[:, 1]
+        rows.append(np.count_nonzero(redness < np.percentile(redness, 90) - 18))
+    return np.array(rows, dtype=np.float64)
+
+
+@pytest.fixture(scope="module")
+def grid_tracks():
+    video = grid_clip()
+    return video, track_curves(video, {name: np.array(c) for name, c in GRID_CURVES.items()})
+
+
+@pytest.mark.data
+def test_grid_curves_stay_on_their_features(grid_tracks):
+    from conftest import artifacts_dir
+
+    video, tracks = grid_tracks
+    assert tracks.points.shape == (75, 10, 16, 2)
+    # Drift: track the clip backwards from the last frame's curves; the mean
+    # distance by which they come back to where they started on frame 0.
+    back = track_curves(video.frames[::-1], {n: tracks.points[-1, i] for i, n in enumerate(tracks.names)})
+    returned = np.linalg.norm(back.points[-1] - tracks.points[0], axis=-1).mean(axis=1)      # (C,)
+    print("forward-backward return error per curve (px):", dict(zip(tracks.names, returned.round(2))))
+    assert returned.mean() < 1.5, f"mean drift over the clip {returned.mean():.2f} px (bound 1.5)"
+    assert returned.max() < 3.0, f"worst curve drifts {returned.max():.2f} px (bound 3)"
+    assert tracks.valid.mean() > 0.9 and not tracks.lost.any()
+    # The lips stay in the mouth: their gap follows an image measure of the opening.
+    gap = np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
+    opening = mouth_opening(video, tracks)
+    correlation = np.corrcoef(gap, opening)[0, 1]
+    print(f"outer-lip gap vs image mouth opening: correlation {correlation:.3f}")
+    assert correlation > 0.75, f"tracked lips follow the mouth: correlation {correlation:.3f} (bound 0.75)"
+    # Brows and lower lids barely move on this still-headed speaker: their mean
+    # height stays near frame 0's. The bound on the worst frame is loose because
+    # the blink at the end (frames 70-73) drags the lower lid down by ~4 px.
+    for name in ("brow_L", "brow_R", "lower_lid_L", "lower_lid_R"):
+        height = np.abs(tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean())
+        assert np.median(height) < 1.5 and height.max() < 5.0, f"{name}: median {np.median(height):.2f} px, " \
+                                                               f"worst {height.max():.2f} px off frame 0"
+    picture = np.hstack([draw_tracks(video.frames[f], tracks, f, scale=3)[130 * 3:235 * 3, 125 * 3:235 * 3]
+                         for f in (0, 20, 35, 50, 74)])
+    cv2.imwrite(str(artifacts_dir() / "grid_tracks.png"), picture)
+    zoom = draw_tracks(video.frames[0], tracks, 0, scale=6)[135 * 6:230 * 6, 130 * 6:230 * 6]
+    cv2.imwrite(str(artifacts_dir() / "grid_frame0_curves.png"), zoom)
