@@ -99,23 +99,23 @@ def _profile(t, knots, values):
     return h00 * values[i] + h10 * h * slopes[i] + h01 * values[i + 1] + h11 * h * slopes[i + 1]
 
 
-def _rotate_x(points, center, angles):
-    """Rotate points about the x-parallel axis through ``center`` by per-point angles (rad)."""
-    rel = points - center
-    c, s = np.cos(angles), np.sin(angles)
-    out = points.copy()
-    out[:, 1] = center[1] + c * rel[:, 1] - s * rel[:, 2]
-    out[:, 2] = center[2] + s * rel[:, 1] + c * rel[:, 2]
-    return out
+def _rotation_delta(points, center, angles, axis):
+    """Displacements rotating points about the axis-parallel line through ``center``.
 
-
-def _rotate_y(points, center, angles):
-    """Rotate points about the y-parallel axis through ``center`` by per-point angles (rad)."""
+    ``axis`` is 0 (x) or 1 (y); ``angles`` (rad) may differ per point. Written
+    with ``cos - 1 = -2 sin^2(a/2)`` so that a zero angle gives exactly zero
+    and small angles lose no precision.
+    """
     rel = points - center
-    c, s = np.cos(angles), np.sin(angles)
-    out = points.copy()
-    out[:, 0] = center[0] + c * rel[:, 0] + s * rel[:, 2]
-    out[:, 2] = center[2] - s * rel[:, 0] + c * rel[:, 2]
+    s = np.sin(angles)
+    c1 = -2.0 * np.sin(0.5 * np.asarray(angles)) ** 2
+    out = np.zeros_like(points)
+    if axis == 0:  # y, z turn; positive angles tip +z towards -y
+        out[:, 1] = c1 * rel[:, 1] - s * rel[:, 2]
+        out[:, 2] = s * rel[:, 1] + c1 * rel[:, 2]
+    else:          # z, x turn; positive angles tip +z towards +x
+        out[:, 0] = c1 * rel[:, 0] + s * rel[:, 2]
+        out[:, 2] = -s * rel[:, 0] + c1 * rel[:, 2]
     return out
 
 
@@ -688,12 +688,10 @@ class _Shapes:
 
     # -- jaw ------------------------------------------------------------
     def jaw_open(self):
-        moved = _rotate_x(self.p, JAW_HINGE, np.radians(JAW_OPEN_DEG) * self.jaw)
-        return self._skin_delta(moved - self.p)
+        return self._skin_delta(_rotation_delta(self.p, JAW_HINGE, np.radians(JAW_OPEN_DEG) * self.jaw, 0))
 
     def jaw_side(self, s):
-        moved = _rotate_y(self.p, JAW_HINGE, s * np.radians(4.0) * self.jaw)
-        return self._skin_delta(moved - self.p)
+        return self._skin_delta(_rotation_delta(self.p, JAW_HINGE, s * np.radians(4.0) * self.jaw, 1))
 
     def jaw_forward(self):
         return self._move(self.jaw, (0.0, 0.0, 0.5))
@@ -701,9 +699,9 @@ class _Shapes:
     def mouth_close(self):
         lips = self._kernel(0.0, self.corner[1], self.corner[0] + 0.8, 1.8)
         lower = lips * self.jaw
-        moved = _rotate_x(self.p, JAW_HINGE, -np.radians(JAW_OPEN_DEG) * lower)
+        back = _rotation_delta(self.p, JAW_HINGE, -np.radians(JAW_OPEN_DEG) * lower, 0)
         upper = lips * np.clip(self.lip_side, 0.0, 1.0)
-        return self._skin_delta(moved - self.p) + self._move(upper, (0.0, -0.12, 0.0))
+        return self._skin_delta(back) + self._move(upper, (0.0, -0.12, 0.0))
 
     # -- lids -----------------------------------------------------------
     def _lid_delta(self, side, upper_deg, lower_deg):
@@ -717,8 +715,7 @@ class _Shapes:
             # unfolds from the socket instead of swinging out of it.
             falloff = 1.0 - _smoothstep(0.2, 0.9, reach)
             center = EYE_CENTER * (1.0 if side == "L" else np.array([-1.0, 1.0, 1.0]))
-            moved = _rotate_x(rest, center, np.radians(angle(alpha)) * falloff)
-            out[start:stop] = moved - rest
+            out[start:stop] = _rotation_delta(rest, center, np.radians(angle(alpha)) * falloff, 0)
         return out
 
     def blink(self, side):
@@ -767,20 +764,25 @@ class _Shapes:
         corner = self._kernel(s * cx, cy, 1.9, 1.9)
         return self._move(corner, (s * 0.08, -0.45, -0.05))
 
-    def pucker(self):
+    def _lips(self):
+        """1 over both lips (corners included), fading out over about a centimetre."""
         x, y, _ = self.p.T
-        cx, cy = self.corner
-        k = self._kernel(0.0, cy, cx + 0.7, 1.7)
         eta = y - np.interp(x, self.line_x, self.line_y)
-        d = np.column_stack([-0.35 * np.clip(x / cx, -1, 1), -0.15 * np.clip(eta, -1, 1), np.full(len(x), 0.55)])
+        return (self.front * (1.0 - _smoothstep(self.corner[0] - 0.2, self.corner[0] + 1.3, np.abs(x)))
+                * (1.0 - _smoothstep(0.9, 2.0, np.abs(eta)))), eta
+
+    def pucker(self):
+        x = self.p[:, 0]
+        k, eta = self._lips()
+        d = np.column_stack([-0.55 * np.clip(x / self.corner[0], -1, 1), -0.15 * np.clip(eta, -1, 1),
+                             0.6 * (1.0 - 0.4 * np.clip(np.abs(x) / self.corner[0], 0, 1))])
         return self._skin_delta(k[:, None] * d)
 
     def funnel(self):
-        x, _, _ = self.p.T
-        cx, cy = self.corner
-        k = self._kernel(0.0, cy, cx + 0.7, 1.7)
-        part = 0.3 * self.lip_side * np.clip(1.0 - (x / cx) ** 2, 0.0, 1.0)
-        d = np.column_stack([-0.2 * np.clip(x / cx, -1, 1), part, np.full(len(x), 0.35)])
+        x = self.p[:, 0]
+        k, _ = self._lips()
+        part = 0.3 * self.lip_side * np.clip(1.0 - (x / self.corner[0]) ** 2, 0.0, 1.0)
+        d = np.column_stack([-0.3 * np.clip(x / self.corner[0], -1, 1), part, np.full(len(x), 0.35)])
         return self._skin_delta(k[:, None] * d)
 
     def mouth_side(self, s):
@@ -837,65 +839,56 @@ class _Shapes:
 # Features
 # --------------------------------------------------------------------------
 
-def _row_curve(points, front, columns, target_y, rows=None):
-    """For each front-grid column, the vertex whose y is nearest ``target_y(x)``."""
+def _curve_vertices(points, candidates, curve_x, curve_y):
+    """Vertices nearest (in x, y) to dense samples of a curve, in sample order.
+
+    ``candidates`` are the vertex ids to choose from (front-facing skin), so
+    the polyline follows the mesh; repeated picks are dropped.
+    """
+    xy = points[candidates, :2]
     ids = []
-    for i in columns:
-        column = front[i] if rows is None else front[i, rows]
-        ys = points[column, 1]
-        ids.append(column[int(np.argmin(np.abs(ys - target_y(points[column[0], 0]))))])
-    return _dedupe(ids)
-
-
-def _dedupe(ids):
+    for cx, cy in zip(curve_x, curve_y):
+        ids.append(candidates[int(np.argmin((xy[:, 0] - cx) ** 2 + (xy[:, 1] - cy) ** 2))])
     ids = np.asarray(ids, dtype=np.int64)
-    keep = np.concatenate([[True], ids[1:] != ids[:-1]])
-    return ids[keep]
-
-
-def _columns_between(points, front, row, lo, hi):
-    x = points[front[:, row], 0]
-    return np.flatnonzero((x >= lo) & (x <= hi))
+    _, first = np.unique(ids, return_index=True)
+    return ids[np.sort(first)]
 
 
 def _features(vertices, parts, skin, lids):
-    front = skin["front"]
-    row = skin["mouth_row"]
-    i0, i1 = skin["corners"]
+    """Named vertex-id polylines (see ``datasets.demo_face_features``)."""
     upper, lower = skin["mouth_upper"], skin["mouth_lower"]
     line_x, line_y = vertices[upper, 0], vertices[upper, 1]
     xc = line_x[-1]
-    g = lambda x: np.sqrt(np.clip(1.0 - (x / xc) ** 2, 0.0, 1.0))
-    upper_height = lambda x: (0.7 + 0.14 * np.exp(-(((abs(x) - 0.5) / 0.35) ** 2))) * g(x)
-    line_at = lambda x: float(np.interp(x, line_x, line_y))
-    cols = np.arange(i0, i1 + 1)
-    features = {
-        "mouth_upper": upper.copy(),
-        "mouth_lower": lower.copy(),
-        "upper_lip": _row_curve(vertices, front, cols, lambda x: line_at(x) + upper_height(x),
-                                rows=np.arange(row, front.shape[1])),
-        "lower_lip": _row_curve(vertices, front, cols, lambda x: line_at(x) - 0.95 * g(x) ** 0.8,
-                                rows=np.arange(0, row)),
-        "mouth_corner_R": upper[:1].copy(),
-        "mouth_corner_L": upper[-1:].copy(),
-    }
-    # The lower lip curve's ends are the (shared) corners.
-    features["lower_lip"] = _dedupe(np.concatenate([upper[:1], features["lower_lip"][1:-1], upper[-1:]]))
-    features["upper_lip"] = _dedupe(np.concatenate([upper[:1], features["upper_lip"][1:-1], upper[-1:]]))
-    brow_y = lambda x: 4.5 + 0.45 * np.sin(np.pi * np.clip((abs(x) - 0.9) / 4.3, 0, 1) * 0.85)
-    cheek_y = lambda x: 0.7 + 0.12 * (abs(x) - 1.8)
-    brow_row = int(np.argmin(np.abs(vertices[front[front.shape[0] // 2], 1] - 4.6)))
+    front = skin["front"].reshape(-1)
+    # Candidates: the front grid's vertices facing the viewer (not lower-lip copies,
+    # which sit on the mouth line itself).
+    front = front[vertices[front, 2] > 2.0]
+    features = {"mouth_upper": upper.copy(), "mouth_lower": lower.copy(),
+                "mouth_corner_R": upper[:1].copy(), "mouth_corner_L": upper[-1:].copy()}
+    # Lip borders: the heights used by _lip_fields, sampled densely between the corners.
+    x = np.linspace(-xc, xc, 241)[1:-1]
+    g = np.sqrt(np.clip(1.0 - (x / xc) ** 2, 0.0, 1.0))
+    line = np.interp(x, line_x, line_y)
+    above = front[vertices[front, 1] > np.interp(vertices[front, 0], line_x, line_y) + 1e-9]
+    below = front[vertices[front, 1] < np.interp(vertices[front, 0], line_x, line_y) - 1e-9]
+    top = line + (0.7 + 0.14 * np.exp(-(((np.abs(x) - 0.5) / 0.35) ** 2))) * g
+    bottom = line - 0.95 * g ** 0.8
+    features["upper_lip"] = np.concatenate([upper[:1], _curve_vertices(vertices, above, x, top), upper[-1:]])
+    features["lower_lip"] = np.concatenate([upper[:1], _curve_vertices(vertices, below, x, bottom), upper[-1:]])
     for side, s in (("L", 1.0), ("R", -1.0)):
-        lo, hi = (0.9, 5.2) if s > 0 else (-5.2, -0.9)
-        features[f"brow_{side}"] = _row_curve(vertices, front, _columns_between(vertices, front, brow_row, lo, hi), brow_y)
-        lo, hi = (1.8, 5.0) if s > 0 else (-5.0, -1.8)
-        features[f"cheek_{side}"] = _row_curve(vertices, front, _columns_between(vertices, front, brow_row, lo, hi), cheek_y)
+        t = np.linspace(0.0, 1.0, 200)
+        brow_x = s * (0.9 + 4.3 * t)
+        brow_y = 4.5 + 0.45 * np.sin(np.pi * t * 0.85)
+        cheek_x = s * (1.8 + 3.2 * t)
+        cheek_y = 0.7 + 0.12 * (3.2 * t)
+        order = slice(None) if s > 0 else slice(None, None, -1)   # increasing x
+        features[f"brow_{side}"] = _curve_vertices(vertices, front, brow_x[order], brow_y[order])
+        features[f"cheek_{side}"] = _curve_vertices(vertices, front, cheek_x[order], cheek_y[order])
         for name in ("upper_lid", "lower_lid"):
-            start = parts[f"{name}_{side}"][0]
-            margin = lids[name][4] + start
+            margin = lids[name][4] + parts[f"{name}_{side}"][0]
             features[f"{name}_{side}"] = margin[np.argsort(vertices[margin, 0], kind="stable")]
         features[f"eye_front_{side}"] = np.array([parts[f"eyeball_{side}"][0]], dtype=np.int64)
-    mid = front[front.shape[0] // 2]
+    mid = skin["front"][skin["front"].shape[0] // 2]
     mid_xyz = vertices[mid]
     tip = mid[np.argmax(np.where(mid_xyz[:, 1] > -1.6, mid_xyz[:, 2], -np.inf))]
     features["nose_tip"] = np.array([tip], dtype=np.int64)

@@ -166,11 +166,11 @@ def demo_camera(width: int = 640, height: int = 480) -> Camera:
     Returns
     -------
     Camera
-        ``Camera.look_at`` from 60 cm in front of the face at the face
-        centre, 30 degree vertical field of view.
+        ``Camera.look_at`` from straight in front, 30 degree vertical field
+        of view; forehead to below the chin (about 19 cm) fills the height.
     """
-    target = np.array([0.0, -0.5, 3.0])
-    eye = target + np.array([0.0, 0.0, 60.0])
+    target = np.array([0.0, -1.0, 3.0])
+    eye = target + np.array([0.0, 0.0, 40.0])
     return Camera.look_at(eye, target, up=(0.0, 1.0, 0.0), fov=30.0, width=width, height=height)
 
 
