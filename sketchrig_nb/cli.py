@@ -1,0 +1,313 @@
+"""The ``sketchrig`` command: the demo app, posing a saved rig, and the video pipeline.
+
+``sketchrig demo``            serve the posing (and articulation) tools on the demo face with Voila
+``sketchrig export-demo-rig`` write the demo face as a rig file (and example strokes) to try ``pose`` on
+``sketchrig pose``            pose a saved rig from reference/target stroke files (paper §3.1)
+``sketchrig animate``         track curves through a video, retarget them and animate a rig (paper §4)
+
+Bad input exits with status 2 and a sentence on standard error saying what to fix.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "build_parser"]
+
+
+class UsageError(Exception):
+    """Input the user can fix; reported as one line, exit status 2."""
+
+
+# ------------------------------------------------------------------ helpers
+def _read_json(path, what):
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{what} file {path} does not exist")
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise UsageError(f"{what} file {path} is not valid JSON: {error}") from None
+
+
+def _read_stroke(path, what):
+    """A stroke file: a JSON list of [x, y] pixels (or {"points": [...]})."""
+    data = _read_json(path, what)
+    if isinstance(data, dict):
+        data = data.get("points", data.get("stroke"))
+    try:
+        stroke = np.asarray(data, dtype=np.float64)
+    except (TypeError, ValueError):
+        stroke = np.zeros((0,))
+    if stroke.ndim != 2 or stroke.shape[1] != 2 or len(stroke) < 2 or not np.isfinite(stroke).all():
+        raise UsageError(f"{what} file {path} must hold a JSON list of at least two [x, y] pixel pairs, "
+                         f"e.g. [[100, 200], [140, 205]]")
+    return stroke
+
+
+def _read_camera(path, width=None, height=None):
+    from .camera import Camera
+    from .datasets import demo_camera
+
+    if path is None:
+        return demo_camera(width or 640, height or 480)
+    data = _read_json(path, "camera")
+    try:
+        return Camera.from_dict(data)
+    except (TypeError, ValueError, KeyError) as error:
+        raise UsageError(f"camera file {path} is not a Camera.to_dict() record: {error}") from None
+
+
+def _load_rig(path):
+    from .io import load_rig
+
+    path = Path(path)
+    base = path.with_suffix("") if path.suffix in (".json", ".npz") else path
+    if not base.with_suffix(".json").is_file():
+        raise UsageError(f"rig file {base.with_suffix('.json')} does not exist (write one with "
+                         f"`sketchrig export-demo-rig DIR` or io.save_rig)")
+    try:
+        return load_rig(base)
+    except (OSError, ValueError, TypeError, KeyError) as error:
+        raise UsageError(f"cannot read the rig {base}: {error}") from None
+
+
+def _write_json(path, data):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    return path
+
+
+def _free_port():
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+# ----------------------------------------------------------------- commands
+def demo_notebook() -> Path:
+    """The notebook ``sketchrig demo`` serves (shipped as package data)."""
+    return Path(__file__).resolve().parent / "demo_app" / "app.ipynb"
+
+
+def voila_command(port: int, no_browser: bool = True) -> list:
+    """The Voila command line ``sketchrig demo`` runs, bound to 127.0.0.1."""
+    command = [sys.executable, "-m", "voila", str(demo_notebook()), f"--port={int(port)}",
+               "--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension"]
+    if no_browser:
+        command.append("--no-browser")
+    return command
+
+
+def cmd_demo(args) -> int:
+    try:
+        import voila  # noqa: F401
+    except ImportError:
+        raise UsageError("Voila is not installed: pip install 'sketchrig_nb[demo]'") from None
+    port = args.port or _free_port()
+    command = voila_command(port, args.no_browser)
+    url = f"http://127.0.0.1:{port}/"
+    print(f"sketchrig demo: serving {demo_notebook().name} at {url}  (Ctrl-C to stop)", flush=True)
+    process = subprocess.Popen(command)
+    try:
+        return process.wait()
+    except KeyboardInterrupt:
+        process.terminate()
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+        return 0
+
+
+def cmd_export_demo_rig(args) -> int:
+    from .curves import resample
+    from .datasets import demo_camera, demo_face, demo_face_features
+    from .io import save_rig
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rig = demo_face()
+    camera = demo_camera(args.width, args.height)
+    save_rig(out / "rig", rig)
+    _write_json(out / "camera.json", camera.to_dict())
+    # Example strokes: the lower lip as reference, the same 10 px lower (more in the middle) as target.
+    lip = resample(camera.project(rig.rest_vertices[demo_face_features()["lower_lip"]])[0], 24)
+    s = np.linspace(0, 1, len(lip))
+    target = lip + np.column_stack([np.zeros_like(s), 3 + 7 * np.sin(np.pi * s)])
+    _write_json(out / "reference.json", np.round(lip, 2).tolist())
+    _write_json(out / "target.json", np.round(target, 2).tolist())
+    print(f"wrote {out / 'rig.json'} (+ .npz), camera.json, reference.json and target.json; try:\n"
+          f"  sketchrig pose {out / 'rig.json'} --reference {out / 'reference.json'} "
+          f"--target {out / 'target.json'} --camera {out / 'camera.json'} --out {out / 'result'}")
+    return 0
+
+
+def cmd_pose(args) -> int:
+    from . import render
+    from .posing import pose
+    from .surface import Surface, project_stroke
+
+    rig = _load_rig(args.rig)
+    camera = _read_camera(args.camera)
+    reference_stroke = _read_stroke(args.reference, "reference")
+    target_stroke = _read_stroke(args.target, "target")
+    constraint_strokes = [_read_stroke(p, "constraint") for p in args.constraint or ()]
+    surface = Surface(rig.deform(rig.rest), rig.faces)
+    try:
+        reference = project_stroke(surface, camera, reference_stroke)
+        constraints = [project_stroke(surface, camera, c) for c in constraint_strokes]
+        result = pose(rig, camera, reference, target_stroke, constraints, solver=args.solver, l2=args.l2)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    out = Path(args.out)
+    base = out.with_suffix("") if out.suffix in (".json", ".png") else out
+    record = {
+        "format": "sketchrig.pose_result/1",
+        "parameters": {name: float(value) for name, value in zip(rig.names, result.x)},
+        "energy": float(result.energy),
+        "pixel_error": float(result.pixel_error),
+        "reset": list(result.reset_names),
+        "solver": args.solver,
+        "message": result.message,
+        "time_s": float(result.time),
+    }
+    params_path = _write_json(base.with_suffix(".json"), record)
+    vertices = rig.deform(result.x)
+    png = base.with_suffix(".png")
+    render.snapshot(vertices, rig.faces, camera, curves=[(reference.points(vertices), (0, 170, 0))],
+                    strokes=[(target_stroke, (30, 90, 255))], path=png)
+    moved = {n: round(v, 3) for n, v in record["parameters"].items() if abs(v) > 1e-3}
+    print(f"posed {len(rig.names)} parameters in {result.time:.2f} s: energy {result.energy:.4g}, "
+          f"{result.pixel_error:.2f} px; moved {moved}")
+    print(f"wrote {params_path} and {png}")
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from . import animation as anim
+    from .retarget import reference_strokes, retarget
+    from .surface import Surface, project_stroke
+    from .video import read_video, track_curves
+
+    rig = _load_rig(args.rig)
+    camera = _read_camera(args.camera)
+    curves = _read_json(args.curves, "curves")
+    if not isinstance(curves, dict) or not curves:
+        raise UsageError(f"curves file {args.curves} must be a JSON object: {{name: {{\"video\": [[x, y], ...], "
+                         f"\"mesh\": [[x, y], ...]}}}} (pixels on frame 0 and on the rig's camera view)")
+    video_curves, mesh_curves = {}, {}
+    for name, entry in curves.items():
+        if not isinstance(entry, dict) or "video" not in entry or "mesh" not in entry:
+            raise UsageError(f"curve {name!r} in {args.curves} needs a \"video\" and a \"mesh\" polyline")
+        for key, target in (("video", video_curves), ("mesh", mesh_curves)):
+            points = np.asarray(entry[key], dtype=np.float64)
+            if points.ndim != 2 or points.shape[1] != 2 or len(points) < 2:
+                raise UsageError(f"curve {name!r} {key!r} must be a list of at least two [x, y] pixel pairs")
+            target[name] = points
+    if not Path(args.video).is_file():
+        raise UsageError(f"video file {args.video} does not exist")
+    try:
+        video = read_video(args.video, max_frames=args.max_frames)
+        tracks = track_curves(video, video_curves, n_points=args.points)
+        surface = Surface(rig.deform(rig.rest), rig.faces)
+        references = {name: project_stroke(surface, camera, stroke) for name, stroke in mesh_curves.items()}
+        targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=args.reference_frame)
+        animation = anim.animate(rig, camera, references, targets, solver=args.solver, progress=False,
+                                 smoothing=args.smoothing or None)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    animation.save(out)
+    animation.to_csv(out.with_suffix(".csv"))
+    written = [out.with_suffix(".json"), out.with_suffix(".npz"), out.with_suffix(".csv")]
+    try:
+        from .gltf import export_glb
+    except ImportError:
+        print("note: glTF export is not available in this version; skipped the .glb", file=sys.stderr)
+    else:
+        written.append(Path(export_glb(out.with_suffix(".glb"), rig, animation)))
+    print(f"{animation}; mean {np.nanmean(animation.pixel_error):.2f} px")
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+# ------------------------------------------------------------------ parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sketchrig", description="Sketch-based facial articulation and posing (Chang & Jenkins, SCA 2006).")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    demo = sub.add_parser("demo", help="serve the posing and articulation tools on the demo face (Voila)",
+                          description="Serve the posing and articulation tools on the demo face in a browser "
+                                      "page with Voila, bound to 127.0.0.1; prints the URL.")
+    demo.add_argument("--port", type=int, default=None, help="port to serve on (a free one by default)")
+    demo.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    demo.set_defaults(run=cmd_demo)
+
+    export = sub.add_parser("export-demo-rig", help="write the demo face rig, its camera and example strokes",
+                            description="Write OUT/rig.json + rig.npz (the demo face), OUT/camera.json and "
+                                        "example OUT/reference.json and OUT/target.json strokes.")
+    export.add_argument("out", metavar="OUT", help="output folder")
+    export.add_argument("--width", type=int, default=640)
+    export.add_argument("--height", type=int, default=480)
+    export.set_defaults(run=cmd_export_demo_rig)
+
+    posing = sub.add_parser("pose", help="pose a saved rig from reference and target stroke files",
+                            description="Pose a saved rig (io.save_rig) so that the reference stroke's curve on "
+                                        "the mesh meets the target stroke (paper §3.1). Strokes are JSON lists "
+                                        "of [x, y] pixels. Writes OUT.json (names -> values, energy, "
+                                        "pixel_error) and OUT.png.")
+    posing.add_argument("rig", metavar="RIG.json", help="a rig written by io.save_rig")
+    posing.add_argument("--reference", required=True, help="reference stroke JSON")
+    posing.add_argument("--target", required=True, help="target stroke JSON")
+    posing.add_argument("--constraint", action="append", help="constraint stroke JSON (repeatable)")
+    posing.add_argument("--camera", default=None, help="camera JSON (Camera.to_dict()); datasets.demo_camera() "
+                                                       "by default")
+    posing.add_argument("--solver", choices=("irls", "simplex"), default="irls",
+                        help="irls (default) or simplex (the paper's downhill simplex)")
+    posing.add_argument("--l2", type=float, default=0.0, help="optional pull towards the rest pose (0: off)")
+    posing.add_argument("--out", required=True, help="output path without extension")
+    posing.set_defaults(run=cmd_pose)
+
+    animate = sub.add_parser("animate", help="track curves through a video and animate a rig",
+                             description="Track curves drawn on frame 0 of VIDEO, retarget their changes onto "
+                                         "curves on the rig (eq. 8) and pose every frame (paper §4). The curves "
+                                         "file is a JSON object {name: {\"video\": [[x, y], ...], \"mesh\": "
+                                         "[[x, y], ...]}}. Writes OUT.json/.npz (Animation), OUT.csv and OUT.glb.")
+    animate.add_argument("video", metavar="VIDEO")
+    animate.add_argument("--rig", required=True, help="a rig written by io.save_rig")
+    animate.add_argument("--curves", required=True, help="curves JSON (see above)")
+    animate.add_argument("--camera", default=None, help="camera JSON of the mesh view; demo camera by default")
+    animate.add_argument("--out", required=True, help="output path without extension")
+    animate.add_argument("--solver", choices=("irls", "simplex"), default="irls")
+    animate.add_argument("--points", type=int, default=16, help="points tracked per curve")
+    animate.add_argument("--max-frames", type=int, default=None)
+    animate.add_argument("--reference-frame", type=int, default=0, help="the frame the mesh curves match")
+    animate.add_argument("--smoothing", type=float, default=0.0, help="Gaussian sigma in frames (0: off)")
+    animate.set_defaults(run=cmd_animate)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except UsageError as error:
+        print(f"sketchrig {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,181 @@
+"""The ``sketchrig`` command: help, pose end to end, readable errors, the demo server."""
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+from sketchrig_nb import cli, datasets
+from sketchrig_nb.camera import Camera
+from sketchrig_nb.surface import Surface, project_stroke
+
+COMMANDS = ("demo", "export-demo-rig", "pose", "animate")
+
+
+def run(*args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "sketchrig_nb.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_help_for_the_command_and_each_subcommand_exits_0():
+    result = run("--help")
+    assert result.returncode == 0
+    for command in COMMANDS:
+        assert command in result.stdout
+    for command in COMMANDS:
+        result = run(command, "--help")
+        assert result.returncode == 0, result.stderr
+        assert "usage: sketchrig " + command in result.stdout
+
+
+@pytest.fixture(scope="module")
+def demo_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("demo_rig")
+    assert cli.main(["export-demo-rig", str(folder)]) == 0
+    return folder
+
+
+def test_pose_end_to_end_recovers_a_known_pose(demo_files, tmp_path):
+    rig = datasets.demo_face()
+    camera = Camera.from_dict(json.loads((demo_files / "camera.json").read_text()))
+    reference_stroke = np.array(json.loads((demo_files / "reference.json").read_text()))
+    # The target: where the reference curve goes at a known pose.
+    reference = project_stroke(Surface(rig.rest_vertices, rig.faces), camera, reference_stroke)
+    truth = rig.rest.copy()
+    truth[rig.names.index("jawOpen")] = 0.6
+    target = camera.project(reference.points(rig.deform(truth)))[0]
+    (tmp_path / "target.json").write_text(json.dumps(target.tolist()))
+    result = run("pose", demo_files / "rig.json", "--reference", demo_files / "reference.json",
+                 "--target", tmp_path / "target.json", "--camera", demo_files / "camera.json",
+                 "--out", tmp_path / "result")
+    assert result.returncode == 0, result.stderr
+    record = json.loads((tmp_path / "result.json").read_text())
+    assert set(record["parameters"]) == set(rig.names)
+    assert record["pixel_error"] < 1.0
+    assert np.isfinite(record["energy"])
+    x = np.array([record["parameters"][n] for n in rig.names])
+    moved = camera.project(reference.points(rig.deform(x)))[0]
+    assert np.abs(moved - target).max() < 2.0
+    png = (tmp_path / "result.png").read_bytes()
+    assert png.startswith(b"\x89PNG")
+
+
+def test_pose_with_the_simplex_solver_and_default_camera(demo_files, tmp_path):
+    code = cli.main(["pose", str(demo_files / "rig.json"), "--reference", str(demo_files / "reference.json"),
+                     "--target", str(demo_files / "target.json"), "--solver", "simplex",
+                     "--out", str(tmp_path / "simplex")])
+    assert code == 0
+    record = json.loads((tmp_path / "simplex.json").read_text())
+    assert record["solver"] == "simplex" and record["pixel_error"] < 5.0
+    assert (tmp_path / "simplex.png").is_file()
+
+
+@pytest.mark.parametrize("problem", ["missing", "not_json", "not_a_stroke", "missing_rig", "off_mesh"])
+def test_bad_input_exits_2_with_a_message(demo_files, tmp_path, problem, capsys):
+    reference = demo_files / "reference.json"
+    rig = demo_files / "rig.json"
+    if problem == "missing":
+        reference = tmp_path / "nowhere.json"
+    elif problem == "not_json":
+        reference = tmp_path / "broken.json"
+        reference.write_text("[[1, 2], [3")
+    elif problem == "not_a_stroke":
+        reference = tmp_path / "dot.json"
+        reference.write_text(json.dumps([[1, 2, 3]]))
+    elif problem == "missing_rig":
+        rig = tmp_path / "no_rig.json"
+    elif problem == "off_mesh":
+        reference = tmp_path / "corner.json"
+        reference.write_text(json.dumps([[1, 1], [5, 2], [9, 3]]))
+    code = cli.main(["pose", str(rig), "--reference", str(reference), "--target", str(demo_files / "target.json"),
+                     "--out", str(tmp_path / "out")])
+    assert code == 2
+    message = capsys.readouterr().err
+    assert message.startswith("sketchrig pose: error: ") and len(message) > 40
+    assert not (tmp_path / "out.json").exists()
+
+
+def test_animate_with_a_missing_video_exits_2(demo_files, tmp_path, capsys):
+    curves = tmp_path / "curves.json"
+    curves.write_text(json.dumps({"lip": {"video": [[1, 1], [9, 1]], "mesh": [[300, 300], [340, 300]]}}))
+    code = cli.main(["animate", str(tmp_path / "none.mpg"), "--rig", str(demo_files / "rig.json"),
+                     "--curves", str(curves), "--out", str(tmp_path / "anim")])
+    assert code == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_animate_runs_the_video_pipeline(demo_files, tmp_path):
+    from sketchrig_nb import video as vid
+
+    rig = datasets.demo_face()
+    features = datasets.demo_face_features()
+    camera = datasets.demo_camera()
+    small = camera.with_size(320, 240)
+    poses = np.zeros((6, len(rig.names)))
+    poses[:, rig.names.index("jawOpen")] = np.linspace(0, 0.4, 6)
+    colours = vid.marked_colors(rig.rest_vertices, features["lower_lip"])
+    clip = vid.render_video(rig, small, poses, vertex_colors=colours)
+    import cv2
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 25, (320, 240))
+    for frame in clip.frames:
+        writer.write(frame)
+    writer.release()
+    lip = rig.rest_vertices[features["lower_lip"]]
+    curves = {"outer_lower_lip": {"video": small.project(lip)[0].tolist(), "mesh": camera.project(lip)[0].tolist()}}
+    (tmp_path / "curves.json").write_text(json.dumps(curves))
+    result = run("animate", path, "--rig", demo_files / "rig.json", "--curves", tmp_path / "curves.json",
+                 "--out", tmp_path / "anim")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "anim.json").is_file() and (tmp_path / "anim.npz").is_file()
+    lines = (tmp_path / "anim.csv").read_text().splitlines()
+    assert lines[0].startswith("frame,time_s,jawOpen") and len(lines) == 7
+
+
+def _free_port():
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def test_voila_command_binds_to_localhost():
+    command = cli.voila_command(8123)
+    assert "--Voila.ip=127.0.0.1" in command and "--port=8123" in command and "--no-browser" in command
+    assert cli.demo_notebook().is_file()
+
+
+def test_demo_serves_the_app_on_localhost():
+    pytest.importorskip("voila", reason="Voila is not installed (pip install 'sketchrig_nb[demo]')")
+    port = _free_port()
+    process = subprocess.Popen([sys.executable, "-m", "sketchrig_nb.cli", "demo", "--no-browser", "--port", str(port)],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        first = process.stdout.readline()
+        assert url in first
+        deadline = time.monotonic() + 60
+        status = None
+        while time.monotonic() < deadline and process.poll() is None:
+            try:
+                with urllib.request.urlopen(url, timeout=30) as response:
+                    status = response.status
+                    body = response.read()
+                break
+            except (urllib.error.URLError, ConnectionError, TimeoutError):
+                time.sleep(0.5)
+        assert status == 200, f"no answer from {url}; server exit code {process.poll()}"
+        assert b"<html" in body.lower()
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
