@@ -262,7 +262,8 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
     """
     weights = problem.weights
     floor = 1e-9 * problem.scale
-    done = 1e-5 * problem.scale * len(weights)
+    # Also done once the mean point is within tol / 10 of the curve's length of its target.
+    done = 0.1 * tol * problem.scale * len(weights)
     x = x.copy()
     residual, jac = problem.residuals(x, active)
     norms = _norms(residual)
@@ -337,8 +338,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     tol : float, optional
         Simplex: the fractional tolerance (0.05, the paper's, by default).
         IRLS: relative energy decrease below which it stops (1e-3 by default;
-        it also stops once every point is within 1e-5 of the reference's
-        length of its target).
+        it also stops once the mean point is within tol / 10 of the
+        reference's length of its target).
     correspondence : {"reproject", "fixed"}
         ``"fixed"`` is the paper's one-off arc-length pairing at the
         reference's depths; ``"reproject"`` re-pairs points from the posed
@@ -393,8 +394,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         kept = np.setdiff1d(active_ids, reset)
         if reset and solver == "irls" and kept.size:
             # Let the parameters that stay make up for the ones returned.
-            x, more_nit, more_nfev, _ = _run_irls(problem, x, lo, hi, kept, tol, regularisation, None,
-                                                   max_evaluations)
+            x, more_nit, more_nfev, _ = _run_irls(problem, x, lo, hi, kept, tol, regularisation, None, 5)
             nit, nfev = nit + more_nit, nfev + more_nfev
     result = PoseResult(
         x=x, energy=problem.energy(x), nit=nit, nfev=nfev, reset=reset,
