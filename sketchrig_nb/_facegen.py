@@ -66,8 +66,10 @@ def _smoothstep(e0, e1, x):
 
 def _bump(x, y, cx, cy, rx, ry):
     """Compact C2 bump ``(1 - d^2)^3`` on an axis-aligned ellipse; 0 outside it."""
-    d2 = ((x - cx) / rx) ** 2 + ((y - cy) / ry) ** 2
-    return np.where(d2 < 1.0, (1.0 - np.minimum(d2, 1.0)) ** 3, 0.0)
+    u = (x - cx) / rx
+    v = (y - cy) / ry
+    t = np.maximum(1.0 - (u * u + v * v), 0.0)
+    return t * t * t
 
 
 def _segment_distance(x, y, a, b):
@@ -80,8 +82,9 @@ def _segment_distance(x, y, a, b):
 
 def _ridge(x, y, a, b, radius):
     """Compact bump along the segment a-b (a capsule), 1 on the segment."""
-    d2 = (_segment_distance(x, y, a, b) / radius) ** 2
-    return np.where(d2 < 1.0, (1.0 - np.minimum(d2, 1.0)) ** 3, 0.0)
+    d = _segment_distance(x, y, a, b) / radius
+    t = np.maximum(1.0 - d * d, 0.0)
+    return t * t * t
 
 
 def _profile(t, knots, values):
@@ -156,30 +159,32 @@ def _cube_sphere():
     """
     nx, ny, nz = GRID
     # Denser across the face: x around the eyes and mouth, y at mouth and eyes
-    # (angle parameters -0.45 and +0.35 seen from HEAD_CENTER), z towards the front.
+    # (angle parameters -0.45 and +0.4 seen from HEAD_CENTER), z towards the front.
     wx = _warp(nx, [(1.5, 0.0, 0.6)], symmetric=True)
-    wy = _warp(ny, [(0.8, -0.2, 0.7), (1.2, -0.45, 0.2), (1.2, 0.33, 0.25)])
+    wy = _warp(ny, [(0.8, -0.2, 0.7), (1.2, -0.45, 0.2), (1.3, 0.4, 0.3)])
     wz = _warp(nz, [(1.0, 0.75, 0.35)])
-    one = np.ones(1)
+    sizes = (nx + 1, ny + 1, nz + 1)
     # (fixed axis, sign, u axis, v axis) with u x v pointing outward.
-    specs = [(2, 1.0, 0, 1), (2, -1.0, 1, 0), (0, 1.0, 1, 2),
-             (0, -1.0, 2, 1), (1, 1.0, 2, 0), (1, -1.0, 0, 2)]
-    axes = {0: wx, 1: wy, 2: wz}
-    points, quads, offset = [], [], 0
+    specs = [(2, 1, 0, 1), (2, -1, 1, 0), (0, 1, 1, 2),
+             (0, -1, 2, 1), (1, 1, 2, 0), (1, -1, 0, 2)]
+    # Work in integer grid coordinates: shared cube edges then merge exactly
+    # and cheaply (one integer key per point).
+    cells, quads, offset = [], [], 0
     for fixed, sign, ua, va in specs:
-        u, v = axes[ua], axes[va]
-        grid = np.zeros((len(u), len(v), 3))
-        grid[:, :, ua] = u[:, None]
-        grid[:, :, va] = v[None, :]
-        grid[:, :, fixed] = sign * one
-        ids = offset + np.arange(len(u) * len(v)).reshape(len(u), len(v))
+        nu, nv = sizes[ua], sizes[va]
+        grid = np.zeros((nu, nv, 3), dtype=np.int64)
+        grid[:, :, ua] = np.arange(nu)[:, None]
+        grid[:, :, va] = np.arange(nv)[None, :]
+        grid[:, :, fixed] = 0 if sign < 0 else sizes[fixed] - 1
+        ids = offset + np.arange(nu * nv).reshape(nu, nv)
         quads.append(np.stack([ids[:-1, :-1], ids[1:, :-1], ids[1:, 1:], ids[:-1, 1:]], axis=-1).reshape(-1, 4))
-        points.append(grid.reshape(-1, 3))
-        offset += len(u) * len(v)
-    points = np.concatenate(points)
-    # Shared cube edges hold bit-identical coordinates: merge them exactly.
-    unique, inverse = np.unique(points, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+        cells.append(grid.reshape(-1, 3))
+        offset += nu * nv
+    cells = np.concatenate(cells)
+    keys = (cells[:, 0] * sizes[1] + cells[:, 1]) * sizes[2] + cells[:, 2]
+    unique_keys, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    cells = cells[first]
+    unique = np.column_stack([wx[cells[:, 0]], wy[cells[:, 1]], wz[cells[:, 2]]])
     quads = inverse[np.concatenate(quads)]
     front = inverse[: (nx + 1) * (ny + 1)].reshape(nx + 1, ny + 1)
     directions = unique / np.linalg.norm(unique, axis=1, keepdims=True)
@@ -668,7 +673,9 @@ class _Shapes:
         eta = y - np.interp(x, self.line_x, self.line_y)
         psi = -3.0 * self.lip_side - eta / 1.6
         w = _smoothstep(-2.5, 2.5, psi)
-        w *= _smoothstep(-3.5, -1.0, z) * _smoothstep(-12.0, -9.0, y)
+        # Fade out behind the jaw's angle and down the neck; the skin under
+        # the chin (in front of the neck's front, z > 2.3) goes with the jaw.
+        w *= _smoothstep(-3.5, -1.0, z) * np.maximum(_smoothstep(-11.5, -9.0, y), _smoothstep(2.4, 4.8, z))
         start, stop = skin["cavity"]
         cavity = slice(start - self.parts["skin"][0], stop - self.parts["skin"][0])
         w[cavity] = 0.5 - 0.5 * self.lip_side[cavity]
@@ -839,19 +846,25 @@ class _Shapes:
 # Features
 # --------------------------------------------------------------------------
 
-def _curve_vertices(points, candidates, curve_x, curve_y):
-    """Vertices nearest (in x, y) to dense samples of a curve, in sample order.
+def _grid_curve(points, grid, x_lo, x_hi, target_y):
+    """One vertex per front-grid column along the curve ``y = target_y(x)``.
 
-    ``candidates`` are the vertex ids to choose from (front-facing skin), so
-    the polyline follows the mesh; repeated picks are dropped.
+    In each column, the vertex with the least ``|y - target_y(x)|`` (at its
+    own x: grid columns lean) is kept if it lies in ``[x_lo, x_hi]``. The
+    result runs left to right as a staircase at most one grid row (about
+    0.15 cm here) off the curve; smooth it before using it as a stroke.
+
+    Parameters
+    ----------
+    grid : (columns, rows) vertex ids to choose from
     """
-    xy = points[candidates, :2]
     ids = []
-    for cx, cy in zip(curve_x, curve_y):
-        ids.append(candidates[int(np.argmin((xy[:, 0] - cx) ** 2 + (xy[:, 1] - cy) ** 2))])
-    ids = np.asarray(ids, dtype=np.int64)
-    _, first = np.unique(ids, return_index=True)
-    return ids[np.sort(first)]
+    for column in grid:
+        p = points[column]
+        best = column[int(np.argmin(np.abs(p[:, 1] - target_y(p[:, 0]))))]
+        if x_lo <= points[best, 0] <= x_hi:
+            ids.append(best)
+    return np.asarray(ids, dtype=np.int64)
 
 
 def _features(vertices, parts, skin, lids):
@@ -859,36 +872,37 @@ def _features(vertices, parts, skin, lids):
     upper, lower = skin["mouth_upper"], skin["mouth_lower"]
     line_x, line_y = vertices[upper, 0], vertices[upper, 1]
     xc = line_x[-1]
-    front = skin["front"].reshape(-1)
-    # Candidates: the front grid's vertices facing the viewer (not lower-lip copies,
-    # which sit on the mouth line itself).
-    front = front[vertices[front, 2] > 2.0]
+    grid = skin["front"]
+    row = skin["mouth_row"]
+
+    def line(x):
+        return np.interp(x, line_x, line_y)
+
+    def g(x):
+        return np.sqrt(np.clip(1.0 - (x / xc) ** 2, 0.0, 1.0))
+
+    inner = (line_x[0] + 1e-9, line_x[-1] - 1e-9)
     features = {"mouth_upper": upper.copy(), "mouth_lower": lower.copy(),
                 "mouth_corner_R": upper[:1].copy(), "mouth_corner_L": upper[-1:].copy()}
-    # Lip borders: the heights used by _lip_fields, sampled densely between the corners.
-    x = np.linspace(-xc, xc, 241)[1:-1]
-    g = np.sqrt(np.clip(1.0 - (x / xc) ** 2, 0.0, 1.0))
-    line = np.interp(x, line_x, line_y)
-    above = front[vertices[front, 1] > np.interp(vertices[front, 0], line_x, line_y) + 1e-9]
-    below = front[vertices[front, 1] < np.interp(vertices[front, 0], line_x, line_y) - 1e-9]
-    top = line + (0.7 + 0.14 * np.exp(-(((np.abs(x) - 0.5) / 0.35) ** 2))) * g
-    bottom = line - 0.95 * g ** 0.8
-    features["upper_lip"] = np.concatenate([upper[:1], _curve_vertices(vertices, above, x, top), upper[-1:]])
-    features["lower_lip"] = np.concatenate([upper[:1], _curve_vertices(vertices, below, x, bottom), upper[-1:]])
+    # Lip borders at the heights _lip_fields uses; the upper one from the rows
+    # above the mouth line, the lower one from the rows below it.
+    top = _grid_curve(vertices, grid[:, row + 1:], *inner,
+                      lambda x: line(x) + (0.7 + 0.14 * np.exp(-(((np.abs(x) - 0.5) / 0.35) ** 2))) * g(x))
+    bottom = _grid_curve(vertices, grid[:, :row], *inner, lambda x: line(x) - 0.95 * g(x) ** 0.8)
+    features["upper_lip"] = np.concatenate([upper[:1], top, upper[-1:]])
+    features["lower_lip"] = np.concatenate([upper[:1], bottom, upper[-1:]])
+    band = grid[:, row + 1:]
     for side, s in (("L", 1.0), ("R", -1.0)):
-        t = np.linspace(0.0, 1.0, 200)
-        brow_x = s * (0.9 + 4.3 * t)
-        brow_y = 4.5 + 0.45 * np.sin(np.pi * t * 0.85)
-        cheek_x = s * (1.8 + 3.2 * t)
-        cheek_y = 0.7 + 0.12 * (3.2 * t)
-        order = slice(None) if s > 0 else slice(None, None, -1)   # increasing x
-        features[f"brow_{side}"] = _curve_vertices(vertices, front, brow_x[order], brow_y[order])
-        features[f"cheek_{side}"] = _curve_vertices(vertices, front, cheek_x[order], cheek_y[order])
+        lo, hi = sorted((s * 0.9, s * 5.2))
+        features[f"brow_{side}"] = _grid_curve(
+            vertices, band, lo, hi, lambda x: 4.5 + 0.45 * np.sin(np.pi * np.clip((np.abs(x) - 0.9) / 4.3, 0, 1) * 0.85))
+        lo, hi = sorted((s * 1.8, s * 5.0))
+        features[f"cheek_{side}"] = _grid_curve(vertices, band, lo, hi, lambda x: 0.7 + 0.12 * (np.abs(x) - 1.8))
         for name in ("upper_lid", "lower_lid"):
             margin = lids[name][4] + parts[f"{name}_{side}"][0]
             features[f"{name}_{side}"] = margin[np.argsort(vertices[margin, 0], kind="stable")]
         features[f"eye_front_{side}"] = np.array([parts[f"eyeball_{side}"][0]], dtype=np.int64)
-    mid = skin["front"][skin["front"].shape[0] // 2]
+    mid = grid[grid.shape[0] // 2]
     mid_xyz = vertices[mid]
     tip = mid[np.argmax(np.where(mid_xyz[:, 1] > -1.6, mid_xyz[:, 2], -np.inf))]
     features["nose_tip"] = np.array([tip], dtype=np.int64)
