@@ -41,6 +41,15 @@ MOUTH_Y = -3.3                                # target height of the mouth line
 MOUTH_HALF_WIDTH = 2.45
 GRID = (64, 72, 40)                            # cube-sphere segments along x, y, z
 
+#: The demo face's shapes, in rig order (ARKit names; _L is the character's left, +x).
+SHAPE_NAMES = (
+    "jawOpen", "jawLeft", "jawRight", "jawForward", "mouthClose",
+    "eyeBlink_L", "eyeBlink_R", "eyeSquint_L", "eyeSquint_R", "eyeWide_L", "eyeWide_R",
+    "browInnerUp", "browOuterUp_L", "browOuterUp_R", "browDown_L", "browDown_R",
+    "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker", "mouthFunnel",
+    "mouthLeft", "mouthRight", "cheekPuff", "cheekSquint_L", "cheekSquint_R", "noseSneer_L", "noseSneer_R",
+)
+
 
 @dataclass(frozen=True)
 class DemoFace:
@@ -182,7 +191,7 @@ def _cube_sphere():
         offset += nu * nv
     cells = np.concatenate(cells)
     keys = (cells[:, 0] * sizes[1] + cells[:, 1]) * sizes[2] + cells[:, 2]
-    unique_keys, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     cells = cells[first]
     unique = np.column_stack([wx[cells[:, 0]], wy[cells[:, 1]], wz[cells[:, 2]]])
     quads = inverse[np.concatenate(quads)]
@@ -312,8 +321,8 @@ def _sculpt(p, line_x, line_y):
     # outer sphere (continued as its tangent cone), sunk behind the eyeball
     # inside an almond crease and lifted just over the lids outside it; a
     # smooth maximum with the (deeply dented) face joins it to brow and cheek.
-    for s_ in (1.0, -1.0):
-        z[:] = _eye_socket(x - s_ * EYE_CENTER[0], y - EYE_CENTER[1], z, front)
+    for side in (1.0, -1.0):
+        z[:] = _eye_socket(x - side * EYE_CENTER[0], y - EYE_CENTER[1], z, front)
     # Fine forms on top: nose, nostril wings, folds, lips.
     width = _profile(y, [-1.6, -1.0, -0.5, 0.3, 1.5, 2.8, 3.9], [1.2, 1.4, 1.3, 1.0, 0.9, 0.95, 1.1])
     ridge = _profile(y, [-1.55, -1.3, -0.95, -0.45, -0.1, 0.6, 1.6, 2.6, 3.3, 3.9],
@@ -404,9 +413,9 @@ def _mouth_cavity(line_points, upper_ids, lower_ids, first_id, rings=10):
         if k < rings:
             ring_points = np.concatenate([base[[0, -1]], roof[1:-1], floor[1:-1]])
             ids = next_id + np.arange(len(ring_points))
-            corner_l, corner_r = ids[0], ids[1]
-            up = np.concatenate([[corner_l], ids[2:n], [corner_r]])
-            low = np.concatenate([[corner_l], ids[n:], [corner_r]])
+            first_corner, last_corner = ids[0], ids[1]
+            up = np.concatenate([[first_corner], ids[2:n], [last_corner]])
+            low = np.concatenate([[first_corner], ids[n:], [last_corner]])
             side.append(np.concatenate([[0.0, 0.0], np.ones(n - 2), -np.ones(n - 2)]))
         else:
             ring_points = base
@@ -521,13 +530,18 @@ ALPHA_CORNER = np.radians(62.0)   # horizontal half-angle of the eye opening
 GAMMA_FAR = np.radians(105.0)     # lids reach this far from the front pole
 
 
+def _opening(alpha):
+    """1 at the middle of the eye opening, 0 at and beyond its corners."""
+    return np.clip(1.0 - (alpha / ALPHA_CORNER) ** 2, 0.0, 1.0)
+
+
 def _margins(alpha):
     """Upper and lower margin elevations (rad) of the opening at horizontal angle alpha.
 
     ``alpha`` > 0 is lateral (towards the ear). Elevation is the rotation
     about the eye's x axis, the axis of a blink.
     """
-    f = np.clip(1.0 - (alpha / ALPHA_CORNER) ** 2, 0.0, 1.0)
+    f = _opening(alpha)
     corner = np.radians(1.5) + np.radians(1.5) * alpha / ALPHA_CORNER
     upper = corner + (np.radians(22.0) - corner) * f ** 0.75
     lower = corner - (np.radians(20.0) + corner) * f ** 0.9
@@ -726,8 +740,10 @@ class _Shapes:
         return out
 
     def blink(self, side):
+        # The lower lid rises a little; the upper lid comes down to meet it,
+        # column by column, so the margins close along their whole length.
         def lower(alpha):
-            return -4.0 * np.clip(1.0 - (alpha / ALPHA_CORNER) ** 2, 0.0, 1.0)
+            return -4.0 * _opening(alpha)
 
         def upper(alpha):
             up, low = _margins(alpha)
@@ -736,14 +752,12 @@ class _Shapes:
 
     def squint(self, side):
         s = 1.0 if side == "L" else -1.0
-        shape = lambda alpha: np.clip(1.0 - (alpha / ALPHA_CORNER) ** 2, 0.0, 1.0)
-        lids = self._lid_delta(side, lambda a: 4.0 * shape(a), lambda a: -10.0 * shape(a))
+        lids = self._lid_delta(side, lambda a: 4.0 * _opening(a), lambda a: -10.0 * _opening(a))
         cheek = self._kernel(s * 3.3, 1.2, 1.9, 1.3)
         return lids + self._move(cheek, (0.0, 0.22, 0.08))
 
     def wide(self, side):
-        shape = lambda alpha: np.clip(1.0 - (alpha / ALPHA_CORNER) ** 2, 0.0, 1.0)
-        return self._lid_delta(side, lambda a: -8.0 * shape(a), lambda a: 3.0 * shape(a))
+        return self._lid_delta(side, lambda a: -8.0 * _opening(a), lambda a: 3.0 * _opening(a))
 
     # -- brows ------------------------------------------------------------
     def brow_inner_up(self):
@@ -811,35 +825,20 @@ class _Shapes:
         return self._move(wing, (s * 0.05, 0.3, -0.05)) + self._move(lip, (0.0, 0.12, 0.0))
 
     def all(self):
-        shapes = {
-            "jawOpen": self.jaw_open(), "jawLeft": self.jaw_side(1.0), "jawRight": self.jaw_side(-1.0),
-            "jawForward": self.jaw_forward(), "mouthClose": self.mouth_close(),
-        }
-        for side, s in (("L", 1.0), ("R", -1.0)):
-            shapes[f"eyeBlink_{side}"] = self.blink(side)
-        for side in ("L", "R"):
-            shapes[f"eyeSquint_{side}"] = self.squint(side)
-        for side in ("L", "R"):
-            shapes[f"eyeWide_{side}"] = self.wide(side)
-        shapes["browInnerUp"] = self.brow_inner_up()
-        for side, s in (("L", 1.0), ("R", -1.0)):
-            shapes[f"browOuterUp_{side}"] = self.brow_outer_up(s)
-        for side, s in (("L", 1.0), ("R", -1.0)):
-            shapes[f"browDown_{side}"] = self.brow_down(s)
-        for side, s in (("L", 1.0), ("R", -1.0)):
-            shapes[f"mouthSmile_{side}"] = self.smile(s)
-        for side, s in (("L", 1.0), ("R", -1.0)):
-            shapes[f"mouthFrown_{side}"] = self.frown(s)
-        shapes["mouthPucker"] = self.pucker()
-        shapes["mouthFunnel"] = self.funnel()
-        shapes["mouthLeft"] = self.mouth_side(1.0)
-        shapes["mouthRight"] = self.mouth_side(-1.0)
-        shapes["cheekPuff"] = self.cheek_puff()
-        for side, s in (("L", 1.0), ("R", -1.0)):
-            shapes[f"cheekSquint_{side}"] = self.cheek_squint(s)
-        for side, s in (("L", 1.0), ("R", -1.0)):
-            shapes[f"noseSneer_{side}"] = self.nose_sneer(s)
-        return shapes
+        """Every shape in ``SHAPE_NAMES`` order: {name: (V, 3) delta}."""
+        shapes = {"jawOpen": self.jaw_open(), "jawLeft": self.jaw_side(1.0), "jawRight": self.jaw_side(-1.0),
+                  "jawForward": self.jaw_forward(), "mouthClose": self.mouth_close()}
+        sided = [("eyeBlink", self.blink, False), ("eyeSquint", self.squint, False), ("eyeWide", self.wide, False),
+                 ("browOuterUp", self.brow_outer_up, True), ("browDown", self.brow_down, True),
+                 ("mouthSmile", self.smile, True), ("mouthFrown", self.frown, True),
+                 ("cheekSquint", self.cheek_squint, True), ("noseSneer", self.nose_sneer, True)]
+        for name, make, signed in sided:
+            for side, s in (("L", 1.0), ("R", -1.0)):
+                shapes[f"{name}_{side}"] = make(s if signed else side)
+        shapes.update({"browInnerUp": self.brow_inner_up(), "mouthPucker": self.pucker(),
+                       "mouthFunnel": self.funnel(), "mouthLeft": self.mouth_side(1.0),
+                       "mouthRight": self.mouth_side(-1.0), "cheekPuff": self.cheek_puff()})
+        return {name: shapes[name] for name in SHAPE_NAMES}
 
 
 # --------------------------------------------------------------------------

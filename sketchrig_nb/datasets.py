@@ -67,19 +67,29 @@ def demo_face() -> BlendShapeRig:
     deterministic (bit-identical on every call) and built once per process;
     later calls return the same cached rig, whose arrays are read-only.
 
-    The mesh (about 22,000 vertices, one triangle list) has five parts, in
-    this vertex order: the head skin (one closed surface with a neck, cut at
-    the mouth so that the upper and lower lips are separate sheets, plus a
-    mouth cavity behind them), the left and right eyeballs, and the upper and
-    lower eyelid shells of each eye (thick partial spheres around the
-    eyeball). :func:`demo_face_anatomy` gives each part's vertex range.
+    The mesh (25,282 vertices, 50,096 triangles, one list) has seven parts,
+    in this vertex order: the head skin (one closed surface with a neck, cut
+    at the mouth so that the upper and lower lips are separate sheets that
+    meet along the mouth line, and closed behind them by a mouth cavity),
+    the left and right eyeballs, and the upper and lower eyelids of the left
+    then the right eye (thick partial spherical shells around the eyeball,
+    their far edges hidden in the socket). :func:`demo_face_anatomy` gives
+    each part's vertex range, :func:`demo_face_features` vertex ids along
+    the features.
 
-    Shapes (deltas are ``shape - neutral`` at weight 1; bounds ``[0, 1]``):
-    ``jawOpen jawLeft jawRight jawForward mouthClose eyeBlink_L eyeBlink_R
-    eyeSquint_L eyeSquint_R eyeWide_L eyeWide_R browInnerUp browOuterUp_L
-    browOuterUp_R browDown_L browDown_R mouthSmile_L mouthSmile_R
-    mouthFrown_L mouthFrown_R mouthPucker mouthFunnel mouthLeft mouthRight
-    cheekPuff cheekSquint_L cheekSquint_R noseSneer_L noseSneer_R``.
+    Shapes (deltas are ``shape - neutral`` at weight 1; bounds ``[0, 1]``),
+    in rig order: ``jawOpen jawLeft jawRight jawForward mouthClose
+    eyeBlink_L eyeBlink_R eyeSquint_L eyeSquint_R eyeWide_L eyeWide_R
+    browInnerUp browOuterUp_L browOuterUp_R browDown_L browDown_R
+    mouthSmile_L mouthSmile_R mouthFrown_L mouthFrown_R mouthPucker
+    mouthFunnel mouthLeft mouthRight cheekPuff cheekSquint_L cheekSquint_R
+    noseSneer_L noseSneer_R``. The jaw shapes turn the lower face about a
+    hinge near the ears (``jawOpen``: 7.6 degrees, about 1.4 cm at the
+    chin), the lid shapes turn the lids about the eye centre, with smooth
+    per-vertex falloff; the others are local displacement fields (a smile
+    moves its corner about 0.6 cm). ``_L``/``_R`` pairs are exact mirror
+    images. ``mouthClose`` is meant to be combined with ``jawOpen``, as in
+    ARKit.
 
     Returns
     -------
@@ -97,7 +107,10 @@ def demo_face_features() -> dict:
     ``demo_face().rest_vertices``; polylines are ordered from the character's
     right to left (increasing ``x``) or, for midline curves, from top to
     bottom. Project them with a :class:`~sketchrig_nb.camera.Camera` to get
-    stroke pixels: ``camera.project(rig.rest_vertices[ids])[0]``.
+    stroke pixels: ``camera.project(rig.rest_vertices[ids])[0]``. Skin
+    polylines take one vertex per grid column, so they step between grid
+    rows (by up to ~0.2 cm); resample and smooth them before using them as
+    strokes. Lid polylines follow the lid meshes exactly.
 
     Keys
     ----
@@ -119,10 +132,7 @@ def demo_face_features() -> dict:
     ``nose_bridge``
         Midline from between the brows down to the nose tip.
     ``nose_tip``, ``chin``
-        One vertex each.
-    ``jaw_line``
-        Along the lower edge of the jaw, from the right angle of the jaw
-        through the chin to the left.
+        One vertex each (the chin's most forward midline point).
     """
     face = _demo_face_cached()[0]
     return {name: np.array(ids, dtype=np.int64) for name, ids in face.features.items()}
@@ -135,9 +145,12 @@ def demo_face_anatomy() -> dict:
     -------
     dict
         ``jaw_hinge_point`` (3,) and ``jaw_hinge_axis`` (3,) unit: jawOpen
-        rotates about this line (cm). ``eye_center_L``, ``eye_center_R`` (3,)
-        and ``eye_radius`` (float): the eyeballs; eyelids rotate about the
-        centres and always stay outside ``lid_radius`` (float).
+        rotates about this line (cm), by up to ``jaw_open_degrees``.
+        ``eye_center_L``, ``eye_center_R`` (3,) and ``eye_radius`` (float,
+        the sphere; the cornea bulges 3.5% beyond it): the eyeballs. The lid
+        shells lie outside ``lid_radius`` (float) at rest, the lid shapes
+        turn them about the eye centres, and at any weight of a lid shape
+        (or blink with squint) they stay clear of the eyeball.
         ``parts``: ``{name: (start, stop)}`` vertex ranges of ``skin``,
         ``eyeball_L``, ``eyeball_R``, ``upper_lid_L``, ``lower_lid_L``,
         ``upper_lid_R``, ``lower_lid_R``; ``mouth_cavity`` (start, stop) is the
@@ -156,7 +169,7 @@ def demo_face_anatomy() -> dict:
 
 
 def demo_camera(width: int = 640, height: int = 480) -> Camera:
-    """A front camera that frames the demo face (eyes to chin fill the view).
+    """A front camera that frames the demo face (forehead to chin fill the view).
 
     Parameters
     ----------
@@ -339,7 +352,7 @@ def ict_landmarks(path) -> np.ndarray:
     return np.asarray(indices["idx_to_landmark_verts"], dtype=np.int64)
 
 
-def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: int = 4) -> BlendShapeRig:
+def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: int = 1) -> BlendShapeRig:
     """A blend-shape rig from an ICT-FaceKit folder.
 
     Reads ``generic_neutral_mesh.obj`` and one OBJ per expression, keeping
@@ -357,7 +370,9 @@ def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: i
         the triangles among them), dropping eyes, teeth, mouth socket and
         lashes. Vertex ids (and the landmarks) are unchanged.
     workers : int
-        Threads reading the expression files.
+        Threads reading the expression files. numpy's text parsing holds
+        the GIL, so more than one helps only when the files sit on slow
+        storage (measured here: all 53 in about 2 s either way).
 
     Returns
     -------
