@@ -405,6 +405,11 @@ def test_read_obj_keeps_order_and_triangulates(tmp_path):
     only, none = datasets.read_obj(path, faces=False)
     np.testing.assert_array_equal(only, vertices)
     assert none is None
+    # Windows line endings read the same.
+    crlf = write(tmp_path / "crlf.obj", path.read_text().replace("\n", "\r\n"))
+    again, again_faces = datasets.read_obj(crlf)
+    np.testing.assert_array_equal(again, vertices)
+    np.testing.assert_array_equal(again_faces, faces)
 
 
 @pytest.mark.parametrize("text, message", [
