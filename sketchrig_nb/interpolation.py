@@ -76,11 +76,17 @@ def axis_angle_matrices(axes, angles) -> np.ndarray:
     x, y, z = axes[:, 0], axes[:, 1], axes[:, 2]
     c, s = np.cos(angles), np.sin(angles)
     t = 1.0 - c
-    return np.stack([
-        np.stack([c + x * x * t, x * y * t - z * s, x * z * t + y * s], axis=-1),
-        np.stack([y * x * t + z * s, c + y * y * t, y * z * t - x * s], axis=-1),
-        np.stack([z * x * t - y * s, z * y * t + x * s, c + z * z * t], axis=-1),
-    ], axis=1)
+    matrices = np.empty((len(angles), 3, 3))
+    matrices[:, 0, 0] = c + x * x * t
+    matrices[:, 0, 1] = x * y * t - z * s
+    matrices[:, 0, 2] = x * z * t + y * s
+    matrices[:, 1, 0] = y * x * t + z * s
+    matrices[:, 1, 1] = c + y * y * t
+    matrices[:, 1, 2] = y * z * t - x * s
+    matrices[:, 2, 0] = z * x * t - y * s
+    matrices[:, 2, 1] = z * y * t + x * s
+    matrices[:, 2, 2] = c + z * z * t
+    return matrices
 
 
 def rotate(vectors, axes, angles) -> np.ndarray:
@@ -90,8 +96,12 @@ def rotate(vectors, axes, angles) -> np.ndarray:
     """
     c = np.cos(angles)[:, None]
     s = np.sin(angles)[:, None]
-    dot = np.einsum("ij,ij->i", axes, vectors)[:, None]
-    return vectors * c + np.cross(axes, vectors) * s + axes * dot * (1.0 - c)
+    a, v = axes, vectors
+    # a x v by components: np.cross costs several times more on small arrays.
+    cross = np.column_stack([a[:, 1] * v[:, 2] - a[:, 2] * v[:, 1], a[:, 2] * v[:, 0] - a[:, 0] * v[:, 2],
+                             a[:, 0] * v[:, 1] - a[:, 1] * v[:, 0]])
+    dot = np.einsum("ij,ij->i", a, v)[:, None]
+    return v * c + cross * s + a * (dot * (1.0 - c))
 
 
 def _prefix_products(matrices: np.ndarray) -> np.ndarray:
@@ -212,6 +222,16 @@ class CurveInterpolation:
         else:
             self.axes = np.tile([0.0, 0.0, 1.0], (len(self.edges), 1))
             self.angles = np.zeros(len(self.edges))
+        # Rodrigues' parts that do not depend on the angle: R = I + sin·K + (1 − cos)·K².
+        x, y, z = self.axes.T
+        zero = np.zeros_like(x)
+        self._skew = np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1),
+                               np.stack([-y, x, zero], -1)], axis=1)
+        self._skew2 = self._skew @ self._skew
+        self._identity = np.broadcast_to(np.eye(3), self._skew.shape)
+        self._edge_columns = self.edges[:, :, None]
+        self._stretch = (self.scales - 1.0)[:, None]
+        self._slide = self.target[0] - self.reference[0]
         for array in (self.reference, self.target, self.edges, self.scales, self.axes, self.angles):
             array.setflags(write=False)
         self._cache_alpha = None
@@ -244,13 +264,19 @@ class CurveInterpolation:
             angles = self.angles
         else:
             angles = alpha * self.angles
-            upto = _prefix_products(axis_angle_matrices(self.axes, angles))    # rotation through segment j
-            before = np.concatenate([np.eye(3)[None], upto[:-1]])
+            turns = self._identity + np.sin(angles)[:, None, None] * self._skew \
+                + (1.0 - np.cos(angles))[:, None, None] * self._skew2
+            upto = _prefix_products(turns)                                    # rotation through segment j
+            before = np.empty_like(upto)
+            before[0] = np.eye(3)
+            before[1:] = upto[:-1]
             # Segment j of C(α): reference segment j rotated by ∏_{i<=j} α·φ_i
             # and scaled by 1 + α(s_j − 1); the start point slides linearly.
-            steps = np.einsum("mij,mj->mi", upto, self.edges) * (1.0 + alpha * (self.scales - 1.0))[:, None]
-            start = self.reference[0] + alpha * (self.target[0] - self.reference[0])
-            curve = np.vstack([start, start + np.cumsum(steps, axis=0)])
+            steps = (upto @ self._edge_columns)[:, :, 0] * (1.0 + alpha * self._stretch)
+            curve = np.empty((m + 1, 3))
+            curve[0] = self.reference[0] + alpha * self._slide
+            np.cumsum(steps, axis=0, out=curve[1:])
+            curve[1:] += curve[0]
         self._cache_alpha, self._cache = alpha, (curve, before, angles)
         return self._cache
 

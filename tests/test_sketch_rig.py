@@ -140,7 +140,7 @@ def test_linear_deformation_is_a_pure_translation_and_rotation_is_rigid_about_th
     for method in ("linear", "rotation"):
         deformer, _ = plane_deformer(0.0, 40, interpolation=method, bend=True)
         for alpha in (0.3, 1.0):
-            moved = deformer._moved(alpha, slice(None))
+            moved = deformer._moved(alpha, deformer.gather())
             curve = deformer.interpolation.curve(alpha)
             k, u = deformer.segment, deformer.fraction
             target_point = curve[k] + u[:, None] * (curve[k + 1] - curve[k])

@@ -26,7 +26,7 @@ import trimesh
 from .._validation import as_bounds, as_faces, as_points, as_vector
 from ..camera import Camera
 from ..curves import closest_parameters
-from ..interpolation import AUTO_THRESHOLD_PX, METHODS, CurveInterpolation, choose_method, rotate
+from ..interpolation import AUTO_THRESHOLD_PX, METHODS, CurveInterpolation, choose_method
 from ..io import register_rig
 from .base import Rig
 
@@ -62,7 +62,7 @@ class SphereConstraint:
     def apply(self, state, points) -> np.ndarray:
         """Project points (k, 3) radially back to their rest distances ``state`` (k,)."""
         offset = points - self.center
-        length = np.linalg.norm(offset, axis=1)
+        length = np.sqrt(np.einsum("ij,ij->i", offset, offset))
         scale = np.divide(state, length, out=np.ones_like(length), where=length > 0)
         return self.center + offset * scale[:, None]
 
@@ -155,6 +155,28 @@ def _segment_coordinates(pixels, reference_pixels):
     k = np.clip(np.searchsorted(cumulative, s, side="right") - 1, 0, len(lengths) - 1)
     u = np.divide(s - cumulative[k], lengths[k], out=np.zeros_like(s), where=lengths[k] > 0)
     return parameters, k.astype(np.int64), np.clip(u, 0.0, 1.0)
+
+
+class _Gathered:
+    """A deformer's per-vertex constants for some of its vertices (see SketchDeformer.gather)."""
+
+    __slots__ = ("count", "rest", "weights", "segment", "next", "fraction", "offsets", "delta", "rate", "state",
+                 "skew", "skew2")
+
+    def __init__(self, deformer, local):
+        self.rest = deformer.rest_points[local]
+        self.count = len(self.rest)
+        self.weights = deformer.weights[local][:, None]
+        self.segment = deformer.segment[local]
+        self.fraction = deformer.fraction[local]
+        self.offsets = deformer.offsets[local]
+        self.delta = deformer.deltas[local]
+        self.rate = self.weights * self.delta
+        self.next = self.segment + 1
+        # Each vertex's segment axis as K and K² of Rodrigues' formula.
+        self.skew = deformer.interpolation._skew[self.segment]
+        self.skew2 = deformer.interpolation._skew2[self.segment]
+        self.state = None if deformer.constraint is None else deformer._constraint_state[local]
 
 
 class SketchDeformer:
@@ -258,12 +280,13 @@ class SketchDeformer:
         self.reference_points = reference[self.segment] + self.fraction[:, None] * edges[self.segment]
         self.offsets = self.rest_points - self.reference_points
         self._constraint_state = None if self.constraint is None else self.constraint.prepare(self.rest_points)
-        if self.is_linear:
-            target = self.interpolation.target
-            moved = target[self.segment] + self.fraction[:, None] * np.diff(target, axis=0)[self.segment]
-            self._linear_rate = self.weights[:, None] * (moved - self.reference_points)
+        target = self.interpolation.target
+        target_points = target[self.segment] + self.fraction[:, None] * np.diff(target, axis=0)[self.segment]
+        # t(l_i) − r(l_i): a linear deformer moves each vertex by α times this.
+        self.deltas = target_points - self.reference_points
+        self._everything = None
         for array in (self.vertex_ids, self.weights, self.rest_points, self.parameters, self.segment,
-                      self.fraction, self.reference_points, self.offsets, self.bounds):
+                      self.fraction, self.reference_points, self.offsets, self.deltas, self.bounds):
             array.setflags(write=False)
 
     # ------------------------------------------------------------ queries
@@ -299,6 +322,18 @@ class SketchDeformer:
         return inside, where[inside]
 
     # --------------------------------------------------------- deformation
+    def gather(self, local=None) -> "_Gathered":
+        """The per-vertex constants of some of the region's vertices, gathered once.
+
+        The rig keeps one per (request, deformer) so that repeated
+        evaluations over the same vertices index nothing.
+        """
+        if local is None:
+            if self._everything is None:
+                self._everything = _Gathered(self, slice(None))
+            return self._everything
+        return _Gathered(self, np.asarray(local, dtype=np.int64))
+
     def displacement(self, alpha: float, local=None) -> np.ndarray:
         """Displacement from rest of the region's vertices at α (§3.2.4, eq. 7).
 
@@ -306,46 +341,45 @@ class SketchDeformer:
         ----------
         alpha : float
             The articulation parameter.
-        local : (k,) int, optional
-            Indices into :attr:`vertex_ids`; all of the region when omitted.
+        local : (k,) int or _Gathered, optional
+            Indices into :attr:`vertex_ids` (or their :meth:`gather`); all of
+            the region when omitted.
 
         Returns
         -------
         (k, 3) float
             World units; exactly zero at α = 0.
         """
+        part = local if isinstance(local, _Gathered) else self.gather(local)
         alpha = float(alpha)
-        index = slice(None) if local is None else local
-        count = len(self.vertex_ids) if local is None else len(local)
         if alpha == 0.0:
-            return np.zeros((count, 3))
+            return np.zeros((part.count, 3))
         if self.is_linear:
-            return alpha * self._linear_rate[index]
-        rest = self.rest_points[index]
-        moved = self._moved(alpha, index)
-        weights = self.weights[index][:, None]
+            return alpha * part.rate
+        moved = self._moved(alpha, part)
         if self.constraint is None:
-            return weights * (moved - rest)
-        state = self._constraint_state[index]
-        moved = self.constraint.apply(state, moved)
+            return part.weights * (moved - part.rest)
+        moved = self.constraint.apply(part.state, moved)
         # Constrain the blended position too, so that partially weighted
         # vertices keep their distance as well (no eyelid sinks into the eye).
-        blended = self.constraint.apply(state, rest + weights * (moved - rest))
-        return blended - rest
+        blended = self.constraint.apply(part.state, part.rest + part.weights * (moved - part.rest))
+        return blended - part.rest
 
-    def _moved(self, alpha, index):
+    def _moved(self, alpha, part):
         """Positions before blending: translate to the target point, rotate about it (eq. 7)."""
-        curve, before, angles = self.interpolation.frames(alpha)
-        k, u = self.segment[index], self.fraction[index]
-        start = curve[k]
-        target_point = start + u[:, None] * (curve[k + 1] - start)
-        offsets = self.offsets[index]
         if self.method == "linear":
-            return target_point + offsets
-        # φ_t = (∏_{j<k} φ_j(α)) then u of φ_k(α), about the target point.
-        turned = np.einsum("kij,kj->ki", before[k], offsets)
-        turned = rotate(turned, self.interpolation.axes[k], u * angles[k])
-        return target_point + turned
+            # r_i + α (t_i − r_i) + (v_i − r_i): C(α) at l_i, plus the vertex's offset.
+            return part.rest + alpha * part.delta
+        curve, before, angles = self.interpolation.frames(alpha)
+        k, u = part.segment, part.fraction
+        start = curve[k]
+        target_point = start + u[:, None] * (curve[part.next] - start)
+        # φ_t = (∏_{j<k} α·φ_j) then u of α·φ_k, about the target point;
+        # the partial turn by Rodrigues: w + sin·Kw + (1 − cos)·K²w.
+        turned = np.einsum("kij,kj->ki", before[k], part.offsets)
+        phi = u * angles[k]
+        return (target_point + turned + np.sin(phi)[:, None] * np.einsum("kij,kj->ki", part.skew, turned)
+                + (1.0 - np.cos(phi))[:, None] * np.einsum("kij,kj->ki", part.skew2, turned))
 
     def renamed(self, name: str) -> "SketchDeformer":
         """A copy under another name (state arrays are shared; they are read-only)."""
@@ -515,7 +549,7 @@ class SketchRig(Rig):
 
     # -------------------------------------------------------- evaluation
     def _plan(self, vertex_ids):
-        """For a request, [(k, positions in the request, local indices in deformer k)], cached."""
+        """For a request, [(k, positions in the request, deformer k's gathered constants)], cached."""
         key = vertex_ids.tobytes()
         plan = self._plans.get(key)
         if plan is None:
@@ -523,7 +557,7 @@ class SketchRig(Rig):
             for k, deformer in enumerate(self._deformers):
                 positions, local = deformer.local_indices(vertex_ids)
                 if positions.size:
-                    plan.append((k, positions, local))
+                    plan.append((k, positions, deformer.gather(local)))
             if len(self._plans) >= self._PLAN_CACHE:
                 self._plans.pop(next(iter(self._plans)))
             self._plans[key] = plan
@@ -554,7 +588,7 @@ class SketchRig(Rig):
         for k, positions, local in self._plan(ids):
             deformer = self._deformers[k]
             if deformer.is_linear:
-                result[positions, :, k] = deformer._linear_rate[local]
+                result[positions, :, k] = local.rate
                 continue
             lo, hi = deformer.bounds
             step = 1e-5 * (hi - lo if hi > lo else 1.0)

@@ -1,0 +1,346 @@
+"""Build the paper's 15-deformer face rig (§5, Figures 10, 11, 13) from scripted strokes.
+
+Every deformer is made the way a person makes it in the articulation tool:
+a general lasso, a specific lasso, a reference stroke and a target stroke,
+all in canvas pixels. Here the strokes are derived from the face's feature
+polylines (vertex ids projected through the camera) instead of drawn:
+
+    eyelids (4)   upper lids close, lower lids rise; linear, on the eyeball sphere
+    eyebrows (2)  raise
+    cheeks (2)    raise
+    jaw (1)       open, rotating about the jaw hinge
+    lips (6)      upper lip up, lower lip down, smile and frown on each side
+
+Run it to build, save, load and pose the rig and to write snapshots::
+
+    python examples/build_demo_rig.py [output-folder]      # default /tmp/sketchrig_demo_rig
+
+With ``--ict`` (and ``SKETCHRIG_DATA`` set) it uses the ICT-FaceKit face,
+whose features come from its 68 landmarks.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from sketchrig_nb import datasets
+from sketchrig_nb.articulation import make_deformer
+from sketchrig_nb.curves import resample, triangle_smooth
+from sketchrig_nb.rigs.sketch import SketchRig
+
+__all__ = ["build_demo_rig", "demo_articulation_camera", "lasso_around", "FaceFeatures"]
+
+
+# --------------------------------------------------------------- strokes
+def lasso_around(polylines, margin: float, camera=None) -> np.ndarray:
+    """A lasso (m, 2) pixels drawn ``margin`` px around the convex hull of some pixel polylines.
+
+    The hull grown by a disc (a Minkowski sum, again convex), traced with
+    evenly spaced points, as a person circling a feature would draw it.
+    """
+    points = np.vstack([np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in polylines])
+    t = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    disc = margin * np.column_stack([np.cos(t), np.sin(t)])
+    grown = (points[:, None, :] + disc[None]).reshape(-1, 2)
+    hull = cv2.convexHull(grown.astype(np.float32)).reshape(-1, 2).astype(np.float64)
+    return resample(np.vstack([hull, hull[:1]]), 121)[:-1]
+
+
+def bump(count: int, power: float = 1.0) -> np.ndarray:
+    """0 at both ends, 1 in the middle: sin(πs)^power, (count,)."""
+    return np.sin(np.linspace(0, np.pi, count)) ** power
+
+
+def ramp(count: int, power: float = 2.0) -> np.ndarray:
+    """0 at the start rising to 1 at the end: s^power, (count,)."""
+    return np.linspace(0, 1, count) ** power
+
+
+class FaceFeatures:
+    """What the script needs of a face: the mesh, feature polylines, eyes and parts.
+
+    Attributes
+    ----------
+    vertices, faces
+        The rest mesh (cm).
+    lines : dict name -> (k,) vertex ids
+        ``brow_L/R``, ``upper_lid_L/R``, ``lower_lid_L/R``, ``cheek_L/R``,
+        ``upper_lip``, ``lower_lip``, ``mouth_line``, ``chin`` (1 id).
+    eyes : dict "L"/"R" -> (center (3,), radius)
+    skin, lids : (V,) bool masks, lids as dict "upper_lid_L" -> mask (or None
+        when the lids are part of the skin).
+    jaw_hinge : (point (3,), axis (3,))
+    mouth_rows : (upper ids, lower ids)
+        The vertices of the mouth line on each lip; they may sit exactly on
+        top of each other, so no image-space test can tell them apart.
+    """
+
+    def __init__(self, vertices, faces, lines, eyes, skin, lids, jaw_hinge, mouth_rows):
+        self.vertices, self.faces, self.lines = vertices, faces, lines
+        self.eyes, self.skin, self.lids, self.jaw_hinge = eyes, skin, lids, jaw_hinge
+        self.mouth_rows = mouth_rows
+
+    @classmethod
+    def demo(cls, rig=None) -> "FaceFeatures":
+        rig = datasets.demo_face() if rig is None else rig
+        features, anatomy = datasets.demo_face_features(), datasets.demo_face_anatomy()
+        count = len(rig.rest_vertices)
+
+        def part(name):
+            mask = np.zeros(count, dtype=bool)
+            mask[slice(*anatomy["parts"][name])] = True
+            return mask
+
+        lines = {k: features[k] for k in ("brow_L", "brow_R", "upper_lid_L", "upper_lid_R", "lower_lid_L",
+                                          "lower_lid_R", "cheek_L", "cheek_R", "upper_lip", "lower_lip")}
+        lines["mouth_line"] = features["mouth_upper"]
+        lines["chin"] = features["chin"]
+        radius = float(anatomy["eye_radius"])
+        eyes = {s: (anatomy[f"eye_center_{s}"], radius) for s in "LR"}
+        lids = {name: part(name) for name in ("upper_lid_L", "upper_lid_R", "lower_lid_L", "lower_lid_R")}
+        return cls(rig.rest_vertices, rig.faces, lines, eyes, part("skin"), lids,
+                   (anatomy["jaw_hinge_point"], anatomy["jaw_hinge_axis"]),
+                   (features["mouth_upper"][1:-1], features["mouth_lower"][1:-1]))
+
+    @classmethod
+    def ict(cls, path) -> "FaceFeatures":
+        """The ICT-FaceKit face (skin only) with lines from its 68 Multi-PIE landmarks."""
+        rig = datasets.load_ict_facekit(path, expressions=[], skin_only=True)
+        marks = datasets.ict_landmarks(path)
+        vertices = rig.rest_vertices
+        # Multi-PIE numbering; the subject's right is the image left, x < 0.
+        lines = {
+            "brow_R": marks[17:22], "brow_L": marks[22:27],
+            "upper_lid_R": marks[[36, 37, 38, 39]], "lower_lid_R": marks[[36, 41, 40, 39]],
+            "upper_lid_L": marks[[42, 43, 44, 45]], "lower_lid_L": marks[[42, 47, 46, 45]],
+            "upper_lip": marks[48:55], "lower_lip": marks[[48, 59, 58, 57, 56, 55, 54]],
+            "mouth_line": marks[[48, 61, 62, 63, 54]], "chin": marks[[8]],
+        }
+        for side, jaw_point, eye in (("R", 3, (36, 39)), ("L", 13, (42, 45))):
+            corner = vertices[marks[list(eye)]].mean(axis=0)
+            below = vertices[marks[jaw_point]]
+            lines[f"cheek_{side}"] = _surface_line(vertices, corner + 0.45 * (below - corner), 1.6, 9)
+        eyes = {}
+        for side, eye in (("R", marks[36:42]), ("L", marks[42:48])):
+            centre = vertices[eye].mean(axis=0) - [0, 0, 1.1]        # an eyeball ~1.2 cm behind the lids
+            eyes[side] = (centre, 1.2)
+        jaw = vertices[marks[[0, 16]]].mean(axis=0)
+        return cls(vertices, rig.faces, lines, eyes, np.ones(len(vertices), dtype=bool), None,
+                   (jaw, np.array([1.0, 0.0, 0.0])), (marks[61:64], marks[65:68]))
+
+
+def _surface_line(vertices, centre, half_width, count):
+    """Vertex ids nearest to a horizontal line through ``centre`` on the front of the face."""
+    xs = np.linspace(centre[0] - half_width, centre[0] + half_width, count)
+    front = vertices[:, 2] > centre[2] - 2.0
+    ids = np.flatnonzero(front)
+    picked = [ids[np.argmin(np.linalg.norm(vertices[ids][:, :2] - [x, centre[1]], axis=1))] for x in xs]
+    return np.array(picked)
+
+
+def demo_articulation_camera(features: FaceFeatures, width=640, height=480):
+    """A front camera framing the face from brows to chin, as in the paper's figures."""
+    from sketchrig_nb.camera import Camera
+    keys = [k for k in features.lines if k != "chin"]
+    points = features.vertices[np.concatenate([features.lines[k] for k in keys] + [features.lines["chin"]])]
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    extent = np.ptp(points[:, 1]) * 1.6
+    distance = extent / (2 * np.tan(np.radians(15)))
+    return Camera.look_at(centre + [0, 0, distance], centre, fov=30, width=width, height=height)
+
+
+# ------------------------------------------------------------- the script
+def _mouth_side(features, camera, side):
+    """Skin vertices on one side (``"upper"``/``"lower"``) of the mouth line, for lip deformers."""
+    pixels, _ = camera.project(features.vertices)
+    line, _ = camera.project(features.vertices[features.lines["mouth_line"]])
+    order = np.argsort(line[:, 0])
+    line_y = np.interp(pixels[:, 0], line[order, 0], line[order, 1])
+    within = (pixels[:, 0] > line[:, 0].min()) & (pixels[:, 0] < line[:, 0].max())
+    above = pixels[:, 1] < line_y
+    upper_row, lower_row = features.mouth_rows
+    above[upper_row], above[lower_row] = True, False
+    other = within & (~above if side == "upper" else above)
+    return features.skin & ~other
+
+
+def _specs(features: FaceFeatures, camera):
+    """(name, general lasso, specific lasso, reference stroke, target stroke, options) per deformer."""
+    vertices = features.vertices
+
+    def px(name):
+        """A feature as a person would trace it: projected, then smoothed (feature vertices zigzag)."""
+        pixels = camera.project(vertices[features.lines[name]])[0]
+        return pixels if len(pixels) < 3 else triangle_smooth(resample(pixels, 32), 11)
+
+    unit = np.linalg.norm(px("upper_lid_L")[-1] - px("upper_lid_L")[0])   # an eye's width, pixels
+    specs = []
+    for side in "LR":
+        eye_centre, eye_radius = features.eyes[side]
+        sphere = (eye_centre, eye_radius)
+        upper, lower = resample(px(f"upper_lid_{side}"), 24), resample(px(f"lower_lid_{side}"), 24)
+        for lid, start, goal, amount in (("upper", upper, lower, 0.9), ("lower", lower, upper, 0.3)):
+            name = f"{lid}_lid_{side}"
+            mask = features.skin if features.lids is None else features.lids[name]
+            specs.append((f"{'blink' if lid == 'upper' else 'lower_lid_up'}_{side}",
+                          lasso_around([start, goal], 0.25 * unit, camera),
+                          lasso_around([start], 0.08 * unit, camera), start, start + amount * (goal - start),
+                          {"sphere": sphere, "interpolation": "linear", "candidates": mask}))
+        brow = px(f"brow_{side}")
+        lift = np.column_stack([np.zeros(len(brow)), -0.25 * unit * (0.6 + 0.4 * bump(len(brow)))])
+        specs.append((f"brow_up_{side}", lasso_around([brow], 0.45 * unit, camera),
+                      lasso_around([brow], 0.1 * unit, camera), brow, brow + lift, {"candidates": features.skin}))
+        cheek = px(f"cheek_{side}")
+        specs.append((f"cheek_up_{side}", lasso_around([cheek], 0.5 * unit, camera),
+                      lasso_around([cheek], 0.15 * unit, camera), cheek, cheek - [0, 0.18 * unit],
+                      {"candidates": features.skin}))
+    mouth, upper_lip, lower_lip = px("mouth_line"), px("upper_lip"), px("lower_lip")
+    chin = px("chin")[0]
+    width = np.ptp(mouth[:, 0])
+    # Jaw: a stroke from the lower lip down the chin, turned 12 degrees about the hinge.
+    middle = lower_lip[np.argmin(np.abs(lower_lip[:, 0] - chin[0]))]
+    jaw_stroke = np.linspace(middle + [0, 0.1 * width], chin - [0, 0.05 * width], 12)
+    hinge_point, hinge_axis = features.jaw_hinge
+    specs.append(("jaw_open", lasso_around([mouth - [0, 0.1 * width], chin + [0, 0.25 * width],
+                                            mouth + [[-0.35 * width, 0.3 * width]], mouth + [[0.35 * width, 0.3 * width]]],
+                                           0.2 * width, camera),
+                  lasso_around([lower_lip, chin[None]], 0.05 * width, camera), jaw_stroke,
+                  ("rotate", hinge_point, hinge_axis, np.radians(12)),
+                  {"candidates": _mouth_side(features, camera, "lower"), "interpolation": "rotation"}))
+    lip_height = 0.18 * width
+    specs.append(("upper_lip_up", lasso_around([upper_lip - [0, lip_height], mouth], 0.25 * width, camera),
+                  lasso_around([upper_lip, mouth], 0.03 * width, camera), upper_lip,
+                  upper_lip - np.column_stack([np.zeros(len(upper_lip)), 0.5 * lip_height * bump(len(upper_lip))]),
+                  {"candidates": _mouth_side(features, camera, "upper")}))
+    specs.append(("lower_lip_down", lasso_around([lower_lip + [0, lip_height], mouth], 0.25 * width, camera),
+                  lasso_around([lower_lip, mouth], 0.03 * width, camera), lower_lip,
+                  lower_lip + np.column_stack([np.zeros(len(lower_lip)), 0.6 * lip_height * bump(len(lower_lip))]),
+                  {"candidates": _mouth_side(features, camera, "lower")}))
+    for side, sign in (("L", 1), ("R", -1)):
+        # Half of the mouth line from the middle out to this corner.
+        half = mouth[mouth[:, 0] * sign >= chin[0] * sign]
+        half = half[np.argsort(half[:, 0] * sign)]
+        corner = half[-1]
+        region = [half, corner + [[sign * 0.1 * width, -0.25 * width]], corner + [[sign * 0.1 * width, 0.25 * width]]]
+        for motion, up in (("smile", -1), ("frown", 1)):
+            move = np.column_stack([sign * 0.08 * width * ramp(len(half)), up * 0.15 * width * ramp(len(half))])
+            # Linear, overriding the paper's automatic choice: turning about the
+            # corner would swing the cheek beyond it (Figure 6b).
+            specs.append((f"{motion}_{side}", lasso_around(region, 0.3 * width, camera),
+                          lasso_around([corner[None]], 0.06 * width, camera), half, half + move,
+                          {"candidates": features.skin, "interpolation": "linear"}))
+    return specs
+
+
+def _rotated_target(reference, camera, hinge_point, hinge_axis, angle):
+    """Pixels of a 3D curve turned by ``angle`` about a hinge line (the jaw's target stroke)."""
+    from sketchrig_nb.interpolation import axis_angle_matrices
+    rotation = axis_angle_matrices(hinge_axis, angle)[0]
+    return camera.project((reference - hinge_point) @ rotation.T + hinge_point)[0]
+
+
+def build_demo_rig(features: FaceFeatures | None = None, camera=None):
+    """The 15-deformer SketchRig and the camera its strokes were drawn through."""
+    from sketchrig_nb.articulation import reference_from_stroke, select_regions, target_curve
+    from sketchrig_nb.rigs.sketch import SketchDeformer
+    from sketchrig_nb.surface import Surface
+
+    features = FaceFeatures.demo() if features is None else features
+    camera = demo_articulation_camera(features) if camera is None else camera
+    surface = Surface(features.vertices, features.faces)
+    rig = SketchRig(features.vertices, features.faces)
+    for name, general, specific, reference_stroke, target_stroke, options in _specs(features, camera):
+        options = dict(options)
+        candidates = options.pop("candidates", None)
+        if isinstance(target_stroke, tuple):                   # the jaw: turn the sketched reference
+            regions = select_regions(surface, camera, general, specific, candidates=candidates)
+            reference = reference_from_stroke(surface, camera, reference_stroke)
+            target = target_curve(camera, reference, _rotated_target(reference, camera, *target_stroke[1:]))
+            deformer = SketchDeformer(features.vertices, regions, reference, target, camera, name=name, **options)
+        else:
+            deformer = make_deformer(surface, camera, general, specific, target_stroke, reference_stroke,
+                                     name=name, candidates=candidates, **options)
+        rig.add(deformer)
+    return rig, camera
+
+
+# ------------------------------------------------------------------- main
+def _pose_examples(rig, features, camera, truth):
+    """Pose the rig towards targets made from a known pose; returns [(name, result)]."""
+    from sketchrig_nb.posing import pose
+    from sketchrig_nb.surface import Surface, project_stroke
+    surface = Surface(rig.rest_vertices, rig.faces)
+    posed = rig.deform(truth)
+    results = []
+    for line in ("upper_lid_L", "brow_R", "lower_lip", "upper_lip"):
+        stroke = camera.project(rig.rest_vertices[features.lines[line]])[0]
+        reference = project_stroke(surface, camera, stroke)
+        target = camera.project(reference.points(posed))[0]
+        results.append((line, pose(rig, camera, reference, target)))
+    return results
+
+
+def main(argv=None):
+    from sketchrig_nb.io import load_rig, save_rig
+    from sketchrig_nb.render import region_colors, side_by_side, snapshot, weight_colors
+
+    argv = sys.argv[1:] if argv is None else argv
+    use_ict = "--ict" in argv
+    argv = [a for a in argv if a != "--ict"]
+    out = Path(argv[0] if argv else "/tmp/sketchrig_demo_rig")
+    out.mkdir(parents=True, exist_ok=True)
+    if use_ict:
+        path = datasets.ict_facekit_path()
+        if path is None:
+            raise SystemExit("--ict needs SKETCHRIG_DATA pointing at a folder holding ict-facekit/")
+        features = FaceFeatures.ict(path)
+    else:
+        features = FaceFeatures.demo()
+    started = time.perf_counter()
+    rig, camera = build_demo_rig(features)
+    print(f"built {rig} in {time.perf_counter() - started:.2f} s")
+    for deformer in rig.deformers:
+        print(f"  {deformer}")
+    save_rig(out / "face_rig", rig)
+    loaded = load_rig(out / "face_rig")
+    x = np.linspace(0.2, 0.9, rig.n_params)
+    assert np.array_equal(loaded.deform(x), rig.deform(x)), "save/load must round-trip exactly"
+    print(f"saved and reloaded exactly: {out / 'face_rig.json'}")
+
+    vertices, faces = rig.rest_vertices, rig.faces
+    snapshot(vertices, faces, camera, path=out / "regions.png", vertex_colors=region_colors(rig.weights()))
+    tiles = [snapshot(vertices, faces, camera.with_size(320, 240), vertex_colors=weight_colors(w),
+                      curves=[(d.reference, (0, 200, 0)), (d.target, (30, 90, 255))])
+             for d, w in zip(rig.deformers, rig.weights())]
+    for row in range(0, len(tiles), 5):
+        image = side_by_side(tiles[row:row + 5], list(rig.names[row:row + 5]))
+        cv2.imwrite(str(out / f"deformers_{row // 5}.png"), image[:, :, ::-1])
+    poses = {
+        "rest": np.zeros(rig.n_params),
+        "blink_smile": _vector(rig, blink_L=1.0, blink_R=1.0, smile_L=1.0, smile_R=1.0, cheek_up_L=0.6,
+                               cheek_up_R=0.6),
+        "surprise": _vector(rig, brow_up_L=1.0, brow_up_R=1.0, jaw_open=1.0, upper_lip_up=0.5),
+        "sneer": _vector(rig, brow_up_L=0.8, blink_R=0.6, upper_lip_up=1.0, frown_R=1.0, lower_lip_down=0.7),
+    }
+    images = [snapshot(rig.deform(p), faces, camera) for p in poses.values()]
+    cv2.imwrite(str(out / "poses.png"), side_by_side(images, list(poses))[:, :, ::-1])
+    truth = poses["sneer"]
+    for line, result in _pose_examples(loaded, features, camera, truth):
+        active = {loaded.names[i]: round(float(result.x[i]), 3) for i in np.flatnonzero(result.x)}
+        print(f"pose from {line}: {result.pixel_error:.3f} px in {result.time * 1e3:.0f} ms -> {active}")
+    print(f"snapshots in {out}")
+
+
+def _vector(rig, **values):
+    x = np.zeros(rig.n_params)
+    for name, value in values.items():
+        x[rig.index(name)] = value
+    return x
+
+
+if __name__ == "__main__":
+    main()
