@@ -1,6 +1,5 @@
 """datasets: the generated demo face, the OBJ reader, the ICT-FaceKit loader, data paths."""
 import json
-import os
 from pathlib import Path
 
 import numpy as np
