@@ -167,10 +167,19 @@ class PoseProblem:
             return self._basis
         return np.einsum("nk,kcd->ncd", self._stacked, self.rig.jacobian(x, self.vertex_ids))
 
+    def _active_jacobian(self, x, active):
+        """d(curve points)/dx over the active parameters (N, 3, a); cached for linear rigs."""
+        if not self.linear:
+            return self.curve_jacobian(x)[:, :, active]
+        key = active.tobytes()
+        if getattr(self, "_jacobian_key", None) != key:
+            self._jacobian_key, self._jacobian = key, np.ascontiguousarray(self._basis[:, :, active])
+        return self._jacobian
+
     def residuals(self, x, active=None):
         """Per-point residuals (N, 3) and, for ``active`` parameters, their Jacobian (N, 3, a)."""
         points = self.curve_points(x)
-        jac = None if active is None else self.curve_jacobian(x)[:, :, active]
+        jac = None if active is None else self._active_jacobian(x, active)
         n = self.n_reference
         if self.correspondence == "fixed":
             return points - np.vstack([self.fixed, self.constraint_targets]), jac
@@ -275,7 +284,9 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
         hessian = flat.T @ (flat * wflat[:, None])
         gradient = flat.T @ (wflat * residual.reshape(-1))
         hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
-        hessian[np.diag_indices_from(hessian)] += 1e-12 * (np.trace(hessian) + 1e-300)
+        # A whisper of ridge: shapes that move the curve almost alike make H nearly
+        # singular, which would let the QP wander along their difference.
+        hessian[np.diag_indices_from(hessian)] += 1e-9 * (np.trace(hessian) / len(hessian) + 1e-300)
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
             step = solve_box_qp(hessian + damping * np.diag(np.diag(hessian)), gradient, step_lo, step_hi)

@@ -149,6 +149,7 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     hessian : (d, d) float, symmetric positive semi-definite
     gradient : (d,) float
     lo, hi : (d,) float, may be infinite
+        In posing these bound a step, so 0 marks a variable at its bound.
     x0 : (d,) float, optional
         Start for the active-set phase.
 
@@ -160,14 +161,22 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     unconstrained = _solve_symmetric(hessian, -gradient)
     if np.all(unconstrained >= lo) and np.all(unconstrained <= hi):
         return unconstrained
-    x = _block_pivoting(hessian, gradient, lo, hi, unconstrained)
+    # Warm start: variables already at a bound that the gradient pushes against
+    # stay there (consecutive posing steps share most of their active set).
+    at_lo = (lo == 0) & (gradient > 0)
+    at_hi = (hi == 0) & (gradient < 0)
+    x = None
+    if at_lo.any() or at_hi.any():
+        x = _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi)
+    if x is None:
+        x = _block_pivoting(hessian, gradient, lo, hi, unconstrained < lo, unconstrained > hi)
     if x is not None:
         return x
     return _active_set(hessian, gradient, lo, hi, np.clip(unconstrained if x0 is None else x0, lo, hi),
                        max_iterations)
 
 
-def _block_pivoting(hessian, gradient, lo, hi, guess, backups=3):
+def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups=3):
     """Block principal pivoting with Murty's single-pivot safeguard; None if it stalls.
 
     While the count of infeasible variables keeps falling, every one is
@@ -176,7 +185,6 @@ def _block_pivoting(hessian, gradient, lo, hi, guess, backups=3):
     Vicente 1994).
     """
     d = len(gradient)
-    at_lo, at_hi = guess < lo, guess > hi
     best, spare = d + 1, backups
     for _ in range(10 * d + 10):
         free = ~(at_lo | at_hi)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from sketchrig_nb.datasets import demo_camera, demo_face_features
-from sketchrig_nb.posing import PoseProblem, pose
+from sketchrig_nb.posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, _cleanup, _Regularisation, pose
 from sketchrig_nb.rigs import BlendShapeRig, Rig
 from sketchrig_nb.surface import Surface, project_stroke
 
@@ -112,18 +112,25 @@ def test_reversed_target_stroke_gives_the_same_pose(demo15, camera, lower_lip, r
 
 
 def test_cleanup_resets_a_parameter_that_does_not_move_the_curve(demo15, camera, lower_lip, rng):
-    # A "leak": a shape that moves the lip by 1e-5 of the face and the brow a lot.
+    # A "leak": a shape that moves the lip by 1e-5 cm (as ICT's brow shapes leak into the lips).
     leak = np.zeros_like(demo15.deltas[0])
     leak[lower_lip.vertex_ids] = 1e-5
     rig = BlendShapeRig(demo15.rest_vertices, np.concatenate([demo15.deltas, leak[None]]), demo15.faces,
                         demo15.names + ("leak",))
     x_true = np.append(random_pose(rng, demo15), 0.0)
     target = target_from_pose(rig, camera, lower_lip, x_true)
-    kept = pose(rig, camera, lower_lip, target, cleanup=False, x0=np.append(np.zeros(15), 0.0))
-    cleaned = pose(rig, camera, lower_lip, target)
-    assert "leak" in cleaned.reset_names
-    assert cleaned.x[-1] == 0.0
-    assert cleaned.energy - kept.energy < 2e-3 * 0.5 * len(lower_lip) * 10
+    problem = PoseProblem(rig, camera, lower_lip, target, (), rig.rest.copy())
+    found = pose(rig, camera, lower_lip, target, cleanup=False).x
+    dirty = found.copy()
+    dirty[-1] = 0.7          # what a solver may leave behind: a blink or brow raise in a lip pose
+    cleaned, reset, _ = _cleanup(problem, dirty, rig.rest.copy(), _Regularisation(rest=rig.rest),
+                                 DEFAULT_CLEANUP_THRESHOLD)
+    assert rig.n_params - 1 in reset and cleaned[-1] == 0.0
+    # Parameters that matter for the curve are kept.
+    assert cleaned[rig.names.index("jawOpen")] == pytest.approx(dirty[rig.names.index("jawOpen")])
+    assert problem.energy(cleaned) - problem.energy(dirty) < DEFAULT_CLEANUP_THRESHOLD * problem.scale * len(lower_lip)
+    # And through pose(): the leak never survives cleanup.
+    assert pose(rig, camera, lower_lip, target).x[-1] == 0.0
 
 
 def test_constraint_curves_stay_in_place(demo15, camera, lower_lip):
