@@ -420,8 +420,13 @@ def _as_inputs(references, targets):
         index = [list(targets.keys()).index(n) for n in names]
     else:
         references = list(references)
-        strokes = [np.asarray(t, dtype=np.float64) for t in (targets.values() if hasattr(targets, "keys") else
-                                                               ([targets] if np.ndim(targets) == 3 else targets))]
+        if hasattr(targets, "keys"):
+            targets_list = list(targets.values())
+        elif isinstance(targets, np.ndarray) and targets.ndim == 3:
+            targets_list = [targets]                                       # one reference's (F, n, 2)
+        else:
+            targets_list = list(targets)
+        strokes = [np.asarray(t, dtype=np.float64) for t in targets_list]
         index = list(range(len(strokes)))
     if len(strokes) != len(references):
         raise ValueError(f"need one target sequence per reference: {len(references)} references, got {len(strokes)}")

@@ -356,8 +356,10 @@ def _smooth_displacement(start, measured, ok, width, outlier):
         t0, t1 = w @ displacement, (w * offset) @ displacement
         det = s0 * s2 - s1 ** 2
         # Where the survivors cannot fix a slope (one of them, or all far
-        # to one side), fall back to the local mean rather than extrapolate.
-        steady = det > 1e-3 * s0 ** 2
+        # to one side), and beyond the outermost survivors, fall back to the
+        # local mean: extrapolating a slope runs away along the curve.
+        inside = (index >= index[keep].min()) & (index <= index[keep].max())
+        steady = (det > 1e-3 * s0 ** 2) & inside
         safe = np.where(steady, det, 1.0)[:, None]
         local = np.where(steady[:, None], (s2[:, None] * t0 - s1[:, None] * t1) / safe, t0 / s0[:, None])
         fitted = start + local
@@ -368,9 +370,11 @@ def _smooth_displacement(start, measured, ok, width, outlier):
 def _reform(start, previous, measured, ok, width, outlier):
     """Re-form every curve (C, P, 2) from its measured points; see :func:`_smooth_displacement`.
 
-    ``width`` 0 keeps measured points as they are and moves lost ones with
-    their neighbours. Returns (positions (C, P, 2), measured-and-consistent
-    (C, P) bool); a curve with no survivor keeps its previous positions.
+    Measured points consistent with the fit keep their positions; the fit
+    replaces lost and outlying ones. ``width`` 0 moves lost points with
+    their neighbours and rejects nothing. Returns (positions (C, P, 2),
+    measured-and-consistent (C, P) bool); a curve with no survivor keeps its
+    previous positions.
     """
     positions = previous.copy()
     inliers = np.zeros(ok.shape, dtype=bool)
@@ -380,8 +384,25 @@ def _reform(start, previous, measured, ok, width, outlier):
         else:
             fitted, keep = _smooth_displacement(start[c], measured[c], ok[c], width, outlier)
         if fitted is not None:
-            positions[c], inliers[c] = fitted, keep
+            positions[c], inliers[c] = _along_from_fit(measured[c], fitted, keep), keep
     return positions, inliers
+
+
+def _along_from_fit(measured, fitted, keep):
+    """Inliers keep their measured motion across the curve and take the fit's along it.
+
+    Optical flow measures motion across an edge well and motion along it
+    badly (the aperture problem), so points slide along lids and lips. The
+    fit fixes the sliding, but written back whole it would also add the
+    smoother's bias across the curve (it rounds off the peak of an opening
+    lip) to every later frame, where it accumulates. So only the component
+    along the curve (the fit's local tangent) is taken from the fit. Lost
+    and outlying points take the fit whole. (P, 2) arrays, (P,) mask.
+    """
+    tangent = np.gradient(fitted, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    along = np.einsum("ij,ij->i", fitted - measured, tangent)[:, None] * tangent
+    return np.where(keep[:, None], measured + along, fitted)
 
 
 def _interpolate(previous, measured, ok):
@@ -397,9 +418,9 @@ def _interpolate(previous, measured, ok):
     return result
 
 
-def track_curves(video, curves, n_points: int = 16, *, win_size: int = 21, max_level: int = 3,
-                 fb_threshold: float = 1.0, anchor: bool = True, anchor_tolerance: float = 2.0,
-                 smoothing: float = 1.5, outlier: float = 2.0, progress: bool = False) -> TrackedCurves:
+def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_level: int = 3,
+                 fb_threshold: float = 1.0, anchor: bool = True, anchor_tolerance: float = 4.0,
+                 smoothing: float = 3.0, outlier: float = 2.0, progress: bool = False) -> TrackedCurves:
     """Track pixel polylines drawn on frame 0 through a video (paper §4).
 
     Every curve is resampled to ``n_points`` points evenly spaced by arc
@@ -425,13 +446,22 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 21, max_l
     n_points : int
         Points per curve, P.
     win_size, max_level : int
-        LK window (pixels) and pyramid levels.
+        LK window (pixels) and pyramid levels. 15 suits faces 150-200 px
+        wide (GRID's, a 360x288 render): measured against 21 it halves the
+        error at mouth corners, where a wider window mixes both lips.
     fb_threshold : float
         Forward-backward error above which a point is lost, pixels.
     anchor : bool
         Re-track from frame 0 for drift control (see above).
     anchor_tolerance : float
         Largest correction, pixels, the frame-0 track may make.
+    smoothing : float
+        Width (points along the curve) of the local-linear fit that
+        re-forms lost points, rejects outliers and removes sliding along
+        the curve (see :func:`_smooth_displacement`); 0 turns it off.
+    outlier : float
+        Distance from that fit, pixels, beyond which a measured point is
+        treated as lost.
     progress : bool
         Show a tqdm progress bar.
 
@@ -477,7 +507,10 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 21, max_l
         gray = video.gray(f)
         previous = points[f - 1]
         moved, ok = _track(gray_prev, gray, previous.reshape(-1, 2), None, *settings)
-        measured, ok = moved.reshape(shape), ok.reshape(shape[:2])
+        # Only a point measured in the previous frame stays measured: a
+        # re-formed estimate that happens to track follows whatever texture
+        # is there (an occluder's edge), so it waits for the frame-0 anchor.
+        measured, ok = moved.reshape(shape), ok.reshape(shape[:2]) & valid[f - 1]
         if anchor:
             guess, _ = _reform(start, previous, measured, ok, smoothing, outlier)
             again, ok_again = _track(gray_first, gray, first, guess.reshape(-1, 2), *settings)

@@ -298,9 +298,12 @@ def test_grid_curves_stay_on_their_features(grid_tracks):
 
     video, tracks = grid_tracks
     assert tracks.points.shape == (75, 10, 16, 2)
-    # Drift: track the clip backwards from the last frame's curves; the mean
-    # distance by which they come back to where they started on frame 0.
-    back = track_curves(video.frames[::-1], {n: tracks.points[-1, i] for i, n in enumerate(tracks.names)})
+    # Drift: track forwards, then backwards from where the curves ended up; the
+    # mean distance by which they come back to where they started on frame 0.
+    # Over frames 0-67: the clip ends in a blink, and a track that starts on
+    # closed eyes measures the blink, not drift.
+    end = 67
+    back = track_curves(video.frames[end::-1], {n: tracks.points[end, i] for i, n in enumerate(tracks.names)})
     returned = np.linalg.norm(back.points[-1] - tracks.points[0], axis=-1).mean(axis=1)      # (C,)
     print("forward-backward return error per curve (px):", dict(zip(tracks.names, returned.round(2))))
     assert returned.mean() < 1.5, f"mean drift over the clip {returned.mean():.2f} px (bound 1.5)"
@@ -313,12 +316,25 @@ def test_grid_curves_stay_on_their_features(grid_tracks):
     print(f"outer-lip gap vs image mouth opening: correlation {correlation:.3f}")
     assert correlation > 0.75, f"tracked lips follow the mouth: correlation {correlation:.3f} (bound 0.75)"
     # Brows and lower lids barely move on this still-headed speaker: their mean
-    # height stays near frame 0's. The bound on the worst frame is loose because
-    # the blink at the end (frames 70-73) drags the lower lid down by ~4 px.
-    for name in ("brow_L", "brow_R", "lower_lid_L", "lower_lid_R"):
-        height = np.abs(tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean())
-        assert np.median(height) < 1.5 and height.max() < 5.0, f"{name}: median {np.median(height):.2f} px, " \
-                                                               f"worst {height.max():.2f} px off frame 0"
+    # height stays near frame 0's, except in blinks. The speaker blinks three
+    # times (about frames 26-30, 42-48, 70-74; found from the upper lids'
+    # drop). In a blink the closing upper lid drags the lower lid curves down
+    # by up to ~6 px -- optical flow's known weak spot on lids, which the
+    # forward-backward check cannot see, as the drag is the same both ways --
+    # and they return once the eye opens.
+    def drop(name):
+        return tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean()
+    blink = (drop("upper_lid_L") > 1.0) | (drop("upper_lid_R") > 1.0)
+    blink = np.convolve(blink, np.ones(7), mode="same") > 0          # and 3 frames either side
+    print("blink frames:", np.flatnonzero(blink).tolist())
+    assert 5 < blink.sum() < 40
+    for name in ("brow_L", "brow_R"):
+        assert np.abs(drop(name)).max() < 2.0, f"{name} moves {np.abs(drop(name)).max():.2f} px off frame 0"
+    for name in ("lower_lid_L", "lower_lid_R"):
+        still, closing = np.abs(drop(name))[~blink].max(), np.abs(drop(name))[blink].max()
+        print(f"{name}: worst {still:.2f} px off frame 0 with the eyes open, {closing:.2f} px in blinks")
+        assert still < 1.5, f"{name} is {still:.2f} px off frame 0 with the eyes open"
+        assert closing < 7.0, f"{name} is dragged {closing:.2f} px in a blink"
     picture = np.hstack([draw_tracks(video.frames[f], tracks, f, scale=3)[130 * 3:235 * 3, 125 * 3:235 * 3]
                          for f in (0, 20, 35, 50, 74)])
     cv2.imwrite(str(artifacts_dir() / "grid_tracks.png"), picture)
