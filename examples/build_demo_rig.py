@@ -77,12 +77,14 @@ class FaceFeatures:
     mouth_rows : (upper ids, lower ids)
         The vertices of the mouth line on each lip; they may sit exactly on
         top of each other, so no image-space test can tell them apart.
+    lip_split : (upper (V,) bool, lower (V,) bool) or None
+        The two lips near the mouth told apart by connectivity, when they can be.
     """
 
-    def __init__(self, vertices, faces, lines, eyes, skin, lids, jaw_hinge, mouth_rows):
+    def __init__(self, vertices, faces, lines, eyes, skin, lids, jaw_hinge, mouth_rows, lip_split=None):
         self.vertices, self.faces, self.lines = vertices, faces, lines
         self.eyes, self.skin, self.lids, self.jaw_hinge = eyes, skin, lids, jaw_hinge
-        self.mouth_rows = mouth_rows
+        self.mouth_rows, self.lip_split = mouth_rows, lip_split
 
     @classmethod
     def demo(cls, rig=None) -> "FaceFeatures":
@@ -108,38 +110,126 @@ class FaceFeatures:
 
     @classmethod
     def ict(cls, path) -> "FaceFeatures":
-        """The ICT-FaceKit face (skin only) with lines from its 68 Multi-PIE landmarks."""
-        rig = datasets.load_ict_facekit(path, expressions=[], skin_only=True)
+        """The ICT-FaceKit face (skin only), lines from its 68 Multi-PIE landmarks and its holes.
+
+        The lid margins and the mouth are the skin's boundary loops (denser
+        than the landmarks); the eyeballs are spheres fitted to ICT's scleras.
+        """
+        # One shape only: BlendShapeRig refuses zero shapes, and only the mesh is needed.
+        rig = datasets.load_ict_facekit(path, expressions=["jawOpen"], skin_only=True)
         marks = datasets.ict_landmarks(path)
-        vertices = rig.rest_vertices
+        vertices, faces = rig.rest_vertices, rig.faces
+        loops = _boundary_loops(faces)
         # Multi-PIE numbering; the subject's right is the image left, x < 0.
-        lines = {
-            "brow_R": marks[17:22], "brow_L": marks[22:27],
-            "upper_lid_R": marks[[36, 37, 38, 39]], "lower_lid_R": marks[[36, 41, 40, 39]],
-            "upper_lid_L": marks[[42, 43, 44, 45]], "lower_lid_L": marks[[42, 47, 46, 45]],
-            "upper_lip": marks[48:55], "lower_lip": marks[[48, 59, 58, 57, 56, 55, 54]],
-            "mouth_line": marks[[48, 61, 62, 63, 54]], "chin": marks[[8]],
-        }
+        lines = {"brow_R": marks[17:22], "brow_L": marks[22:27], "upper_lip": marks[48:55],
+                 "lower_lip": marks[[48, 59, 58, 57, 56, 55, 54]], "mouth_line": marks[[48, 61, 62, 63, 54]],
+                 "chin": marks[[8]]}
+        for side, (a, b) in (("R", (36, 39)), ("L", (42, 45))):
+            upper, lower = _split_loop(vertices, _nearest_loop(vertices, loops, marks[[a, b]]), marks[a], marks[b])
+            lines[f"upper_lid_{side}"], lines[f"lower_lid_{side}"] = upper, lower
         for side, jaw_point, eye in (("R", 3, (36, 39)), ("L", 13, (42, 45))):
             corner = vertices[marks[list(eye)]].mean(axis=0)
             below = vertices[marks[jaw_point]]
             lines[f"cheek_{side}"] = _surface_line(vertices, corner + 0.45 * (below - corner), 1.6, 9)
+        full, _ = datasets.read_obj(Path(datasets.ict_facekit_path() or path) / "FaceXModel" /
+                                    "generic_neutral_mesh.obj", faces=False)
         eyes = {}
-        for side, eye in (("R", marks[36:42]), ("L", marks[42:48])):
-            centre = vertices[eye].mean(axis=0) - [0, 0, 1.1]        # an eyeball ~1.2 cm behind the lids
-            eyes[side] = (centre, 1.2)
+        for sclera in (full[21451:22221], full[23021:23791]):
+            centre, radius = _fit_sphere(sclera)
+            eyes["L" if centre[0] > 0 else "R"] = (centre, radius)
+        mouth = _nearest_loop(vertices, loops, marks[[48, 54]])
+        split = _lip_split(vertices, faces, mouth, marks[[48, 54]], marks[51], marks[57])
         jaw = vertices[marks[[0, 16]]].mean(axis=0)
-        return cls(vertices, rig.faces, lines, eyes, np.ones(len(vertices), dtype=bool), None,
-                   (jaw, np.array([1.0, 0.0, 0.0])), (marks[61:64], marks[65:68]))
+        return cls(vertices, faces, lines, eyes, np.ones(len(vertices), dtype=bool), None,
+                   (jaw, np.array([1.0, 0.0, 0.0])), (marks[61:64], marks[65:68]), split)
 
 
 def _surface_line(vertices, centre, half_width, count):
     """Vertex ids nearest to a horizontal line through ``centre`` on the front of the face."""
     xs = np.linspace(centre[0] - half_width, centre[0] + half_width, count)
-    front = vertices[:, 2] > centre[2] - 2.0
-    ids = np.flatnonzero(front)
-    picked = [ids[np.argmin(np.linalg.norm(vertices[ids][:, :2] - [x, centre[1]], axis=1))] for x in xs]
-    return np.array(picked)
+    ids = np.flatnonzero(vertices[:, 2] > centre[2] - 2.0)
+    return np.array([ids[np.argmin(np.linalg.norm(vertices[ids][:, :2] - [x, centre[1]], axis=1))] for x in xs])
+
+
+def _boundary_loops(faces):
+    """The mesh's holes: lists of vertex ids in order around each boundary loop."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    neighbours = {}
+    for a, b in unique[counts == 1]:
+        neighbours.setdefault(a, []).append(b)
+        neighbours.setdefault(b, []).append(a)
+    loops, seen = [], set()
+    for start in neighbours:
+        if start in seen:
+            continue
+        loop, previous, current = [start], None, start
+        seen.add(start)
+        while True:
+            step = [n for n in neighbours[current] if n != previous and n not in seen]
+            if not step:
+                break
+            previous, current = current, step[0]
+            loop.append(current)
+            seen.add(current)
+        loops.append(np.array(loop))
+    return loops
+
+
+def _nearest_loop(vertices, loops, ids):
+    centre = vertices[ids].mean(axis=0)
+    return min(loops, key=lambda loop: np.linalg.norm(vertices[loop].mean(axis=0) - centre))
+
+
+def _split_loop(vertices, loop, corner_a, corner_b):
+    """A closed loop cut at the vertices nearest two corners: (upper, lower) ordered by x."""
+    i = int(np.argmin(np.linalg.norm(vertices[loop] - vertices[corner_a], axis=1)))
+    j = int(np.argmin(np.linalg.norm(vertices[loop] - vertices[corner_b], axis=1)))
+    rolled = np.roll(loop, -i)
+    j = (j - i) % len(loop)
+    one, two = rolled[:j + 1], np.concatenate([rolled[j:], rolled[:1]])[::-1]
+    upper, lower = (one, two) if vertices[one, 1].mean() > vertices[two, 1].mean() else (two, one)
+    return [line if vertices[line[0], 0] < vertices[line[-1], 0] else line[::-1] for line in (upper, lower)]
+
+
+def _fit_sphere(points):
+    """Least-squares sphere (centre (3,), radius) through points (n, 3)."""
+    system = np.column_stack([2 * points, np.ones(len(points))])
+    solution, *_ = np.linalg.lstsq(system, (points ** 2).sum(axis=1), rcond=None)
+    centre = solution[:3]
+    return centre, float(np.sqrt(solution[3] + centre @ centre))
+
+
+def _lip_split(vertices, faces, mouth_loop, corners, upper_id, lower_id):
+    """(upper, lower) masks of the lips near the mouth, told apart by connectivity, or None.
+
+    Near the mouth, with the corners removed, the upper and lower lips are
+    separate pieces of mesh when the mouth is a hole in the skin.
+    """
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+    width = np.linalg.norm(vertices[corners[0]] - vertices[corners[1]])
+    centre = vertices[corners].mean(axis=0)
+    near = np.linalg.norm(vertices - centre, axis=1) < 0.6 * width
+    for corner in corners:
+        loop_corner = mouth_loop[np.argmin(np.linalg.norm(vertices[mouth_loop] - vertices[corner], axis=1))]
+        for point in (vertices[corner], vertices[loop_corner]):
+            near &= np.linalg.norm(vertices - point, axis=1) > 0.12 * width
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = edges[near[edges[:, 0]] & near[edges[:, 1]]]
+    graph = sparse.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(len(vertices),) * 2)
+    labels = connected_components(graph, directed=False)[1]
+    if labels[upper_id] == labels[lower_id]:
+        return None
+    upper, lower = near & (labels == labels[upper_id]), near & (labels == labels[lower_id])
+    # The corners themselves go to the lip they are nearest to.
+    from scipy.spatial import cKDTree
+    ball = np.linalg.norm(vertices - centre, axis=1) < 0.6 * width
+    labelled = np.flatnonzero(upper | lower)
+    rest = np.flatnonzero(ball & ~(upper | lower))
+    nearest = labelled[cKDTree(vertices[labelled]).query(vertices[rest])[1]]
+    upper[rest], lower[rest] = upper[nearest], lower[nearest]
+    return upper, lower
 
 
 def demo_articulation_camera(features: FaceFeatures, width=640, height=480):
@@ -165,6 +255,10 @@ def _mouth_side(features, camera, side):
     upper_row, lower_row = features.mouth_rows
     above[upper_row], above[lower_row] = True, False
     other = within & (~above if side == "upper" else above)
+    if features.lip_split is not None:
+        upper, lower = features.lip_split
+        near = upper | lower
+        other = (other & ~near) | (lower if side == "upper" else upper)
     return features.skin & ~other
 
 
@@ -222,7 +316,7 @@ def _specs(features: FaceFeatures, camera):
                   {"candidates": _mouth_side(features, camera, "lower")}))
     for side, sign in (("L", 1), ("R", -1)):
         # Half of the mouth line from the middle out to this corner.
-        half = mouth[mouth[:, 0] * sign >= chin[0] * sign]
+        half = mouth[mouth[:, 0] * sign >= chin[0] * sign] - [0, 0.02 * width]   # just onto the upper lip
         half = half[np.argsort(half[:, 0] * sign)]
         corner = half[-1]
         region = [half, corner + [[sign * 0.1 * width, -0.25 * width]], corner + [[sign * 0.1 * width, 0.25 * width]]]
@@ -270,17 +364,24 @@ def build_demo_rig(features: FaceFeatures | None = None, camera=None):
 
 # ------------------------------------------------------------------- main
 def _pose_examples(rig, features, camera, truth):
-    """Pose the rig towards targets made from a known pose; returns [(name, result)]."""
+    """Pose the rig towards targets made from a known pose, one curve at a time.
+
+    Each reference curve is a stroke along a feature projected onto the
+    rest mesh; its target stroke is where the known pose puts it. Returns
+    [(line, reference, target, result)].
+    """
     from sketchrig_nb.posing import pose
     from sketchrig_nb.surface import Surface, project_stroke
     surface = Surface(rig.rest_vertices, rig.faces)
     posed = rig.deform(truth)
-    results = []
-    for line in ("upper_lid_L", "brow_R", "lower_lip", "upper_lip"):
+    results, x = [], rig.rest.copy()
+    for line in ("upper_lid_R", "brow_L", "lower_lip", "upper_lip"):
         stroke = camera.project(rig.rest_vertices[features.lines[line]])[0]
         reference = project_stroke(surface, camera, stroke)
         target = camera.project(reference.points(posed))[0]
-        results.append((line, pose(rig, camera, reference, target)))
+        result = pose(rig, camera, reference, target, x0=x)      # warm start: poses build up
+        x = result.x
+        results.append((line, reference, target, result))
     return results
 
 
@@ -329,9 +430,14 @@ def main(argv=None):
     images = [snapshot(rig.deform(p), faces, camera) for p in poses.values()]
     cv2.imwrite(str(out / "poses.png"), side_by_side(images, list(poses))[:, :, ::-1])
     truth = poses["sneer"]
-    for line, result in _pose_examples(loaded, features, camera, truth):
-        active = {loaded.names[i]: round(float(result.x[i]), 3) for i in np.flatnonzero(result.x)}
-        print(f"pose from {line}: {result.pixel_error:.3f} px in {result.time * 1e3:.0f} ms -> {active}")
+    tiles = []
+    for line, reference, target, result in _pose_examples(loaded, features, camera, truth):
+        moved = [i for i in result.active if result.x[i] != 0 or truth[i] != 0]
+        found = ", ".join(f"{loaded.names[i]} {result.x[i]:.3f} (true {truth[i]:.2f})" for i in moved)
+        print(f"pose from {line}: {result.pixel_error:.3f} px in {result.time * 1e3:.0f} ms: {found}")
+        tiles.append(snapshot(loaded.deform(result.x), faces, camera, curves=[reference.points(loaded.rest_vertices)],
+                              strokes=[target]))
+    cv2.imwrite(str(out / "posing.png"), side_by_side(tiles, ["lid", "+ brow", "+ lower lip", "+ upper lip"])[:, :, ::-1])
     print(f"snapshots in {out}")
 
 

@@ -373,3 +373,107 @@ def test_bad_deformer_input_raises_sentences():
         SketchDeformer(vertices, regions, reference, target, "camera")
     with pytest.raises(ValueError, match="x"):
         SketchRig(vertices, faces, [deformer]).deform([0.1, 0.2])
+
+
+# ------------------------------------------------------ the 15-deformer face
+def builder():
+    """examples/build_demo_rig.py as a module."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "examples" / "build_demo_rig.py"
+    spec = importlib.util.spec_from_file_location("build_demo_rig", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def demo_rig():
+    """The rig examples/build_demo_rig.py builds from scripted strokes on the demo face."""
+    module = builder()
+    features = module.FaceFeatures.demo()
+    rig, camera = module.build_demo_rig(features)
+    return rig, camera, features
+
+
+def test_demo_face_rig_has_the_papers_fifteen_deformers(demo_rig):
+    rig, camera, features = demo_rig
+    assert rig.n_params == 15 and len(set(rig.names)) == 15
+    kinds = {name.rsplit("_", 1)[0] if name[-2:] in ("_L", "_R") else name for name in rig.names}
+    assert {"blink", "brow_up", "cheek_up", "jaw_open", "smile", "frown", "upper_lip_up"} <= kinds
+    np.testing.assert_array_equal(rig.deform(rig.rest), rig.rest_vertices)
+    # Every deformer moves its own region and only it.
+    for deformer in rig.deformers:
+        x = np.zeros(15)
+        x[rig.index(deformer.name)] = 1.0
+        moved = np.flatnonzero(np.any(rig.deform(x) != rig.rest_vertices, axis=1))
+        assert moved.size > 10 and np.all(np.isin(moved, deformer.vertex_ids))
+
+
+def test_demo_eyelids_keep_their_distance_from_the_eyeball(demo_rig):
+    rig, camera, features = demo_rig
+    for side in "LR":
+        centre, _ = features.eyes[side]
+        deformer = rig.deformers[rig.index(f"blink_{side}")]
+        assert deformer.constraint is not None and np.all(features.lids[f"upper_lid_{side}"][deformer.vertex_ids])
+        rest = np.linalg.norm(deformer.rest_points - centre, axis=1)
+        for alpha in np.linspace(0, 1, 5):
+            x = np.zeros(15)
+            x[rig.index(deformer.name)] = alpha
+            posed = rig.deform(x, deformer.vertex_ids)
+            np.testing.assert_allclose(np.linalg.norm(posed - centre, axis=1), rest, atol=1e-9)
+        # The lid closes: its margin comes down most of the way to the lower lid.
+        lid = features.lines[f"upper_lid_{side}"]
+        x = np.zeros(15)
+        x[rig.index(deformer.name)] = 1.0
+        drop = camera.project(rig.deform(x, lid))[0][:, 1] - camera.project(rig.rest_vertices[lid])[0][:, 1]
+        assert drop.max() > 10
+
+
+def test_demo_rig_saves_loads_and_poses(tmp_path, demo_rig):
+    rig, camera, features = demo_rig
+    loaded = load_rig(save_rig(tmp_path / "face", rig))
+    x = RNG.uniform(0, 1, 15)
+    np.testing.assert_array_equal(loaded.deform(x), rig.deform(x))
+    truth = np.zeros(15)
+    for name, value in (("lower_lip_down", 0.6), ("frown_L", 0.4), ("blink_R", 0.7), ("brow_up_L", 0.5)):
+        truth[rig.index(name)] = value
+    surface = Surface(rig.rest_vertices, rig.faces)
+    posed = loaded.deform(truth)
+    for line, names in (("lower_lip", ("lower_lip_down", "frown_L")), ("upper_lid_R", ("blink_R",)),
+                        ("brow_L", ("brow_up_L",))):
+        reference = project_stroke(surface, camera, camera.project(rig.rest_vertices[features.lines[line]])[0])
+        target = camera.project(reference.points(posed))[0]
+        result = pose(loaded, camera, reference, target)
+        assert result.pixel_error < 1.0
+        for name in names:
+            assert result.x[rig.index(name)] == pytest.approx(truth[rig.index(name)], abs=0.05)
+
+
+@pytest.mark.data
+def test_ict_face_rig_builds_saves_loads_and_poses(tmp_path):
+    from sketchrig_nb import datasets
+    path = datasets.ict_facekit_path()
+    if path is None:
+        pytest.skip("SKETCHRIG_DATA with ict-facekit not available")
+    module = builder()
+    features = module.FaceFeatures.ict(path)
+    rig, camera = module.build_demo_rig(features)
+    assert rig.n_params == 15
+    loaded = load_rig(save_rig(tmp_path / "ict", rig))
+    x = RNG.uniform(0, 1, 15)
+    np.testing.assert_array_equal(loaded.deform(x), rig.deform(x))
+    truth = np.zeros(15)
+    truth[rig.index("blink_L")], truth[rig.index("lower_lip_down")] = 0.8, 0.5
+    surface = Surface(rig.rest_vertices, rig.faces)
+    for line, name in (("lower_lip", "lower_lip_down"), ("brow_R", None)):
+        reference = project_stroke(surface, camera, camera.project(rig.rest_vertices[features.lines[line]])[0])
+        result = pose(loaded, camera, reference, camera.project(reference.points(loaded.deform(truth)))[0])
+        assert result.pixel_error < 1.0
+        if name is not None:
+            assert result.x[rig.index(name)] == pytest.approx(truth[rig.index(name)], abs=0.05)
+    centre, _ = features.eyes["L"]
+    blink = rig.deformers[rig.index("blink_L")]
+    posed = rig.deform(truth, blink.vertex_ids)
+    np.testing.assert_allclose(np.linalg.norm(posed - centre, axis=1),
+                               np.linalg.norm(blink.rest_points - centre, axis=1), atol=1e-9)

@@ -21,7 +21,6 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-import trimesh
 
 from .._validation import as_bounds, as_faces, as_points, as_vector
 from ..camera import Camera
@@ -29,116 +28,9 @@ from ..curves import closest_parameters
 from ..interpolation import AUTO_THRESHOLD_PX, METHODS, CurveInterpolation, choose_method
 from ..io import register_rig
 from .base import Rig
+from .constraints import CONSTRAINT_KINDS, MeshConstraint, SphereConstraint, as_constraint
 
 __all__ = ["SketchDeformer", "SketchRig", "SphereConstraint", "MeshConstraint"]
-
-
-# -------------------------------------------------------------- constraints
-class SphereConstraint:
-    """Keep vertices at their rest distance from a sphere (an eyeball; paper Figure 7).
-
-    Parameters
-    ----------
-    center : (3,) float
-        World position of the sphere's centre.
-    radius : float
-        World units, > 0. Keeping the distance to the surface is keeping
-        the distance to the centre, so the radius only documents the sphere.
-    """
-
-    kind = "sphere"
-
-    def __init__(self, center, radius):
-        self.center = as_vector(center, 3, "sphere center")
-        radius = float(radius)
-        if not np.isfinite(radius) or radius <= 0:
-            raise ValueError(f"the sphere's radius must be a positive length in world units, got {radius}")
-        self.radius = radius
-
-    def prepare(self, rest_points) -> np.ndarray:
-        """Per-vertex state (k,): rest distance from the centre."""
-        return np.linalg.norm(rest_points - self.center, axis=1)
-
-    def apply(self, state, points) -> np.ndarray:
-        """Project points (k, 3) radially back to their rest distances ``state`` (k,)."""
-        offset = points - self.center
-        length = np.sqrt(np.einsum("ij,ij->i", offset, offset))
-        scale = np.divide(state, length, out=np.ones_like(length), where=length > 0)
-        return self.center + offset * scale[:, None]
-
-    def to_state(self):
-        return {"center": self.center.tolist(), "radius": self.radius}, {}
-
-    @classmethod
-    def from_state(cls, meta, arrays):
-        return cls(meta["center"], meta["radius"])
-
-
-class MeshConstraint:
-    """Keep vertices at their rest distance from a closed surface (§3.2.4's generalisation).
-
-    Each moved vertex is placed along the line from its closest point on the
-    surface, at the distance and on the side it had at rest.
-
-    Parameters
-    ----------
-    vertices : (m, 3) float
-    faces : (f, 3) int
-    """
-
-    kind = "mesh"
-
-    def __init__(self, vertices, faces):
-        self.vertices = as_points(vertices, "constraint vertices", min_count=3)
-        self.faces = as_faces(faces, len(self.vertices), "constraint faces")
-        self._mesh = trimesh.Trimesh(self.vertices, self.faces, process=False)
-
-    def _closest(self, points):
-        closest, _, triangle = trimesh.proximity.closest_point(self._mesh, points)
-        normal = self._mesh.face_normals[triangle]
-        return closest, normal
-
-    def prepare(self, rest_points) -> np.ndarray:
-        """Per-vertex state (k,): signed rest distance from the surface."""
-        closest, normal = self._closest(rest_points)
-        side = np.sign(np.einsum("ij,ij->i", rest_points - closest, normal))
-        return np.where(side == 0, 1.0, side) * np.linalg.norm(rest_points - closest, axis=1)
-
-    def apply(self, state, points) -> np.ndarray:
-        closest, normal = self._closest(points)
-        offset = points - closest
-        length = np.linalg.norm(offset, axis=1)
-        direction = np.where(length[:, None] > 1e-12, offset / np.maximum(length, 1e-300)[:, None], normal)
-        # Put the vertex back on the side of the surface it started on.
-        side = np.sign(np.einsum("ij,ij->i", direction, normal))
-        direction *= np.where(side * np.sign(state) < 0, -1.0, 1.0)[:, None]
-        return closest + direction * np.abs(state)[:, None]
-
-    def to_state(self):
-        return {}, {"vertices": self.vertices, "faces": self.faces}
-
-    @classmethod
-    def from_state(cls, meta, arrays):
-        return cls(arrays["vertices"], arrays["faces"])
-
-
-_CONSTRAINTS = {"sphere": SphereConstraint, "mesh": MeshConstraint}
-
-
-def _as_constraint(sphere, constraint):
-    if sphere is not None and constraint is not None:
-        raise ValueError("give sphere=(center, radius) or constraint=..., not both")
-    if sphere is not None:
-        if isinstance(sphere, SphereConstraint):
-            return sphere
-        try:
-            center, radius = sphere
-        except (TypeError, ValueError) as error:
-            raise TypeError(f"sphere must be (center (3,), radius), got {sphere!r}") from error
-        return SphereConstraint(center, radius)
-    if constraint is not None and not all(hasattr(constraint, m) for m in ("prepare", "apply", "to_state")):
-        raise TypeError(f"constraint must provide prepare, apply and to_state, got {type(constraint).__name__}")
-    return constraint
 
 
 # ----------------------------------------------------------------- deformer
@@ -254,7 +146,7 @@ class SketchDeformer:
         if anchor == "end" or (anchor == "auto" and method == "rotation" and moves[1] < moves[0]):
             # The paper's chain starts at r_1: begin it from the end that stays put.
             reference, target, reference_px = reference[::-1].copy(), target[::-1].copy(), reference_px[::-1]
-        self.constraint = _as_constraint(sphere, constraint)
+        self.constraint = as_constraint(sphere, constraint)
         self.interpolation = CurveInterpolation(reference, target, method)
 
         self.name = str(name)
@@ -413,10 +305,10 @@ class SketchDeformer:
         constraint = None
         if meta["constraint"] is not None:
             kind = meta["constraint"]["kind"]
-            if kind not in _CONSTRAINTS:
-                raise ValueError(f"unknown constraint kind {kind!r}; known kinds are {sorted(_CONSTRAINTS)}")
+            if kind not in CONSTRAINT_KINDS:
+                raise ValueError(f"unknown constraint kind {kind!r}; known kinds are {sorted(CONSTRAINT_KINDS)}")
             tag = f"{prefix}constraint_"
-            constraint = _CONSTRAINTS[kind].from_state(
+            constraint = CONSTRAINT_KINDS[kind].from_state(
                 meta["constraint"], {k[len(tag):]: v for k, v in arrays.items() if k.startswith(tag)})
         # The stored per-vertex coordinates are reused rather than recomputed
         # so that a loaded deformer is bit-for-bit the saved one.
