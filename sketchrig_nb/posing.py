@@ -54,6 +54,10 @@ SOLVERS = ("irls", "simplex")
 #: lips could ever buy.
 DEFAULT_CLEANUP_THRESHOLD = 2e-3
 
+#: ``active="auto"`` searches the parameters that can move the curves by at
+#: least this fraction of the strongest parameter's reach (paper §6).
+AUTO_ACTIVE_FRACTION = 1e-3
+
 
 class PoseResult(dict):
     """The outcome of :func:`pose`, with attribute access like scipy's OptimizeResult.
@@ -284,9 +288,10 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
         hessian = flat.T @ (flat * wflat[:, None])
         gradient = flat.T @ (wflat * residual.reshape(-1))
         hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
-        # A whisper of ridge: shapes that move the curve almost alike make H nearly
-        # singular, which would let the QP wander along their difference.
-        hessian[np.diag_indices_from(hessian)] += 1e-9 * (np.trace(hessian) / len(hessian) + 1e-300)
+        # A little ridge on the step (Levenberg): shapes that move the curve almost
+        # alike make H nearly singular. It damps the step only, so the point the
+        # iteration converges to is unchanged.
+        hessian[np.diag_indices_from(hessian)] += 1e-6 * (np.trace(hessian) / len(hessian) + 1e-300)
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
             step = solve_box_qp(hessian + damping * np.diag(np.diag(hessian)), gradient, step_lo, step_hi)
@@ -357,7 +362,9 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         curve at every evaluation (see the module docstring).
     active : "auto", None or sequence of int
         Parameters to search. ``"auto"`` keeps those that can move the
-        curves at all (paper §6's remedy for large rigs); ``None`` all.
+        curves by at least ``AUTO_ACTIVE_FRACTION`` (1e-3) of what the
+        strongest parameter can (paper §6's remedy for large rigs); ``None``
+        searches all.
     l2, l1 : float
         Optional regularisation towards the rest pose, added to the energy
         as ``l2 * ||x - rest||^2 + l1 * ||x - rest||_1`` (world units per
@@ -439,7 +446,9 @@ def _active_parameters(rig, vertex_ids, active, scale):
         if active != "auto":
             raise ValueError(f"active must be 'auto', None or parameter indices, got {active!r}")
         reach = rig.influence(vertex_ids)
-        ids = np.flatnonzero(reach > 1e-12 * scale)
+        # Keep the parameters that can move the curves by at least 1e-3 of what the
+        # strongest one can: ICT's brow and blink shapes reach the lips at 1e-4.
+        ids = np.flatnonzero((reach > 1e-12 * scale) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0)))
         if ids.size == 0:
             raise ValueError(
                 "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"

@@ -186,7 +186,7 @@ def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups=3):
     """
     d = len(gradient)
     best, spare = d + 1, backups
-    for _ in range(10 * d + 10):
+    for _ in range(2 * d + 10):
         free = ~(at_lo | at_hi)
         x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
         if not np.all(np.isfinite(x[~free])):
