@@ -299,9 +299,9 @@ def _specs(features: FaceFeatures, camera):
     middle = lower_lip[np.argmin(np.abs(lower_lip[:, 0] - chin[0]))]
     jaw_stroke = np.linspace(middle + [0, 0.1 * width], chin - [0, 0.05 * width], 12)
     hinge_point, hinge_axis = features.jaw_hinge
-    specs.append(("jaw_open", lasso_around([mouth - [0, 0.1 * width], chin + [0, 0.25 * width],
-                                            mouth + [[-0.35 * width, 0.3 * width]], mouth + [[0.35 * width, 0.3 * width]]],
-                                           0.2 * width, camera),
+    jaw_region = [mouth - [0, 0.1 * width], chin + [0, 0.25 * width],
+                  mouth + [[-0.35 * width, 0.3 * width]], mouth + [[0.35 * width, 0.3 * width]]]
+    specs.append(("jaw_open", lasso_around(jaw_region, 0.2 * width, camera),
                   lasso_around([lower_lip, chin[None]], 0.05 * width, camera), jaw_stroke,
                   ("rotate", hinge_point, hinge_axis, np.radians(12)),
                   {"candidates": _mouth_side(features, camera, "lower"), "interpolation": "rotation"}))
@@ -437,7 +437,8 @@ def main(argv=None):
         print(f"pose from {line}: {result.pixel_error:.3f} px in {result.time * 1e3:.0f} ms: {found}")
         tiles.append(snapshot(loaded.deform(result.x), faces, camera, curves=[reference.points(loaded.rest_vertices)],
                               strokes=[target]))
-    cv2.imwrite(str(out / "posing.png"), side_by_side(tiles, ["lid", "+ brow", "+ lower lip", "+ upper lip"])[:, :, ::-1])
+    labels = ["lid", "+ brow", "+ lower lip", "+ upper lip"]
+    cv2.imwrite(str(out / "posing.png"), side_by_side(tiles, labels)[:, :, ::-1])
     print(f"snapshots in {out}")
 
 

@@ -132,7 +132,9 @@ class SketchDeformer:
         if reference.shape != target.shape:
             raise ValueError(f"reference and target need the same number of points, got {len(reference)} "
                              f"and {len(target)}: build the target with articulation.target_curve")
-        lo, hi = as_bounds(np.reshape(np.asarray(bounds, dtype=np.float64), (1, 2)), 1, "bounds")[0]
+        if np.shape(bounds) != (2,):
+            raise ValueError(f"bounds must be (lo, hi), the range of α, got {bounds!r}")
+        lo, hi = as_bounds([bounds], 1, "bounds")[0]
         reference_px, depth = camera.project(reference)
         if np.any(depth <= camera.near):
             raise ValueError("the reference curve is behind this camera: use the camera the regions were drawn in")
