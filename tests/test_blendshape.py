@@ -45,3 +45,8 @@ def test_arrays_are_read_only(demo_rig):
     for array in (demo_rig.rest_vertices, demo_rig.deltas, demo_rig.faces):
         assert not array.flags.writeable
     assert isinstance(demo_rig, BlendShapeRig)
+
+
+def test_a_rig_of_no_shapes_is_just_the_mesh():
+    rig = BlendShapeRig(np.eye(3), np.zeros((0, 3, 3)), [[0, 1, 2]], [])
+    np.testing.assert_array_equal(rig.deform(np.zeros(0)), np.eye(3))

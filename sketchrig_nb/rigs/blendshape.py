@@ -68,7 +68,7 @@ class BlendShapeRig(Rig):
         self.deltas = deltas
         # (V, 3, d): one contiguous gather per vertex subset.
         self._by_vertex = np.ascontiguousarray(np.moveaxis(deltas, 0, -1))
-        self._rows32 = np.ascontiguousarray(deltas.reshape(len(names), -1), dtype=np.float32)
+        self._rows32 = np.ascontiguousarray(deltas.reshape(len(names), vertex_count * 3), dtype=np.float32)
         self._flat_rest = self.rest_vertices.reshape(-1)
         for array in (self.rest_vertices, self.faces, self.bounds, self.deltas, self._by_vertex):
             array.setflags(write=False)
