@@ -9,36 +9,21 @@ The core (this package, minus ``widgets``) needs only numpy, scipy, trimesh
 and OpenCV; the notebook tools live in :mod:`sketchrig_nb.widgets`.
 """
 from . import datasets, io, render
+from .animation import Animation, animate
+from .articulation import estimate_reference_curve, select_regions
 from .camera import Camera
 from .posing import PoseResult, pose
-from .rigs import BlendShapeRig, Rig
+from .retarget import retarget
+from .rigs import BlendShapeRig, Rig, SketchDeformer, SketchRig, SphereConstraint
 from .surface import Surface, SurfaceCurve, project_stroke
+from .video import TrackedCurves, read_video, track_curves
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "Surface", "SurfaceCurve", "project_stroke", "Rig", "BlendShapeRig", "pose", "PoseResult",
-           "datasets", "io", "render"]
-
-
-def _optional_exports():
-    """Names from modules that other layers add (articulation, video); imported when present."""
-    names = {
-        "articulation": ("select_regions", "estimate_reference_curve"),
-        "rigs.sketch": ("SketchDeformer", "SketchRig"),
-        "video": ("track_curves", "read_video", "TrackedCurves"),
-        "retarget": ("retarget",),
-        "animation": ("animate", "Animation"),
-    }
-    import importlib
-    for module, attributes in names.items():
-        try:
-            loaded = importlib.import_module(f".{module}", __name__)
-        except ImportError:
-            continue
-        for attribute in attributes:
-            if hasattr(loaded, attribute):
-                globals()[attribute] = getattr(loaded, attribute)
-                __all__.append(attribute)
-
-
-_optional_exports()
+__all__ = [
+    "Camera", "Surface", "SurfaceCurve", "project_stroke",
+    "Rig", "BlendShapeRig", "SketchDeformer", "SketchRig", "SphereConstraint",
+    "pose", "PoseResult", "select_regions", "estimate_reference_curve",
+    "read_video", "track_curves", "TrackedCurves", "retarget", "animate", "Animation",
+    "datasets", "io", "render",
+]
