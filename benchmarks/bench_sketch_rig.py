@@ -6,7 +6,7 @@ Run from the repository root::
     python benchmarks/bench_sketch_rig.py --quick    # fewer repeats and targets
 
 Both rigs live on the demo face (same mesh). The SketchRig is the one
-``examples/build_demo_rig.py`` builds from scripted strokes (eyelids,
+``sketchrig_nb.demo_rig`` builds from scripted strokes (eyelids,
 eyebrows, cheeks, jaw, six lip motions). Figures are medians over repeats
 measured side by side in one run; ratios matter more than absolute times on
 a shared machine. Pose targets are the reference curve's anchors posed at
@@ -16,18 +16,13 @@ mean pixel distance from where the true pose puts the anchors.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
-
-from build_demo_rig import FaceFeatures, build_demo_rig  # noqa: E402
-
-from sketchrig_nb import datasets  # noqa: E402
-from sketchrig_nb.posing import pose  # noqa: E402
+from sketchrig_nb import datasets
+from sketchrig_nb.demo_rig import FaceFeatures, build_demo_rig
+from sketchrig_nb.posing import pose
 from sketchrig_nb.surface import Surface, project_stroke  # noqa: E402
 
 BLEND_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",

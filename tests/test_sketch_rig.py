@@ -377,19 +377,14 @@ def test_bad_deformer_input_raises_sentences():
 
 # ------------------------------------------------------ the 15-deformer face
 def builder():
-    """examples/build_demo_rig.py as a module."""
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[1] / "examples" / "build_demo_rig.py"
-    spec = importlib.util.spec_from_file_location("build_demo_rig", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """The 15-deformer rig builder, :mod:`sketchrig_nb.demo_rig`."""
+    from sketchrig_nb import demo_rig
+    return demo_rig
 
 
 @pytest.fixture(scope="module")
 def demo_rig():
-    """The rig examples/build_demo_rig.py builds from scripted strokes on the demo face."""
+    """The rig sketchrig_nb.demo_rig builds from scripted strokes on the demo face."""
     module = builder()
     features = module.FaceFeatures.demo()
     rig, camera = module.build_demo_rig(features)
