@@ -36,6 +36,7 @@ from .curves import polyline_length
 from .posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, pose
 from .retarget import RetargetedCurves
 from .rigs.base import Rig
+from .rigs.blendshape import BlendShapeRig
 from .solvers import downhill_simplex, solve_box_qp
 from .surface import SurfaceCurve
 
@@ -515,7 +516,8 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     if np.any(x_start < rig.bounds[:, 0]) or np.any(x_start > rig.bounds[:, 1]):
         raise ValueError("x0 must lie within the rig's bounds")
     frames = len(lost)
-    job = _Job(rig, camera, references, constraints, solver, multi, x_start, dict(pose_kwargs))
+    posed_rig, references, constraints = _compact(rig, references, constraints)
+    job = _Job(posed_rig, camera, references, constraints, solver, multi, x_start, dict(pose_kwargs))
     chunks = _chunks(frames, chunk_size, executor)
     results = _run(job, strokes, lost, chunks, executor, progress)
     animation = _assemble(results, chunks, rig, lost, fps or target_fps or 25.0)
@@ -523,6 +525,26 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
         options = {"sigma": float(smoothing)} if np.isscalar(smoothing) else dict(smoothing)
         animation = animation.smoothed(bounds=rig.bounds, **options)
     return animation
+
+
+def _compact(rig, references, constraints):
+    """For a blend-shape rig: the same rig over only the vertices under the curves.
+
+    Posing only ever evaluates those vertices, and the rig travels to every
+    worker, so a 26,719-vertex face shrinks to a few hundred vertices in
+    transit. The gathered values are the very same numbers, so serial and
+    executor runs (both use it) agree exactly. Other rigs are sent whole.
+    """
+    if not isinstance(rig, BlendShapeRig):
+        return rig, references, constraints
+    curves = [*references, *constraints]
+    ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
+    if len(ids) < 3:
+        return rig, references, constraints
+    faces = np.array([[0, 1, 2]])                        # a placeholder: posing never draws
+    compact = BlendShapeRig(rig.rest_vertices[ids], rig.deltas[:, ids], faces, rig.names, rig.bounds)
+    moved = [SurfaceCurve(np.searchsorted(ids, c.corners), c.barycentric) for c in curves]
+    return compact, moved[:len(references)], tuple(moved[len(references):])
 
 
 def _chunks(frames, chunk_size, executor):

@@ -271,6 +271,22 @@ def test_smoothing_is_off_by_default_and_stays_in_bounds(small_job):
 
 
 # -------------------------------------------------------- real data
+def neutral_frame(tracks):
+    """The frame most like a face at rest: the mouth most closed among frames with the eyes open.
+
+    Eyes open: both upper lids within 1 px of their frame-0 height (the
+    speaker's eyes are open on frame 0), two frames clear of any blink. The closed-mouth frames at the end
+    of the GRID clip are mid-blink; a blink as the reference would make every
+    open-eyed frame ask for wider than open lids.
+    """
+    def drop(name):
+        return tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean()
+    blink = (drop("upper_lid_L") > 1.0) | (drop("upper_lid_R") > 1.0)
+    open_eyes = np.convolve(blink, np.ones(5), mode="same") == 0            # 2 frames clear of a blink
+    mouth = np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
+    return int(np.argmin(np.where(open_eyes, mouth, np.inf)))
+
+
 @pytest.mark.data
 def test_ict_face_opens_its_jaw_with_the_grid_speaker():
     """GRID clip -> tracked curves -> the ICT face: jawOpen follows the speaker's mouth."""
@@ -297,8 +313,8 @@ def test_ict_face_opens_its_jaw_with_the_grid_speaker():
     tracks = track_curves(video, {n: np.array(GRID_CURVES[n]) for n in names})
     gap = np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
     # The speaker's mouth is open on frame 0; the mesh's rest is closed. Retarget
-    # from the frame where the tracked mouth is most closed (eq. 8's frame 0).
-    neutral = int(np.argmin(gap))
+    # from the frame that looks most like the mesh at rest (eq. 8's frame 0).
+    neutral = neutral_frame(tracks)
     targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=neutral)
     result = animate(rig, camera, references, targets, progress=False)
     jaw = result.parameter("jawOpen")
@@ -310,3 +326,10 @@ def test_ict_face_opens_its_jaw_with_the_grid_speaker():
     assert with_gap > 0.8, f"jawOpen follows the tracked mouth opening: correlation {with_gap:.3f} (bound 0.8)"
     assert with_image > 0.7, f"jawOpen follows the image's mouth opening: correlation {with_image:.3f} (bound 0.7)"
     assert jaw.max() - jaw.min() > 0.1, "the jaw opens and closes visibly"
+    from PIL import Image
+    from conftest import artifacts_dir
+    from sketchrig_nb.render import snapshot
+    frames = (0, 24, 33, 45, 61)
+    faces = np.hstack([snapshot(result.frame_vertices(rig, f), rig.faces, camera)[80:400, 140:500] for f in frames])
+    clips = np.hstack([np.array(Image.fromarray(video.rgb(f)[100:260, 90:270]).resize((360, 320))) for f in frames])
+    Image.fromarray(np.vstack([faces, clips])).save(artifacts_dir() / "ict_from_grid.png")
