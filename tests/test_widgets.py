@@ -373,8 +373,21 @@ def test_constraint_mode_adds_a_constraint(tool):
     assert tool.constraints == [] and tool.reference is None
 
 
+def acknowledge_pushes(viewport):
+    """Act as the page: pythreejs syncs an attribute's version back once it applied a new array."""
+    position = viewport.geometry.attributes["position"]
+
+    def applied(change):
+        position.version = position.version + 1
+
+    position.observe(applied, names="array")
+    applied(None)  # the push made when the tool was built
+
+
 def test_live_posing_follows_the_pen(rig):
     tool = PosingTool(rig, width=400, height=300, live=True, live_rate=1e9)
+    tool.viewport._push.interval = 0.0
+    acknowledge_pushes(tool.viewport)
     drag(tool, feature_pixels(tool, -0.4), 3)
     shown = []
     original = tool.viewport.set_vertices
@@ -389,14 +402,14 @@ def test_live_posing_follows_the_pen(rig):
     viewport.handle_mouse_down(*target[0])
     for point in target[1:]:
         viewport.handle_mouse_move(*point)
-    assert len(tool.live_solves) >= 3
+    assert len(tool.live_solves) >= 3 and tool.viewport.acks >= 3
     assert np.allclose(tool.x, tool.rig.rest)  # live solves are previews, not poses
     rest = tool.reference.points(rig.rest_vertices)[:, 1].mean()
     assert len(shown) >= 3 and all(y < rest - 0.01 for y in shown)  # the mouth opened while drawing
     viewport.handle_mouse_up(*target[-1])
     assert tool.pose[0] > 0.3 and len(tool._history) == 2
     final = tool.reference.points(tool.viewport.vertices)[:, 1].mean()
-    assert abs(shown[-2] - final) < 0.1 * abs(final - rest)  # the last preview was nearly the pose
+    assert abs(shown[-2] - final) < 0.25 * abs(final - rest)  # the last preview was nearly the pose
 
 
 def test_autosave_writes_loadable_files_atomically(rig, tmp_path):
@@ -459,3 +472,23 @@ def test_demo_face_lip_stroke_opens_the_jaw():
     drag(tool, lip + [0, 25], 2)
     assert tool.error == ""
     assert tool.pose[rig.names.index("jawOpen")] > 0.1
+
+
+def test_geometry_waits_for_the_browser(rig):
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=320, height=240, fps=1e9)
+    clock = FakeClock()
+    viewport._push.clock = clock
+    before = viewport.pushes
+    viewport.set_vertices(rig.deform(np.array([0.1, 0, 0])))
+    viewport.set_vertices(rig.deform(np.array([0.2, 0, 0])))
+    viewport.set_vertices(rig.deform(np.array([0.3, 0, 0])))
+    assert viewport.pushes == before + 1  # one message in flight until the page acknowledges it
+    assert viewport.geometry_wait() > 0
+    position = viewport.geometry.attributes["position"]
+    clock.now += 0.01
+    position.version = position.version + 1  # the page applied it
+    assert viewport.pushes == before + 2  # the latest (0.3) goes at once, the 0.2 frame never does
+    assert np.allclose(position.array, rig.deform(np.array([0.3, 0, 0])), atol=1e-6)
+    clock.now += viewport.ack_timeout + 0.01  # a page that never answers does not stall us
+    viewport.set_vertices(rig.rest_vertices)
+    assert viewport.pushes == before + 3

@@ -121,12 +121,18 @@ class Throttle:
         Seconds.
     clock : callable
         Returns seconds; ``time.perf_counter`` by default (tests pass a fake).
+    gate : callable, optional
+        ``gate() -> float``: seconds to wait before the next call may run
+        (0 when it may run now), e.g. while the browser has not yet
+        acknowledged the previous geometry. Call :meth:`release` when the
+        gate opens.
     """
 
-    def __init__(self, function, interval: float, clock=time.perf_counter):
+    def __init__(self, function, interval: float, clock=time.perf_counter, gate=None):
         self.function = function
         self.interval = float(interval)
         self.clock = clock
+        self.gate = gate
         self._last = -np.inf
         self._pending = None
         self._scheduled = None
@@ -136,9 +142,15 @@ class Throttle:
     def pending(self) -> bool:
         return self._pending is not None
 
+    def _wait(self) -> float:
+        wait = self._last + self.interval - self.clock()
+        if self.gate is not None:
+            wait = max(wait, self.gate())
+        return wait
+
     def __call__(self, *args, **kwargs) -> bool:
         """Run now if allowed (returns True) or keep as pending (returns False)."""
-        wait = self._last + self.interval - self.clock()
+        wait = self._wait()
         if wait <= 0:
             self._pending = None
             self._run(args, kwargs)
@@ -146,6 +158,16 @@ class Throttle:
         self._pending = (args, kwargs)
         self._schedule(wait)
         return False
+
+    def release(self) -> None:
+        """The gate opened: run the pending call if the interval allows, else schedule it."""
+        if self._pending is None:
+            return
+        wait = self._wait()
+        if wait <= 0:
+            self.flush()
+        else:
+            self._schedule(wait)
 
     def flush(self) -> None:
         """Run the pending call now, if there is one."""
@@ -185,4 +207,5 @@ class Throttle:
 
     def _fire(self):
         self._scheduled = None
-        self.flush()
+        if self._pending is not None:
+            self.release()

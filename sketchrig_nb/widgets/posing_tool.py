@@ -70,6 +70,8 @@ class PosingTool(ToolBase):
         Most live solves per second.
     pose_options : dict, optional
         Further keyword arguments for ``pose`` (``l2``, ``cleanup``, ...).
+    antialias : bool
+        Smooth edges in the 3D view (costly under software GL).
 
     Attributes
     ----------
@@ -87,7 +89,7 @@ class PosingTool(ToolBase):
 
     def __init__(self, rig: Rig, camera: Camera | None = None, width: int = 640, height: int = 480,
                  autosave=None, solver: str = "irls", live: bool = True, live_rate: float = 20.0,
-                 pose_options: dict | None = None, **kwargs):
+                 pose_options: dict | None = None, antialias: bool = True, **kwargs):
         if not isinstance(rig, Rig):
             raise TypeError(f"rig must be a Rig (e.g. BlendShapeRig or SketchRig), got {type(rig).__name__}")
         self.rig = rig
@@ -109,10 +111,13 @@ class PosingTool(ToolBase):
         self._surface_cache = None
         self._stroke_start = None
         self._updating_sliders = False
-        self._live_throttle = Throttle(self._live_solve, 1.0 / live_rate)
         vertices = rig.deform(rig.rest)
         camera = camera or default_camera(vertices, width, height)
-        self.viewport = Viewport(vertices, rig.faces, camera, width, height)
+        self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
+        # A live solve is only worth doing when the browser can take its
+        # mesh: solving faster than the page draws just heats the kernel.
+        self._live_throttle = Throttle(self._live_solve, 1.0 / live_rate, gate=self.viewport.geometry_wait)
+        self.viewport.on_stroke(self._live_throttle.release, "ready")
         self.viewport.on_error = self.fail
         self.viewport.on_stroke(self._on_stroke_start, "start")
         self.viewport.on_stroke(self._on_stroke_move, "move")
@@ -260,6 +265,10 @@ class PosingTool(ToolBase):
 
     def _on_slider(self, k, change):
         if self._updating_sliders:
+            return
+        if abs(change["new"] - self.pose[k]) <= self.sliders[k].step / 2 + 1e-12:
+            # The page's slider snaps a value we set to its step and sends it
+            # back; that is not the user moving it.
             return
         with self.guarded():
             x = self.x

@@ -22,6 +22,7 @@ import ipywidgets as widgets
 import numpy as np
 import pythreejs as three
 import traitlets
+import ipycanvas.canvas as canvas_module
 from ipycanvas import Canvas, hold_canvas
 from scipy import sparse
 
@@ -138,6 +139,8 @@ class Viewport(widgets.GridBox):
         Per-vertex colours; a skin tone by default.
     fps : float
         Most geometry pushes per second (the browser has no back-pressure).
+    antialias : bool
+        Multisampled edges; costly under software GL.
 
     Attributes
     ----------
@@ -155,7 +158,7 @@ class Viewport(widgets.GridBox):
     stroke_color = traitlets.Unicode(COLORS["live"])
 
     def __init__(self, vertices, faces, camera: Camera | None = None, width: int = 640,
-                 height: int = 480, colors=None, fps: float = 30.0, **kwargs):
+                 height: int = 480, colors=None, fps: float = 30.0, antialias: bool = True, **kwargs):
         vertices = np.array(vertices, dtype=np.float64)
         faces = np.asarray(faces, dtype=np.int64)
         width, height = int(width), int(height)
@@ -168,16 +171,27 @@ class Viewport(widgets.GridBox):
             else np.asarray(colors, dtype=np.uint8)
         self._overlays: dict[str, list] = {}
         self._capture = StrokeCapture()
-        self._callbacks = {"start": [], "move": [], "end": [], "camera": []}
+        self._callbacks = {"start": [], "move": [], "end": [], "camera": [], "ready": []}
         self._syncing = False
         self.on_error = None
-        self._push = Throttle(self._push_vertices, 1.0 / fps)
+        #: Longest wait (s) for the browser to acknowledge a geometry push before sending the next.
+        self.ack_timeout = 0.5
+        self.acks = 0
+        self._sent_at = None
+        self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate)
+        self._antialias = bool(antialias)
         self._build_scene(camera)
+        # pythreejs reports each array it applied by syncing the attribute's
+        # `version` back: that is our back-pressure. At most one geometry
+        # message is in flight, so a slow browser (software GL, big meshes)
+        # gets fewer, never stale, updates instead of a growing queue.
+        self.geometry.attributes["position"].observe(self._on_geometry_ack, names="version")
         self._build_canvas()
         style = widgets.HTML(_STYLE, layout=widgets.Layout(grid_area="stack", width="0px", height="0px"))
         layout = widgets.Layout(grid_template_areas='"stack"', grid_template_columns=f"{width}px",
                                 grid_template_rows=f"{height}px", width=f"{width}px", height=f"{height}px")
         super().__init__(children=[style, self.renderer, self.canvas], layout=layout, **kwargs)
+        self.add_class("sketchrig-viewport")  # for pages and browser tests to find the view
         self.camera = camera
         self._apply_mode()
 
@@ -193,13 +207,13 @@ class Viewport(widgets.GridBox):
             },
         )
         material = three.MeshPhongMaterial(vertexColors="VertexColors", side="DoubleSide", shininess=12,
-                                           specular="#222222")
+                                           specular="#111111")
         self.mesh = three.Mesh(self.geometry, material, frustumCulled=False)
         self.three_camera = three.PerspectiveCamera(
             fov=camera.fov, aspect=width / height, near=camera.near, far=camera.far, zoom=camera.zoom,
             position=tuple(camera.position), quaternion=tuple(camera.quaternion),
             # A light that moves with the camera: the face stays lit from the front as you orbit.
-            children=[three.PointLight(color="white", intensity=0.65, position=(0, 0, 0))],
+            children=[three.PointLight(color="white", intensity=0.5, position=(0, 0, 0))],
         )
         self.controls = three.OrbitControls(controlling=self.three_camera, target=tuple(camera.target))
         self.markers = three.Points(
@@ -212,11 +226,11 @@ class Viewport(widgets.GridBox):
             visible=False, frustumCulled=False,
         )
         self.scene = three.Scene(children=[self.mesh, self.markers, self.three_camera,
-                                           three.AmbientLight(color="white", intensity=0.4)],
+                                           three.AmbientLight(color="white", intensity=0.3)],
                                  background="white")
         self.renderer = three.Renderer(
             scene=self.scene, camera=self.three_camera, controls=[self.controls], width=width,
-            height=height, antialias=True,
+            height=height, antialias=self._antialias,
             layout=widgets.Layout(grid_area="stack", width=f"{width}px", height=f"{height}px"),
         )
         self.three_camera.observe(self._on_three_camera, names=["position", "quaternion"])
@@ -230,6 +244,7 @@ class Viewport(widgets.GridBox):
         self.canvas.on_mouse_move(self.handle_mouse_move)
         self.canvas.on_mouse_up(self.handle_mouse_up)
         self.canvas.on_mouse_out(self.handle_mouse_out)
+        self.canvas.on_client_ready(self._on_client_ready)
 
     # ---------------------------------------------------------------- size
     @property
@@ -325,8 +340,26 @@ class Viewport(widgets.GridBox):
 
     def _push_vertices(self, vertices):
         attributes = self.geometry.attributes
+        normals = to_browser(self._normals(vertices))
+        self._sent_at = self._push.clock()  # before sending: an ack may come back at once
         attributes["position"].array = to_browser(vertices)
-        attributes["normal"].array = to_browser(self._normals(vertices))
+        attributes["normal"].array = normals
+
+    def _geometry_gate(self) -> float:
+        """Seconds until the next push may go: 0 once the browser acknowledged the last one."""
+        if self._sent_at is None:
+            return 0.0
+        return max(0.0, self._sent_at + self.ack_timeout - self._push.clock())
+
+    def _on_geometry_ack(self, change):
+        self.acks += 1
+        self._sent_at = None
+        self._push.release()
+        self._dispatch("ready")
+
+    def geometry_wait(self) -> float:
+        """Seconds before the browser will take new geometry (0: now); see ``on_stroke(..., "ready")``."""
+        return max(self._geometry_gate(), self._push._wait())
 
     @property
     def pushes(self) -> int:
@@ -379,9 +412,27 @@ class Viewport(widgets.GridBox):
         pixels, depth = self.camera.project(points)
         return pixels[depth > 0]
 
+    def _hold(self):
+        """Batch drawing commands for this canvas into one message.
+
+        ipycanvas sends a "switch canvas" command only when the target
+        canvas changes; if that one message went out before the page was
+        connected (Voila runs the notebook first), every later command would
+        draw nowhere. Forgetting the current canvas makes each batch start
+        with the switch, which also keeps several tools in one page apart.
+        """
+        manager = getattr(canvas_module, "_CANVAS_MANAGER", None)
+        if manager is not None and hasattr(manager, "_current_canvas"):
+            manager._current_canvas = None
+        return hold_canvas()
+
+    def _on_client_ready(self):
+        # A view of the canvas appeared (displayed, or the page reloaded): it starts blank.
+        self.redraw()
+
     def redraw(self) -> None:
         """Clear the sketch layer and draw every overlay from the current camera."""
-        with hold_canvas():
+        with self._hold():
             self.canvas.clear()
             for overlay in self.overlays():
                 self._draw(overlay)
@@ -410,7 +461,9 @@ class Viewport(widgets.GridBox):
 
         ``event`` is ``"start"`` (callback(x, y)), ``"move"`` (callback(raw
         (n, 2) pixels so far)) or ``"end"`` (callback(smoothed (m, 2)
-        pixels)); ``"camera"`` gives callback(Camera) after a view change.
+        pixels)); ``"camera"`` gives callback(Camera) after a view change;
+        ``"ready"`` gives callback() when the browser acknowledged the last
+        geometry, so producers of frames can wait for it.
         """
         if event not in self._callbacks:
             raise ValueError(f"event must be one of {sorted(self._callbacks)}, got {event!r}")
@@ -442,7 +495,7 @@ class Viewport(widgets.GridBox):
         previous = self._capture.points[-1]
         if not self._capture.move(x, y):
             return
-        with hold_canvas():
+        with self._hold():
             self.canvas.stroke_style = self.stroke_color
             self.canvas.line_width = 2.5
             self.canvas.line_cap = "round"

@@ -1,0 +1,138 @@
+"""The page the browser test and benchmark serve with Voila: a PosingTool and a state file.
+
+``build()`` makes a :class:`~sketchrig_nb.widgets.PosingTool` on the demo
+face (or the ICT face with ``SKETCHRIG_BROWSER_FACE=ict``), marks a few
+landmarks with screen-aligned squares of known colours, and after every
+change writes the tool's state (pose, counts, camera on screen, ...) to the
+JSON file named by ``SKETCHRIG_BROWSER_STATE``, so that a test can check
+what the kernel received without reaching into the page.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from sketchrig_nb import BlendShapeRig
+from sketchrig_nb.widgets import PosingTool
+from sketchrig_nb.widgets._tool import write_json
+
+#: Marker colours: pure hues that neither the shaded skin nor the curves use.
+MARKER_COLORS = [(255, 0, 255), (0, 255, 255), (255, 255, 0), (255, 0, 0), (0, 0, 255)]
+WIDTH, HEIGHT = 640, 480
+
+
+def sheet_face(n: int = 41) -> BlendShapeRig:
+    """A small bumpy sheet facing +z with a 'mouth' that opens, widens, and a 'brow' (for tests)."""
+    u, v = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n))
+    z = 0.3 * np.exp(-(u ** 2 + v ** 2) * 2)
+    vertices = np.column_stack([u.ravel(), v.ravel(), z.ravel()])
+    a = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+    faces = np.vstack([np.column_stack([a, a + 1, a + n + 1]), np.column_stack([a, a + n + 1, a + n])])
+    mouth = np.exp(-(vertices[:, 0] ** 2 / 0.2 + (vertices[:, 1] + 0.4) ** 2 / 0.05))
+    brow = np.exp(-((vertices[:, 0] - 0.4) ** 2 + (vertices[:, 1] - 0.4) ** 2) / 0.05)
+    open_ = np.zeros_like(vertices)
+    open_[:, 1] = -0.3 * mouth
+    wide = np.zeros_like(vertices)
+    wide[:, 0] = 0.2 * mouth * vertices[:, 0]
+    raise_ = np.zeros_like(vertices)
+    raise_[:, 1] = 0.2 * brow
+    return BlendShapeRig(vertices, np.stack([open_, wide, raise_]), faces, ["jawOpen", "mouthWide", "browUp"])
+
+
+def _demo(width, height):
+    from sketchrig_nb import datasets
+
+    rig = datasets.demo_face()
+    features = datasets.demo_face_features()
+    camera = datasets.demo_camera(width, height)
+    lip = features["lower_lip"]
+    marks = [features[k][0] for k in ("nose_tip", "chin", "eye_front_L", "eye_front_R")]
+    marks.append(features["brow_L"][-1])
+    return rig, camera, lip, np.array(marks), np.concatenate([features["lower_lip"], features["chin"]])
+
+
+def _ict(width, height):
+    from sketchrig_nb import datasets
+    from sketchrig_nb.camera import Camera
+
+    path = datasets.ict_facekit_path()
+    if path is None:
+        raise FileNotFoundError("SKETCHRIG_BROWSER_FACE=ict needs SKETCHRIG_DATA with ict-facekit/")
+    names = os.environ.get("SKETCHRIG_BROWSER_SHAPES")
+    rig = datasets.load_ict_facekit(path, expressions=names.split(",") if names else None, skin_only=True)
+    landmarks = rig.landmarks
+    # Multi-PIE 68: 54..59 the lower outer lip (corner to corner), 30 nose tip, 8 chin, 36/45 eye corners.
+    lip = landmarks[[54, 55, 56, 57, 58, 59, 48]]
+    face = rig.rest_vertices[landmarks]
+    centre = face.mean(axis=0)
+    camera = Camera.look_at(centre + [0, 0, 70], centre, fov=30, width=width, height=height, near=1, far=1000)
+    marks = landmarks[[30, 8, 36, 45, 19]]
+    return rig, camera, lip, marks, landmarks[[48, 54, 57, 8]]
+
+
+def _sheet(width, height):
+    rig = sheet_face()
+    vertices = rig.rest_vertices
+    row = np.flatnonzero((np.abs(vertices[:, 1] + 0.4) < 1e-9) & (np.abs(vertices[:, 0]) <= 0.4))
+    lip = row[np.argsort(vertices[row, 0])]
+    marks = np.array([np.argmin(np.linalg.norm(vertices - p, axis=1))
+                      for p in ([0, 0.2, 0], [-0.6, 0.6, 0], [0.6, 0.6, 0], [-0.7, -0.1, 0], [0.7, -0.1, 0])])
+    mouth = np.flatnonzero((np.abs(vertices[:, 1] + 0.45) < 0.15) & (np.abs(vertices[:, 0]) <= 0.45))
+    return rig, None, lip, marks, mouth
+
+
+def load_face(width=WIDTH, height=HEIGHT, face=None):
+    """(rig, camera, lip vertex ids, marker vertex ids, mouth vertex ids) for the chosen face."""
+    face = face or os.environ.get("SKETCHRIG_BROWSER_FACE", "demo")
+    if face == "ict":
+        return _ict(width, height)
+    if face == "sheet":
+        return _sheet(width, height)
+    try:
+        return _demo(width, height)
+    except (ImportError, AttributeError):  # the demo face is not there yet: a sheet keeps the page testable
+        return _sheet(width, height)
+
+
+class StateRecorder:
+    """Writes the tool's state to a JSON file after every change (atomically)."""
+
+    def __init__(self, tool, path, extras):
+        self.tool, self.path, self.extras = tool, path, extras
+        self.writes = 0
+        tool.observe(self.write, names=["revision", "message", "error", "busy"])
+        self.write()
+
+    def write(self, change=None):
+        if not self.path:
+            return
+        self.writes += 1
+        state = self.tool.state()
+        state.update(self.extras, revision=self.tool.revision, writes=self.writes, time=time.time(),
+                     busy=self.tool.busy, live_solves=[list(s) for s in self.tool.live_solves],
+                     pushes=self.tool.viewport.pushes, acks=self.tool.viewport.acks)
+        write_json(self.path, state)
+
+
+def build(width=WIDTH, height=HEIGHT, state_path=None, face=None):
+    """The PosingTool the page shows, with landmark markers and a state file."""
+    rig, camera, lip, marks, mouth = load_face(width, height, face)
+    tool = PosingTool(rig, camera=camera, width=width, height=height, live=True,
+                      antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1")
+    vertices = rig.rest_vertices
+    colors = MARKER_COLORS[:len(marks)]
+    tool.viewport.set_markers(vertices[marks], colors, size=7)
+    pixels = tool.camera.project(vertices[lip])[0]
+    mouth_pixels = tool.camera.project(vertices[mouth])[0]
+    low, high = mouth_pixels.min(axis=0) - 12, mouth_pixels.max(axis=0) + 40
+    extras = {
+        "face": face or os.environ.get("SKETCHRIG_BROWSER_FACE", "demo"), "n_vertices": int(rig.n_vertices),
+        "rest": [float(v) for v in rig.rest], "size": [width, height],
+        "markers": {"points": vertices[marks].tolist(), "colors": [list(c) for c in colors]},
+        "strokes": {"reference": pixels.tolist(), "target": (pixels + [0, 28]).tolist()},
+        "mouth_box": [float(low[0]), float(low[1]), float(high[0]), float(high[1])],
+    }
+    tool.recorder = StateRecorder(tool, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
+    return tool
