@@ -1,25 +1,30 @@
 """Animating a rig from retargeted curves, frame by frame (paper §4).
 
-Every frame is posed (§3.1) with the previous frame's pose as the start, so
-a face moves continuously and each solve starts near its answer.
+Every frame is posed (§3.1, eq. 2 + eq. 3) with the previous frame's pose
+as the start, so a face moves continuously and each solve starts near its
+answer.
 
-Several curves per frame. :func:`~sketchrig_nb.posing.pose` takes one
-reference curve. With several (lips, brows, lids) ``animate`` poses them
-*jointly* by default (``multi="joint"``): one problem whose energy is the
-sum of eq. 2 over every reference/target pair plus eq. 3 for the
-constraints, built from one :class:`~sketchrig_nb.posing.PoseProblem` per
-pair and minimised by the same IRLS scheme (or the paper's simplex), then
-the §3.1 cleanup over the joint energy. Parameters shared by two curves
-(a jaw moves both lips) are thus fitted to both at once.
-``multi="sequential"`` instead calls ``pose`` once per pair, each
-warm-started from the previous pair's result.
+Several curves per frame (lips, brows, lids) are posed *jointly* by
+default (``multi="joint"``): one :class:`~sketchrig_nb.posing.PoseProblem`
+holds every reference/target pair, their eq. 2 terms add up, and parameters
+shared by two curves (a jaw moves both lips) are fitted to both at once.
+``multi="sequential"`` instead calls :func:`~sketchrig_nb.posing.pose` once
+per pair, each warm-started from the previous pair's result (simpler, and
+worse when curves share parameters).
+
+Two anchors, one start. The search starts at the previous frame's pose, but
+constraint curves (eq. 3) stay where they are in ``x0`` (the rest pose by
+default) and the cleanup stage returns parameters to ``x0``, judging each
+parameter by the budget of the curves it moves. ``pose`` ties both to its
+start; for animation that would freeze constraints at the last frame and
+make every parameter stick until its change outgrows the cleanup threshold
+(a staircase).
 
 Scale-out. Frames split into chunks of ``chunk_size``; each chunk starts
-from ``x0`` (or the rest pose) at its first frame, so chunks are
-independent and can run on any :class:`concurrent.futures.Executor`.
-Chunk boundaries restart the warm start: a chunked run equals, in order and
-value, the serial run *with the same chunking* (``executor=None``), not the
-unchunked one.
+from ``x0`` at its first frame, so chunks are independent and can run on
+any :class:`concurrent.futures.Executor`. Chunk boundaries restart the warm
+start: a chunked run equals, in order and value, the serial run *with the
+same chunking* (``executor=None``), not the unchunked one.
 """
 from __future__ import annotations
 
@@ -461,9 +466,11 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
         :func:`~sketchrig_nb.retarget.retarget`; a dict (or
         RetargetedCurves) is matched by name when ``references`` is a dict.
     constraints : sequence of SurfaceCurve
-        Held where they are in each frame's start pose (eq. 3).
+        Held where they are in ``x0`` (eq. 3), in every frame.
     x0 : (d,) float, optional
-        Start pose of every chunk; the rig's rest pose by default.
+        The pose that matches the retargeting's reference frame: start of
+        every chunk, anchor of constraints and cleanup; the rig's rest pose
+        by default.
     solver : {"irls", "simplex"}
     smoothing : None, float or dict
         Off by default. A number is a Gaussian sigma in frames; a dict holds
@@ -482,10 +489,9 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     fps : float, optional
         Frame rate; taken from ``targets`` when it is RetargetedCurves, else 25.
     **pose_kwargs
-        Passed to the solver: ``tol``, ``correspondence``, ``cleanup``,
-        ``cleanup_threshold``, ``active``, ``constraint_weight``,
-        ``max_evaluations`` (and for ``multi="sequential"`` anything
-        :func:`~sketchrig_nb.posing.pose` takes).
+        As for :func:`~sketchrig_nb.posing.pose`: ``tol``,
+        ``correspondence``, ``cleanup``, ``cleanup_threshold``, ``active``,
+        ``constraint_weight``, ``max_evaluations``, ``l1``, ``l2``.
 
     Returns
     -------

@@ -6,9 +6,12 @@ tracks curves drawn on its first frame with pyramidal Lucas-Kanade optical
 flow, and imports curves from landmark detectors (Multi-PIE 68 points,
 MediaPipe face mesh). Retargeting (eq. 8) is in :mod:`sketchrig_nb.retarget`.
 
-Pixel convention: as everywhere in the package, ``(x, y)`` pixels with the
-origin at the top-left of the frame, x to the right and y down; the centre of
-pixel ``(row i, column j)`` is ``(j, i)`` (OpenCV's convention for tracking).
+Pixel convention: as everywhere in the package (``Camera.project``,
+``render``), ``(x, y)`` pixels with the origin at the top-left corner of the
+frame, x to the right and y down, so pixel ``(row i, column j)`` covers
+``[j, j+1) x [i, i+1)`` and its centre is ``(j + 0.5, i + 0.5)``. OpenCV puts
+that centre at ``(j, i)``; the tracker converts at its boundary. Landmark
+arrays are taken as given.
 
 Side convention: ``_L`` and ``_R`` name the *subject's* left and right, as
 ARKit's ``eyeBlink_L`` does. In an unmirrored frontal video the subject's
@@ -28,6 +31,8 @@ from .io import load_bundle, save_bundle
 
 __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "curves_from_landmarks",
            "LANDMARK_LAYOUTS", "FEATURE_NAMES", "draw_tracks", "render_video", "marked_colors"]
+
+_HALF = 0.5   # package pixel coordinates minus OpenCV's
 
 #: The feature curves every landmark layout provides, in this order.
 FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
@@ -187,6 +192,7 @@ def read_video(source, fps: float | None = None, channel_order: str = "bgr", max
         raise ValueError(f"fps must be positive, got {rate}")
     if len(frames) < 2:
         raise ValueError(f"the video has {len(frames)} frame(s); tracking needs at least 2")
+    frames = frames.view()                 # read-only view: the caller's array stays writeable
     frames.setflags(write=False)
     return Video(frames, rate)
 
@@ -488,10 +494,14 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
         raise ValueError(f"smoothing must be >= 0 points, got {smoothing}")
     width, height = video.size
     for name, line in zip(names, polylines):
-        outside = (line[:, 0] < 0) | (line[:, 0] > width - 1) | (line[:, 1] < 0) | (line[:, 1] > height - 1)
+        outside = (line[:, 0] < 0) | (line[:, 0] > width) | (line[:, 1] < 0) | (line[:, 1] > height)
         if outside.any():
             raise ValueError(f"curve {name!r} has {int(outside.sum())} point(s) off the {width}x{height} frame")
-    start = np.stack([resample(line, int(n_points)) for line in polylines])     # (C, P, 2)
+    # OpenCV puts pixel (i, j)'s centre at (j, i); the package (Camera,
+    # render) at (j + 0.5, i + 0.5). Track in OpenCV's, report in ours.
+    start = np.stack([resample(line, int(n_points)) for line in polylines]) - _HALF      # (C, P, 2)
+    start[..., 0] = np.clip(start[..., 0], 0, width - 1)
+    start[..., 1] = np.clip(start[..., 1], 0, height - 1)
     frames, shape = video.count, start.shape
     points = np.empty((frames, *shape))
     valid = np.zeros((frames, *shape[:2]), dtype=bool)
@@ -526,7 +536,7 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     info = {"method": "pyramidal Lucas-Kanade, forward-backward check", "win_size": win_size,
             "max_level": max_level, "fb_threshold": fb_threshold, "anchor": anchor,
             "anchor_tolerance": anchor_tolerance, "smoothing": smoothing, "outlier": outlier}
-    return TrackedCurves(points, valid, names, video.fps, video.size, info)
+    return TrackedCurves(points + _HALF, valid, names, video.fps, video.size, info)
 
 
 # ------------------------------------------------------------- landmarks
@@ -619,15 +629,15 @@ def _fixed_blend(chain, n_points, name):
 def draw_tracks(image, tracks: TrackedCurves, frame: int, thickness: int = 1, scale: int = 1) -> np.ndarray:
     """A copy of an (H, W, 3) uint8 image with one frame's curves drawn.
 
-    Curves are yellow polylines; measured points green, estimated (lost)
-    points red. ``scale`` enlarges the picture first (nearest-free cubic)
-    so that small faces can be inspected.
+    Colours are BGR, as in :class:`Video` frames: curves are yellow
+    polylines, measured points green, estimated (lost) points red. ``scale``
+    enlarges the picture first (cubic) so that small faces can be inspected.
     """
     canvas = np.ascontiguousarray(image).copy()
     if scale != 1:
         canvas = cv2.resize(canvas, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
     for c in range(len(tracks.names)):
-        pts = tracks.points[frame, c] * scale
+        pts = (tracks.points[frame, c] - _HALF) * scale + (scale - 1) / 2   # centres in OpenCV's pixels
         cv2.polylines(canvas, [np.round(pts * 16).astype(np.int32)], False, (0, 220, 255), thickness,
                       cv2.LINE_AA, shift=4)
         for p, ok in zip(pts, tracks.valid[frame, c]):
