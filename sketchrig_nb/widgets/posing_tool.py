@@ -282,6 +282,8 @@ class PosingTool(ToolBase):
         self.viewport.mode = "view" if change["new"] == "view" else "sketch"
         self.viewport.stroke_color = COLORS.get(change["new"], COLORS["live"])
         self._show_help()
+        if self._ready:
+            self._changed()
 
     def _show_help(self):
         self.help.value = f'<div style="color:#444">{HELP[self.mode]}</div>'

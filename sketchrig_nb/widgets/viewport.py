@@ -223,7 +223,7 @@ class Viewport(widgets.GridBox):
             }),
             three.PointsMaterial(size=7, sizeAttenuation=False, vertexColors="VertexColors",
                                  depthTest=False),
-            visible=False, frustumCulled=False,
+            visible=False, frustumCulled=False, renderOrder=1,  # drawn after the mesh, over it
         )
         self.scene = three.Scene(children=[self.mesh, self.markers, self.three_camera,
                                            three.AmbientLight(color="white", intensity=0.3)],

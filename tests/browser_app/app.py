@@ -48,8 +48,9 @@ def _demo(width, height):
     features = datasets.demo_face_features()
     camera = datasets.demo_camera(width, height)
     lip = features["lower_lip"]
-    marks = [features[k][0] for k in ("nose_tip", "chin", "eye_front_L", "eye_front_R")]
-    marks.append(features["brow_L"][-1])
+    # Away from the mouth, so that neither the pose nor the curves drawn there cover them.
+    marks = [features[k][0] for k in ("nose_tip", "eye_front_L", "eye_front_R")]
+    marks += [features["brow_L"][-1], features["brow_R"][0]]
     return rig, camera, lip, np.array(marks), np.concatenate([features["lower_lip"], features["chin"]])
 
 

@@ -1,0 +1,204 @@
+"""Serving the PosingTool page with Voila and driving it with Playwright (tests and benchmarks).
+
+Kept apart from the tests so that ``benchmarks/bench_browser.py`` measures
+exactly the page the browser test checks.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+
+APP = Path(__file__).resolve().parent / "browser_app"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+]
+
+#: Records, in the page, every WebGL buffer upload (time, bytes): a new mesh
+#: reaching the GPU is a position-sized upload, which is how we time "posed
+#: mesh on screen" without reaching into pythreejs.
+UPLOAD_HOOK = """
+window.__uploads = [];
+for (const C of [window.WebGLRenderingContext, window.WebGL2RenderingContext]) {
+  if (!C) continue;
+  for (const name of ['bufferData', 'bufferSubData']) {
+    const original = C.prototype[name];
+    C.prototype[name] = function(target, data, ...rest) {
+      const bytes = data && data.byteLength !== undefined ? data.byteLength : -1;
+      window.__uploads.push([performance.now(), bytes]);
+      return original.call(this, target, data, ...rest);
+    };
+  }
+}
+"""
+
+
+def missing_requirements() -> str | None:
+    """Why the browser cannot run here, or None."""
+    if not Path(CHROMIUM).exists():
+        return f"{CHROMIUM} is not installed (apt-get install chromium)"
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "playwright (python) is not installed"
+    if shutil.which("voila") is None:
+        try:
+            import voila  # noqa: F401
+        except ImportError:
+            return "voila is not installed"
+    return None
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@contextlib.contextmanager
+def voila_server(state_path, face="demo", antialias=False, extra_env=None, timeout=90):
+    """Serve tests/browser_app/posing.ipynb on 127.0.0.1; yields the URL."""
+    port = free_port()
+    env = dict(os.environ, SKETCHRIG_BROWSER_STATE=str(state_path), SKETCHRIG_BROWSER_FACE=face,
+               SKETCHRIG_BROWSER_ANTIALIAS="1" if antialias else "0", **(extra_env or {}))
+    command = [sys.executable, "-m", "voila", "posing.ipynb", "--no-browser", f"--port={port}",
+               "--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension"]
+    log = open(Path(state_path).with_suffix(".voila.log"), "w")
+    process = subprocess.Popen(command, cwd=APP, env=env, stdout=log, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        deadline = time.time() + timeout
+        while True:
+            if process.poll() is not None:
+                raise RuntimeError(f"voila exited with {process.returncode}; see {log.name}")
+            try:
+                # Any HTTP answer means the server is up; "/" itself would start a kernel.
+                urllib.request.urlopen(url + "static/no-such-file", timeout=2)
+                break
+            except urllib.error.HTTPError:
+                break
+            except OSError:
+                if time.time() > deadline:
+                    raise RuntimeError(f"voila did not answer on {url} within {timeout} s")
+                time.sleep(0.3)
+        yield url
+    finally:
+        process.terminate()
+        try:
+            process.wait(15)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(5)
+        log.close()
+
+
+@contextlib.contextmanager
+def chromium_page(width=1100, height=900):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": width, "height": height}, device_scale_factor=1)
+            page.add_init_script(UPLOAD_HOOK)
+            yield page
+        finally:
+            browser.close()
+
+
+def read_state(path) -> dict | None:
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def wait_for(predicate, timeout, what, interval=0.1):
+    """Poll ``predicate()`` until it returns something truthy; raise a readable error otherwise."""
+    deadline = time.time() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.time() > deadline:
+            raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(interval)
+
+
+class Page:
+    """The PosingTool page: its viewport's place on the page, strokes, screenshots."""
+
+    def __init__(self, page, url, state_path, load_timeout=120):
+        self.page, self.state_path = page, state_path
+        page.goto(url)
+        page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=load_timeout * 1000)
+        self.viewport = page.locator(".sketchrig-viewport")
+        wait_for(lambda: read_state(state_path), 60, "the kernel's first state file")
+        self.box = wait_for(lambda: self.viewport.bounding_box(), 30, "the viewport's layout")
+        wait_for(lambda: self.rendered(), 60, "the face to be rendered")
+
+    @property
+    def state(self) -> dict:
+        return wait_for(lambda: read_state(self.state_path), 10, "a readable state file")
+
+    def screenshot(self, path=None) -> np.ndarray:
+        from PIL import Image
+        import io
+
+        # Clip the page to the viewport's pixels: the element may sit at a fractional
+        # offset (text above it), and the compositor snaps it to whole pixels.
+        box = self.viewport.bounding_box()
+        clip = {"x": round(box["x"]), "y": round(box["y"]), "width": round(box["width"]),
+                "height": round(box["height"])}
+        png = self.page.screenshot(clip=clip, path=None if path is None else str(path))
+        return np.array(Image.open(io.BytesIO(png)).convert("RGB"))
+
+    def rendered(self) -> bool:
+        image = self.screenshot()
+        return (np.abs(image.astype(int) - 255).sum(axis=2) > 60).mean() > 0.05
+
+    def drag(self, pixels, steps=2):
+        """Press, move through ``pixels`` (viewport coordinates) and release, as a person would."""
+        x0, y0 = self.box["x"], self.box["y"]
+        mouse = self.page.mouse
+        mouse.move(x0 + pixels[0][0], y0 + pixels[0][1])
+        mouse.down()
+        for x, y in pixels[1:]:
+            mouse.move(x0 + x, y0 + y, steps=steps)
+        mouse.up()
+
+    def now(self) -> float:
+        return self.page.evaluate("performance.now()")
+
+    def uploads(self, since=0.0, nbytes=None):
+        uploads = self.page.evaluate("window.__uploads")
+        return [u for u in uploads if u[0] >= since and (nbytes is None or u[1] == nbytes)]
+
+    def settle(self, timeout=30):
+        """Wait until every geometry push was applied by the page and two frames were drawn."""
+        wait_for(lambda: (s := read_state(self.state_path)) and not s["busy"] and s["acks"] >= s["pushes"],
+                 timeout, "the page to apply the last mesh")
+        self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+
+
+def marker_centres(image, colors, tolerance=60):
+    """Centroid (x, y) in pixels of the pixels of each pure marker colour, NaN when absent."""
+    centres = []
+    for color in colors:
+        mask = np.abs(image.astype(int) - np.array(color)).sum(axis=2) < tolerance
+        ys, xs = np.nonzero(mask)
+        # +0.5: a pixel's centre, the point the projection formula refers to.
+        centres.append([xs.mean() + 0.5, ys.mean() + 0.5] if len(xs) else [np.nan, np.nan])
+    return np.array(centres)
