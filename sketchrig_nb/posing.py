@@ -204,9 +204,14 @@ class PoseProblem:
 
     def energies(self, poses) -> np.ndarray:
         """Eq. 2 + eq. 3 for a batch of poses (m, d) -> (m,), vectorised for linear rigs."""
+        return self.curve_energies(poses).sum(axis=1)
+
+    def curve_energies(self, poses) -> np.ndarray:
+        """Energy per curve for a batch of poses: (m, K + C), references then constraints."""
         poses = np.atleast_2d(poses)
         if not self.linear:
-            return np.array([self.energy(x) for x in poses])
+            distances = np.array([_norms(self.residuals(x)[0]) for x in poses])
+            return self._group(distances * self.weights)
         points = self._base[None] + np.einsum("ncd,md->mnc", self._basis, poses)   # (m, N, 3)
         n = self.n_reference
         if self.correspondence == "fixed":
@@ -215,7 +220,20 @@ class PoseProblem:
             reference = np.concatenate([reprojected_distances(self.model, target, points[:, part])
                                         for target, part in zip(self.target_curves, self._slices)], axis=1)
         constraint = _norms(points[:, n:] - self.constraint_targets)
-        return np.concatenate([reference, constraint], axis=1) @ self.weights
+        return self._group(np.concatenate([reference, constraint], axis=1) * self.weights)
+
+    def _group(self, per_point):
+        """Sum (m, N) per-point energies into (m, K + C) per-curve energies."""
+        sizes = [len(c) for c in (*self.references, *self.constraints)]
+        return np.add.reduceat(per_point, np.cumsum([0] + sizes[:-1]), axis=1)
+
+    def cleanup_budgets(self, threshold) -> tuple[np.ndarray, np.ndarray]:
+        """Per-reference energy budgets (K,) and which parameters move each reference (K, d)."""
+        start = self.reference_start
+        budgets = np.array([threshold * max(polyline_length(start[part]), 1e-12) * (part.stop - part.start)
+                            for part in self._slices])
+        moves = np.stack([self.rig.influence(c.vertex_ids) > 1e-12 * self.scale for c in self.references])
+        return budgets, moves
 
     def targets(self, x) -> np.ndarray:
         """The 3D target points (n, 3) paired with the references at pose x."""
@@ -258,7 +276,9 @@ class _Regularisation:
         if self.l2 == 0 and self.l1 == 0:
             return hessian, gradient
         z = x[active] - self.rest[active]
-        diagonal = 2 * self.l2 + self.l1 / np.maximum(np.abs(z), floor)
+        # |z| is floored at 0.01 (parameter units) in the L1 majoriser, or a
+        # parameter at rest would see an infinite weight and never leave it.
+        diagonal = 2 * self.l2 + self.l1 / np.maximum(np.abs(z), 1e-2)
         return hessian + np.diag(diagonal), gradient + diagonal * z
 
 
@@ -321,7 +341,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
          solver: str = "irls", cleanup: bool = True, callback=None, *, tol: float | None = None,
          correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
-         max_evaluations: int | None = None) -> PoseResult:
+         max_evaluations: int | None = None, anchor=None) -> PoseResult:
     """Pose a rig so that a reference curve meets a sketched target (paper §3.1).
 
     Parameters
@@ -340,14 +360,18 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     constraints : sequence of SurfaceCurve
         Curves to keep where they are at the start pose (eq. 3).
     x0 : (d,) float, optional
-        Start pose (warm start); the rig's rest pose by default. Cleanup
-        returns parameters to these values.
+        Where the search starts (warm start); the rig's rest pose by default.
+    anchor : (d,) float, optional
+        The pose whose constraint curve positions eq. 3 keeps and to which
+        cleanup returns parameters; ``x0`` by default. Video animation
+        starts each frame at the previous frame's pose but anchors at rest.
     solver : {"irls", "simplex"}
         ``"simplex"`` is always the paper's downhill simplex.
     cleanup : bool
-        Run the cleanup stage: every parameter whose return to its start
-        raises the energy by less than ``cleanup_threshold`` x (reference
-        length) per curve point goes back to its start.
+        Run the cleanup stage: parameters whose return to the anchor raises
+        the energy by less than ``cleanup_threshold`` x (reference length)
+        per point of the curves they move go back (see ``_cleanup``); the
+        others are then re-solved.
     callback : callable, optional
         ``callback(intermediate_result)`` with ``x`` and ``energy``
         attributes after each iteration; raise ``StopIteration`` to stop.
@@ -394,12 +418,14 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     references, targets = _as_pairs(reference, target, rig.n_vertices)
     constraints = tuple(_check_curve(c, f"constraints[{i}]", rig.n_vertices) for i, c in enumerate(constraints))
     x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
+    x_anchor = x_start.copy() if anchor is None else as_vector(anchor, rig.n_params, "anchor")
     lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
-    if np.any(x_start < lo) or np.any(x_start > hi):
-        raise ValueError("x0 must lie within the rig's bounds")
+    for name, values in (("x0", x_start), ("anchor", x_anchor)):
+        if np.any(values < lo) or np.any(values > hi):
+            raise ValueError(f"{name} must lie within the rig's bounds")
     if l1 < 0 or l2 < 0:
         raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
-    problem = PoseProblem(rig, camera, references, targets, constraints, x_start, correspondence, constraint_weight)
+    problem = PoseProblem(rig, camera, references, targets, constraints, x_anchor, correspondence, constraint_weight)
     active_ids = _active_parameters(rig, problem.vertex_ids, active, problem.scale)
     regularisation = _Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
 
@@ -407,7 +433,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     x, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback, max_evaluations)
     reset = ()
     if cleanup and not message.startswith("stopped"):
-        x, reset, extra = _cleanup(problem, x, x_start, regularisation, cleanup_threshold)
+        x, reset, extra = _cleanup(problem, x, x_anchor, regularisation, cleanup_threshold)
         nfev += extra
         kept = np.setdiff1d(active_ids, reset)
         if reset and solver == "irls" and kept.size:
@@ -508,40 +534,47 @@ def _run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback
     return full(sub), nit, nfev, message
 
 
-def _cleanup(problem, x, x_start, regularisation, threshold):
-    """The cleanup stage of §3.1: return to its start every parameter that barely matters.
+def _cleanup(problem, x, anchor, regularisation, threshold):
+    """The cleanup stage of §3.1: return to the anchor every parameter that barely matters.
 
-    The limit is ``threshold`` x (reference length) x (number of curve
-    points). A parameter is a candidate when returning it alone raises the
-    energy by less than the limit. Candidates are taken cheapest first, and
-    the longest run of them whose returns *together* stay within the limit
-    goes back, so that many tiny changes cannot add up to a visible one.
-    All trial poses are evaluated as one batch.
+    Each reference curve has a budget of ``threshold`` x its length x its
+    point count; returning a set of parameters may raise the energy by at
+    most the summed budgets of the curves they move (a brow parameter is
+    judged by the brow curve's budget, not by every curve's). A parameter is
+    a candidate when returning it alone stays within budget; candidates are
+    taken cheapest first and the longest run of them whose returns
+    *together* stay within the run's budget goes back, so many tiny changes
+    cannot add up to a visible one. All trials are evaluated in two batches.
+
+    Returns (x, returned parameter ids, evaluations).
     """
-    limit = threshold * problem.scale * len(problem.weights)
+    budgets, moves = problem.cleanup_budgets(threshold)
 
     def objectives(poses):
         return problem.energies(poses) + np.array([regularisation.penalty(p) for p in poses])
 
     solved = float(objectives(x[None])[0])
-    changed = np.flatnonzero(x != x_start)
+    changed = np.flatnonzero(x != anchor)
     if changed.size == 0:
         return x, (), 1
     singles = np.repeat(x[None], len(changed), axis=0)
-    singles[np.arange(len(changed)), changed] = x_start[changed]
-    costs = objectives(singles) - solved
-    order = np.argsort(costs, kind="stable")
-    candidates = changed[order][costs[order] < limit]
+    singles[np.arange(len(changed)), changed] = anchor[changed]
+    # A parameter that moves no curve costs nothing to return: it always goes.
+    tiny = 1e-12 * problem.scale
+    slack = objectives(singles) - solved - moves[:, changed].T @ budgets
+    order = np.argsort(slack, kind="stable")
+    candidates = changed[order][slack[order] <= tiny]
     evaluations = 1 + len(changed)
     if candidates.size == 0:
         return x, (), evaluations
     # Row j returns the j+1 cheapest candidates together.
-    prefixes = np.repeat(x[None], len(candidates), axis=0)
+    runs = np.repeat(x[None], len(candidates), axis=0)
     for j, k in enumerate(candidates):
-        prefixes[j:, k] = x_start[k]
-    within = np.flatnonzero(objectives(prefixes) - solved < limit)
+        runs[j:, k] = anchor[k]
+    touched = np.logical_or.accumulate(moves[:, candidates].T, axis=0)             # (runs, K)
+    within = np.flatnonzero(objectives(runs) - solved <= touched @ budgets + tiny)
     evaluations += len(candidates)
     if within.size == 0:
         return x, (), evaluations
     keep = int(within.max()) + 1
-    return prefixes[keep - 1].copy(), tuple(sorted(int(k) for k in candidates[:keep])), evaluations
+    return runs[keep - 1].copy(), tuple(sorted(int(k) for k in candidates[:keep])), evaluations

@@ -267,3 +267,25 @@ def test_several_pairs_are_posed_together(demo15, camera, lower_lip, rng):
         assert image_error(demo15, camera, curve, result.x, target) < 1.0
     with pytest.raises(ValueError, match="one target stroke per reference"):
         pose(demo15, camera, curves, targets[:2])
+
+
+def test_search_start_and_anchor_are_separate(demo15, camera, lower_lip, rng):
+    """Video frames start at the previous pose but keep constraints and cleanup at rest."""
+    x_true = random_pose(rng, demo15)
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    previous = np.clip(x_true + 0.1, 0, 1)
+    brow = demo15.names.index("browInnerUp")
+    previous[brow] = 0.6                        # moves no lip vertex
+    result = pose(demo15, camera, lower_lip, target, x0=previous, anchor=demo15.rest)
+    assert result.x[brow] == 0.0, "a parameter that cannot move the curve stays at the anchor, not at x0"
+    assert image_error(demo15, camera, lower_lip, result.x, target) < 1.0
+    with pytest.raises(ValueError, match="anchor must lie within"):
+        pose(demo15, camera, lower_lip, target, anchor=np.full(15, 2.0))
+
+
+def test_l1_regularisation_lets_parameters_leave_rest(demo15, camera, lower_lip, rng):
+    x_true = random_pose(rng, demo15)
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    sparse = pose(demo15, camera, lower_lip, target, l1=1e-3)
+    assert np.count_nonzero(sparse.x) > 0
+    assert image_error(demo15, camera, lower_lip, sparse.x, target) < 2.0
