@@ -342,8 +342,11 @@ class Viewport(widgets.GridBox):
         attributes = self.geometry.attributes
         normals = to_browser(self._normals(vertices))
         self._sent_at = self._push.clock()  # before sending: an ack may come back at once
-        attributes["position"].array = to_browser(vertices)
-        attributes["normal"].array = normals
+        # Positions and normals are two messages; without the hold the page
+        # may draw between them, which costs a whole extra frame in software GL.
+        with self.renderer.hold():
+            attributes["position"].array = to_browser(vertices)
+            attributes["normal"].array = normals
 
     def _geometry_gate(self) -> float:
         """Seconds until the next push may go: 0 once the browser acknowledged the last one."""
