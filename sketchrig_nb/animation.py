@@ -15,10 +15,10 @@ worse when curves share parameters).
 Two anchors, one start. The search starts at the previous frame's pose, but
 constraint curves (eq. 3) stay where they are in ``x0`` (the rest pose by
 default) and the cleanup stage returns parameters to ``x0``, judging each
-parameter by the budget of the curves it moves. ``pose`` ties both to its
-start; for animation that would freeze constraints at the last frame and
-make every parameter stick until its change outgrows the cleanup threshold
-(a staircase).
+parameter by the budget of the curves it moves (``pose(..., anchor=x0)``).
+Anchoring at the previous frame instead would freeze constraints at the last
+frame and make every parameter stick until its change outgrows the cleanup
+threshold (a staircase).
 
 Scale-out. Frames split into chunks of ``chunk_size``; each chunk starts
 from ``x0`` at its first frame, so chunks are independent and can run on
@@ -37,12 +37,10 @@ import numpy as np
 from ._validation import as_vector
 from .camera import Camera
 from .io import atomic_write, load_bundle, save_bundle
-from .curves import polyline_length
-from .posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, pose
+from .posing import PoseProblem, pose
 from .retarget import RetargetedCurves
 from .rigs.base import Rig
 from .rigs.blendshape import BlendShapeRig
-from .solvers import downhill_simplex, solve_box_qp
 from .surface import SurfaceCurve
 
 __all__ = ["Animation", "animate", "smooth_poses"]
@@ -204,13 +202,7 @@ def smooth_poses(x, method: str = "gaussian", sigma: float = 1.0, window: int = 
 # ------------------------------------------------------------ one frame
 @dataclass
 class _Job:
-    """Everything a worker needs to pose frames; plain data, so it pickles.
-
-    ``budgets`` (K,) and ``moves`` (K, d) are the per-pair cleanup budgets
-    (threshold x reference length x points, at ``x_start``) and which
-    parameters move each pair's curves; they do not change from frame to
-    frame, so they are computed once.
-    """
+    """Everything a worker needs to pose frames; plain data, so it pickles."""
 
     rig: Rig
     camera: object
@@ -220,158 +212,30 @@ class _Job:
     multi: str
     x_start: np.ndarray
     options: dict = field(default_factory=dict)
-    budgets: np.ndarray = None
-    moves: np.ndarray = None
-
-    def __post_init__(self):
-        threshold = self.options.get("cleanup_threshold", DEFAULT_CLEANUP_THRESHOLD)
-        vertices = self.rig.deform(self.x_start)
-        self.budgets = np.array([threshold * max(polyline_length(r.points(vertices)), 1e-12) * len(r)
-                                 for r in self.references])
-        self.moves = np.stack([self.rig.influence(r.vertex_ids) > 0 for r in self.references])
-
-
-class _Objective:
-    """A PoseProblem's eq. 2 + eq. 3 plus pose()'s optional regularisation towards the rest pose."""
-
-    def __init__(self, problem, rest, l2, l1):
-        self.problem, self.rest, self.l2, self.l1 = problem, rest, float(l2), float(l1)
-        self.weights, self.affine = problem.weights, problem.affine
-        self.floor = 1e-9 * problem.scale
-
-    def residuals(self, x, active):
-        return self.problem.residuals(x, active)
-
-    def penalties(self, poses):
-        z = np.atleast_2d(poses) - self.rest
-        return self.l2 * np.einsum("md,md->m", z, z) + self.l1 * np.abs(z).sum(axis=1)
-
-    def energies(self, poses):
-        return self.problem.energies(poses) + self.penalties(poses)
-
-    def regularise(self, hessian, gradient, x, active):
-        """The regularisation's majoriser; |z| >= 0.01 in it, so a parameter at rest can still leave."""
-        if self.l2 == 0 and self.l1 == 0:
-            return hessian, gradient
-        z = x[active] - self.rest[active]
-        diagonal = 2 * self.l2 + self.l1 / np.maximum(np.abs(z), 1e-2)
-        return hessian + np.diag(diagonal), gradient + diagonal * z
-
-
-def _irls(objective, x, lo, hi, active, tol, max_iterations):
-    """IRLS on eq. 2 + eq. 3 with Levenberg-Marquardt damping, as :func:`~sketchrig_nb.posing.pose` does.
-
-    Own copy because animation needs the search to start at the previous
-    frame while constraints and cleanup refer to the rest pose; ``pose``
-    ties both to ``x0``.
-    """
-    weights = objective.weights
-    residual, jac = objective.residuals(x, active)
-    norms = np.linalg.norm(residual, axis=1)
-    value = float(weights @ norms) + objective.penalties(x)[0]
-    damping = 0.0
-    for _ in range(max_iterations):
-        flat = jac.reshape(-1, jac.shape[2])
-        wflat = np.repeat(weights / np.maximum(norms, objective.floor), 3)
-        hessian, gradient = objective.regularise(flat.T @ (flat * wflat[:, None]),
-                                                 flat.T @ (wflat * residual.reshape(-1)), x, active)
-        hessian[np.diag_indices_from(hessian)] += 1e-12 * (np.trace(hessian) + 1e-300)
-        while True:
-            step = solve_box_qp(hessian + damping * np.diag(np.diag(hessian)), gradient,
-                                lo[active] - x[active], hi[active] - x[active])
-            trial = x.copy()
-            trial[active] = np.clip(x[active] + step, lo[active], hi[active])
-            new_residual, new_jac = objective.residuals(trial, active)
-            new_norms = np.linalg.norm(new_residual, axis=1)
-            new_value = float(weights @ new_norms) + objective.penalties(trial)[0]
-            if objective.affine or new_value <= value or damping > 1e6:
-                damping = damping / 4 if damping > 1e-6 else 0.0
-                break
-            damping = max(damping * 8, 1e-3)
-        gain = value - new_value
-        if new_value <= value:
-            x, value, residual, jac, norms = trial, new_value, new_residual, new_jac, new_norms
-        if value <= 1e-5 * objective.problem.scale * len(weights) or gain <= tol * value:
-            break
-    return x
-
-
-def _cleanup(objective, x, rest, budgets, moves):
-    """§3.1 cleanup towards the rest pose with one budget per reference/target pair.
-
-    Returning a set of parameters may raise the energy by at most the summed
-    budgets of the pairs they move: a brow parameter is judged by the brow
-    curve's budget, not by every curve's in the frame (one shared budget
-    grows with the number of curves and swallows real motion). Candidates
-    (within budget alone) return cheapest first; the longest run within
-    the run's budget is kept. All trials are evaluated in two batches.
-    Returns (x, returned parameter ids).
-    """
-    solved = float(objective.energies(x[None])[0])
-    changed = np.flatnonzero(x != rest)
-    if changed.size == 0:
-        return x, changed
-    singles = np.repeat(x[None], len(changed), axis=0)
-    singles[np.arange(len(changed)), changed] = rest[changed]
-    slack = objective.energies(singles) - solved - moves[:, changed].T @ budgets
-    candidates = changed[np.argsort(slack, kind="stable")][np.sort(slack) < 0]
-    if candidates.size == 0:
-        return x, candidates
-    runs = np.repeat(x[None], len(candidates), axis=0)
-    for j, k in enumerate(candidates):
-        runs[j:, k] = rest[k]
-    touched = np.logical_or.accumulate(moves[:, candidates].T, axis=0)        # (runs, K)
-    within = np.flatnonzero(objective.energies(runs) - solved < touched @ budgets)
-    if within.size == 0:
-        return x, candidates[:0]
-    return runs[within.max()].copy(), candidates[: within.max() + 1]
 
 
 def _pose_frame(job, x_previous, targets, lost):
-    """Pose one frame from the previous pose: (x, energy, pixel_error, message); raises on failure."""
+    """Pose one frame from the previous pose: (x, energy, pixel_error, message); raises on failure.
+
+    The search starts at ``x_previous``; constraints and cleanup are anchored
+    at ``job.x_start`` (``pose(..., anchor=)``), with one cleanup budget per
+    reference curve, so a parameter is judged by the curves it moves.
+    """
     keep = [k for k in range(len(job.references)) if not lost[k]]
     if not keep:
         return x_previous.copy(), np.nan, np.nan, "every curve lost in this frame: pose carried"
-    options = dict(job.options)
-    cleanup = options.pop("cleanup", True)
-    options.pop("cleanup_threshold", None)
     references, strokes = [job.references[k] for k in keep], [targets[k] for k in keep]
-    problem = PoseProblem(job.rig, job.camera, references, strokes, job.constraints, job.x_start,
-                          options.get("correspondence", "reproject"), options.get("constraint_weight", 1.0))
-    objective = _Objective(problem, job.rig.rest, options.get("l2", 0.0), options.get("l1", 0.0))
-    moves, budgets = job.moves[keep], job.budgets[keep]
-    lo, hi = job.rig.bounds[:, 0], job.rig.bounds[:, 1]
-    active = options.get("active", "auto")
-    active = (np.flatnonzero(moves.any(axis=0)) if isinstance(active, str) else
-              np.arange(job.rig.n_params) if active is None else np.unique(np.asarray(active, dtype=np.int64)))
-    if active.size == 0:
-        raise ValueError("no rig parameter moves the reference curves")
-    tol, limit = options.get("tol"), options.get("max_evaluations")
-    message = "converged"
+    common = dict(constraints=job.constraints, solver=job.solver, anchor=job.x_start, **job.options)
     if job.multi == "sequential":
         x = x_previous
         for reference, stroke in zip(references, strokes):
-            result = pose(job.rig, job.camera, reference, stroke, job.constraints, x0=x, solver=job.solver,
-                          cleanup=False, **{k: v for k, v in options.items() if k != "active"})
-            x, message = result.x, result.message
-    elif job.solver == "simplex":
-        def energy(sub):
-            values = x_previous.copy()
-            values[active] = sub
-            return float(objective.energies(values[None])[0])
-        sub, _, _, _, message = downhill_simplex(energy, x_previous[active], lo[active], hi[active],
-                                                 0.05 if tol is None else tol, limit)
-        x = x_previous.copy()
-        x[active] = sub
-    else:
-        x = _irls(objective, x_previous.copy(), lo, hi, active, 1e-3 if tol is None else tol,
-                  100 if limit is None else max(1, int(limit)))
-    if cleanup:
-        # No re-solve of the parameters that stay (pose() does one): the
-        # next frame's solve starts here, and the returns cost less than
-        # their budget by construction.
-        x, _ = _cleanup(objective, x, job.x_start, budgets, moves)
-    return x, float(objective.energies(x[None])[0]), problem.pixel_error(x), message
+            x = pose(job.rig, job.camera, reference, stroke, x0=x, **common).x
+        # Report the frame's joint eq. 2 + eq. 3 at the sequential answer.
+        problem = PoseProblem(job.rig, job.camera, references, strokes, job.constraints, job.x_start,
+                              job.options.get("correspondence", "reproject"))
+        return x, problem.energy(x), problem.pixel_error(x), "posed pair by pair"
+    result = pose(job.rig, job.camera, references, strokes, x0=x_previous, **common)
+    return result.x, result.energy, result.pixel_error, result.message
 
 
 _OPTIONS = {"tol", "correspondence", "cleanup", "cleanup_threshold", "active", "constraint_weight",

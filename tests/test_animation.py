@@ -5,7 +5,6 @@ parameter curves, tracks curves drawn on its first frame, retargets them
 onto the same face and animates: every animated parameter must come back
 with a correlation above 0.9 to the truth.
 """
-import warnings
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
@@ -100,7 +99,10 @@ def test_video_of_the_demo_face_recovers_its_parameter_curves(face, demo_rig):
 def test_exact_targets_give_back_the_poses(face):
     rig, camera, _, references = face
     poses = poses_of(rig, truth_curves(12))
-    result = animate(rig, camera, references, exact_targets(rig, camera, references, poses), progress=False)
+    # Run to a tight tolerance: cleanup may still return a motion within its budget
+    # (eyeBlink_L at 0.018 in one frame), hence 0.03 rather than 0.
+    result = animate(rig, camera, references, exact_targets(rig, camera, references, poses), progress=False,
+                     tol=1e-8)
     assert isinstance(result, Animation) and result.names == rig.names and result.fps == 25.0
     assert np.abs(result.x - poses).max() < 0.03
     assert result.pixel_error.max() < 0.3 and np.all(result.energy >= 0) and np.all(result.time > 0)
@@ -162,14 +164,14 @@ def test_process_pool_equals_the_serial_run_with_the_same_chunks(small_job):
 
 def test_a_failing_frame_is_marked_and_carries_the_previous_pose(small_job, monkeypatch):
     rig, camera, refs, targets = small_job
-    original = animation_module.PoseProblem
+    original = animation_module.pose
 
     def sometimes_broken(rig_, camera_, references, strokes, *args, **kwargs):
         if np.isclose(strokes[0][0, 0], -999.0):
             raise RuntimeError("solver blew up")
         return original(rig_, camera_, references, strokes, *args, **kwargs)
 
-    monkeypatch.setattr(animation_module, "PoseProblem", sometimes_broken)
+    monkeypatch.setattr(animation_module, "pose", sometimes_broken)
     broken = {k: v.copy() for k, v in targets.items()}
     broken["upper_lip"][6, 0] = -999.0
     result = animate(rig, camera, refs, broken, progress=False)
