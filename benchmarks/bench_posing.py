@@ -51,6 +51,14 @@ def demo_case():
     return rig, camera, _curve(rig, camera, rig.rest_vertices[ids])
 
 
+def sketch_case():
+    """The 15-deformer SketchRig built from scripted strokes (sketchrig_nb.demo_rig), lower lip."""
+    from sketchrig_nb.demo_rig import FaceFeatures, build_demo_rig
+    features = FaceFeatures.demo()
+    rig, camera = build_demo_rig(features)
+    return rig, camera, _curve(rig, camera, rig.rest_vertices[features.lines["lower_lip"]])
+
+
 def ict_cases():
     path = datasets.ict_facekit_path()
     if path is None:
@@ -154,8 +162,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     count = args.targets or (4 if args.quick else 10)
 
-    cases = [("demo face 15 shapes", *demo_case())] + ict_cases()
-    if len(cases) == 1:
+    cases = [("demo face 15 shapes", *demo_case()), ("SketchRig 15 deformers", *sketch_case())] + ict_cases()
+    if len(cases) == 2:
         print("(SKETCHRIG_DATA is not set: ICT-FaceKit rows skipped)")
 
     print("### Rig evaluation (paper: ~90 poses/s for blend shapes)\n")
@@ -181,8 +189,7 @@ def main(argv=None):
     for name, results in all_results.items():
         ratios(name, results)
 
-    name, rig, camera, curve = cases[-1]
-    base = rig if rig.n_params >= 15 else cases[0][1]
+    name, base, camera, curve = cases[-1] if len(cases) > 2 else cases[0]
     sizes = (15, 50, 100) if args.quick else (15, 50, 100, 200, 500)
     scaling(base, camera, curve, sizes)
 

@@ -13,10 +13,11 @@ from .animation import Animation, animate
 from .articulation import estimate_reference_curve, select_regions
 from .camera import Camera
 from .posing import PoseResult, pose
-from .retarget import retarget
+from .gltf import export_glb, load_gltf_rig
+from .retargeting import reference_strokes, retarget
 from .rigs import BlendShapeRig, Rig, SketchDeformer, SketchRig, SphereConstraint
 from .surface import Surface, SurfaceCurve, project_stroke
-from .video import TrackedCurves, read_video, track_curves
+from .video import TrackedCurves, Video, curves_from_landmarks, read_video, track_curves
 
 __version__ = "0.1.0"
 
@@ -24,6 +25,7 @@ __all__ = [
     "Camera", "Surface", "SurfaceCurve", "project_stroke",
     "Rig", "BlendShapeRig", "SketchDeformer", "SketchRig", "SphereConstraint",
     "pose", "PoseResult", "select_regions", "estimate_reference_curve",
-    "read_video", "track_curves", "TrackedCurves", "retarget", "animate", "Animation",
+    "read_video", "Video", "track_curves", "TrackedCurves", "curves_from_landmarks",
+    "retarget", "reference_strokes", "animate", "Animation", "export_glb", "load_gltf_rig",
     "datasets", "io", "render",
 ]

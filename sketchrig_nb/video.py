@@ -4,7 +4,7 @@ The paper follows eyebrow, eyelid and lip curves through a video and uses
 their frame-to-frame changes to pose a face. This module reads the video,
 tracks curves drawn on its first frame with pyramidal Lucas-Kanade optical
 flow, and imports curves from landmark detectors (Multi-PIE 68 points,
-MediaPipe face mesh). Retargeting (eq. 8) is in :mod:`sketchrig_nb.retarget`.
+MediaPipe face mesh). Retargeting (eq. 8) is in :mod:`sketchrig_nb.retargeting`.
 
 Pixel convention: as everywhere in the package (``Camera.project``,
 ``render``), ``(x, y)`` pixels with the origin at the top-left corner of the

@@ -14,7 +14,7 @@ from sketchrig_nb import animation as animation_module
 from sketchrig_nb.animation import Animation, animate, smooth_poses
 from sketchrig_nb.curves import resample, triangle_smooth
 from sketchrig_nb.datasets import demo_camera, demo_face_features
-from sketchrig_nb.retarget import RetargetedCurves, reference_strokes, retarget
+from sketchrig_nb.retargeting import RetargetedCurves, reference_strokes, retarget
 from sketchrig_nb.surface import Surface, project_stroke
 from sketchrig_nb.video import marked_colors, render_video, track_curves
 
