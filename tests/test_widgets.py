@@ -492,3 +492,172 @@ def test_geometry_waits_for_the_browser(rig):
     clock.now += viewport.ack_timeout + 0.01  # a page that never answers does not stall us
     viewport.set_vertices(rig.rest_vertices)
     assert viewport.pushes == before + 3
+
+
+# --------------------------------------------------------------------------- articulation tool
+from sketchrig_nb.io import load_rig as _load_rig  # noqa: E402
+from sketchrig_nb.rigs.sketch import SketchRig  # noqa: E402
+from sketchrig_nb.widgets import ArticulationTool  # noqa: E402
+
+
+def box_lasso(camera, centre, half_size, count=40):
+    """A loop of pixels around the projection of a world-space rectangle in the z = 0.2 plane."""
+    t = np.linspace(0, 2 * np.pi, count, endpoint=False)
+    world = np.column_stack([centre[0] + half_size[0] * np.cos(t), centre[1] + half_size[1] * np.sin(t),
+                             np.full(count, 0.2)])
+    return camera.project(world)[0]
+
+
+@pytest.fixture
+def articulation(rig):
+    return ArticulationTool(rig, width=400, height=300)
+
+
+def make_one(tool, drop_px=20):
+    camera = tool.camera
+    drag(tool, box_lasso(camera, (0.0, -0.4), (0.45, 0.25)), 1)
+    drag(tool, box_lasso(camera, (0.0, -0.4), (0.25, 0.06)), 1)
+    reference_pixels = camera.project(tool.reference)[0]
+    drag(tool, reference_pixels + [0, drop_px], 1)
+
+
+def test_articulation_four_steps_make_a_deformer(articulation):
+    tool = articulation
+    camera = tool.camera
+    vertices = tool.rest_vertices
+    general = box_lasso(camera, (0.0, -0.4), (0.45, 0.25))
+    drag(tool, general, 1)
+    assert tool.error == "" and tool.mode == "specific" and tool.general is not None
+    # The camera is locked between the lassos, and the tool says so.
+    tool.controls["mode"].value = "view"
+    assert tool.mode == "specific" and "locked" in tool.error and tool.controls["mode"].value == "specific"
+    specific = box_lasso(camera, (0.0, -0.4), (0.25, 0.06))
+    drag(tool, specific, 1)
+    assert tool.error == "" and tool.mode == "target"
+    regions = tool.regions
+    # Weights of eq. 4: 1 inside the specific lasso, 0 outside the general one, between in between.
+    inside = np.abs(vertices[:, 0]) < 0.2
+    inside &= np.abs(vertices[:, 1] + 0.4) < 0.04
+    assert np.all(regions.weights[inside] == 1.0)
+    assert np.all(regions.weights[np.abs(vertices[:, 1] + 0.4) > 0.3] == 0.0)
+    # Paper colours: white unselected, blue for weight 1.
+    colors = tool.viewport._colors
+    assert tuple(colors[np.argmax(vertices[:, 1])]) == (255, 255, 255)
+    assert tuple(colors[np.flatnonzero(inside)[0]]) == (0, 0, 255)
+    # The estimated reference runs along the specific region, left to right.
+    assert tool.reference.shape[1] == 3 and np.ptp(tool.reference[:, 0]) > 0.3
+    assert np.abs(tool.reference[:, 1] + 0.4).max() < 0.05
+    # Target stroke 20 px below: a preview deformer moves the region down.
+    drag(tool, camera.project(tool.reference)[0] + [0, 20], 1)
+    assert tool.error == "" and tool.preview is not None
+    moved = tool.preview_vertices(1.0)
+    assert moved[inside, 1].mean() < vertices[inside, 1].mean() - 0.02
+    assert np.allclose(tool.preview_vertices(0.0), vertices)
+    tool.alpha = 0.5
+    assert np.allclose(tool.viewport.vertices, tool.preview_vertices(0.5))
+    tool.controls["name"].value = "jaw_drop"
+    tool.controls["add"].click()
+    assert tool.error == "" and tool.rig.names == ("jaw_drop",) and tool.deformer_names == ["jaw_drop"]
+    deformer = tool.rig.deformers[0]
+    assert set(regions.specific) <= set(deformer.vertex_ids) <= set(regions.general)
+    assert np.allclose(tool.viewport.vertices, vertices) and tool.mode == "general"
+
+
+def test_articulation_options_change_the_preview(rig):
+    spheres = {"ball": (np.array([0.0, -0.4, -0.5]), 0.75)}
+    tool = ArticulationTool(rig, width=400, height=300, spheres=spheres)
+    make_one(tool)
+    assert tool.preview.method in ("linear", "rotation")
+    tool.interpolation = "rotation"
+    assert tool.preview.method == "rotation" and tool.error == ""
+    tool.interpolation = "linear"
+    assert tool.preview.method == "linear"
+    tool.sphere = "ball"
+    assert tool.error == "" and tool.preview.constraint is not None
+    # Following the sphere keeps moved vertices at their distance from it.
+    ids = tool.preview.vertex_ids[tool.preview.weights == 1]
+    centre, radius = spheres["ball"]
+    before = np.linalg.norm(tool.rest_vertices[ids] - centre, axis=1)
+    after = np.linalg.norm(tool.preview_vertices(1.0)[ids] - centre, axis=1)
+    assert np.allclose(before, after, atol=1e-6)
+
+
+def test_articulation_errors_leave_state_unchanged(articulation):
+    tool = articulation
+    camera = tool.camera
+    drag(tool, [[2, 2], [40, 3], [30, 30]], 1)  # a lasso that selects nothing
+    assert "selects no vertex" in tool.error and tool.general is None and tool.mode == "general"
+    drag(tool, box_lasso(camera, (0.0, -0.4), (0.45, 0.25)), 1)
+    general = tool.general
+    drag(tool, box_lasso(camera, (0.0, 0.6), (0.1, 0.05)), 1)  # specific lasso outside V_g
+    assert "specific lasso" in tool.error and tool.general is general and tool.regions is None
+    tool.controls["add"].click()
+    assert "nothing" in tool.error or "no deformer" in tool.error
+    assert tool.rig.n_params == 0
+
+
+def test_articulation_reference_can_be_redrawn(articulation):
+    tool = articulation
+    camera = tool.camera
+    drag(tool, box_lasso(camera, (0.0, -0.4), (0.45, 0.25)), 1)
+    drag(tool, box_lasso(camera, (0.0, -0.4), (0.25, 0.06)), 1)
+    estimated = tool.reference
+    tool.mode = "reference"
+    stroke = feature_pixels(tool, -0.35, (-0.3, 0.3))
+    drag(tool, stroke, 2)
+    assert tool.error == "" and tool.mode == "target" and not np.array_equal(tool.reference, estimated)
+    assert np.abs(tool.reference[:, 1] + 0.35).max() < 0.03
+
+
+def test_delete_and_rename_deformers(articulation):
+    tool = articulation
+    make_one(tool)
+    tool.add_to_rig()
+    make_one(tool, drop_px=-15)
+    tool.add_to_rig()
+    assert tool.deformer_names == ["deformer_1", "deformer_2"]
+    tool.controls["list"].value = "deformer_1"
+    tool.controls["rename_to"].value = "jaw"
+    tool.controls["rename"].click()
+    assert tool.rig.names == ("jaw", "deformer_2")
+    tool.controls["rename_to"].value = "deformer_2"
+    tool.controls["rename"].click()  # a name already taken: refused, nothing changes
+    assert tool.error and tool.rig.names == ("jaw", "deformer_2")
+    tool.controls["list"].value = "deformer_2"
+    tool.controls["delete"].click()
+    assert tool.rig.names == ("jaw",) and tool.controls["list"].options == ("jaw",)
+
+
+def test_articulated_rig_goes_to_the_posing_tool_and_to_disk(rig, tmp_path):
+    folder = tmp_path / "articulation"
+    tool = ArticulationTool(rig, width=400, height=300, autosave=folder)
+    make_one(tool, drop_px=25)
+    session = json.loads((folder / "session.json").read_text())
+    assert session["lassos"]["general"] is not None and session["target"] is not None
+    tool.add_to_rig()
+    loaded = _load_rig(folder / "rig")
+    assert isinstance(loaded, SketchRig) and loaded.names == tool.rig.names
+    assert np.allclose(loaded.deform(np.array([0.7])), tool.rig.deform(np.array([0.7])))
+    # Pose the new rig by sketching: the reference along the lip, the target below.
+    posing = tool.posing_tool(live=False)
+    lip = feature_pixels(posing, -0.4, (-0.2, 0.2))
+    drag(posing, lip, 2)
+    drag(posing, lip + [0, 12], 2)
+    assert posing.error == "" and posing.pose[0] > 0.2
+    # A half-made deformer survives a dead kernel: replayed from the autosave.
+    make_one(tool, drop_px=10)
+    restored = ArticulationTool.from_autosave(folder, width=400, height=300)
+    assert restored.rig.names == tool.rig.names and restored.error == ""
+    assert np.allclose(restored.target, tool.target) and restored.preview is not None
+
+
+def test_posing_tool_follows_a_growing_sketch_rig(rig):
+    articulation = ArticulationTool(rig, width=400, height=300)
+    make_one(articulation)
+    articulation.add_to_rig()
+    posing = articulation.posing_tool(live=False)
+    posing.pose = [0.5]
+    make_one(articulation, drop_px=-10)
+    articulation.add_to_rig()
+    posing.set_rig(articulation.rig)
+    assert posing.pose == [0.5, 0.0] and len(posing.sliders) == 2

@@ -5,7 +5,8 @@
 ``Player`` plays an ``Animation`` beside its video. Constructors never call
 ``display()``.
 """
+from .articulation_tool import ArticulationTool
 from .posing_tool import PosingTool
 from .viewport import Overlay, Viewport
 
-__all__ = ["PosingTool", "Viewport", "Overlay"]
+__all__ = ["PosingTool", "ArticulationTool", "Viewport", "Overlay"]
