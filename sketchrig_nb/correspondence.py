@@ -145,33 +145,32 @@ def _reprojected(model, target, points, jacobian):
         return targets, None
     d_pixels = _pixel_jacobian(model, local, depth, jacobian)                       # (n, 2, d)
     units = edges / np.maximum(lengths, 1e-300)[:, None]
-    d_lengths = np.einsum("jc,jcd->jd", units, d_pixels[1:] - d_pixels[:-1])       # (n-1, d)
+    d_lengths = np.sum(units[:, :, None] * (d_pixels[1:] - d_pixels[:-1]), axis=1)  # (n-1, d)
     d_cumulative = np.vstack([np.zeros((1, d_lengths.shape[1])), np.cumsum(d_lengths, axis=0)])
     d_s = (d_cumulative - s[:, None] * d_cumulative[-1][None, :]) / total           # (n, d)
     d_target_pixels = d_target_ds[:, :, None] * d_s[:, None, :]                     # (n, 2, d)
     d_directions = _direction_jacobian(model, m, d_target_pixels)                   # (n, 3, d)
     unit_offset = (points - model.eye) / np.maximum(distance, 1e-300)[:, None]
-    d_distance = np.einsum("nc,ncd->nd", unit_offset, jacobian)                     # (n, d)
+    d_distance = np.sum(unit_offset[:, :, None] * jacobian, axis=1)                 # (n, d)
     d_targets = directions[:, :, None] * d_distance[:, None, :] + distance[:, None, None] * d_directions
     return targets, d_targets
 
 
 def _pixel_jacobian(model, local, depth, jacobian):
     """d(pixels)/dx (n, 2, d) from d(world points)/dx (n, 3, d)."""
-    d_local = np.einsum("ck,ncd->nkd", model.rotation, jacobian)                    # R^T dp
-    d_depth = -d_local[:, 2]
-    inv = 1.0 / depth
-    dx = (d_local[:, 0] * inv[:, None] - (local[:, 0] * inv ** 2)[:, None] * d_depth)
-    dy = (d_local[:, 1] * inv[:, None] - (local[:, 1] * inv ** 2)[:, None] * d_depth)
-    return np.stack([dx * (0.5 * model.width / model.right), -dy * (0.5 * model.height / model.top)], axis=1)
+    d_local = model.rotation.T @ jacobian                                           # R^T dp, (n, 3, d)
+    inv = (1.0 / depth)[:, None, None]
+    # pixel = local_xy / depth * scale + offset, depth = -local_z
+    d_xy = (d_local[:, :2] + local[:, :2, None] * inv * d_local[:, 2:3]) * inv
+    return d_xy * model._pixel_scale[None, :, None]
 
 
 def _direction_jacobian(model, m, d_pixels):
     """d(unit world ray)/dx (n, 3, d) from d(pixels)/dx (n, 2, d)."""
-    norm = _norms(m)
-    unit = m / norm[:, None]
-    d_m = np.zeros((len(m), 3, d_pixels.shape[2]))
-    d_m[:, 0] = d_pixels[:, 0] * (2 * model.right / model.width)
-    d_m[:, 1] = d_pixels[:, 1] * (-2 * model.top / model.height)
-    d_unit = (d_m - unit[:, :, None] * np.einsum("nc,ncd->nd", unit, d_m)[:, None, :]) / norm[:, None, None]
-    return np.einsum("kc,ncd->nkd", model.rotation, d_unit)
+    norm = _norms(m)[:, None, None]
+    unit = m[:, :, None] / norm                                                      # (n, 3, 1)
+    d_m_xy = d_pixels * model._ray_scale[None, :, None]                              # dm_z = 0
+    along = np.sum(unit[:, :2] * d_m_xy, axis=1, keepdims=True)                      # (n, 1, d)
+    d_unit = -unit * along
+    d_unit[:, :2] += d_m_xy
+    return model.rotation @ (d_unit / norm)
