@@ -98,6 +98,7 @@ def evaluation_row(name, rig, curve, repeats=200):
 
 SOLVERS = {
     "irls (default)": dict(),
+    "irls tol 1e-8": dict(tol=1e-8),
     "simplex tol 0.05 (paper)": dict(solver="simplex"),
     "simplex converged": dict(solver="simplex", tol=1e-10, max_evaluations=40000),
 }
@@ -121,15 +122,20 @@ def solve_rows(name, rig, camera, curve, cases, solvers):
 
 
 def ratios(name, results):
-    fast_t, fast_e, _ = results["irls (default)"]
+    """Speed-up of the default IRLS, and how often each IRLS setting ends no higher than the simplex.
+
+    "No higher" allows the issue's 1 % and 1e-6 world units (both solvers
+    at an exact fit can differ by round-off).
+    """
+    fast_t = results["irls (default)"][0]
     line = f"| {name} |"
     for label in ("simplex tol 0.05 (paper)", "simplex converged"):
         if label not in results:
-            line += " - | - |"
+            line += " - | - | - |"
             continue
         slow_t, slow_e, _ = results[label]
-        no_worse = np.mean(fast_e <= slow_e * 1.01 + 1e-9)
-        line += f" {np.median(slow_t) / np.median(fast_t):,.0f}x | {no_worse:.0%} |"
+        shares = [np.mean(results[irls][1] <= slow_e * 1.01 + 1e-6) for irls in ("irls (default)", "irls tol 1e-8")]
+        line += f" {np.median(slow_t) / np.median(fast_t):,.0f}x | {shares[0]:.0%} | {shares[1]:.0%} |"
     print(line)
 
 
@@ -184,8 +190,9 @@ def main(argv=None):
                                        solvers)
 
     print("\n### Ratios (irls against the simplex, same targets)\n")
-    print("| rig | speed-up vs paper's simplex | energy no higher | speed-up vs converged | energy no higher |")
-    print("|---|---|---|---|---|")
+    print("| rig | speed-up vs paper's simplex | energy no higher (default / tol 1e-8) | | "
+          "speed-up vs converged simplex | energy no higher (default / tol 1e-8) | |")
+    print("|---|---|---|---|---|---|---|")
     for name, results in all_results.items():
         ratios(name, results)
 
