@@ -661,3 +661,57 @@ def test_posing_tool_follows_a_growing_sketch_rig(rig):
     articulation.add_to_rig()
     posing.set_rig(articulation.rig)
     assert posing.pose == [0.5, 0.0] and len(posing.sliders) == 2
+
+
+# --------------------------------------------------------------------------- player
+from sketchrig_nb.animation import Animation  # noqa: E402
+from sketchrig_nb.video import TrackedCurves, read_video  # noqa: E402
+from sketchrig_nb.widgets import Player  # noqa: E402
+
+
+@pytest.fixture
+def clip(rig):
+    frames = 12
+    x = np.zeros((frames, rig.n_params))
+    x[:, 0] = np.linspace(0, 1, frames)
+    animation = Animation(x=x, energy=np.zeros(frames), pixel_error=np.full(frames, 0.5), time=np.zeros(frames),
+                          names=rig.names, fps=10.0)
+    rng = np.random.default_rng(3)
+    video = read_video(rng.integers(0, 255, (frames, 60, 80, 3), dtype=np.uint8), fps=10.0)
+    points = np.tile(np.column_stack([np.linspace(10, 70, 8), np.full(8, 30.0)]), (frames, 1, 1, 1))
+    tracks = TrackedCurves(points, np.ones(points.shape[:3], bool), ("lip",), fps=10.0, image_size=(80, 60))
+    return animation, video, tracks
+
+
+def test_player_shows_each_frame_on_the_face_and_the_video(rig, clip):
+    animation, video, tracks = clip
+    player = Player(rig, animation, video, tracks, width=320, height=240)
+    assert player.play.interval == 100 and player.play.max == 11 and player.slider.max == 11
+    first = player.image.value
+    assert first[:2] == b"\xff\xd8"  # a JPEG
+    player.slider.value = 7  # what the Play widget does in the browser
+    player.flush()
+    assert player.frame == 7
+    assert np.allclose(player.viewport.vertices, rig.deform(animation.x[7]))
+    assert np.allclose(player.viewport.geometry.attributes["position"].array, rig.deform(animation.x[7]), atol=1e-6)
+    assert player.image.value != first
+    # The tracked curve is drawn over the frame, in RGB for the page.
+    picture = player.frame_image(7)
+    raw = video.rgb(7)
+    assert picture.shape == raw.shape
+    assert (picture[29:32, 15:65] != raw[29:32, 15:65]).any(axis=2).mean() > 0.5
+    assert np.array_equal(picture[5:20], raw[5:20])
+    assert "0.70 s" in player.readout.value
+
+
+def test_player_refuses_mismatched_inputs(rig, clip):
+    animation, video, tracks = clip
+    with pytest.raises(ValueError, match="frames"):
+        Player(rig, animation, read_video(video.frames[:5], fps=10.0))
+    other = BlendShapeRig(rig.rest_vertices, rig.deltas[:2], rig.faces, ["a", "b"])
+    with pytest.raises(ValueError, match="other parameters"):
+        Player(other, animation)
+    player = Player(rig, animation)  # a video is optional
+    with pytest.raises(traitlets.TraitError):
+        player.frame = 99
+    assert player.frame == 0

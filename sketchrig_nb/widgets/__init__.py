@@ -6,7 +6,8 @@
 ``display()``.
 """
 from .articulation_tool import ArticulationTool
+from .player import Player
 from .posing_tool import PosingTool
 from .viewport import Overlay, Viewport
 
-__all__ = ["PosingTool", "ArticulationTool", "Viewport", "Overlay"]
+__all__ = ["PosingTool", "ArticulationTool", "Player", "Viewport", "Overlay"]

@@ -158,9 +158,9 @@ class ArticulationTool(ToolBase):
             tooltips=["Lasso the region that may move", "Lasso the part that moves fully",
                       "Sketch your own reference curve", "Sketch where the reference goes", "Move the camera"],
             style={"button_width": "84px"})
-        c["interpolation"] = widgets.Dropdown(options=list(INTERPOLATIONS), description="interpolation",
+        c["interpolation"] = widgets.Dropdown(options=list(INTERPOLATIONS), description="interpolation", style={"description_width": "initial"},
                                               layout=widgets.Layout(width="200px"))
-        c["sphere"] = widgets.Dropdown(options=["none", *self.spheres], description="follow sphere",
+        c["sphere"] = widgets.Dropdown(options=["none", *self.spheres], description="follow sphere", style={"description_width": "initial"},
                                        layout=widgets.Layout(width="220px"))
         c["alpha"] = widgets.FloatSlider(value=1.0, min=0.0, max=1.0, step=0.01, description="preview α",
                                          continuous_update=True, layout=widgets.Layout(width="300px"))
