@@ -66,7 +66,7 @@ def densify(points, spacing=3.0):
 
 
 def pen(page, points, interval_ms=1000 / 60):
-    box = page.box
+    box = page.box = page.viewport.bounding_box()
     return page.page.evaluate(PEN, [points, box["x"], box["y"], interval_ms])
 
 

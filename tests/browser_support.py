@@ -69,31 +69,59 @@ def free_port() -> int:
 
 @contextlib.contextmanager
 def voila_server(state_path, face="demo", antialias=False, extra_env=None, timeout=90):
-    """Serve tests/browser_app/posing.ipynb on 127.0.0.1; yields the URL."""
+    """Serve tests/browser_app/posing.ipynb with Voila on 127.0.0.1; yields the URL."""
     port = free_port()
     env = dict(os.environ, SKETCHRIG_BROWSER_STATE=str(state_path), SKETCHRIG_BROWSER_FACE=face,
                SKETCHRIG_BROWSER_ANTIALIAS="1" if antialias else "0", **(extra_env or {}))
     command = [sys.executable, "-m", "voila", "posing.ipynb", "--no-browser", f"--port={port}",
                "--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension"]
-    log = open(Path(state_path).with_suffix(".voila.log"), "w")
-    process = subprocess.Popen(command, cwd=APP, env=env, stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}/"
+    yield from _serve(command, APP, env, f"http://127.0.0.1:{port}/", "", Path(state_path).with_suffix(".voila.log"),
+                      timeout)
+
+
+@contextlib.contextmanager
+def lab_server(state_path, root, timeout=90):
+    """JupyterLab on 127.0.0.1 over a copy of the browser app in ``root``; yields the notebook's URL.
+
+    The copy keeps JupyterLab from ever saving outputs into the repository's
+    notebook; a private settings folder turns off news and update checks.
+    """
+    root = Path(root)
+    shutil.copytree(APP, root / "app", dirs_exist_ok=True, ignore=shutil.ignore_patterns("__pycache__"))
+    settings = root / "settings" / "@jupyterlab" / "apputils-extension"
+    settings.mkdir(parents=True, exist_ok=True)
+    (settings / "notification.jupyterlab-settings").write_text('{"fetchNews": "false", "checkForUpdates": false}')
+    port = free_port()
+    env = dict(os.environ, SKETCHRIG_BROWSER_STATE=str(state_path), SKETCHRIG_BROWSER_ANTIALIAS="0",
+               JUPYTERLAB_SETTINGS_DIR=str(root / "settings"), JUPYTER_RUNTIME_DIR=str(root / "runtime"))
+    command = [sys.executable, "-m", "jupyter", "lab", "--allow-root", "--no-browser", f"--port={port}",
+               "--ServerApp.ip=127.0.0.1", "--IdentityProvider.token=", "--ServerApp.password=",
+               f"--ServerApp.root_dir={root / 'app'}", f"--LabApp.workspaces_dir={root / 'workspaces'}",
+               "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate", "--LabApp.news_url=None",
+               "--LabApp.extension_manager=readonly"]
+    yield from _serve(command, root / "app", env, f"http://127.0.0.1:{port}/", "lab/tree/posing.ipynb",
+                      Path(state_path).with_suffix(".lab.log"), timeout)
+
+
+def _serve(command, cwd, env, base, path, log_path, timeout):
+    log = open(log_path, "w")
+    process = subprocess.Popen(command, cwd=cwd, env=env, stdout=log, stderr=subprocess.STDOUT)
     try:
         deadline = time.time() + timeout
         while True:
             if process.poll() is not None:
-                raise RuntimeError(f"voila exited with {process.returncode}; see {log.name}")
+                raise RuntimeError(f"{command[2]} exited with {process.returncode}; see {log.name}")
             try:
-                # Any HTTP answer means the server is up; "/" itself would start a kernel.
-                urllib.request.urlopen(url + "static/no-such-file", timeout=2)
+                # Any HTTP answer means the server is up; the page itself would start a kernel.
+                urllib.request.urlopen(base + "static/no-such-file", timeout=2)
                 break
             except urllib.error.HTTPError:
                 break
             except OSError:
                 if time.time() > deadline:
-                    raise RuntimeError(f"voila did not answer on {url} within {timeout} s")
+                    raise RuntimeError(f"{command[2]} did not answer on {base} within {timeout} s")
                 time.sleep(0.3)
-        yield url
+        yield base + path
     finally:
         process.terminate()
         try:
@@ -140,14 +168,32 @@ def wait_for(predicate, timeout, what, interval=0.1):
 class Page:
     """The PosingTool page: its viewport's place on the page, strokes, screenshots."""
 
-    def __init__(self, page, url, state_path, load_timeout=120):
+    def __init__(self, page, url, state_path, load_timeout=120, run_all=False):
         self.page, self.state_path = page, state_path
         page.goto(url)
+        if run_all:
+            self._run_all(load_timeout)
         page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=load_timeout * 1000)
         self.viewport = page.locator(".sketchrig-viewport")
         wait_for(lambda: read_state(state_path), 60, "the kernel's first state file")
+        self.viewport.scroll_into_view_if_needed()
         self.box = wait_for(lambda: self.viewport.bounding_box(), 30, "the viewport's layout")
         wait_for(lambda: self.rendered(), 60, "the face to be rendered")
+
+    def _run_all(self, timeout):
+        """JupyterLab opens the notebook unexecuted: Run > Run All Cells once the kernel is idle."""
+        page = self.page
+        page.wait_for_selector(".jp-Notebook", timeout=timeout * 1000)
+        page.get_by_text("| Idle").first.wait_for(timeout=timeout * 1000)
+        for _ in range(3):  # the menu bar may not take the first click while the page settles
+            page.get_by_role("menuitem", name="Run", exact=True).click()
+            page.locator('li[data-command="runmenu:run-all"]').click()
+            try:
+                page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=30000)
+                return
+            except Exception:  # noqa: BLE001 - playwright's TimeoutError; try the menu again
+                page.keyboard.press("Escape")
+        raise TimeoutError("JupyterLab did not run the notebook")
 
     @property
     def state(self) -> dict:
@@ -171,6 +217,9 @@ class Page:
 
     def drag(self, pixels, steps=2):
         """Press, move through ``pixels`` (viewport coordinates) and release, as a person would."""
+        # Read the place every time: text above the view (help, messages) may have reflowed.
+        self.viewport.scroll_into_view_if_needed()
+        self.box = self.viewport.bounding_box()
         x0, y0 = self.box["x"], self.box["y"]
         mouse = self.page.mouse
         mouse.move(x0 + pixels[0][0], y0 + pixels[0][1])

@@ -49,7 +49,9 @@ class ToolBase(widgets.VBox):
     busy = traitlets.Bool(False)
 
     def _build_status(self):
-        self.help = widgets.HTML(layout=widgets.Layout(margin="0 0 2px 0"))
+        # A fixed height: help text that changes length with the mode must not move the view
+        # under the pointer (strokes would land off where they were drawn).
+        self.help = widgets.HTML(layout=widgets.Layout(margin="0 0 2px 0", height="2.8em", overflow="hidden"))
         self.status = widgets.HTML(layout=widgets.Layout(min_height="1.6em"))
         self.busy_indicator = widgets.HTML("", layout=widgets.Layout(width="110px"))
         self.output = widgets.Output(layout=widgets.Layout(max_height="160px", overflow="auto"))

@@ -187,7 +187,7 @@ class ArticulationTool(ToolBase):
         side = widgets.VBox([c["name"], widgets.HBox([c["add"], c["restart"]]), c["list"],
                              widgets.HBox([c["delete"], c["rename_to"], c["rename"]])],
                             layout=widgets.Layout(width="360px"))
-        body = widgets.HBox([self.viewport, side], layout=widgets.Layout(align_items="flex-start"))
+        body = widgets.HBox([self.viewport, side], layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap"))
         return [toolbar, options, self.help, body, self.status, self.output]
 
     def _next_name(self) -> str:

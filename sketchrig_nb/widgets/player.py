@@ -77,7 +77,7 @@ class Player(ToolBase):
         self._build_controls()
         body = [self.viewport] + ([self.image] if video is not None else [])
         super().__init__(children=[widgets.HBox([self.play, self.slider, self.readout]), self.help,
-                                   widgets.HBox(body, layout=widgets.Layout(align_items="flex-start")),
+                                   widgets.HBox(body, layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap")),
                                    self.status, self.output], **kwargs)
         self.help.value = "Press play, or drag the slider; drag the face to orbit."
         self._show(0, flush=True)

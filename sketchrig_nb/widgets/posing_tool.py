@@ -179,7 +179,8 @@ class PosingTool(ToolBase):
         actions = widgets.HBox([self.undo_button, self.redo_button, self.reset_button,
                                 self.constraint_button, self.clear_button],
                                layout=widgets.Layout(flex_flow="row wrap"))
-        body = widgets.HBox([self.viewport, self.slider_box], layout=widgets.Layout(align_items="flex-start"))
+        body = widgets.HBox([self.viewport, self.slider_box],
+                            layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap"))
         return [toolbar, actions, self.help, body, self.status, self.output]
 
     # -------------------------------------------------------------- state

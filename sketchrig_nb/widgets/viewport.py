@@ -188,8 +188,11 @@ class Viewport(widgets.GridBox):
         self.geometry.attributes["position"].observe(self._on_geometry_ack, names="version")
         self._build_canvas()
         style = widgets.HTML(_STYLE, layout=widgets.Layout(grid_area="stack", width="0px", height="0px"))
+        # flex "0 0 auto": in a narrow notebook cell the view must keep its pixel size (the camera
+        # maths assumes it), so neighbours wrap below rather than squeezing it.
         layout = widgets.Layout(grid_template_areas='"stack"', grid_template_columns=f"{width}px",
-                                grid_template_rows=f"{height}px", width=f"{width}px", height=f"{height}px")
+                                grid_template_rows=f"{height}px", width=f"{width}px", height=f"{height}px",
+                                flex="0 0 auto")
         super().__init__(children=[style, self.renderer, self.canvas], layout=layout, **kwargs)
         self.add_class("sketchrig-viewport")  # for pages and browser tests to find the view
         self.camera = camera

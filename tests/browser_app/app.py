@@ -104,6 +104,7 @@ class StateRecorder:
         self.tool, self.path, self.extras = tool, path, extras
         self.writes = 0
         tool.observe(self.write, names=["revision", "message", "error", "busy"])
+        tool.viewport.on_stroke(self.write, "ready")  # the page applied a mesh: tests wait for that
         self.write()
 
     def write(self, change=None):
