@@ -15,9 +15,10 @@ them.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+
+from _timing import median_seconds
 
 from sketchrig_nb import datasets
 from sketchrig_nb.camera import Camera
@@ -25,27 +26,12 @@ from sketchrig_nb.posing import pose
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.surface import Surface, project_stroke
 
-DEMO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
-                "mouthFunnel", "browInnerUp", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff",
-                "mouthClose", "mouthLeft", "mouthRight")
-ICT_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
-               "mouthFunnel", "browInnerUp_L", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff_L",
-               "mouthLowerDown_L", "mouthLowerDown_R", "mouthUpperUp_L")
 ICT_CAMERA = Camera.look_at([0, -5, 60], [0, -5, 0], fov=30, width=640, height=480)
 LOWER_LIP_LANDMARKS = [54, 55, 56, 57, 58, 59, 48]
 
 
-def median_seconds(func, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
-
-
 def demo_case():
-    rig = datasets.demo_face().subset(DEMO_FIFTEEN)
+    rig = datasets.demo_face().subset(datasets.DEMO_FIFTEEN)
     camera = datasets.demo_camera(640, 480)
     ids = datasets.demo_face_features()["lower_lip"]
     return rig, camera, _curve(rig, camera, rig.rest_vertices[ids])
@@ -66,7 +52,7 @@ def ict_cases():
     rig53 = datasets.load_ict_facekit(path)
     landmarks = datasets.ict_landmarks(path)
     curve = _curve(rig53, ICT_CAMERA, rig53.rest_vertices[landmarks[LOWER_LIP_LANDMARKS]])
-    return [("ICT 15 shapes", rig53.subset(ICT_FIFTEEN), ICT_CAMERA, curve),
+    return [("ICT 15 shapes", rig53.subset(datasets.ICT_MOUTH_FIFTEEN), ICT_CAMERA, curve),
             ("ICT 53 shapes", rig53, ICT_CAMERA, curve)]
 
 

@@ -20,23 +20,13 @@ import time
 
 import numpy as np
 
+from _timing import median_seconds
+
 from sketchrig_nb import datasets
 from sketchrig_nb.demo_rig import FaceFeatures, build_demo_rig
 from sketchrig_nb.posing import pose
 from sketchrig_nb.surface import Surface, project_stroke  # noqa: E402
 
-BLEND_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
-                 "mouthFunnel", "browInnerUp", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff",
-                 "mouthClose", "mouthLeft", "mouthRight")
-
-
-def median_seconds(func, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
 
 
 def evaluation_rows(name, rig, subsets, repeats):
@@ -86,7 +76,7 @@ def main():
     started = time.perf_counter()
     sketch, camera = build_demo_rig(features)
     print(f"built the 15-deformer SketchRig from scripted strokes in {time.perf_counter() - started:.1f} s\n")
-    blend = datasets.demo_face().subset(BLEND_FIFTEEN)
+    blend = datasets.demo_face().subset(datasets.DEMO_FIFTEEN)
     surface = Surface(sketch.rest_vertices, sketch.faces)
     curves = {}
     for line in ("lower_lip", "upper_lid_L", "brow_R"):

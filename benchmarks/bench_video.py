@@ -50,9 +50,6 @@ GRID_CURVES = {
 ICT_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFunnel", "mouthPucker", "mouthStretch_L",
                "mouthStretch_R", "browInnerUp_L", "browInnerUp_R", "browDown_L", "browDown_R", "browOuterUp_L",
                "browOuterUp_R", "eyeBlink_L", "eyeBlink_R")
-DEMO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
-                "mouthFunnel", "browInnerUp", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff",
-                "mouthClose", "mouthLeft", "mouthRight")
 DEMO_CURVES = ("upper_lip", "lower_lip", "brow_L", "brow_R", "upper_lid_L", "lower_lid_L", "upper_lid_R",
                "lower_lid_R")
 
@@ -117,7 +114,7 @@ def ict_setup(tracks):
 
 
 def demo_setup(tracks, strokes):
-    rig = datasets.demo_face().subset(DEMO_FIFTEEN)
+    rig = datasets.demo_face().subset(datasets.DEMO_FIFTEEN)
     camera = datasets.demo_camera(360, 288).dolly(0.8)
     surface = Surface(rig.rest_vertices, rig.faces)
     references = {n: project_stroke(surface, camera, strokes[n]) for n in DEMO_CURVES}

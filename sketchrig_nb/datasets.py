@@ -36,6 +36,8 @@ __all__ = [
     "ict_facekit_path",
     "grid_path",
     "ICT_SKIN_VERTEX_COUNT",
+    "DEMO_FIFTEEN",
+    "ICT_MOUTH_FIFTEEN",
 ]
 
 #: Environment variable naming the folder that holds ``ict-facekit/`` and ``grid/``.
@@ -44,6 +46,18 @@ DATA_ENV = "SKETCHRIG_DATA"
 #: ICT-FaceKit's face plus head-and-neck skin are its first 11,248 vertices
 #: (README table: "Face" [0:9408], "Head and Neck" [9409:11247]).
 ICT_SKIN_VERTEX_COUNT = 11248
+
+#: Fifteen of the demo face's shapes: the paper's count ("a simple blend shape
+#: method of 15 shapes"), used by tests, benchmarks and tutorials.
+DEMO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
+                "mouthFunnel", "browInnerUp", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff",
+                "mouthClose", "mouthLeft", "mouthRight")
+
+#: Fifteen ICT-FaceKit shapes around the mouth plus a few (brow, blink) that
+#: leak into the lips: the posing tests' and benchmarks' 15-shape ICT rig.
+ICT_MOUTH_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
+                     "mouthFunnel", "browInnerUp_L", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff_L",
+                     "mouthLowerDown_L", "mouthLowerDown_R", "mouthUpperUp_L")
 
 _ICT_NEUTRAL = "generic_neutral_mesh.obj"
 _ICT_INDICES = "vertex_indices.json"

@@ -6,13 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-#: The paper's count: "a simple blend shape method of 15 shapes".
-FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
-           "mouthFunnel", "browInnerUp", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff",
-           "mouthClose", "mouthLeft", "mouthRight")
-ICT_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",
-               "mouthFunnel", "browInnerUp_L", "browDown_L", "eyeBlink_L", "eyeBlink_R", "cheekPuff_L",
-               "mouthLowerDown_L", "mouthLowerDown_R", "mouthUpperUp_L")
+from sketchrig_nb.datasets import DEMO_FIFTEEN, ICT_MOUTH_FIFTEEN
+
 
 
 def artifacts_dir() -> Path:
@@ -39,12 +34,12 @@ def demo_rig():
 
 @pytest.fixture(scope="session")
 def demo15(demo_rig):
-    return demo_rig.subset(FIFTEEN)
+    return demo_rig.subset(DEMO_FIFTEEN)
 
 
 @pytest.fixture(scope="session")
 def ict15():
-    rig = _ict_rig(ICT_FIFTEEN)
+    rig = _ict_rig(ICT_MOUTH_FIFTEEN)
     if rig is None:
         pytest.skip("SKETCHRIG_DATA does not point at a folder holding ict-facekit/ (see README: Data)")
     return rig
