@@ -63,14 +63,7 @@ def sketch_pose_and_orbit(page, browser_page, artifacts, prefix):
                      "the pose from the target stroke")
     assert state["error"] == "", state["error"]
     pose = np.array(state["pose"])
-    if np.abs(pose - rest).max() <= 0.05:  # diagnostics for an intermittent failure
-        import time as _t
-        _t.sleep(2)
-        later = page.state
-        print("DIAG read:", state["writes"], state["revision"], state["message"], state["history"][-1][:3],
-              len(state["history"]), "later:", later["writes"], later["revision"], later["message"],
-              np.round(later["pose"], 3).tolist()[:6], len(later["history"]))
-    assert np.abs(pose - rest).max() > 0.05, "the pose did not change"
+    assert np.abs(pose - rest).max() > 0.05, f"the pose did not change: {state['message']!r}, strokes {state['counts']}"
     assert state["pixel_error"] < 5
     page.settle()
     posed = page.screenshot()

@@ -384,7 +384,7 @@ def acknowledge_pushes(viewport):
     applied(None)  # the push made when the tool was built
 
 
-def test_live_posing_follows_the_pen(rig):
+def test_live_posing_follows_the_pen(rig, monkeypatch):
     tool = PosingTool(rig, width=400, height=300, live=True, live_rate=1e9)
     tool.viewport._push.interval = 0.0
     acknowledge_pushes(tool.viewport)
@@ -397,6 +397,16 @@ def test_live_posing_follows_the_pen(rig):
         original(vertices, flush)
 
     tool.viewport.set_vertices = spy
+    calls = []
+    import sketchrig_nb.widgets.posing_tool as posing_module
+    real_pose = posing_module.solve_pose
+
+    def recording_pose(*args, **kwargs):
+        result = real_pose(*args, **kwargs)
+        calls.append((kwargs["x0"].copy(), kwargs["anchor"].copy(), result.x.copy()))
+        return result
+
+    monkeypatch.setattr(posing_module, "solve_pose", recording_pose)
     target = feature_pixels(tool, -0.4) + [0, 30]
     viewport = tool.viewport
     viewport.handle_mouse_down(*target[0])
@@ -408,6 +418,10 @@ def test_live_posing_follows_the_pen(rig):
     assert len(shown) >= 3 and all(y < rest - 0.01 for y in shown)  # the mouth opened while drawing
     viewport.handle_mouse_up(*target[-1])
     assert tool.pose[0] > 0.3 and len(tool._history) == 2
+    # Warm starts: every solve after the first begins where the previous ended, anchored at rest.
+    assert len(calls) >= 3 and np.allclose(calls[0][0], rig.rest)
+    for (_, _, previous), (x0, anchor, _) in zip(calls[:-1], calls[1:]):
+        assert np.allclose(x0, previous) and np.allclose(anchor, rig.rest)
     final = tool.reference.points(tool.viewport.vertices)[:, 1].mean()
     assert abs(shown[-2] - final) < 0.25 * abs(final - rest)  # the last preview was nearly the pose
 

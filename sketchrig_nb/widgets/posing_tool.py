@@ -2,8 +2,9 @@
 
 Draw a reference curve on the face (green), then a target stroke where it
 should go (blue): the face follows the pen while the target is being drawn
-(a throttled stream of partial strokes, each solved from the pose the stroke
-started at) and is posed properly when the pen lifts. Constraint curves
+(a throttled stream of partial strokes, each solve warm-started from the
+previous one and anchored at the pose the stroke started from) and is posed
+properly when the pen lifts. Constraint curves
 (orange) stay where they are. Every pose goes on an undo stack; one slider
 per rig parameter shows the pose and sets it.
 
@@ -110,6 +111,7 @@ class PosingTool(ToolBase):
         self._position = 0
         self._surface_cache = None
         self._stroke_start = None
+        self._live_x = None
         self._updating_sliders = False
         vertices = rig.deform(rig.rest)
         camera = camera or default_camera(vertices, width, height)
@@ -364,12 +366,15 @@ class PosingTool(ToolBase):
         self._changed()
 
     # ------------------------------------------------------------ posing
-    def _solve(self, stroke, x0, reference=None, **overrides):
+    def _solve(self, stroke, anchor, warm=None, reference=None, **overrides):
+        """``pose`` from ``anchor`` (what constraints keep and cleanup returns to), searching from ``warm``."""
         if self.reference is None:
             raise ValueError("draw a reference curve first (Reference mode), then the target")
         options = {"solver": self.solver, **self.pose_options, **overrides}
         reference = self.reference if reference is None else reference
-        return solve_pose(self.rig, self.camera, reference, stroke, self.constraints, x0=x0, **options)
+        x0 = anchor if warm is None else warm
+        return solve_pose(self.rig, self.camera, reference, stroke, self.constraints, x0=x0, anchor=anchor,
+                          **options)
 
     def _live_reference(self, partial):
         """The part of the reference that a partial target stroke stands for.
@@ -395,9 +400,11 @@ class PosingTool(ToolBase):
         stroke = np.asarray(stroke, dtype=np.float64)
         self.busy = True
         try:
-            result = self._solve(stroke, self.x)
+            # Warm-started from the last live preview, which is usually a step away.
+            result = self._solve(stroke, self.x, warm=self._live_x)
         finally:
             self.busy = False
+            self._live_x = None
         reset = f"; reset {', '.join(result.reset_names)}" if result.reset_names else ""
         self.say(f"Posed in {result.time * 1000:.0f} ms: {result.pixel_error:.1f} px from the stroke{reset}.")
         self.result, self.energy = result, float(result.energy)
@@ -413,8 +420,11 @@ class PosingTool(ToolBase):
             return
         started = time.perf_counter()
         with self.guarded():
-            result = self._solve(stroke, self._stroke_start, cleanup=False,
+            # Each partial stroke starts the search where the previous one ended (warm start);
+            # constraints and the reference's depths stay those of the pose the stroke began at.
+            result = self._solve(stroke, self._stroke_start, warm=self._live_x, cleanup=False,
                                  reference=self._live_reference(stroke))
+            self._live_x = result.x
             vertices = self.rig.deform(result.x)
             self.viewport.set_vertices(vertices)
             self._draw_live(vertices, result)
@@ -428,6 +438,7 @@ class PosingTool(ToolBase):
     # ------------------------------------------------------------ events
     def _on_stroke_start(self, x, y):
         self._stroke_start = self.x
+        self._live_x = None
         self._live_throttle.cancel()
 
     def _on_stroke_move(self, raw):
