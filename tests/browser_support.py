@@ -237,7 +237,7 @@ class Page:
 
     def settle(self, timeout=30):
         """Wait until every geometry push was applied by the page and two frames were drawn."""
-        wait_for(lambda: (s := read_state(self.state_path)) and not s["busy"] and s["acks"] >= s["pushes"],
+        wait_for(lambda: (s := read_state(self.state_path)) and not s["busy"] and s["in_flight"] <= 0,
                  timeout, "the page to apply the last mesh")
         self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
 

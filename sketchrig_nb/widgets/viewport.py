@@ -177,6 +177,9 @@ class Viewport(widgets.GridBox):
         #: Longest wait (s) for the browser to acknowledge a geometry push before sending the next.
         self.ack_timeout = 0.5
         self.acks = 0
+        #: Position arrays sent, and how many of them the page reports applied.
+        self.sent = self.applied = 0
+        self._version_base = None
         self._sent_at = None
         self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate)
         self._antialias = bool(antialias)
@@ -350,6 +353,7 @@ class Viewport(widgets.GridBox):
         with self.renderer.hold():
             attributes["position"].array = to_browser(vertices)
             attributes["normal"].array = normals
+        self.sent += 1
 
     def _geometry_gate(self) -> float:
         """Seconds until the next push may go: 0 once the browser acknowledged the last one."""
@@ -357,10 +361,25 @@ class Viewport(widgets.GridBox):
             return 0.0
         return max(0.0, self._sent_at + self.ack_timeout - self._push.clock())
 
+    @property
+    def in_flight(self) -> int:
+        """Position arrays sent that the page has not yet reported applied."""
+        return self.sent - self.applied
+
     def _on_geometry_ack(self, change):
+        # three.js bumps an attribute's version once per array applied, and
+        # pythreejs syncs it back, several applies sometimes in one message.
+        # The first report covers everything sent before the page connected
+        # (it loads the latest state), hence the base; a report beyond what
+        # was sent re-bases, so the count can only err towards waiting.
+        version = int(change["new"])
+        if self._version_base is None or version - self._version_base > self.sent:
+            self._version_base = version - self.sent
+        self.applied = max(self.applied, version - self._version_base)
         self.acks += 1
-        self._sent_at = None
-        self._push.release()
+        if self.in_flight <= 0:
+            self._sent_at = None
+            self._push.release()
         self._dispatch("ready")
 
     def geometry_wait(self) -> float:

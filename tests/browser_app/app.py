@@ -114,7 +114,8 @@ class StateRecorder:
         state = self.tool.state()
         state.update(self.extras, revision=self.tool.revision, writes=self.writes, time=time.time(),
                      busy=self.tool.busy, live_solves=[list(s) for s in self.tool.live_solves],
-                     pushes=self.tool.viewport.pushes, acks=self.tool.viewport.acks)
+                     pushes=self.tool.viewport.pushes, acks=self.tool.viewport.acks,
+                     in_flight=self.tool.viewport.in_flight)
         write_json(self.path, state)
 
 
