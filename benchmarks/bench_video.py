@@ -30,23 +30,7 @@ from sketchrig_nb.retargeting import reference_strokes, retarget
 from sketchrig_nb.surface import Surface, project_stroke
 from sketchrig_nb.video import LANDMARK_LAYOUTS, marked_colors, read_video, render_video, track_curves
 
-#: Curves on frame 0 of id2_vcd_swwp2s.mpg, placed by hand (the same as tests/test_video.py's).
-GRID_CURVES = {
-    "brow_R": [(139, 146.5), (146, 144), (153, 143), (160, 143.5), (167, 145.5)],
-    "brow_L": [(193, 145.5), (200, 143.5), (207, 143), (214, 144), (222, 146.5)],
-    "upper_lid_R": [(142.5, 155), (148, 152.5), (153, 151.7), (159, 152.3), (164, 154)],
-    "lower_lid_R": [(143, 156.5), (148, 158.5), (153, 159.2), (159, 158.5), (164, 156.5)],
-    "upper_lid_L": [(192, 154), (197, 152), (201.7, 151.3), (207, 152), (213, 154)],
-    "lower_lid_L": [(192.5, 156.5), (197, 159), (201.7, 159.7), (207, 159), (212.5, 156.5)],
-    "outer_upper_lip": [(155.8, 211.7), (161.7, 208.3), (167, 206.5), (173.3, 205.8), (180, 206.5),
-                        (185, 208.3), (191.7, 215)],
-    "outer_lower_lip": [(155.8, 211.7), (161.7, 220), (167, 223.3), (173.3, 224.6), (180, 223.6),
-                        (186.7, 220), (191.7, 215)],
-    "inner_upper_lip": [(158, 212), (161.7, 211.7), (167, 211), (173.3, 210.8), (180, 211.3), (185, 212.5),
-                        (189, 214)],
-    "inner_lower_lip": [(158, 212.5), (161.7, 214.5), (167, 217), (173.3, 218.3), (180, 218), (185, 216.5),
-                        (189, 214.5)],
-}
+GRID_CURVES = datasets.GRID_FRAME0_CURVES
 ICT_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFunnel", "mouthPucker", "mouthStretch_L",
                "mouthStretch_R", "browInnerUp_L", "browInnerUp_R", "browDown_L", "browDown_R", "browOuterUp_L",
                "browOuterUp_R", "eyeBlink_L", "eyeBlink_R")
