@@ -13,19 +13,23 @@ it:
     Iteratively reweighted least squares on the same sum of norms: each
     norm ||r|| is majorised by ||r||^2 / (2 ||r0||) + ||r0|| / 2, so every
     step is a box-constrained quadratic programme in d unknowns, solved
-    exactly by an active-set method. For linear rigs (blend shapes) the
-    residuals and their Jacobian are exact; for other rigs they are
-    re-linearised each step (Levenberg-Marquardt damped), over only the
-    vertices under the curves.
+    exactly by block principal pivoting (:mod:`sketchrig_nb.solvers`).
+    For blend shapes the curve points and their Jacobian are exact; other
+    rigs are re-linearised each step (Levenberg-Marquardt damped) over only
+    the vertices under the curves.
 
 Correspondence. The paper pairs the points once, by arc length, and puts the
 target at the reference's depths (``correspondence="fixed"``). When a pose
 stretches the curve unevenly or moves it in depth, even the exact optimum of
 that problem leaves the posed curve off what was drawn. The default,
-``"reproject"``, re-pairs the points a few times: each posed reference point
-takes the target point at its own arc-length fraction of the posed curve's
-image, at its own posed distance from the camera, and the solve is repeated
-from there. The energy minimised in every round is still eq. 2 + eq. 3.
+``"reproject"``, pairs every posed reference point with the target point at
+its own arc-length fraction of the posed curve's image, at its own posed
+distance from the camera, at every evaluation, and differentiates that
+pairing in closed form (:mod:`sketchrig_nb.correspondence`). The energy is
+still eq. 2 + eq. 3; its zero set is "the posed curve lies on the drawn one".
+
+Large rigs (paper §6): ``active="auto"`` searches only the parameters that
+can move the curves; ``l2``/``l1`` add optional regularisation towards rest.
 """
 from __future__ import annotations
 
@@ -36,8 +40,8 @@ import numpy as np
 
 from ._validation import as_stroke, as_vector
 from .camera import Camera
-from .correspondence import (CameraModel, _norms, TargetCurve, fixed_targets, reprojected_distances, reprojected_residual,
-                             reprojected_targets)
+from .correspondence import (CameraModel, TargetCurve, _norms, fixed_targets, reprojected_distances,
+                             reprojected_residual, reprojected_targets)
 from .curves import orient_like, polyline_length
 from .rigs.base import Rig
 from .solvers import downhill_simplex, solve_box_qp
