@@ -247,10 +247,10 @@ class PoseProblem:
         return np.vstack([reprojected_targets(self.model, target, points[part])
                           for target, part in zip(self.target_curves, self._slices)])
 
-    def pixel_error(self, x) -> float:
+    def pixel_error(self, x, targets=None) -> float:
         """Mean image distance (pixels) between posed reference points and their targets."""
         posed = self.model.project(self.curve_points(x)[: self.n_reference])[0]
-        wanted = self.model.project(self.targets(x))[0]
+        wanted = self.model.project(self.targets(x) if targets is None else targets)[0]
         return float(np.linalg.norm(posed - wanted, axis=1).mean())
 
 
@@ -440,15 +440,17 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         x, reset, extra = _cleanup(problem, x, x_anchor, regularisation, cleanup_threshold)
         nfev += extra
         kept = np.setdiff1d(active_ids, reset)
-        if reset and solver == "irls" and kept.size:
+        # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
+        if solver == "irls" and kept.size and np.intersect1d(reset, active_ids).size:
             # Let the parameters that stay make up for the ones returned.
             x, more_nit, more_nfev, _ = _run_irls(problem, x, lo, hi, kept, tol, regularisation, None, 5)
             nit, nfev = nit + more_nit, nfev + more_nfev
+    targets = problem.targets(x)
     result = PoseResult(
         x=x, energy=problem.energy(x), nit=nit, nfev=nfev, reset=reset,
         reset_names=tuple(rig.names[i] for i in reset), message=message,
-        success=not message.startswith("stopped"), pixel_error=problem.pixel_error(x),
-        active=active_ids, target_points=problem.targets(x), solver=solver, correspondence=correspondence,
+        success=not message.startswith("stopped"), pixel_error=problem.pixel_error(x, targets),
+        active=active_ids, target_points=targets, solver=solver, correspondence=correspondence,
     )
     result.time = time.perf_counter() - started
     return result
