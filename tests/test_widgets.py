@@ -12,27 +12,12 @@ from sketchrig_nb.curves import polyline_length, resample
 from sketchrig_nb.io import load_curves, load_rig
 from sketchrig_nb.curves import orient_like
 from sketchrig_nb.widgets import PosingTool, Viewport
+from browser_app.app import sheet_face  # the small test face the browser page uses too
 from sketchrig_nb.widgets._events import StrokeCapture, Throttle, smooth_stroke
 from sketchrig_nb.widgets.viewport import PASSTHROUGH_CLASS, Overlay, to_browser
 
 
 # --------------------------------------------------------------------------- fixtures
-def sheet_face(n: int = 41) -> BlendShapeRig:
-    """A small bumpy sheet facing +z with a 'mouth' that opens, widens, and a 'brow'."""
-    u, v = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n))
-    z = 0.3 * np.exp(-(u ** 2 + v ** 2) * 2)
-    vertices = np.column_stack([u.ravel(), v.ravel(), z.ravel()])
-    a = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
-    faces = np.vstack([np.column_stack([a, a + 1, a + n + 1]), np.column_stack([a, a + n + 1, a + n])])
-    mouth = np.exp(-(vertices[:, 0] ** 2 / 0.2 + (vertices[:, 1] + 0.4) ** 2 / 0.05))
-    brow = np.exp(-((vertices[:, 0] - 0.4) ** 2 + (vertices[:, 1] - 0.4) ** 2) / 0.05)
-    open_ = np.zeros_like(vertices)
-    open_[:, 1] = -0.3 * mouth
-    wide = np.zeros_like(vertices)
-    wide[:, 0] = 0.2 * mouth * vertices[:, 0]
-    raise_ = np.zeros_like(vertices)
-    raise_[:, 1] = 0.2 * brow
-    return BlendShapeRig(vertices, np.stack([open_, wide, raise_]), faces, ["jawOpen", "mouthWide", "browUp"])
 
 
 @pytest.fixture(scope="module")
