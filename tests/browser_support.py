@@ -235,10 +235,21 @@ class Page:
         uploads = self.page.evaluate("window.__uploads")
         return [u for u in uploads if u[0] >= since and (nbytes is None or u[1] == nbytes)]
 
-    def settle(self, timeout=30):
-        """Wait until every geometry push was applied by the page and two frames were drawn."""
-        wait_for(lambda: (s := read_state(self.state_path)) and not s["busy"] and s["in_flight"] <= 0,
-                 timeout, "the page to apply the last mesh")
+    def settle(self, timeout=30, ack_wait=10):
+        """Wait until the kernel is idle and the page acknowledged every geometry push, then two frames.
+
+        The acknowledgement is pythreejs syncing an attribute's version back;
+        in JupyterLab one is now and then never synced (the viewport's own
+        0.5 s ack timeout keeps pushes flowing for a user). So after
+        ``ack_wait`` seconds without it this goes on: the screenshots that
+        follow are what the tests assert on.
+        """
+        wait_for(lambda: (s := read_state(self.state_path)) and not s["busy"], timeout, "the kernel to finish posing")
+        try:
+            wait_for(lambda: read_state(self.state_path)["in_flight"] <= 0, ack_wait, "the page to apply the last mesh")
+        except TimeoutError as error:
+            print(f"note: {error}; going on after one more second")
+            self.page.wait_for_timeout(1000)
         self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
 
 

@@ -53,9 +53,12 @@ def sketch_pose_and_orbit(page, browser_page, artifacts, prefix):
 
     # Reference stroke along the lower lip: the kernel projects it onto the face.
     page.drag(start["strokes"]["reference"])
-    wait_for(lambda: page.state["counts"]["reference"] == 1, 30, "the reference curve in the kernel")
-    assert page.state["error"] == "", page.state["error"]
-    assert page.state["mode"] == "target"
+    # The count and the switch to target mode reach the state file in separate
+    # writes, so wait for both rather than read between them.
+    state = wait_for(lambda: (s := page.state)["counts"]["reference"] == 1 and (s["mode"] == "target" or s["error"])
+                     and s, 30, "the reference curve in the kernel and target mode")
+    assert state["error"] == "", state["error"]
+    assert state["mode"] == "target"
 
     # Target stroke below it: live previews while drawing, then the pose on release.
     page.drag(start["strokes"]["target"])
