@@ -26,7 +26,7 @@ from sketchrig_nb import datasets
 from sketchrig_nb.animation import animate
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.curves import resample, triangle_smooth
-from sketchrig_nb.retargeting import reference_strokes, retarget
+from sketchrig_nb.retargeting import neutral_frame, reference_strokes, retarget
 from sketchrig_nb.surface import Surface, project_stroke
 from sketchrig_nb.video import LANDMARK_LAYOUTS, marked_colors, read_video, render_video, track_curves
 
@@ -71,16 +71,6 @@ def demo_video(frames=48):
     strokes = {n: triangle_smooth(resample(camera.project(rig.rest_vertices[features[n]])[0], 24), 3)
                for n in DEMO_CURVES}
     return video, strokes
-
-
-def neutral_frame(tracks):
-    """The mouth most closed among frames with the eyes open (as in tests/test_animation.py)."""
-    def drop(name):
-        return tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean()
-    blink = (drop("upper_lid_L") > 1.0) | (drop("upper_lid_R") > 1.0)
-    open_eyes = np.convolve(blink, np.ones(5), mode="same") == 0            # 2 frames clear of a blink
-    mouth = np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
-    return int(np.argmin(np.where(open_eyes, mouth, np.inf)))
 
 
 def ict_setup(tracks):

@@ -32,7 +32,7 @@ from .curves import polyline_length, resample
 from .surface import SurfaceCurve
 from .video import TrackedCurves
 
-__all__ = ["retarget", "RetargetedCurves", "reference_strokes"]
+__all__ = ["retarget", "RetargetedCurves", "reference_strokes", "neutral_frame"]
 
 
 @dataclass
@@ -199,3 +199,23 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
     lost = tracks.lost[:, [index for index, _, _ in pairs]]
     return RetargetedCurves(np.stack(strokes, axis=1), tuple(names), lost, tracks.fps, np.array(scales),
                             np.array(flipped))
+
+
+def neutral_frame(tracks: TrackedCurves) -> int:
+    """The frame most like a face at rest, for ``retarget(..., reference_frame=)``.
+
+    The mouth most closed (outer lips, mean gap of their middle points) among
+    frames with the eyes open. Needs the curves ``upper_lid_L``,
+    ``upper_lid_R``, ``outer_upper_lip`` and ``outer_lower_lip`` (pixels).
+
+    Eyes open: both upper lids within 1 px of their frame-0 height (the
+    speaker's eyes are open on frame 0), two frames clear of any blink. The
+    closed-mouth frames at the end of the GRID clip are mid-blink; a blink as
+    the reference would make every open-eyed frame ask for wider than open lids.
+    """
+    def drop(name):
+        return tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean()
+    blink = (drop("upper_lid_L") > 1.0) | (drop("upper_lid_R") > 1.0)
+    open_eyes = np.convolve(blink, np.ones(5), mode="same") == 0            # 2 frames clear of a blink
+    mouth = np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
+    return int(np.argmin(np.where(open_eyes, mouth, np.inf)))

@@ -14,7 +14,7 @@ from sketchrig_nb import animation as animation_module
 from sketchrig_nb.animation import Animation, animate, smooth_poses
 from sketchrig_nb.curves import resample, triangle_smooth
 from sketchrig_nb.datasets import demo_camera, demo_face_features
-from sketchrig_nb.retargeting import RetargetedCurves, reference_strokes, retarget
+from sketchrig_nb.retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
 from sketchrig_nb.surface import Surface, project_stroke
 from sketchrig_nb.video import marked_colors, render_video, track_curves
 
@@ -273,20 +273,6 @@ def test_smoothing_is_off_by_default_and_stays_in_bounds(small_job):
 
 
 # -------------------------------------------------------- real data
-def neutral_frame(tracks):
-    """The frame most like a face at rest: the mouth most closed among frames with the eyes open.
-
-    Eyes open: both upper lids within 1 px of their frame-0 height (the
-    speaker's eyes are open on frame 0), two frames clear of any blink. The closed-mouth frames at the end
-    of the GRID clip are mid-blink; a blink as the reference would make every
-    open-eyed frame ask for wider than open lids.
-    """
-    def drop(name):
-        return tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean()
-    blink = (drop("upper_lid_L") > 1.0) | (drop("upper_lid_R") > 1.0)
-    open_eyes = np.convolve(blink, np.ones(5), mode="same") == 0            # 2 frames clear of a blink
-    mouth = np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
-    return int(np.argmin(np.where(open_eyes, mouth, np.inf)))
 
 
 @pytest.mark.data
