@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
 from .camera import Camera
 
 __all__ = ["CameraModel", "TargetCurve", "fixed_targets", "reprojected_residual", "reprojected_targets",
@@ -45,6 +46,10 @@ class CameraModel:
         self._pixel_offset = np.array([0.5 * self.width, 0.5 * self.height])
         self._ray_scale = np.array([2 * self.right / self.width, -2 * self.top / self.height])
         self._ray_offset = np.array([-self.right, self.top])
+        self.rotation = np.ascontiguousarray(self.rotation, dtype=np.float64)
+        #: The arguments the compiled pairing kernels take for this camera.
+        self.kernel_args = (self.eye, self.rotation, self._pixel_scale, self._pixel_offset,
+                            self._ray_scale, self._ray_offset)
 
     def project(self, points):
         """Pixels (n, 2), camera-space points (n, 3) and depth (n,) of world points."""
@@ -65,15 +70,21 @@ class TargetCurve:
     """A drawn target stroke (m, 2) pixels with its arc-length parameterisation."""
 
     def __init__(self, pixels: np.ndarray):
-        keep = np.concatenate([[True], np.linalg.norm(np.diff(pixels, axis=0), axis=1) > 0])
-        self.pixels = pixels[keep]
-        segment = np.linalg.norm(np.diff(self.pixels, axis=0), axis=1)
+        pixels = np.asarray(pixels, dtype=np.float64)
+        steps = np.diff(pixels, axis=0)
+        segment = np.hypot(steps[:, 0], steps[:, 1])
+        if not np.all(segment > 0):                     # drop repeated points
+            keep = np.concatenate([[True], segment > 0])
+            pixels, steps, segment = pixels[keep], steps[keep[1:]], segment[keep[1:]]
+        self.pixels = np.ascontiguousarray(pixels)
         self.length = float(segment.sum())
         if len(self.pixels) < 2 or self.length <= 0:
             raise ValueError("the target stroke has zero length: draw a line rather than a dot")
         self.s = np.concatenate([[0.0], np.cumsum(segment)]) / self.length
         # Pixels per unit of s on each segment: the derivative dT/ds.
-        self.tangents = np.diff(self.pixels, axis=0) / np.diff(self.s)[:, None]
+        self.tangents = steps * (self.length / segment)[:, None]
+        #: The arguments the compiled pairing kernels take for this curve.
+        self.kernel_args = (self.s, self.pixels, self.tangents)
 
     def at(self, s):
         """Points T(s) (n, 2) and derivatives dT/ds (n, 2) at fractions s (n,)."""
@@ -101,36 +112,34 @@ def reprojected_targets(model: CameraModel, target: TargetCurve, points):
 def reprojected_distances(model: CameraModel, target: TargetCurve, points):
     """||p_i - t_i(x)|| for a batch of posed curves: points (m, n, 3) -> (m, n).
 
-    The same pairing as :func:`reprojected_residual`, vectorised over m
-    candidate poses (the cleanup stage tries one per parameter).
+    The same pairing as :func:`reprojected_residual`, for m candidate poses
+    (the cleanup stage tries one per parameter).
     """
-    m, n, _ = points.shape
-    local = (points - model.eye) @ model.rotation
-    depth = -local[..., 2]
-    pixels = np.stack([
-        (local[..., 0] / (depth * model.right) + 1) * 0.5 * model.width,
-        (1 - local[..., 1] / (depth * model.top)) * 0.5 * model.height,
-    ], axis=-1)
-    lengths = np.linalg.norm(np.diff(pixels, axis=1), axis=2)
-    cumulative = np.concatenate([np.zeros((m, 1)), np.cumsum(lengths, axis=1)], axis=1)
-    total = np.where(cumulative[:, -1:] > 0, cumulative[:, -1:], 1.0)
-    target_pixels, _ = target.at((cumulative / total).ravel())
-    directions, _ = model.ray_directions(target_pixels)
-    distance = np.linalg.norm(points - model.eye, axis=2)
-    targets = model.eye + directions.reshape(m, n, 3) * distance[..., None]
-    return np.linalg.norm(points - targets, axis=2)
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    return _kernels.batch_pairing_distances(points, *model.kernel_args, *target.kernel_args)
 
 
-def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobian=None):
-    """f_i(x) = p_i - t_i(x) (n, 3) and, given dp/dx (n, 3, d), df/dx (n, 3, d)."""
-    targets, d_targets = _reprojected(model, target, points, jacobian)
-    residual = points - targets
-    if jacobian is None:
-        return residual, None
-    return residual, jacobian - d_targets
+def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobian=None, out=None):
+    """f_i(x) = p_i - t_i(x) (n, 3) and, given dp/dx (n, 3, d), df/dx (n, 3, d).
+
+    Computed by one compiled pass (:func:`sketchrig_nb._kernels.pairing`);
+    :func:`_reprojected` is the same maths in numpy, kept as the readable
+    reference the tests compare it with. ``out`` optionally gives the
+    (residual, Jacobian) arrays to write into.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    n = len(points)
+    wanted = jacobian is not None
+    jacobian = np.ascontiguousarray(jacobian, dtype=np.float64) if wanted else np.empty((n, 3, 0))
+    residual, d_residual = (None, None) if out is None else out
+    residual = np.empty((n, 3)) if residual is None else residual
+    d_residual = np.empty(jacobian.shape) if d_residual is None else d_residual
+    _kernels.pairing(points, jacobian, *model.kernel_args, *target.kernel_args, residual, d_residual)
+    return residual, (d_residual if wanted else None)
 
 
 def _reprojected(model, target, points, jacobian):
+    """Targets t_i (n, 3) and dt/dx (n, 3, d) in numpy: the reference implementation of the kernel."""
     pixels, local, depth = model.project(points)
     edges = pixels[1:] - pixels[:-1]
     lengths = _norms(edges)

@@ -42,7 +42,7 @@ from ._validation import as_stroke, as_vector
 from .camera import Camera
 from .correspondence import (CameraModel, TargetCurve, _norms, fixed_targets, reprojected_distances,
                              reprojected_residual, reprojected_targets)
-from .curves import orient_like, polyline_length
+from .curves import orient_like
 from .rigs.base import Rig
 from .solvers import downhill_simplex, solve_box_qp
 from .surface import SurfaceCurve
@@ -138,14 +138,17 @@ class PoseProblem:
         curves = (*self.references, *self.constraints)
         self.vertex_ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
         self._stacked = np.vstack([_curve_matrix(c, self.vertex_ids) for c in curves])  # (N, k)
-        bounds = np.cumsum([0] + [len(c) for c in self.references])
-        self._slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        self._sizes = [len(c) for c in curves]
+        bounds = np.cumsum([0] + self._sizes[: len(self.references)])
+        self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         self.n_reference = int(bounds[-1])
         self.linear = bool(rig.is_linear)
         if self.linear:
             base, basis = rig.subset_basis(self.vertex_ids)
-            self._base = self._stacked @ base                                  # (N, 3)
-            self._basis = np.einsum("nk,kcd->ncd", self._stacked, basis)       # (N, 3, d)
+            k, d = len(self.vertex_ids), rig.n_params
+            self._base = self._stacked @ base                                              # (N, 3)
+            self._basis = (self._stacked @ basis.reshape(k, 3 * d)).reshape(-1, 3, d)       # (N, 3, d)
+            self._flat_basis = self._basis.reshape(-1, d)
         self.model = CameraModel(camera)
         start_points = self.curve_points(x_start)
         self.reference_start = start_points[: self.n_reference]
@@ -155,13 +158,25 @@ class PoseProblem:
             raise ValueError("the reference curve is behind the camera: pose with the camera that drew it")
         self.target_curves = [TargetCurve(orient_like(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
-        self.fixed = np.vstack([fixed_targets(self.model, target, self.reference_start[part])
-                                for target, part in zip(self.target_curves, self._slices)])
-        self.scale = max(sum(polyline_length(self.reference_start[part]) for part in self._slices), 1e-12)
+        if correspondence == "fixed":
+            self.fixed = np.vstack([fixed_targets(self.model, target, self.reference_start[part])
+                                    for target, part in zip(self.target_curves, self._slices)])
+        #: Length of each reference curve at the start pose (world units).
+        self.reference_lengths = np.array([_norms(np.diff(self.reference_start[part], axis=0)).sum()
+                                           for part in self._slices])
+        self.scale = max(float(self.reference_lengths.sum()), 1e-12)
         self.weights = np.concatenate(
             [np.ones(self.n_reference), np.full(len(start_points) - self.n_reference, float(constraint_weight))])
         #: True when the residual is affine in x, so one quadratic model is exact.
         self.affine = self.linear and correspondence == "fixed"
+        self._reach = None
+
+    @property
+    def reach(self) -> np.ndarray:
+        """(d,) how far each parameter can move any curve vertex over its range (rig.influence)."""
+        if self._reach is None:
+            self._reach = self.rig.influence(self.vertex_ids)
+        return self._reach
 
     def curve_points(self, x) -> np.ndarray:
         """Reference then constraint points (N, 3) at pose x."""
@@ -191,14 +206,12 @@ class PoseProblem:
         n = self.n_reference
         if self.correspondence == "fixed":
             return points - np.vstack([self.fixed, self.constraint_targets]), jac
-        residual, d_residual = points - np.vstack([np.zeros((n, 3)), self.constraint_targets]), jac
-        if jac is not None:
-            d_residual = jac.copy()
+        residual = np.empty_like(points)
+        residual[n:] = points[n:] - self.constraint_targets
+        d_residual = None if jac is None else jac.copy()   # constraint rows: dp/dx itself
         for target, part in zip(self.target_curves, self._slices):
-            residual[part], d_part = reprojected_residual(self.model, target, points[part],
-                                                          None if jac is None else jac[part])
-            if jac is not None:
-                d_residual[part] = d_part
+            reprojected_residual(self.model, target, points[part], None if jac is None else jac[part],
+                                 out=(residual[part], None if jac is None else d_residual[part]))
         return residual, d_residual
 
     def energy(self, x) -> float:
@@ -216,7 +229,7 @@ class PoseProblem:
         if not self.linear:
             distances = np.array([_norms(self.residuals(x)[0]) for x in poses])
             return self._group(distances * self.weights)
-        points = self._base[None] + np.einsum("ncd,md->mnc", self._basis, poses)   # (m, N, 3)
+        points = self._base[None] + (poses @ self._flat_basis.T).reshape(len(poses), -1, 3)   # (m, N, 3)
         n = self.n_reference
         if self.correspondence == "fixed":
             reference = _norms(points[:, :n] - self.fixed)
@@ -228,16 +241,17 @@ class PoseProblem:
 
     def _group(self, per_point):
         """Sum (m, N) per-point energies into (m, K + C) per-curve energies."""
-        sizes = [len(c) for c in (*self.references, *self.constraints)]
-        return np.add.reduceat(per_point, np.cumsum([0] + sizes[:-1]), axis=1)
+        return np.add.reduceat(per_point, np.cumsum([0] + self._sizes[:-1]), axis=1)
 
     def cleanup_budgets(self, threshold) -> tuple[np.ndarray, np.ndarray]:
         """Per-reference energy budgets (K,) and which parameters move each reference (K, d)."""
-        start = self.reference_start
-        budgets = np.array([threshold * max(polyline_length(start[part]), 1e-12) * (part.stop - part.start)
-                            for part in self._slices])
-        moves = np.stack([self.rig.influence(c.vertex_ids) > 1e-12 * self.scale for c in self.references])
-        return budgets, moves
+        counts = np.array([part.stop - part.start for part in self._slices])
+        budgets = threshold * np.maximum(self.reference_lengths, 1e-12) * counts
+        if len(self.references) == 1 and not self.constraints:
+            reach = self.reach[None]                  # the only curve: its vertices are all there are
+        else:
+            reach = np.stack([self.rig.influence(c.vertex_ids) for c in self.references])
+        return budgets, reach > 1e-12 * self.scale
 
     def targets(self, x) -> np.ndarray:
         """The 3D target points (n, 3) paired with the references at pose x."""
@@ -249,9 +263,20 @@ class PoseProblem:
 
     def pixel_error(self, x, targets=None) -> float:
         """Mean image distance (pixels) between posed reference points and their targets."""
-        posed = self.model.project(self.curve_points(x)[: self.n_reference])[0]
-        wanted = self.model.project(self.targets(x) if targets is None else targets)[0]
-        return float(np.linalg.norm(posed - wanted, axis=1).mean())
+        posed = self.curve_points(x)[: self.n_reference]
+        return self._pixel_distance(posed, self.targets(x) if targets is None else targets)
+
+    def _pixel_distance(self, posed, targets):
+        return float(_norms(self.model.project(posed)[0] - self.model.project(targets)[0]).mean())
+
+    def summary(self, x) -> tuple[float, np.ndarray, float]:
+        """Energy, target points (n, 3) and pixel error at x, from one evaluation."""
+        points = self.curve_points(x)
+        residual, _ = self.residuals(x)
+        energy = float(self.weights @ _norms(residual))
+        posed = points[: self.n_reference]
+        targets = posed - residual[: self.n_reference]
+        return energy, targets, self._pixel_distance(posed, targets)
 
 
 def _curve_matrix(curve, vertex_ids):
@@ -315,10 +340,12 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
         # A little ridge on the step (Levenberg): shapes that move the curve almost
         # alike make H nearly singular. It damps the step only, so the point the
         # iteration converges to is unchanged.
-        hessian[np.diag_indices_from(hessian)] += 1e-6 * (np.trace(hessian) / len(hessian) + 1e-300)
+        diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view: writes go to the diagonal
+        diagonal += 1e-6 * (diagonal.mean() + 1e-300)
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
-            step = solve_box_qp(hessian + damping * np.diag(np.diag(hessian)), gradient, step_lo, step_hi)
+            damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
+            step = solve_box_qp(damped, gradient, step_lo, step_hi)
             candidate = x.copy()
             candidate[active] = np.clip(x[active] + step, lo[active], hi[active])
             new_residual, new_jac = problem.residuals(candidate, active)
@@ -430,7 +457,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     if l1 < 0 or l2 < 0:
         raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
     problem = PoseProblem(rig, camera, references, targets, constraints, x_anchor, correspondence, constraint_weight)
-    active_ids = _active_parameters(rig, problem.vertex_ids, active, problem.scale)
+    active_ids = _active_parameters(problem, active)
     regularisation = _Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
 
     run = _run_simplex if solver == "simplex" else _run_irls
@@ -439,17 +466,18 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     if cleanup and not message.startswith("stopped"):
         x, reset, extra = _cleanup(problem, x, x_anchor, regularisation, cleanup_threshold)
         nfev += extra
-        kept = np.setdiff1d(active_ids, reset)
+        searched_and_reset = np.isin(active_ids, reset)
+        kept = active_ids[~searched_and_reset]
         # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
-        if solver == "irls" and kept.size and np.intersect1d(reset, active_ids).size:
+        if solver == "irls" and kept.size and searched_and_reset.any():
             # Let the parameters that stay make up for the ones returned.
             x, more_nit, more_nfev, _ = _run_irls(problem, x, lo, hi, kept, tol, regularisation, None, 5)
             nit, nfev = nit + more_nit, nfev + more_nfev
-    targets = problem.targets(x)
+    energy, targets, pixel_error = problem.summary(x)
     result = PoseResult(
-        x=x, energy=problem.energy(x), nit=nit, nfev=nfev, reset=reset,
+        x=x, energy=energy, nit=nit, nfev=nfev, reset=reset,
         reset_names=tuple(rig.names[i] for i in reset), message=message,
-        success=not message.startswith("stopped"), pixel_error=problem.pixel_error(x, targets),
+        success=not message.startswith("stopped"), pixel_error=pixel_error,
         active=active_ids, target_points=targets, solver=solver, correspondence=correspondence,
     )
     result.time = time.perf_counter() - started
@@ -471,13 +499,14 @@ def _as_pairs(reference, target, vertex_count):
     return references, targets
 
 
-def _active_parameters(rig, vertex_ids, active, scale):
+def _active_parameters(problem, active):
+    rig = problem.rig
     if active is None:
         return np.arange(rig.n_params)
     if isinstance(active, str):
         if active != "auto":
             raise ValueError(f"active must be 'auto', None or parameter indices, got {active!r}")
-        reach = rig.influence(vertex_ids)
+        reach, scale = problem.reach, problem.scale
         # Keep the parameters that can move the curves by at least 1e-3 of what the
         # strongest one can: ICT's brow and blink shapes reach the lips at 1e-4.
         ids = np.flatnonzero((reach > 1e-12 * scale) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0)))

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
+
 __all__ = ["downhill_simplex", "initial_simplex", "solve_box_qp"]
 
 
@@ -124,25 +126,26 @@ def _fold_into(point, lo, hi):
     return np.clip(point, lo, hi)
 
 
-def _solve_symmetric(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve a symmetric positive (semi-)definite system, least squares when singular."""
-    try:
-        return np.linalg.solve(matrix, rhs)
-    except np.linalg.LinAlgError:
-        return np.linalg.lstsq(matrix, rhs, rcond=None)[0]
-
-
 def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     """Minimise ``0.5 x^T H x + g^T x`` subject to ``lo <= x <= hi``.
 
     Block principal pivoting first (Judice & Pires): guess which variables
     sit at which bound, solve for the rest, and move every variable that
     violates feasibility or its multiplier's sign at once; this settles in
-    a few d x d solves on posing problems. If it stalls (singular blocks),
-    a primal active-set method takes over: Newton steps on the free variables, a ratio
-    test that fixes the first variable to reach a bound, and release of
-    fixed variables whose multiplier has the wrong sign; exact in finitely
-    many steps for positive definite H.
+    a few d x d solves on posing problems. The guess is warm-started from
+    the variables already at a bound that the gradient pushes against
+    (consecutive posing steps share most of their active set); after three
+    rounds without progress only one variable is flipped at a time
+    (Murty's safeguard, Portugal, Judice and Vicente 1994). If it still
+    stalls (singular blocks), a primal active-set method takes over: Newton
+    steps on the free variables, a ratio test that fixes the first variable
+    to reach a bound, and release of fixed variables whose multiplier has
+    the wrong sign; exact in finitely many steps for positive definite H.
+    Blocks are solved by Cholesky, by least squares when singular.
+
+    Compiled (:func:`sketchrig_nb._kernels.box_qp`): a 15-variable step
+    takes a few microseconds instead of the ~0.3 ms of numpy's per-call
+    overhead.
 
     Parameters
     ----------
@@ -152,98 +155,26 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
         In posing these bound a step, so 0 marks a variable at its bound.
     x0 : (d,) float, optional
         Start for the active-set phase.
+    max_iterations : int, optional
+        Of the active-set phase; 3 d + 10 by default.
 
     Returns
     -------
     (d,) float
     """
-    # Fast path: the unconstrained minimiser is often inside the box.
-    unconstrained = _solve_symmetric(hessian, -gradient)
-    if np.all(unconstrained >= lo) and np.all(unconstrained <= hi):
-        return unconstrained
-    # Warm start: variables already at a bound that the gradient pushes against
-    # stay there (consecutive posing steps share most of their active set).
-    at_lo = (lo == 0) & (gradient > 0)
-    at_hi = (hi == 0) & (gradient < 0)
-    x = None
-    if at_lo.any() or at_hi.any():
-        x = _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi)
-    if x is None:
-        x = _block_pivoting(hessian, gradient, lo, hi, unconstrained < lo, unconstrained > hi)
-    if x is not None:
-        return x
-    return _active_set(hessian, gradient, lo, hi, np.clip(unconstrained if x0 is None else x0, lo, hi),
-                       max_iterations)
-
-
-def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups=3):
-    """Block principal pivoting with Murty's single-pivot safeguard; None if it stalls.
-
-    While the count of infeasible variables keeps falling, every one is
-    flipped at once; after ``backups`` rounds without progress only the
-    highest-index one is flipped, which terminates (Portugal, Judice and
-    Vicente 1994).
-    """
+    hessian, gradient = _as_float64(hessian), _as_float64(gradient)
     d = len(gradient)
-    best, spare = d + 1, backups
-    for _ in range(2 * d + 10):
-        free = ~(at_lo | at_hi)
-        x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
-        if not np.all(np.isfinite(x[~free])):
-            return None
-        if free.any():
-            rows = hessian[free]
-            x[free] = _solve_symmetric(rows[:, free], -(gradient[free] + rows[:, ~free] @ x[~free]))
-        grad = hessian @ x + gradient
-        below, above = free & (x < lo), free & (x > hi)
-        release = (at_lo & (grad < 0)) | (at_hi & (grad > 0))
-        infeasible = below | above | release
-        count = int(infeasible.sum())
-        if count == 0:
-            return x
-        if count < best:
-            best, spare = count, backups
-        elif spare > 0:
-            spare -= 1
-        else:
-            only = np.zeros(d, dtype=bool)
-            only[np.flatnonzero(infeasible)[-1]] = True
-            below, above, release = below & only, above & only, release & only
-        at_lo = (at_lo & ~release) | below
-        at_hi = (at_hi & ~release) | above
-    return None
+    if hessian.shape != (d, d):
+        raise ValueError(f"hessian must be ({d}, {d}) for a gradient of {d}, got {hessian.shape}")
+    lo, hi = _as_float64(lo, d), _as_float64(hi, d)
+    start = np.empty(0) if x0 is None else _as_float64(x0, d)
+    iterations = 3 * d + 10 if max_iterations is None else int(max_iterations)
+    return _kernels.box_qp(hessian, gradient, lo, hi, start, iterations)
 
 
-def _active_set(hessian, gradient, lo, hi, x, max_iterations=None):
-    """Primal active-set method for the box QP, from a feasible x."""
-    d = len(gradient)
-    x = x.astype(np.float64, copy=True)
-    grad = hessian @ x + gradient
-    free = ~(((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0)))
-    max_iterations = 3 * d + 10 if max_iterations is None else max_iterations
-    for _ in range(max_iterations):
-        if free.any():
-            fixed = ~free
-            rows = hessian[free]
-            rhs = -(gradient[free] + rows[:, fixed] @ x[fixed])
-            target = _solve_symmetric(rows[:, free], rhs)
-            step = target - x[free]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                to_lo = np.where(step < 0, (lo[free] - x[free]) / step, np.inf)
-                to_hi = np.where(step > 0, (hi[free] - x[free]) / step, np.inf)
-            limit = np.minimum(to_lo, to_hi)
-            t = min(1.0, float(limit.min(initial=np.inf)))
-            x[free] += t * step
-            if t < 1.0:
-                hit = limit <= t * (1 + 1e-12)
-                blocking = np.flatnonzero(free)[hit]
-                x[blocking] = np.where(step[hit] < 0, lo[blocking], hi[blocking])
-                free[blocking] = False
-                continue
-        grad = hessian @ x + gradient
-        fixed = ~free
-        wrong = fixed & (((x <= lo) & (grad < 0)) | ((x >= hi) & (grad > 0)))
-        if not wrong.any():
-            break
-        free[int(np.argmax(np.where(wrong, np.abs(grad), -1.0)))] = True
-    return np.clip(x, lo, hi)
+def _as_float64(value, size=None):
+    """A C-contiguous float64 array, broadcast to (size,) when a size is given (no copy when it already is)."""
+    array = np.asarray(value, dtype=np.float64)
+    if size is not None and array.shape != (size,):
+        array = np.broadcast_to(array, (size,))
+    return np.ascontiguousarray(array)

@@ -39,6 +39,22 @@ def test_jacobian_matches_finite_differences(setup):
         np.testing.assert_allclose(jacobian[:, :, k], (up - down) / (2 * step), rtol=1e-4, atol=1e-6)
 
 
+def test_compiled_pairing_matches_the_numpy_reference(setup):
+    from sketchrig_nb.correspondence import _reprojected
+    _, model, base, basis, target = setup
+    rng = np.random.default_rng(1)
+    for x in rng.uniform(-1, 1, (4, 5)):
+        points = base + basis @ x
+        residual, jacobian = reprojected_residual(model, target, points, basis)
+        targets, d_targets = _reprojected(model, target, points, basis)
+        np.testing.assert_allclose(residual, points - targets, atol=1e-12)
+        np.testing.assert_allclose(jacobian, basis - d_targets, atol=1e-10)
+        batch = reprojected_distances(model, target, np.stack([points, points + 0.1]))
+        np.testing.assert_allclose(batch[0], np.linalg.norm(points - targets, axis=1), atol=1e-12)
+        np.testing.assert_allclose(batch[1], np.linalg.norm(
+            points + 0.1 - _reprojected(model, target, points + 0.1, None)[0], axis=1), atol=1e-12)
+
+
 def test_targets_keep_the_points_distance_and_lie_on_the_drawn_curve(setup):
     camera, model, base, _, target = setup
     targets = reprojected_targets(model, target, base)
