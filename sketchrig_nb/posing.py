@@ -324,8 +324,11 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
     """
     weights = problem.weights
     floor = 1e-9 * problem.scale
-    # Also done once the mean point is within tol / 10 of the curve's length of its target.
-    done = 0.1 * tol * problem.scale * len(weights)
+    # Done at an exact fit: the mean point within 1e-9 of the curve's length of its target.
+    done = 1e-9 * problem.scale * len(weights)
+    # Or when a step gains less than tol / 1e4 of the curve's length per point: where
+    # the best fit is not exact, IRLS converges linearly and its tail is invisible.
+    negligible = 1e-4 * tol * problem.scale * len(weights)
     x = x.copy()
     residual, jac = problem.residuals(x, active)
     norms = _norms(residual)
@@ -337,11 +340,11 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
         hessian = flat.T @ (flat * wflat[:, None])
         gradient = flat.T @ (wflat * residual.reshape(-1))
         hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
-        # A little ridge on the step (Levenberg): shapes that move the curve almost
-        # alike make H nearly singular. It damps the step only, so the point the
-        # iteration converges to is unchanged.
+        # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
+        # H singular. It must stay tiny: at 1e-6 it halved every step along the
+        # valley of mouthRollLower/mouthShrugLower and IRLS crept for 100 steps.
         diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view: writes go to the diagonal
-        diagonal += 1e-6 * (diagonal.mean() + 1e-300)
+        diagonal += 1e-10 * (diagonal.mean() + 1e-300)
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
@@ -362,7 +365,7 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
             x, objective, residual, jac, norms = candidate, value, new_residual, new_jac, new_norms
         if stop is not None and stop(x, objective):
             return x, objective, iterations, nfev, True
-        if objective <= done or improvement <= tol * objective:
+        if objective <= done or improvement <= max(tol * objective, negligible):
             break
     return x, objective, iterations, nfev, False
 
