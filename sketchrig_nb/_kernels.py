@@ -14,13 +14,21 @@ kernels do the same arithmetic in one compiled pass each:
 
 The maths is documented where the Python callers are; here every loop
 names the formula it computes. Kernels are compiled on first use and cached
-on disk (``cache=True``), so only the first call after installation pays
-the few seconds of compilation.
+on disk (``cache=True``, next to this file or in numba's user cache when the
+package folder is read-only): the first pose after installation compiles
+them (about 15 s on a 2-core machine), later processes load them in about
+0.3 s. :func:`warm_up` does that up front; the posing widget runs it in a
+background thread when it is created.
 """
 from __future__ import annotations
 
+import threading
+
 import numba
 import numpy as np
+
+__all__ = ["pairing", "batch_pairing_distances", "curve_residuals", "curve_distances", "normal_equations",
+           "box_qp", "warm_up", "warm_up_in_background"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -39,42 +47,16 @@ def _segment(knots, s):
     return min(max(lo - 1, 0), len(knots) - 2)
 
 
-@_jit
-def _project(points, eye, rotation, pixel_scale, pixel_offset):
-    """Camera-space points (n, 3), depths (n,) and pixels (n, 2) of world points (n, 3)."""
-    n = points.shape[0]
-    local = np.empty((n, 3))
-    pixels = np.empty((n, 2))
-    depth = np.empty(n)
-    for i in range(n):
-        for j in range(3):
-            local[i, j] = ((points[i, 0] - eye[0]) * rotation[0, j] + (points[i, 1] - eye[1]) * rotation[1, j]
-                           + (points[i, 2] - eye[2]) * rotation[2, j])
-        depth[i] = -local[i, 2]
-        for a in range(2):
-            pixels[i, a] = local[i, a] / depth[i] * pixel_scale[a] + pixel_offset[a]
-    return local, depth, pixels
-
-
-@_jit
-def _arc_fractions(pixels):
-    """Image arc-length fractions s (n,), edge lengths (n-1,) and the total length of a polyline."""
-    n = pixels.shape[0]
-    lengths = np.empty(max(n - 1, 0))
-    s = np.zeros(n)
-    for e in range(n - 1):
-        dx, dy = pixels[e + 1, 0] - pixels[e, 0], pixels[e + 1, 1] - pixels[e, 1]
-        lengths[e] = np.sqrt(dx * dx + dy * dy)
-        s[e + 1] = s[e] + lengths[e]
-    total = s[n - 1] if s[n - 1] > 0 else 1.0
-    for i in range(n):
-        s[i] /= total
-    return s, lengths, total
+# Columns of the (n, WORK_COLUMNS) workspace that :func:`pairing` keeps per point:
+# camera-space point, depth, pixel, arc-length fraction s, ray direction
+# (world), unit ray m/|m| (camera), |m|, distance from the eye, target segment.
+_LOCAL, _DEPTH, _PIXEL, _S, _DIRECTION, _UNIT, _RAY_NORM, _DISTANCE, _SEGMENT = 0, 3, 4, 6, 7, 10, 13, 14, 15
+WORK_COLUMNS = 16
 
 
 @_jit
 def pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-            knots, knot_pixels, knot_tangents, residual, d_residual):
+            knots, knot_pixels, knot_tangents, residual, d_residual, work):
     """Re-projected pairing of one posed reference curve with its drawn target.
 
     Writes f_i = p_i - t_i(x) into ``residual`` (n, 3) and, when ``d_residual``
@@ -93,71 +75,94 @@ def pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scal
         The target: arc-length fractions, pixels and dT/ds per segment.
     residual : (n, 3) float, out
     d_residual : (n, 3, d) float, out
+    work : (n, WORK_COLUMNS) float
+        Scratch space, so that batches allocate nothing per pose.
     """
     n, d = points.shape[0], d_residual.shape[2]
-    local, depth, pixels = _project(points, eye, rotation, pixel_scale, pixel_offset)
-    s, lengths, total = _arc_fractions(pixels)
-    segments = np.empty(n, dtype=np.int64)
-    directions = np.empty((n, 3))
-    units = np.empty((n, 3))            # m / |m|, camera space
-    ray_norms = np.empty(n)
-    distances = np.empty(n)
+    # Project: local = R^T (p - eye), depth = -local_z, pixel = local_xy / depth * scale + offset.
     for i in range(n):
-        si = min(max(s[i], 0.0), 1.0)
+        for j in range(3):
+            work[i, _LOCAL + j] = ((points[i, 0] - eye[0]) * rotation[0, j] + (points[i, 1] - eye[1]) * rotation[1, j]
+                                   + (points[i, 2] - eye[2]) * rotation[2, j])
+        work[i, _DEPTH] = -work[i, _LOCAL + 2]
+        for a in range(2):
+            work[i, _PIXEL + a] = work[i, _LOCAL + a] / work[i, _DEPTH] * pixel_scale[a] + pixel_offset[a]
+    # Arc-length fraction s_i of each point along the posed curve's image.
+    work[0, _S] = 0.0
+    for e in range(n - 1):
+        dx, dy = work[e + 1, _PIXEL] - work[e, _PIXEL], work[e + 1, _PIXEL + 1] - work[e, _PIXEL + 1]
+        work[e + 1, _S] = work[e, _S] + np.sqrt(dx * dx + dy * dy)
+    total = work[n - 1, _S] if work[n - 1, _S] > 0 else 1.0
+    for i in range(n):
+        work[i, _S] /= total
+    # Target t_i = eye + r_i * ray(T(s_i)): the ray through the target pixel, at the point's distance.
+    for i in range(n):
+        si = min(max(work[i, _S], 0.0), 1.0)
         k = _segment(knots, si)
-        segments[i] = k
+        work[i, _SEGMENT] = k
         u = si - knots[k]
         m0 = (knot_pixels[k, 0] + u * knot_tangents[k, 0]) * ray_scale[0] + ray_offset[0]
         m1 = (knot_pixels[k, 1] + u * knot_tangents[k, 1]) * ray_scale[1] + ray_offset[1]
         norm = np.sqrt(m0 * m0 + m1 * m1 + 1.0)
-        ray_norms[i] = norm
-        units[i, 0], units[i, 1], units[i, 2] = m0 / norm, m1 / norm, -1.0 / norm
+        work[i, _RAY_NORM] = norm
+        work[i, _UNIT], work[i, _UNIT + 1], work[i, _UNIT + 2] = m0 / norm, m1 / norm, -1.0 / norm
         offset2 = 0.0
         for c in range(3):
-            directions[i, c] = (rotation[c, 0] * units[i, 0] + rotation[c, 1] * units[i, 1]
-                                + rotation[c, 2] * units[i, 2])
+            work[i, _DIRECTION + c] = (rotation[c, 0] * work[i, _UNIT] + rotation[c, 1] * work[i, _UNIT + 1]
+                                       + rotation[c, 2] * work[i, _UNIT + 2])
             offset2 += (points[i, c] - eye[c]) ** 2
-        distances[i] = np.sqrt(offset2)
+        work[i, _DISTANCE] = np.sqrt(offset2)
         for c in range(3):
-            residual[i, c] = points[i, c] - eye[c] - directions[i, c] * distances[i]
-    if d == 0:
-        return
+            residual[i, c] = points[i, c] - eye[c] - work[i, _DIRECTION + c] * work[i, _DISTANCE]
+    if d > 0:
+        _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
+                          d_residual)
+
+
+@_jit
+def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
+                      d_residual):
+    """df/dx (n, 3, d) of :func:`pairing`, from the quantities it left in ``work``."""
+    n, d = points.shape[0], jacobian.shape[2]
     # d(pixels)/dx through the perspective divide: (n, 2, d)
     d_pixels = np.empty((n, 2, d))
     for i in range(n):
-        inv = 1.0 / depth[i]
+        inv = 1.0 / work[i, _DEPTH]
         for c in range(d):
             dl0 = rotation[0, 0] * jacobian[i, 0, c] + rotation[1, 0] * jacobian[i, 1, c] + rotation[2, 0] * jacobian[i, 2, c]
             dl1 = rotation[0, 1] * jacobian[i, 0, c] + rotation[1, 1] * jacobian[i, 1, c] + rotation[2, 1] * jacobian[i, 2, c]
             dl2 = rotation[0, 2] * jacobian[i, 0, c] + rotation[1, 2] * jacobian[i, 1, c] + rotation[2, 2] * jacobian[i, 2, c]
-            d_pixels[i, 0, c] = (dl0 + local[i, 0] * inv * dl2) * inv * pixel_scale[0]
-            d_pixels[i, 1, c] = (dl1 + local[i, 1] * inv * dl2) * inv * pixel_scale[1]
+            d_pixels[i, 0, c] = (dl0 + work[i, _LOCAL] * inv * dl2) * inv * pixel_scale[0]
+            d_pixels[i, 1, c] = (dl1 + work[i, _LOCAL + 1] * inv * dl2) * inv * pixel_scale[1]
     # d(cumulative arc length)/dx, then d s_i = (d cum_i - s_i d cum_last) / total
     d_cumulative = np.zeros((n, d))
     for e in range(n - 1):
-        length = max(lengths[e], 1e-300)
-        ux = (pixels[e + 1, 0] - pixels[e, 0]) / length
-        uy = (pixels[e + 1, 1] - pixels[e, 1]) / length
+        dx, dy = work[e + 1, _PIXEL] - work[e, _PIXEL], work[e + 1, _PIXEL + 1] - work[e, _PIXEL + 1]
+        length = max(np.sqrt(dx * dx + dy * dy), 1e-300)
+        ux, uy = dx / length, dy / length
         for c in range(d):
             d_cumulative[e + 1, c] = d_cumulative[e, c] + ux * (d_pixels[e + 1, 0, c] - d_pixels[e, 0, c]) \
                 + uy * (d_pixels[e + 1, 1, c] - d_pixels[e, 1, c])
     for i in range(n):
-        k = segments[i]
-        inv_norm = 1.0 / ray_norms[i]
-        inv_distance = 1.0 / max(distances[i], 1e-300)
+        k = int(work[i, _SEGMENT])
+        inv_norm = 1.0 / work[i, _RAY_NORM]
+        inv_distance = 1.0 / max(work[i, _DISTANCE], 1e-300)
+        u0, u1, u2 = work[i, _UNIT], work[i, _UNIT + 1], work[i, _UNIT + 2]
         for c in range(d):
-            d_s = (d_cumulative[i, c] - s[i] * d_cumulative[n - 1, c]) / total
+            d_s = (d_cumulative[i, c] - work[i, _S] * d_cumulative[n - 1, c]) / total
+            # d(unit ray) from dm = (dT/ds * ds) * ray_scale, dm_z = 0
             dm0 = knot_tangents[k, 0] * d_s * ray_scale[0]
             dm1 = knot_tangents[k, 1] * d_s * ray_scale[1]
-            along = units[i, 0] * dm0 + units[i, 1] * dm1
-            du0 = (dm0 - units[i, 0] * along) * inv_norm
-            du1 = (dm1 - units[i, 1] * along) * inv_norm
-            du2 = -units[i, 2] * along * inv_norm
+            along = u0 * dm0 + u1 * dm1
+            du0 = (dm0 - u0 * along) * inv_norm
+            du1 = (dm1 - u1 * along) * inv_norm
+            du2 = -u2 * along * inv_norm
             d_distance = ((points[i, 0] - eye[0]) * jacobian[i, 0, c] + (points[i, 1] - eye[1]) * jacobian[i, 1, c]
                           + (points[i, 2] - eye[2]) * jacobian[i, 2, c]) * inv_distance
             for r in range(3):
                 d_direction = rotation[r, 0] * du0 + rotation[r, 1] * du1 + rotation[r, 2] * du2
-                d_residual[i, r, c] = jacobian[i, r, c] - directions[i, r] * d_distance - distances[i] * d_direction
+                d_residual[i, r, c] = (jacobian[i, r, c] - work[i, _DIRECTION + r] * d_distance
+                                       - work[i, _DISTANCE] * d_direction)
 
 
 @_jit
@@ -168,44 +173,120 @@ def batch_pairing_distances(points, eye, rotation, pixel_scale, pixel_offset, ra
     out = np.empty((m, n))
     residual = np.empty((n, 3))
     no_jacobian = np.empty((n, 3, 0))
+    work = np.empty((n, WORK_COLUMNS))
     for j in range(m):
         pairing(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                knots, knot_pixels, knot_tangents, residual, no_jacobian)
+                knots, knot_pixels, knot_tangents, residual, no_jacobian, work)
         for i in range(n):
             out[j, i] = np.sqrt(residual[i, 0] ** 2 + residual[i, 1] ** 2 + residual[i, 2] ** 2)
     return out
 
 
+@_jit
+def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
+                    residual, d_residual, work):
+    """Eq. 2 + eq. 3 residuals of a whole posing problem, and their Jacobian.
+
+    Points are the K reference curves, one after another (curve k is rows
+    ``curve_bounds[k]:curve_bounds[k+1]``, its target's knots rows
+    ``knot_bounds[k]:knot_bounds[k+1]``), then the constraint points, whose
+    residual is their offset from ``constraint_targets`` (eq. 3). Writes
+    into ``residual`` (N, 3) and, when it has d > 0 columns,
+    ``d_residual`` (N, 3, d); ``jacobian`` (N, 3, d) is dp/dx. ``work`` is
+    (N, WORK_COLUMNS) scratch space.
+    """
+    for k in range(len(curve_bounds) - 1):
+        a, b = curve_bounds[k], curve_bounds[k + 1]
+        ka, kb = knot_bounds[k], knot_bounds[k + 1]
+        pairing(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                knots[ka:kb], knot_pixels[ka:kb], knot_tangents[ka:kb - 1], residual[a:b], d_residual[a:b],
+                work[a:b])
+    start = curve_bounds[len(curve_bounds) - 1]
+    d = d_residual.shape[2]
+    for i in range(start, points.shape[0]):
+        for c in range(3):
+            residual[i, c] = points[i, c] - constraint_targets[i - start, c]
+            for p in range(d):
+                d_residual[i, c, p] = jacobian[i, c, p]
+
+
+@_jit
+def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets):
+    """Per-point distances ||f_i|| (m, N) of :func:`curve_residuals` for m poses' points (m, N, 3)."""
+    m, count = points.shape[0], points.shape[1]
+    out = np.empty((m, count))
+    residual = np.empty((count, 3))
+    no_jacobian = np.empty((count, 3, 0))
+    work = np.empty((count, WORK_COLUMNS))
+    for j in range(m):
+        curve_residuals(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                        curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
+                        residual, no_jacobian, work)
+        for i in range(count):
+            out[j, i] = np.sqrt(residual[i, 0] ** 2 + residual[i, 1] ** 2 + residual[i, 2] ** 2)
+    return out
+
+
+@_jit
+def normal_equations(residual, jacobian, weights):
+    """IRLS normal equations H = sum_i w_i J_i^T J_i (d, d) and g = sum_i w_i J_i^T f_i (d,).
+
+    ``residual`` (N, 3), ``jacobian`` (N, 3, d), ``weights`` (N,): the
+    majoriser weights w_i / ||f_i|| of the current step.
+    """
+    count, d = residual.shape[0], jacobian.shape[2]
+    scaled = np.empty((3 * count, d))
+    scaled_residual = np.empty(3 * count)
+    for i in range(count):
+        root = np.sqrt(weights[i])
+        for c in range(3):
+            scaled_residual[3 * i + c] = root * residual[i, c]
+            for p in range(d):
+                scaled[3 * i + c, p] = root * jacobian[i, c, p]
+    return scaled.T @ scaled, scaled.T @ scaled_residual
+
+
 # ------------------------------------------------------------------ box QP
+# Written with scalar loops only (no numpy.linalg, no boolean-array algebra):
+# that keeps the compile on first use to about a second.
+
 @_jit
 def _solve_block(hessian, gradient, x, free):
-    """Solve H_ff x_f = -(g_f + H_fb x_b) for the free variables, in place in x.
-
-    Cholesky for the (positive definite) block; least squares when it is
-    singular, like ``numpy.linalg.lstsq``.
-    """
-    ids = np.flatnonzero(free)
-    fixed = np.flatnonzero(~free)
-    k = len(ids)
+    """Solve H_ff x_f = -(g_f + H_fb x_b) for the free variables, in place in x."""
+    d = len(gradient)
+    ids = np.empty(d, dtype=np.int64)
+    k = 0
+    for i in range(d):
+        if free[i]:
+            ids[k] = i
+            k += 1
     block = np.empty((k, k))
     rhs = np.empty(k)
     for a in range(k):
-        total = gradient[ids[a]]
-        for b in fixed:
-            total += hessian[ids[a], b] * x[b]
+        row = ids[a]
+        total = gradient[row]
+        for b in range(d):
+            if not free[b]:
+                total += hessian[row, b] * x[b]
         rhs[a] = -total
         for b in range(k):
-            block[a, b] = hessian[ids[a], ids[b]]
-    solution = _cholesky_solve(block, rhs)
-    if solution is None:
-        solution = np.linalg.lstsq(block, rhs)[0]
+            block[a, b] = hessian[row, ids[b]]
+    solution = _semidefinite_solve(block, rhs)
     for a in range(k):
         x[ids[a]] = solution[a]
 
 
 @_jit
-def _cholesky_solve(matrix, rhs):
-    """x with matrix @ x = rhs for symmetric positive definite matrix; None if it is not (numerically)."""
+def _semidefinite_solve(matrix, rhs):
+    """x with matrix @ x = rhs for a symmetric positive semi-definite matrix.
+
+    Cholesky; a pivot below 1e-13 of the largest diagonal marks a direction
+    the matrix does not see, whose component is set to 0 (shapes that move
+    the curves identically, or not at all). Exact for positive definite
+    matrices; for singular ones a solution when rhs is in the range.
+    """
     k = len(rhs)
     lower = np.zeros((k, k))
     scale = 0.0
@@ -217,67 +298,86 @@ def _cholesky_solve(matrix, rhs):
         for p in range(j):
             total -= lower[j, p] * lower[j, p]
         if not total > floor:
-            return None
+            continue                      # a null direction: column j stays zero
         lower[j, j] = np.sqrt(total)
         for i in range(j + 1, k):
             value = matrix[i, j]
             for p in range(j):
                 value -= lower[i, p] * lower[j, p]
             lower[i, j] = value / lower[j, j]
-    y = np.empty(k)
+    y = np.zeros(k)
     for i in range(k):
-        value = rhs[i]
-        for p in range(i):
-            value -= lower[i, p] * y[p]
-        y[i] = value / lower[i, i]
-    x = np.empty(k)
+        if lower[i, i] > 0:
+            value = rhs[i]
+            for p in range(i):
+                value -= lower[i, p] * y[p]
+            y[i] = value / lower[i, i]
+    x = np.zeros(k)
     for i in range(k - 1, -1, -1):
-        value = y[i]
-        for p in range(i + 1, k):
-            value -= lower[p, i] * x[p]
-        x[i] = value / lower[i, i]
+        if lower[i, i] > 0:
+            value = y[i]
+            for p in range(i + 1, k):
+                value -= lower[p, i] * x[p]
+            x[i] = value / lower[i, i]
     return x
 
 
 @_jit
-def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups):
-    """Block principal pivoting with Murty's single-pivot safeguard.
+def _qp_gradient(hessian, gradient, x, out):
+    """out = H x + g."""
+    d = len(gradient)
+    for i in range(d):
+        total = gradient[i]
+        for j in range(d):
+            total += hessian[i, j] * x[j]
+        out[i] = total
 
-    Returns (x, True) on success, (x, False) if it stalls: see
-    :func:`sketchrig_nb.solvers.solve_box_qp`.
+
+@_jit
+def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x):
+    """Block principal pivoting with Murty's single-pivot safeguard; writes x, False if it stalls.
+
+    See :func:`sketchrig_nb.solvers.solve_box_qp`. ``at_lo``/``at_hi`` (d,)
+    bool are the starting guess of which variables sit at which bound, and
+    are updated in place.
     """
     d = len(gradient)
-    at_lo, at_hi = at_lo.copy(), at_hi.copy()
+    free = np.empty(d, dtype=np.bool_)
+    grad = np.empty(d)
+    flip = np.empty(d, dtype=np.bool_)
     best, spare = d + 1, backups
-    x = np.zeros(d)
     for _ in range(2 * d + 10):
-        free = ~(at_lo | at_hi)
         for i in range(d):
+            free[i] = not (at_lo[i] or at_hi[i])
             x[i] = lo[i] if at_lo[i] else (hi[i] if at_hi[i] else 0.0)
             if not free[i] and not np.isfinite(x[i]):
-                return x, False
-        if free.any():
-            _solve_block(hessian, gradient, x, free)
-        grad = hessian @ x + gradient
-        below = free & (x < lo)
-        above = free & (x > hi)
-        release = (at_lo & (grad < 0)) | (at_hi & (grad > 0))
-        infeasible = below | above | release
-        count = int(infeasible.sum())
+                return False
+        _solve_block(hessian, gradient, x, free)
+        _qp_gradient(hessian, gradient, x, grad)
+        count, last = 0, -1
+        for i in range(d):
+            # infeasible: a free variable outside its bounds, or a bound one the gradient pulls inside
+            flip[i] = (free[i] and (x[i] < lo[i] or x[i] > hi[i])) or (at_lo[i] and grad[i] < 0) \
+                or (at_hi[i] and grad[i] > 0)
+            if flip[i]:
+                count += 1
+                last = i
         if count == 0:
-            return x, True
+            return True
         if count < best:
             best, spare = count, backups
         elif spare > 0:
             spare -= 1
         else:
-            last = np.flatnonzero(infeasible)[-1]
-            only = np.zeros(d, dtype=np.bool_)
-            only[last] = True
-            below, above, release = below & only, above & only, release & only
-        at_lo = (at_lo & ~release) | below
-        at_hi = (at_hi & ~release) | above
-    return x, False
+            for i in range(d):
+                flip[i] = i == last
+        for i in range(d):
+            if flip[i]:
+                if free[i]:
+                    at_lo[i], at_hi[i] = x[i] < lo[i], x[i] > hi[i]
+                else:
+                    at_lo[i], at_hi[i] = False, False
+    return False
 
 
 @_jit
@@ -290,12 +390,16 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations):
     """
     d = len(gradient)
     x = x.copy()
-    grad = hessian @ x + gradient
-    free = ~(((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0)))
+    grad = np.empty(d)
+    _qp_gradient(hessian, gradient, x, grad)
+    free = np.empty(d, dtype=np.bool_)
+    for i in range(d):
+        free[i] = not ((x[i] <= lo[i] and grad[i] > 0) or (x[i] >= hi[i] and grad[i] < 0))
     limit = np.empty(d)
+    target = np.empty(d)
     for _ in range(max_iterations):
         if free.any():
-            target = x.copy()
+            target[:] = x
             _solve_block(hessian, gradient, target, free)
             t = 1.0
             for i in range(d):
@@ -315,7 +419,7 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations):
                         free[i] = False
             if t < 1.0:
                 continue
-        grad = hessian @ x + gradient
+        _qp_gradient(hessian, gradient, x, grad)
         worst, worst_size = -1, -1.0
         for i in range(d):
             if not free[i] and ((x[i] <= lo[i] and grad[i] < 0) or (x[i] >= hi[i] and grad[i] > 0)):
@@ -324,7 +428,9 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations):
         if worst < 0:
             break
         free[worst] = True
-    return np.minimum(np.maximum(x, lo), hi)
+    for i in range(d):
+        x[i] = min(max(x[i], lo[i]), hi[i])
+    return x
 
 
 @_jit
@@ -336,17 +442,64 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     """
     d = len(gradient)
     unconstrained = np.zeros(d)
-    _solve_block(hessian, gradient, unconstrained, np.ones(d, dtype=np.bool_))
-    if np.all(unconstrained >= lo) and np.all(unconstrained <= hi):
+    everything = np.ones(d, dtype=np.bool_)
+    _solve_block(hessian, gradient, unconstrained, everything)
+    inside = True
+    for i in range(d):
+        inside = inside and lo[i] <= unconstrained[i] <= hi[i]
+    if inside:
         return unconstrained
-    at_lo = (lo == 0) & (gradient > 0)
-    at_hi = (hi == 0) & (gradient < 0)
-    if at_lo.any() or at_hi.any():
-        x, ok = _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3)
-        if ok:
-            return x
-    x, ok = _block_pivoting(hessian, gradient, lo, hi, unconstrained < lo, unconstrained > hi, 3)
-    if ok:
+    x = np.empty(d)
+    # Warm start: variables at a bound (a step bound of 0) that the gradient pushes against.
+    at_lo = np.empty(d, dtype=np.bool_)
+    at_hi = np.empty(d, dtype=np.bool_)
+    warm = False
+    for i in range(d):
+        at_lo[i] = lo[i] == 0 and gradient[i] > 0
+        at_hi[i] = hi[i] == 0 and gradient[i] < 0
+        warm = warm or at_lo[i] or at_hi[i]
+    if warm and _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x):
         return x
-    start = unconstrained if len(x0) == 0 else x0
-    return _active_set(hessian, gradient, lo, hi, np.minimum(np.maximum(start, lo), hi), max_iterations)
+    for i in range(d):
+        at_lo[i] = unconstrained[i] < lo[i]
+        at_hi[i] = unconstrained[i] > hi[i]
+    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x):
+        return x
+    start = unconstrained.copy() if len(x0) == 0 else x0.copy()
+    for i in range(d):
+        start[i] = min(max(start[i], lo[i]), hi[i])
+    return _active_set(hessian, gradient, lo, hi, start, max_iterations)
+
+
+# ----------------------------------------------------------------- warm-up
+def warm_up() -> None:
+    """Compile (or load from the disk cache) every kernel, on a tiny problem."""
+    n, d = 4, 2
+    points = np.column_stack([np.linspace(-1, 1, n), np.zeros(n), np.full(n, -10.0)])
+    jacobian = np.ones((n, 3, d))
+    camera = (np.zeros(3), np.eye(3), np.ones(2), np.zeros(2), np.ones(2), np.zeros(2))
+    knots, knot_pixels, tangents = np.array([0.0, 1.0]), np.array([[0.0, 0.0], [1.0, 0.0]]), np.zeros((2, 2))
+    bounds = np.array([0, n], dtype=np.int64), np.array([0, 2], dtype=np.int64)
+    residual, d_residual = np.empty((n, 3)), np.empty((n, 3, d))
+    work = np.empty((n, WORK_COLUMNS))
+    curve_residuals(points, jacobian, *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)),
+                    residual, d_residual, work)
+    curve_residuals(points, np.empty((n, 3, 0)), *camera, *bounds, knots, knot_pixels, tangents,
+                    np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
+    curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
+    pairing(points, jacobian, *camera, knots, knot_pixels, tangents[:1], residual, d_residual, work)
+    batch_pairing_distances(points[None].copy(), *camera, knots, knot_pixels, tangents[:1])
+    hessian, gradient = normal_equations(residual, d_residual, np.ones(n))
+    box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
+
+
+_warming = None
+
+
+def warm_up_in_background() -> threading.Thread:
+    """Start :func:`warm_up` in a daemon thread (once per process) and return it."""
+    global _warming
+    if _warming is None:
+        _warming = threading.Thread(target=warm_up, name="sketchrig-warm-up", daemon=True)
+        _warming.start()
+    return _warming

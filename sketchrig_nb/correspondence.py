@@ -134,7 +134,8 @@ def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobi
     residual, d_residual = (None, None) if out is None else out
     residual = np.empty((n, 3)) if residual is None else residual
     d_residual = np.empty(jacobian.shape) if d_residual is None else d_residual
-    _kernels.pairing(points, jacobian, *model.kernel_args, *target.kernel_args, residual, d_residual)
+    _kernels.pairing(points, jacobian, *model.kernel_args, *target.kernel_args, residual, d_residual,
+                     np.empty((n, _kernels.WORK_COLUMNS)))
     return residual, (d_residual if wanted else None)
 
 

@@ -40,8 +40,8 @@ import numpy as np
 
 from ._validation import as_stroke, as_vector
 from .camera import Camera
-from .correspondence import (CameraModel, TargetCurve, _norms, fixed_targets, reprojected_distances,
-                             reprojected_residual, reprojected_targets)
+from . import _kernels
+from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets, reprojected_targets
 from .curves import orient_like
 from .rigs.base import Rig
 from .solvers import downhill_simplex, solve_box_qp
@@ -158,6 +158,8 @@ class PoseProblem:
             raise ValueError("the reference curve is behind the camera: pose with the camera that drew it")
         self.target_curves = [TargetCurve(orient_like(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
+        self._pairing_args = (*self.model.kernel_args, *_pack_targets(self.target_curves, self._slices),
+                              np.ascontiguousarray(self.constraint_targets))
         if correspondence == "fixed":
             self.fixed = np.vstack([fixed_targets(self.model, target, self.reference_start[part])
                                     for target, part in zip(self.target_curves, self._slices)])
@@ -181,7 +183,7 @@ class PoseProblem:
     def curve_points(self, x) -> np.ndarray:
         """Reference then constraint points (N, 3) at pose x."""
         if self.linear:
-            return self._base + self._basis @ x
+            return self._base + (self._flat_basis @ x).reshape(-1, 3)
         return self._stacked @ self.rig._deform(np.asarray(x, dtype=np.float64), self.vertex_ids)
 
     def curve_jacobian(self, x) -> np.ndarray:
@@ -200,19 +202,21 @@ class PoseProblem:
         return self._jacobian
 
     def residuals(self, x, active=None):
-        """Per-point residuals (N, 3) and, for ``active`` parameters, their Jacobian (N, 3, a)."""
+        """Per-point residuals (N, 3) and, for ``active`` parameters, their Jacobian (N, 3, a).
+
+        Reference rows are p_i - t_i(x) with this problem's correspondence,
+        constraint rows the offset of each constraint point from where it
+        was (eq. 3).
+        """
         points = self.curve_points(x)
         jac = None if active is None else self._active_jacobian(x, active)
-        n = self.n_reference
         if self.correspondence == "fixed":
             return points - np.vstack([self.fixed, self.constraint_targets]), jac
         residual = np.empty_like(points)
-        residual[n:] = points[n:] - self.constraint_targets
-        d_residual = None if jac is None else jac.copy()   # constraint rows: dp/dx itself
-        for target, part in zip(self.target_curves, self._slices):
-            reprojected_residual(self.model, target, points[part], None if jac is None else jac[part],
-                                 out=(residual[part], None if jac is None else d_residual[part]))
-        return residual, d_residual
+        d_residual = np.empty((len(points), 3, 0)) if jac is None else np.empty_like(jac)
+        _kernels.curve_residuals(points, d_residual if jac is None else jac, *self._pairing_args,
+                                 residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
+        return residual, (None if jac is None else d_residual)
 
     def energy(self, x) -> float:
         """Eq. 2 + eq. 3 (world units), with this problem's correspondence."""
@@ -230,14 +234,11 @@ class PoseProblem:
             distances = np.array([_norms(self.residuals(x)[0]) for x in poses])
             return self._group(distances * self.weights)
         points = self._base[None] + (poses @ self._flat_basis.T).reshape(len(poses), -1, 3)   # (m, N, 3)
-        n = self.n_reference
         if self.correspondence == "fixed":
-            reference = _norms(points[:, :n] - self.fixed)
+            distances = _norms(points - np.vstack([self.fixed, self.constraint_targets]))
         else:
-            reference = np.concatenate([reprojected_distances(self.model, target, points[:, part])
-                                        for target, part in zip(self.target_curves, self._slices)], axis=1)
-        constraint = _norms(points[:, n:] - self.constraint_targets)
-        return self._group(np.concatenate([reference, constraint], axis=1) * self.weights)
+            distances = _kernels.curve_distances(points, *self._pairing_args)
+        return self._group(distances * self.weights)
 
     def _group(self, per_point):
         """Sum (m, N) per-point energies into (m, K + C) per-curve energies."""
@@ -277,6 +278,21 @@ class PoseProblem:
         posed = points[: self.n_reference]
         targets = posed - residual[: self.n_reference]
         return energy, targets, self._pixel_distance(posed, targets)
+
+
+def _pack_targets(target_curves, slices):
+    """The target curves as the flat arrays :func:`sketchrig_nb._kernels.curve_residuals` takes.
+
+    Returns curve bounds (K+1,), knot bounds (K+1,), knots (M,), knot
+    pixels (M, 2) and tangents (M, 2), the tangents padded with a zero row
+    per curve so they share the knots' bounds.
+    """
+    curve_bounds = np.array([0] + [part.stop for part in slices], dtype=np.int64)
+    knot_bounds = np.cumsum([0] + [len(t.s) for t in target_curves]).astype(np.int64)
+    knots = np.concatenate([t.s for t in target_curves])
+    pixels = np.vstack([t.pixels for t in target_curves])
+    tangents = np.vstack([np.vstack([t.tangents, np.zeros((1, 2))]) for t in target_curves])
+    return curve_bounds, knot_bounds, knots, pixels, tangents
 
 
 def _curve_matrix(curve, vertex_ids):
@@ -335,10 +351,7 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
     objective = float(weights @ norms) + regularisation.penalty(x)
     nfev, damping, iterations = 1, 0.0, 0
     for iterations in range(1, max_iterations + 1):
-        flat = jac.reshape(-1, jac.shape[2])
-        wflat = np.repeat(weights / np.maximum(norms, floor), 3)
-        hessian = flat.T @ (flat * wflat[:, None])
-        gradient = flat.T @ (wflat * residual.reshape(-1))
+        hessian, gradient = _kernels.normal_equations(residual, jac, weights / np.maximum(norms, floor))
         hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
         # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
         # H singular. It must stay tiny: at 1e-6 it halved every step along the

@@ -28,6 +28,23 @@ def test_box_qp_matches_a_general_solver(seed):
     assert np.all(grad[x <= 1e-12] >= -1e-8) and np.all(grad[x >= 1 - 1e-12] <= 1e-8)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_box_qp_on_a_rank_deficient_hessian_is_optimal(seed):
+    # 60 shapes seen through 25 rows: like 53 blend shapes under one lip curve.
+    rng = np.random.default_rng(seed)
+    d = 60
+    a = rng.normal(size=(25, d))
+    hessian = a.T @ a
+    gradient = a.T @ rng.normal(size=25) * 3
+    lo, hi = np.zeros(d), np.ones(d)
+    x = solve_box_qp(hessian, gradient, lo, hi)
+    value = lambda z: 0.5 * z @ hessian @ z + gradient @ z
+    reference = minimize(value, np.full(d, 0.5), jac=lambda z: hessian @ z + gradient, bounds=list(zip(lo, hi)),
+                         method="L-BFGS-B", options=dict(ftol=1e-15, gtol=1e-12, maxiter=20000)).x
+    assert np.all(x >= lo) and np.all(x <= hi)
+    assert value(x) <= value(reference) + 1e-7 * abs(value(reference))
+
+
 def test_box_qp_handles_a_singular_hessian():
     hessian = np.diag([1.0, 0.0])
     x = solve_box_qp(hessian, np.array([-2.0, 0.0]), np.array([0.0, -1.0]), np.array([1.0, 1.0]))

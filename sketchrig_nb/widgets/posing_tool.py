@@ -20,6 +20,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
+from .. import _kernels
 from ..camera import Camera
 from ..curves import polyline_length
 from ..posing import pose as solve_pose
@@ -91,6 +92,8 @@ class PosingTool(PosingSession, ToolBase):
                  pose_options: dict | None = None, antialias: bool = True, **kwargs):
         if not isinstance(rig, Rig):
             raise TypeError(f"rig must be a Rig (e.g. BlendShapeRig or SketchRig), got {type(rig).__name__}")
+        # Compile the solver's kernels while the person draws the reference curve.
+        _kernels.warm_up_in_background()
         self.rig = rig
         self.solver = solver
         self.live = bool(live)
