@@ -333,8 +333,15 @@ def _qp_gradient(hessian, gradient, x, out):
         out[i] = total
 
 
+#: Block pivoting rounds before the active-set method takes over. Pivoting settles in
+#: 2 to 4 rounds on most posing steps; on the badly conditioned Hessians of 50
+#: shapes under one curve it can flip variables for 2 d + 10 rounds and fail, and
+#: the active-set method then needs 40 to 70 solves anyway (measured on ICT-FaceKit).
+PIVOTING_ROUNDS = 12
+
+
 @_jit
-def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x):
+def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rounds):
     """Block principal pivoting with Murty's single-pivot safeguard; writes x, False if it stalls.
 
     See :func:`sketchrig_nb.solvers.solve_box_qp`. ``at_lo``/``at_hi`` (d,)
@@ -346,7 +353,7 @@ def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x):
     grad = np.empty(d)
     flip = np.empty(d, dtype=np.bool_)
     best, spare = d + 1, backups
-    for _ in range(2 * d + 10):
+    for _ in range(max_rounds):
         for i in range(d):
             free[i] = not (at_lo[i] or at_hi[i])
             x[i] = lo[i] if at_lo[i] else (hi[i] if at_hi[i] else 0.0)
@@ -450,56 +457,16 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     if inside:
         return unconstrained
     x = np.empty(d)
-    # Warm start: variables at a bound (a step bound of 0) that the gradient pushes against.
+    # Warm start: variables at a bound (a step bound of 0) that the gradient pushes
+    # against, and those the unconstrained minimiser puts beyond any other bound.
     at_lo = np.empty(d, dtype=np.bool_)
     at_hi = np.empty(d, dtype=np.bool_)
-    warm = False
     for i in range(d):
-        at_lo[i] = lo[i] == 0 and gradient[i] > 0
-        at_hi[i] = hi[i] == 0 and gradient[i] < 0
-        warm = warm or at_lo[i] or at_hi[i]
-    if warm and _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x):
-        return x
-    for i in range(d):
-        at_lo[i] = unconstrained[i] < lo[i]
-        at_hi[i] = unconstrained[i] > hi[i]
-    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x):
+        at_lo[i] = (lo[i] == 0 and gradient[i] > 0) or (lo[i] != 0 and unconstrained[i] < lo[i])
+        at_hi[i] = (hi[i] == 0 and gradient[i] < 0) or (hi[i] != 0 and unconstrained[i] > hi[i])
+    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS):
         return x
     start = unconstrained.copy() if len(x0) == 0 else x0.copy()
     for i in range(d):
         start[i] = min(max(start[i], lo[i]), hi[i])
     return _active_set(hessian, gradient, lo, hi, start, max_iterations)
-
-
-# ----------------------------------------------------------------- warm-up
-def warm_up() -> None:
-    """Compile (or load from the disk cache) every kernel, on a tiny problem."""
-    n, d = 4, 2
-    points = np.column_stack([np.linspace(-1, 1, n), np.zeros(n), np.full(n, -10.0)])
-    jacobian = np.ones((n, 3, d))
-    camera = (np.zeros(3), np.eye(3), np.ones(2), np.zeros(2), np.ones(2), np.zeros(2))
-    knots, knot_pixels, tangents = np.array([0.0, 1.0]), np.array([[0.0, 0.0], [1.0, 0.0]]), np.zeros((2, 2))
-    bounds = np.array([0, n], dtype=np.int64), np.array([0, 2], dtype=np.int64)
-    residual, d_residual = np.empty((n, 3)), np.empty((n, 3, d))
-    work = np.empty((n, WORK_COLUMNS))
-    curve_residuals(points, jacobian, *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)),
-                    residual, d_residual, work)
-    curve_residuals(points, np.empty((n, 3, 0)), *camera, *bounds, knots, knot_pixels, tangents,
-                    np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
-    curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
-    pairing(points, jacobian, *camera, knots, knot_pixels, tangents[:1], residual, d_residual, work)
-    batch_pairing_distances(points[None].copy(), *camera, knots, knot_pixels, tangents[:1])
-    hessian, gradient = normal_equations(residual, d_residual, np.ones(n))
-    box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
-
-
-_warming = None
-
-
-def warm_up_in_background() -> threading.Thread:
-    """Start :func:`warm_up` in a daemon thread (once per process) and return it."""
-    global _warming
-    if _warming is None:
-        _warming = threading.Thread(target=warm_up, name="sketchrig-warm-up", daemon=True)
-        _warming.start()
-    return _warming

@@ -132,16 +132,19 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     Block principal pivoting first (Judice & Pires): guess which variables
     sit at which bound, solve for the rest, and move every variable that
     violates feasibility or its multiplier's sign at once; this settles in
-    a few d x d solves on posing problems. The guess is warm-started from
-    the variables already at a bound that the gradient pushes against
-    (consecutive posing steps share most of their active set); after three
-    rounds without progress only one variable is flipped at a time
-    (Murty's safeguard, Portugal, Judice and Vicente 1994). If it still
-    stalls (singular blocks), a primal active-set method takes over: Newton
-    steps on the free variables, a ratio test that fixes the first variable
-    to reach a bound, and release of fixed variables whose multiplier has
-    the wrong sign; exact in finitely many steps for positive definite H.
-    Blocks are solved by Cholesky, by least squares when singular.
+    2 to 4 d x d solves on most posing steps. The guess is warm-started:
+    variables already at a bound that the gradient pushes against stay
+    there (consecutive posing steps share most of their active set), and
+    those the unconstrained minimiser puts beyond a bound start at it.
+    After three rounds without progress only one variable is flipped at a
+    time (Murty's safeguard, Portugal, Judice and Vicente 1994). If that has
+    not settled in 12 rounds (badly conditioned Hessians), a primal
+    active-set method finishes from the clipped unconstrained minimiser:
+    Newton steps on the free variables, a ratio test that fixes the first
+    variable to reach a bound, and release of fixed variables whose
+    multiplier has the wrong sign; exact in finitely many steps for positive
+    definite H. Blocks are solved by Cholesky; directions a singular block
+    does not see get 0.
 
     Compiled (:func:`sketchrig_nb._kernels.box_qp`): a 15-variable step
     takes a few microseconds instead of the ~0.3 ms of numpy's per-call

@@ -85,6 +85,23 @@ def test_default_settings_need_few_evaluations(demo15, camera, lower_lip, rng):
     assert image_error(demo15, camera, lower_lip, fast.x, target) < 1.0
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_an_exact_fit_is_reached_in_a_few_steps(demo15, camera, lower_lip, seed):
+    # Poses of shapes that move the lower lip can be fitted exactly; opposing
+    # shapes (mouthLeft with mouthRight, the smiles with the frowns) make the
+    # problem ill-conditioned, which must not slow IRLS to a crawl.
+    rng = np.random.default_rng(seed)
+    moving = [demo15.names.index(n) for n in ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L",
+                                              "mouthLeft", "mouthRight")]
+    x_true = np.zeros(demo15.n_params)
+    x_true[moving] = rng.uniform(0.1, 0.7, len(moving))
+    target = target_from_pose(demo15, camera, lower_lip, x_true)
+    result = pose(demo15, camera, lower_lip, target, cleanup=False)
+    problem = PoseProblem(demo15, camera, lower_lip, target, (), demo15.rest.copy())
+    assert result.energy < 1e-6 * problem.scale
+    assert result.nit <= 8
+
+
 def test_paper_simplex_lowers_the_energy(demo15, camera, lower_lip, rng):
     x_true = random_pose(rng, demo15)
     target = target_from_pose(demo15, camera, lower_lip, x_true)
