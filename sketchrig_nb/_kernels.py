@@ -470,3 +470,37 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     for i in range(d):
         start[i] = min(max(start[i], lo[i]), hi[i])
     return _active_set(hessian, gradient, lo, hi, start, max_iterations)
+
+
+# ----------------------------------------------------------------- warm-up
+def warm_up() -> None:
+    """Compile (or load from the disk cache) every kernel, on a tiny problem."""
+    n, d = 4, 2
+    points = np.column_stack([np.linspace(-1, 1, n), np.zeros(n), np.full(n, -10.0)])
+    jacobian = np.ones((n, 3, d))
+    camera = (np.zeros(3), np.eye(3), np.ones(2), np.zeros(2), np.ones(2), np.zeros(2))
+    knots, knot_pixels, tangents = np.array([0.0, 1.0]), np.array([[0.0, 0.0], [1.0, 0.0]]), np.zeros((2, 2))
+    bounds = np.array([0, n], dtype=np.int64), np.array([0, 2], dtype=np.int64)
+    residual, d_residual = np.empty((n, 3)), np.empty((n, 3, d))
+    work = np.empty((n, WORK_COLUMNS))
+    curve_residuals(points, jacobian, *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)),
+                    residual, d_residual, work)
+    curve_residuals(points, np.empty((n, 3, 0)), *camera, *bounds, knots, knot_pixels, tangents,
+                    np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
+    curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
+    pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
+    batch_pairing_distances(points[None].copy(), *camera, knots, knot_pixels, tangents)
+    hessian, gradient = normal_equations(residual, d_residual, np.ones(n))
+    box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
+
+
+_warming = None
+
+
+def warm_up_in_background() -> threading.Thread:
+    """Start :func:`warm_up` in a daemon thread (once per process) and return it."""
+    global _warming
+    if _warming is None:
+        _warming = threading.Thread(target=warm_up, name="sketchrig-warm-up", daemon=True)
+        _warming.start()
+    return _warming

@@ -81,10 +81,14 @@ class TargetCurve:
         if len(self.pixels) < 2 or self.length <= 0:
             raise ValueError("the target stroke has zero length: draw a line rather than a dot")
         self.s = np.concatenate([[0.0], np.cumsum(segment)]) / self.length
-        # Pixels per unit of s on each segment: the derivative dT/ds.
-        self.tangents = steps * (self.length / segment)[:, None]
+        # Pixels per unit of s on each segment: the derivative dT/ds. Stored with a
+        # zero row after the last segment, so that knots and tangents of several
+        # curves can be packed with the same bounds (posing.PoseProblem).
+        self.padded_tangents = np.zeros((len(self.pixels), 2))
+        self.padded_tangents[:-1] = steps * (self.length / segment)[:, None]
+        self.tangents = self.padded_tangents[:-1]
         #: The arguments the compiled pairing kernels take for this curve.
-        self.kernel_args = (self.s, self.pixels, self.tangents)
+        self.kernel_args = (self.s, self.pixels, self.padded_tangents)
 
     def at(self, s):
         """Points T(s) (n, 2) and derivatives dT/ds (n, 2) at fractions s (n,)."""

@@ -284,23 +284,22 @@ def _pack_targets(target_curves, slices):
     """The target curves as the flat arrays :func:`sketchrig_nb._kernels.curve_residuals` takes.
 
     Returns curve bounds (K+1,), knot bounds (K+1,), knots (M,), knot
-    pixels (M, 2) and tangents (M, 2), the tangents padded with a zero row
-    per curve so they share the knots' bounds.
+    pixels (M, 2) and tangents (M, 2) (each curve's padded with a zero row,
+    so they share the knots' bounds).
     """
     curve_bounds = np.array([0] + [part.stop for part in slices], dtype=np.int64)
-    knot_bounds = np.cumsum([0] + [len(t.s) for t in target_curves]).astype(np.int64)
-    knots = np.concatenate([t.s for t in target_curves])
-    pixels = np.vstack([t.pixels for t in target_curves])
-    tangents = np.vstack([np.vstack([t.tangents, np.zeros((1, 2))]) for t in target_curves])
+    knot_bounds = np.cumsum([0] + [len(t.s) for t in target_curves], dtype=np.int64)
+    if len(target_curves) == 1:
+        return (curve_bounds, knot_bounds, *target_curves[0].kernel_args)
+    knots, pixels, tangents = (np.concatenate(arrays) for arrays in zip(*(t.kernel_args for t in target_curves)))
     return curve_bounds, knot_bounds, knots, pixels, tangents
 
 
 def _curve_matrix(curve, vertex_ids):
     """(n, k) barycentric matrix of a curve onto the shared vertex subset."""
-    local = np.searchsorted(vertex_ids, curve.corners)
-    matrix = np.zeros((len(curve), len(vertex_ids)))
-    np.add.at(matrix, (np.repeat(np.arange(len(curve)), 3), local.ravel()), curve.barycentric.ravel())
-    return matrix
+    n, k = len(curve), len(vertex_ids)
+    flat = np.arange(n)[:, None] * k + np.searchsorted(vertex_ids, curve.corners)
+    return np.bincount(flat.ravel(), weights=curve.barycentric.ravel(), minlength=n * k).reshape(n, k)
 
 
 # ------------------------------------------------------------------- IRLS

@@ -82,3 +82,12 @@ def test_simplex_callback_can_stop():
     *_, message = downhill_simplex(lambda x: float(x @ x), np.ones(2), -np.ones(2) * 2, np.ones(2) * 2,
                                    tol=1e-12, callback=callback)
     assert len(calls) == 3 and "callback" in message
+
+
+def test_warm_up_compiles_every_kernel():
+    from sketchrig_nb import _kernels
+    _kernels.warm_up_in_background().join(timeout=600)
+    for name in _kernels.__all__:
+        function = getattr(_kernels, name)
+        if hasattr(function, "signatures"):
+            assert function.signatures, f"{name} was not compiled by warm_up"
