@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import socket
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -116,6 +117,8 @@ def cmd_demo(args) -> int:
     url = f"http://127.0.0.1:{port}/"
     print(f"sketchrig demo: serving {demo_notebook().name} at {url}  (Ctrl-C to stop)", flush=True)
     process = subprocess.Popen(command)
+    # Stop Voila (and its kernel) on SIGTERM too, or a supervisor's stop orphans it.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         return process.wait()
     except KeyboardInterrupt:
@@ -125,6 +128,12 @@ def cmd_demo(args) -> int:
         except subprocess.TimeoutExpired:
             process.kill()
         return 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def cmd_export_demo_rig(args) -> int:

@@ -172,6 +172,11 @@ def test_demo_serves_the_app_on_localhost():
                 time.sleep(0.5)
         assert status == 200, f"no answer from {url}; server exit code {process.poll()}"
         assert b"<html" in body.lower()
+        process.terminate()
+        process.wait(timeout=30)
+        # Voila went with it: nothing answers on the port any more.
+        with pytest.raises((urllib.error.URLError, ConnectionError)):
+            urllib.request.urlopen(url, timeout=5)
     finally:
         process.terminate()
         try:
