@@ -230,11 +230,12 @@ def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale,
 
 
 @_jit
-def normal_equations(residual, jacobian, weights):
-    """IRLS normal equations H = sum_i w_i J_i^T J_i (d, d) and g = sum_i w_i J_i^T f_i (d,).
+def normal_equations(residual, jacobian, weights, ridge):
+    """IRLS normal equations H = sum_i w_i J_i^T J_i + ridge (d, d) and g = sum_i w_i J_i^T f_i (d,).
 
     ``residual`` (N, 3), ``jacobian`` (N, 3, d), ``weights`` (N,): the
-    majoriser weights w_i / ||f_i|| of the current step.
+    majoriser weights w_i / ||f_i|| of the current step. ``ridge`` times
+    the mean of H's diagonal is added to the diagonal.
     """
     count, d = residual.shape[0], jacobian.shape[2]
     scaled = np.empty((3 * count, d))
@@ -245,7 +246,13 @@ def normal_equations(residual, jacobian, weights):
             scaled_residual[3 * i + c] = root * residual[i, c]
             for p in range(d):
                 scaled[3 * i + c, p] = root * jacobian[i, c, p]
-    return scaled.T @ scaled, scaled.T @ scaled_residual
+    hessian = scaled.T @ scaled
+    mean = 0.0
+    for p in range(d):
+        mean += hessian[p, p] / d
+    for p in range(d):
+        hessian[p, p] += ridge * mean + 1e-300
+    return hessian, scaled.T @ scaled_residual
 
 
 # ------------------------------------------------------------------ box QP
@@ -490,7 +497,7 @@ def warm_up() -> None:
     curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
     pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
     batch_pairing_distances(points[None].copy(), *camera, knots, knot_pixels, tangents)
-    hessian, gradient = normal_equations(residual, d_residual, np.ones(n))
+    hessian, gradient = normal_equations(residual, d_residual, np.ones(n), 1e-10)
     box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
 
 

@@ -350,19 +350,18 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
     objective = float(weights @ norms) + regularisation.penalty(x)
     nfev, damping, iterations = 1, 0.0, 0
     for iterations in range(1, max_iterations + 1):
-        hessian, gradient = _kernels.normal_equations(residual, jac, weights / np.maximum(norms, floor))
-        hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
         # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
-        # H singular. It must stay tiny: at 1e-6 it halved every step along the
-        # valley of mouthRollLower/mouthShrugLower and IRLS crept for 100 steps.
-        diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view: writes go to the diagonal
-        diagonal += 1e-10 * (diagonal.mean() + 1e-300)
+        # H singular. It must stay tiny: at 1e-6 of the mean diagonal it halved every
+        # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
+        hessian, gradient = _kernels.normal_equations(residual, jac, weights / np.maximum(norms, floor), 1e-10)
+        hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
+        diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
             step = solve_box_qp(damped, gradient, step_lo, step_hi)
             candidate = x.copy()
-            candidate[active] = np.clip(x[active] + step, lo[active], hi[active])
+            candidate[active] = np.minimum(np.maximum(x[active] + step, lo[active]), hi[active])  # round-off
             new_residual, new_jac = problem.residuals(candidate, active)
             new_norms = _norms(new_residual)
             value = float(weights @ new_norms) + regularisation.penalty(candidate)
@@ -467,7 +466,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     x_anchor = x_start.copy() if anchor is None else as_vector(anchor, rig.n_params, "anchor")
     lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
     for name, values in (("x0", x_start), ("anchor", x_anchor)):
-        if np.any(values < lo) or np.any(values > hi):
+        if not np.all((values >= lo) & (values <= hi)):
             raise ValueError(f"{name} must lie within the rig's bounds")
     if l1 < 0 or l2 < 0:
         raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
@@ -476,17 +475,20 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     regularisation = _Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
 
     run = _run_simplex if solver == "simplex" else _run_irls
-    x, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback, max_evaluations)
+    x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
+                                           max_evaluations)
     reset = ()
     if cleanup and not message.startswith("stopped"):
-        x, reset, extra = _cleanup(problem, x, x_anchor, regularisation, cleanup_threshold)
+        x, reset, extra = _cleanup(problem, x, objective, x_anchor, regularisation, cleanup_threshold)
         nfev += extra
-        searched_and_reset = np.isin(active_ids, reset)
+        returned = np.zeros(rig.n_params, dtype=bool)
+        returned[list(reset)] = True
+        searched_and_reset = returned[active_ids]
         kept = active_ids[~searched_and_reset]
         # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
         if solver == "irls" and kept.size and searched_and_reset.any():
             # Let the parameters that stay make up for the ones returned.
-            x, more_nit, more_nfev, _ = _run_irls(problem, x, lo, hi, kept, tol, regularisation, None, 5)
+            x, _, more_nit, more_nfev, _ = _run_irls(problem, x, lo, hi, kept, tol, regularisation, None, 5)
             nit, nfev = nit + more_nit, nfev + more_nfev
     energy, targets, pixel_error = problem.summary(x)
     result = PoseResult(
@@ -557,9 +559,9 @@ def _callback_stop(callback):
 def _run_irls(problem, x_start, lo, hi, active, tol, regularisation, callback, max_evaluations):
     tol = 1e-3 if tol is None else float(tol)
     max_iterations = 100 if max_evaluations is None else max(1, int(max_evaluations))
-    x, _, nit, nfev, stopped = _irls(problem, x_start, lo, hi, active, tol, max_iterations, regularisation,
-                                     _callback_stop(callback))
-    return x, nit, nfev, "stopped by the callback" if stopped else "converged"
+    x, objective, nit, nfev, stopped = _irls(problem, x_start, lo, hi, active, tol, max_iterations, regularisation,
+                                             _callback_stop(callback))
+    return x, objective, nit, nfev, "stopped by the callback" if stopped else "converged"
 
 
 def _run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback, max_evaluations):
@@ -579,12 +581,12 @@ def _run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback
         if stop is not None and stop(full(sub_x), value):
             raise StopIteration
 
-    sub, _, nit, nfev, message = downhill_simplex(objective, x_start[active], lo[active], hi[active], tol,
-                                                  max_evaluations, wrapped)
-    return full(sub), nit, nfev, message
+    sub, value, nit, nfev, message = downhill_simplex(objective, x_start[active], lo[active], hi[active], tol,
+                                                      max_evaluations, wrapped)
+    return full(sub), value, nit, nfev, message
 
 
-def _cleanup(problem, x, anchor, regularisation, threshold):
+def _cleanup(problem, x, objective, anchor, regularisation, threshold):
     """The cleanup stage of §3.1: return to the anchor every parameter that barely matters.
 
     Each reference curve has a budget of ``threshold`` x its length x its
@@ -596,6 +598,8 @@ def _cleanup(problem, x, anchor, regularisation, threshold):
     *together* stay within the run's budget goes back, so many tiny changes
     cannot add up to a visible one. All trials are evaluated in two batches.
 
+    ``objective`` is the energy (plus any regularisation) at x.
+
     Returns (x, returned parameter ids, evaluations).
     """
     budgets, moves = problem.cleanup_budgets(threshold)
@@ -603,10 +607,10 @@ def _cleanup(problem, x, anchor, regularisation, threshold):
     def objectives(poses):
         return problem.energies(poses) + np.array([regularisation.penalty(p) for p in poses])
 
-    solved = float(objectives(x[None])[0])
+    solved = float(objective)
     changed = np.flatnonzero(x != anchor)
     if changed.size == 0:
-        return x, (), 1
+        return x, (), 0
     singles = np.repeat(x[None], len(changed), axis=0)
     singles[np.arange(len(changed)), changed] = anchor[changed]
     # A parameter that moves no curve costs nothing to return: it always goes.
@@ -614,7 +618,7 @@ def _cleanup(problem, x, anchor, regularisation, threshold):
     slack = objectives(singles) - solved - moves[:, changed].T @ budgets
     order = np.argsort(slack, kind="stable")
     candidates = changed[order][slack[order] <= tiny]
-    evaluations = 1 + len(changed)
+    evaluations = len(changed)
     if candidates.size == 0:
         return x, (), evaluations
     # Row j returns the j+1 cheapest candidates together.

@@ -140,8 +140,8 @@ def test_cleanup_resets_a_parameter_that_does_not_move_the_curve(demo15, camera,
     found = pose(rig, camera, lower_lip, target, cleanup=False).x
     dirty = found.copy()
     dirty[-1] = 0.7          # what a solver may leave behind: a blink or brow raise in a lip pose
-    cleaned, reset, _ = _cleanup(problem, dirty, rig.rest.copy(), _Regularisation(rest=rig.rest),
-                                 DEFAULT_CLEANUP_THRESHOLD)
+    cleaned, reset, _ = _cleanup(problem, dirty, problem.energy(dirty), rig.rest.copy(),
+                                 _Regularisation(rest=rig.rest), DEFAULT_CLEANUP_THRESHOLD)
     assert rig.n_params - 1 in reset and cleaned[-1] == 0.0
     # Parameters that matter for the curve are kept.
     assert cleaned[rig.names.index("jawOpen")] == pytest.approx(dirty[rig.names.index("jawOpen")])
