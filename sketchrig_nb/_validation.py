@@ -22,7 +22,7 @@ def _as_float_array(value, name: str) -> np.ndarray:
 
 
 def _check_finite(array: np.ndarray, name: str) -> None:
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         bad = int(np.count_nonzero(~np.isfinite(array)))
         raise ValueError(f"{name} must be finite, got {bad} NaN or infinite value(s)")
 

@@ -19,6 +19,8 @@ converges in a few steps where alternating "solve, re-pair" creeps.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import _kernels
@@ -39,7 +41,7 @@ class CameraModel:
     def __init__(self, camera: Camera):
         self.eye = np.asarray(camera.position, dtype=np.float64)
         self.rotation = camera.rotation
-        self.top = np.tan(np.radians(camera.fov) / 2) / camera.zoom
+        self.top = math.tan(math.radians(camera.fov) / 2) / camera.zoom
         self.right = self.top * camera.aspect
         self.width, self.height = float(camera.width), float(camera.height)
         self._pixel_scale = np.array([0.5 * self.width / self.right, -0.5 * self.height / self.top])
@@ -71,16 +73,18 @@ class TargetCurve:
 
     def __init__(self, pixels: np.ndarray):
         pixels = np.asarray(pixels, dtype=np.float64)
-        steps = np.diff(pixels, axis=0)
-        segment = np.hypot(steps[:, 0], steps[:, 1])
-        if not np.all(segment > 0):                     # drop repeated points
+        steps = pixels[1:] - pixels[:-1]
+        segment = np.sqrt(steps[:, 0] ** 2 + steps[:, 1] ** 2)
+        if not (segment > 0).all():                     # drop repeated points
             keep = np.concatenate([[True], segment > 0])
             pixels, steps, segment = pixels[keep], steps[keep[1:]], segment[keep[1:]]
         self.pixels = np.ascontiguousarray(pixels)
-        self.length = float(segment.sum())
+        cumulative = np.zeros(len(pixels))
+        np.cumsum(segment, out=cumulative[1:])
+        self.length = float(cumulative[-1])
         if len(self.pixels) < 2 or self.length <= 0:
             raise ValueError("the target stroke has zero length: draw a line rather than a dot")
-        self.s = np.concatenate([[0.0], np.cumsum(segment)]) / self.length
+        self.s = cumulative / self.length
         # Pixels per unit of s on each segment: the derivative dT/ds. Stored with a
         # zero row after the last segment, so that knots and tangents of several
         # curves can be packed with the same bounds (posing.PoseProblem).

@@ -5,6 +5,8 @@ points) and returns new arrays; nothing is modified in place.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._validation import as_points, as_stroke
@@ -86,14 +88,23 @@ def should_reverse(target, reference) -> bool:
         raise ValueError(
             f"target and reference must have the same dimension, got {target.shape[1]} and {reference.shape[1]}"
         )
+    return _reversed_rule(target, reference)
+
+
+def _reversed_rule(target, reference) -> bool:
     r1 = reference[0]
-    return bool(np.linalg.norm(target[-1] - r1) < np.linalg.norm(target[0] - r1))
+    return math.dist(target[-1], r1) < math.dist(target[0], r1)
 
 
 def orient_like(target, reference) -> np.ndarray:
     """``target`` reversed when the reversal rule says so, else a copy."""
     target = _as_polyline(target, "target")
-    return target[::-1].copy() if should_reverse(target, reference) else target.copy()
+    reference = _as_polyline(reference, "reference")
+    if target.shape[1] != reference.shape[1]:
+        raise ValueError(
+            f"target and reference must have the same dimension, got {target.shape[1]} and {reference.shape[1]}"
+        )
+    return target[::-1].copy() if _reversed_rule(target, reference) else target
 
 
 def _triangle_kernel(size: int) -> np.ndarray:

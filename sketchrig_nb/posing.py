@@ -154,7 +154,7 @@ class PoseProblem:
         self.reference_start = start_points[: self.n_reference]
         self.constraint_targets = start_points[self.n_reference:]
         pixels, _, depth = self.model.project(self.reference_start)
-        if np.any(depth <= 0):
+        if (depth <= 0).any():
             raise ValueError("the reference curve is behind the camera: pose with the camera that drew it")
         self.target_curves = [TargetCurve(orient_like(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
