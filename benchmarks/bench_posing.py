@@ -110,8 +110,8 @@ def solve_rows(name, rig, camera, curve, cases, solvers):
 def ratios(name, results):
     """Speed-up of the default IRLS, and how often each IRLS setting ends no higher than the simplex.
 
-    "No higher" allows the issue's 1 % and 1e-6 world units (both solvers
-    at an exact fit can differ by round-off).
+    "No higher" allows the issue's 1 % and nothing more, also at exact fits
+    (where the converged simplex reaches 1e-11 world units).
     """
     fast_t = results["irls (default)"][0]
     line = f"| {name} |"
@@ -120,7 +120,7 @@ def ratios(name, results):
             line += " - | - | - |"
             continue
         slow_t, slow_e, _ = results[label]
-        shares = [np.mean(results[irls][1] <= slow_e * 1.01 + 1e-6) for irls in ("irls (default)", "irls tol 1e-8")]
+        shares = [np.mean(results[irls][1] <= slow_e * 1.01) for irls in ("irls (default)", "irls tol 1e-8")]
         line += f" {np.median(slow_t) / np.median(fast_t):,.0f}x | {shares[0]:.0%} | {shares[1]:.0%} |"
     print(line)
 

@@ -339,8 +339,9 @@ def _irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regulari
     """
     weights = problem.weights
     floor = 1e-9 * problem.scale
-    # Done at an exact fit: the mean point within 1e-9 of the curve's length of its target.
-    done = 1e-9 * problem.scale * len(weights)
+    # Done at an exact fit: the mean point within 1e-13 of the curve's length of its target
+    # (Gauss-Newton gets there in one more step, and no converged simplex is then lower).
+    done = 1e-13 * problem.scale * len(weights)
     # Or when a step gains less than tol / 1e4 of the curve's length per point: where
     # the best fit is not exact, IRLS converges linearly and its tail is invisible.
     negligible = 1e-4 * tol * problem.scale * len(weights)
