@@ -126,25 +126,32 @@ def ratios(name, results):
 
 
 def scaling(base_rig, camera, curve, sizes, seed=3, count=5):
-    """Synthetic linear rigs of many parameters: random sparse mixtures of the real shapes."""
+    """Synthetic linear rigs of many parameters: random sparse mixtures of the real shapes.
+
+    "Error" is against the known pose's anchors; with many shapes a sketch
+    under-determines the pose and points may slide along the drawn curve,
+    so the mean distance of the posed points from the drawn curve (the
+    pose's ``pixel_error``) is shown too.
+    """
     rng = np.random.default_rng(seed)
     print("\n### Scaling: synthetic linear rigs over the same mesh\n")
-    print("| parameters | searched (auto) | median pose | median error | max error |")
-    print("|---|---|---|---|---|")
+    print("| parameters | searched (auto) | median pose | median error | max error | max off the drawn curve |")
+    print("|---|---|---|---|---|---|")
     for size in sizes:
         mix = rng.uniform(0, 1, (size, base_rig.n_params)) * (rng.uniform(size=(size, base_rig.n_params)) < 0.1)
         mix /= np.maximum(mix.sum(axis=1, keepdims=True), 1e-9)
         deltas = np.einsum("sk,kvc->svc", mix, base_rig.deltas)
         rig = BlendShapeRig(base_rig.rest_vertices, deltas, base_rig.faces, [f"p{i}" for i in range(size)])
         cases = targets_for(rig, camera, curve, count, seed + size)
-        times, errors, searched = [], [], 0
+        times, errors, off_curve, searched = [], [], [], 0
         for x_true, target in cases:
             result = pose(rig, camera, curve, target)
             times.append(result.time)
             searched = len(result.active)
             errors.append(np.linalg.norm(project_anchors(rig, camera, curve, result.x) - target, axis=1).mean())
+            off_curve.append(result.pixel_error)
         print(f"| {size} | {searched} | {np.median(times) * 1e3:.1f} ms | {np.median(errors):.3f} px | "
-              f"{np.max(errors):.3f} px |")
+              f"{np.max(errors):.3f} px | {np.max(off_curve):.3f} px |")
 
 
 def main(argv=None):
