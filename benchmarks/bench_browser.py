@@ -1,6 +1,6 @@
 """End-to-end PosingTool timings in a real browser (Voila + Debian's Chromium, software GL).
 
-Run:  python benchmarks/bench_browser.py [--repeats 5] [--faces demo,ict]
+Run:  python benchmarks/bench_browser.py [--repeats 5] [--faces demo,ict] [--no-live]
 
 For each face (the demo face; the ICT face too when ``SKETCHRIG_DATA`` holds
 ``ict-facekit/``) it serves ``tests/browser_app/posing.ipynb`` on 127.0.0.1,
@@ -9,7 +9,9 @@ stroke below it (resetting the pose in between), and reports:
 
 * stroke end to posed mesh on screen: from the page's ``mouseup`` to the
   WebGL upload of the final mesh (three.js uploads a changed attribute in
-  the render that draws it), median and range;
+  the render that draws it), median and range. With live posing a live
+  mesh is being drawn when the pen lifts, so the final one waits for that
+  frame; ``--no-live`` measures the tool without live posing;
 * the kernel's share: the ``pose`` call's own time;
 * live posing while dragging: meshes drawn per second during the stroke
   (position uploads / stroke duration), with the pen emulated at 60 events a
@@ -70,10 +72,12 @@ def pen(page, points, interval_ms=1000 / 60):
     return page.page.evaluate(PEN, [points, box["x"], box["y"], interval_ms])
 
 
-def run_face(face, repeats, antialias):
+def run_face(face, repeats, antialias, live=True):
     with tempfile.TemporaryDirectory() as folder:
         state_path = Path(folder) / "state.json"
-        with voila_server(state_path, face=face, antialias=antialias) as url, chromium_page() as browser_page:
+        environment = {"SKETCHRIG_BROWSER_LIVE": "1" if live else "0"}
+        with voila_server(state_path, face=face, antialias=antialias, extra_env=environment) as url, \
+                chromium_page() as browser_page:
             started = time.time()
             page = Page(browser_page, url, state_path, load_timeout=300)
             load = time.time() - started
@@ -106,7 +110,8 @@ def run_face(face, repeats, antialias):
                 wait_for(lambda: max(abs(a - b) for a, b in zip(page.state["pose"], state["rest"])) < 1e-9, 60,
                          "the reset")
                 page.settle()
-            return {"face": face, "vertices": state["n_vertices"], "parameters": len(state["rest"]),
+            return {"face": face + ("" if live else " (live posing off)"), "vertices": state["n_vertices"],
+                    "parameters": len(state["rest"]),
                     "page_load_s": load, "samples": samples}
 
 
@@ -132,6 +137,8 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--faces", default="demo,ict")
     parser.add_argument("--antialias", action="store_true", help="multisampled rendering (slow in software GL)")
+    parser.add_argument("--no-live", action="store_true",
+                        help="PosingTool(live=False): no live posing, so no live mesh is in flight at the pen's lift")
     args = parser.parse_args(argv)
     reason = missing_requirements()
     if reason:
@@ -146,7 +153,7 @@ def main(argv=None):
             faces.remove("ict")
     results = []
     for face in faces:
-        result = run_face(face, args.repeats, args.antialias)
+        result = run_face(face, args.repeats, args.antialias, live=not args.no_live)
         results.append(result)
         print(summary(result), flush=True)
     out = Path(os.environ.get("SKETCHRIG_ARTIFACTS", ROOT / "artifacts")) / "browser" / "bench_browser.json"

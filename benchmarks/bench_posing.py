@@ -90,14 +90,19 @@ SOLVERS = {
 }
 
 
-def solve_rows(name, rig, camera, curve, cases, solvers):
-    """Median time, energy, pixel error per solver; returns per-solver arrays."""
+def solve_rows(name, rig, camera, curve, cases, solvers, repeats=5):
+    """Median time, energy, pixel error per solver; returns per-solver arrays.
+
+    A target's time is the median of ``repeats`` runs for the fast solvers
+    (one run of the simplex takes long enough to be its own average).
+    """
     results = {}
     for label, kwargs in solvers.items():
         times, energies, errors = [], [], []
         for x_true, target in cases:
-            result = pose(rig, camera, curve, target, **kwargs)
-            times.append(result.time)
+            runs = [pose(rig, camera, curve, target, **kwargs) for _ in range(repeats if "irls" in label else 1)]
+            result = runs[0]
+            times.append(float(np.median([run.time for run in runs])))
             energies.append(result.energy)
             found = project_anchors(rig, camera, curve, result.x)
             errors.append(np.linalg.norm(found - target, axis=1).mean())

@@ -16,7 +16,9 @@ it:
     exactly by block principal pivoting (:mod:`sketchrig_nb.solvers`).
     For blend shapes the curve points and their Jacobian are exact; other
     rigs are re-linearised each step (Levenberg-Marquardt damped) over only
-    the vertices under the curves.
+    the vertices under the curves. The residuals, their Jacobian, the
+    normal equations and the QP are compiled (:mod:`sketchrig_nb._kernels`):
+    a 15-shape pose takes about 2 ms, the paper's took seconds.
 
 Correspondence. The paper pairs the points once, by arc length, and puts the
 target at the reference's depths (``correspondence="fixed"``). When a pose
@@ -423,9 +425,10 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         attributes after each iteration; raise ``StopIteration`` to stop.
     tol : float, optional
         Simplex: the fractional tolerance (0.05, the paper's, by default).
-        IRLS: relative energy decrease below which it stops (1e-3 by default;
-        it also stops once the mean point is within tol / 10 of the
-        reference's length of its target).
+        IRLS: it stops when a step lowers the energy by less than ``tol``
+        (1e-3 by default) of itself and by less than ``tol`` / 1e4 of the
+        reference's length per point, or at an exact fit (the mean point
+        within 1e-13 of the reference's length of its target).
     correspondence : {"reproject", "fixed"}
         ``"fixed"`` is the paper's one-off arc-length pairing at the
         reference's depths; ``"reproject"`` re-pairs points from the posed

@@ -122,7 +122,8 @@ class StateRecorder:
 def build(width=WIDTH, height=HEIGHT, state_path=None, face=None):
     """The PosingTool the page shows, with landmark markers and a state file."""
     rig, camera, lip, marks, mouth = load_face(width, height, face)
-    tool = PosingTool(rig, camera=camera, width=width, height=height, live=True,
+    tool = PosingTool(rig, camera=camera, width=width, height=height,
+                      live=os.environ.get("SKETCHRIG_BROWSER_LIVE", "1") == "1",
                       antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1")
     vertices = rig.rest_vertices
     colors = MARKER_COLORS[:len(marks)]
