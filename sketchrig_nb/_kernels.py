@@ -6,9 +6,14 @@ hundred-odd array operations an IRLS step needs, not arithmetic. These
 kernels do the same arithmetic in one compiled pass each:
 
 - :func:`pairing`: the re-projected correspondence of
-  :mod:`sketchrig_nb.correspondence`, its residual and closed-form Jacobian;
-- :func:`batch_pairing_distances`: the same pairing's distances for many
-  candidate poses (the cleanup stage);
+  :mod:`sketchrig_nb.correspondence` for one curve, its residual and
+  closed-form Jacobian (:func:`batch_pairing_distances`: its distances for
+  many candidate poses);
+- :func:`curve_residuals`: eq. 2 + eq. 3 residuals of a whole posing
+  problem (every reference curve and the constraint points) and their
+  Jacobian, and :func:`curve_distances`, their norms for many poses (the
+  cleanup stage);
+- :func:`normal_equations`: the weighted normal equations of an IRLS step;
 - :func:`box_qp`: the box-constrained QP of every IRLS step
   (:func:`sketchrig_nb.solvers.solve_box_qp`).
 
@@ -16,8 +21,8 @@ The maths is documented where the Python callers are; here every loop
 names the formula it computes. Kernels are compiled on first use and cached
 on disk (``cache=True``, next to this file or in numba's user cache when the
 package folder is read-only): the first pose after installation compiles
-them (about 15 s on a 2-core machine), later processes load them in about
-0.3 s. :func:`warm_up` does that up front; the posing widget runs it in a
+them (about 20 s on a 2-core machine), later processes load them in about
+0.4 s. :func:`warm_up` does that up front; the posing widget runs it in a
 background thread when it is created.
 """
 from __future__ import annotations

@@ -5,7 +5,7 @@ as the start, so a face moves continuously and each solve starts near its
 answer.
 
 Several curves per frame (lips, brows, lids) are posed *jointly* by
-default (``multi="joint"``): one :class:`~sketchrig_nb.posing.PoseProblem`
+default (``multi="joint"``): one :class:`~sketchrig_nb.pose_problem.PoseProblem`
 holds every reference/target pair, their eq. 2 terms add up, and parameters
 shared by two curves (a jaw moves both lips) are fitted to both at once.
 ``multi="sequential"`` instead calls :func:`~sketchrig_nb.posing.pose` once
@@ -37,7 +37,8 @@ import numpy as np
 from ._validation import as_vector
 from .camera import Camera
 from .io import atomic_write, load_bundle, save_bundle
-from .posing import PoseProblem, pose
+from .pose_problem import PoseProblem
+from .posing import pose
 from .retargeting import RetargetedCurves
 from .rigs.base import Rig
 from .rigs.blendshape import BlendShapeRig
