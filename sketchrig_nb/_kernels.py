@@ -7,8 +7,7 @@ kernels do the same arithmetic in one compiled pass each:
 
 - :func:`pairing`: the re-projected correspondence of
   :mod:`sketchrig_nb.correspondence` for one curve, its residual and
-  closed-form Jacobian (:func:`batch_pairing_distances`: its distances for
-  many candidate poses);
+  closed-form Jacobian;
 - :func:`curve_residuals`: eq. 2 + eq. 3 residuals of a whole posing
   problem (every reference curve and the constraint points) and their
   Jacobian, and :func:`curve_distances`, their norms for many poses (the
@@ -32,7 +31,7 @@ import threading
 import numba
 import numpy as np
 
-__all__ = ["pairing", "batch_pairing_distances", "curve_residuals", "curve_distances", "normal_equations",
+__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations",
            "box_qp", "warm_up", "warm_up_in_background"]
 
 _jit = numba.njit(cache=True, nogil=True)
@@ -168,23 +167,6 @@ def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, k
                 d_direction = rotation[r, 0] * du0 + rotation[r, 1] * du1 + rotation[r, 2] * du2
                 d_residual[i, r, c] = (jacobian[i, r, c] - work[i, _DIRECTION + r] * d_distance
                                        - work[i, _DISTANCE] * d_direction)
-
-
-@_jit
-def batch_pairing_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                            knots, knot_pixels, knot_tangents):
-    """||p_i - t_i(x)|| for m candidate poses of one curve: points (m, n, 3) -> (m, n)."""
-    m, n = points.shape[0], points.shape[1]
-    out = np.empty((m, n))
-    residual = np.empty((n, 3))
-    no_jacobian = np.empty((n, 3, 0))
-    work = np.empty((n, WORK_COLUMNS))
-    for j in range(m):
-        pairing(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                knots, knot_pixels, knot_tangents, residual, no_jacobian, work)
-        for i in range(n):
-            out[j, i] = np.sqrt(residual[i, 0] ** 2 + residual[i, 1] ** 2 + residual[i, 2] ** 2)
-    return out
 
 
 @_jit
@@ -501,7 +483,6 @@ def warm_up() -> None:
                     np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
     curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
     pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
-    batch_pairing_distances(points[None].copy(), *camera, knots, knot_pixels, tangents)
     hessian, gradient = normal_equations(residual, d_residual, np.ones(n), 1e-10)
     box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
 

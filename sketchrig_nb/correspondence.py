@@ -124,7 +124,10 @@ def reprojected_distances(model: CameraModel, target: TargetCurve, points):
     (the cleanup stage tries one per parameter).
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
-    return _kernels.batch_pairing_distances(points, *model.kernel_args, *target.kernel_args)
+    curve_bounds = np.array([0, points.shape[1]], dtype=np.int64)
+    knot_bounds = np.array([0, len(target.s)], dtype=np.int64)
+    return _kernels.curve_distances(points, *model.kernel_args, curve_bounds, knot_bounds, *target.kernel_args,
+                                    np.empty((0, 3)))
 
 
 def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobian=None, out=None):

@@ -6,43 +6,43 @@ from scipy.optimize import minimize
 from sketchrig_nb.solvers import downhill_simplex, initial_simplex, solve_box_qp
 
 
+def assert_optimal(hessian, gradient, lo, hi, x):
+    """x is feasible, no worse than L-BFGS-B run to tight tolerances, and meets KKT."""
+    value = lambda z: 0.5 * z @ hessian @ z + gradient @ z
+    reference = minimize(value, np.full(len(gradient), 0.5), jac=lambda z: hessian @ z + gradient,
+                         bounds=list(zip(lo, hi)), method="L-BFGS-B",
+                         options=dict(ftol=1e-15, gtol=1e-12, maxiter=20000)).x
+    assert np.all(x >= lo) and np.all(x <= hi)
+    assert value(x) <= value(reference) + 1e-9 * max(1.0, abs(value(reference)))
+    # KKT: the gradient vanishes on free variables and points outward at bounds.
+    grad = hessian @ x + gradient
+    scale = np.abs(gradient).max()
+    free = (x > lo + 1e-12) & (x < hi - 1e-12)
+    np.testing.assert_allclose(grad[free], 0, atol=1e-8 * scale)
+    assert np.all(grad[x <= lo + 1e-12] >= -1e-8 * scale) and np.all(grad[x >= hi - 1e-12] <= 1e-8 * scale)
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_box_qp_matches_a_general_solver(seed):
     rng = np.random.default_rng(seed)
     d = 12
     a = rng.normal(size=(30, d))
-    hessian = a.T @ a
-    gradient = rng.normal(size=d) * 5
+    hessian, gradient = a.T @ a, rng.normal(size=d) * 5
     lo, hi = np.zeros(d), np.ones(d)
-    x = solve_box_qp(hessian, gradient, lo, hi)
-    reference = minimize(lambda z: 0.5 * z @ hessian @ z + gradient @ z, np.full(d, 0.5),
-                         jac=lambda z: hessian @ z + gradient, bounds=list(zip(lo, hi)), method="L-BFGS-B",
-                         options=dict(ftol=1e-15, gtol=1e-12)).x
-    value = lambda z: 0.5 * z @ hessian @ z + gradient @ z
-    assert np.all(x >= lo) and np.all(x <= hi)
-    assert value(x) <= value(reference) + 1e-9
-    # KKT: the gradient vanishes on free variables and points outward at bounds.
-    grad = hessian @ x + gradient
-    free = (x > 1e-12) & (x < 1 - 1e-12)
-    np.testing.assert_allclose(grad[free], 0, atol=1e-8)
-    assert np.all(grad[x <= 1e-12] >= -1e-8) and np.all(grad[x >= 1 - 1e-12] <= 1e-8)
+    assert_optimal(hessian, gradient, lo, hi, solve_box_qp(hessian, gradient, lo, hi))
 
 
 @pytest.mark.parametrize("seed", range(3))
 def test_box_qp_on_a_rank_deficient_hessian_is_optimal(seed):
-    # 60 shapes seen through 25 rows: like 53 blend shapes under one lip curve.
+    # 60 shapes seen through 25 rows, like 53 blend shapes under one lip curve,
+    # with a posing step's ridge: badly conditioned (about 1e10), as in IRLS.
     rng = np.random.default_rng(seed)
     d = 60
     a = rng.normal(size=(25, d))
-    hessian = a.T @ a
+    hessian = a.T @ a + 1e-10 * np.trace(a.T @ a) / d * np.eye(d)
     gradient = a.T @ rng.normal(size=25) * 3
-    lo, hi = np.zeros(d), np.ones(d)
-    x = solve_box_qp(hessian, gradient, lo, hi)
-    value = lambda z: 0.5 * z @ hessian @ z + gradient @ z
-    reference = minimize(value, np.full(d, 0.5), jac=lambda z: hessian @ z + gradient, bounds=list(zip(lo, hi)),
-                         method="L-BFGS-B", options=dict(ftol=1e-15, gtol=1e-12, maxiter=20000)).x
-    assert np.all(x >= lo) and np.all(x <= hi)
-    assert value(x) <= value(reference) + 1e-7 * abs(value(reference))
+    lo, hi = -rng.uniform(0, 1, d), rng.uniform(0, 1, d)
+    assert_optimal(hessian, gradient, lo, hi, solve_box_qp(hessian, gradient, lo, hi))
 
 
 def test_box_qp_handles_a_singular_hessian():
