@@ -40,7 +40,7 @@ class CameraModel:
 
     def __init__(self, camera: Camera):
         self.eye = np.asarray(camera.position, dtype=np.float64)
-        self.rotation = camera.rotation
+        self.rotation = np.ascontiguousarray(camera.rotation, dtype=np.float64)
         self.top = math.tan(math.radians(camera.fov) / 2) / camera.zoom
         self.right = self.top * camera.aspect
         self.width, self.height = float(camera.width), float(camera.height)
@@ -48,7 +48,6 @@ class CameraModel:
         self._pixel_offset = np.array([0.5 * self.width, 0.5 * self.height])
         self._ray_scale = np.array([2 * self.right / self.width, -2 * self.top / self.height])
         self._ray_offset = np.array([-self.right, self.top])
-        self.rotation = np.ascontiguousarray(self.rotation, dtype=np.float64)
         #: The arguments the compiled pairing kernels take for this camera.
         self.kernel_args = (self.eye, self.rotation, self._pixel_scale, self._pixel_offset,
                             self._ray_scale, self._ray_offset)

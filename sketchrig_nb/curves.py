@@ -82,29 +82,29 @@ def resample(points, n: int) -> np.ndarray:
 
 def should_reverse(target, reference) -> bool:
     """The paper's reversal rule (§3.1): reverse C_t if ||t_n - r_1|| < ||t_1 - r_1||."""
+    return _reversed_rule(*_same_dimension(target, reference))
+
+
+def orient_like(target, reference) -> np.ndarray:
+    """``target`` reversed when the reversal rule says so, else a copy."""
+    target, reference = _same_dimension(target, reference)
+    return target[::-1].copy() if _reversed_rule(target, reference) else target
+
+
+def _same_dimension(target, reference):
+    """Both polylines validated (float64 copies), refused if their dimensions differ."""
     target = _as_polyline(target, "target")
     reference = _as_polyline(reference, "reference")
     if target.shape[1] != reference.shape[1]:
         raise ValueError(
             f"target and reference must have the same dimension, got {target.shape[1]} and {reference.shape[1]}"
         )
-    return _reversed_rule(target, reference)
+    return target, reference
 
 
 def _reversed_rule(target, reference) -> bool:
     r1 = reference[0]
     return math.dist(target[-1], r1) < math.dist(target[0], r1)
-
-
-def orient_like(target, reference) -> np.ndarray:
-    """``target`` reversed when the reversal rule says so, else a copy."""
-    target = _as_polyline(target, "target")
-    reference = _as_polyline(reference, "reference")
-    if target.shape[1] != reference.shape[1]:
-        raise ValueError(
-            f"target and reference must have the same dimension, got {target.shape[1]} and {reference.shape[1]}"
-        )
-    return target[::-1].copy() if _reversed_rule(target, reference) else target
 
 
 def _triangle_kernel(size: int) -> np.ndarray:
