@@ -24,6 +24,7 @@ import numpy as np
 import pygltflib
 
 from .io import atomic_write
+from .normals import vertex_normals
 from .rigs.blendshape import BlendShapeRig
 
 __all__ = ["export_glb", "load_gltf_rig", "read_gltf_weights"]
@@ -63,17 +64,6 @@ class _Blob:
 
     def bytes(self) -> bytes:
         return b"".join(self.chunks)
-
-
-def _vertex_normals(vertices, faces) -> np.ndarray:
-    """Area-weighted unit vertex normals (V, 3) float32; unused vertices get +z."""
-    face_normals = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], face_normals)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.where(length > 0, normals / np.maximum(length, 1e-300), [0.0, 0.0, 1.0])
-    return normals.astype(np.float32)
 
 
 def export_glb(path, rig, animation=None, fps: float | None = None, name: str = "face") -> Path:
@@ -116,7 +106,7 @@ def export_glb(path, rig, animation=None, fps: float | None = None, name: str = 
     indices = rig.faces.astype(np.uint16 if len(vertices) <= 65535 else np.uint32).reshape(-1)
     attributes = pygltflib.Attributes(
         POSITION=blob.add(vertices.astype(np.float32), "VEC3", _ARRAY_BUFFER, bounds=True),
-        NORMAL=blob.add(_vertex_normals(vertices, rig.faces), "VEC3", _ARRAY_BUFFER))
+        NORMAL=blob.add(vertex_normals(vertices, rig.faces).astype(np.float32), "VEC3", _ARRAY_BUFFER))
     targets = [{"POSITION": blob.add(delta.astype(np.float32), "VEC3", _ARRAY_BUFFER, bounds=True)}
                for delta in rig.deltas]
     primitive = pygltflib.Primitive(attributes=attributes, indices=blob.add(indices, "SCALAR", _ELEMENT_ARRAY_BUFFER),

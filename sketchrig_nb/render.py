@@ -37,6 +37,7 @@ import numpy as np
 
 from ._validation import as_faces, as_points, as_stroke, as_vector
 from .camera import Camera
+from .normals import VertexNormals, face_normals
 
 __all__ = [
     "snapshot", "render_buffers", "id_buffer", "weight_colors", "region_colors", "side_by_side",
@@ -261,22 +262,6 @@ def id_buffer(vertices, faces, camera) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- shading
-def _face_normals(vertices, faces) -> np.ndarray:
-    """(f, 3) area-weighted (unnormalised) triangle normals, right-hand winding."""
-    corners = vertices[faces]
-    return np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-
-
-def _vertex_normals(vertices, faces, face_normals) -> np.ndarray:
-    """(V, 3) unit vertex normals: area-weighted mean of the adjacent face normals."""
-    flat = faces.ravel()
-    normals = np.column_stack([
-        np.bincount(flat, np.repeat(face_normals[:, k], 3), minlength=len(vertices)) for k in range(3)
-    ]).astype(np.float64).reshape(len(vertices), 3)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-
-
 def _unit(v: np.ndarray) -> np.ndarray:
     length = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
@@ -284,11 +269,11 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _pixel_normals(vertices, faces, camera, face, bary, smooth):
     """Unit normals (m, 3) at covered pixels, turned to face the camera (two-sided lighting)."""
-    face_normals = _face_normals(vertices, faces)
-    flat = _unit(face_normals[face])
+    per_face = face_normals(vertices, faces)
+    flat = _unit(per_face[face])
     if smooth:
-        vertex_normals = _vertex_normals(vertices, faces, face_normals)
-        normals = np.einsum("mk,mkd->md", bary, vertex_normals[faces[face]])
+        per_vertex = VertexNormals(faces, len(vertices))(vertices, per_face)
+        normals = np.einsum("mk,mkd->md", bary, per_vertex[faces[face]])
         normals = _unit(normals)
         # Where the interpolated normal vanishes (e.g. folded geometry), fall back to flat.
         normals = np.where(np.linalg.norm(normals, axis=1, keepdims=True) > 0.5, normals, flat)

@@ -24,9 +24,9 @@ import pythreejs as three
 import traitlets
 import ipycanvas.canvas as canvas_module
 from ipycanvas import Canvas, hold_canvas
-from scipy import sparse
 
 from ..camera import Camera
+from ..normals import VertexNormals
 from ..render import snapshot
 from ._events import StrokeCapture, Throttle
 
@@ -93,26 +93,6 @@ class Overlay:
     dashed: bool = False
 
 
-class _VertexNormals:
-    """Area-weighted vertex normals, with the face-to-vertex sum prepared once."""
-
-    def __init__(self, faces, vertex_count):
-        faces = np.asarray(faces, dtype=np.int64)
-        rows = faces.ravel()
-        columns = np.repeat(np.arange(len(faces)), 3)
-        self.faces = faces
-        self.incidence = sparse.csr_matrix((np.ones(len(rows)), (rows, columns)),
-                                           shape=(vertex_count, len(faces)))
-
-    def __call__(self, vertices) -> np.ndarray:
-        a, b, c = (vertices[self.faces[:, k]] for k in range(3))
-        # The unnormalised cross product weights each face by its area.
-        normals = self.incidence @ np.cross(b - a, c - a)
-        length = np.linalg.norm(normals, axis=1, keepdims=True)
-        return np.divide(normals, length, out=np.tile([0.0, 0.0, 1.0], (len(normals), 1)),
-                         where=length > 0)
-
-
 def _png_data(image: np.ndarray) -> str:
     from PIL import Image
 
@@ -166,7 +146,7 @@ class Viewport(widgets.GridBox):
         self._size = (width, height)
         self._vertices = vertices
         self._faces = faces
-        self._normals = _VertexNormals(faces, len(vertices))
+        self._normals = VertexNormals(faces, len(vertices))
         self._colors = np.tile(np.array(BASE_COLOR, np.uint8), (len(vertices), 1)) if colors is None \
             else np.asarray(colors, dtype=np.uint8)
         self._overlays: dict[str, list] = {}
