@@ -15,7 +15,9 @@ stroke below it (resetting the pose in between), and reports:
 * the kernel's share: the ``pose`` call's own time;
 * live posing while dragging: meshes drawn per second during the stroke
   (position uploads / stroke duration), with the pen emulated at 60 events a
-  second from inside the page, as a real pointer would deliver them.
+  second from inside the page, as a real pointer would deliver them; and
+  the kernel's side of one live update (solve, full-mesh deform, normals
+  and the geometry push), which bounds the rate a faster browser could reach.
 
 Numbers are for this machine's software GL (SwiftShader) on 2 cores shared
 by the kernel, the browser and Voila; a GPU makes the browser side far cheaper.
@@ -105,6 +107,9 @@ def run_face(face, repeats, antialias, live=True):
                     "live_hz": len(during) / 2 / ((up - start) / 1000),
                     "stroke_s": (up - start) / 1000,
                     "live_solves": len(done["live_solves"]),
+                    # Kernel side of one live update: solve, full-mesh deform, geometry push.
+                    "live_solve_ms": (1000 * statistics.median(d for _, d in done["live_solves"])
+                                      if done["live_solves"] else float("nan")),
                 })
                 browser_page.locator("button", has_text="Reset").first.click()
                 wait_for(lambda: max(abs(a - b) for a, b in zip(page.state["pose"], state["rest"])) < 1e-9, 60,
@@ -126,7 +131,8 @@ def summary(result):
              f"page ready in {result['page_load_s']:.1f} s, {len(samples)} target strokes"]
     for key, label, unit in (("latency_ms", "stroke end -> posed mesh on screen", "ms"),
                              ("pose_ms", "  of which pose() in the kernel", "ms"),
-                             ("live_hz", "live posing while dragging", "meshes/s")):
+                             ("live_hz", "live posing while dragging", "meshes/s"),
+                             ("live_solve_ms", "  kernel side of one live update", "ms")):
         median, low, high = stats(key)
         lines.append(f"  {label:38s} median {median:7.1f} {unit}  (range {low:.1f} .. {high:.1f})")
     return "\n".join(lines)
