@@ -234,7 +234,8 @@ def _pose_frame(job, x_previous, targets, lost):
         # Report the frame's joint eq. 2 + eq. 3 at the sequential answer.
         problem = PoseProblem(job.rig, job.camera, references, strokes, job.constraints, job.x_start,
                               job.options.get("correspondence", "reproject"))
-        return x, problem.energy(x), problem.pixel_error(x), "posed pair by pair"
+        energy, _, pixel_error = problem.summary(x)
+        return x, energy, pixel_error, "posed pair by pair"
     result = pose(job.rig, job.camera, references, strokes, x0=x_previous, **common)
     return result.x, result.energy, result.pixel_error, result.message
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
-from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets, reprojected_targets
+from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
 from .curves import orient_like
 from .surface import SurfaceCurve
 
@@ -164,19 +164,6 @@ class PoseProblem:
         else:
             reach = np.stack([self.rig.influence(c.vertex_ids) for c in self.references])
         return budgets, reach > 1e-12 * self.scale
-
-    def targets(self, x) -> np.ndarray:
-        """The 3D target points (n, 3) paired with the references at pose x."""
-        if self.correspondence == "fixed":
-            return self.fixed
-        points = self.curve_points(x)
-        return np.vstack([reprojected_targets(self.model, target, points[part])
-                          for target, part in zip(self.target_curves, self._slices)])
-
-    def pixel_error(self, x, targets=None) -> float:
-        """Mean image distance (pixels) between posed reference points and their targets."""
-        posed = self.curve_points(x)[: self.n_reference]
-        return self._pixel_distance(posed, self.targets(x) if targets is None else targets)
 
     def _pixel_distance(self, posed, targets):
         return float(_norms(self.model.project(posed)[0] - self.model.project(targets)[0]).mean())
