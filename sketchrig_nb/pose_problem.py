@@ -119,8 +119,10 @@ class PoseProblem:
         constraint rows the offset of each constraint point from where it
         was (eq. 3).
         """
-        points = self.curve_points(x)
         jac = None if active is None else self._active_jacobian(x, active)
+        return self._residuals_at(self.curve_points(x), jac)
+
+    def _residuals_at(self, points, jac):
         if self.correspondence == "fixed":
             return points - np.vstack([self.fixed, self.constraint_targets]), jac
         residual = np.empty_like(points)
@@ -171,7 +173,7 @@ class PoseProblem:
     def summary(self, x) -> tuple[float, np.ndarray, float]:
         """Energy, target points (n, 3) and pixel error at x, from one evaluation."""
         points = self.curve_points(x)
-        residual, _ = self.residuals(x)
+        residual, _ = self._residuals_at(points, None)
         energy = float(self.weights @ _norms(residual))
         posed = points[: self.n_reference]
         targets = posed - residual[: self.n_reference]
