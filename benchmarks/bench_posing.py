@@ -39,7 +39,7 @@ def demo_case():
 
 def sketch_case():
     """The 15-deformer SketchRig built from scripted strokes (sketchrig_nb.demo_rig), lower lip."""
-    from sketchrig_nb.demo_rig import FaceFeatures, build_demo_rig
+    from sketchrig_nb.datasets.demo_rig import FaceFeatures, build_demo_rig
     features = FaceFeatures.demo()
     rig, camera = build_demo_rig(features)
     return rig, camera, _curve(rig, camera, rig.rest_vertices[features.lines["lower_lip"]])

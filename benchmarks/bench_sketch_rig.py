@@ -23,7 +23,7 @@ import numpy as np
 from _timing import median_seconds
 
 from sketchrig_nb import datasets
-from sketchrig_nb.demo_rig import FaceFeatures, build_demo_rig
+from sketchrig_nb.datasets.demo_rig import FaceFeatures, build_demo_rig
 from sketchrig_nb.posing import pose
 from sketchrig_nb.surface import Surface, project_stroke  # noqa: E402
 

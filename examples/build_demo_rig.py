@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from sketchrig_nb import datasets
-from sketchrig_nb.demo_rig import FaceFeatures, build_demo_rig
+from sketchrig_nb.datasets.demo_rig import FaceFeatures, build_demo_rig
 
 
 # ------------------------------------------------------------------- main

@@ -8,18 +8,27 @@ from video (§4).
 The core (this package, minus ``widgets``) needs only numpy, scipy, trimesh
 and OpenCV; the notebook tools live in :mod:`sketchrig_nb.widgets`.
 """
-from . import datasets, io, render
-from .animation import Animation, animate
+import sys as _sys
+
+from . import datasets, io, posing, render, video
+from .datasets import demo_rig as _demo_rig
+from ._version import __version__
 from .articulation import estimate_reference_curve, select_regions
 from .camera import Camera
-from .posing import PoseResult, pose
 from .gltf import export_glb, load_gltf_rig
-from .retargeting import reference_strokes, retarget
+from .posing import PoseResult, pose
 from .rigs import BlendShapeRig, Rig, SketchDeformer, SketchRig, SphereConstraint
 from .surface import Surface, SurfaceCurve, project_stroke
-from .video import TrackedCurves, Video, curves_from_landmarks, read_video, track_curves
+from .video import (Animation, TrackedCurves, Video, animate, curves_from_landmarks, read_video, reference_strokes,
+                    retarget, track_curves)
 
-__version__ = "0.1.0"
+# Module paths from before the posing/, video/ and datasets/ subpackages (0.1)
+# stay importable: ``from sketchrig_nb.retargeting import retarget`` still works.
+_MOVED = {"retargeting": video.retargeting, "animation": video.sequence, "pose_problem": posing.problem,
+          "correspondence": posing.correspondence, "solvers": posing.qp, "_kernels": posing._kernels,
+          "demo_rig": _demo_rig, "_facegen": datasets.facegen}
+for _old, _module in _MOVED.items():
+    _sys.modules[f"{__name__}.{_old}"] = _module
 
 __all__ = [
     "Camera", "Surface", "SurfaceCurve", "project_stroke",

@@ -202,7 +202,7 @@ def cmd_pose(args) -> int:
 
 def cmd_animate(args) -> int:
     from . import animation as anim
-    from .retargeting import reference_strokes, retarget
+    from .video import reference_strokes, retarget
     from .surface import Surface, project_stroke
     from .video import read_video, track_curves
 

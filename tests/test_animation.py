@@ -10,11 +10,11 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from sketchrig_nb import animation as animation_module
-from sketchrig_nb.animation import Animation, animate, smooth_poses
+from sketchrig_nb.video import sequence as animation_module
+from sketchrig_nb.video import Animation, animate, smooth_poses
 from sketchrig_nb.curves import resample, triangle_smooth
 from sketchrig_nb.datasets import demo_camera, demo_face_features
-from sketchrig_nb.retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
+from sketchrig_nb.video.retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
 from sketchrig_nb.surface import Surface, project_stroke
 from sketchrig_nb.video import marked_colors, render_video, track_curves
 

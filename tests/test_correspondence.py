@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from sketchrig_nb.camera import Camera
-from sketchrig_nb.correspondence import (CameraModel, TargetCurve, fixed_targets, reprojected_distances,
+from sketchrig_nb.posing.correspondence import (CameraModel, TargetCurve, fixed_targets, reprojected_distances,
                                          reprojected_residual, reprojected_targets)
 
 
@@ -40,7 +40,7 @@ def test_jacobian_matches_finite_differences(setup):
 
 
 def test_compiled_pairing_matches_the_numpy_reference(setup):
-    from sketchrig_nb.correspondence import _reprojected
+    from sketchrig_nb.posing.correspondence import _reprojected
     _, model, base, basis, target = setup
     rng = np.random.default_rng(1)
     for x in rng.uniform(-1, 1, (4, 5)):

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from sketchrig_nb import _facegen, datasets
+from sketchrig_nb import datasets
+from sketchrig_nb.datasets import facegen
 from sketchrig_nb.rigs.blendshape import BlendShapeRig
 
 REQUIRED = ("jawOpen", "eyeBlink_L", "eyeBlink_R", "browInnerUp", "browOuterUp_L", "browOuterUp_R",
@@ -87,7 +88,7 @@ def mirror_map(points, features):
 
 # ------------------------------------------------------------- demo face
 def test_demo_face_is_deterministic_cached_and_read_only(rig):
-    again = _facegen.build_demo_face()
+    again = facegen.build_demo_face()
     np.testing.assert_array_equal(again.vertices, rig.rest_vertices)
     np.testing.assert_array_equal(again.faces, rig.faces)
     np.testing.assert_array_equal(again.deltas, rig.deltas)

@@ -3,7 +3,9 @@ import numpy as np
 import pytest
 
 from sketchrig_nb.datasets import demo_camera, demo_face_features
-from sketchrig_nb.posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, _cleanup, _Regularisation, pose
+from sketchrig_nb.posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, pose
+from sketchrig_nb.posing.cleanup import cleanup as _cleanup
+from sketchrig_nb.posing.regularisation import Regularisation as _Regularisation
 from sketchrig_nb.rigs import BlendShapeRig, Rig
 from sketchrig_nb.surface import Surface, project_stroke
 

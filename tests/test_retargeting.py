@@ -4,7 +4,7 @@ import pytest
 
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.curves import polyline_length, resample
-from sketchrig_nb.retargeting import RetargetedCurves, reference_strokes, retarget
+from sketchrig_nb.video.retargeting import RetargetedCurves, reference_strokes, retarget
 from sketchrig_nb.video import TrackedCurves
 
 

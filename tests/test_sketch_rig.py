@@ -378,7 +378,7 @@ def test_bad_deformer_input_raises_sentences():
 # ------------------------------------------------------ the 15-deformer face
 def builder():
     """The 15-deformer rig builder, :mod:`sketchrig_nb.demo_rig`."""
-    from sketchrig_nb import demo_rig
+    from sketchrig_nb.datasets import demo_rig
     return demo_rig
 
 

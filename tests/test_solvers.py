@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from sketchrig_nb.solvers import downhill_simplex, initial_simplex, solve_box_qp
+from sketchrig_nb.posing.qp import solve_box_qp
+from sketchrig_nb.posing.simplex import downhill_simplex, initial_simplex
 
 
 def assert_optimal(hessian, gradient, lo, hi, x):
@@ -85,7 +86,7 @@ def test_simplex_callback_can_stop():
 
 
 def test_warm_up_compiles_every_kernel():
-    from sketchrig_nb import _kernels
+    from sketchrig_nb.posing import _kernels
     _kernels.warm_up_in_background().join(timeout=600)
     for name in _kernels.__all__:
         function = getattr(_kernels, name)

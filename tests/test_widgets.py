@@ -662,7 +662,7 @@ def test_posing_tool_follows_a_growing_sketch_rig(rig):
 
 
 # --------------------------------------------------------------------------- player
-from sketchrig_nb.animation import Animation  # noqa: E402
+from sketchrig_nb.video import Animation  # noqa: E402
 from sketchrig_nb.video import TrackedCurves, read_video  # noqa: E402
 from sketchrig_nb.widgets import Player  # noqa: E402
 

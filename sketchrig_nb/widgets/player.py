@@ -15,7 +15,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from ..animation import Animation
+from ..video import Animation
 from ..camera import Camera
 from ..rigs.base import Rig
 from ..video import TrackedCurves, Video, draw_tracks

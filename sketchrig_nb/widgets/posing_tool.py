@@ -20,7 +20,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from .. import _kernels
+from ..posing import _kernels
 from ..camera import Camera
 from ..curves import polyline_length
 from ..posing import pose as solve_pose

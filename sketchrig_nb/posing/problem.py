@@ -5,7 +5,7 @@ the reference and constraint curves, their barycentric matrix and (for
 linear rigs) the curve points' basis, the target strokes with their
 arc-length parameterisation, and where the constraint curves start. The
 solvers in :mod:`sketchrig_nb.posing` only ask it for residuals, Jacobians
-and energies; the inner loops run compiled (:mod:`sketchrig_nb._kernels`).
+and energies; the inner loops run compiled (:mod:`sketchrig_nb.posing._kernels`).
 """
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import numpy as np
 
 from . import _kernels
 from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
-from .curves import orient_like
-from .surface import SurfaceCurve
+from ..curves import orient_like
+from ..surface import SurfaceCurve
 
 __all__ = ["PoseProblem"]
 
@@ -181,7 +181,7 @@ class PoseProblem:
 
 
 def _pack_targets(target_curves, slices):
-    """The target curves as the flat arrays :func:`sketchrig_nb._kernels.curve_residuals` takes.
+    """The target curves as the flat arrays :func:`sketchrig_nb.posing._kernels.curve_residuals` takes.
 
     Returns curve bounds (K+1,), knot bounds (K+1,), knots (M,), knot
     pixels (M, 2) and tangents (M, 2) (each curve's padded with a zero row,

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from . import _kernels
-from .camera import Camera
+from ..camera import Camera
 
 __all__ = ["CameraModel", "TargetCurve", "fixed_targets", "reprojected_residual", "reprojected_targets",
            "reprojected_distances"]
@@ -132,7 +132,7 @@ def reprojected_distances(model: CameraModel, target: TargetCurve, points):
 def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobian=None, out=None):
     """f_i(x) = p_i - t_i(x) (n, 3) and, given dp/dx (n, 3, d), df/dx (n, 3, d).
 
-    Computed by one compiled pass (:func:`sketchrig_nb._kernels.pairing`);
+    Computed by one compiled pass (:func:`sketchrig_nb.posing._kernels.pairing`);
     :func:`_reprojected` is the same maths in numpy, kept as the readable
     reference the tests compare it with. ``out`` optionally gives the
     (residual, Jacobian) arrays to write into.

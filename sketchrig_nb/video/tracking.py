@@ -1,22 +1,10 @@
-"""Video in, tracked feature curves out (paper §4).
+"""Feature curves tracked through a video with pyramidal Lucas-Kanade optical flow (paper §4).
 
 The paper follows eyebrow, eyelid and lip curves through a video and uses
-their frame-to-frame changes to pose a face. This module reads the video,
-tracks curves drawn on its first frame with pyramidal Lucas-Kanade optical
-flow, and imports curves from landmark detectors (Multi-PIE 68 points,
-MediaPipe face mesh). Retargeting (eq. 8) is in :mod:`sketchrig_nb.retargeting`.
-
-Pixel convention: as everywhere in the package (``Camera.project``,
-``render``), ``(x, y)`` pixels with the origin at the top-left corner of the
-frame, x to the right and y down, so pixel ``(row i, column j)`` covers
-``[j, j+1) x [i, i+1)`` and its centre is ``(j + 0.5, i + 0.5)``. OpenCV puts
-that centre at ``(j, i)``; the tracker converts at its boundary. Landmark
-arrays are taken as given.
-
-Side convention: ``_L`` and ``_R`` name the *subject's* left and right, as
-ARKit's ``eyeBlink_L`` does. In an unmirrored frontal video the subject's
-left side is on the image's right. Every named curve runs from its image-left
-end to its image-right end.
+their frame-to-frame changes to pose a face. :func:`track_curves` follows
+curves drawn on the first frame; :func:`draw_tracks` shows them. Pixels are
+the package's (see :mod:`sketchrig_nb.video.reading`): OpenCV's pixel centres
+sit half a pixel off, and the tracker converts at its boundary.
 """
 from __future__ import annotations
 
@@ -26,193 +14,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .curves import arc_length_parameters, resample
-from .io import load_bundle, save_bundle
+from ..curves import resample
+from ..io import load_bundle, save_bundle
+from .reading import Video, read_video
 
-__all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "curves_from_landmarks",
-           "LANDMARK_LAYOUTS", "FEATURE_NAMES", "draw_tracks", "render_video", "marked_colors"]
+__all__ = ["TrackedCurves", "track_curves", "draw_tracks"]
 
 _HALF = 0.5   # package pixel coordinates minus OpenCV's
 
-#: The feature curves every landmark layout provides, in this order.
-FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
-                 "outer_upper_lip", "outer_lower_lip", "inner_upper_lip", "inner_lower_lip")
 
-#: Landmark index lists per layout; each curve runs image-left to image-right.
-#:
-#: ``"68"``: the Multi-PIE 68-point markup (iBUG 300-W; dlib, OpenFace, FAN
-#: and ICT-FaceKit's ``idx_to_landmark_verts``), 0-based: jaw 0-16, the
-#: subject's right brow 17-21 (outer to inner), left brow 22-26 (inner to
-#: outer), nose 27-35, right eye 36-41 (36 outer corner, 37-38 upper lid,
-#: 39 inner corner, 40-41 lower lid), left eye 42-47 (42 inner corner, 43-44
-#: upper, 45 outer corner, 46-47 lower), outer lips 48-59 (48 and 54 the
-#: corners, 49-53 upper, 55-59 lower), inner lips 60-67 (60 and 64 the
-#: corners, 61-63 upper, 65-67 lower).
-#:
-#: ``"mediapipe"``: MediaPipe Face Mesh (468 points, 478 with irises), from
-#: the edge lists ``FACEMESH_LIPS``, ``FACEMESH_LEFT_EYE``,
-#: ``FACEMESH_RIGHT_EYE``, ``FACEMESH_LEFT_EYEBROW`` and
-#: ``FACEMESH_RIGHT_EYEBROW`` of ``mediapipe/python/solutions/
-#: face_mesh_connections.py``, chained into polylines. MediaPipe's LEFT is the
-#: subject's left, as here. Brows use the upper edge of each brow's two rows
-#: (70-63-105-66-107 and 336-296-334-293-300).
-LANDMARK_LAYOUTS = {
-    "68": {
-        "count": (68,),
-        "curves": {
-            "brow_R": [17, 18, 19, 20, 21],
-            "brow_L": [22, 23, 24, 25, 26],
-            "upper_lid_R": [36, 37, 38, 39],
-            "lower_lid_R": [36, 41, 40, 39],
-            "upper_lid_L": [42, 43, 44, 45],
-            "lower_lid_L": [42, 47, 46, 45],
-            "outer_upper_lip": [48, 49, 50, 51, 52, 53, 54],
-            "outer_lower_lip": [48, 59, 58, 57, 56, 55, 54],
-            "inner_upper_lip": [60, 61, 62, 63, 64],
-            "inner_lower_lip": [60, 67, 66, 65, 64],
-        },
-    },
-    "mediapipe": {
-        "count": (468, 478),
-        "curves": {
-            "brow_R": [70, 63, 105, 66, 107],
-            "brow_L": [336, 296, 334, 293, 300],
-            "upper_lid_R": [33, 246, 161, 160, 159, 158, 157, 173, 133],
-            "lower_lid_R": [33, 7, 163, 144, 145, 153, 154, 155, 133],
-            "upper_lid_L": [362, 398, 384, 385, 386, 387, 388, 466, 263],
-            "lower_lid_L": [362, 382, 381, 380, 374, 373, 390, 249, 263],
-            "outer_upper_lip": [61, 185, 40, 39, 37, 0, 267, 269, 270, 409, 291],
-            "outer_lower_lip": [61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291],
-            "inner_upper_lip": [78, 191, 80, 81, 82, 13, 312, 311, 310, 415, 308],
-            "inner_lower_lip": [78, 95, 88, 178, 87, 14, 317, 402, 318, 324, 308],
-        },
-    },
-}
-
-
-# ------------------------------------------------------------------ reading
-@dataclass(frozen=True)
-class Video:
-    """Decoded frames in memory.
-
-    Attributes
-    ----------
-    frames : (F, H, W, 3) uint8
-        Colour frames in OpenCV's **BGR** channel order.
-    fps : float
-        Frames per second.
-    """
-
-    frames: np.ndarray
-    fps: float
-
-    @property
-    def count(self) -> int:
-        """F, the number of frames."""
-        return len(self.frames)
-
-    @property
-    def size(self) -> tuple:
-        """(width, height) in pixels."""
-        return int(self.frames.shape[2]), int(self.frames.shape[1])
-
-    def gray(self, index: int) -> np.ndarray:
-        """Frame ``index`` as (H, W) uint8 grey levels."""
-        return cv2.cvtColor(self.frames[index], cv2.COLOR_BGR2GRAY)
-
-    def rgb(self, index: int) -> np.ndarray:
-        """Frame ``index`` as (H, W, 3) uint8 RGB (for display)."""
-        return np.ascontiguousarray(self.frames[index][..., ::-1])
-
-    def __repr__(self):
-        width, height = self.size
-        return f"Video({self.count} frames, {width}x{height}, {self.fps:g} fps)"
-
-
-def _read_file(path: Path, max_frames):
-    if not path.exists():
-        raise FileNotFoundError(f"no video file at {path}")
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        raise ValueError(f"OpenCV cannot open {path} as a video (unknown format or codec)")
-    try:
-        fps = float(capture.get(cv2.CAP_PROP_FPS))
-        frames = []
-        while max_frames is None or len(frames) < max_frames:
-            ok, frame = capture.read()
-            if not ok:
-                break
-            frames.append(frame)
-    finally:
-        capture.release()
-    if not frames:
-        raise ValueError(f"{path} holds no decodable frames")
-    return np.stack(frames), fps
-
-
-def read_video(source, fps: float | None = None, channel_order: str = "bgr", max_frames: int | None = None) -> Video:
-    """Read a video file or wrap an array of frames.
-
-    Parameters
-    ----------
-    source : str, Path, Video or array
-        A file anything ``cv2.VideoCapture`` reads, or frames as
-        (F, H, W, 3) / (F, H, W) uint8 arrays.
-    fps : float, optional
-        Frame rate; for files it overrides what the file says (25 when the
-        file reports none), for arrays the default is 25.
-    channel_order : {"bgr", "rgb"}
-        Channel order of array input (``render.snapshot`` gives RGB). Frames
-        are stored as BGR either way.
-    max_frames : int, optional
-        Read at most this many frames from the start.
-
-    Returns
-    -------
-    Video
-
-    Raises
-    ------
-    FileNotFoundError
-        For a path that does not exist.
-    ValueError
-        For an unreadable or empty video, or one of a single frame (nothing
-        to track).
-    """
-    if isinstance(source, Video):
-        frames, file_fps = source.frames, source.fps
-    elif isinstance(source, (str, Path)):
-        frames, file_fps = _read_file(Path(source), max_frames)
-    else:
-        frames, file_fps = _frames_from_array(source, channel_order), 25.0
-        if max_frames is not None:
-            frames = frames[:max_frames]
-    rate = float(fps if fps is not None else (file_fps if file_fps and file_fps > 0 else 25.0))
-    if not np.isfinite(rate) or rate <= 0:
-        raise ValueError(f"fps must be positive, got {rate}")
-    if len(frames) < 2:
-        raise ValueError(f"the video has {len(frames)} frame(s); tracking needs at least 2")
-    frames = frames.view()                 # read-only view: the caller's array stays writeable
-    frames.setflags(write=False)
-    return Video(frames, rate)
-
-
-def _frames_from_array(source, channel_order) -> np.ndarray:
-    if channel_order not in ("bgr", "rgb"):
-        raise ValueError(f"channel_order must be 'bgr' or 'rgb', got {channel_order!r}")
-    frames = np.asarray(source)
-    if frames.dtype != np.uint8:
-        raise TypeError(f"frames must be uint8 (0..255), got dtype {frames.dtype}")
-    if frames.ndim == 3:
-        frames = np.repeat(frames[..., None], 3, axis=3)
-    if frames.ndim != 4 or frames.shape[3] != 3 or 0 in frames.shape:
-        raise ValueError(f"frames must be (F, H, W, 3) or (F, H, W) uint8, got shape {frames.shape}")
-    if channel_order == "rgb":
-        frames = frames[..., ::-1]
-    return np.ascontiguousarray(frames)
-
-
-# ---------------------------------------------------------------- tracks
 @dataclass
 class TrackedCurves:
     """Feature curves through a video.
@@ -539,92 +349,6 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     return TrackedCurves(points + _HALF, valid, names, video.fps, video.size, info)
 
 
-# ------------------------------------------------------------- landmarks
-def curves_from_landmarks(landmarks, layout: str = "68", n_points: int = 16, fps: float = 25.0,
-                          image_size=None, names=None) -> TrackedCurves:
-    """Named feature curves from per-frame landmarks another tool produced.
-
-    Each curve of :data:`LANDMARK_LAYOUTS` is resampled to ``n_points``
-    points at fixed positions between its landmarks (arc-length spacing of
-    frame 0), so a point is the same blend of the same two landmarks in
-    every frame and its change from frame 0 is a real motion (eq. 8).
-
-    Parameters
-    ----------
-    landmarks : (F, N, 2) or (F, N, 3) float
-        Pixels per frame (a third coordinate, depth, is dropped). N = 68 for
-        ``layout="68"``, 468 or 478 for ``"mediapipe"``. NaN marks a
-        landmark the detector missed; its curves are lost in that frame and
-        carry their previous positions.
-    layout : {"68", "mediapipe"}
-    n_points : int
-        Points per curve, P.
-    fps : float
-    image_size : (width, height), optional
-        When given, coordinates are taken as normalised to [0, 1]
-        (MediaPipe's output) and scaled to pixels.
-    names : sequence of str, optional
-        A subset of :data:`FEATURE_NAMES`; all by default.
-
-    Returns
-    -------
-    TrackedCurves
-
-    Raises
-    ------
-    ValueError
-        For an unknown layout or landmark arrays of the wrong shape.
-    """
-    if layout not in LANDMARK_LAYOUTS:
-        raise ValueError(f"layout must be one of {sorted(LANDMARK_LAYOUTS)}, got {layout!r}")
-    spec = LANDMARK_LAYOUTS[layout]
-    array = np.array(landmarks, dtype=np.float64)
-    if array.ndim == 2:
-        array = array[None]
-    if array.ndim != 3 or array.shape[1] not in spec["count"] or array.shape[2] not in (2, 3):
-        raise ValueError(f"layout {layout!r} needs landmarks of shape (F, {' or '.join(map(str, spec['count']))}, "
-                         f"2 or 3), got {np.shape(landmarks)}")
-    if int(n_points) != n_points or n_points < 2:
-        raise ValueError(f"n_points must be a whole number >= 2, got {n_points}")
-    array = array[..., :2]
-    if image_size is not None:
-        array = array * np.asarray(image_size, dtype=np.float64)
-    names = FEATURE_NAMES if names is None else tuple(names)
-    unknown = [n for n in names if n not in spec["curves"]]
-    if unknown:
-        raise ValueError(f"unknown curve names {unknown}; layouts provide {list(FEATURE_NAMES)}")
-    frames = len(array)
-    points = np.empty((frames, len(names), int(n_points), 2))
-    valid = np.zeros((frames, len(names), int(n_points)), dtype=bool)
-    for c, name in enumerate(names):
-        chain = array[:, spec["curves"][name]]                                   # (F, k, 2)
-        points[:, c], valid[:, c] = _fixed_blend(chain, int(n_points), name)
-    return TrackedCurves(points, valid, names, fps,
-                         None if image_size is None else tuple(int(v) for v in image_size),
-                         {"method": f"landmarks, layout {layout}"})
-
-
-def _fixed_blend(chain, n_points, name):
-    """Sample a landmark chain (F, k, 2) at frame-0 arc-length fractions; carry missing frames."""
-    ok = np.all(np.isfinite(chain), axis=(1, 2))
-    if not ok.any():
-        raise ValueError(f"curve {name!r} has no frame in which all its landmarks are finite")
-    reference = chain[int(np.argmax(ok))]
-    knots = arc_length_parameters(reference)
-    t = np.linspace(0.0, 1.0, n_points)
-    segment = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
-    span = np.maximum(knots[segment + 1] - knots[segment], 1e-12)
-    weight = np.clip((t - knots[segment]) / span, 0.0, 1.0)[:, None]
-    sampled = (1 - weight) * chain[:, segment] + weight * chain[:, segment + 1]
-    # Missing frames carry the last good curve (or the first good one at the start).
-    last = int(np.argmax(ok))
-    for f in range(len(chain)):
-        if ok[f]:
-            last = f
-        else:
-            sampled[f] = sampled[last]
-    return sampled, np.repeat(ok[:, None], n_points, axis=1)
-
 
 def draw_tracks(image, tracks: TrackedCurves, frame: int, thickness: int = 1, scale: int = 1) -> np.ndarray:
     """A copy of an (H, W, 3) uint8 image with one frame's curves drawn.
@@ -646,43 +370,3 @@ def draw_tracks(image, tracks: TrackedCurves, frame: int, thickness: int = 1, sc
     return canvas
 
 
-# ---------------------------------------------------------- synthetic video
-def marked_colors(vertices, dark_ids=(), radius: float = 0.25, texture: float = 0.15, seed: int = 0,
-                  base=(205, 170, 150), dark=(60, 30, 30)) -> np.ndarray:
-    """Per-vertex colours (V, 3) uint8 that optical flow can follow.
-
-    Skin of colour ``base`` with a smooth pseudo-random mottling of relative
-    amplitude ``texture`` (sums of random plane waves in world space, seeded),
-    and dark marks on every vertex within ``radius`` (world units) of the
-    vertices ``dark_ids`` (feature lines: lips, brows, lid margins). A flat
-    shaded mesh has no texture to track; real faces do.
-    """
-    vertices = np.asarray(vertices, dtype=np.float64)
-    rng = np.random.default_rng(seed)
-    size = float(np.ptp(vertices, axis=0).max()) or 1.0
-    waves = rng.normal(size=(12, 3)) * (2 * np.pi / size) * rng.uniform(4, 16, size=(12, 1))
-    phases = rng.uniform(0, 2 * np.pi, 12)
-    pattern = np.sin(vertices @ waves.T + phases).mean(axis=1) * np.sqrt(2)
-    colors = np.asarray(base, dtype=np.float64)[None] * (1 + texture * pattern[:, None])
-    dark_ids = np.asarray(dark_ids, dtype=np.int64)
-    if dark_ids.size:
-        from scipy.spatial import cKDTree
-        near = cKDTree(vertices[dark_ids]).query(vertices, distance_upper_bound=radius)[0] < radius
-        colors[near] = dark
-    return np.clip(np.round(colors), 0, 255).astype(np.uint8)
-
-
-def render_video(rig, camera, poses, vertex_colors=None, faces=None, fps: float = 25.0, **snapshot_options) -> Video:
-    """Render a rig through poses (F, d) with :func:`~sketchrig_nb.render.snapshot`: a test video.
-
-    ``faces`` may restrict drawing to the triangles that can be seen (a
-    front half), which is faster and changes nothing in view. Returns a
-    :class:`Video` (frames stored BGR like every Video).
-    """
-    from .render import snapshot
-
-    poses = np.atleast_2d(np.asarray(poses, dtype=np.float64))
-    faces = rig.faces if faces is None else faces
-    frames = [snapshot(rig.deform(x), faces, camera, vertex_colors=vertex_colors, **snapshot_options)
-              for x in poses]
-    return read_video(np.stack(frames), fps=fps, channel_order="rgb")

@@ -26,11 +26,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_stroke
-from .camera import Camera
-from .curves import polyline_length, resample
-from .surface import SurfaceCurve
-from .video import TrackedCurves
+from .._validation import as_stroke
+from ..camera import Camera
+from ..curves import polyline_length, resample
+from ..surface import SurfaceCurve
+from .tracking import TrackedCurves
 
 __all__ = ["retarget", "RetargetedCurves", "reference_strokes", "neutral_frame"]
 

@@ -6,7 +6,7 @@ hundred-odd array operations an IRLS step needs, not arithmetic. These
 kernels do the same arithmetic in one compiled pass each:
 
 - :func:`pairing`: the re-projected correspondence of
-  :mod:`sketchrig_nb.correspondence` for one curve, its residual and
+  :mod:`sketchrig_nb.posing.correspondence` for one curve, its residual and
   closed-form Jacobian;
 - :func:`curve_residuals`: eq. 2 + eq. 3 residuals of a whole posing
   problem (every reference curve and the constraint points) and their
@@ -14,7 +14,7 @@ kernels do the same arithmetic in one compiled pass each:
   cleanup stage);
 - :func:`normal_equations`: the weighted normal equations of an IRLS step;
 - :func:`box_qp`: the box-constrained QP of every IRLS step
-  (:func:`sketchrig_nb.solvers.solve_box_qp`).
+  (:func:`sketchrig_nb.posing.qp.solve_box_qp`).
 
 The maths is documented where the Python callers are; here every loop
 names the formula it computes. Kernels are compiled on first use and cached
@@ -65,7 +65,7 @@ def pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scal
 
     Writes f_i = p_i - t_i(x) into ``residual`` (n, 3) and, when ``d_residual``
     has d > 0 columns, df/dx = dp/dx - dt/dx into it (n, 3, d), where
-    ``t_i = eye + r_i * ray(T(s_i))`` (see :mod:`sketchrig_nb.correspondence`).
+    ``t_i = eye + r_i * ray(T(s_i))`` (see :mod:`sketchrig_nb.posing.correspondence`).
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ def pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scal
     jacobian : (n, 3, d) float
         dp/dx; d may be 0 when no Jacobian is wanted.
     eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset
-        The camera (:class:`sketchrig_nb.correspondence.CameraModel`).
+        The camera (:class:`sketchrig_nb.posing.correspondence.CameraModel`).
     knots, knot_pixels, knot_tangents : (m,), (m, 2), (m-1, 2) float
         The target: arc-length fractions, pixels and dT/ds per segment.
     residual : (n, 3) float, out
@@ -338,7 +338,7 @@ PIVOTING_ROUNDS = 12
 def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rounds):
     """Block principal pivoting with Murty's single-pivot safeguard; writes x, False if it stalls.
 
-    See :func:`sketchrig_nb.solvers.solve_box_qp`. ``at_lo``/``at_hi`` (d,)
+    See :func:`sketchrig_nb.posing.qp.solve_box_qp`. ``at_lo``/``at_hi`` (d,)
     bool are the starting guess of which variables sit at which bound, and
     are updated in place.
     """
@@ -436,7 +436,7 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations):
 
 @_jit
 def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
-    """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi: see :func:`sketchrig_nb.solvers.solve_box_qp`.
+    """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi: see :func:`sketchrig_nb.posing.qp.solve_box_qp`.
 
     ``x0`` (d,) starts the active-set fallback; an empty array means "from
     the clipped unconstrained minimiser".

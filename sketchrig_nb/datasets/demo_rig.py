@@ -22,10 +22,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from sketchrig_nb import datasets
-from sketchrig_nb.articulation import make_deformer
-from sketchrig_nb.curves import resample, triangle_smooth
-from sketchrig_nb.rigs.sketch import SketchRig
+from ..articulation import make_deformer
+from ..curves import resample, triangle_smooth
+from ..rigs.sketch import SketchRig
+from .demo import demo_face, demo_face_anatomy, demo_face_features
+from .ict import ict_landmarks, load_ict_facekit
+from .obj import read_obj
+from .paths import ict_facekit_path
 
 __all__ = ["build_demo_rig", "demo_articulation_camera", "lasso_around", "FaceFeatures"]
 
@@ -83,8 +86,8 @@ class FaceFeatures:
 
     @classmethod
     def demo(cls, rig=None) -> "FaceFeatures":
-        rig = datasets.demo_face() if rig is None else rig
-        features, anatomy = datasets.demo_face_features(), datasets.demo_face_anatomy()
+        rig = demo_face() if rig is None else rig
+        features, anatomy = demo_face_features(), demo_face_anatomy()
         count = len(rig.rest_vertices)
 
         def part(name):
@@ -111,8 +114,8 @@ class FaceFeatures:
         than the landmarks); the eyeballs are spheres fitted to ICT's scleras.
         """
         # One shape only: BlendShapeRig refuses zero shapes, and only the mesh is needed.
-        rig = datasets.load_ict_facekit(path, expressions=["jawOpen"], skin_only=True)
-        marks = datasets.ict_landmarks(path)
+        rig = load_ict_facekit(path, expressions=["jawOpen"], skin_only=True)
+        marks = ict_landmarks(path)
         vertices, faces = rig.rest_vertices, rig.faces
         loops = _boundary_loops(faces)
         # Multi-PIE numbering; the subject's right is the image left, x < 0.
@@ -126,7 +129,7 @@ class FaceFeatures:
             corner = vertices[marks[list(eye)]].mean(axis=0)
             below = vertices[marks[jaw_point]]
             lines[f"cheek_{side}"] = _surface_line(vertices, corner + 0.45 * (below - corner), 1.6, 9)
-        full, _ = datasets.read_obj(Path(datasets.ict_facekit_path() or path) / "FaceXModel" /
+        full, _ = read_obj(Path(ict_facekit_path() or path) / "FaceXModel" /
                                     "generic_neutral_mesh.obj", faces=False)
         eyes = {}
         for sclera in (full[21451:22221], full[23021:23791]):

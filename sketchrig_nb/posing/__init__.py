@@ -1,0 +1,30 @@
+"""Sketch-based posing (paper §3.1): the rig parameters that carry reference curves onto sketched targets.
+
+The modules, in the order a pose is computed:
+
+:mod:`.solve`
+    :func:`pose`, the entry point: validation, the solver run, cleanup.
+:mod:`.problem`
+    :class:`PoseProblem`, eq. 2 + eq. 3 for one set of curves: residuals,
+    Jacobians and energies over only the vertices under the curves.
+:mod:`.correspondence`
+    Which target point each reference point is measured against (the
+    paper's fixed arc-length pairing, or the default re-projected one).
+:mod:`.irls`, :mod:`.qp`
+    The default solver, iteratively reweighted least squares, and the
+    box-constrained QP each of its steps solves.
+:mod:`.simplex`
+    The paper's downhill simplex (``solver="simplex"``).
+:mod:`.cleanup`
+    §3.1's cleanup stage.
+:mod:`.regularisation`
+    Optional ``l2``/``l1`` terms towards rest.
+:mod:`._kernels`
+    The compiled inner loops (numba).
+"""
+from .cleanup import DEFAULT_CLEANUP_THRESHOLD
+from .problem import PoseProblem
+from .result import PoseResult
+from .solve import AUTO_ACTIVE_FRACTION, SOLVERS, pose
+
+__all__ = ["pose", "PoseResult", "PoseProblem", "SOLVERS", "DEFAULT_CLEANUP_THRESHOLD", "AUTO_ACTIVE_FRACTION"]

@@ -1,0 +1,61 @@
+"""The cleanup stage of §3.1: parameters that barely change the energy go back to their start."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["cleanup", "DEFAULT_CLEANUP_THRESHOLD"]
+
+#: Cleanup (§3.1) resets a parameter when returning it to its start raises the
+#: energy by less than this fraction of the reference curve's length per
+#: curve point. 2e-3 of a 5 cm lip is 0.1 mm a point: invisible, and ten
+#: times more than the ~1e-4 cm leaks of ICT's brow and blink shapes into the
+#: lips could ever buy.
+DEFAULT_CLEANUP_THRESHOLD = 2e-3
+
+
+def cleanup(problem, x, objective, anchor, regularisation, threshold):
+    """The cleanup stage of §3.1: return to the anchor every parameter that barely matters.
+
+    Each reference curve has a budget of ``threshold`` x its length x its
+    point count; returning a set of parameters may raise the energy by at
+    most the summed budgets of the curves they move (a brow parameter is
+    judged by the brow curve's budget, not by every curve's). A parameter is
+    a candidate when returning it alone stays within budget; candidates are
+    taken cheapest first and the longest run of them whose returns
+    *together* stay within the run's budget goes back, so many tiny changes
+    cannot add up to a visible one. All trials are evaluated in two batches.
+
+    ``objective`` is the energy (plus any regularisation) at x.
+
+    Returns (x, returned parameter ids, evaluations).
+    """
+    budgets, moves = problem.cleanup_budgets(threshold)
+
+    def objectives(poses):
+        return problem.energies(poses) + np.array([regularisation.penalty(p) for p in poses])
+
+    solved = float(objective)
+    changed = np.flatnonzero(x != anchor)
+    if changed.size == 0:
+        return x, (), 0
+    singles = np.repeat(x[None], len(changed), axis=0)
+    singles[np.arange(len(changed)), changed] = anchor[changed]
+    # A parameter that moves no curve costs nothing to return: it always goes.
+    tiny = 1e-12 * problem.scale
+    slack = objectives(singles) - solved - moves[:, changed].T @ budgets
+    order = np.argsort(slack, kind="stable")
+    candidates = changed[order][slack[order] <= tiny]
+    evaluations = len(changed)
+    if candidates.size == 0:
+        return x, (), evaluations
+    # Row j returns the j+1 cheapest candidates together.
+    runs = np.repeat(x[None], len(candidates), axis=0)
+    for j, k in enumerate(candidates):
+        runs[j:, k] = anchor[k]
+    touched = np.logical_or.accumulate(moves[:, candidates].T, axis=0)             # (runs, K)
+    within = np.flatnonzero(objectives(runs) - solved <= touched @ budgets + tiny)
+    evaluations += len(candidates)
+    if within.size == 0:
+        return x, (), evaluations
+    keep = int(within.max()) + 1
+    return runs[keep - 1].copy(), tuple(sorted(int(k) for k in candidates[:keep])), evaluations

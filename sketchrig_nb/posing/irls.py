@@ -1,0 +1,83 @@
+"""The default posing solver: iteratively reweighted least squares on eq. 2 + eq. 3.
+
+Each norm ||r|| is majorised by ||r||^2 / (2 ||r0||) + ||r0|| / 2, so every
+step is a box-constrained quadratic programme in the active parameters,
+solved exactly (:mod:`.qp`). For blend shapes the curve points and their
+Jacobian are exact; other rigs are re-linearised each step
+(Levenberg-Marquardt damped) over only the vertices under the curves.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import _kernels
+from .correspondence import _norms
+from .problem import PoseProblem
+from .qp import solve_box_qp
+from .result import callback_stop
+
+__all__ = ["irls", "run_irls"]
+
+
+def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularisation, stop):
+    """Minimise eq. 2 + eq. 3 (+ optional regularisation) over the active parameters.
+
+    Each iteration majorises every norm ||f_i|| at the current residual by
+    ||f_i||^2 / (2 ||f_i0||) + const and linearises f (exact for blend
+    shapes with fixed pairing), giving a box-constrained QP for the step;
+    Levenberg-Marquardt damping keeps steps that do not lower the energy
+    from being taken.
+
+    Returns (x, objective, iterations, evaluations, stopped).
+    """
+    weights = problem.weights
+    floor = 1e-9 * problem.scale
+    # Done at an exact fit: the mean point within 1e-13 of the curve's length of its target
+    # (Gauss-Newton gets there in one more step, and no converged simplex is then lower).
+    done = 1e-13 * problem.scale * len(weights)
+    # Or when a step gains less than tol / 1e4 of the curve's length per point: where
+    # the best fit is not exact, IRLS converges linearly and its tail is invisible.
+    negligible = 1e-4 * tol * problem.scale * len(weights)
+    x = x.copy()
+    residual, jac = problem.residuals(x, active)
+    norms = _norms(residual)
+    objective = float(weights @ norms) + regularisation.penalty(x)
+    nfev, damping, iterations = 1, 0.0, 0
+    for iterations in range(1, max_iterations + 1):
+        # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
+        # H singular. It must stay tiny: at 1e-6 of the mean diagonal it halved every
+        # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
+        hessian, gradient = _kernels.normal_equations(residual, jac, weights / np.maximum(norms, floor), 1e-10)
+        hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
+        diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
+        step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
+        while True:
+            damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
+            step = solve_box_qp(damped, gradient, step_lo, step_hi)
+            candidate = x.copy()
+            candidate[active] = np.minimum(np.maximum(x[active] + step, lo[active]), hi[active])  # round-off
+            new_residual, new_jac = problem.residuals(candidate, active)
+            new_norms = _norms(new_residual)
+            value = float(weights @ new_norms) + regularisation.penalty(candidate)
+            nfev += 1
+            # The majoriser guarantees descent when the residual is affine.
+            if problem.affine or value <= objective or damping > 1e6:
+                damping = damping / 4 if damping > 1e-6 else 0.0
+                break
+            damping = max(damping * 8, 1e-3)
+        improvement = objective - value
+        if value <= objective:
+            x, objective, residual, jac, norms = candidate, value, new_residual, new_jac, new_norms
+        if stop is not None and stop(x, objective):
+            return x, objective, iterations, nfev, True
+        if objective <= done or improvement <= max(tol * objective, negligible):
+            break
+    return x, objective, iterations, nfev, False
+
+
+def run_irls(problem, x_start, lo, hi, active, tol, regularisation, callback, max_evaluations):
+    tol = 1e-3 if tol is None else float(tol)
+    max_iterations = 100 if max_evaluations is None else max(1, int(max_evaluations))
+    x, objective, nit, nfev, stopped = irls(problem, x_start, lo, hi, active, tol, max_iterations, regularisation,
+                                             callback_stop(callback))
+    return x, objective, nit, nfev, "stopped by the callback" if stopped else "converged"

@@ -1,0 +1,59 @@
+"""What :func:`~sketchrig_nb.posing.pose` returns, and the scipy-style callback protocol."""
+from __future__ import annotations
+
+__all__ = ["PoseResult", "callback_stop"]
+
+
+class PoseResult(dict):
+    """The outcome of :func:`pose`, with attribute access like scipy's OptimizeResult.
+
+    Attributes
+    ----------
+    x : (d,) float
+        The pose found, after cleanup.
+    energy : float
+        Eq. 2 + eq. 3 at ``x`` (world units), with the final correspondence.
+    nit, nfev : int
+        Solver iterations and energy (or linearisation) evaluations.
+    reset : tuple of int
+        Parameters the cleanup stage returned to their start.
+    reset_names : tuple of str
+    message : str
+    success : bool
+    pixel_error : float
+        Mean image-space distance (pixels) from each posed reference point
+        to its target point.
+    active : (a,) int
+        Parameters that were searched (those that can move the curves).
+    target_points : (n, 3) float
+        The 3D target points of the final correspondence.
+    time : float
+        Wall-clock seconds of the whole call.
+    """
+
+    __getattr__ = dict.get
+
+    def __setattr__(self, key, value):
+        self[key] = value
+
+    def __repr__(self):
+        keys = ("x", "energy", "pixel_error", "nit", "nfev", "reset_names", "message", "time")
+        return "PoseResult(\n" + "\n".join(f"  {k}={self.get(k)!r}," for k in keys) + "\n)"
+
+
+def intermediate_result(x, energy):
+    return PoseResult(x=x, energy=energy)
+
+
+def callback_stop(callback):
+    """Adapt a scipy-style callback to a ``stop(x, energy) -> bool`` test."""
+    if callback is None:
+        return None
+
+    def stop(x, energy):
+        try:
+            callback(intermediate_result(x.copy(), energy))
+        except StopIteration:
+            return True
+        return False
+    return stop
