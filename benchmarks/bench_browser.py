@@ -89,11 +89,12 @@ def run_face(face, repeats, antialias, live=True):
             wait_for(lambda: page.state["counts"]["reference"] == 1, 60, "the reference curve")
             page.settle()
             samples = []
-            for k in range(repeats):
+            for _k in range(repeats):
                 before = page.state["counts"]["target"]
                 start, up = pen(page, densify(state["strokes"]["target"]))
-                done = wait_for(lambda: (s := page.state)["counts"]["target"] == before + 1 and not s["busy"] and s,
-                                120, "the pose")
+                def posed(before=before):
+                    return (s := page.state)["counts"]["target"] == before + 1 and not s["busy"] and s
+                done = wait_for(posed, 120, "the pose")
                 page.settle()
                 uploads = page.uploads(since=start, nbytes=vertex_bytes)
                 # Position and normal arrays are both vertex-sized; two uploads per mesh.

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-
 from _timing import median_seconds
 
 from sketchrig_nb import datasets
@@ -99,7 +98,7 @@ def solve_rows(name, rig, camera, curve, cases, solvers, repeats=5):
     results = {}
     for label, kwargs in solvers.items():
         times, energies, errors = [], [], []
-        for x_true, target in cases:
+        for _x_true, target in cases:
             runs = [pose(rig, camera, curve, target, **kwargs) for _ in range(repeats if "irls" in label else 1)]
             result = runs[0]
             times.append(float(np.median([run.time for run in runs])))
@@ -149,7 +148,7 @@ def scaling(base_rig, camera, curve, sizes, seed=3, count=5):
         rig = BlendShapeRig(base_rig.rest_vertices, deltas, base_rig.faces, [f"p{i}" for i in range(size)])
         cases = targets_for(rig, camera, curve, count, seed + size)
         times, errors, off_curve, searched = [], [], [], 0
-        for x_true, target in cases:
+        for _x_true, target in cases:
             result = pose(rig, camera, curve, target)
             times.append(result.time)
             searched = len(result.active)
@@ -173,7 +172,7 @@ def main(argv=None):
     print("### Rig evaluation (paper: ~90 poses/s for blend shapes)\n")
     print("| rig | vertices | parameters | full mesh | curve vertices | subset |")
     print("|---|---|---|---|---|---|")
-    for name, rig, camera, curve in cases:
+    for name, rig, _camera, curve in cases:
         evaluation_row(name, rig, curve)
 
     print(f"\n### pose(): {count} targets from known poses, lower-lip curve (paper: < 5 s a pose)\n")

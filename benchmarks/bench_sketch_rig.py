@@ -19,14 +19,12 @@ import argparse
 import time
 
 import numpy as np
-
 from _timing import median_seconds
 
 from sketchrig_nb import datasets
 from sketchrig_nb.datasets.demo_rig import FaceFeatures, build_demo_rig
 from sketchrig_nb.posing import pose
 from sketchrig_nb.surface import Surface, project_stroke  # noqa: E402
-
 
 
 def evaluation_rows(name, rig, subsets, repeats):
@@ -37,8 +35,8 @@ def evaluation_rows(name, rig, subsets, repeats):
     full = median_seconds(lambda: rig.deform(xs[next(counter) % 64]), repeats)
     print(f"| {name} | full mesh ({rig.n_vertices} vertices) | {full * 1e3:.2f} ms |")
     for label, ids in subsets.items():
-        fresh = median_seconds(lambda: rig.deform(xs[next(counter) % 64], ids), repeats * 10)
-        same = median_seconds(lambda: rig.deform(xs[0], ids), repeats * 10)
+        fresh = median_seconds(lambda ids=ids: rig.deform(xs[next(counter) % 64], ids), repeats * 10)
+        same = median_seconds(lambda ids=ids: rig.deform(xs[0], ids), repeats * 10)
         print(f"| {name} | {label} ({len(ids)} vertices), new x each call | {fresh * 1e6:.0f} us |")
         print(f"| {name} | {label} ({len(ids)} vertices), same x | {same * 1e6:.0f} us |")
 

@@ -23,12 +23,11 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from sketchrig_nb import datasets
-from sketchrig_nb.video import animate
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.curves import resample, triangle_smooth
-from sketchrig_nb.video.retargeting import neutral_frame, reference_strokes, retarget
 from sketchrig_nb.surface import Surface, project_stroke
-from sketchrig_nb.video import LANDMARK_LAYOUTS, marked_colors, read_video, render_video, track_curves
+from sketchrig_nb.video import LANDMARK_LAYOUTS, animate, marked_colors, read_video, render_video, track_curves
+from sketchrig_nb.video.retargeting import neutral_frame, reference_strokes, retarget
 
 GRID_CURVES = datasets.GRID_FRAME0_CURVES
 ICT_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFunnel", "mouthPucker", "mouthStretch_L",

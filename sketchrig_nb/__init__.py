@@ -11,16 +11,25 @@ and OpenCV; the notebook tools live in :mod:`sketchrig_nb.widgets`.
 import sys as _sys
 
 from . import datasets, io, posing, render, video
-from .datasets import demo_rig as _demo_rig
-from ._version import __version__
+from ._version import __version__  # noqa: F401  (sketchrig_nb.__version__)
 from .articulation import estimate_reference_curve, select_regions
 from .camera import Camera
+from .datasets import demo_rig as _demo_rig
 from .gltf import export_glb, load_gltf_rig
 from .posing import PoseResult, pose
 from .rigs import BlendShapeRig, Rig, SketchDeformer, SketchRig, SphereConstraint
 from .surface import Surface, SurfaceCurve, project_stroke
-from .video import (Animation, TrackedCurves, Video, animate, curves_from_landmarks, read_video, reference_strokes,
-                    retarget, track_curves)
+from .video import (
+    Animation,
+    TrackedCurves,
+    Video,
+    animate,
+    curves_from_landmarks,
+    read_video,
+    reference_strokes,
+    retarget,
+    track_curves,
+)
 
 # Module paths from before the posing/, video/ and datasets/ subpackages (0.1)
 # stay importable: ``from sketchrig_nb.retargeting import retarget`` still works.

@@ -122,7 +122,7 @@ class Camera:
     # ------------------------------------------------------------------ build
     @classmethod
     def look_at(cls, eye, target, up=(0.0, 1.0, 0.0), fov=30.0, width=640, height=480,
-                near=0.1, far=1000.0, zoom=1.0) -> "Camera":
+                near=0.1, far=1000.0, zoom=1.0) -> Camera:
         """A camera at ``eye`` looking at ``target`` with ``up`` roughly up (three.js lookAt)."""
         eye = as_vector(eye, 3, "eye")
         target = as_vector(target, 3, "target")
@@ -130,11 +130,11 @@ class Camera:
         rotation = _look_rotation(eye, target, up)
         return cls(eye, _quaternion_from_matrix(rotation), fov, width, height, near, far, zoom, target)
 
-    def with_size(self, width: int, height: int) -> "Camera":
+    def with_size(self, width: int, height: int) -> Camera:
         """The same camera drawing into a canvas of another size."""
         return replace(self, width=width, height=height)
 
-    def orbit(self, azimuth: float = 0.0, elevation: float = 0.0) -> "Camera":
+    def orbit(self, azimuth: float = 0.0, elevation: float = 0.0) -> Camera:
         """Orbit about ``target`` as OrbitControls does: degrees about world y, then tilt.
 
         ``azimuth`` turns the eye about the world up axis (positive: to the
@@ -150,7 +150,7 @@ class Camera:
         return Camera.look_at(self.target + new_offset, self.target, (0, 1, 0), self.fov, self.width,
                               self.height, self.near, self.far, self.zoom)
 
-    def dolly(self, factor: float) -> "Camera":
+    def dolly(self, factor: float) -> Camera:
         """Move the eye towards (factor < 1) or away from the target, keeping orientation."""
         if factor <= 0:
             raise ValueError(f"dolly factor must be positive, got {factor}")
@@ -283,7 +283,7 @@ class Camera:
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Camera":
+    def from_dict(cls, data: dict) -> Camera:
         return cls(**data)
 
     def __eq__(self, other):

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import signal
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -202,9 +202,8 @@ def cmd_pose(args) -> int:
 
 def cmd_animate(args) -> int:
     from . import animation as anim
-    from .video import reference_strokes, retarget
     from .surface import Surface, project_stroke
-    from .video import read_video, track_curves
+    from .video import read_video, reference_strokes, retarget, track_curves
 
     rig = _load_rig(args.rig)
     camera = _read_camera(args.camera)

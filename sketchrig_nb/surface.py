@@ -66,7 +66,7 @@ class Surface:
         self._mesh = trimesh.Trimesh(self.vertices, self.faces, process=False, validate=False)
         self._intersector = self._mesh.ray
 
-    def updated(self, vertices) -> "Surface":
+    def updated(self, vertices) -> Surface:
         """A surface over the same faces with new (posed) vertex positions."""
         return Surface(vertices, self.faces)
 
@@ -193,7 +193,7 @@ class SurfaceCurve:
         np.add.at(matrix, (rows, self._local.reshape(-1)), self.barycentric.reshape(-1))
         return matrix
 
-    def reversed(self) -> "SurfaceCurve":
+    def reversed(self) -> SurfaceCurve:
         stroke = None if self.stroke is None else self.stroke[::-1]
         faces = None if self.face_ids is None else self.face_ids[::-1]
         return SurfaceCurve(self.corners[::-1], self.barycentric[::-1], faces, stroke)

@@ -119,7 +119,7 @@ def _serve(command, cwd, env, base, path, log_path, timeout):
                 break
             except OSError:
                 if time.time() > deadline:
-                    raise RuntimeError(f"{command[2]} did not answer on {base} within {timeout} s")
+                    raise RuntimeError(f"{command[2]} did not answer on {base} within {timeout} s") from None
                 time.sleep(0.3)
         yield base + path
     finally:
@@ -200,8 +200,9 @@ class Page:
         return wait_for(lambda: read_state(self.state_path), 10, "a readable state file")
 
     def screenshot(self, path=None) -> np.ndarray:
-        from PIL import Image
         import io
+
+        from PIL import Image
 
         # Clip the page to the viewport's pixels: the element may sit at a fractional
         # offset (text above it), and the compositor snaps it to whole pixels.

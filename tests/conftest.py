@@ -9,7 +9,6 @@ import pytest
 from sketchrig_nb.datasets import DEMO_FIFTEEN, ICT_MOUTH_FIFTEEN
 
 
-
 def artifacts_dir() -> Path:
     """Where tests leave pictures for people to look at (git-ignored)."""
     path = Path(os.environ.get("SKETCHRIG_ARTIFACTS", Path(__file__).resolve().parents[1] / "artifacts"))
@@ -17,7 +16,7 @@ def artifacts_dir() -> Path:
     return path
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _ict_rig(names):
     from sketchrig_nb.datasets import ict_facekit_path, load_ict_facekit
     path = ict_facekit_path()

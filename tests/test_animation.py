@@ -10,13 +10,12 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from sketchrig_nb.video import sequence as animation_module
-from sketchrig_nb.video import Animation, animate, smooth_poses
 from sketchrig_nb.curves import resample, triangle_smooth
 from sketchrig_nb.datasets import demo_camera, demo_face_features
-from sketchrig_nb.video.retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
 from sketchrig_nb.surface import Surface, project_stroke
-from sketchrig_nb.video import marked_colors, render_video, track_curves
+from sketchrig_nb.video import Animation, animate, marked_colors, render_video, smooth_poses, track_curves
+from sketchrig_nb.video import sequence as animation_module
+from sketchrig_nb.video.retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
 
 ANIMATED = ("jawOpen", "mouthSmile_L", "browInnerUp", "eyeBlink_L")
 #: The animated shapes plus ones that could explain the same curves wrongly.
@@ -91,6 +90,7 @@ def test_video_of_the_demo_face_recovers_its_parameter_curves(face, demo_rig):
     print("largest values of the shapes that were not animated:", {k: round(v, 3) for k, v in others.items()})
     assert max(others.values()) < 0.3, "shapes that were not animated stay small"
     import cv2
+
     from sketchrig_nb.video import draw_tracks
     cv2.imwrite(str(artifacts_dir() / "demo_video_tracks.png"),
                 np.hstack([draw_tracks(video.frames[f], tracks, f) for f in (0, 12, 24, 29)]))
@@ -278,10 +278,11 @@ def test_smoothing_is_off_by_default_and_stays_in_bounds(small_job):
 @pytest.mark.data
 def test_ict_face_opens_its_jaw_with_the_grid_speaker():
     """GRID clip -> tracked curves -> the ICT face: jawOpen follows the speaker's mouth."""
+    from test_video import GRID_CURVES, mouth_opening
+
     from sketchrig_nb.camera import Camera
     from sketchrig_nb.datasets import grid_path, ict_facekit_path, load_ict_facekit
     from sketchrig_nb.video import LANDMARK_LAYOUTS, read_video
-    from test_video import GRID_CURVES, mouth_opening
 
     if ict_facekit_path() is None or grid_path() is None:
         pytest.skip("SKETCHRIG_DATA does not point at a folder holding ict-facekit/ and grid/")
@@ -314,8 +315,9 @@ def test_ict_face_opens_its_jaw_with_the_grid_speaker():
     assert with_gap > 0.8, f"jawOpen follows the tracked mouth opening: correlation {with_gap:.3f} (bound 0.8)"
     assert with_image > 0.7, f"jawOpen follows the image's mouth opening: correlation {with_image:.3f} (bound 0.7)"
     assert jaw.max() - jaw.min() > 0.1, "the jaw opens and closes visibly"
-    from PIL import Image
     from conftest import artifacts_dir
+    from PIL import Image
+
     from sketchrig_nb.render import snapshot
     frames = (0, 24, 33, 45, 61)
     faces = np.hstack([snapshot(result.frame_vertices(rig, f), rig.faces, camera)[80:400, 140:500] for f in frames])

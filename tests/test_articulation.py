@@ -6,8 +6,18 @@ import trimesh
 from scipy.spatial import Delaunay
 
 from sketchrig_nb.articulation import (
-    GeneralRegion, Regions, articulation_weights, distance_to_polygon, estimate_reference_curve, make_deformer,
-    points_in_polygon, reference_from_stroke, select_general, select_regions, select_specific, target_curve,
+    GeneralRegion,
+    Regions,
+    articulation_weights,
+    distance_to_polygon,
+    estimate_reference_curve,
+    make_deformer,
+    points_in_polygon,
+    reference_from_stroke,
+    select_general,
+    select_regions,
+    select_specific,
+    target_curve,
 )
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.curves import polyline_length

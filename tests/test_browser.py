@@ -17,9 +17,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browser_support import (
+    Page,
+    chromium_page,
+    lab_server,
+    marker_centres,
+    missing_requirements,
+    voila_server,
+    wait_for,
+)
 
-from browser_support import (Page, chromium_page, lab_server, marker_centres, missing_requirements, voila_server,
-                             wait_for)
 from sketchrig_nb.camera import Camera
 
 pytestmark = pytest.mark.browser

@@ -3,8 +3,14 @@ import numpy as np
 import pytest
 
 from sketchrig_nb.camera import Camera
-from sketchrig_nb.posing.correspondence import (CameraModel, TargetCurve, fixed_targets, reprojected_distances,
-                                         reprojected_residual, reprojected_targets)
+from sketchrig_nb.posing.correspondence import (
+    CameraModel,
+    TargetCurve,
+    fixed_targets,
+    reprojected_distances,
+    reprojected_residual,
+    reprojected_targets,
+)
 
 
 @pytest.fixture

@@ -6,9 +6,9 @@ import numpy as np
 import pygltflib
 import pytest
 
-from sketchrig_nb.video import Animation
 from sketchrig_nb.gltf import export_glb, load_gltf_rig, read_gltf_weights
 from sketchrig_nb.rigs import BlendShapeRig
+from sketchrig_nb.video import Animation
 
 
 def small_rig(rng, shapes=3):

@@ -3,8 +3,14 @@ import numpy as np
 import pytest
 
 from sketchrig_nb.interpolation import (
-    CurveInterpolation, _prefix_products, axis_angle_matrices, choose_method, rotate, rotation_between,
-    segment_rotations, segment_scales,
+    CurveInterpolation,
+    _prefix_products,
+    axis_angle_matrices,
+    choose_method,
+    rotate,
+    rotation_between,
+    segment_rotations,
+    segment_scales,
 )
 
 RNG = np.random.default_rng(7)

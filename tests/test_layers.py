@@ -6,7 +6,8 @@ import sys
 def test_core_imports_no_widget_library():
     code = (
         "import sys, sketchrig_nb, sketchrig_nb.cli;"
-        "import sketchrig_nb.video, sketchrig_nb.posing, sketchrig_nb.articulation, sketchrig_nb.gltf, sketchrig_nb.datasets.demo_rig;"
+        "import sketchrig_nb.video, sketchrig_nb.posing, sketchrig_nb.articulation, sketchrig_nb.gltf;"
+        "import sketchrig_nb.datasets.demo_rig;"
         "bad = [m for m in sys.modules if m.split('.')[0] in ('ipywidgets', 'ipycanvas', 'pythreejs', 'traitlets')];"
         "print(','.join(bad))"
     )

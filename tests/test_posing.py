@@ -308,3 +308,14 @@ def test_l1_regularisation_lets_parameters_leave_rest(demo15, camera, lower_lip,
     sparse = pose(demo15, camera, lower_lip, target, l1=1e-3)
     assert np.count_nonzero(sparse.x) > 0
     assert image_error(demo15, camera, lower_lip, sparse.x, target) < 2.0
+
+
+def test_pose_result_rejects_unknown_fields_and_lists_its_own(demo15, camera, lower_lip):
+    target = camera.project(lower_lip.points(demo15.rest_vertices))[0] + [0.0, 6.0]
+    result = pose(demo15, camera, lower_lip, target)
+    with pytest.raises(AttributeError, match="no field 'enrgy'"):
+        result.enrgy  # noqa: B018  (the misspelling is the point)
+    fields = dir(result)
+    for name in ("x", "energy", "nit", "nfev", "reset", "reset_names", "message", "success", "pixel_error", "time"):
+        assert name in fields and getattr(result, name) is result[name]
+    assert not hasattr(result, "enrgy")

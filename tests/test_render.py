@@ -217,7 +217,8 @@ def test_supersampling_keeps_size_and_coverage():
     plain = render.snapshot(mesh.vertices, mesh.faces, camera)
     smooth = render.snapshot(mesh.vertices, mesh.faces, camera, supersample=3)
     assert smooth.shape == plain.shape
-    covered = lambda image: np.mean(np.any(image != 255, axis=2))
+    def covered(image):
+        return np.mean(np.any(image != 255, axis=2))
     assert abs(covered(smooth) - covered(plain)) < 0.01
 
 

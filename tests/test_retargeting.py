@@ -4,8 +4,8 @@ import pytest
 
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.curves import polyline_length, resample
-from sketchrig_nb.video.retargeting import RetargetedCurves, reference_strokes, retarget
 from sketchrig_nb.video import TrackedCurves
+from sketchrig_nb.video.retargeting import RetargetedCurves, reference_strokes, retarget
 
 
 def tracks_with_changes(rng, frames=6, points=8):

@@ -4,7 +4,10 @@ import pytest
 import trimesh
 
 from sketchrig_nb.articulation import (
-    estimate_reference_curve, reference_from_stroke, select_regions, target_curve,
+    estimate_reference_curve,
+    reference_from_stroke,
+    select_regions,
+    target_curve,
 )
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.io import load_rig, save_rig

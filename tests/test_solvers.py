@@ -9,7 +9,8 @@ from sketchrig_nb.posing.simplex import downhill_simplex, initial_simplex
 
 def assert_optimal(hessian, gradient, lo, hi, x):
     """x is feasible, no worse than L-BFGS-B run to tight tolerances, and meets KKT."""
-    value = lambda z: 0.5 * z @ hessian @ z + gradient @ z
+    def value(z):
+        return 0.5 * z @ hessian @ z + gradient @ z
     reference = minimize(value, np.full(len(gradient), 0.5), jac=lambda z: hessian @ z + gradient,
                          bounds=list(zip(lo, hi)), method="L-BFGS-B",
                          options=dict(ftol=1e-15, gtol=1e-12, maxiter=20000)).x
@@ -65,7 +66,8 @@ def test_initial_simplex_is_scaled_to_the_bounds_and_stays_inside():
 
 def test_simplex_finds_a_bounded_minimum():
     target = np.array([0.3, 0.8, 0.1])
-    func = lambda x: float(np.sum(np.abs(x - target)))
+    def func(x):
+        return float(np.sum(np.abs(x - target)))
     x, f, nit, nfev, message = downhill_simplex(func, np.zeros(3), np.zeros(3), np.ones(3), tol=1e-10,
                                                 max_evaluations=5000)
     np.testing.assert_allclose(x, target, atol=1e-4)

@@ -3,14 +3,23 @@
 The real-clip test (GRID, when SKETCHRIG_DATA is set) tracks lips, brows and
 eyelids from curves placed by hand on frame 0 and bounds their drift.
 """
+import cv2
 import numpy as np
 import pytest
-import cv2
 
 from sketchrig_nb import datasets
 from sketchrig_nb.curves import resample
-from sketchrig_nb.video import (FEATURE_NAMES, LANDMARK_LAYOUTS, TrackedCurves, Video, curves_from_landmarks,
-                                draw_tracks, marked_colors, read_video, track_curves)
+from sketchrig_nb.video import (
+    FEATURE_NAMES,
+    LANDMARK_LAYOUTS,
+    TrackedCurves,
+    Video,
+    curves_from_landmarks,
+    draw_tracks,
+    marked_colors,
+    read_video,
+    track_curves,
+)
 
 W, H = 160, 120
 

@@ -6,16 +6,14 @@ import json
 import numpy as np
 import pytest
 import traitlets
+from browser_app.app import sheet_face  # the small test face the browser page uses too
 
 from sketchrig_nb import BlendShapeRig
-from sketchrig_nb.curves import polyline_length, resample
+from sketchrig_nb.curves import orient_like, polyline_length, resample
 from sketchrig_nb.io import load_curves, load_rig
-from sketchrig_nb.curves import orient_like
 from sketchrig_nb.widgets import PosingTool, Viewport
-from browser_app.app import sheet_face  # the small test face the browser page uses too
 from sketchrig_nb.widgets._events import StrokeCapture, Throttle, smooth_stroke
 from sketchrig_nb.widgets.viewport import PASSTHROUGH_CLASS, Overlay, to_browser
-
 
 # --------------------------------------------------------------------------- fixtures
 
@@ -662,8 +660,11 @@ def test_posing_tool_follows_a_growing_sketch_rig(rig):
 
 
 # --------------------------------------------------------------------------- player
-from sketchrig_nb.video import Animation  # noqa: E402
-from sketchrig_nb.video import TrackedCurves, read_video  # noqa: E402
+from sketchrig_nb.video import (  # noqa: E402
+    Animation,  # noqa: E402
+    TrackedCurves,
+    read_video,
+)
 from sketchrig_nb.widgets import Player  # noqa: E402
 
 

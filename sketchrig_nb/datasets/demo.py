@@ -9,7 +9,6 @@ from ..camera import Camera
 from ..rigs.blendshape import BlendShapeRig
 from .facegen import build_demo_face
 
-
 #: Fifteen of the demo face's shapes: the paper's count ("a simple blend shape
 #: method of 15 shapes"), used by tests, benchmarks and tutorials.
 DEMO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker",

@@ -85,7 +85,7 @@ class FaceFeatures:
         self.mouth_rows, self.lip_split = mouth_rows, lip_split
 
     @classmethod
-    def demo(cls, rig=None) -> "FaceFeatures":
+    def demo(cls, rig=None) -> FaceFeatures:
         rig = demo_face() if rig is None else rig
         features, anatomy = demo_face_features(), demo_face_anatomy()
         count = len(rig.rest_vertices)
@@ -107,7 +107,7 @@ class FaceFeatures:
                    (features["mouth_upper"][1:-1], features["mouth_lower"][1:-1]))
 
     @classmethod
-    def ict(cls, path) -> "FaceFeatures":
+    def ict(cls, path) -> FaceFeatures:
         """The ICT-FaceKit face (skin only), lines from its 68 Multi-PIE landmarks and its holes.
 
         The lid margins and the mouth are the skin's boundary loops (denser

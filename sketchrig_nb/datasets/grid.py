@@ -1,8 +1,6 @@
 """Hand-placed feature curves for the GRID corpus clip the video tests use (CC BY 4.0 corpus, Cooke et al. 2006)."""
 from __future__ import annotations
 
-
-
 #: Feature curves (pixels) on frame 0 of GRID's ``id2_vcd_swwp2s.mpg``, placed by
 #: hand and checked by looking at frame 0 with the curves drawn at 6x
 #: (tests/test_video.py writes that picture to artifacts/). The subject's

@@ -9,9 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..rigs.blendshape import BlendShapeRig
-
 from .obj import read_obj
-
 
 #: ICT-FaceKit's face plus head-and-neck skin are its first 11,248 vertices
 #: (README table: "Face" [0:9408], "Head and Neck" [9409:11247]).

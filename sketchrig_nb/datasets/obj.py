@@ -1,4 +1,8 @@
-"""Wavefront OBJ reading that keeps the file's vertex order exactly (no splitting at UV seams, unlike ``trimesh.load``)."""
+"""Wavefront OBJ reading that keeps the file's vertex order exactly.
+
+Unlike ``trimesh.load``, nothing is split at UV seams, so every expression
+shape of a face keeps the neutral mesh's vertex order.
+"""
 from __future__ import annotations
 
 from pathlib import Path

@@ -1,9 +1,11 @@
-"""Where the real data lives: ``$SKETCHRIG_DATA`` holds ``ict-facekit/`` and ``grid/``; never copied into the project."""
+"""Where the real data lives: ``$SKETCHRIG_DATA`` holds ``ict-facekit/`` and ``grid/``.
+
+The data is never copied into the project.
+"""
 from __future__ import annotations
 
 import os
 from pathlib import Path
-
 
 #: Environment variable naming the folder that holds ``ict-facekit/`` and ``grid/``.
 DATA_ENV = "SKETCHRIG_DATA"

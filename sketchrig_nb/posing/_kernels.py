@@ -133,9 +133,12 @@ def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, k
     for i in range(n):
         inv = 1.0 / work[i, _DEPTH]
         for c in range(d):
-            dl0 = rotation[0, 0] * jacobian[i, 0, c] + rotation[1, 0] * jacobian[i, 1, c] + rotation[2, 0] * jacobian[i, 2, c]
-            dl1 = rotation[0, 1] * jacobian[i, 0, c] + rotation[1, 1] * jacobian[i, 1, c] + rotation[2, 1] * jacobian[i, 2, c]
-            dl2 = rotation[0, 2] * jacobian[i, 0, c] + rotation[1, 2] * jacobian[i, 1, c] + rotation[2, 2] * jacobian[i, 2, c]
+            dl0 = (rotation[0, 0] * jacobian[i, 0, c] + rotation[1, 0] * jacobian[i, 1, c]
+                   + rotation[2, 0] * jacobian[i, 2, c])
+            dl1 = (rotation[0, 1] * jacobian[i, 0, c] + rotation[1, 1] * jacobian[i, 1, c]
+                   + rotation[2, 1] * jacobian[i, 2, c])
+            dl2 = (rotation[0, 2] * jacobian[i, 0, c] + rotation[1, 2] * jacobian[i, 1, c]
+                   + rotation[2, 2] * jacobian[i, 2, c])
             d_pixels[i, 0, c] = (dl0 + work[i, _LOCAL] * inv * dl2) * inv * pixel_scale[0]
             d_pixels[i, 1, c] = (dl1 + work[i, _LOCAL + 1] * inv * dl2) * inv * pixel_scale[1]
     # d(cumulative arc length)/dx, then d s_i = (d cum_i - s_i d cum_last) / total

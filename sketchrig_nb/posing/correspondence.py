@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from . import _kernels
 from ..camera import Camera
+from . import _kernels
 
 __all__ = ["CameraModel", "TargetCurve", "fixed_targets", "reprojected_residual", "reprojected_targets",
            "reprojected_distances"]

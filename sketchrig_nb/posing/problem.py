@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels
-from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
 from ..curves import orient_like
 from ..surface import SurfaceCurve
+from . import _kernels
+from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
 
 __all__ = ["PoseProblem"]
 

@@ -31,10 +31,24 @@ class PoseResult(dict):
         Wall-clock seconds of the whole call.
     """
 
-    __getattr__ = dict.get
+    def __getattr__(self, name):
+        # As scipy's OptimizeResult: a misspelt field is an error, never a silent None.
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(f"PoseResult has no field {name!r}; it has {sorted(self)}") from None
 
     def __setattr__(self, key, value):
         self[key] = value
+
+    def __delattr__(self, key):
+        try:
+            del self[key]
+        except KeyError:
+            raise AttributeError(key) from None
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | set(self))
 
     def __repr__(self):
         keys = ("x", "energy", "pixel_error", "nit", "nfev", "reset_names", "message", "time")
@@ -42,6 +56,7 @@ class PoseResult(dict):
 
 
 def intermediate_result(x, energy):
+    """What a callback receives after each iteration: a PoseResult with ``x`` and ``energy`` only."""
     return PoseResult(x=x, energy=energy)
 
 

@@ -43,7 +43,8 @@ from .._validation import as_stroke, as_vector
 from ..camera import Camera
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve
-from .cleanup import DEFAULT_CLEANUP_THRESHOLD, cleanup as _cleanup
+from .cleanup import DEFAULT_CLEANUP_THRESHOLD
+from .cleanup import cleanup as _cleanup
 from .irls import run_irls
 from .problem import PoseProblem
 from .regularisation import Regularisation

@@ -108,7 +108,7 @@ class BlendShapeRig(Rig):
     def from_state(cls, meta, arrays):
         return cls(arrays["neutral"], arrays["deltas"], arrays["faces"], meta["names"], arrays["bounds"])
 
-    def subset(self, names) -> "BlendShapeRig":
+    def subset(self, names) -> BlendShapeRig:
         """A rig of only the named shapes, in the given order."""
         missing = [name for name in names if name not in self.names]
         if missing:

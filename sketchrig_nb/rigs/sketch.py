@@ -216,7 +216,7 @@ class SketchDeformer:
         return inside, where[inside]
 
     # --------------------------------------------------------- deformation
-    def gather(self, local=None) -> "_Gathered":
+    def gather(self, local=None) -> _Gathered:
         """The per-vertex constants of some of the region's vertices, gathered once.
 
         The rig keeps one per (request, deformer) so that repeated
@@ -275,7 +275,7 @@ class SketchDeformer:
         return (target_point + turned + np.sin(phi)[:, None] * np.einsum("kij,kj->ki", part.skew, turned)
                 + (1.0 - np.cos(phi))[:, None] * np.einsum("kij,kj->ki", part.skew2, turned))
 
-    def renamed(self, name: str) -> "SketchDeformer":
+    def renamed(self, name: str) -> SketchDeformer:
         """A copy under another name (state arrays are shared; they are read-only)."""
         other = copy.copy(self)
         other.name = str(name)
@@ -301,7 +301,7 @@ class SketchDeformer:
         return meta, arrays
 
     @classmethod
-    def from_state(cls, meta, arrays, prefix, rest_vertices) -> "SketchDeformer":
+    def from_state(cls, meta, arrays, prefix, rest_vertices) -> SketchDeformer:
         weights = np.zeros(len(rest_vertices))
         weights[arrays[f"{prefix}ids"]] = arrays[f"{prefix}weights"]
         constraint = None

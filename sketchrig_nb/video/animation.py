@@ -1,7 +1,7 @@
 """The result of animating a face from video (paper §4): one pose per frame, its files and smoothing."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -88,7 +88,7 @@ class Animation:
             raise ValueError("this animation was made for a rig with other parameter names")
         return rig.deform(self.x[int(frame)])
 
-    def smoothed(self, bounds=None, **options) -> "Animation":
+    def smoothed(self, bounds=None, **options) -> Animation:
         """A copy with :func:`smooth_poses` applied to the raw poses."""
         raw = self.x if self.x_raw is None else self.x_raw
         copy = Animation(**{**self.__dict__})
@@ -112,7 +112,7 @@ class Animation:
         return save_bundle(path, "animation", meta, arrays)
 
     @classmethod
-    def load(cls, path) -> "Animation":
+    def load(cls, path) -> Animation:
         meta, arrays = load_bundle(path, "animation")
         return cls(arrays["x"], arrays["energy"], arrays["pixel_error"], arrays["time"], meta["names"], meta["fps"],
                    arrays["failed"], arrays["lost"], meta["messages"], meta["chunk_starts"], arrays.get("x_raw"),

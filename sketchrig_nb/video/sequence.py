@@ -40,7 +40,7 @@ from ..posing import PoseProblem, pose
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import SurfaceCurve
-from .animation import Animation, smooth_poses
+from .animation import Animation
 from .retargeting import RetargetedCurves
 
 __all__ = ["animate"]
@@ -289,7 +289,7 @@ def _run(job, strokes, lost, chunks, executor, progress):
                                          None if bar is None else bar.update)
                 if results[i].get("interrupted"):
                     warnings.warn(f"animate interrupted at frame {s + int(np.argmax(results[i]['failed']))}: "
-                                  "the frames posed so far are kept, the rest are marked failed")
+                                  "the frames posed so far are kept, the rest are marked failed", stacklevel=2)
                     break
         else:
             futures = [executor.submit(_pose_chunk, job, [t[s:e] for t in strokes], lost[s:e]) for s, e in chunks]
@@ -304,7 +304,8 @@ def _run(job, strokes, lost, chunks, executor, progress):
             except KeyboardInterrupt:
                 for future in futures:
                     future.cancel()
-                warnings.warn("animate interrupted: the chunks posed so far are kept, the rest are marked failed")
+                warnings.warn("animate interrupted: the chunks posed so far are kept, the rest are marked failed",
+                              stacklevel=2)
     finally:
         if bar is not None:
             bar.close()

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..curves import resample
 from ..io import load_bundle, save_bundle
-from .reading import Video, read_video
+from .reading import read_video
 
 __all__ = ["TrackedCurves", "track_curves", "draw_tracks"]
 
@@ -83,7 +83,7 @@ class TrackedCurves:
         return save_bundle(path, "tracked_curves", meta, {"points": self.points, "valid": self.valid})
 
     @classmethod
-    def load(cls, path) -> "TrackedCurves":
+    def load(cls, path) -> TrackedCurves:
         meta, arrays = load_bundle(path, "tracked_curves")
         size = meta.get("image_size")
         return cls(arrays["points"], arrays["valid"], meta["names"], meta["fps"],

@@ -26,8 +26,13 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from ..articulation import (estimate_reference_curve, reference_from_stroke, select_general, select_specific,
-                            target_curve)
+from ..articulation import (
+    estimate_reference_curve,
+    reference_from_stroke,
+    select_general,
+    select_specific,
+    target_curve,
+)
 from ..camera import Camera
 from ..io import load_rig, save_rig
 from ..render import region_colors, weight_colors
@@ -158,10 +163,11 @@ class ArticulationTool(ToolBase):
             tooltips=["Lasso the region that may move", "Lasso the part that moves fully",
                       "Sketch your own reference curve", "Sketch where the reference goes", "Move the camera"],
             style={"button_width": "84px"})
-        c["interpolation"] = widgets.Dropdown(options=list(INTERPOLATIONS), description="interpolation", style={"description_width": "initial"},
-                                              layout=widgets.Layout(width="200px"))
-        c["sphere"] = widgets.Dropdown(options=["none", *self.spheres], description="follow sphere", style={"description_width": "initial"},
-                                       layout=widgets.Layout(width="220px"))
+        wide_label = {"description_width": "initial"}
+        c["interpolation"] = widgets.Dropdown(options=list(INTERPOLATIONS), description="interpolation",
+                                              style=wide_label, layout=widgets.Layout(width="200px"))
+        c["sphere"] = widgets.Dropdown(options=["none", *self.spheres], description="follow sphere",
+                                       style=wide_label, layout=widgets.Layout(width="220px"))
         c["alpha"] = widgets.FloatSlider(value=1.0, min=0.0, max=1.0, step=0.01, description="preview α",
                                          continuous_update=True, layout=widgets.Layout(width="300px"))
         c["name"] = widgets.Text(value=self._next_name(), description="name", layout=widgets.Layout(width="220px"))
@@ -183,11 +189,13 @@ class ArticulationTool(ToolBase):
     def _layout(self):
         c = self.controls
         toolbar = widgets.HBox([c["mode"], self.busy_indicator], layout=widgets.Layout(flex_flow="row wrap"))
-        options = widgets.HBox([c["interpolation"], c["sphere"], c["alpha"]], layout=widgets.Layout(flex_flow="row wrap"))
+        options = widgets.HBox([c["interpolation"], c["sphere"], c["alpha"]],
+                               layout=widgets.Layout(flex_flow="row wrap"))
         side = widgets.VBox([c["name"], widgets.HBox([c["add"], c["restart"]]), c["list"],
                              widgets.HBox([c["delete"], c["rename_to"], c["rename"]])],
                             layout=widgets.Layout(width="360px"))
-        body = widgets.HBox([self.viewport, side], layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap"))
+        body = widgets.HBox([self.viewport, side],
+                            layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap"))
         return [toolbar, options, self.help, body, self.status, self.output]
 
     def _next_name(self) -> str:
@@ -459,7 +467,7 @@ class ArticulationTool(ToolBase):
             self.error = f"autosave to {self.autosave} failed: {error}"
 
     @classmethod
-    def from_autosave(cls, folder, **kwargs) -> "ArticulationTool":
+    def from_autosave(cls, folder, **kwargs) -> ArticulationTool:
         """A tool over the saved rig, in the saved view; the deformer in progress is replayed."""
         folder = Path(folder)
         rig = load_rig(folder / "rig")

@@ -15,10 +15,9 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from ..video import Animation
 from ..camera import Camera
 from ..rigs.base import Rig
-from ..video import TrackedCurves, Video, draw_tracks
+from ..video import Animation, TrackedCurves, Video, draw_tracks
 from ._events import Throttle
 from ._tool import ToolBase
 from .viewport import Viewport, default_camera
@@ -77,7 +76,8 @@ class Player(ToolBase):
         self._build_controls()
         body = [self.viewport] + ([self.image] if video is not None else [])
         super().__init__(children=[widgets.HBox([self.play, self.slider, self.readout]), self.help,
-                                   widgets.HBox(body, layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap")),
+                                   widgets.HBox(body, layout=widgets.Layout(align_items="flex-start",
+                                                                             flex_flow="row wrap")),
                                    self.status, self.output], **kwargs)
         self.help.value = "Press play, or drag the slider; drag the face to orbit."
         self._show(0, flush=True)
@@ -87,7 +87,8 @@ class Player(ToolBase):
         if not isinstance(rig, Rig):
             raise TypeError(f"rig must be a Rig, got {type(rig).__name__}")
         if not isinstance(animation, Animation):
-            raise TypeError(f"animation must be an Animation (see sketchrig_nb.animate), got {type(animation).__name__}")
+            raise TypeError(f"animation must be an Animation (see sketchrig_nb.animate), "
+                            f"got {type(animation).__name__}")
         if tuple(rig.names) != tuple(animation.names):
             raise ValueError("the animation was made for a rig with other parameters: "
                              f"{list(animation.names)[:5]}... vs {list(rig.names)[:5]}...")

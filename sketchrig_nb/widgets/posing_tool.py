@@ -20,9 +20,9 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from ..posing import _kernels
 from ..camera import Camera
 from ..curves import polyline_length
+from ..posing import _kernels
 from ..posing import pose as solve_pose
 from ..rigs.base import Rig
 from ..surface import Surface, SurfaceCurve, project_stroke

@@ -18,11 +18,11 @@ import base64
 import io
 from dataclasses import dataclass
 
+import ipycanvas.canvas as canvas_module
 import ipywidgets as widgets
 import numpy as np
 import pythreejs as three
 import traitlets
-import ipycanvas.canvas as canvas_module
 from ipycanvas import Canvas, hold_canvas
 
 from ..camera import Camera

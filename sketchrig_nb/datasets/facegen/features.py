@@ -53,7 +53,8 @@ def _features(vertices, parts, skin, lids):
     for side, s in (("L", 1.0), ("R", -1.0)):
         lo, hi = sorted((s * 0.9, s * 5.2))
         features[f"brow_{side}"] = _grid_curve(
-            vertices, band, lo, hi, lambda x: 4.5 + 0.45 * np.sin(np.pi * np.clip((np.abs(x) - 0.9) / 4.3, 0, 1) * 0.85))
+            vertices, band, lo, hi,
+            lambda x: 4.5 + 0.45 * np.sin(np.pi * np.clip((np.abs(x) - 0.9) / 4.3, 0, 1) * 0.85))
         lo, hi = sorted((s * 1.8, s * 5.0))
         features[f"cheek_{side}"] = _grid_curve(vertices, band, lo, hi, lambda x: 0.7 + 0.12 * (np.abs(x) - 1.8))
         for name in ("upper_lid", "lower_lid"):

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 HEAD_CENTER = np.array([0.0, 0.5, -2.5])
 EYE_CENTER = np.array([3.15, 3.0, 4.75])      # the left eye; the right one is mirrored
 EYE_RADIUS = 1.2

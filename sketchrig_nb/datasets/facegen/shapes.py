@@ -7,7 +7,6 @@ from .eyes import _margins, _opening
 from .fields import EYE_CENTER, JAW_HINGE, JAW_OPEN_DEG, _bump, _ridge, _rotation_delta, _smoothstep
 from .skin import _winding_angle
 
-
 #: The demo face's shapes, in rig order (ARKit names; _L is the character's left, +x).
 SHAPE_NAMES = (
     "jawOpen", "jawLeft", "jawRight", "jawForward", "mouthClose",

@@ -3,7 +3,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fields import EYE_CENTER, GRID, HEAD_CENTER, LID_INNER, LID_THICKNESS, MOUTH_HALF_WIDTH, MOUTH_Y, _bump, _profile, _ridge, _smoothstep, _warp
+from .fields import (
+    EYE_CENTER,
+    GRID,
+    HEAD_CENTER,
+    LID_INNER,
+    LID_THICKNESS,
+    MOUTH_HALF_WIDTH,
+    MOUTH_Y,
+    _bump,
+    _profile,
+    _ridge,
+    _smoothstep,
+    _warp,
+)
 
 
 def _cube_sphere():
