@@ -319,3 +319,14 @@ def test_pose_result_rejects_unknown_fields_and_lists_its_own(demo15, camera, lo
     for name in ("x", "energy", "nit", "nfev", "reset", "reset_names", "message", "success", "pixel_error", "time"):
         assert name in fields and getattr(result, name) is result[name]
     assert not hasattr(result, "enrgy")
+
+
+def test_iteration_and_evaluation_caps_are_what_they_say(demo15, camera, lower_lip):
+    target = camera.project(lower_lip.points(demo15.rest_vertices))[0] + [3.0, 14.0]
+    capped = pose(demo15, camera, lower_lip, target, max_iterations=1, cleanup=False)
+    assert capped.nit == 1 and "maximum number of iterations (1)" in capped.message
+    few = pose(demo15, camera, lower_lip, target, max_evaluations=2, cleanup=False)
+    assert few.nfev <= 3 and "maximum number of evaluations (2)" in few.message
+    simplex = pose(demo15, camera, lower_lip, target, solver="simplex", max_iterations=3, cleanup=False)
+    assert simplex.nit == 3 and "iterations" in simplex.message
+    assert pose(demo15, camera, lower_lip, target).message == "converged"

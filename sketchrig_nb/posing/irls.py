@@ -19,7 +19,7 @@ from .result import callback_stop
 __all__ = ["irls", "run_irls"]
 
 
-def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularisation, stop):
+def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularisation, stop, max_evaluations=None):
     """Minimise eq. 2 + eq. 3 (+ optional regularisation) over the active parameters.
 
     Each iteration majorises every norm ||f_i|| at the current residual by
@@ -28,7 +28,10 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     Levenberg-Marquardt damping keeps steps that do not lower the energy
     from being taken.
 
-    Returns (x, objective, iterations, evaluations, stopped).
+    ``max_iterations`` caps the IRLS steps, ``max_evaluations`` (optional)
+    the residual evaluations (a step evaluates once, or more when damped).
+
+    Returns (x, objective, iterations, evaluations, message).
     """
     weights = problem.weights
     floor = 1e-9 * problem.scale
@@ -69,15 +72,23 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
         if value <= objective:
             x, objective, residual, jac, norms = candidate, value, new_residual, new_jac, new_norms
         if stop is not None and stop(x, objective):
-            return x, objective, iterations, nfev, True
+            return x, objective, iterations, nfev, "stopped by the callback"
         if objective <= done or improvement <= max(tol * objective, negligible):
-            break
-    return x, objective, iterations, nfev, False
+            return x, objective, iterations, nfev, "converged"
+        if max_evaluations is not None and nfev >= max_evaluations:
+            return x, objective, iterations, nfev, f"maximum number of evaluations ({max_evaluations}) reached"
+    return x, objective, iterations, nfev, f"maximum number of iterations ({max_iterations}) reached"
 
 
-def run_irls(problem, x_start, lo, hi, active, tol, regularisation, callback, max_evaluations):
+#: IRLS steps allowed when ``pose(max_iterations=None)``; posing converges in 2 to 20.
+DEFAULT_MAX_ITERATIONS = 100
+
+
+def run_irls(problem, x_start, lo, hi, active, tol, regularisation, callback, max_iterations=None,
+             max_evaluations=None):
+    """:func:`irls` with ``pose``'s defaults; returns (x, objective, nit, nfev, message)."""
     tol = 1e-3 if tol is None else float(tol)
-    max_iterations = 100 if max_evaluations is None else max(1, int(max_evaluations))
-    x, objective, nit, nfev, stopped = irls(problem, x_start, lo, hi, active, tol, max_iterations, regularisation,
-                                             callback_stop(callback))
-    return x, objective, nit, nfev, "stopped by the callback" if stopped else "converged"
+    max_iterations = DEFAULT_MAX_ITERATIONS if max_iterations is None else max(1, int(max_iterations))
+    max_evaluations = None if max_evaluations is None else max(1, int(max_evaluations))
+    return irls(problem, x_start, lo, hi, active, tol, max_iterations, regularisation, callback_stop(callback),
+                max_evaluations)

@@ -25,7 +25,8 @@ def initial_simplex(x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, scale: float
     return np.clip(simplex, lo, hi)
 
 
-def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=None, scale=0.25):
+def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=None, scale=0.25,
+                     max_iterations=None):
     """Nelder-Mead downhill simplex as in Numerical Recipes' ``amoeba`` [PFTV92, pp. 408-412].
 
     The paper (§3.1) stops "when the ... distance travelled in one iteration
@@ -44,7 +45,10 @@ def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=
     tol : float
         Fractional tolerance (the paper's 0.05 by default).
     max_evaluations : int, optional
-        Defaults to 200 * d.
+        Most evaluations of ``func``; 200 * d by default.
+    max_iterations : int, optional
+        Most simplex moves (reflections, expansions, contractions, shrinks);
+        no limit beyond ``max_evaluations`` by default.
     callback : callable, optional
         Called with ``(best_x, best_f)`` after every iteration; may raise
         ``StopIteration`` to stop.
@@ -78,6 +82,9 @@ def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=
             break
         if np.max(np.abs(simplex[1:] - simplex[0])) < 1e-12:
             message = "simplex collapsed to a point"
+            break
+        if max_iterations is not None and nit >= max_iterations:
+            message = "maximum number of iterations reached"
             break
         nit += 1
         centroid = simplex[:-1].mean(axis=0)
@@ -122,7 +129,9 @@ def _fold_into(point, lo, hi):
     return np.clip(point, lo, hi)
 
 
-def run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback, max_evaluations):
+def run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback, max_iterations=None,
+                max_evaluations=None):
+    """:func:`downhill_simplex` over the active parameters of a posing problem: (x, objective, nit, nfev, message)."""
     tol = 0.05 if tol is None else float(tol)
     stop = callback_stop(callback)
 
@@ -140,5 +149,5 @@ def run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback,
             raise StopIteration
 
     sub, value, nit, nfev, message = downhill_simplex(objective, x_start[active], lo[active], hi[active], tol,
-                                                      max_evaluations, wrapped)
+                                                      max_evaluations, wrapped, max_iterations=max_iterations)
     return full(sub), value, nit, nfev, message

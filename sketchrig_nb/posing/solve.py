@@ -72,7 +72,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
          solver: str = "irls", cleanup: bool = True, callback=None, *, tol: float | None = None,
          correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
-         max_evaluations: int | None = None, anchor=None) -> PoseResult:
+         max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None) -> PoseResult:
     """Pose a rig so that a reference curve meets a sketched target (paper §3.1).
 
     Parameters
@@ -107,11 +107,21 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         ``callback(intermediate_result)`` with ``x`` and ``energy``
         attributes after each iteration; raise ``StopIteration`` to stop.
     tol : float, optional
-        Simplex: the fractional tolerance (0.05, the paper's, by default).
-        IRLS: it stops when a step lowers the energy by less than ``tol``
-        (1e-3 by default) of itself and by less than ``tol`` / 1e4 of the
+        The stopping tolerance, which each solver reads its own way (as in
+        ``scipy.optimize.minimize``). Simplex: the fractional spread of the
+        simplex's energies (0.05, the paper's, by default). IRLS: it stops
+        when a step lowers the energy by less than ``tol`` (1e-3 by
+        default) of itself and by less than ``tol`` / 1e4 of the
         reference's length per point, or at an exact fit (the mean point
         within 1e-13 of the reference's length of its target).
+    max_iterations : int, optional
+        Most solver iterations: IRLS steps (100 by default; poses take 2 to
+        20) or simplex moves (no limit by default). Reaching it is said in
+        ``message``.
+    max_evaluations : int, optional
+        Most energy evaluations: the simplex's ``func`` calls (200 x the
+        searched parameters by default) or IRLS's residual evaluations (no
+        limit by default).
     correspondence : {"reproject", "fixed"}
         ``"fixed"`` is the paper's one-off arc-length pairing at the
         reference's depths; ``"reproject"`` re-pairs points from the posed
@@ -163,7 +173,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
 
     run = run_simplex if solver == "simplex" else run_irls
     x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
-                                           max_evaluations)
+                                           max_iterations, max_evaluations)
     reset = ()
     if cleanup and not message.startswith("stopped"):
         x, reset, extra = _cleanup(problem, x, objective, x_anchor, regularisation, cleanup_threshold)
@@ -175,7 +185,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
         if solver == "irls" and kept.size and searched_and_reset.any():
             # Let the parameters that stay make up for the ones returned.
-            x, _, more_nit, more_nfev, _ = run_irls(problem, x, lo, hi, kept, tol, regularisation, None, 5)
+            x, _, more_nit, more_nfev, _ = run_irls(problem, x, lo, hi, kept, tol, regularisation, None,
+                                                          max_iterations=5)
             nit, nfev = nit + more_nit, nfev + more_nfev
     energy, targets, pixel_error = problem.summary(x)
     result = PoseResult(

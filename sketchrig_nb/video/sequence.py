@@ -28,6 +28,7 @@ same chunking* (``executor=None``), not the unchunked one.
 """
 from __future__ import annotations
 
+import inspect
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -86,8 +87,10 @@ def _pose_frame(job, x_previous, targets, lost):
     return result.x, result.energy, result.pixel_error, result.message
 
 
-_OPTIONS = {"tol", "correspondence", "cleanup", "cleanup_threshold", "active", "constraint_weight",
-            "max_evaluations", "l1", "l2"}
+#: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
+#: signature, so the two never disagree) and ``cleanup``; ``anchor`` is animate's own.
+_OPTIONS = frozenset(name for name, parameter in inspect.signature(pose).parameters.items()
+                     if parameter.kind is parameter.KEYWORD_ONLY and name != "anchor") | {"cleanup"}
 
 
 def _pose_chunk(job, targets, lost, tick=None):
@@ -201,9 +204,9 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     fps : float, optional
         Frame rate; taken from ``targets`` when it is RetargetedCurves, else 25.
     **pose_kwargs
-        As for :func:`~sketchrig_nb.posing.pose`: ``tol``,
-        ``correspondence``, ``cleanup``, ``cleanup_threshold``, ``active``,
-        ``constraint_weight``, ``max_evaluations``, ``l1``, ``l2``.
+        As for :func:`~sketchrig_nb.posing.pose`: ``cleanup`` and its
+        keyword-only options (``tol``, ``correspondence``,
+        ``cleanup_threshold``, ``active``, ``l1``, ``l2``, ...).
 
     Returns
     -------
