@@ -24,7 +24,7 @@ import numpy as np
 
 from sketchrig_nb import datasets
 from sketchrig_nb.camera import Camera
-from sketchrig_nb.curves import resample, triangle_smooth
+from sketchrig_nb.curves import stroke_along
 from sketchrig_nb.surface import Surface, project_stroke
 from sketchrig_nb.video import LANDMARK_LAYOUTS, animate, marked_colors, read_video, render_video, track_curves
 from sketchrig_nb.video.retargeting import neutral_frame, reference_strokes, retarget
@@ -67,8 +67,7 @@ def demo_video(frames=48):
     marks = np.concatenate([features[n] for n in (*DEMO_CURVES, "mouth_upper", "mouth_lower")])
     front = rig.faces[rig.rest_vertices[rig.faces].mean(axis=1)[:, 2] > -1.0]
     video = render_video(rig, camera, x, marked_colors(rig.rest_vertices, marks, radius=0.2), faces=front)
-    strokes = {n: triangle_smooth(resample(camera.project(rig.rest_vertices[features[n]])[0], 24), 3)
-               for n in DEMO_CURVES}
+    strokes = {n: stroke_along(camera, rig.rest_vertices[features[n]], 24, 3) for n in DEMO_CURVES}
     return video, strokes
 
 

@@ -24,7 +24,8 @@ from scipy.sparse.csgraph import connected_components
 
 from ._validation import as_faces, as_points, as_stroke
 from .camera import Camera
-from .curves import orient_like, polyline_length, resample, triangle_smooth
+from .curves import closest_parameters, orient_like, polyline_length, resample, triangle_smooth
+from .posing.correspondence import CameraModel, TargetCurve, fixed_targets
 from .rigs.sketch import SketchDeformer
 from .surface import Surface, project_stroke
 
@@ -65,17 +66,8 @@ def points_in_polygon(points, polygon) -> np.ndarray:
 
 def distance_to_polygon(points, polygon) -> np.ndarray:
     """Distance (n,) in pixels from each pixel (n, 2) to a closed polygon's outline (m, 2)."""
-    points = np.asarray(points, dtype=np.float64)
-    start = np.asarray(polygon, dtype=np.float64)
-    edge = np.roll(start, -1, axis=0) - start
-    length2 = np.maximum(np.einsum("ij,ij->i", edge, edge), 1e-300)
-    best = np.full(len(points), np.inf)
-    for lo in range(0, len(points), 2048):          # bound memory at chunk x m
-        chunk = points[lo:lo + 2048]
-        rel = chunk[:, None, :] - start[None]
-        u = np.clip(np.einsum("nmk,mk->nm", rel, edge) / length2, 0.0, 1.0)
-        best[lo:lo + 2048] = np.linalg.norm(rel - u[..., None] * edge[None], axis=2).min(axis=1)
-    return best
+    polygon = np.asarray(polygon, dtype=np.float64)
+    return closest_parameters(points, np.vstack([polygon, polygon[:1]]))[1]
 
 
 # ------------------------------------------------------------------ regions
@@ -414,14 +406,14 @@ def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
     camera = _check_camera(camera)
     reference = as_points(reference, "reference", min_count=2)
     stroke = as_stroke(stroke, "target stroke")
-    if polyline_length(stroke) <= 0:
-        raise ValueError("the target stroke has zero length: draw a line rather than a dot")
     reference_pixels, depth = camera.project(reference)
     if np.any(depth <= camera.near):
         raise ValueError("the reference curve is behind this camera, so the target cannot be placed at its "
                          "depth: turn the camera back towards the region before drawing the target")
-    pixels = resample(orient_like(stroke, reference_pixels), len(reference))
-    target = camera.unproject(pixels, camera.distances(reference))
+    # The paper's pairing, the same as posing's correspondence="fixed": even arc-length
+    # fractions of the (reversal-ruled) stroke, each at its reference point's distance.
+    drawn = TargetCurve(orient_like(stroke, reference_pixels))    # refuses a stroke of zero length
+    target = fixed_targets(CameraModel(camera), drawn, reference)
     target_depth = camera.project(target)[1]
     if np.any(target_depth <= camera.near) or np.any(target_depth >= camera.far):
         raise ValueError("the target stroke does not reach the mesh's depth range in this view (its ends run "

@@ -13,7 +13,7 @@ from ._validation import as_points, as_stroke
 
 __all__ = [
     "polyline_length", "arc_length_parameters", "resample", "sample_at",
-    "orient_like", "should_reverse", "triangle_smooth", "closest_parameters",
+    "orient_like", "should_reverse", "triangle_smooth", "closest_parameters", "stroke_along",
 ]
 
 
@@ -197,3 +197,32 @@ def closest_parameters(points, polyline) -> tuple[np.ndarray, np.ndarray]:
         best_d[lo:lo + 4096] = dist[rows, k]
         best_s[lo:lo + 4096] = (cumulative[k] + u[rows, k] * np.sqrt(length2[k])) / total
     return best_s, best_d
+
+
+def stroke_along(camera, points, count: int = 40, smoothing: int = 7) -> np.ndarray:
+    """A stroke (count, 2) in pixels along world points, as a person would trace them.
+
+    The points (a feature's vertices, say) are projected through the
+    camera, resampled to ``count`` points evenly spaced by arc length
+    (eq. 1) and smoothed by a triangle filter of width ``smoothing``
+    (eq. 5), since mesh vertices along a feature zigzag a little. Scripts,
+    tests and tutorials use it where a person would draw.
+
+    Parameters
+    ----------
+    camera : Camera
+    points : (n, 3) float, n >= 2
+        World points in order along the feature.
+    count : int
+        Points in the stroke.
+    smoothing : int
+        Triangle filter width; 0 leaves the resampled projection as it is.
+
+    Returns
+    -------
+    (count, 2) float64
+        Canvas pixels.
+    """
+    points = as_points(points, "points", min_count=2)
+    pixels = camera.project(points)[0]
+    return triangle_smooth(resample(pixels, count), smoothing)

@@ -10,7 +10,7 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from sketchrig_nb.curves import resample, triangle_smooth
+from sketchrig_nb.curves import resample, stroke_along
 from sketchrig_nb.datasets import demo_camera, demo_face_features
 from sketchrig_nb.surface import Surface, project_stroke
 from sketchrig_nb.video import Animation, animate, marked_colors, render_video, smooth_poses, track_curves
@@ -40,8 +40,7 @@ def face(demo_rig):
     features = demo_face_features()
     strokes = {}
     for name in CURVES:
-        pixels = camera.project(rig.rest_vertices[features[name]])[0]
-        strokes[name] = triangle_smooth(resample(pixels, 24), 3)         # feature ids zigzag a little
+        strokes[name] = stroke_along(camera, rig.rest_vertices[features[name]], 24, 3)
     surface = Surface(rig.rest_vertices, rig.faces)
     references = {name: project_stroke(surface, camera, strokes[name]) for name in CURVES}
     return rig, camera, strokes, references

@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from ..articulation import make_deformer
-from ..curves import resample, triangle_smooth
+from ..curves import resample, stroke_along
 from ..rigs.sketch import SketchRig
 from .demo import demo_face, demo_face_anatomy, demo_face_features
 from .ict import ict_landmarks, load_ict_facekit
@@ -266,8 +266,8 @@ def _specs(features: FaceFeatures, camera):
 
     def px(name):
         """A feature as a person would trace it: projected, then smoothed (feature vertices zigzag)."""
-        pixels = camera.project(vertices[features.lines[name]])[0]
-        return pixels if len(pixels) < 3 else triangle_smooth(resample(pixels, 32), 11)
+        ids = features.lines[name]
+        return camera.project(vertices[ids])[0] if len(ids) < 3 else stroke_along(camera, vertices[ids], 32, 11)
 
     unit = np.linalg.norm(px("upper_lid_L")[-1] - px("upper_lid_L")[0])   # an eye's width, pixels
     specs = []
