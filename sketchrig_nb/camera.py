@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ._typing import ArrayLike, Depths, Pixels, Points
 from ._validation import as_points, as_vector
 
 __all__ = ["Camera"]
@@ -205,12 +206,12 @@ class Camera:
         return -self.rotation[:, 2]
 
     # ------------------------------------------------------------- projection
-    def to_camera(self, points) -> np.ndarray:
+    def to_camera(self, points: ArrayLike) -> Points:
         """World points (n, 3) in camera coordinates (n, 3); visible points have z < 0."""
         points = as_points(points, "points")
         return (points - self.position) @ self.rotation
 
-    def project(self, points):
+    def project(self, points: ArrayLike) -> tuple[Pixels, Depths]:
         """Project world points to pixels.
 
         Parameters
@@ -236,7 +237,7 @@ class Camera:
         pixels = np.column_stack([(ndc_x + 1) / 2 * self.width, (1 - ndc_y) / 2 * self.height])
         return pixels, depth
 
-    def rays(self, pixels):
+    def rays(self, pixels: ArrayLike) -> tuple[Points, Points]:
         """Rays through pixel positions.
 
         Parameters
@@ -262,13 +263,13 @@ class Camera:
         origins = np.broadcast_to(self.position, directions.shape).copy()
         return origins, directions
 
-    def unproject(self, pixels, distances) -> np.ndarray:
+    def unproject(self, pixels: ArrayLike, distances: ArrayLike) -> Points:
         """World points (n, 3) at Euclidean ``distances`` (n,) from the eye along pixel rays."""
         origins, directions = self.rays(pixels)
         distances = as_vector(distances, len(origins), "distances")
         return origins + directions * distances[:, None]
 
-    def distances(self, points) -> np.ndarray:
+    def distances(self, points: ArrayLike) -> Depths:
         """Euclidean distance (n,) of world points from the eye."""
         points = as_points(points, "points")
         return np.linalg.norm(points - self.position, axis=1)

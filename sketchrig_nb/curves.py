@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from ._typing import ArrayLike, NDArray, Pixels
 from ._validation import as_points, as_stroke
 
 __all__ = [
@@ -26,13 +27,13 @@ def _as_polyline(points, name="curve", min_count=2) -> np.ndarray:
     return as_points(array, name, 3, min_count)
 
 
-def polyline_length(points) -> float:
+def polyline_length(points: ArrayLike) -> float:
     """Total length |C| of a polyline (n, k), in its own units."""
     points = _as_polyline(points)
     return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
-def arc_length_parameters(points) -> np.ndarray:
+def arc_length_parameters(points: ArrayLike) -> NDArray[np.float64]:
     """Normalised arc length (n,) of each vertex: 0 at the first, 1 at the last.
 
     A polyline of zero length gets evenly spaced parameters.
@@ -58,7 +59,7 @@ def sample_at(points, parameters) -> np.ndarray:
     return np.column_stack([np.interp(t, s, points[:, k]) for k in range(points.shape[1])])
 
 
-def resample(points, n: int) -> np.ndarray:
+def resample(points: ArrayLike, n: int) -> NDArray[np.float64]:
     """Reparameterise a polyline to ``n`` points evenly spaced by arc length (eq. 1).
 
     The paper writes r'_i = C_r((i-1)/n); we use (i-1)/(n-1) so both
@@ -85,7 +86,7 @@ def should_reverse(target, reference) -> bool:
     return _reversed_rule(*_same_dimension(target, reference))
 
 
-def orient_like(target, reference) -> np.ndarray:
+def orient_like(target: ArrayLike, reference: ArrayLike) -> NDArray[np.float64]:
     """``target`` reversed when the reversal rule says so, else a copy."""
     target, reference = _same_dimension(target, reference)
     return target[::-1].copy() if _reversed_rule(target, reference) else target
@@ -115,7 +116,7 @@ def _triangle_kernel(size: int) -> np.ndarray:
     return weights / weights.sum()
 
 
-def triangle_smooth(points, kernel_size: int, iterations: int = 1) -> np.ndarray:
+def triangle_smooth(points: ArrayLike, kernel_size: int, iterations: int = 1) -> NDArray[np.float64]:
     """Convolve a polyline with a triangle filter (eq. 5).
 
     Near the ends the window is truncated and its weights renormalised, so
@@ -199,7 +200,7 @@ def closest_parameters(points, polyline) -> tuple[np.ndarray, np.ndarray]:
     return best_s, best_d
 
 
-def stroke_along(camera, points, count: int = 40, smoothing: int = 7) -> np.ndarray:
+def stroke_along(camera, points: ArrayLike, count: int = 40, smoothing: int = 7) -> Pixels:
     """A stroke (count, 2) in pixels along world points, as a person would trace them.
 
     The points (a feature's vertices, say) are projected through the

@@ -13,10 +13,12 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
+from ._typing import ArrayLike, Points
+
 __all__ = ["face_normals", "VertexNormals", "vertex_normals"]
 
 
-def face_normals(vertices, faces) -> np.ndarray:
+def face_normals(vertices: ArrayLike, faces: ArrayLike) -> Points:
     """(f, 3) area-weighted (unnormalised) triangle normals, right-hand winding.
 
     Parameters
@@ -71,6 +73,6 @@ class VertexNormals:
         return summed / length[:, None]
 
 
-def vertex_normals(vertices, faces) -> np.ndarray:
+def vertex_normals(vertices: ArrayLike, faces: ArrayLike) -> Points:
     """(V, 3) unit vertex normals, area-weighted; +z for vertices no face uses."""
     return VertexNormals(faces, len(vertices))(vertices)

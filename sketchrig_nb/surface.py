@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from ._typing import ArrayLike
 from ._validation import as_faces, as_points, as_stroke
 from .camera import Camera
 from .curves import polyline_length, resample
@@ -70,7 +71,7 @@ class Surface:
         """A surface over the same faces with new (posed) vertex positions."""
         return Surface(vertices, self.faces)
 
-    def pick(self, camera: Camera, pixels) -> PickResult:
+    def pick(self, camera: Camera, pixels: ArrayLike) -> PickResult:
         """Cast pixel rays and keep each ray's nearest hit.
 
         Parameters

@@ -5,6 +5,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from .._typing import ArrayLike, Params, Points, VertexIds
 from .._validation import as_index_array, as_vector
 
 __all__ = ["Rig"]
@@ -38,14 +39,14 @@ class Rig(ABC):
     #: :meth:`subset_basis` and solves exactly.
     is_linear: bool = False
 
-    def check_x(self, x) -> np.ndarray:
+    def check_x(self, x: ArrayLike) -> Params:
         """Validate a parameter vector: (d,) finite floats."""
         return as_vector(x, self.n_params, "x (one value per rig parameter)")
 
-    def check_vertex_ids(self, vertex_ids) -> np.ndarray:
+    def check_vertex_ids(self, vertex_ids: ArrayLike) -> VertexIds:
         return as_index_array(vertex_ids, self.n_vertices, "vertex_ids")
 
-    def deform(self, x, vertex_ids=None) -> np.ndarray:
+    def deform(self, x: ArrayLike, vertex_ids: ArrayLike | None = None) -> Points:
         """Posed vertex positions.
 
         Parameters
