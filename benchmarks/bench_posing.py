@@ -37,7 +37,7 @@ def demo_case():
 
 
 def sketch_case():
-    """The 15-deformer SketchRig built from scripted strokes (sketchrig_nb.demo_rig), lower lip."""
+    """The 15-deformer SketchRig built from scripted strokes (sketchrig_nb.datasets.demo_rig), lower lip."""
     from sketchrig_nb.datasets.demo_rig import FaceFeatures, build_demo_rig
     features = FaceFeatures.demo()
     rig, camera = build_demo_rig(features)

@@ -6,7 +6,7 @@ Run from the repository root::
     python benchmarks/bench_sketch_rig.py --quick    # fewer repeats and targets
 
 Both rigs live on the demo face (same mesh). The SketchRig is the one
-``sketchrig_nb.demo_rig`` builds from scripted strokes (eyelids,
+``sketchrig_nb.datasets.demo_rig`` builds from scripted strokes (eyelids,
 eyebrows, cheeks, jaw, six lip motions). Figures are medians over repeats
 measured side by side in one run; ratios matter more than absolute times on
 a shared machine. Pose targets are the reference curve's anchors posed at

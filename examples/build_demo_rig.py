@@ -3,7 +3,7 @@
     python examples/build_demo_rig.py [output-folder]      # default /tmp/sketchrig_demo_rig
     python examples/build_demo_rig.py --ict [folder]       # the ICT-FaceKit face (SKETCHRIG_DATA set)
 
-The builder itself is :mod:`sketchrig_nb.demo_rig`.
+The builder itself is :mod:`sketchrig_nb.datasets.demo_rig`.
 """
 from __future__ import annotations
 

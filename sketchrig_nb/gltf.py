@@ -4,7 +4,7 @@
 open: one mesh (positions, normals, triangle indices), the rig's shapes as
 morph targets (POSITION deltas) named in ``mesh.extras.targetNames`` (the
 convention three.js and Blender read), and optionally an
-:class:`~sketchrig_nb.animation.Animation` as a ``weights`` channel
+:class:`~sketchrig_nb.video.Animation` as a ``weights`` channel
 (LINEAR, one key per frame at ``frame / fps`` seconds).
 
 ``load_gltf_rig`` reads a ``.glb`` or ``.gltf`` face with morph targets (the

@@ -380,14 +380,14 @@ def test_bad_deformer_input_raises_sentences():
 
 # ------------------------------------------------------ the 15-deformer face
 def builder():
-    """The 15-deformer rig builder, :mod:`sketchrig_nb.demo_rig`."""
+    """The 15-deformer rig builder, :mod:`sketchrig_nb.datasets.demo_rig`."""
     from sketchrig_nb.datasets import demo_rig
     return demo_rig
 
 
 @pytest.fixture(scope="module")
 def demo_rig():
-    """The rig sketchrig_nb.demo_rig builds from scripted strokes on the demo face."""
+    """The rig sketchrig_nb.datasets.demo_rig builds from scripted strokes on the demo face."""
     module = builder()
     features = module.FaceFeatures.demo()
     rig, camera = module.build_demo_rig(features)

@@ -86,7 +86,7 @@ class TargetCurve:
         self.s = cumulative / self.length
         # Pixels per unit of s on each segment: the derivative dT/ds. Stored with a
         # zero row after the last segment, so that knots and tangents of several
-        # curves can be packed with the same bounds (pose_problem.PoseProblem).
+        # curves can be packed with the same bounds (problem.PoseProblem).
         self.padded_tangents = np.zeros((len(self.pixels), 2))
         self.padded_tangents[:-1] = steps * (self.length / segment)[:, None]
         self.tangents = self.padded_tangents[:-1]

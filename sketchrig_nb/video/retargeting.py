@@ -37,7 +37,7 @@ __all__ = ["retarget", "RetargetedCurves", "reference_strokes", "neutral_frame"]
 
 @dataclass
 class RetargetedCurves:
-    """Target strokes per curve per frame (eq. 8), ready for :func:`~sketchrig_nb.animation.animate`.
+    """Target strokes per curve per frame (eq. 8), ready for :func:`~sketchrig_nb.video.animate`.
 
     Behaves as a read-only mapping ``name -> (F, n, 2)`` pixels.
 

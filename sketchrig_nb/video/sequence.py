@@ -178,7 +178,7 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     references : SurfaceCurve, list or dict of SurfaceCurve
     targets : RetargetedCurves, list of (F, n_k, 2) or dict
         Target strokes per reference per frame (pixels), e.g. from
-        :func:`~sketchrig_nb.retargeting.retarget`; a dict (or
+        :func:`~sketchrig_nb.video.retarget`; a dict (or
         RetargetedCurves) is matched by name when ``references`` is a dict.
     constraints : sequence of SurfaceCurve
         Held where they are in ``x0`` (eq. 3), in every frame.
