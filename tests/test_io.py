@@ -20,7 +20,7 @@ def test_rig_round_trip_is_exact(tmp_path):
     path = save_rig(tmp_path / "face", rig)
     assert path.suffix == ".json" and (tmp_path / "face.npz").exists()
     meta = json.loads(path.read_text())
-    assert meta["format"] == 1 and meta["kind"] == "blendshape"
+    assert meta["format"] == 2 and meta["kind"] == "blendshape"
     back = load_rig(tmp_path / "face.json")
     assert back.names == rig.names
     for name in ("rest_vertices", "deltas", "faces", "bounds"):
