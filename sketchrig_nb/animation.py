@@ -36,7 +36,7 @@ import numpy as np
 
 from ._validation import as_vector
 from .camera import Camera
-from .io import atomic_write, load_bundle, save_bundle
+from .io import atomic_write, built_from, load_bundle, save_bundle
 from .pose_problem import PoseProblem
 from .posing import pose
 from .retargeting import RetargetedCurves
@@ -149,9 +149,10 @@ class Animation:
     @classmethod
     def load(cls, path) -> "Animation":
         meta, arrays = load_bundle(path, "animation")
-        return cls(arrays["x"], arrays["energy"], arrays["pixel_error"], arrays["time"], meta["names"], meta["fps"],
-                   arrays["failed"], arrays["lost"], meta["messages"], meta["chunk_starts"], arrays.get("x_raw"),
-                   meta.get("smoothing"))
+        with built_from(path, "animation"):
+            return cls(arrays["x"], arrays["energy"], arrays["pixel_error"], arrays["time"], meta["names"],
+                       meta["fps"], arrays["failed"], arrays["lost"], meta["messages"], meta["chunk_starts"],
+                       arrays.get("x_raw"), meta.get("smoothing"))
 
     def to_csv(self, path):
         """Per-frame parameters as CSV: header ``frame,time_s,<names...>``, one row per frame."""

@@ -7,13 +7,12 @@ nothing a user made.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ..camera import Camera
-from ..io import load_curves, load_rig, save_curves, save_rig
+from ..io import load_curves, load_rig, read_json_document, save_curves, save_rig
 from ._tool import write_json
 
 __all__ = ["PosingSession", "SESSION_FORMAT"]
@@ -71,7 +70,7 @@ class PosingSession:
         folder = Path(folder)
         rig = load_rig(folder / "rig")
         curves = load_curves(folder / "curves")
-        session = json.loads((folder / "session.json").read_text())
+        session = read_json_document(folder / "session.json")
         kwargs.setdefault("camera", Camera.from_dict(session["camera"]))
         kwargs.setdefault("autosave", folder)
         tool = cls(rig, **kwargs)

@@ -19,7 +19,6 @@ any rig. The widget only routes strokes to :mod:`sketchrig_nb.articulation`.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import ipywidgets as widgets
@@ -29,7 +28,7 @@ import traitlets
 from ..articulation import (estimate_reference_curve, reference_from_stroke, select_general, select_specific,
                             target_curve)
 from ..camera import Camera
-from ..io import load_rig, save_rig
+from ..io import load_rig, read_json_document, save_rig
 from ..render import region_colors, weight_colors
 from ..rigs.base import Rig
 from ..rigs.sketch import SketchDeformer, SketchRig
@@ -463,7 +462,7 @@ class ArticulationTool(ToolBase):
         """A tool over the saved rig, in the saved view; the deformer in progress is replayed."""
         folder = Path(folder)
         rig = load_rig(folder / "rig")
-        session = json.loads((folder / "session.json").read_text())
+        session = read_json_document(folder / "session.json")
         kwargs.setdefault("camera", Camera.from_dict(session["camera"]))
         kwargs.setdefault("autosave", folder)
         tool = cls(rig, **kwargs)
