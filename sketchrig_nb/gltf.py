@@ -163,38 +163,121 @@ def _load(path) -> tuple:
     if gltf is None:
         raise ValueError(f"{path} is not a readable glTF file")
     if gltf.buffers and not gltf.binary_blob():
+        _check_buffer_uris(gltf, path)
         gltf.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)      # data URIs or .bin files beside it
     return gltf, gltf.binary_blob() or b""
 
 
-def _read_accessor(gltf, blob, index) -> np.ndarray:
-    """An accessor's values as float64 (count, width) (or (count,) for SCALAR), sparse and strides handled."""
+def _check_buffer_uris(gltf, path: Path) -> None:
+    """Refuse buffer URIs that would read a file outside the model's folder.
+
+    A ``.gltf`` names its ``.bin`` files by relative URI; ``../../secret.bin``
+    or an absolute path would otherwise load any file the user can read (and
+    hand its bytes to whoever made the model, e.g. through an export).
+    """
+    folder = path.parent.resolve()
+    for index, buffer in enumerate(gltf.buffers):
+        uri = buffer.uri
+        if uri is None or uri.startswith("data:"):
+            continue
+        described = f"{path}: buffer {index} names {uri!r}"
+        if ":" in uri.split("/")[0] or uri.startswith(("/", "\\")) or Path(uri).is_absolute():
+            raise ValueError(f"{described}; only data: URIs and files beside the model are read, "
+                             f"not absolute paths or other schemes")
+        target = (folder / uri).resolve()
+        if not target.is_relative_to(folder):
+            raise ValueError(f"{described}, which is outside the model's folder {folder}; "
+                             f"only files in that folder are read")
+        if not target.is_file():
+            raise ValueError(f"{described}, which does not exist beside the model")
+
+
+def _accessor(gltf, index):
+    """Accessor ``index``, its component dtype and width, with the fields checked."""
+    if not isinstance(index, int) or not 0 <= index < len(gltf.accessors):
+        raise ValueError(f"accessor {index!r} does not exist: the file has {len(gltf.accessors)} accessors")
     accessor = gltf.accessors[index]
-    dtype = np.dtype(_COMPONENTS[accessor.componentType])
-    width = _WIDTH[accessor.type]
-    values = np.zeros((accessor.count, width))
+    if accessor.componentType not in _COMPONENTS or accessor.type not in _WIDTH:
+        raise ValueError(f"accessor {index} has componentType {accessor.componentType!r} and type "
+                         f"{accessor.type!r}; expected one of {sorted(_COMPONENTS)} and of {sorted(_WIDTH)}")
+    if not isinstance(accessor.count, int) or accessor.count < 0:
+        raise ValueError(f"accessor {index} has count {accessor.count!r}; expected a whole number >= 0")
+    return accessor, np.dtype(_COMPONENTS[accessor.componentType]), _WIDTH[accessor.type]
+
+
+def _span(gltf, blob, view_index, offset, count, element, stride=None, what="accessor") -> tuple:
+    """(start, stride) in ``blob`` of ``count`` elements of ``element`` bytes, checked to lie in their view.
+
+    Done before any array is made: a count of 1e9 in a small file must be an
+    error, not a request for gigabytes.
+    """
+    if not isinstance(view_index, int) or not 0 <= view_index < len(gltf.bufferViews):
+        raise ValueError(f"{what} uses bufferView {view_index!r}, which does not exist")
+    view = gltf.bufferViews[view_index]
+    view_start = view.byteOffset or 0
+    view_end = view_start + (view.byteLength or 0)
+    if view_start < 0 or view_end > len(blob):
+        raise ValueError(f"bufferView {view_index} spans bytes {view_start}..{view_end}, but the buffer "
+                         f"holds {len(blob)}")
+    stride = stride or view.byteStride or element
+    start = view_start + (offset or 0)
+    needed = 0 if count == 0 else (count - 1) * stride + element
+    if stride < element or start < view_start or start + needed > view_end:
+        raise ValueError(f"{what} declares {count} elements of {element} bytes (stride {stride}) at byte "
+                         f"{start}, more than bufferView {view_index}'s {view.byteLength} bytes hold")
+    return start, stride
+
+
+def _read_accessor(gltf, blob, index, count=None) -> np.ndarray:
+    """An accessor's values as float64 (count, width) (or (count,) for SCALAR), sparse and strides handled.
+
+    ``count``, when given, is the element count the accessor must have (a
+    morph target's, that of its mesh's positions).
+    """
+    accessor, dtype, width = _accessor(gltf, index)
+    if count is not None and accessor.count != count:
+        raise ValueError(f"accessor {index} has {accessor.count} elements, expected {count} (one per vertex)")
+    if accessor.bufferView is None and count is None and accessor.count > len(blob):
+        # All zeros but what sparse sets: only morph targets do that, and they
+        # have a count to match; a mesh's own data takes bytes per element.
+        raise ValueError(f"accessor {index} declares {accessor.count} elements with no data behind them")
+    values = None
     if accessor.bufferView is not None:
-        view = gltf.bufferViews[accessor.bufferView]
-        start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
-        stride = view.byteStride or dtype.itemsize * width
+        start, stride = _span(gltf, blob, accessor.bufferView, accessor.byteOffset, accessor.count,
+                              dtype.itemsize * width, what=f"accessor {index}")
         rows = np.ndarray((accessor.count, width), dtype=dtype, buffer=blob, offset=start,
                           strides=(stride, dtype.itemsize))
         values = rows.astype(np.float64)
         if accessor.normalized:
             values = _normalise(values, dtype)
+    if values is None:
+        values = np.zeros((accessor.count, width))
     if accessor.sparse is not None:
-        sparse = accessor.sparse
-        ids = _read_raw(gltf, blob, sparse.indices.bufferView, sparse.indices.byteOffset, sparse.count,
-                        np.dtype(_COMPONENTS[sparse.indices.componentType]), 1).ravel().astype(np.int64)
-        changed = _read_raw(gltf, blob, sparse.values.bufferView, sparse.values.byteOffset, sparse.count, dtype,
-                            width).astype(np.float64)
-        values[ids] = _normalise(changed, dtype) if accessor.normalized else changed
+        _apply_sparse(gltf, blob, index, accessor, dtype, width, values)
     return values[:, 0] if accessor.type == "SCALAR" else values
 
 
-def _read_raw(gltf, blob, view_index, offset, count, dtype, width):
-    view = gltf.bufferViews[view_index]
-    start = (view.byteOffset or 0) + (offset or 0)
+def _apply_sparse(gltf, blob, index, accessor, dtype, width, values) -> None:
+    """Overwrite ``values`` (count, width) at the sparse indices of accessor ``index``."""
+    sparse = accessor.sparse
+    if not isinstance(sparse.count, int) or not 0 <= sparse.count <= accessor.count:
+        raise ValueError(f"accessor {index} has {sparse.count!r} sparse values; expected 0..{accessor.count}")
+    if sparse.indices.componentType not in (5121, 5123, 5125):
+        raise ValueError(f"accessor {index}'s sparse indices have componentType {sparse.indices.componentType!r}, "
+                         f"expected an unsigned integer type (5121, 5123 or 5125)")
+    ids = _read_raw(gltf, blob, sparse.indices.bufferView, sparse.indices.byteOffset, sparse.count,
+                    np.dtype(_COMPONENTS[sparse.indices.componentType]), 1,
+                    f"accessor {index}'s sparse indices").ravel().astype(np.int64)
+    if ids.size and ids.max() >= accessor.count:
+        raise ValueError(f"accessor {index}'s sparse indices reach {ids.max()}, past its {accessor.count} elements")
+    changed = _read_raw(gltf, blob, sparse.values.bufferView, sparse.values.byteOffset, sparse.count, dtype,
+                        width, f"accessor {index}'s sparse values").astype(np.float64)
+    values[ids] = _normalise(changed, dtype) if accessor.normalized else changed
+
+
+def _read_raw(gltf, blob, view_index, offset, count, dtype, width, what):
+    element = dtype.itemsize * width
+    start, _ = _span(gltf, blob, view_index, offset, count, element, stride=element, what=what)
     return np.frombuffer(blob, dtype=dtype, count=count * width, offset=start).reshape(count, width)
 
 
@@ -271,7 +354,10 @@ def load_gltf_rig(path, mesh=None, apply_transform: bool = True) -> BlendShapeRi
     ------
     FileNotFoundError, ValueError
         A missing file; an unreadable one, a mesh without morph targets,
-        non-triangle primitives, or primitives with different target counts.
+        non-triangle primitives, or primitives with different target counts;
+        a buffer URI that leaves the model's folder (or is absolute); an
+        accessor that declares more data than its buffer holds (checked
+        before anything is allocated).
     """
     gltf, blob = _load(path)
     index = _pick_mesh(gltf, mesh)
@@ -290,7 +376,7 @@ def load_gltf_rig(path, mesh=None, apply_transform: bool = True) -> BlendShapeRi
                else _read_accessor(gltf, blob, primitive.indices).astype(np.int64))
         positions.append(points)
         faces.append(ids.reshape(-1, 3) + offset)
-        deltas.append([_read_accessor(gltf, blob, _position(t)) if _position(t) is not None
+        deltas.append([_read_accessor(gltf, blob, _position(t), count=len(points)) if _position(t) is not None
                        else np.zeros_like(points) for t in primitive.targets])
         offset += len(points)
     neutral = np.vstack(positions)

@@ -158,3 +158,68 @@ def test_bad_files_and_rigs(tmp_path, rng):
         export_glb(tmp_path / "b.glb", rig, other)
     with pytest.raises(ValueError, match="fps"):
         export_glb(tmp_path / "b.glb", rig, np.zeros((4, 3)), fps=0)
+
+
+def edited(path, change, name=None):
+    """A copy of the .gltf at ``path`` with ``change(document)`` applied."""
+    document = json.loads(path.read_text())
+    change(document)
+    target = path if name is None else path.with_name(name)
+    target.write_text(json.dumps(document))
+    return target
+
+
+def external_buffer(tmp_path, rng, uri, where):
+    """head.gltf in tmp_path/model whose buffer is the file ``where`` named by ``uri``."""
+    folder = tmp_path / "model"
+    folder.mkdir(exist_ok=True)
+    path = embedded_gltf(folder, rng)
+    buffer = json.loads(path.read_text())["buffers"][0]
+    where.write_bytes(base64.b64decode(buffer["uri"].split(",", 1)[1]))
+    return edited(path, lambda d: d["buffers"][0].update(uri=uri))
+
+
+def test_buffer_files_beside_the_model_load_and_files_elsewhere_are_refused(tmp_path, rng):
+    inside = external_buffer(tmp_path, rng, "head.bin", tmp_path / "model" / "head.bin")
+    assert load_gltf_rig(inside).n_vertices == 4
+    for uri in ("../secret.bin", "sub/../../secret.bin", str(tmp_path / "secret.bin")):
+        path = external_buffer(tmp_path, rng, uri, tmp_path / "secret.bin")
+        with pytest.raises(ValueError, match="outside the model's folder|not absolute paths"):
+            load_gltf_rig(path)
+    path = external_buffer(tmp_path, rng, "file:///etc/hostname", tmp_path / "secret.bin")
+    with pytest.raises(ValueError, match="other schemes"):
+        load_gltf_rig(path)
+    path = external_buffer(tmp_path, rng, "gone.bin", tmp_path / "secret.bin")
+    with pytest.raises(ValueError, match="does not exist beside the model"):
+        load_gltf_rig(path)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d["accessors"][0].update(count=10**9), r"accessor 0 declares 1000000000 elements"),
+    (lambda d: d["accessors"][2].update(count=10**9), r"accessor 2 has 1000000000 elements, expected 4"),
+    (lambda d: d["bufferViews"][0].update(byteLength=10**10), r"bufferView 0 spans bytes 0\.\.10000000000"),
+    (lambda d: d["accessors"][0].update(byteOffset=10**6), r"accessor 0 declares 4 elements .* at byte 1000000"),
+    (lambda d: d["accessors"][1].update(componentType=1234), r"componentType 1234"),
+    (lambda d: d["meshes"][0]["primitives"][0]["attributes"].update(POSITION=99), r"accessor 99 does not exist"),
+], ids=["count", "target-count", "view-length", "offset", "component", "index"])
+def test_accessors_declaring_more_than_the_buffer_holds_are_refused(tmp_path, rng, change, message):
+    path = edited(embedded_gltf(tmp_path, rng), change)
+    with pytest.raises(ValueError, match=message):
+        load_gltf_rig(path)
+
+
+def test_sparse_accessors_are_checked_against_the_buffer_too(tmp_path, rng):
+    path = embedded_gltf(tmp_path, rng, sparse=True)
+    with pytest.raises(ValueError, match=r"10000000 sparse values; expected 0\.\.4"):
+        load_gltf_rig(edited(path, lambda d: d["accessors"][3]["sparse"].update(count=10**7), "count.gltf"))
+    with pytest.raises(ValueError, match=r"accessor 3's sparse values declares 1 elements of 12 bytes .* at byte 1001\d\d"):
+        load_gltf_rig(edited(path, lambda d: d["accessors"][3]["sparse"]["values"].update(byteOffset=10**5),
+                             "offset.gltf"))
+
+
+def test_a_glb_whose_accessor_count_is_absurd_is_refused(tmp_path, rng):
+    gltf = pygltflib.GLTF2().load(str(export_glb(tmp_path / "a.glb", small_rig(rng))))
+    gltf.accessors[gltf.meshes[0].primitives[0].attributes.POSITION].count = 10**9
+    gltf.save(str(tmp_path / "big.glb"))
+    with pytest.raises(ValueError, match="declares 1000000000 elements"):
+        load_gltf_rig(tmp_path / "big.glb")
