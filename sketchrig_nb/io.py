@@ -393,9 +393,18 @@ def _matching_arrays(json_path: Path, npz_path: Path, wanted: str | None) -> dic
             found.append(digest)
     if not found:
         raise FileNotFoundError(f"expected {npz_path} (saved by sketchrig_nb), but it does not exist")
+    _raise_if_corrupt(npz_path)              # a truncated file is better reported as that than as a mix
     raise FileFormatError(f"{npz_path} does not belong to {json_path}: its sha256 is {found[0][:12]}..., "
                           f"the JSON was saved with {wanted[:12]}...; the pair was mixed (one file copied or "
                           f"restored without the other), so restore both files of one save")
+
+
+def _raise_if_corrupt(npz_path: Path) -> None:
+    try:
+        with open(npz_path, "rb") as stream:
+            _read_npz(stream, npz_path)
+    except FileNotFoundError:
+        pass
 
 
 def _check_meta(meta: dict, json_path: Path, kind: str | None) -> None:

@@ -184,3 +184,28 @@ def test_demo_serves_the_app_on_localhost():
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+@pytest.mark.parametrize("damage", ["truncated_npz", "empty_npz", "json_list", "mixed_pair"])
+def test_a_corrupt_rig_file_exits_2_with_one_line(demo_files, tmp_path, damage, capsys):
+    import shutil
+
+    rig = tmp_path / "rig"
+    for suffix in (".json", ".npz"):
+        shutil.copy(demo_files / f"rig{suffix}", rig.with_suffix(suffix))
+    npz = rig.with_suffix(".npz")
+    if damage == "truncated_npz":
+        npz.write_bytes(npz.read_bytes()[:1000])
+    elif damage == "empty_npz":
+        npz.write_bytes(b"")
+    elif damage == "json_list":
+        rig.with_suffix(".json").write_text("[]")
+    else:
+        np.savez(npz, neutral=np.zeros((3, 3)))
+    code = cli.main(["pose", str(rig.with_suffix(".json")), "--reference", str(demo_files / "reference.json"),
+                     "--target", str(demo_files / "target.json"), "--out", str(tmp_path / "out")])
+    assert code == 2
+    message = capsys.readouterr().err
+    assert message.startswith(f"sketchrig pose: error: cannot read the rig {rig}: ")
+    assert message.count("\n") == 1 and "Traceback" not in message
+    assert ("rig.npz" if damage != "json_list" else "rig.json") in message

@@ -197,7 +197,7 @@ def test_a_corrupt_npz_is_reported_naming_the_file(tmp_path, damage, message):
     save_rig(tmp_path / "face", small_rig())
     npz = tmp_path / "face.npz"
     npz.write_bytes(damage(npz.read_bytes()))
-    with pytest.raises(FileFormatError, match="does not belong"):      # the hash no longer matches
+    with pytest.raises(FileFormatError, match=message):                 # its hash no longer matches either
         load_rig(tmp_path / "face")
     rehash(tmp_path / "face")                                           # consistent but corrupt
     with pytest.raises(FileFormatError, match=message):
