@@ -263,3 +263,14 @@ def test_arrays_that_need_pickle_or_are_not_numbers_are_not_saved(tmp_path):
     with pytest.raises(TypeError, match="must hold numbers or booleans, got dtype <U"):
         save_bundle(tmp_path / "s", "animation", {}, {"names": np.array(["a", "b"])})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_animation_missing_an_entry_is_reported_naming_the_file(tmp_path):
+    from sketchrig_nb.animation import Animation
+
+    Animation(np.zeros((3, 2)), np.zeros(3), np.zeros(3), np.zeros(3), ["a", "b"], 25.0).save(tmp_path / "anim")
+    meta = json.loads((tmp_path / "anim.json").read_text())
+    del meta["fps"]
+    (tmp_path / "anim.json").write_text(json.dumps(meta))
+    with pytest.raises(FileFormatError, match=r"anim\.json does not hold a valid animation.*'fps'"):
+        Animation.load(tmp_path / "anim")
