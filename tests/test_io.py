@@ -1,10 +1,16 @@
 """Our files: JSON + npz, exact round trips, no pickle."""
+import hashlib
+import io as _bytes_io
 import json
+import os
+import shutil
+import zipfile
 
 import numpy as np
 import pytest
 
-from sketchrig_nb.io import load_curves, load_rig, save_curves, save_rig
+from sketchrig_nb.io import (FileFormatError, atomic_write, load_bundle, load_curves, load_rig, save_bundle,
+                             save_curves, save_rig)
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.surface import SurfaceCurve
 
@@ -67,15 +73,6 @@ def test_a_failed_save_leaves_the_previous_file(tmp_path):
 
 
 # ------------------------------------------------------------------ the pair protocol and bad files
-import hashlib  # noqa: E402
-import io as _bytes_io  # noqa: E402
-import os  # noqa: E402
-import shutil  # noqa: E402
-import zipfile  # noqa: E402
-
-from sketchrig_nb.io import FileFormatError, atomic_write, load_bundle, save_bundle  # noqa: E402
-
-
 def rehash(stem):
     """Make stem.json name the sha256 of the stem.npz now beside it (a self-consistent pair)."""
     json_path, npz_path = stem.with_suffix(".json"), stem.with_suffix(".npz")
