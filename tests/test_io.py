@@ -9,8 +9,16 @@ import zipfile
 import numpy as np
 import pytest
 
-from sketchrig_nb.io import (FileFormatError, atomic_write, load_bundle, load_curves, load_rig, save_bundle,
-                             save_curves, save_rig)
+from sketchrig_nb.io import (
+    FileFormatError,
+    atomic_write,
+    load_bundle,
+    load_curves,
+    load_rig,
+    save_bundle,
+    save_curves,
+    save_rig,
+)
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.surface import SurfaceCurve
 
