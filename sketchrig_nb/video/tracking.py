@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from ..curves import resample
-from ..io import load_bundle, save_bundle
+from ..io import built_from, load_bundle, save_bundle
 from .reading import read_video
 
 __all__ = ["TrackedCurves", "track_curves", "draw_tracks"]
@@ -85,9 +85,10 @@ class TrackedCurves:
     @classmethod
     def load(cls, path) -> TrackedCurves:
         meta, arrays = load_bundle(path, "tracked_curves")
-        size = meta.get("image_size")
-        return cls(arrays["points"], arrays["valid"], meta["names"], meta["fps"],
-                   None if size is None else tuple(size), meta.get("info", {}))
+        with built_from(path, "tracked curves"):
+            size = meta.get("image_size")
+            return cls(arrays["points"], arrays["valid"], meta["names"], meta["fps"],
+                       None if size is None else tuple(size), meta.get("info", {}))
 
 
 def _named_curves(curves) -> tuple:
