@@ -212,7 +212,8 @@ def test_sparse_accessors_are_checked_against_the_buffer_too(tmp_path, rng):
     path = embedded_gltf(tmp_path, rng, sparse=True)
     with pytest.raises(ValueError, match=r"10000000 sparse values; expected 0\.\.4"):
         load_gltf_rig(edited(path, lambda d: d["accessors"][3]["sparse"].update(count=10**7), "count.gltf"))
-    with pytest.raises(ValueError, match=r"accessor 3's sparse values declares 1 elements of 12 bytes .* at byte 1001\d\d"):
+    declared = r"accessor 3's sparse values declares 1 elements of 12 bytes .* at byte 1001\d\d"
+    with pytest.raises(ValueError, match=declared):
         load_gltf_rig(edited(path, lambda d: d["accessors"][3]["sparse"]["values"].update(byteOffset=10**5),
                              "offset.gltf"))
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_bounds, as_faces, as_points
-from ..io import register_rig
 from .base import Rig
+from .registry import register_rig
 
 __all__ = ["BlendShapeRig"]
 

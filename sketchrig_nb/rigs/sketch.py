@@ -21,10 +21,10 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_faces, as_points
-from ..io import register_rig
 from .base import Rig
 from .constraints import MeshConstraint, SphereConstraint
 from .deformer import SketchDeformer
+from .registry import register_rig
 
 __all__ = ["SketchDeformer", "SketchRig", "SphereConstraint", "MeshConstraint"]
 

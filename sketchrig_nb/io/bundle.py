@@ -1,60 +1,8 @@
-"""Our files: a JSON description beside an ``.npz`` of arrays.
-
-``save_rig("face")`` writes ``face.json`` (format version, kind, names and
-every scalar setting, readable by a person) and ``face.npz`` (the arrays).
-Nothing is pickled: arrays load with ``allow_pickle=False``. A round trip is
-exact.
-
-The save protocol
------------------
-The JSON is the commit point: it records the sha256 of the ``.npz`` bytes
-it goes with (``npz_sha256``). A save of ``face`` runs, under a per-path lock:
-
-0. *Settle* what an interrupted earlier save left: stale temporaries
-   ``.face.json.*.tmp`` / ``.face.npz.*.tmp`` are deleted; a staged
-   ``.face.npz.staged`` is renamed to ``face.npz`` when ``face.json``
-   names its hash (that save had committed), else deleted.
-1. Write the arrays to ``.face.npz.<random>.tmp``, fsync, hash it, and
-   rename it to ``.face.npz.staged``. ``face.json`` and ``face.npz`` are
-   still the old pair.
-2. Write the JSON (with the new hash) to a temporary, fsync, and rename it
-   over ``face.json``: **the commit**. From here the new save is the save.
-3. Rename ``.face.npz.staged`` over ``face.npz``.
-
-A kill before step 2's rename leaves the old pair untouched (plus debris
-that step 0 of the next save removes). A kill between steps 2 and 3 leaves
-the new JSON beside the old ``face.npz`` and the new arrays staged; a load
-finds the arrays whose hash the JSON names (``face.npz`` first, then the
-staged file), so it reads wholly the new save, and the next save finishes
-step 3. Renames are atomic (``os.replace``), so no other instant exists.
-A load whose JSON names a hash that neither file has refuses the pair
-(:class:`FileFormatError`): the files were mixed, e.g. one copied or
-restored without the other. One writer per path is assumed across
-processes (a second process saving the same path at the same time may have
-its temporaries removed by the first).
-
-Files get the permissions the process umask gives (0644 under the usual
-umask), like any file the user creates.
-
-Format 1 files (written before the hash existed) still load, without the
-pair check, which they cannot have; saving again writes format 2.
-
-Reading is defensive: a truncated or empty ``.npz``, JSON that is not an
-object, missing entries, arrays of the wrong kind, array headers that
-declare more data than the file holds (which would otherwise allocate
-gigabytes), all raise :class:`FileFormatError` naming the file.
-
-A rig class takes part by providing ``to_state() -> (meta: dict, arrays:
-dict)`` and ``from_state(meta, arrays)`` and registering under a kind with
-:func:`register_rig`.
-"""
+"""A JSON description beside an ``.npz`` of arrays: saved atomically as a pair, read defensively."""
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-import secrets
-import threading
 import zipfile
 import zlib
 from contextlib import contextmanager
@@ -62,11 +10,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .surface import SurfaceCurve
-
-__all__ = ["save_rig", "load_rig", "save_curves", "load_curves", "register_rig", "atomic_write",
-           "FORMAT_VERSION", "save_bundle", "load_bundle", "FileFormatError", "read_json_document",
-           "built_from"]
+from ..rigs.registry import RIG_KINDS as _RIG_KINDS
+from .atomic import (
+    _file_sha256,
+    _fsync_directory,
+    _lock,
+    _paths,
+    _remove_temporaries,
+    _sha256,
+    _staged,
+    _write_temporary,
+)
 
 FORMAT_VERSION = 2
 _READABLE_FORMATS = (1, 2)
@@ -74,133 +28,10 @@ _READABLE_FORMATS = (1, 2)
 _ARRAY_KINDS = "biuf"
 #: Deflate cannot expand data by more than about 1032:1, so a larger ratio is a lie.
 _MAX_DEFLATE_RATIO = 1032
-_RIG_KINDS: dict = {}
 
 
 class FileFormatError(ValueError):
     """A file that exists but does not hold what it should (corrupt, truncated, mixed)."""
-
-
-def register_rig(kind: str):
-    """Class decorator: save and load instances of this rig class under ``kind``."""
-    def decorate(cls):
-        _RIG_KINDS[kind] = cls
-        cls.file_kind = kind
-        return cls
-    return decorate
-
-
-def _paths(path) -> tuple[Path, Path]:
-    path = Path(path)
-    stem = path.with_suffix("") if path.suffix in (".json", ".npz") else path
-    return stem.with_suffix(".json"), stem.with_suffix(".npz")
-
-
-def _staged(npz_path: Path) -> Path:
-    return npz_path.with_name(f".{npz_path.name}.staged")
-
-
-# ------------------------------------------------------------- writing
-_LOCKS: dict = {}
-_LOCKS_GUARD = threading.Lock()
-
-
-def _lock(path: Path) -> threading.Lock:
-    # Two threads saving one path would delete each other's temporaries in step 0.
-    key = os.path.abspath(path)
-    with _LOCKS_GUARD:
-        return _LOCKS.setdefault(key, threading.Lock())
-
-
-def _remove_temporaries(path: Path) -> None:
-    """Delete ``.name.*.tmp`` beside ``path``: debris of saves killed part way."""
-    if not path.parent.is_dir():
-        return
-    prefix = f".{path.name}."
-    for entry in os.scandir(path.parent):
-        if entry.name.startswith(prefix) and entry.name.endswith(".tmp"):
-            try:
-                os.unlink(entry.path)
-            except FileNotFoundError:
-                pass
-
-
-def _fsync_directory(folder: Path) -> None:
-    """Make renames in ``folder`` durable (a no-op where directories cannot be opened)."""
-    try:
-        handle = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(handle)
-    except OSError:
-        pass
-    finally:
-        os.close(handle)
-
-
-def _write_temporary(path: Path, write) -> Path:
-    """Call ``write(stream)`` on a new ``.name.<random>.tmp`` beside ``path``, fsynced; returns its path.
-
-    Created with ``os.open(..., 0o666)`` rather than ``mkstemp`` (0600) so that
-    the kernel applies the process umask, as for any file the user makes.
-    """
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    while True:
-        temporary = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-        try:
-            handle = os.open(temporary, flags, 0o666)
-            break
-        except FileExistsError:
-            continue
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            write(stream)
-            stream.flush()
-            os.fsync(stream.fileno())
-    except BaseException:
-        os.unlink(temporary)
-        raise
-    return temporary
-
-
-def atomic_write(path, write) -> None:
-    """Write one file atomically: ``write(stream)`` on a temporary, then rename it to ``path``.
-
-    Temporaries left by earlier, killed writes of ``path`` are removed first.
-
-    Parameters
-    ----------
-    path : str or Path
-    write : callable
-        ``write(binary_stream)`` writes the whole content.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with _lock(path):
-        _remove_temporaries(path)
-        temporary = _write_temporary(path, write)
-        try:
-            os.replace(temporary, path)
-        except BaseException:
-            os.unlink(temporary)
-            raise
-        _fsync_directory(path.parent)
-
-
-def _sha256(stream) -> str:
-    digest = hashlib.sha256()
-    for block in iter(lambda: stream.read(1 << 20), b""):
-        digest.update(block)
-    return digest.hexdigest()
-
-
-def _file_sha256(path: Path) -> str | None:
-    try:
-        with open(path, "rb") as stream:
-            return _sha256(stream)
-    except FileNotFoundError:
-        return None
 
 
 def _check_savable(arrays: dict) -> dict:
@@ -292,7 +123,6 @@ def _staged_arrays(npz_path: Path, arrays: dict, document: dict) -> Path:
     return staged
 
 
-# ------------------------------------------------------------- reading
 def _read_json(path: Path) -> dict:
     """A JSON object from ``path``; FileFormatError for anything else."""
     data = Path(path).read_bytes()
@@ -481,86 +311,3 @@ def built_from(path, what: str):
                               f"{error.args[0]!r} is missing") from error
     except (ValueError, TypeError, IndexError, AttributeError) as error:
         raise FileFormatError(f"{json_path} does not hold a valid {what}: {error}") from error
-
-
-# ------------------------------------------------------------- rigs and curves
-def _ensure_kinds_registered():
-    # Importing the rig modules registers their kinds.
-    from .rigs import blendshape  # noqa: F401
-    try:
-        from .rigs import sketch  # noqa: F401
-    except ImportError:
-        pass
-
-
-def save_rig(path, rig) -> Path:
-    """Save any registered rig; returns the JSON path."""
-    _ensure_kinds_registered()
-    kind = getattr(type(rig), "file_kind", None)
-    if kind is None or not hasattr(rig, "to_state"):
-        raise TypeError(f"{type(rig).__name__} cannot be saved: it is not a registered rig kind")
-    meta, arrays = rig.to_state()
-    return save_bundle(path, kind, meta, arrays)
-
-
-def load_rig(path):
-    """Load a rig saved by :func:`save_rig`.
-
-    Raises
-    ------
-    FileNotFoundError, FileFormatError
-        See :func:`load_bundle`; also an unknown kind or contents the rig
-        class refuses.
-    """
-    _ensure_kinds_registered()
-    meta, arrays = load_bundle(path, "rig")
-    kind = meta["kind"]
-    if kind not in _RIG_KINDS:
-        raise FileFormatError(f"unknown rig kind {kind!r} in {_paths(path)[0]}; known kinds are {sorted(_RIG_KINDS)}")
-    with built_from(path, f"{kind} rig"):
-        return _RIG_KINDS[kind].from_state(meta, arrays)
-
-
-def curves_to_state(curves: dict) -> tuple[dict, dict]:
-    """(meta, arrays) for a name -> SurfaceCurve mapping."""
-    arrays, names = {}, []
-    for index, (name, curve) in enumerate(curves.items()):
-        if not isinstance(curve, SurfaceCurve):
-            raise TypeError(f"curve {name!r} must be a SurfaceCurve, got {type(curve).__name__}")
-        names.append(str(name))
-        arrays[f"c{index}_corners"] = curve.corners
-        arrays[f"c{index}_barycentric"] = curve.barycentric
-        if curve.face_ids is not None:
-            arrays[f"c{index}_faces"] = curve.face_ids
-        if curve.stroke is not None:
-            arrays[f"c{index}_stroke"] = curve.stroke
-    return {"names": names}, arrays
-
-
-def curves_from_state(meta: dict, arrays: dict) -> dict:
-    """The name -> SurfaceCurve mapping :func:`curves_to_state` describes."""
-    names = meta["names"]
-    if not isinstance(names, list):
-        raise TypeError(f"'names' must be a list of curve names, got {type(names).__name__}")
-    result = {}
-    for index, name in enumerate(names):
-        result[str(name)] = SurfaceCurve(
-            arrays[f"c{index}_corners"], arrays[f"c{index}_barycentric"],
-            arrays.get(f"c{index}_faces"), arrays.get(f"c{index}_stroke"),
-        )
-    return result
-
-
-def save_curves(path, curves) -> Path:
-    """Save a name -> SurfaceCurve mapping (or a list, named "0", "1", ...)."""
-    if not isinstance(curves, dict):
-        curves = {str(i): curve for i, curve in enumerate(curves)}
-    meta, arrays = curves_to_state(curves)
-    return save_bundle(path, "curves", meta, arrays)
-
-
-def load_curves(path) -> dict:
-    """Load the mapping saved by :func:`save_curves`."""
-    meta, arrays = load_bundle(path, "curves")
-    with built_from(path, "set of curves"):
-        return curves_from_state(meta, arrays)
