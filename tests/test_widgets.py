@@ -10,7 +10,7 @@ from browser_app.app import sheet_face  # the small test face the browser page u
 
 from sketchrig_nb import BlendShapeRig
 from sketchrig_nb.curves import orient_like, polyline_length, resample
-from sketchrig_nb.io import load_curves, load_rig
+from sketchrig_nb.io import load_curves, load_rig, save_curves
 from sketchrig_nb.widgets import PosingTool, Viewport
 from sketchrig_nb.widgets._events import StrokeCapture, Throttle, smooth_stroke
 from sketchrig_nb.widgets.viewport import PASSTHROUGH_CLASS, Overlay, to_browser
@@ -424,8 +424,21 @@ def test_autosave_writes_loadable_files_atomically(rig, tmp_path):
     restored = PosingTool.from_autosave(folder, width=400, height=300)
     assert restored.pose == pytest.approx(tool.pose)
     assert np.array_equal(restored.reference.barycentric, tool.reference.barycentric)
+    assert restored.message == "Restored from autosave."
     restored.undo()
     assert np.allclose(restored.x, rig.rest)
+
+
+def test_autosave_interrupted_between_files_restores_and_says_so(rig, tmp_path):
+    folder = tmp_path / "session"
+    tool = PosingTool(rig, width=400, height=300, autosave=folder, live=False)
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
+    # A kill after a save's new curves and before its session.json: the old session beside new curves.
+    save_curves(folder / "curves", {**tool.curves(), "constraint_0": tool.reference})
+    restored = PosingTool.from_autosave(folder, width=400, height=300)
+    assert "interrupted between two files" in restored.message
+    assert restored.pose == pytest.approx(tool.pose) and len(restored.constraints) == 1
 
 
 def test_tools_of_different_sizes_coexist(rig):

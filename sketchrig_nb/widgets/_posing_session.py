@@ -3,7 +3,11 @@
 ``rig.json/.npz`` (written when the rig changes), ``curves.json/.npz`` (the
 reference, constraint and previous curves) and ``session.json`` (pose, undo
 history, camera, counts), each written atomically, so a dead kernel loses
-nothing a user made.
+nothing a user made. ``session.json`` is written last and records the
+sha256 of the two other JSON files (each of which names its arrays' hash),
+so a restore knows whether a kill fell between the files of one save; it
+then still restores (a user's curves are worth more than a consistent
+undo history) and says so.
 """
 from __future__ import annotations
 
@@ -13,11 +17,14 @@ import numpy as np
 
 from ..camera import Camera
 from ..io import load_curves, load_rig, read_json_document, save_curves, save_rig
+from ..io.atomic import _file_sha256
 from ._tool import write_json
 
 __all__ = ["PosingSession", "SESSION_FORMAT"]
 
 SESSION_FORMAT = 1
+#: The files of an autosave whose content session.json vouches for.
+_PARTS = ("rig.json", "curves.json")
 
 
 class PosingSession:
@@ -53,7 +60,8 @@ class PosingSession:
         if rig:
             save_rig(folder / "rig", self.rig)
         save_curves(folder / "curves", self.curves())
-        write_json(folder / "session.json", self.state())
+        parts = {name: _file_sha256(folder / name) for name in _PARTS}
+        write_json(folder / "session.json", {**self.state(), "parts": parts})
         return folder
 
     def _autosave(self, rig_changed: bool = False):
@@ -75,6 +83,10 @@ class PosingSession:
         kwargs.setdefault("autosave", folder)
         tool = cls(rig, **kwargs)
         tool._restore(session, curves)
+        recorded = session.get("parts", {})
+        if any(recorded.get(name) not in (None, _file_sha256(folder / name)) for name in _PARTS):
+            tool.say("Restored from autosave, which was interrupted between two files: the curves or the rig "
+                     "are newer than the pose and undo history. Check the pose before going on.")
         return tool
 
     def _restore(self, session, curves):
