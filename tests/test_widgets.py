@@ -727,3 +727,15 @@ def test_player_refuses_mismatched_inputs(rig, clip):
     with pytest.raises(traitlets.TraitError):
         player.frame = 99
     assert player.frame == 0
+
+
+def test_an_autosave_session_without_its_entries_is_a_file_error(rig, tmp_path):
+    from sketchrig_nb.io import FileFormatError
+
+    folder = tmp_path / "session"
+    PosingTool(rig, width=200, height=150, autosave=folder, live=False)
+    session = json.loads((folder / "session.json").read_text())
+    del session["camera"]
+    (folder / "session.json").write_text(json.dumps(session))
+    with pytest.raises(FileFormatError, match=r"session.json lacks \['camera'\]"):
+        PosingTool.from_autosave(folder)

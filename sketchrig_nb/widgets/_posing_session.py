@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..camera import Camera
-from ..io import load_curves, load_rig, read_json_document, save_curves, save_rig
+from ..io import FileFormatError, built_from, load_curves, load_rig, read_json_document, save_curves, save_rig
 from ..io.atomic import _file_sha256
 from ._tool import write_json
 
@@ -79,7 +79,12 @@ class PosingSession:
         rig = load_rig(folder / "rig")
         curves = load_curves(folder / "curves")
         session = read_json_document(folder / "session.json")
-        kwargs.setdefault("camera", Camera.from_dict(session["camera"]))
+        missing = [key for key in ("camera", "history", "position", "pose") if key not in session]
+        if missing:
+            raise FileFormatError(f"{folder / 'session.json'} lacks {missing}: it is not a PosingTool autosave")
+        with built_from(folder / "session", "PosingTool session"):
+            camera = Camera.from_dict(session["camera"])
+        kwargs.setdefault("camera", camera)
         kwargs.setdefault("autosave", folder)
         tool = cls(rig, **kwargs)
         tool._restore(session, curves)
