@@ -11,6 +11,7 @@ and OpenCV; the notebook tools live in :mod:`sketchrig_nb.widgets`.
 import sys as _sys
 
 from . import datasets, io, posing, render, video
+from ._validation import InputError, InputTypeError
 from ._version import __version__  # noqa: F401  (sketchrig_nb.__version__)
 from .articulation import estimate_reference_curve, select_regions
 from .camera import Camera
@@ -40,6 +41,7 @@ for _old, _module in _MOVED.items():
     _sys.modules[f"{__name__}.{_old}"] = _module
 
 __all__ = [
+    "InputError", "InputTypeError",
     "Camera", "Surface", "SurfaceCurve", "project_stroke",
     "Rig", "BlendShapeRig", "SketchDeformer", "SketchRig", "SphereConstraint",
     "pose", "PoseResult", "select_regions", "estimate_reference_curve",

@@ -1,39 +1,147 @@
 """Input validation shared by every public function.
 
 Each helper returns a clean, owned ``float64``/``int64`` copy of its input or
-raises ``ValueError``/``TypeError`` with a sentence that names what was
+raises :class:`InputError` (a ``ValueError``) or :class:`InputTypeError` (an
+``InputError`` and a ``TypeError``) with a sentence that names what was
 expected and what arrived, so that callers never change anything on bad input.
+
+Every check of what a caller passed raises one of these two, and nothing else
+does: the notebook tools show an ``InputError`` as the user's mistake, in one
+sentence, and let any other exception surface with its traceback as the bug
+it is.
 """
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
-__all__ = ["as_points", "as_stroke", "as_faces", "as_vector", "as_bounds", "as_index_array"]
+__all__ = ["InputError", "InputTypeError", "as_points", "as_stroke", "as_faces", "as_vector", "as_bounds",
+           "as_index_array", "as_camera", "as_number", "as_whole"]
+
+
+class InputError(ValueError):
+    """A caller passed bad input; the message says what was expected and what arrived.
+
+    A ``ValueError``, so ``except ValueError`` keeps working; the widgets show
+    it as a sentence without a traceback.
+    """
+
+
+class InputTypeError(InputError, TypeError):
+    """A caller passed input of the wrong type (an :class:`InputError` and a ``TypeError``)."""
 
 
 def _as_float_array(value, name: str) -> np.ndarray:
-    if isinstance(value, (str, bytes)):
-        raise TypeError(f"{name} must be an array of numbers, got {type(value).__name__}")
+    if isinstance(value, (str, bytes)) or value is None:
+        raise InputTypeError(f"{name} must be an array of numbers, got {type(value).__name__}")
     try:
         array = np.array(value, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be an array of numbers, got {type(value).__name__}") from error
+    except (TypeError, ValueError, OverflowError) as error:
+        raise InputTypeError(f"{name} must be an array of numbers, got {_describe(value)}") from error
     return array
+
+
+def _describe(value) -> str:
+    """A short phrase for what arrived: the type, with shape and dtype for arrays."""
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape} and dtype {value.dtype}"
+    return type(value).__name__
+
+
+def _as_int_array(value, name: str) -> np.ndarray:
+    """An int64 copy of whole numbers; fractional, NaN, boolean or non-numeric input refused."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise InputTypeError(f"{name} must be an array of whole numbers, got {type(value).__name__}")
+    try:
+        array = np.array(value, copy=True)
+    except (TypeError, ValueError, OverflowError) as error:
+        raise InputTypeError(f"{name} must be an array of whole numbers, got {_describe(value)}") from error
+    if array.size == 0:
+        return array.astype(np.int64).reshape(array.shape)
+    if array.dtype == bool or not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
+        raise InputTypeError(f"{name} must hold whole numbers, got dtype {array.dtype}")
+    if np.issubdtype(array.dtype, np.floating):
+        whole = np.isfinite(array) & (np.mod(array, 1) == 0) & (np.abs(array) < 2.0**62)
+        if not whole.all():
+            bad = array[~whole].ravel()[0]
+            raise InputTypeError(f"{name} must hold whole numbers, got {bad!r} (dtype {array.dtype})")
+    elif array.dtype == np.uint64 and array.max() > np.iinfo(np.int64).max:
+        raise InputError(f"{name} holds an index too large for int64: {array.max()}")
+    return array.astype(np.int64)
+
+
+def as_camera(value, name: str = "camera"):
+    """Check that ``value`` is a :class:`sketchrig_nb.Camera` and return it."""
+    from .camera import Camera  # camera.py itself validates with this module
+
+    if not isinstance(value, Camera):
+        raise InputTypeError(f"{name} must be a sketchrig_nb.Camera (e.g. Camera.look_at(...)), "
+                             f"got {type(value).__name__}")
+    return value
+
+
+def as_number(value, name: str, *, low: float | None = None, high: float | None = None,
+              low_open: bool = False, high_open: bool = False, finite: bool = True) -> float:
+    """Validate one real number, optionally within ``[low, high]`` (open ends on request).
+
+    NaN is always refused, infinity unless ``finite=False``; booleans and
+    strings are refused as the wrong type. Returns a Python ``float``.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise InputTypeError(f"{name} must be a number, got {type(value).__name__} {value!r}"[:200])
+    try:
+        number = float(value)
+    except OverflowError:
+        raise InputError(f"{name} is too large for a float, got {value}") from None
+    if np.isnan(number):
+        raise InputError(f"{name} must be a number, got NaN")
+    if finite and np.isinf(number):
+        raise InputError(f"{name} must be finite, got {number}")
+    below = low is not None and (number <= low if low_open else number < low)
+    above = high is not None and (number >= high if high_open else number > high)
+    if below or above:
+        left = "(" if low_open else "["
+        right = ")" if high_open else "]"
+        span = f"{left}{'-inf' if low is None else low}, {'inf' if high is None else high}{right}"
+        raise InputError(f"{name} must lie in {span}, got {number}")
+    return number
+
+
+def as_whole(value, name: str, minimum: int | None = None, maximum: int | None = None) -> int:
+    """Validate a whole number (an int, or a float such as 3.0) within ``[minimum, maximum]``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise InputTypeError(f"{name} must be a whole number, got {type(value).__name__} {value!r}"[:200])
+    if isinstance(value, numbers.Integral):
+        whole = int(value)
+    else:
+        number = float(value)
+        if not np.isfinite(number) or number != int(number):
+            raise InputError(f"{name} must be a whole number, got {number}")
+        whole = int(number)
+    if (minimum is not None and whole < minimum) or (maximum is not None and whole > maximum):
+        span = f"{'' if minimum is None else minimum}..{'' if maximum is None else maximum}"
+        raise InputError(f"{name} must be a whole number in {span}, got {whole}")
+    return whole
 
 
 def _check_finite(array: np.ndarray, name: str) -> None:
     if not np.isfinite(array).all():
         bad = int(np.count_nonzero(~np.isfinite(array)))
-        raise ValueError(f"{name} must be finite, got {bad} NaN or infinite value(s)")
+        raise InputError(f"{name} must be finite, got {bad} NaN or infinite value(s)")
 
 
 def as_points(value, name: str = "points", dim: int = 3, min_count: int = 0) -> np.ndarray:
     """Validate an ``(n, dim)`` array of finite points and return a float64 copy."""
     array = _as_float_array(value, name)
     if array.ndim != 2 or array.shape[1] != dim:
-        raise ValueError(f"{name} must be an (n, {dim}) array, got shape {array.shape}")
+        raise InputError(f"{name} must be an (n, {dim}) array, got shape {array.shape}")
     if array.shape[0] < min_count:
-        raise ValueError(f"{name} needs at least {min_count} points, got {array.shape[0]}")
+        raise InputError(f"{name} needs at least {min_count} points, got {array.shape[0]}")
     _check_finite(array, name)
     return array
 
@@ -42,9 +150,9 @@ def as_stroke(value, name: str = "stroke", min_count: int = 2) -> np.ndarray:
     """Validate a stroke: ``(n, 2)`` finite pixels (origin top-left, y down), n >= 2."""
     array = _as_float_array(value, name)
     if array.ndim != 2 or array.shape[1] != 2:
-        raise ValueError(f"{name} must be (n, 2) pixels, got shape {array.shape}")
+        raise InputError(f"{name} must be (n, 2) pixels, got shape {array.shape}")
     if array.shape[0] < min_count:
-        raise ValueError(
+        raise InputError(
             f"{name} needs at least {min_count} points, got {array.shape[0]}: "
             "draw a line rather than a dot"
         )
@@ -54,15 +162,11 @@ def as_stroke(value, name: str = "stroke", min_count: int = 2) -> np.ndarray:
 
 def as_faces(value, vertex_count: int, name: str = "faces") -> np.ndarray:
     """Validate ``(f, 3)`` triangle indices into ``vertex_count`` vertices; int64 copy."""
-    array = np.array(value, copy=True)
+    array = _as_int_array(value, name)
     if array.ndim != 2 or array.shape[1] != 3:
-        raise ValueError(f"{name} must be an (f, 3) array of triangle indices, got shape {array.shape}")
-    if array.size and not np.issubdtype(array.dtype, np.integer):
-        if not np.all(np.mod(array, 1) == 0):
-            raise TypeError(f"{name} must hold integer vertex indices, got dtype {array.dtype}")
-    array = array.astype(np.int64)
+        raise InputError(f"{name} must be an (f, 3) array of triangle indices, got shape {array.shape}")
     if array.size and (array.min() < 0 or array.max() >= vertex_count):
-        raise ValueError(
+        raise InputError(
             f"{name} index vertices 0..{vertex_count - 1}, got indices in "
             f"{array.min()}..{array.max()}"
         )
@@ -73,9 +177,9 @@ def as_vector(value, length: int | None = None, name: str = "x") -> np.ndarray:
     """Validate a finite 1-D float vector, optionally of a given length."""
     array = _as_float_array(value, name)
     if array.ndim != 1:
-        raise ValueError(f"{name} must be a 1-D vector, got shape {array.shape}")
+        raise InputError(f"{name} must be a 1-D vector, got shape {array.shape}")
     if length is not None and array.shape[0] != length:
-        raise ValueError(f"{name} must have length {length}, got {array.shape[0]}")
+        raise InputError(f"{name} must have length {length}, got {array.shape[0]}")
     _check_finite(array, name)
     return array
 
@@ -84,13 +188,13 @@ def as_bounds(value, length: int, name: str = "bounds") -> np.ndarray:
     """Validate ``(d, 2)`` bounds with ``lo <= hi`` per row."""
     array = _as_float_array(value, name)
     if array.shape != (length, 2):
-        raise ValueError(f"{name} must be a ({length}, 2) array of (lo, hi), got shape {array.shape}")
+        raise InputError(f"{name} must be a ({length}, 2) array of (lo, hi), got shape {array.shape}")
     if np.any(np.isnan(array)):
-        raise ValueError(f"{name} must not contain NaN")
+        raise InputError(f"{name} must not contain NaN")
     bad = np.flatnonzero(array[:, 0] > array[:, 1])
     if bad.size:
         i = int(bad[0])
-        raise ValueError(
+        raise InputError(
             f"{name} must have lo <= hi, got lo={array[i, 0]} > hi={array[i, 1]} for parameter {i}"
         )
     return array
@@ -98,12 +202,9 @@ def as_bounds(value, length: int, name: str = "bounds") -> np.ndarray:
 
 def as_index_array(value, upper: int, name: str = "vertex_ids") -> np.ndarray:
     """Validate a 1-D array of indices in ``[0, upper)``; int64 copy."""
-    array = np.array(value, copy=True)
+    array = _as_int_array(value, name)
     if array.ndim != 1:
-        raise ValueError(f"{name} must be a 1-D array of indices, got shape {array.shape}")
-    if array.size and not np.issubdtype(array.dtype, np.integer):
-        raise TypeError(f"{name} must hold integers, got dtype {array.dtype}")
-    array = array.astype(np.int64)
+        raise InputError(f"{name} must be a 1-D array of indices, got shape {array.shape}")
     if array.size and (array.min() < 0 or array.max() >= upper):
-        raise ValueError(f"{name} must lie in 0..{upper - 1}, got {array.min()}..{array.max()}")
+        raise InputError(f"{name} must lie in 0..{upper - 1}, got {array.min()}..{array.max()}")
     return array

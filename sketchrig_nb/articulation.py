@@ -22,7 +22,7 @@ from scipy import sparse
 from scipy.signal import fftconvolve
 from scipy.sparse.csgraph import connected_components
 
-from ._validation import as_faces, as_points, as_stroke
+from ._validation import InputError, InputTypeError, as_camera, as_faces, as_points, as_stroke
 from .camera import Camera
 from .curves import orient_like, polyline_length, resample, triangle_smooth
 from .rigs.sketch import SketchDeformer
@@ -45,7 +45,7 @@ def _as_lasso(lasso, name: str) -> np.ndarray:
     x, y = polygon[:, 0], polygon[:, 1]
     area = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
     if area < 1.0:
-        raise ValueError(f"{name} encloses no area ({area:.3g} px²): draw a loop around the region")
+        raise InputError(f"{name} encloses no area ({area:.3g} px²): draw a loop around the region")
     return polygon
 
 
@@ -144,16 +144,10 @@ def _mesh_arrays(surface_or_mesh):
         vertices = getattr(surface_or_mesh, "rest_vertices", getattr(surface_or_mesh, "vertices", None))
         faces = getattr(surface_or_mesh, "faces", None)
         if vertices is None or faces is None:
-            raise TypeError("expected a Surface, a trimesh.Trimesh, a Rig or a (vertices, faces) pair, "
+            raise InputTypeError("expected a Surface, a trimesh.Trimesh, a Rig or a (vertices, faces) pair, "
                             f"got {type(surface_or_mesh).__name__}")
     vertices = as_points(vertices, "vertices", min_count=3)
     return vertices, as_faces(faces, len(vertices))
-
-
-def _check_camera(camera):
-    if not isinstance(camera, Camera):
-        raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
-    return camera
 
 
 def _components(faces, vertex_count, selected):
@@ -196,19 +190,19 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
         When the lasso is degenerate or selects no connected set large enough.
     """
     vertices, faces = _mesh_arrays(surface_or_mesh)
-    camera = _check_camera(camera)
+    camera = as_camera(camera)
     polygon = _as_lasso(lasso, "the general lasso")
     pixels, depth = camera.project(vertices)
     inside = (depth > camera.near) & points_in_polygon(pixels, polygon)
     if candidates is not None:
         inside &= _as_mask(candidates, len(vertices))
     if not inside.any():
-        raise ValueError("the general lasso selects no vertex: draw it around a part of the mesh you can see")
+        raise InputError("the general lasso selects no vertex: draw it around a part of the mesh you can see")
     labels = _components(faces, len(vertices), inside)
     sizes = np.bincount(labels[inside], minlength=labels.max() + 1)
     eligible = inside & (sizes[labels] > min_component)
     if not eligible.any():
-        raise ValueError(f"the general lasso selects no connected set of more than {min_component} vertices: "
+        raise InputError(f"the general lasso selects no connected set of more than {min_component} vertices: "
                          "draw a larger loop, or zoom in so the region covers more of the view")
     distance = np.where(eligible, camera.distances(vertices), np.inf)
     chosen = labels[int(np.argmin(distance))]
@@ -222,7 +216,7 @@ def _as_mask(candidates, count):
     candidates = np.asarray(candidates)
     if candidates.dtype == bool:
         if candidates.shape != (count,):
-            raise ValueError(f"candidates must be a ({count},) mask, got shape {candidates.shape}")
+            raise InputError(f"candidates must be a ({count},) mask, got shape {candidates.shape}")
         return candidates
     mask = np.zeros(count, dtype=bool)
     mask[candidates.astype(np.int64)] = True
@@ -261,14 +255,14 @@ def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None)
     Regions
     """
     if not isinstance(general, GeneralRegion):
-        raise TypeError(f"general must be the GeneralRegion of select_general, got {type(general).__name__}")
-    if camera is not None and _check_camera(camera) != general.camera:
-        raise ValueError("the camera moved between the two lassos; the weights compare distances in one image, "
+        raise InputTypeError(f"general must be the GeneralRegion of select_general, got {type(general).__name__}")
+    if camera is not None and as_camera(camera) != general.camera:
+        raise InputError("the camera moved between the two lassos; the weights compare distances in one image, "
                          "so draw the specific lasso in the view of the general one (or redo both)")
     polygon = _as_lasso(lasso, "the specific lasso")
     in_specific = points_in_polygon(general.pixels, polygon)
     if not in_specific.any():
-        raise ValueError("the specific lasso selects no vertex of the general region: draw it inside the "
+        raise InputError("the specific lasso selects no vertex of the general region: draw it inside the "
                          "general lasso, around the part that should move fully")
     c = distance_to_polygon(general.pixels, polygon)
     weights = np.zeros(general.vertex_count)
@@ -297,7 +291,7 @@ def _anchor_count(length_px: float) -> int:
 def _regularise(points, camera, count, smoothing):
     """Resample, lightly smooth (triangle filter) and resample again to regular spacing (§3.2.2)."""
     if polyline_length(points) <= 0:
-        raise ValueError("the reference curve has no length: select or draw a longer region")
+        raise InputError("the reference curve has no length: select or draw a longer region")
     if count is None:
         pixels, _ = camera.project(points)
         count = _anchor_count(polyline_length(pixels))
@@ -350,11 +344,11 @@ def estimate_reference_curve(vertices, regions: Regions, camera: Camera | None =
         World points.
     """
     if not isinstance(regions, Regions):
-        raise TypeError(f"regions must be the Regions of select_regions, got {type(regions).__name__}")
+        raise InputTypeError(f"regions must be the Regions of select_regions, got {type(regions).__name__}")
     vertices = as_points(vertices, "vertices", min_count=3)
-    camera = regions.camera if camera is None else _check_camera(camera)
+    camera = regions.camera if camera is None else as_camera(camera)
     if len(regions.specific) < 2:
-        raise ValueError("the specific region holds fewer than 2 vertices: draw a larger specific lasso "
+        raise InputError("the specific region holds fewer than 2 vertices: draw a larger specific lasso "
                          "or sketch the reference curve")
     points = vertices[regions.specific]
     pixels, _ = camera.project(points)
@@ -384,7 +378,7 @@ def reference_from_stroke(surface, camera, stroke, count: int | None = None, smo
     """
     if not isinstance(surface, Surface):
         surface = Surface(*_mesh_arrays(surface))
-    camera = _check_camera(camera)
+    camera = as_camera(camera)
     curve = project_stroke(surface, camera, stroke, count=64)
     return _regularise(curve.points(surface.vertices), camera, count, smoothing)
 
@@ -411,20 +405,20 @@ def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
     (n, 3) float
         World points.
     """
-    camera = _check_camera(camera)
+    camera = as_camera(camera)
     reference = as_points(reference, "reference", min_count=2)
     stroke = as_stroke(stroke, "target stroke")
     if polyline_length(stroke) <= 0:
-        raise ValueError("the target stroke has zero length: draw a line rather than a dot")
+        raise InputError("the target stroke has zero length: draw a line rather than a dot")
     reference_pixels, depth = camera.project(reference)
     if np.any(depth <= camera.near):
-        raise ValueError("the reference curve is behind this camera, so the target cannot be placed at its "
+        raise InputError("the reference curve is behind this camera, so the target cannot be placed at its "
                          "depth: turn the camera back towards the region before drawing the target")
     pixels = resample(orient_like(stroke, reference_pixels), len(reference))
     target = camera.unproject(pixels, camera.distances(reference))
     target_depth = camera.project(target)[1]
     if np.any(target_depth <= camera.near) or np.any(target_depth >= camera.far):
-        raise ValueError("the target stroke does not reach the mesh's depth range in this view (its ends run "
+        raise InputError("the target stroke does not reach the mesh's depth range in this view (its ends run "
                          "off towards the edge of the view): draw it nearer the reference curve")
     return target
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import as_points, as_vector
+from ._validation import InputError, as_points, as_vector
 
 __all__ = ["Camera"]
 
@@ -51,7 +51,7 @@ def _look_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.nd
     """Rotation whose -z looks from ``eye`` at ``target`` (three.js Matrix4.lookAt)."""
     z = eye - target
     if np.linalg.norm(z) == 0:
-        raise ValueError("eye and target must differ, got the same point")
+        raise InputError("eye and target must differ, got the same point")
     z = z / np.linalg.norm(z)
     x = np.cross(up, z)
     if np.linalg.norm(x) < 1e-12:
@@ -101,18 +101,18 @@ class Camera:
         quaternion = as_vector(self.quaternion, 4, "quaternion")
         norm = np.linalg.norm(quaternion)
         if norm == 0:
-            raise ValueError("quaternion must be non-zero, got (0, 0, 0, 0)")
+            raise InputError("quaternion must be non-zero, got (0, 0, 0, 0)")
         target = as_vector(self.target, 3, "target")
         for name in ("width", "height"):
             value = getattr(self, name)
             if int(value) != value or value <= 0:
-                raise ValueError(f"{name} must be a positive whole number of pixels, got {value}")
+                raise InputError(f"{name} must be a positive whole number of pixels, got {value}")
         if not 0 < self.fov < 180:
-            raise ValueError(f"fov must be in (0, 180) degrees, got {self.fov}")
+            raise InputError(f"fov must be in (0, 180) degrees, got {self.fov}")
         if not 0 < self.near < self.far:
-            raise ValueError(f"need 0 < near < far, got near={self.near}, far={self.far}")
+            raise InputError(f"need 0 < near < far, got near={self.near}, far={self.far}")
         if self.zoom <= 0:
-            raise ValueError(f"zoom must be positive, got {self.zoom}")
+            raise InputError(f"zoom must be positive, got {self.zoom}")
         for name, value in (("position", position), ("quaternion", quaternion / norm), ("target", target)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
@@ -153,7 +153,7 @@ class Camera:
     def dolly(self, factor: float) -> Camera:
         """Move the eye towards (factor < 1) or away from the target, keeping orientation."""
         if factor <= 0:
-            raise ValueError(f"dolly factor must be positive, got {factor}")
+            raise InputError(f"dolly factor must be positive, got {factor}")
         position = self.target + (self.position - self.target) * factor
         return replace(self, position=position)
 

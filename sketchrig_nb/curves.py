@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ._validation import as_points, as_stroke
+from ._validation import InputError, as_points, as_stroke
 
 __all__ = [
     "polyline_length", "arc_length_parameters", "resample", "sample_at",
@@ -20,7 +20,7 @@ __all__ = [
 def _as_polyline(points, name="curve", min_count=2) -> np.ndarray:
     array = np.asarray(points, dtype=np.float64)
     if array.ndim != 2 or array.shape[1] not in (2, 3):
-        raise ValueError(f"{name} must be (n, 2) pixels or (n, 3) points, got shape {array.shape}")
+        raise InputError(f"{name} must be (n, 2) pixels or (n, 3) points, got shape {array.shape}")
     if array.shape[1] == 2:
         return as_stroke(array, name, min_count)
     return as_points(array, name, 3, min_count)
@@ -76,7 +76,7 @@ def resample(points, n: int) -> np.ndarray:
     (n, k) float64
     """
     if int(n) != n or n < 2:
-        raise ValueError(f"n must be a whole number >= 2, got {n}")
+        raise InputError(f"n must be a whole number >= 2, got {n}")
     return sample_at(points, np.linspace(0.0, 1.0, int(n)))
 
 
@@ -96,7 +96,7 @@ def _same_dimension(target, reference):
     target = _as_polyline(target, "target")
     reference = _as_polyline(reference, "reference")
     if target.shape[1] != reference.shape[1]:
-        raise ValueError(
+        raise InputError(
             f"target and reference must have the same dimension, got {target.shape[1]} and {reference.shape[1]}"
         )
     return target, reference
@@ -137,7 +137,7 @@ def triangle_smooth(points, kernel_size: int, iterations: int = 1) -> np.ndarray
     """
     points = _as_polyline(points)
     if kernel_size < 0 or int(kernel_size) != kernel_size:
-        raise ValueError(f"kernel_size must be a whole number >= 0, got {kernel_size}")
+        raise InputError(f"kernel_size must be a whole number >= 0, got {kernel_size}")
     kernel = _triangle_kernel(kernel_size)
     half = len(kernel) // 2
     result = points.copy()
@@ -176,7 +176,7 @@ def closest_parameters(points, polyline) -> tuple[np.ndarray, np.ndarray]:
     polyline = _as_polyline(polyline, "polyline")
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != polyline.shape[1]:
-        raise ValueError(f"points must be (m, {polyline.shape[1]}), got shape {points.shape}")
+        raise InputError(f"points must be (m, {polyline.shape[1]}), got shape {points.shape}")
     start, end = polyline[:-1], polyline[1:]
     segment = end - start
     length2 = np.einsum("ij,ij->i", segment, segment)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_points
+from ._validation import InputError, as_points
 
 __all__ = [
     "METHODS", "AUTO_THRESHOLD_PX", "rotation_between", "axis_angle_matrices", "rotate",
@@ -122,7 +122,7 @@ def _check_pair(reference, target):
     reference = as_points(reference, "reference", min_count=2)
     target = as_points(target, "target", min_count=2)
     if reference.shape != target.shape:
-        raise ValueError(
+        raise InputError(
             f"reference and target must have the same number of points, got {len(reference)} and "
             f"{len(target)}: resample the target to the reference's count first"
         )
@@ -169,7 +169,7 @@ def segment_scales(reference, target) -> np.ndarray:
     reference, target = _check_pair(reference, target)
     length_r = np.linalg.norm(np.diff(reference, axis=0), axis=1)
     if np.any(length_r <= 0):
-        raise ValueError("the reference curve has repeated points: resample it to regular spacing first")
+        raise InputError("the reference curve has repeated points: resample it to regular spacing first")
     return np.linalg.norm(np.diff(target, axis=0), axis=1) / length_r
 
 
@@ -212,7 +212,7 @@ class CurveInterpolation:
 
     def __init__(self, reference, target, method: str = "rotation"):
         if method not in ("linear", "rotation"):
-            raise ValueError(f"method must be 'linear' or 'rotation' here, got {method!r}")
+            raise InputError(f"method must be 'linear' or 'rotation' here, got {method!r}")
         self.reference, self.target = _check_pair(reference, target)
         self.method = method
         self.edges = np.diff(self.reference, axis=0)

@@ -35,8 +35,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ._validation import as_faces, as_points, as_stroke, as_vector
-from .camera import Camera
+from ._validation import InputError, InputTypeError, as_camera, as_faces, as_points, as_stroke, as_vector
 from .normals import VertexNormals, face_normals
 
 __all__ = [
@@ -57,17 +56,11 @@ _EMPTY_KEY = np.iinfo(np.int64).max
 
 
 # ---------------------------------------------------------------- validation
-def _check_camera(camera) -> Camera:
-    if not isinstance(camera, Camera):
-        raise TypeError(f"camera must be a sketchrig_nb.Camera, got {type(camera).__name__}")
-    return camera
-
-
 def _as_rgb255(value, name: str) -> tuple:
     """One colour given as three numbers in 0..255 (RGB); returned as a tuple of floats."""
     colour = as_vector(value, 3, name)
     if colour.min() < 0 or colour.max() > 255:
-        raise ValueError(f"{name} must be RGB in 0..255, got {tuple(colour.tolist())}")
+        raise InputError(f"{name} must be RGB in 0..255, got {tuple(colour.tolist())}")
     return tuple(float(c) for c in colour)
 
 
@@ -75,14 +68,14 @@ def _as_colors(value, count: int, name: str) -> np.ndarray:
     """Per-item colours ``(count, 3)``: uint8/integers in 0..255 or floats in [0, 1]; float [0, 1] copy."""
     array = np.asarray(value)
     if array.shape != (count, 3):
-        raise ValueError(f"{name} must be a ({count}, 3) array of RGB colours, got shape {array.shape}")
+        raise InputError(f"{name} must be a ({count}, 3) array of RGB colours, got shape {array.shape}")
     if np.issubdtype(array.dtype, np.integer):
         if array.size and (array.min() < 0 or array.max() > 255):
-            raise ValueError(f"{name} as integers must lie in 0..255, got {array.min()}..{array.max()}")
+            raise InputError(f"{name} as integers must lie in 0..255, got {array.min()}..{array.max()}")
         return array.astype(np.float64) / 255.0
     array = as_points(array, name)  # finite float64 copy
     if array.size and (array.min() < 0 or array.max() > 1):
-        raise ValueError(
+        raise InputError(
             f"{name} as floats must lie in [0, 1], got {array.min():.3g}..{array.max():.3g} "
             "(pass uint8 for 0..255 colours)"
         )
@@ -248,7 +241,7 @@ def render_buffers(vertices, faces, camera):
     ValueError, TypeError
         On malformed vertices, faces or camera.
     """
-    camera = _check_camera(camera)
+    camera = as_camera(camera)
     vertices = as_points(vertices, "vertices")
     faces = as_faces(faces, len(vertices))
     face_id, depth, bary = _rasterize(vertices, faces, camera)
@@ -311,7 +304,7 @@ def _overlay_items(items, dim, name, default_width):
         colour, width = None, default_width
         if isinstance(item, dict):
             if "points" not in item:
-                raise ValueError(f"{label} as a dict needs a 'points' entry, got keys {sorted(item)}")
+                raise InputError(f"{label} as a dict needs a 'points' entry, got keys {sorted(item)}")
             points = item["points"]
             colour = item.get("color", item.get("colour"))
             width = item.get("width", default_width)
@@ -327,7 +320,7 @@ def _overlay_items(items, dim, name, default_width):
         if colour is not None:
             colour = _as_rgb255(colour, f"{label} colour")
         if int(width) != width or width < 1:
-            raise ValueError(f"{label} width must be a whole number of pixels >= 1, got {width}")
+            raise InputError(f"{label} width must be a whole number of pixels >= 1, got {width}")
         parsed.append((points, colour, int(width)))
     return parsed
 
@@ -447,25 +440,25 @@ def snapshot(vertices, faces, camera, curves=(), path=None, *, vertex_colors=Non
     ValueError, TypeError
         On malformed input; the message says what was expected and what arrived.
     """
-    camera = _check_camera(camera)
+    camera = as_camera(camera)
     vertices = as_points(vertices, "vertices")
     faces = as_faces(faces, len(vertices))
     if vertex_colors is not None and face_colors is not None:
-        raise ValueError("give vertex_colors or face_colors, not both")
+        raise InputError("give vertex_colors or face_colors, not both")
     colours_v = None if vertex_colors is None else _as_colors(vertex_colors, len(vertices), "vertex_colors")
     colours_f = None if face_colors is None else _as_colors(face_colors, len(faces), "face_colors")
     background = _as_rgb255(background, "background")
     base = np.asarray(_as_rgb255(base_color, "base_color")) / 255.0
     light = -camera.forward if light is None else as_vector(light, 3, "light")
     if np.linalg.norm(light) == 0:
-        raise ValueError("light must be a non-zero direction, got (0, 0, 0)")
+        raise InputError("light must be a non-zero direction, got (0, 0, 0)")
     light = light / np.linalg.norm(light)
     if not 0 <= ambient <= 1:
-        raise ValueError(f"ambient must lie in [0, 1], got {ambient}")
+        raise InputError(f"ambient must lie in [0, 1], got {ambient}")
     if int(supersample) != supersample or supersample < 1:
-        raise ValueError(f"supersample must be a whole number >= 1, got {supersample}")
+        raise InputError(f"supersample must be a whole number >= 1, got {supersample}")
     if int(curve_width) != curve_width or curve_width < 1:
-        raise ValueError(f"curve_width must be a whole number of pixels >= 1, got {curve_width}")
+        raise InputError(f"curve_width must be a whole number of pixels >= 1, got {curve_width}")
     curves = _overlay_items(curves, 3, "curves", curve_width)
     strokes = _overlay_items(strokes, 2, "strokes", curve_width)
     points = _overlay_items(points, 3, "points", curve_width)
@@ -526,7 +519,7 @@ def weight_colors(weights, selected=None) -> np.ndarray:
     """
     weights = as_vector(weights, None, "weights")
     if weights.size and (weights.min() < 0 or weights.max() > 1):
-        raise ValueError(f"weights must lie in [0, 1], got {weights.min():.3g}..{weights.max():.3g}")
+        raise InputError(f"weights must lie in [0, 1], got {weights.min():.3g}..{weights.max():.3g}")
     selected = weights > 0 if selected is None else _as_mask(selected, weights.size, "selected")
     colours = np.full((weights.size, 3), 255, dtype=np.uint8)
     colours[selected] = 0
@@ -537,9 +530,9 @@ def weight_colors(weights, selected=None) -> np.ndarray:
 def _as_mask(value, count: int, name: str) -> np.ndarray:
     mask = np.asarray(value)
     if mask.shape != (count,):
-        raise ValueError(f"{name} must be a ({count},) boolean mask, got shape {mask.shape}")
+        raise InputError(f"{name} must be a ({count},) boolean mask, got shape {mask.shape}")
     if mask.dtype != bool:
-        raise TypeError(f"{name} must be a boolean mask, got dtype {mask.dtype}")
+        raise InputTypeError(f"{name} must be a boolean mask, got dtype {mask.dtype}")
     return mask
 
 
@@ -571,16 +564,16 @@ def region_colors(weights, selected=None) -> np.ndarray:
         weights = [weights]
     arrays = [as_vector(w, None, f"weights[{k}]") for k, w in enumerate(weights)]
     if not arrays:
-        raise ValueError("region_colors needs at least one weight array, got none")
+        raise InputError("region_colors needs at least one weight array, got none")
     count = arrays[0].size
     stack = np.vstack([as_vector(w, count, f"weights[{k}]") for k, w in enumerate(arrays)])
     if stack.min() < 0 or stack.max() > 1:
-        raise ValueError(f"weights must lie in [0, 1], got {stack.min():.3g}..{stack.max():.3g}")
+        raise InputError(f"weights must lie in [0, 1], got {stack.min():.3g}..{stack.max():.3g}")
     if selected is None:
         masks = stack > 0
     else:
         if len(selected) != len(arrays):
-            raise ValueError(f"selected needs one mask per weight array ({len(arrays)}), got {len(selected)}")
+            raise InputError(f"selected needs one mask per weight array ({len(arrays)}), got {len(selected)}")
         masks = np.vstack([_as_mask(m, count, f"selected[{k}]") for k, m in enumerate(selected)])
     best = np.argmax(np.where(masks, stack, -1.0), axis=0)
     columns = np.arange(count)
@@ -613,13 +606,13 @@ def side_by_side(images, labels=None, *, gap=4, background=(255, 255, 255), font
     """
     images = [_as_image(image, f"images[{k}]") for k, image in enumerate(images)]
     if not images:
-        raise ValueError("side_by_side needs at least one image, got none")
+        raise InputError("side_by_side needs at least one image, got none")
     if labels is not None:
         labels = [str(label) for label in labels]
         if len(labels) != len(images):
-            raise ValueError(f"need one label per image ({len(images)}), got {len(labels)}")
+            raise InputError(f"need one label per image ({len(images)}), got {len(labels)}")
     if int(gap) != gap or gap < 0:
-        raise ValueError(f"gap must be a whole number of pixels >= 0, got {gap}")
+        raise InputError(f"gap must be a whole number of pixels >= 0, got {gap}")
     fill = np.asarray(_as_rgb255(background, "background")).astype(np.uint8)
     font = cv2.FONT_HERSHEY_SIMPLEX
     strip = 0 if labels is None else int(round(30 * font_scale / 0.5))
@@ -652,7 +645,7 @@ def _as_image(value, name: str) -> np.ndarray:
     if image.ndim == 2:
         image = np.repeat(image[..., None], 3, axis=2)  # greyscale: show it as such
     if image.ndim != 3 or image.shape[2] not in (3, 4):
-        raise ValueError(f"{name} must be an (H, W, 3) RGB image, got shape {image.shape}")
+        raise InputError(f"{name} must be an (H, W, 3) RGB image, got shape {image.shape}")
     if image.dtype != np.uint8:
-        raise TypeError(f"{name} must be uint8, got dtype {image.dtype}")
+        raise InputTypeError(f"{name} must be uint8, got dtype {image.dtype}")
     return np.ascontiguousarray(image[..., :3])

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ._validation import as_faces, as_points, as_stroke
+from ._validation import InputError, InputTypeError, as_camera, as_faces, as_points, as_stroke
 from .camera import Camera
 from .curves import polyline_length, resample
 
@@ -60,7 +60,7 @@ class Surface:
         self.vertices = as_points(vertices, "vertices", min_count=3)
         self.faces = as_faces(faces, len(self.vertices))
         if len(self.faces) == 0:
-            raise ValueError("faces must hold at least one triangle, got none")
+            raise InputError("faces must hold at least one triangle, got none")
         self.vertices.setflags(write=False)
         self.faces.setflags(write=False)
         self._mesh = trimesh.Trimesh(self.vertices, self.faces, process=False, validate=False)
@@ -83,8 +83,7 @@ class Surface:
         -------
         PickResult
         """
-        if not isinstance(camera, Camera):
-            raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        camera = as_camera(camera)
         pixels = as_points(pixels, "pixels", dim=2)
         origins, directions = camera.rays(pixels)
         face_ids = np.asarray(self._intersector.intersects_first(origins, directions), dtype=np.int64)
@@ -152,13 +151,13 @@ class SurfaceCurve:
     def __init__(self, corners, barycentric, face_ids=None, stroke=None):
         corners = np.array(corners, copy=True)
         if corners.ndim != 2 or corners.shape[1] != 3 or len(corners) < 2:
-            raise ValueError(f"corners must be (n, 3) vertex ids with n >= 2, got shape {corners.shape}")
+            raise InputError(f"corners must be (n, 3) vertex ids with n >= 2, got shape {corners.shape}")
         corners = corners.astype(np.int64)
         barycentric = as_points(barycentric, "barycentric", dim=3)
         if len(barycentric) != len(corners):
-            raise ValueError(f"need one barycentric row per anchor: {len(corners)} anchors, got {len(barycentric)}")
+            raise InputError(f"need one barycentric row per anchor: {len(corners)} anchors, got {len(barycentric)}")
         if np.any(np.abs(barycentric.sum(axis=1) - 1) > 1e-6) or corners.min() < 0:
-            raise ValueError("barycentric rows must sum to 1 and corners must be vertex ids >= 0")
+            raise InputError("barycentric rows must sum to 1 and corners must be vertex ids >= 0")
         self.corners = corners
         self.barycentric = barycentric
         self.face_ids = None if face_ids is None else np.asarray(face_ids, dtype=np.int64).copy()
@@ -177,7 +176,7 @@ class SurfaceCurve:
         """3D anchor positions (n, 3) on a mesh with these (V, 3) vertex positions."""
         vertices = np.asarray(vertices, dtype=np.float64)
         if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) <= self.corners.max():
-            raise ValueError(
+            raise InputError(
                 f"vertices must be (V, 3) with V > {self.corners.max()}, got shape {vertices.shape}"
             )
         return np.einsum("ij,ijk->ik", self.barycentric, vertices[self.corners])
@@ -233,16 +232,16 @@ def project_stroke(surface: Surface, camera: Camera, stroke, count: int | None =
         When fewer than two samples of the stroke land on the mesh.
     """
     if not isinstance(surface, Surface):
-        raise TypeError(f"surface must be a Surface, got {type(surface).__name__}")
+        raise InputTypeError(f"surface must be a Surface, got {type(surface).__name__}")
     stroke = as_stroke(stroke)
     length = polyline_length(stroke)
     if length <= 0:
-        raise ValueError("stroke has zero length: draw a line rather than a dot")
+        raise InputError("stroke has zero length: draw a line rather than a dot")
     count = default_anchor_count(length) if count is None else int(count)
     samples = resample(stroke, count)
     picked = surface.pick(camera, samples)
     if picked.hit.sum() < 2:
-        raise ValueError(
+        raise InputError(
             f"the stroke missed the mesh ({int(picked.hit.sum())} of {count} samples landed on it): "
             "draw over the face itself"
         )

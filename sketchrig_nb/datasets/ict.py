@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import InputError, InputTypeError
 from ..rigs.blendshape import BlendShapeRig
 from .obj import read_obj
 
@@ -26,7 +27,7 @@ _ICT_INDICES = "vertex_indices.json"
 def _ict_model_dir(path) -> Path:
     """The ``FaceXModel`` folder given it or its parent; clear errors otherwise."""
     if isinstance(path, (bytes, bytearray)) or not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"path must be a str or os.PathLike folder, got {type(path).__name__}")
+        raise InputTypeError(f"path must be a str or os.PathLike folder, got {type(path).__name__}")
     root = Path(path).expanduser()
     if not root.exists():
         raise FileNotFoundError(
@@ -49,7 +50,7 @@ def _ict_indices(model_dir: Path) -> dict:
         indices = json.load(handle)
     for key in ("expressions", "idx_to_landmark_verts"):
         if key not in indices:
-            raise ValueError(f"{model_dir / _ICT_INDICES} must have a {key!r} entry, got keys {sorted(indices)}")
+            raise InputError(f"{model_dir / _ICT_INDICES} must have a {key!r} entry, got keys {sorted(indices)}")
     return indices
 
 
@@ -115,11 +116,11 @@ def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: i
         names = available
     else:
         if isinstance(expressions, str):
-            raise TypeError(f"expressions must be a sequence of names, got the single string {expressions!r}")
+            raise InputTypeError(f"expressions must be a sequence of names, got the single string {expressions!r}")
         names = [str(name) for name in expressions]
         unknown = [name for name in names if name not in available]
         if unknown:
-            raise ValueError(f"unknown ICT-FaceKit expressions {unknown}; the model has {available}")
+            raise InputError(f"unknown ICT-FaceKit expressions {unknown}; the model has {available}")
     missing = [name for name in names if not (model_dir / f"{name}.obj").is_file()]
     if missing:
         raise FileNotFoundError(
@@ -130,7 +131,7 @@ def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: i
     def read_shape(name):
         shape, _ = read_obj(model_dir / f"{name}.obj", faces=False)
         if shape.shape != neutral.shape:
-            raise ValueError(
+            raise InputError(
                 f"{name}.obj must have the neutral mesh's {len(neutral)} vertices, got {len(shape)}"
             )
         return shape

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from .._validation import InputError
 from ..camera import Camera
 from . import _kernels
 
@@ -82,7 +83,7 @@ class TargetCurve:
         np.cumsum(segment, out=cumulative[1:])
         self.length = float(cumulative[-1])
         if len(self.pixels) < 2 or self.length <= 0:
-            raise ValueError("the target stroke has zero length: draw a line rather than a dot")
+            raise InputError("the target stroke has zero length: draw a line rather than a dot")
         self.s = cumulative / self.length
         # Pixels per unit of s on each segment: the derivative dT/ds. Stored with a
         # zero row after the last segment, so that knots and tangents of several

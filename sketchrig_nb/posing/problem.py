@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validation import InputError
 from ..curves import orient_like
 from ..surface import SurfaceCurve
 from . import _kernels
@@ -66,7 +67,7 @@ class PoseProblem:
         self.constraint_targets = start_points[self.n_reference:]
         pixels, _, depth = self.model.project(self.reference_start)
         if (depth <= 0).any():
-            raise ValueError("the reference curve is behind the camera: pose with the camera that drew it")
+            raise InputError("the reference curve is behind the camera: pose with the camera that drew it")
         self.target_curves = [TargetCurve(orient_like(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
         self._pairing_args = (*self.model.kernel_args, *_pack_targets(self.target_curves, self._slices),

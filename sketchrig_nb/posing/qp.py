@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validation import InputError
 from . import _kernels
 
 __all__ = ["solve_box_qp"]
@@ -54,7 +55,7 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     hessian, gradient = _as_float64(hessian), _as_float64(gradient)
     d = len(gradient)
     if hessian.shape != (d, d):
-        raise ValueError(f"hessian must be ({d}, {d}) for a gradient of {d}, got {hessian.shape}")
+        raise InputError(f"hessian must be ({d}, {d}) for a gradient of {d}, got {hessian.shape}")
     lo, hi = _as_float64(lo, d), _as_float64(hi, d)
     start = np.empty(0) if x0 is None else _as_float64(x0, d)
     iterations = 3 * d + 10 if max_iterations is None else int(max_iterations)

@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from .._validation import as_stroke, as_vector
+from .._validation import InputError, InputTypeError, as_camera, as_stroke, as_vector
 from ..camera import Camera
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve
@@ -62,9 +62,9 @@ AUTO_ACTIVE_FRACTION = 1e-3
 
 def _check_curve(curve, name, vertex_count):
     if not isinstance(curve, SurfaceCurve):
-        raise TypeError(f"{name} must be a SurfaceCurve (see project_stroke), got {type(curve).__name__}")
+        raise InputTypeError(f"{name} must be a SurfaceCurve (see project_stroke), got {type(curve).__name__}")
     if curve.corners.max() >= vertex_count:
-        raise ValueError(f"{name} refers to vertex {curve.corners.max()} but the rig has {vertex_count} vertices")
+        raise InputError(f"{name} refers to vertex {curve.corners.max()} but the rig has {vertex_count} vertices")
     return curve
 
 
@@ -150,13 +150,12 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     """
     started = time.perf_counter()
     if not isinstance(rig, Rig):
-        raise TypeError(f"rig must be a Rig (e.g. BlendShapeRig), got {type(rig).__name__}")
-    if not isinstance(camera, Camera):
-        raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        raise InputTypeError(f"rig must be a Rig (e.g. BlendShapeRig), got {type(rig).__name__}")
+    camera = as_camera(camera)
     if solver not in SOLVERS:
-        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
     if correspondence not in ("reproject", "fixed"):
-        raise ValueError(f"correspondence must be 'reproject' or 'fixed', got {correspondence!r}")
+        raise InputError(f"correspondence must be 'reproject' or 'fixed', got {correspondence!r}")
     references, targets = _as_pairs(reference, target, rig.n_vertices)
     constraints = tuple(_check_curve(c, f"constraints[{i}]", rig.n_vertices) for i, c in enumerate(constraints))
     x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
@@ -164,9 +163,9 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
     for name, values in (("x0", x_start), ("anchor", x_anchor)):
         if not np.all((values >= lo) & (values <= hi)):
-            raise ValueError(f"{name} must lie within the rig's bounds")
+            raise InputError(f"{name} must lie within the rig's bounds")
     if l1 < 0 or l2 < 0:
-        raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
+        raise InputError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
     problem = PoseProblem(rig, camera, references, targets, constraints, x_anchor, correspondence, constraint_weight)
     active_ids = _active_parameters(problem, active)
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
@@ -204,10 +203,10 @@ def _as_pairs(reference, target, vertex_count):
     if isinstance(reference, SurfaceCurve):
         return (_check_curve(reference, "reference", vertex_count),), (as_stroke(target, "target"),)
     if not isinstance(reference, (list, tuple)) or not reference:
-        raise TypeError(f"reference must be a SurfaceCurve (see project_stroke) or a list of them, "
+        raise InputTypeError(f"reference must be a SurfaceCurve (see project_stroke) or a list of them, "
                         f"got {type(reference).__name__}")
     if not isinstance(target, (list, tuple)) or len(target) != len(reference):
-        raise ValueError(f"give one target stroke per reference curve: {len(reference)} references, "
+        raise InputError(f"give one target stroke per reference curve: {len(reference)} references, "
                          f"got {len(target) if isinstance(target, (list, tuple)) else 'a single stroke'}")
     references = tuple(_check_curve(c, f"reference[{i}]", vertex_count) for i, c in enumerate(reference))
     targets = tuple(as_stroke(t, f"target[{i}]") for i, t in enumerate(target))
@@ -220,17 +219,17 @@ def _active_parameters(problem, active):
         return np.arange(rig.n_params)
     if isinstance(active, str):
         if active != "auto":
-            raise ValueError(f"active must be 'auto', None or parameter indices, got {active!r}")
+            raise InputError(f"active must be 'auto', None or parameter indices, got {active!r}")
         reach, scale = problem.reach, problem.scale
         # Keep the parameters that can move the curves by at least 1e-3 of what the
         # strongest one can: ICT's brow and blink shapes reach the lips at 1e-4.
         ids = np.flatnonzero((reach > 1e-12 * scale) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0)))
         if ids.size == 0:
-            raise ValueError(
+            raise InputError(
                 "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"
             )
         return ids
     ids = np.unique(np.asarray(active, dtype=np.int64))
     if ids.size == 0 or ids.min() < 0 or ids.max() >= rig.n_params:
-        raise ValueError(f"active must index parameters 0..{rig.n_params - 1}, got {ids.tolist()}")
+        raise InputError(f"active must index parameters 0..{rig.n_params - 1}, got {ids.tolist()}")
     return ids

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_bounds, as_faces, as_points
+from .._validation import InputError, as_bounds, as_faces, as_points
 from ..io import register_rig
 from .base import Rig
 
@@ -45,17 +45,17 @@ class BlendShapeRig(Rig):
         vertex_count = len(neutral)
         deltas = np.array(deltas, dtype=np.float64, copy=True)
         if deltas.ndim != 3 or deltas.shape[1:] != (vertex_count, 3):
-            raise ValueError(
+            raise InputError(
                 f"deltas must be (d, {vertex_count}, 3) to match the neutral mesh's "
                 f"{vertex_count} vertices, got shape {deltas.shape}"
             )
         if not np.all(np.isfinite(deltas)):
-            raise ValueError("deltas must be finite, got NaN or infinite values")
+            raise InputError("deltas must be finite, got NaN or infinite values")
         names = tuple(str(name) for name in names)
         if len(names) != len(deltas):
-            raise ValueError(f"need one name per shape: {len(deltas)} shapes, got {len(names)} names")
+            raise InputError(f"need one name per shape: {len(deltas)} shapes, got {len(names)} names")
         if len(set(names)) != len(names):
-            raise ValueError("shape names must be unique")
+            raise InputError("shape names must be unique")
         faces = as_faces(faces, vertex_count)
         if bounds is None:
             bounds = np.tile([0.0, 1.0], (len(names), 1))
@@ -112,7 +112,7 @@ class BlendShapeRig(Rig):
         """A rig of only the named shapes, in the given order."""
         missing = [name for name in names if name not in self.names]
         if missing:
-            raise ValueError(f"unknown shape names {missing}; this rig has {list(self.names)}")
+            raise InputError(f"unknown shape names {missing}; this rig has {list(self.names)}")
         index = [self.names.index(name) for name in names]
         return BlendShapeRig(self.rest_vertices, self.deltas[index], self.faces, names, self.bounds[index])
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from .._validation import as_faces, as_points, as_vector
+from .._validation import InputError, InputTypeError, as_faces, as_points, as_vector
 
 __all__ = ["SphereConstraint", "MeshConstraint", "CONSTRAINT_KINDS", "as_constraint"]
 
@@ -35,7 +35,7 @@ class SphereConstraint:
         self.center = as_vector(center, 3, "sphere center")
         radius = float(radius)
         if not np.isfinite(radius) or radius <= 0:
-            raise ValueError(f"the sphere's radius must be a positive length in world units, got {radius}")
+            raise InputError(f"the sphere's radius must be a positive length in world units, got {radius}")
         self.radius = radius
 
     def prepare(self, rest_points) -> np.ndarray:
@@ -111,15 +111,15 @@ CONSTRAINT_KINDS = {"sphere": SphereConstraint, "mesh": MeshConstraint}
 def as_constraint(sphere, constraint):
     """The constraint of a deformer from its ``sphere=(center, radius)`` or ``constraint=`` argument."""
     if sphere is not None and constraint is not None:
-        raise ValueError("give sphere=(center, radius) or constraint=..., not both")
+        raise InputError("give sphere=(center, radius) or constraint=..., not both")
     if sphere is not None:
         if isinstance(sphere, SphereConstraint):
             return sphere
         try:
             center, radius = sphere
         except (TypeError, ValueError) as error:
-            raise TypeError(f"sphere must be (center (3,), radius), got {sphere!r}") from error
+            raise InputTypeError(f"sphere must be (center (3,), radius), got {sphere!r}") from error
         return SphereConstraint(center, radius)
     if constraint is not None and not all(hasattr(constraint, m) for m in ("prepare", "apply", "to_state")):
-        raise TypeError(f"constraint must provide prepare, apply and to_state, got {type(constraint).__name__}")
+        raise InputTypeError(f"constraint must provide prepare, apply and to_state, got {type(constraint).__name__}")
     return constraint

@@ -22,7 +22,7 @@ import copy
 
 import numpy as np
 
-from .._validation import as_bounds, as_faces, as_points, as_vector
+from .._validation import InputError, InputTypeError, as_bounds, as_camera, as_faces, as_points, as_vector
 from ..camera import Camera
 from ..curves import closest_parameters
 from ..interpolation import AUTO_THRESHOLD_PX, METHODS, CurveInterpolation, choose_method
@@ -116,34 +116,33 @@ class SketchDeformer:
                  sphere=None, constraint=None, name="deformer", bounds=(0.0, 1.0),
                  threshold_px=AUTO_THRESHOLD_PX, anchor="auto", _coordinates=None):
         rest_vertices = as_points(rest_vertices, "rest_vertices", min_count=3)
-        if not isinstance(camera, Camera):
-            raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        camera = as_camera(camera)
         if interpolation not in METHODS:
-            raise ValueError(f"interpolation must be one of {METHODS}, got {interpolation!r}")
+            raise InputError(f"interpolation must be one of {METHODS}, got {interpolation!r}")
         weights = getattr(weights, "weights", weights)
         weights = as_vector(weights, len(rest_vertices), "weights (one per mesh vertex)")
         if weights.min() < 0 or weights.max() > 1:
-            raise ValueError(f"weights must lie in [0, 1], got {weights.min():.3g}..{weights.max():.3g}")
+            raise InputError(f"weights must lie in [0, 1], got {weights.min():.3g}..{weights.max():.3g}")
         ids = np.flatnonzero(weights > 0)
         if ids.size == 0:
-            raise ValueError("every weight is 0, so the deformer would move nothing: select a region first")
+            raise InputError("every weight is 0, so the deformer would move nothing: select a region first")
         reference = as_points(reference, "reference", min_count=2)
         target = as_points(target, "target", min_count=2)
         if reference.shape != target.shape:
-            raise ValueError(f"reference and target need the same number of points, got {len(reference)} "
+            raise InputError(f"reference and target need the same number of points, got {len(reference)} "
                              f"and {len(target)}: build the target with articulation.target_curve")
         if np.shape(bounds) != (2,):
-            raise ValueError(f"bounds must be (lo, hi), the range of α, got {bounds!r}")
+            raise InputError(f"bounds must be (lo, hi), the range of α, got {bounds!r}")
         lo, hi = as_bounds([bounds], 1, "bounds")[0]
         reference_px, depth = camera.project(reference)
         if np.any(depth <= camera.near):
-            raise ValueError("the reference curve is behind this camera: use the camera the regions were drawn in")
+            raise InputError("the reference curve is behind this camera: use the camera the regions were drawn in")
         target_px, _ = camera.project(target)
         method = interpolation
         if method == "auto":
             method = choose_method(reference_px, target_px, threshold_px)
         if anchor not in ("auto", "start", "end"):
-            raise ValueError(f"anchor must be 'auto', 'start' or 'end', got {anchor!r}")
+            raise InputError(f"anchor must be 'auto', 'start' or 'end', got {anchor!r}")
         moves = np.linalg.norm(target[[0, -1]] - reference[[0, -1]], axis=1)
         if anchor == "end" or (anchor == "auto" and method == "rotation" and moves[1] < moves[0]):
             # The paper's chain starts at r_1: begin it from the end that stays put.
@@ -308,7 +307,7 @@ class SketchDeformer:
         if meta["constraint"] is not None:
             kind = meta["constraint"]["kind"]
             if kind not in CONSTRAINT_KINDS:
-                raise ValueError(f"unknown constraint kind {kind!r}; known kinds are {sorted(CONSTRAINT_KINDS)}")
+                raise InputError(f"unknown constraint kind {kind!r}; known kinds are {sorted(CONSTRAINT_KINDS)}")
             tag = f"{prefix}constraint_"
             constraint = CONSTRAINT_KINDS[kind].from_state(
                 meta["constraint"], {k[len(tag):]: v for k, v in arrays.items() if k.startswith(tag)})
@@ -368,7 +367,7 @@ class SketchRig(Rig):
         if names is not None:
             names = [str(n) for n in names]
             if len(names) != len(deformers):
-                raise ValueError(f"need one name per deformer: {len(deformers)} deformers, got {len(names)} names")
+                raise InputError(f"need one name per deformer: {len(deformers)} deformers, got {len(names)} names")
             deformers = [d.renamed(n) for d, n in zip(deformers, names)]
         for deformer in deformers:
             self.add(deformer)
@@ -398,13 +397,13 @@ class SketchRig(Rig):
     # ----------------------------------------------------------- editing
     def _check_new(self, deformer, name):
         if not isinstance(deformer, SketchDeformer):
-            raise TypeError(f"expected a SketchDeformer, got {type(deformer).__name__}")
+            raise InputTypeError(f"expected a SketchDeformer, got {type(deformer).__name__}")
         if deformer.vertex_count != self.n_vertices or not np.array_equal(
                 deformer.rest_points, self.rest_vertices[deformer.vertex_ids]):
-            raise ValueError("this deformer was built on another mesh (or another rest pose): build it on "
+            raise InputError("this deformer was built on another mesh (or another rest pose): build it on "
                              "this rig's rest_vertices")
         if name in self.names:
-            raise ValueError(f"a deformer named {name!r} already exists: give the new one another name")
+            raise InputError(f"a deformer named {name!r} already exists: give the new one another name")
 
     def add(self, deformer: SketchDeformer, name: str | None = None) -> int:
         """Append a deformer (optionally renamed); returns its parameter index."""
@@ -418,11 +417,11 @@ class SketchRig(Rig):
         """Parameter index of a deformer given by index or name."""
         if isinstance(key, str):
             if key not in self.names:
-                raise ValueError(f"no deformer named {key!r}; this rig has {list(self.names)}")
+                raise InputError(f"no deformer named {key!r}; this rig has {list(self.names)}")
             return self.names.index(key)
         if isinstance(key, (int, np.integer)) and -len(self._deformers) <= key < len(self._deformers):
             return int(key) % len(self._deformers)
-        raise ValueError(f"no deformer {key!r}: give a name or an index in 0..{len(self._deformers) - 1}")
+        raise InputError(f"no deformer {key!r}: give a name or an index in 0..{len(self._deformers) - 1}")
 
     def remove(self, key) -> SketchDeformer:
         """Remove a deformer by index or name and return it."""
@@ -434,7 +433,7 @@ class SketchRig(Rig):
         """Give a deformer (by index or name) a new, unique name."""
         index, name = self.index(key), str(name)
         if name in self.names and self.names.index(name) != index:
-            raise ValueError(f"a deformer named {name!r} already exists: choose another name")
+            raise InputError(f"a deformer named {name!r} already exists: choose another name")
         self._deformers[index] = self._deformers[index].renamed(name)
 
     def weights(self) -> list:

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import InputError
 from ..io import atomic_write, load_bundle, save_bundle
 from ..rigs.base import Rig
 
@@ -67,7 +68,7 @@ class Animation:
         self.messages = tuple(self.messages) if self.messages else ("",) * frames
         self.chunk_starts = tuple(int(c) for c in self.chunk_starts)
         if self.x.ndim != 2 or self.x.shape[1] != len(self.names):
-            raise ValueError(f"x must be (F, {len(self.names)}), got shape {self.x.shape}")
+            raise InputError(f"x must be (F, {len(self.names)}), got shape {self.x.shape}")
 
     @property
     def n_frames(self) -> int:
@@ -85,7 +86,7 @@ class Animation:
     def frame_vertices(self, rig: Rig, frame: int) -> np.ndarray:
         """(V, 3) posed vertices of ``rig`` at ``frame`` (for playback)."""
         if tuple(rig.names) != self.names:
-            raise ValueError("this animation was made for a rig with other parameter names")
+            raise InputError("this animation was made for a rig with other parameter names")
         return rig.deform(self.x[int(frame)])
 
     def smoothed(self, bounds=None, **options) -> Animation:
@@ -147,10 +148,10 @@ def smooth_poses(x, method: str = "gaussian", sigma: float = 1.0, window: int = 
 
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 2:
-        raise ValueError(f"x must be (F, d) poses, got shape {x.shape}")
+        raise InputError(f"x must be (F, d) poses, got shape {x.shape}")
     if method == "gaussian":
         if not sigma > 0:
-            raise ValueError(f"sigma must be > 0 frames, got {sigma}")
+            raise InputError(f"sigma must be > 0 frames, got {sigma}")
         result = gaussian_filter1d(x, float(sigma), axis=0, mode="nearest")
     elif method == "savgol":
         window = min(int(window), len(x) if len(x) % 2 else len(x) - 1)
@@ -158,7 +159,7 @@ def smooth_poses(x, method: str = "gaussian", sigma: float = 1.0, window: int = 
             return x.copy()
         result = savgol_filter(x, window, int(order), axis=0, mode="interp")
     else:
-        raise ValueError(f"method must be 'gaussian' or 'savgol', got {method!r}")
+        raise InputError(f"method must be 'gaussian' or 'savgol', got {method!r}")
     if bounds is not None:
         bounds = np.asarray(bounds, dtype=np.float64)
         result = np.clip(result, bounds[:, 0], bounds[:, 1])

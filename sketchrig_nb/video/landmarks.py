@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validation import InputError
 from ..curves import arc_length_parameters
 from .tracking import TrackedCurves
 
@@ -108,23 +109,23 @@ def curves_from_landmarks(landmarks, layout: str = "68", n_points: int = 16, fps
         For an unknown layout or landmark arrays of the wrong shape.
     """
     if layout not in LANDMARK_LAYOUTS:
-        raise ValueError(f"layout must be one of {sorted(LANDMARK_LAYOUTS)}, got {layout!r}")
+        raise InputError(f"layout must be one of {sorted(LANDMARK_LAYOUTS)}, got {layout!r}")
     spec = LANDMARK_LAYOUTS[layout]
     array = np.array(landmarks, dtype=np.float64)
     if array.ndim == 2:
         array = array[None]
     if array.ndim != 3 or array.shape[1] not in spec["count"] or array.shape[2] not in (2, 3):
-        raise ValueError(f"layout {layout!r} needs landmarks of shape (F, {' or '.join(map(str, spec['count']))}, "
+        raise InputError(f"layout {layout!r} needs landmarks of shape (F, {' or '.join(map(str, spec['count']))}, "
                          f"2 or 3), got {np.shape(landmarks)}")
     if int(n_points) != n_points or n_points < 2:
-        raise ValueError(f"n_points must be a whole number >= 2, got {n_points}")
+        raise InputError(f"n_points must be a whole number >= 2, got {n_points}")
     array = array[..., :2]
     if image_size is not None:
         array = array * np.asarray(image_size, dtype=np.float64)
     names = FEATURE_NAMES if names is None else tuple(names)
     unknown = [n for n in names if n not in spec["curves"]]
     if unknown:
-        raise ValueError(f"unknown curve names {unknown}; layouts provide {list(FEATURE_NAMES)}")
+        raise InputError(f"unknown curve names {unknown}; layouts provide {list(FEATURE_NAMES)}")
     frames = len(array)
     points = np.empty((frames, len(names), int(n_points), 2))
     valid = np.zeros((frames, len(names), int(n_points)), dtype=bool)
@@ -140,7 +141,7 @@ def _fixed_blend(chain, n_points, name):
     """Sample a landmark chain (F, k, 2) at frame-0 arc-length fractions; carry missing frames."""
     ok = np.all(np.isfinite(chain), axis=(1, 2))
     if not ok.any():
-        raise ValueError(f"curve {name!r} has no frame in which all its landmarks are finite")
+        raise InputError(f"curve {name!r} has no frame in which all its landmarks are finite")
     reference = chain[int(np.argmax(ok))]
     knots = arc_length_parameters(reference)
     t = np.linspace(0.0, 1.0, n_points)

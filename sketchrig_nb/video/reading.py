@@ -14,6 +14,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .._validation import InputError, InputTypeError
+
 __all__ = ["Video", "read_video"]
 
 
@@ -60,7 +62,7 @@ def _read_file(path: Path, max_frames):
         raise FileNotFoundError(f"no video file at {path}")
     capture = cv2.VideoCapture(str(path))
     if not capture.isOpened():
-        raise ValueError(f"OpenCV cannot open {path} as a video (unknown format or codec)")
+        raise InputError(f"OpenCV cannot open {path} as a video (unknown format or codec)")
     try:
         fps = float(capture.get(cv2.CAP_PROP_FPS))
         frames = []
@@ -72,7 +74,7 @@ def _read_file(path: Path, max_frames):
     finally:
         capture.release()
     if not frames:
-        raise ValueError(f"{path} holds no decodable frames")
+        raise InputError(f"{path} holds no decodable frames")
     return np.stack(frames), fps
 
 
@@ -115,9 +117,9 @@ def read_video(source, fps: float | None = None, channel_order: str = "bgr", max
             frames = frames[:max_frames]
     rate = float(fps if fps is not None else (file_fps if file_fps and file_fps > 0 else 25.0))
     if not np.isfinite(rate) or rate <= 0:
-        raise ValueError(f"fps must be positive, got {rate}")
+        raise InputError(f"fps must be positive, got {rate}")
     if len(frames) < 2:
-        raise ValueError(f"the video has {len(frames)} frame(s); tracking needs at least 2")
+        raise InputError(f"the video has {len(frames)} frame(s); tracking needs at least 2")
     frames = frames.view()                 # read-only view: the caller's array stays writeable
     frames.setflags(write=False)
     return Video(frames, rate)
@@ -125,14 +127,14 @@ def read_video(source, fps: float | None = None, channel_order: str = "bgr", max
 
 def _frames_from_array(source, channel_order) -> np.ndarray:
     if channel_order not in ("bgr", "rgb"):
-        raise ValueError(f"channel_order must be 'bgr' or 'rgb', got {channel_order!r}")
+        raise InputError(f"channel_order must be 'bgr' or 'rgb', got {channel_order!r}")
     frames = np.asarray(source)
     if frames.dtype != np.uint8:
-        raise TypeError(f"frames must be uint8 (0..255), got dtype {frames.dtype}")
+        raise InputTypeError(f"frames must be uint8 (0..255), got dtype {frames.dtype}")
     if frames.ndim == 3:
         frames = np.repeat(frames[..., None], 3, axis=3)
     if frames.ndim != 4 or frames.shape[3] != 3 or 0 in frames.shape:
-        raise ValueError(f"frames must be (F, H, W, 3) or (F, H, W) uint8, got shape {frames.shape}")
+        raise InputError(f"frames must be (F, H, W, 3) or (F, H, W) uint8, got shape {frames.shape}")
     if channel_order == "rgb":
         frames = frames[..., ::-1]
     return np.ascontiguousarray(frames)

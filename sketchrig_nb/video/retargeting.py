@@ -26,9 +26,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_stroke
+from .._validation import InputError, InputTypeError, as_camera, as_stroke
 from ..camera import Camera
 from ..curves import polyline_length, resample
+from ..rigs.base import Rig
 from ..surface import SurfaceCurve
 from .tracking import TrackedCurves
 
@@ -102,12 +103,15 @@ def reference_strokes(rig, camera: Camera, references, x=None) -> dict | list:
     -------
     (n, 2) pixels for one curve, or a list / dict of them, matching ``references``.
     """
+    camera = as_camera(camera)
+    if not isinstance(rig, Rig):
+        raise InputTypeError(f"rig must be a Rig, got {type(rig).__name__}")
     x = rig.rest if x is None else x
     vertices = rig.deform(x)
 
     def project(curve):
         if not isinstance(curve, SurfaceCurve):
-            raise TypeError(f"references must be SurfaceCurves, got {type(curve).__name__}")
+            raise InputTypeError(f"references must be SurfaceCurves, got {type(curve).__name__}")
         return camera.project(curve.points(vertices))[0]
 
     if isinstance(references, SurfaceCurve):
@@ -122,11 +126,11 @@ def _pair(tracks: TrackedCurves, curves) -> list:
     if isinstance(curves, dict):
         unknown = [name for name in curves if name not in tracks.names]
         if unknown:
-            raise ValueError(f"no tracked curve named {unknown}; the tracks have {list(tracks.names)}")
+            raise InputError(f"no tracked curve named {unknown}; the tracks have {list(tracks.names)}")
         return [(tracks.names.index(name), str(name), as_stroke(c, f"curves[{name!r}]")) for name, c in curves.items()]
     curves = list(curves)
     if len(curves) != len(tracks.names):
-        raise ValueError(f"give one drawn curve per tracked curve: {len(tracks.names)} tracked, got {len(curves)}; "
+        raise InputError(f"give one drawn curve per tracked curve: {len(tracks.names)} tracked, got {len(curves)}; "
                          "or pass a dict name -> curve to use some of them")
     return [(i, tracks.names[i], as_stroke(c, f"curves[{i}]")) for i, c in enumerate(curves)]
 
@@ -169,11 +173,11 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
         or a tracked curve of zero length at frame 0.
     """
     if not isinstance(tracks, TrackedCurves):
-        raise TypeError(f"tracks must be TrackedCurves (from track_curves), got {type(tracks).__name__}")
+        raise InputTypeError(f"tracks must be TrackedCurves (from track_curves), got {type(tracks).__name__}")
     if not np.isfinite(gain):
-        raise ValueError(f"gain must be finite, got {gain}")
+        raise InputError(f"gain must be finite, got {gain}")
     if int(reference_frame) != reference_frame or not 0 <= reference_frame < tracks.n_frames:
-        raise ValueError(f"reference_frame must be a frame index in 0..{tracks.n_frames - 1}, got {reference_frame}")
+        raise InputError(f"reference_frame must be a frame index in 0..{tracks.n_frames - 1}, got {reference_frame}")
     r = int(reference_frame)
     pairs = _pair(tracks, curves)
     n = tracks.points.shape[2]
@@ -183,7 +187,7 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
         track = tracks.points[:, index]                                       # (F, n, 2)
         length = polyline_length(track[r])
         if length <= 0:
-            raise ValueError(f"tracked curve {name!r} has zero length at frame {r}; it cannot set a scale")
+            raise InputError(f"tracked curve {name!r} has zero length at frame {r}; it cannot set a scale")
         # c_i: change of point i from the reference frame, in the mesh view's orientation.
         change = (track - track[r]) * flip
         d = resample(drawn, n)

@@ -35,8 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_vector
-from ..camera import Camera
+from .._validation import InputError, InputTypeError, as_camera, as_vector
 from ..posing import PoseProblem, pose
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig
@@ -132,10 +131,10 @@ def _as_inputs(references, targets):
     if isinstance(references, dict):
         names = list(references)
         if not hasattr(targets, "keys"):
-            raise TypeError("references is a dict, so targets must map the same names to (F, n, 2) strokes")
+            raise InputTypeError("references is a dict, so targets must map the same names to (F, n, 2) strokes")
         missing = [n for n in names if n not in list(targets.keys())]
         if missing:
-            raise ValueError(f"no targets for references {missing}")
+            raise InputError(f"no targets for references {missing}")
         strokes = [np.asarray(targets[n], dtype=np.float64) for n in names]
         references = [references[n] for n in names]
         index = [list(targets.keys()).index(n) for n in names]
@@ -150,15 +149,15 @@ def _as_inputs(references, targets):
         strokes = [np.asarray(t, dtype=np.float64) for t in targets_list]
         index = list(range(len(strokes)))
     if len(strokes) != len(references):
-        raise ValueError(f"need one target sequence per reference: {len(references)} references, got {len(strokes)}")
+        raise InputError(f"need one target sequence per reference: {len(references)} references, got {len(strokes)}")
     for k, (ref, stroke) in enumerate(zip(references, strokes)):
         if not isinstance(ref, SurfaceCurve):
-            raise TypeError(f"references[{k}] must be a SurfaceCurve, got {type(ref).__name__}")
+            raise InputTypeError(f"references[{k}] must be a SurfaceCurve, got {type(ref).__name__}")
         if stroke.ndim != 3 or stroke.shape[2] != 2 or stroke.shape[1] < 2 or not np.all(np.isfinite(stroke)):
-            raise ValueError(f"targets[{k}] must be finite (F, n, 2) pixels with n >= 2, got shape {stroke.shape}")
+            raise InputError(f"targets[{k}] must be finite (F, n, 2) pixels with n >= 2, got shape {stroke.shape}")
     frames = {len(s) for s in strokes}
     if len(frames) != 1:
-        raise ValueError(f"every target sequence needs the same number of frames, got {sorted(frames)}")
+        raise InputError(f"every target sequence needs the same number of frames, got {sorted(frames)}")
     lost = np.zeros((frames.pop(), len(strokes)), bool)
     if isinstance(targets, RetargetedCurves):
         lost, fps = targets.lost[:, index], targets.fps
@@ -217,25 +216,24 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
         far and marking the rest as not posed.
     """
     if not isinstance(rig, Rig):
-        raise TypeError(f"rig must be a Rig, got {type(rig).__name__}")
-    if not isinstance(camera, Camera):
-        raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        raise InputTypeError(f"rig must be a Rig, got {type(rig).__name__}")
+    camera = as_camera(camera)
     if multi not in ("joint", "sequential"):
-        raise ValueError(f"multi must be 'joint' or 'sequential', got {multi!r}")
+        raise InputError(f"multi must be 'joint' or 'sequential', got {multi!r}")
     if solver not in ("irls", "simplex"):
-        raise ValueError(f"solver must be 'irls' or 'simplex', got {solver!r}")
+        raise InputError(f"solver must be 'irls' or 'simplex', got {solver!r}")
     if set(pose_kwargs) - _OPTIONS:
-        raise TypeError(f"unknown options {sorted(set(pose_kwargs) - _OPTIONS)}; animate takes {sorted(_OPTIONS)}")
+        raise InputTypeError(f"unknown options {sorted(set(pose_kwargs) - _OPTIONS)}; animate takes {sorted(_OPTIONS)}")
     references, strokes, lost, target_fps = _as_inputs(references, targets)
     constraints = tuple(constraints)
     for k, curve in enumerate([*references, *constraints]):
         if not isinstance(curve, SurfaceCurve):
-            raise TypeError(f"constraints must be SurfaceCurves, got {type(curve).__name__}")
+            raise InputTypeError(f"constraints must be SurfaceCurves, got {type(curve).__name__}")
         if curve.corners.max() >= rig.n_vertices:
-            raise ValueError(f"curve {k} refers to vertex {curve.corners.max()} but the rig has {rig.n_vertices}")
+            raise InputError(f"curve {k} refers to vertex {curve.corners.max()} but the rig has {rig.n_vertices}")
     x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
     if np.any(x_start < rig.bounds[:, 0]) or np.any(x_start > rig.bounds[:, 1]):
-        raise ValueError("x0 must lie within the rig's bounds")
+        raise InputError("x0 must lie within the rig's bounds")
     frames = len(lost)
     posed_rig, references, constraints = _compact(rig, references, constraints)
     job = _Job(posed_rig, camera, references, constraints, solver, multi, x_start, dict(pose_kwargs))
@@ -273,7 +271,7 @@ def _chunks(frames, chunk_size, executor):
         workers = getattr(executor, "_max_workers", None) or 4
         chunk_size = frames if executor is None else max(1, -(-frames // (4 * workers)))
     if int(chunk_size) != chunk_size or chunk_size < 1:
-        raise ValueError(f"chunk_size must be a whole number >= 1, got {chunk_size}")
+        raise InputError(f"chunk_size must be a whole number >= 1, got {chunk_size}")
     return [(s, min(s + int(chunk_size), frames)) for s in range(0, frames, int(chunk_size))]
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .._validation import InputError
 from ..curves import resample
 from ..io import load_bundle, save_bundle
 from .reading import read_video
@@ -53,11 +54,11 @@ class TrackedCurves:
         self.valid = np.asarray(self.valid, dtype=bool)
         self.names = tuple(str(n) for n in self.names)
         if self.points.ndim != 4 or self.points.shape[3] != 2:
-            raise ValueError(f"points must be (F, C, P, 2), got shape {self.points.shape}")
+            raise InputError(f"points must be (F, C, P, 2), got shape {self.points.shape}")
         if self.valid.shape != self.points.shape[:3]:
-            raise ValueError(f"valid must be {self.points.shape[:3]}, got {self.valid.shape}")
+            raise InputError(f"valid must be {self.points.shape[:3]}, got {self.valid.shape}")
         if len(self.names) != self.points.shape[1] or len(set(self.names)) != len(self.names):
-            raise ValueError(f"need {self.points.shape[1]} unique curve names, got {self.names}")
+            raise InputError(f"need {self.points.shape[1]} unique curve names, got {self.names}")
 
     @property
     def n_frames(self) -> int:
@@ -98,16 +99,16 @@ def _named_curves(curves) -> tuple:
     else:
         items = [(str(i), c) for i, c in enumerate(curves)]
     if not items:
-        raise ValueError("give at least one curve to track")
+        raise InputError("give at least one curve to track")
     names, arrays = [], []
     for name, curve in items:
         array = np.asarray(curve, dtype=np.float64)
         if array.ndim != 2 or array.shape[1] != 2:
-            raise ValueError(f"curve {name!r} must be (n, 2) pixels, got shape {array.shape}")
+            raise InputError(f"curve {name!r} must be (n, 2) pixels, got shape {array.shape}")
         if len(array) < 2:
-            raise ValueError(f"curve {name!r} needs at least 2 points, got {len(array)}: draw a line")
+            raise InputError(f"curve {name!r} needs at least 2 points, got {len(array)}: draw a line")
         if not np.all(np.isfinite(array)):
-            raise ValueError(f"curve {name!r} holds NaN or infinite pixels")
+            raise InputError(f"curve {name!r} holds NaN or infinite pixels")
         names.append(str(name))
         arrays.append(array)
     return tuple(names), arrays
@@ -296,17 +297,17 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     video = read_video(video)
     names, polylines = _named_curves(curves)
     if int(n_points) != n_points or n_points < 2:
-        raise ValueError(f"n_points must be a whole number >= 2, got {n_points}")
+        raise InputError(f"n_points must be a whole number >= 2, got {n_points}")
     if win_size < 3 or max_level < 0 or fb_threshold <= 0 or anchor_tolerance < 0 or outlier <= 0:
-        raise ValueError("need win_size >= 3, max_level >= 0, fb_threshold > 0, anchor_tolerance >= 0 and "
+        raise InputError("need win_size >= 3, max_level >= 0, fb_threshold > 0, anchor_tolerance >= 0 and "
                          f"outlier > 0; got {win_size}, {max_level}, {fb_threshold}, {anchor_tolerance}, {outlier}")
     if not smoothing >= 0:
-        raise ValueError(f"smoothing must be >= 0 points, got {smoothing}")
+        raise InputError(f"smoothing must be >= 0 points, got {smoothing}")
     width, height = video.size
     for name, line in zip(names, polylines):
         outside = (line[:, 0] < 0) | (line[:, 0] > width) | (line[:, 1] < 0) | (line[:, 1] > height)
         if outside.any():
-            raise ValueError(f"curve {name!r} has {int(outside.sum())} point(s) off the {width}x{height} frame")
+            raise InputError(f"curve {name!r} has {int(outside.sum())} point(s) off the {width}x{height} frame")
     # OpenCV puts pixel (i, j)'s centre at (j, i); the package (Camera,
     # render) at (j + 0.5, i + 0.5). Track in OpenCV's, report in ours.
     start = np.stack([resample(line, int(n_points)) for line in polylines]) - _HALF      # (C, P, 2)

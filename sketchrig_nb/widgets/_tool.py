@@ -17,12 +17,16 @@ from pathlib import Path
 import ipywidgets as widgets
 import traitlets
 
+from .._validation import InputError
 from ..io import atomic_write
 
 __all__ = ["ToolBase", "write_json"]
 
-#: Errors from the core that describe the user's input; shown without a traceback.
-USER_ERRORS = (ValueError, TypeError, KeyError, IndexError, FileNotFoundError)
+#: Errors that describe the user's input, shown as their sentence without a traceback: every
+#: input check in the package raises an InputError, so any other exception (a KeyError or an
+#: IndexError included) is a bug and keeps its traceback. (io's FileFormatError, a corrupt
+#: file, is an InputError too.)
+USER_ERRORS = (InputError,)
 
 
 def write_json(path, document) -> None:

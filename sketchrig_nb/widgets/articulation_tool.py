@@ -26,6 +26,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
+from .._validation import InputError, InputTypeError, as_camera
 from ..articulation import (
     estimate_reference_curve,
     reference_from_stroke,
@@ -71,7 +72,7 @@ def _mesh_of(mesh):
         return np.asarray(mesh[0], dtype=np.float64), np.asarray(mesh[1], dtype=np.int64), None
     vertices, faces = getattr(mesh, "vertices", None), getattr(mesh, "faces", None)
     if vertices is None or faces is None:
-        raise TypeError(f"mesh must be a Rig, a SketchRig, a trimesh or a (vertices, faces) pair, "
+        raise InputTypeError(f"mesh must be a Rig, a SketchRig, a trimesh or a (vertices, faces) pair, "
                         f"got {type(mesh).__name__}")
     return np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64), None
 
@@ -134,7 +135,7 @@ class ArticulationTool(ToolBase):
         self.step_cameras: dict = {}
         self._surface = Surface(self.rest_vertices, self.faces)  # the rest mesh never changes: build once
         self._ready = False
-        camera = camera or default_camera(self.rest_vertices, width, height)
+        camera = as_camera(camera) if camera is not None else default_camera(self.rest_vertices, width, height)
         self.viewport = Viewport(self.rest_vertices, self.faces, camera, width, height, antialias=antialias)
         self.viewport.on_error = self.fail
         self.viewport.on_stroke(self._on_stroke, "end")
@@ -278,7 +279,7 @@ class ArticulationTool(ToolBase):
     def set_specific_lasso(self, lasso) -> None:
         """Step 2: select V_s, colour the weights of eq. 4 and estimate the reference curve (eq. 5)."""
         if self.general is None:
-            raise ValueError("draw the general lasso first (step 1)")
+            raise InputError("draw the general lasso first (step 1)")
         regions = select_specific(self.general, lasso, self.camera)
         reference = estimate_reference_curve(self.rest_vertices, regions)
         self.regions, self.lassos["specific"] = regions, np.asarray(lasso, dtype=np.float64)
@@ -297,7 +298,7 @@ class ArticulationTool(ToolBase):
     def set_reference(self, stroke) -> None:
         """Step 3 (optional): a sketched reference curve instead of the estimated one."""
         if self.regions is None:
-            raise ValueError("select the regions first (general, then specific lasso)")
+            raise InputError("select the regions first (general, then specific lasso)")
         reference = reference_from_stroke(self._surface, self.camera, stroke)
         self.reference, self.strokes["reference"] = reference, np.asarray(stroke, dtype=np.float64)
         self.step_cameras["reference"] = self.camera
@@ -311,7 +312,7 @@ class ArticulationTool(ToolBase):
     def set_target(self, stroke) -> None:
         """Step 4: the target stroke completes a deformer, previewed at α."""
         if self.reference is None:
-            raise ValueError("select the regions first (general, then specific lasso)")
+            raise InputError("select the regions first (general, then specific lasso)")
         target = target_curve(self.camera, self.reference, stroke)
         preview = self._deformer(target)
         self.target, self.strokes["target"], self.preview = target, np.asarray(stroke, dtype=np.float64), preview
@@ -346,7 +347,7 @@ class ArticulationTool(ToolBase):
     def preview_vertices(self, alpha: float | None = None) -> np.ndarray:
         """The rest mesh with the previewed deformer at α (V, 3)."""
         if self.preview is None:
-            raise ValueError("there is no deformer to preview yet: draw the target stroke")
+            raise InputError("there is no deformer to preview yet: draw the target stroke")
         alpha = self.alpha if alpha is None else float(alpha)
         return SketchRig(self.rest_vertices, self.faces, [self.preview]).deform(np.array([alpha]))
 
@@ -358,7 +359,7 @@ class ArticulationTool(ToolBase):
     def add_to_rig(self) -> None:
         """Append the previewed deformer to the rig under the chosen name."""
         if self.preview is None:
-            raise ValueError("there is no deformer to add yet: draw the lassos and the target first")
+            raise InputError("there is no deformer to add yet: draw the lassos and the target first")
         name = self.controls["name"].value.strip() or self._next_name()
         self.rig.add(self.preview, name)
         self._clear_steps()
@@ -372,7 +373,7 @@ class ArticulationTool(ToolBase):
     def delete(self, name) -> None:
         """Remove a deformer by name."""
         if not name:
-            raise ValueError("choose a deformer in the list first")
+            raise InputError("choose a deformer in the list first")
         self.rig.remove(name)
         self.deformer_names = list(self.rig.names)
         self._show_rig()
@@ -382,9 +383,9 @@ class ArticulationTool(ToolBase):
     def rename(self, name, new_name) -> None:
         """Give a deformer a new, unique name."""
         if not name:
-            raise ValueError("choose a deformer in the list first")
+            raise InputError("choose a deformer in the list first")
         if not str(new_name).strip():
-            raise ValueError("type the new name first")
+            raise InputError("type the new name first")
         self.rig.rename(name, str(new_name).strip())
         self.deformer_names = list(self.rig.names)
         self.say(f"Renamed {name!r} to {new_name.strip()!r}.")
@@ -429,7 +430,7 @@ class ArticulationTool(ToolBase):
         from .posing_tool import PosingTool
 
         if not self.rig.names:
-            raise ValueError("the rig has no deformers yet: add one first")
+            raise InputError("the rig has no deformers yet: add one first")
         kwargs.setdefault("camera", self.camera)
         kwargs.setdefault("width", self.viewport.width)
         kwargs.setdefault("height", self.viewport.height)

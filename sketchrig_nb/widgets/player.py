@@ -15,6 +15,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
+from .._validation import InputError, InputTypeError, as_camera
 from ..camera import Camera
 from ..rigs.base import Rig
 from ..video import Animation, TrackedCurves, Video, draw_tracks
@@ -67,7 +68,7 @@ class Player(ToolBase):
         self.rig, self.animation, self.video, self.tracks = rig, animation, video, tracks
         self.fps = float(fps or animation.fps)
         vertices = rig.deform(animation.x[0])
-        camera = camera or default_camera(rig.rest_vertices, width, height)
+        camera = as_camera(camera) if camera is not None else default_camera(rig.rest_vertices, width, height)
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
         self.viewport.mode = "view"  # nothing to sketch: the pointer orbits
         self.image = widgets.Image(format="jpeg", layout=widgets.Layout(height=f"{height}px", width="auto"))
@@ -85,19 +86,19 @@ class Player(ToolBase):
     @staticmethod
     def _check(rig, animation, video, tracks):
         if not isinstance(rig, Rig):
-            raise TypeError(f"rig must be a Rig, got {type(rig).__name__}")
+            raise InputTypeError(f"rig must be a Rig, got {type(rig).__name__}")
         if not isinstance(animation, Animation):
-            raise TypeError(f"animation must be an Animation (see sketchrig_nb.animate), "
+            raise InputTypeError(f"animation must be an Animation (see sketchrig_nb.animate), "
                             f"got {type(animation).__name__}")
         if tuple(rig.names) != tuple(animation.names):
-            raise ValueError("the animation was made for a rig with other parameters: "
+            raise InputError("the animation was made for a rig with other parameters: "
                              f"{list(animation.names)[:5]}... vs {list(rig.names)[:5]}...")
         frames = animation.n_frames
         if video is not None and video.count != frames:
-            raise ValueError(f"the video has {video.count} frames but the animation {frames}: pass the video it "
+            raise InputError(f"the video has {video.count} frames but the animation {frames}: pass the video it "
                              "was made from")
         if tracks is not None and tracks.n_frames != frames:
-            raise ValueError(f"the tracks have {tracks.n_frames} frames but the animation {frames}")
+            raise InputError(f"the tracks have {tracks.n_frames} frames but the animation {frames}")
 
     def _build_controls(self):
         last = self.animation.n_frames - 1

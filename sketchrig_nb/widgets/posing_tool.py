@@ -20,6 +20,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
+from .._validation import InputError, InputTypeError, as_camera
 from ..camera import Camera
 from ..curves import polyline_length
 from ..posing import _kernels
@@ -91,7 +92,7 @@ class PosingTool(PosingSession, ToolBase):
                  autosave=None, solver: str = "irls", live: bool = True, live_rate: float = 20.0,
                  pose_options: dict | None = None, antialias: bool = True, **kwargs):
         if not isinstance(rig, Rig):
-            raise TypeError(f"rig must be a Rig (e.g. BlendShapeRig or SketchRig), got {type(rig).__name__}")
+            raise InputTypeError(f"rig must be a Rig (e.g. BlendShapeRig or SketchRig), got {type(rig).__name__}")
         # Compile the solver's kernels while the person draws the reference curve.
         _kernels.warm_up_in_background()
         self.rig = rig
@@ -115,7 +116,7 @@ class PosingTool(PosingSession, ToolBase):
         self._live_x = None
         self._updating_sliders = False
         vertices = rig.deform(rig.rest)
-        camera = camera or default_camera(vertices, width, height)
+        camera = as_camera(camera) if camera is not None else default_camera(vertices, width, height)
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
         # A live solve is only worth doing when the browser can take its
         # mesh: solving faster than the page draws just heats the kernel.
@@ -344,7 +345,7 @@ class PosingTool(PosingSession, ToolBase):
         """Turn the last reference curve used for posing into a constraint, in one click."""
         curve = self._last_reference()
         if curve is None:
-            raise ValueError("there is no reference curve yet: draw one and pose with it first")
+            raise InputError("there is no reference curve yet: draw one and pose with it first")
         if curve is self.reference:
             self.reference, self._reference_used = None, False
             self.target_stroke = self.target_points = None
@@ -370,7 +371,7 @@ class PosingTool(PosingSession, ToolBase):
     def _solve(self, stroke, anchor, warm=None, reference=None, **overrides):
         """``pose`` from ``anchor`` (what constraints keep and cleanup returns to), searching from ``warm``."""
         if self.reference is None:
-            raise ValueError("draw a reference curve first (Reference mode), then the target")
+            raise InputError("draw a reference curve first (Reference mode), then the target")
         options = {"solver": self.solver, **self.pose_options, **overrides}
         reference = self.reference if reference is None else reference
         x0 = anchor if warm is None else warm
@@ -480,7 +481,7 @@ class PosingTool(PosingSession, ToolBase):
     def undo(self) -> None:
         """Go back to the previous pose."""
         if not self.can_undo:
-            raise ValueError("nothing to undo")
+            raise InputError("nothing to undo")
         self._position -= 1
         self.say("Undone.")
         self.pose = [float(v) for v in self._history[self._position][0]]
@@ -489,7 +490,7 @@ class PosingTool(PosingSession, ToolBase):
     def redo(self) -> None:
         """Reapply the pose last undone."""
         if not self.can_redo:
-            raise ValueError("nothing to redo")
+            raise InputError("nothing to redo")
         self._position += 1
         self.say("Redone.")
         self.pose = [float(v) for v in self._history[self._position][0]]
@@ -507,9 +508,9 @@ class PosingTool(PosingSession, ToolBase):
         history restarts; curves stay, since they are anchored to the mesh.
         """
         if not isinstance(rig, Rig):
-            raise TypeError(f"rig must be a Rig, got {type(rig).__name__}")
+            raise InputTypeError(f"rig must be a Rig, got {type(rig).__name__}")
         if rig.n_vertices != self.rig.n_vertices:
-            raise ValueError(f"the new rig has {rig.n_vertices} vertices, this tool's mesh {self.rig.n_vertices}")
+            raise InputError(f"the new rig has {rig.n_vertices} vertices, this tool's mesh {self.rig.n_vertices}")
         old = dict(zip(self.rig.names, self.x))
         x = np.array([old.get(name, rest) for name, rest in zip(rig.names, rig.rest)], dtype=np.float64)
         x = np.clip(x, rig.bounds[:, 0], rig.bounds[:, 1])

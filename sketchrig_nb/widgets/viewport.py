@@ -25,6 +25,7 @@ import pythreejs as three
 import traitlets
 from ipycanvas import Canvas, hold_canvas
 
+from .._validation import InputError, as_camera
 from ..camera import Camera
 from ..normals import VertexNormals
 from ..render import snapshot
@@ -142,7 +143,10 @@ class Viewport(widgets.GridBox):
         vertices = np.array(vertices, dtype=np.float64)
         faces = np.asarray(faces, dtype=np.int64)
         width, height = int(width), int(height)
-        camera = default_camera(vertices, width, height) if camera is None else camera.with_size(width, height)
+        if camera is None:
+            camera = default_camera(vertices, width, height)
+        else:
+            camera = as_camera(camera).with_size(width, height)
         self._size = (width, height)
         self._vertices = vertices
         self._faces = faces
@@ -270,8 +274,7 @@ class Viewport(widgets.GridBox):
     # -------------------------------------------------------------- camera
     def set_camera(self, camera: Camera) -> None:
         """Show the view of ``camera`` (its size is replaced by the viewport's)."""
-        if not isinstance(camera, Camera):
-            raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        camera = as_camera(camera)
         camera = camera.with_size(*self._size)
         self._syncing = True
         try:
@@ -314,7 +317,7 @@ class Viewport(widgets.GridBox):
         """
         vertices = np.asarray(vertices, dtype=np.float64)
         if vertices.shape != self._vertices.shape:
-            raise ValueError(f"vertices must be {self._vertices.shape}, got shape {vertices.shape}")
+            raise InputError(f"vertices must be {self._vertices.shape}, got shape {vertices.shape}")
         self._vertices = vertices.copy()
         self._push(self._vertices)
         if flush:
@@ -376,7 +379,7 @@ class Viewport(widgets.GridBox):
         colors = np.tile(np.array(BASE_COLOR, np.uint8), (len(self._vertices), 1)) if colors is None \
             else np.asarray(colors)
         if colors.shape != self._vertices.shape:
-            raise ValueError(f"colors must be {self._vertices.shape} RGB, got shape {colors.shape}")
+            raise InputError(f"colors must be {self._vertices.shape} RGB, got shape {colors.shape}")
         self._colors = colors.astype(np.uint8)
         self.geometry.attributes["color"].array = to_browser(self._colors / 255.0)
 
@@ -471,7 +474,7 @@ class Viewport(widgets.GridBox):
         geometry, so producers of frames can wait for it.
         """
         if event not in self._callbacks:
-            raise ValueError(f"event must be one of {sorted(self._callbacks)}, got {event!r}")
+            raise InputError(f"event must be one of {sorted(self._callbacks)}, got {event!r}")
         if remove:
             self._callbacks[event].remove(callback)
         else:
