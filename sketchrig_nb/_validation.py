@@ -17,7 +17,7 @@ import numbers
 import numpy as np
 
 __all__ = ["InputError", "InputTypeError", "as_points", "as_stroke", "as_faces", "as_vector", "as_bounds",
-           "as_index_array", "as_camera", "as_number", "as_whole"]
+           "as_index_array", "as_float_array", "as_int_array", "as_camera", "as_number", "as_whole"]
 
 
 class InputError(ValueError):
@@ -32,7 +32,8 @@ class InputTypeError(InputError, TypeError):
     """A caller passed input of the wrong type (an :class:`InputError` and a ``TypeError``)."""
 
 
-def _as_float_array(value, name: str) -> np.ndarray:
+def as_float_array(value, name: str) -> np.ndarray:
+    """A float64 copy of any array of numbers (shape and finiteness unchecked)."""
     if isinstance(value, (str, bytes)) or value is None:
         raise InputTypeError(f"{name} must be an array of numbers, got {type(value).__name__}")
     try:
@@ -49,8 +50,8 @@ def _describe(value) -> str:
     return type(value).__name__
 
 
-def _as_int_array(value, name: str) -> np.ndarray:
-    """An int64 copy of whole numbers; fractional, NaN, boolean or non-numeric input refused."""
+def as_int_array(value, name: str) -> np.ndarray:
+    """An int64 copy of an array of whole numbers; fractional, NaN, boolean or non-numeric input refused."""
     if isinstance(value, (str, bytes)) or value is None:
         raise InputTypeError(f"{name} must be an array of whole numbers, got {type(value).__name__}")
     try:
@@ -137,7 +138,7 @@ def _check_finite(array: np.ndarray, name: str) -> None:
 
 def as_points(value, name: str = "points", dim: int = 3, min_count: int = 0) -> np.ndarray:
     """Validate an ``(n, dim)`` array of finite points and return a float64 copy."""
-    array = _as_float_array(value, name)
+    array = as_float_array(value, name)
     if array.ndim != 2 or array.shape[1] != dim:
         raise InputError(f"{name} must be an (n, {dim}) array, got shape {array.shape}")
     if array.shape[0] < min_count:
@@ -146,9 +147,14 @@ def as_points(value, name: str = "points", dim: int = 3, min_count: int = 0) -> 
     return array
 
 
+#: Largest pixel coordinate a stroke may hold: a million pixels is far off any canvas, and
+#: squared distances of larger values lose every digit of a sub-pixel fit.
+MAX_PIXEL = 1e6
+
+
 def as_stroke(value, name: str = "stroke", min_count: int = 2) -> np.ndarray:
-    """Validate a stroke: ``(n, 2)`` finite pixels (origin top-left, y down), n >= 2."""
-    array = _as_float_array(value, name)
+    """Validate a stroke: ``(n, 2)`` finite pixels (origin top-left, y down), n >= 2, |pixel| <= 1e6."""
+    array = as_float_array(value, name)
     if array.ndim != 2 or array.shape[1] != 2:
         raise InputError(f"{name} must be (n, 2) pixels, got shape {array.shape}")
     if array.shape[0] < min_count:
@@ -157,12 +163,15 @@ def as_stroke(value, name: str = "stroke", min_count: int = 2) -> np.ndarray:
             "draw a line rather than a dot"
         )
     _check_finite(array, name)
+    if array.size and np.abs(array).max() > MAX_PIXEL:
+        raise InputError(f"{name} must lie within {MAX_PIXEL:.0e} px of the canvas, got a coordinate of "
+                         f"{np.abs(array).max():.3g} px")
     return array
 
 
 def as_faces(value, vertex_count: int, name: str = "faces") -> np.ndarray:
     """Validate ``(f, 3)`` triangle indices into ``vertex_count`` vertices; int64 copy."""
-    array = _as_int_array(value, name)
+    array = as_int_array(value, name)
     if array.ndim != 2 or array.shape[1] != 3:
         raise InputError(f"{name} must be an (f, 3) array of triangle indices, got shape {array.shape}")
     if array.size and (array.min() < 0 or array.max() >= vertex_count):
@@ -175,7 +184,7 @@ def as_faces(value, vertex_count: int, name: str = "faces") -> np.ndarray:
 
 def as_vector(value, length: int | None = None, name: str = "x") -> np.ndarray:
     """Validate a finite 1-D float vector, optionally of a given length."""
-    array = _as_float_array(value, name)
+    array = as_float_array(value, name)
     if array.ndim != 1:
         raise InputError(f"{name} must be a 1-D vector, got shape {array.shape}")
     if length is not None and array.shape[0] != length:
@@ -185,12 +194,18 @@ def as_vector(value, length: int | None = None, name: str = "x") -> np.ndarray:
 
 
 def as_bounds(value, length: int, name: str = "bounds") -> np.ndarray:
-    """Validate ``(d, 2)`` bounds with ``lo <= hi`` per row."""
-    array = _as_float_array(value, name)
+    """Validate ``(d, 2)`` finite bounds with ``lo <= hi`` per row."""
+    array = as_float_array(value, name)
     if array.shape != (length, 2):
         raise InputError(f"{name} must be a ({length}, 2) array of (lo, hi), got shape {array.shape}")
     if np.any(np.isnan(array)):
         raise InputError(f"{name} must not contain NaN")
+    if np.any(np.isinf(array)):
+        # Posing measures each parameter against its range (which parameters can move the
+        # curves, the simplex's first steps, the finite-difference steps): an unbounded
+        # parameter has none, so give a wide finite range instead.
+        raise InputError(f"{name} must be finite (a wide range such as (-100, 100) rather than ±inf), "
+                         f"got {array[np.isinf(array).any(axis=1)][0].tolist()}")
     bad = np.flatnonzero(array[:, 0] > array[:, 1])
     if bad.size:
         i = int(bad[0])
@@ -202,7 +217,7 @@ def as_bounds(value, length: int, name: str = "bounds") -> np.ndarray:
 
 def as_index_array(value, upper: int, name: str = "vertex_ids") -> np.ndarray:
     """Validate a 1-D array of indices in ``[0, upper)``; int64 copy."""
-    array = _as_int_array(value, name)
+    array = as_int_array(value, name)
     if array.ndim != 1:
         raise InputError(f"{name} must be a 1-D array of indices, got shape {array.shape}")
     if array.size and (array.min() < 0 or array.max() >= upper):

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import InputError, as_points, as_vector
+from ._validation import InputError, as_number, as_points, as_vector, as_whole
 
 __all__ = ["Camera"]
 
@@ -53,12 +53,18 @@ def _look_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.nd
     if np.linalg.norm(z) == 0:
         raise InputError("eye and target must differ, got the same point")
     z = z / np.linalg.norm(z)
+    if np.linalg.norm(up) == 0:
+        raise InputError("up must be a non-zero direction (roughly up in the view), got (0, 0, 0)")
+    up = up / np.linalg.norm(up)  # the nudge below tests for a unit z axis, as three.js does
     x = np.cross(up, z)
     if np.linalg.norm(x) < 1e-12:
         # up is parallel to the view direction: nudge as three.js does.
         z = z + np.array([1e-4, 0.0, 0.0]) if abs(up[2]) == 1 else z + np.array([0.0, 0.0, 1e-4])
         z = z / np.linalg.norm(z)
         x = np.cross(up, z)
+        if np.linalg.norm(x) < 1e-12:
+            raise InputError(f"up {tuple(up.tolist())} is parallel to the view direction: give an up "
+                             "direction across the line from eye to target")
     x = x / np.linalg.norm(x)
     y = np.cross(z, x)
     return np.column_stack([x, y, z])
@@ -103,21 +109,22 @@ class Camera:
         if norm == 0:
             raise InputError("quaternion must be non-zero, got (0, 0, 0, 0)")
         target = as_vector(self.target, 3, "target")
-        for name in ("width", "height"):
-            value = getattr(self, name)
-            if int(value) != value or value <= 0:
-                raise InputError(f"{name} must be a positive whole number of pixels, got {value}")
-        if not 0 < self.fov < 180:
-            raise InputError(f"fov must be in (0, 180) degrees, got {self.fov}")
-        if not 0 < self.near < self.far:
+        # Canvas sizes up to 2^15 px (WebGL's own limit is lower); a larger one is a typo.
+        scalars = {
+            "width": as_whole(self.width, "width (pixels)", 1, 32768),
+            "height": as_whole(self.height, "height (pixels)", 1, 32768),
+            "fov": as_number(self.fov, "fov (degrees)", low=0, high=180, low_open=True, high_open=True),
+            "near": as_number(self.near, "near", low=0, low_open=True),
+            "far": as_number(self.far, "far"),
+            "zoom": as_number(self.zoom, "zoom", low=0, low_open=True),
+        }
+        if not scalars["near"] < scalars["far"]:
             raise InputError(f"need 0 < near < far, got near={self.near}, far={self.far}")
-        if self.zoom <= 0:
-            raise InputError(f"zoom must be positive, got {self.zoom}")
         for name, value in (("position", position), ("quaternion", quaternion / norm), ("target", target)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
-        object.__setattr__(self, "width", int(self.width))
-        object.__setattr__(self, "height", int(self.height))
+        for name, value in scalars.items():
+            object.__setattr__(self, name, value)
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -141,6 +148,8 @@ class Camera:
         camera's right going round anticlockwise seen from above);
         ``elevation`` raises the eye towards the pole, clamped short of it.
         """
+        azimuth = as_number(azimuth, "azimuth (degrees)")
+        elevation = as_number(elevation, "elevation (degrees)")
         offset = self.position - self.target
         radius = np.linalg.norm(offset)
         theta = np.arctan2(offset[0], offset[2]) + np.radians(azimuth)
@@ -152,8 +161,7 @@ class Camera:
 
     def dolly(self, factor: float) -> Camera:
         """Move the eye towards (factor < 1) or away from the target, keeping orientation."""
-        if factor <= 0:
-            raise InputError(f"dolly factor must be positive, got {factor}")
+        factor = as_number(factor, "dolly factor", low=0, low_open=True)
         position = self.target + (self.position - self.target) * factor
         return replace(self, position=position)
 

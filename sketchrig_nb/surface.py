@@ -12,7 +12,17 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ._validation import InputError, InputTypeError, as_camera, as_faces, as_points, as_stroke
+from ._validation import (
+    InputError,
+    InputTypeError,
+    as_camera,
+    as_faces,
+    as_float_array,
+    as_int_array,
+    as_points,
+    as_stroke,
+    as_whole,
+)
 from .camera import Camera
 from .curves import polyline_length, resample
 
@@ -149,18 +159,27 @@ class SurfaceCurve:
     """
 
     def __init__(self, corners, barycentric, face_ids=None, stroke=None):
-        corners = np.array(corners, copy=True)
+        corners = as_int_array(corners, "corners (vertex ids)")
         if corners.ndim != 2 or corners.shape[1] != 3 or len(corners) < 2:
             raise InputError(f"corners must be (n, 3) vertex ids with n >= 2, got shape {corners.shape}")
-        corners = corners.astype(np.int64)
+        if corners.min() < 0:
+            raise InputError(f"corners must be vertex ids >= 0, got {corners.min()}")
         barycentric = as_points(barycentric, "barycentric", dim=3)
         if len(barycentric) != len(corners):
             raise InputError(f"need one barycentric row per anchor: {len(corners)} anchors, got {len(barycentric)}")
-        if np.any(np.abs(barycentric.sum(axis=1) - 1) > 1e-6) or corners.min() < 0:
-            raise InputError("barycentric rows must sum to 1 and corners must be vertex ids >= 0")
+        # A point on a triangle has weights in [0, 1] summing to 1; others lie off the surface.
+        outside = (barycentric < -1e-9).any(axis=1) | (barycentric > 1 + 1e-9).any(axis=1)
+        if outside.any() or np.any(np.abs(barycentric.sum(axis=1) - 1) > 1e-6):
+            row = int(np.flatnonzero(outside | (np.abs(barycentric.sum(axis=1) - 1) > 1e-6))[0])
+            raise InputError(f"barycentric rows must be weights in [0, 1] summing to 1, got "
+                             f"{barycentric[row].tolist()} for anchor {row}")
         self.corners = corners
         self.barycentric = barycentric
-        self.face_ids = None if face_ids is None else np.asarray(face_ids, dtype=np.int64).copy()
+        if face_ids is not None:
+            face_ids = as_int_array(face_ids, "face_ids")
+            if face_ids.shape != (len(corners),) or (face_ids.size and face_ids.min() < 0):
+                raise InputError(f"face_ids must be ({len(corners)},) face indices >= 0, got shape {face_ids.shape}")
+        self.face_ids = face_ids
         self.stroke = None if stroke is None else as_stroke(stroke, "stroke")
         # Build once: the unique vertices under the curve and where each
         # corner sits among them, so posing evaluates only those vertices.
@@ -174,7 +193,7 @@ class SurfaceCurve:
 
     def points(self, vertices) -> np.ndarray:
         """3D anchor positions (n, 3) on a mesh with these (V, 3) vertex positions."""
-        vertices = np.asarray(vertices, dtype=np.float64)
+        vertices = as_float_array(vertices, "vertices")
         if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) <= self.corners.max():
             raise InputError(
                 f"vertices must be (V, 3) with V > {self.corners.max()}, got shape {vertices.shape}"
@@ -237,7 +256,7 @@ def project_stroke(surface: Surface, camera: Camera, stroke, count: int | None =
     length = polyline_length(stroke)
     if length <= 0:
         raise InputError("stroke has zero length: draw a line rather than a dot")
-    count = default_anchor_count(length) if count is None else int(count)
+    count = default_anchor_count(length) if count is None else as_whole(count, "count (anchors)", 2, 100_000)
     samples = resample(stroke, count)
     picked = surface.pick(camera, samples)
     if picked.hit.sum() < 2:

@@ -39,7 +39,16 @@ import time
 
 import numpy as np
 
-from .._validation import InputError, InputTypeError, as_camera, as_stroke, as_vector
+from .._validation import (
+    InputError,
+    InputTypeError,
+    as_camera,
+    as_index_array,
+    as_number,
+    as_stroke,
+    as_vector,
+    as_whole,
+)
 from ..camera import Camera
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve
@@ -152,6 +161,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     if not isinstance(rig, Rig):
         raise InputTypeError(f"rig must be a Rig (e.g. BlendShapeRig), got {type(rig).__name__}")
     camera = as_camera(camera)
+    if rig.n_params == 0:
+        raise InputError(f"the rig has no parameters to pose ({type(rig).__name__} with no shapes or deformers)")
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
     if correspondence not in ("reproject", "fixed"):
@@ -164,8 +175,12 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     for name, values in (("x0", x_start), ("anchor", x_anchor)):
         if not np.all((values >= lo) & (values <= hi)):
             raise InputError(f"{name} must lie within the rig's bounds")
-    if l1 < 0 or l2 < 0:
-        raise InputError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
+    l1, l2 = as_number(l1, "l1", low=0), as_number(l2, "l2", low=0)
+    constraint_weight = as_number(constraint_weight, "constraint_weight", low=0)
+    cleanup_threshold = as_number(cleanup_threshold, "cleanup_threshold", low=0)
+    tol = None if tol is None else as_number(tol, "tol", low=0, low_open=True)
+    max_iterations = None if max_iterations is None else as_whole(max_iterations, "max_iterations", 1)
+    max_evaluations = None if max_evaluations is None else as_whole(max_evaluations, "max_evaluations", 1)
     problem = PoseProblem(rig, camera, references, targets, constraints, x_anchor, correspondence, constraint_weight)
     active_ids = _active_parameters(problem, active)
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
@@ -229,7 +244,7 @@ def _active_parameters(problem, active):
                 "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"
             )
         return ids
-    ids = np.unique(np.asarray(active, dtype=np.int64))
-    if ids.size == 0 or ids.min() < 0 or ids.max() >= rig.n_params:
-        raise InputError(f"active must index parameters 0..{rig.n_params - 1}, got {ids.tolist()}")
+    ids = np.unique(as_index_array(np.atleast_1d(active), rig.n_params, "active (parameter indices)"))
+    if ids.size == 0:
+        raise InputError(f"active must index at least one parameter of 0..{rig.n_params - 1}, got none")
     return ids

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import InputError, as_bounds, as_faces, as_points
+from .._validation import InputError, as_bounds, as_faces, as_float_array, as_points
 from ..io import register_rig
 from .base import Rig
 
@@ -43,12 +43,15 @@ class BlendShapeRig(Rig):
     def __init__(self, neutral, deltas, faces, names, bounds=None):
         neutral = as_points(neutral, "neutral", min_count=3)
         vertex_count = len(neutral)
-        deltas = np.array(deltas, dtype=np.float64, copy=True)
+        deltas = as_float_array(deltas, "deltas")
         if deltas.ndim != 3 or deltas.shape[1:] != (vertex_count, 3):
             raise InputError(
                 f"deltas must be (d, {vertex_count}, 3) to match the neutral mesh's "
                 f"{vertex_count} vertices, got shape {deltas.shape}"
             )
+        if len(deltas) == 0:
+            raise InputError("a BlendShapeRig needs at least one shape, got deltas of shape "
+                             f"{deltas.shape}: a rig with nothing to move cannot be posed")
         if not np.all(np.isfinite(deltas)):
             raise InputError("deltas must be finite, got NaN or infinite values")
         names = tuple(str(name) for name in names)
@@ -70,7 +73,7 @@ class BlendShapeRig(Rig):
         self._by_vertex = np.ascontiguousarray(np.moveaxis(deltas, 0, -1))
         self._rows32 = np.ascontiguousarray(deltas.reshape(len(names), vertex_count * 3), dtype=np.float32)
         self._flat_rest = self.rest_vertices.reshape(-1)
-        for array in (self.rest_vertices, self.faces, self.bounds, self.deltas, self._by_vertex):
+        for array in (self.rest_vertices, self.faces, self.bounds, self.rest, self.deltas, self._by_vertex):
             array.setflags(write=False)
 
     def _deform(self, x, vertex_ids):

@@ -383,12 +383,16 @@ class SketchRig(Rig):
 
     @property
     def bounds(self) -> np.ndarray:
-        return np.array([d.bounds for d in self._deformers]).reshape(-1, 2)
+        bounds = np.array([d.bounds for d in self._deformers]).reshape(-1, 2)
+        bounds.setflags(write=False)  # read-only like every rig's arrays: edit the deformers instead
+        return bounds
 
     @property
     def rest(self) -> np.ndarray:
         bounds = self.bounds
-        return np.clip(np.zeros(len(bounds)), bounds[:, 0], bounds[:, 1])
+        rest = np.clip(np.zeros(len(bounds)), bounds[:, 0], bounds[:, 1])
+        rest.setflags(write=False)
+        return rest
 
     @property
     def is_linear(self) -> bool:

@@ -1,11 +1,13 @@
 """The result of animating a face from video (paper §4): one pose per frame, its files and smoothing."""
 from __future__ import annotations
 
+import csv
+import io
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import InputError
+from .._validation import InputError, as_float_array, as_number
 from ..io import atomic_write, load_bundle, save_bundle
 from ..rigs.base import Rig
 
@@ -57,18 +59,26 @@ class Animation:
     smoothing: dict | None = None
 
     def __post_init__(self):
-        self.x = np.asarray(self.x, dtype=np.float64)
+        self.x = as_float_array(self.x, "x")
+        self.names = tuple(str(n) for n in self.names)
+        if self.x.ndim != 2 or self.x.shape[1] != len(self.names):
+            raise InputError(f"x must be (F, {len(self.names)}), got shape {self.x.shape}")
+        if not np.isfinite(self.x).all():
+            # Failed frames carry the previous pose, so every stored pose is a real one.
+            bad = int((~np.isfinite(self.x)).sum())
+            raise InputError(f"x must be finite poses, got {bad} NaN or infinite value(s)")
+        self.fps = as_number(self.fps, "fps (frames per second)", low=0, low_open=True)
         frames = len(self.x)
         for name in ("energy", "pixel_error", "time"):
-            setattr(self, name, np.asarray(getattr(self, name), dtype=np.float64).reshape(frames))
+            array = as_float_array(getattr(self, name), name)
+            if array.size != frames:
+                raise InputError(f"{name} must hold one value per frame ({frames}), got shape {array.shape}")
+            setattr(self, name, array.reshape(frames))
         for name in ("failed", "lost"):
             value = getattr(self, name)
             setattr(self, name, np.zeros(frames, bool) if value is None else np.asarray(value, bool).reshape(frames))
-        self.names = tuple(str(n) for n in self.names)
         self.messages = tuple(self.messages) if self.messages else ("",) * frames
         self.chunk_starts = tuple(int(c) for c in self.chunk_starts)
-        if self.x.ndim != 2 or self.x.shape[1] != len(self.names):
-            raise InputError(f"x must be (F, {len(self.names)}), got shape {self.x.shape}")
 
     @property
     def n_frames(self) -> int:
@@ -121,10 +131,13 @@ class Animation:
 
     def to_csv(self, path):
         """Per-frame parameters as CSV: header ``frame,time_s,<names...>``, one row per frame."""
-        lines = [",".join(["frame", "time_s", *self.names])]
+        buffer = io.StringIO()
+        # The csv module quotes a name holding a comma or a quote, so columns never shift.
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(["frame", "time_s", *self.names])
         for f, (t, row) in enumerate(zip(self.times, self.x)):
-            lines.append(",".join([str(f), f"{t:.6g}", *(f"{v:.9g}" for v in row)]))
-        text = ("\n".join(lines) + "\n").encode()
+            writer.writerow([str(f), f"{t:.6g}", *(f"{v:.9g}" for v in row)])
+        text = buffer.getvalue().encode()
         atomic_write(path, lambda stream: stream.write(text))
         return path
 
