@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from .._validation import InputError, InputTypeError, as_faces, as_points, as_vector
+from .._validation import InputError, InputTypeError, as_faces, as_number, as_points, as_vector
 
 __all__ = ["SphereConstraint", "MeshConstraint", "CONSTRAINT_KINDS", "as_constraint"]
 
@@ -33,10 +33,7 @@ class SphereConstraint:
 
     def __init__(self, center, radius):
         self.center = as_vector(center, 3, "sphere center")
-        radius = float(radius)
-        if not np.isfinite(radius) or radius <= 0:
-            raise InputError(f"the sphere's radius must be a positive length in world units, got {radius}")
-        self.radius = radius
+        self.radius = as_number(radius, "the sphere's radius (world units)", low=0, low_open=True)
 
     def prepare(self, rest_points) -> np.ndarray:
         """Per-vertex state (k,): rest distance from the centre."""

@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._validation import InputError, InputTypeError
+from .._validation import InputError, InputTypeError, as_number, as_whole
 
 __all__ = ["Video", "read_video"]
 
@@ -107,6 +107,10 @@ def read_video(source, fps: float | None = None, channel_order: str = "bgr", max
         For an unreadable or empty video, or one of a single frame (nothing
         to track).
     """
+    if max_frames is not None:
+        max_frames = as_whole(max_frames, "max_frames", 2)  # a video to track has two frames at least
+    if fps is not None:
+        fps = as_number(fps, "fps (frames per second)", low=0, low_open=True)
     if isinstance(source, Video):
         frames, file_fps = source.frames, source.fps
     elif isinstance(source, (str, Path)):
@@ -128,6 +132,9 @@ def read_video(source, fps: float | None = None, channel_order: str = "bgr", max
 def _frames_from_array(source, channel_order) -> np.ndarray:
     if channel_order not in ("bgr", "rgb"):
         raise InputError(f"channel_order must be 'bgr' or 'rgb', got {channel_order!r}")
+    if isinstance(source, (str, bytes)) or source is None or np.ndim(source) == 0:
+        raise InputTypeError(f"source must be a video file path, a Video or an (F, H, W, 3) uint8 array, "
+                             f"got {type(source).__name__}")
     frames = np.asarray(source)
     if frames.dtype != np.uint8:
         raise InputTypeError(f"frames must be uint8 (0..255), got dtype {frames.dtype}")

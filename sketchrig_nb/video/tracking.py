@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._validation import InputError
+from .._validation import InputError, as_float_array, as_number, as_whole
 from ..curves import resample
 from ..io import load_bundle, save_bundle
 from .reading import read_video
@@ -102,7 +102,7 @@ def _named_curves(curves) -> tuple:
         raise InputError("give at least one curve to track")
     names, arrays = [], []
     for name, curve in items:
-        array = np.asarray(curve, dtype=np.float64)
+        array = as_float_array(curve, f"curve {name!r}")
         if array.ndim != 2 or array.shape[1] != 2:
             raise InputError(f"curve {name!r} must be (n, 2) pixels, got shape {array.shape}")
         if len(array) < 2:
@@ -296,13 +296,13 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     """
     video = read_video(video)
     names, polylines = _named_curves(curves)
-    if int(n_points) != n_points or n_points < 2:
-        raise InputError(f"n_points must be a whole number >= 2, got {n_points}")
-    if win_size < 3 or max_level < 0 or fb_threshold <= 0 or anchor_tolerance < 0 or outlier <= 0:
-        raise InputError("need win_size >= 3, max_level >= 0, fb_threshold > 0, anchor_tolerance >= 0 and "
-                         f"outlier > 0; got {win_size}, {max_level}, {fb_threshold}, {anchor_tolerance}, {outlier}")
-    if not smoothing >= 0:
-        raise InputError(f"smoothing must be >= 0 points, got {smoothing}")
+    n_points = as_whole(n_points, "n_points", 2, 100_000)
+    win_size = as_whole(win_size, "win_size (pixels)", 3, 1000)
+    max_level = as_whole(max_level, "max_level", 0, 16)
+    fb_threshold = as_number(fb_threshold, "fb_threshold (pixels)", low=0, low_open=True)
+    anchor_tolerance = as_number(anchor_tolerance, "anchor_tolerance (pixels)", low=0)
+    outlier = as_number(outlier, "outlier (pixels)", low=0, low_open=True)
+    smoothing = as_number(smoothing, "smoothing (points)", low=0)
     width, height = video.size
     for name, line in zip(names, polylines):
         outside = (line[:, 0] < 0) | (line[:, 0] > width) | (line[:, 1] < 0) | (line[:, 1] > height)

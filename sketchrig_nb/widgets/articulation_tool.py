@@ -38,6 +38,7 @@ from ..camera import Camera
 from ..io import load_rig, save_rig
 from ..render import region_colors, weight_colors
 from ..rigs.base import Rig
+from ..rigs.constraints import as_constraint
 from ..rigs.sketch import SketchDeformer, SketchRig
 from ..surface import Surface
 from ._tool import ToolBase, write_json
@@ -75,6 +76,25 @@ def _mesh_of(mesh):
         raise InputTypeError(f"mesh must be a Rig, a SketchRig, a trimesh or a (vertices, faces) pair, "
                         f"got {type(mesh).__name__}")
     return np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64), None
+
+
+
+def _check_spheres(spheres) -> dict:
+    """``{name: (center (3,), radius)}`` checked once, so a bad sphere is refused before it can be chosen."""
+    if spheres is None:
+        return {}
+    if not isinstance(spheres, dict):
+        raise InputTypeError(f"spheres must be a dict of name -> (center (3,), radius), got {type(spheres).__name__}")
+    checked = {}
+    for name, sphere in spheres.items():
+        if str(name) == "none":
+            raise InputError("a sphere cannot be named 'none': the dropdown uses it for no sphere")
+        try:
+            constraint = as_constraint(sphere, None)
+        except InputError as error:
+            raise type(error)(f"sphere {name!r}: {error}") from None
+        checked[str(name)] = (constraint.center, constraint.radius)
+    return checked
 
 
 class ArticulationTool(ToolBase):
@@ -125,7 +145,7 @@ class ArticulationTool(ToolBase):
         self.rig = rig if rig is not None else SketchRig(vertices, faces)
         self.rest_vertices = self.rig.rest_vertices
         self.faces = self.rig.faces
-        self.spheres = {str(k): (np.asarray(c, dtype=np.float64), float(r)) for k, (c, r) in (spheres or {}).items()}
+        self.spheres = _check_spheres(spheres)
         self.candidates = candidates
         self.autosave = None if autosave is None else Path(autosave)
         self.general = self.regions = None
@@ -328,12 +348,25 @@ class ArticulationTool(ToolBase):
                               interpolation=self.interpolation, sphere=sphere,
                               name=self.controls["name"].value or self._next_name())
 
+    _reverting = False
+
     @traitlets.observe("interpolation", "sphere")
     def _on_options(self, change):
-        if self.target is None:
+        if self.target is None or self._reverting:
             return
         with self.guarded():
-            self.preview = self._deformer(self.target)
+            try:
+                preview = self._deformer(self.target)
+            except Exception:
+                # A refused option must not stay chosen: "Add to rig" would add the last good
+                # preview while the dropdown shows the option it lacks.
+                self._reverting = True
+                try:
+                    setattr(self, change["name"], change["old"])
+                finally:
+                    self._reverting = False
+                raise
+            self.preview = preview
             self._show_preview()
             self.say(f"Preview: {self.preview.method} interpolation.")
             self._changed()

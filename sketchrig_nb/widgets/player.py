@@ -15,7 +15,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from .._validation import InputError, InputTypeError, as_camera
+from .._validation import InputError, InputTypeError, as_camera, as_number
 from ..camera import Camera
 from ..rigs.base import Rig
 from ..video import Animation, TrackedCurves, Video, draw_tracks
@@ -66,7 +66,7 @@ class Player(ToolBase):
                  height: int = 360, fps: float | None = None, antialias: bool = True, **kwargs):
         self._check(rig, animation, video, tracks)
         self.rig, self.animation, self.video, self.tracks = rig, animation, video, tracks
-        self.fps = float(fps or animation.fps)
+        self.fps = animation.fps if fps is None else as_number(fps, "fps (frames per second)", low=0, low_open=True)
         vertices = rig.deform(animation.x[0])
         camera = as_camera(camera) if camera is not None else default_camera(rig.rest_vertices, width, height)
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)

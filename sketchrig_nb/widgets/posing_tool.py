@@ -20,11 +20,12 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from .._validation import InputError, InputTypeError, as_camera
+from .._validation import InputError, InputTypeError, as_camera, as_number
 from ..camera import Camera
 from ..curves import polyline_length
 from ..posing import _kernels
 from ..posing import pose as solve_pose
+from ..posing.solve import SOLVERS
 from ..rigs.base import Rig
 from ..surface import Surface, SurfaceCurve, project_stroke
 from ._events import Throttle, smooth_stroke
@@ -93,6 +94,9 @@ class PosingTool(PosingSession, ToolBase):
                  pose_options: dict | None = None, antialias: bool = True, **kwargs):
         if not isinstance(rig, Rig):
             raise InputTypeError(f"rig must be a Rig (e.g. BlendShapeRig or SketchRig), got {type(rig).__name__}")
+        live_rate = as_number(live_rate, "live_rate (solves per second)", low=0, low_open=True)
+        if solver not in SOLVERS:
+            raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
         # Compile the solver's kernels while the person draws the reference curve.
         _kernels.warm_up_in_background()
         self.rig = rig

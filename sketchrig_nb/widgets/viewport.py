@@ -25,7 +25,7 @@ import pythreejs as three
 import traitlets
 from ipycanvas import Canvas, hold_canvas
 
-from .._validation import InputError, as_camera
+from .._validation import InputError, as_camera, as_number
 from ..camera import Camera
 from ..normals import VertexNormals
 from ..render import snapshot
@@ -165,6 +165,7 @@ class Viewport(widgets.GridBox):
         self.sent = self.applied = 0
         self._version_base = None
         self._sent_at = None
+        fps = as_number(fps, "fps (updates per second)", low=0, low_open=True)
         self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate)
         self._antialias = bool(antialias)
         self._build_scene(camera)
