@@ -17,7 +17,7 @@ import numbers
 import numpy as np
 
 __all__ = ["InputError", "InputTypeError", "as_points", "as_stroke", "as_faces", "as_vector", "as_bounds",
-           "as_index_array", "as_float_array", "as_int_array", "as_camera", "as_number", "as_whole"]
+           "as_index_array", "as_float_array", "as_pixels", "as_int_array", "as_camera", "as_number", "as_whole"]
 
 
 class InputError(ValueError):
@@ -152,6 +152,15 @@ def as_points(value, name: str = "points", dim: int = 3, min_count: int = 0) -> 
 MAX_PIXEL = 1e6
 
 
+def as_pixels(value, name: str = "pixels", min_count: int = 0) -> np.ndarray:
+    """Validate ``(n, 2)`` finite canvas pixels within ``MAX_PIXEL`` of the origin; float64 copy."""
+    array = as_points(value, name, dim=2, min_count=min_count)
+    if array.size and np.abs(array).max() > MAX_PIXEL:
+        raise InputError(f"{name} must lie within {MAX_PIXEL:.0e} px of the canvas, got a coordinate of "
+                         f"{np.abs(array).max():.3g} px")
+    return array
+
+
 def as_stroke(value, name: str = "stroke", min_count: int = 2) -> np.ndarray:
     """Validate a stroke: ``(n, 2)`` finite pixels (origin top-left, y down), n >= 2, |pixel| <= 1e6."""
     array = as_float_array(value, name)
@@ -162,11 +171,7 @@ def as_stroke(value, name: str = "stroke", min_count: int = 2) -> np.ndarray:
             f"{name} needs at least {min_count} points, got {array.shape[0]}: "
             "draw a line rather than a dot"
         )
-    _check_finite(array, name)
-    if array.size and np.abs(array).max() > MAX_PIXEL:
-        raise InputError(f"{name} must lie within {MAX_PIXEL:.0e} px of the canvas, got a coordinate of "
-                         f"{np.abs(array).max():.3g} px")
-    return array
+    return as_pixels(array, name)
 
 
 def as_faces(value, vertex_count: int, name: str = "faces") -> np.ndarray:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import InputError, as_number, as_points, as_vector, as_whole
+from ._validation import InputError, as_number, as_pixels, as_points, as_vector, as_whole
 
 __all__ = ["Camera"]
 
@@ -259,7 +259,7 @@ class Camera:
         directions : (n, 3) float
             Unit directions in world.
         """
-        pixels = as_points(pixels, "pixels", dim=2)
+        pixels = as_pixels(pixels, "pixels")
         top = np.tan(np.radians(self.fov) / 2) / self.zoom
         right = top * self.aspect
         ndc_x = pixels[:, 0] / self.width * 2 - 1

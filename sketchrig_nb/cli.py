@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._validation import InputError
+
 __all__ = ["main", "build_parser"]
 
 
@@ -86,6 +88,40 @@ def _write_json(path, data):
     return path
 
 
+def _check_out(path, what="--out"):
+    """Refuse an output path whose folder is a file before any work is done."""
+    for parent in Path(path).absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(f"{what} {path} lies under {parent}, which is a file, not a folder")
+            return
+
+
+def _bounded_int(low, high=None):
+    """An argparse type: a whole number in low..high (argparse reports a bad one, exit 2)."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"expected a whole number in {low}..{'' if high is None else high}, "
+                                             f"got {value}")
+        return value
+    return parse
+
+
+def _non_negative_float(text):
+    """An argparse type: a finite number >= 0 (``nan`` and ``inf`` parse as floats but are refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not np.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
 def _free_port():
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
@@ -142,6 +178,9 @@ def cmd_export_demo_rig(args) -> int:
     from .io import save_rig
 
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"OUT {out} is a file; export-demo-rig writes a folder of files: give a folder path")
+    _check_out(out, "OUT")
     out.mkdir(parents=True, exist_ok=True)
     rig = demo_face()
     camera = demo_camera(args.width, args.height)
@@ -164,6 +203,7 @@ def cmd_pose(args) -> int:
     from .posing import pose
     from .surface import Surface, project_stroke
 
+    _check_out(args.out)
     rig = _load_rig(args.rig)
     camera = _read_camera(args.camera)
     reference_stroke = _read_stroke(args.reference, "reference")
@@ -205,6 +245,7 @@ def cmd_animate(args) -> int:
     from .surface import Surface, project_stroke
     from .video import read_video, reference_strokes, retarget, track_curves
 
+    _check_out(args.out)
     rig = _load_rig(args.rig)
     camera = _read_camera(args.camera)
     curves = _read_json(args.curves, "curves")
@@ -258,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="serve the posing and articulation tools on the demo face (Voila)",
                           description="Serve the posing and articulation tools on the demo face in a browser "
                                       "page with Voila, bound to 127.0.0.1; prints the URL.")
-    demo.add_argument("--port", type=int, default=None, help="port to serve on (a free one by default)")
+    demo.add_argument("--port", type=_bounded_int(0, 65535), default=None,
+                      help="port to serve on (a free one by default)")
     demo.add_argument("--no-browser", action="store_true", help="do not open a browser")
     demo.set_defaults(run=cmd_demo)
 
@@ -266,8 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
                             description="Write OUT/rig.json + rig.npz (the demo face), OUT/camera.json and "
                                         "example OUT/reference.json and OUT/target.json strokes.")
     export.add_argument("out", metavar="OUT", help="output folder")
-    export.add_argument("--width", type=int, default=640)
-    export.add_argument("--height", type=int, default=480)
+    export.add_argument("--width", type=_bounded_int(1, 32768), default=640, help="camera view width, pixels")
+    export.add_argument("--height", type=_bounded_int(1, 32768), default=480, help="camera view height, pixels")
     export.set_defaults(run=cmd_export_demo_rig)
 
     posing = sub.add_parser("pose", help="pose a saved rig from reference and target stroke files",
@@ -283,7 +325,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                        "by default")
     posing.add_argument("--solver", choices=("irls", "simplex"), default="irls",
                         help="irls (default) or simplex (the paper's downhill simplex)")
-    posing.add_argument("--l2", type=float, default=0.0, help="optional pull towards the rest pose (0: off)")
+    posing.add_argument("--l2", type=_non_negative_float, default=0.0,
+                        help="optional pull towards the rest pose (0: off)")
     posing.add_argument("--out", required=True, help="output path without extension")
     posing.set_defaults(run=cmd_pose)
 
@@ -298,10 +341,10 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--camera", default=None, help="camera JSON of the mesh view; demo camera by default")
     animate.add_argument("--out", required=True, help="output path without extension")
     animate.add_argument("--solver", choices=("irls", "simplex"), default="irls")
-    animate.add_argument("--points", type=int, default=16, help="points tracked per curve")
-    animate.add_argument("--max-frames", type=int, default=None)
-    animate.add_argument("--reference-frame", type=int, default=0, help="the frame the mesh curves match")
-    animate.add_argument("--smoothing", type=float, default=0.0, help="Gaussian sigma in frames (0: off)")
+    animate.add_argument("--points", type=_bounded_int(2, 100_000), default=16, help="points tracked per curve")
+    animate.add_argument("--max-frames", type=_bounded_int(2), default=None)
+    animate.add_argument("--reference-frame", type=_bounded_int(0), default=0, help="the frame the mesh curves match")
+    animate.add_argument("--smoothing", type=_non_negative_float, default=0.0, help="Gaussian sigma in frames (0: off)")
     animate.set_defaults(run=cmd_animate)
     return parser
 
@@ -311,8 +354,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except UsageError as error:
+    except (UsageError, InputError) as error:
         print(f"sketchrig {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        # A folder that cannot be made or a file that cannot be written: the user's to fix.
+        where = f" {error.filename}" if error.filename else ""
+        print(f"sketchrig {args.command}: error: cannot write{where}: {error.strerror or error}", file=sys.stderr)
         return 2
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ._validation import (
+from ._validation import as_pixels, (
     InputError,
     InputTypeError,
     as_camera,
@@ -94,7 +94,7 @@ class Surface:
         PickResult
         """
         camera = as_camera(camera)
-        pixels = as_points(pixels, "pixels", dim=2)
+        pixels = as_pixels(pixels, "pixels")
         origins, directions = camera.rays(pixels)
         face_ids = np.asarray(self._intersector.intersects_first(origins, directions), dtype=np.int64)
         hit = face_ids >= 0
