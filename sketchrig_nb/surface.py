@@ -12,13 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ._validation import as_pixels, (
+from ._validation import (
     InputError,
     InputTypeError,
     as_camera,
     as_faces,
     as_float_array,
     as_int_array,
+    as_pixels,
     as_points,
     as_stroke,
     as_whole,
