@@ -172,7 +172,7 @@ class SurfaceCurve:
         outside = (barycentric < -1e-9).any(axis=1) | (barycentric > 1 + 1e-9).any(axis=1)
         if outside.any() or np.any(np.abs(barycentric.sum(axis=1) - 1) > 1e-6):
             row = int(np.flatnonzero(outside | (np.abs(barycentric.sum(axis=1) - 1) > 1e-6))[0])
-            raise InputError(f"barycentric rows must be weights in [0, 1] summing to 1, got "
+            raise InputError(f"barycentric rows must be weights in [0, 1] that sum to 1, got "
                              f"{barycentric[row].tolist()} for anchor {row}")
         self.corners = corners
         self.barycentric = barycentric

@@ -227,8 +227,9 @@ def test_bad_target_strokes_raise_sentences():
     behind = Camera.look_at([0, 0, 6], [0, 0, 12], width=400, height=400)
     with pytest.raises(ValueError, match="behind this camera"):
         target_curve(behind, reference, [[100, 100], [200, 100]])
+    # (1e6 px: farther than that a stroke is refused as off any canvas, see test_validation)
     with pytest.raises(ValueError, match="depth range"):
-        target_curve(CAMERA, reference, [[200, 200], [1e9, 200]])
+        target_curve(CAMERA, reference, [[200, 200], [1e6, 200]])
 
 
 def test_make_deformer_from_four_strokes():

@@ -175,7 +175,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     for name, values in (("x0", x_start), ("anchor", x_anchor)):
         if not np.all((values >= lo) & (values <= hi)):
             raise InputError(f"{name} must lie within the rig's bounds")
-    l1, l2 = as_number(l1, "l1", low=0), as_number(l2, "l2", low=0)
+    l1, l2 = as_number(l1, "l1 (regularisation weight)", low=0), as_number(l2, "l2 (regularisation weight)", low=0)
     constraint_weight = as_number(constraint_weight, "constraint_weight", low=0)
     cleanup_threshold = as_number(cleanup_threshold, "cleanup_threshold", low=0)
     tol = None if tol is None else as_number(tol, "tol", low=0, low_open=True)

@@ -49,9 +49,6 @@ class BlendShapeRig(Rig):
                 f"deltas must be (d, {vertex_count}, 3) to match the neutral mesh's "
                 f"{vertex_count} vertices, got shape {deltas.shape}"
             )
-        if len(deltas) == 0:
-            raise InputError("a BlendShapeRig needs at least one shape, got deltas of shape "
-                             f"{deltas.shape}: a rig with nothing to move cannot be posed")
         if not np.all(np.isfinite(deltas)):
             raise InputError("deltas must be finite, got NaN or infinite values")
         names = tuple(str(name) for name in names)

@@ -33,7 +33,10 @@ class SphereConstraint:
 
     def __init__(self, center, radius):
         self.center = as_vector(center, 3, "sphere center")
-        self.radius = as_number(radius, "the sphere's radius (world units)", low=0, low_open=True)
+        radius = as_number(radius, "the sphere's radius")
+        if radius <= 0:
+            raise InputError(f"the sphere's radius must be a positive length in world units, got {radius}")
+        self.radius = radius
 
     def prepare(self, rest_points) -> np.ndarray:
         """Per-vertex state (k,): rest distance from the centre."""

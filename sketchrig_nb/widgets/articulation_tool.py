@@ -163,9 +163,12 @@ class ArticulationTool(ToolBase):
         self._build_status()
         self._build_controls()
         super().__init__(children=self._layout(), **kwargs)
-        for name in ("alpha", "interpolation", "sphere"):
-            traitlets.link((self.controls[name], "value"), (self, name))
-        # Mode by hand, not link: a refused mode (the locked camera) must snap the buttons back.
+        traitlets.link((self.controls["alpha"], "value"), (self, "alpha"))
+        # Options and mode by hand, not link: a refused option or mode (a sphere the deformer
+        # cannot follow, the locked camera) must snap its control back.
+        # (_on_options shows the trait in its control.)
+        for name in ("interpolation", "sphere"):
+            self.controls[name].observe(lambda change, name=name: setattr(self, name, change["new"]), names="value")
         traitlets.dlink((self, "mode"), (self.controls["mode"], "value"))
         self.controls["mode"].observe(self._on_mode_button, names="value")
         self.deformer_names = list(self.rig.names)
@@ -352,6 +355,7 @@ class ArticulationTool(ToolBase):
 
     @traitlets.observe("interpolation", "sphere")
     def _on_options(self, change):
+        self.controls[change["name"]].value = change["new"]
         if self.target is None or self._reverting:
             return
         with self.guarded():
