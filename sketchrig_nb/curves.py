@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ._validation import InputError, as_points, as_stroke
+from ._validation import InputError, as_float_array, as_points, as_stroke, as_whole
 
 __all__ = [
     "polyline_length", "arc_length_parameters", "resample", "sample_at",
@@ -18,7 +18,7 @@ __all__ = [
 
 
 def _as_polyline(points, name="curve", min_count=2) -> np.ndarray:
-    array = np.asarray(points, dtype=np.float64)
+    array = as_float_array(points, name)
     if array.ndim != 2 or array.shape[1] not in (2, 3):
         raise InputError(f"{name} must be (n, 2) pixels or (n, 3) points, got shape {array.shape}")
     if array.shape[1] == 2:
@@ -75,9 +75,8 @@ def resample(points, n: int) -> np.ndarray:
     -------
     (n, k) float64
     """
-    if int(n) != n or n < 2:
-        raise InputError(f"n must be a whole number >= 2, got {n}")
-    return sample_at(points, np.linspace(0.0, 1.0, int(n)))
+    n = as_whole(n, "n", 2, 10_000_000)
+    return sample_at(points, np.linspace(0.0, 1.0, n))
 
 
 def should_reverse(target, reference) -> bool:
@@ -136,8 +135,8 @@ def triangle_smooth(points, kernel_size: int, iterations: int = 1) -> np.ndarray
     (n, k) float64
     """
     points = _as_polyline(points)
-    if kernel_size < 0 or int(kernel_size) != kernel_size:
-        raise InputError(f"kernel_size must be a whole number >= 0, got {kernel_size}")
+    kernel_size = as_whole(kernel_size, "kernel_size (points)", 0, 1_000_000)
+    iterations = as_whole(iterations, "iterations", 0, 10_000)
     kernel = _triangle_kernel(kernel_size)
     half = len(kernel) // 2
     result = points.copy()

@@ -66,7 +66,13 @@ def _as_rgb255(value, name: str) -> tuple:
 
 def _as_colors(value, count: int, name: str) -> np.ndarray:
     """Per-item colours ``(count, 3)``: uint8/integers in 0..255 or floats in [0, 1]; float [0, 1] copy."""
-    array = np.asarray(value)
+    if isinstance(value, (str, bytes)) or value is None:
+        raise InputTypeError(f"{name} must be a ({count}, 3) array of RGB colours, got {type(value).__name__}")
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as error:
+        raise InputTypeError(f"{name} must be a ({count}, 3) array of RGB colours, got {type(value).__name__}") \
+            from error
     if array.shape != (count, 3):
         raise InputError(f"{name} must be a ({count}, 3) array of RGB colours, got shape {array.shape}")
     if np.issubdtype(array.dtype, np.integer):

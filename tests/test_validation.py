@@ -392,7 +392,8 @@ def test_fuzz_articulation_render_and_video(value):
     only_input_errors(sr.render.snapshot, GRID, FACES, CAMERA, strokes=[value])
     only_input_errors(sr.render.snapshot, GRID, FACES, value)
     only_input_errors(sr.render.snapshot, GRID, FACES, CAMERA, vertex_colors=value)
-    only_input_errors(read_video, value)
+    if not isinstance(value, str):  # a string is a path: FileNotFoundError, as documented
+        only_input_errors(read_video, value)
     only_input_errors(track_curves, np.zeros((2, 16, 16, 3), np.uint8), {"a": value})
     only_input_errors(Animation, value, np.zeros(2), np.zeros(2), np.zeros(2), ("a",))
 

@@ -44,6 +44,7 @@ from .._validation import (
     InputTypeError,
     as_camera,
     as_index_array,
+    as_int_array,
     as_number,
     as_stroke,
     as_vector,
@@ -244,7 +245,8 @@ def _active_parameters(problem, active):
                 "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"
             )
         return ids
-    ids = np.unique(as_index_array(np.atleast_1d(active), rig.n_params, "active (parameter indices)"))
+    name = "active (parameter indices)"
+    ids = np.unique(as_index_array(np.atleast_1d(as_int_array(active, name)), rig.n_params, name))
     if ids.size == 0:
         raise InputError(f"active must index at least one parameter of 0..{rig.n_params - 1}, got none")
     return ids

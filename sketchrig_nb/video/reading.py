@@ -132,10 +132,13 @@ def read_video(source, fps: float | None = None, channel_order: str = "bgr", max
 def _frames_from_array(source, channel_order) -> np.ndarray:
     if channel_order not in ("bgr", "rgb"):
         raise InputError(f"channel_order must be 'bgr' or 'rgb', got {channel_order!r}")
-    if isinstance(source, (str, bytes)) or source is None or np.ndim(source) == 0:
+    try:
+        frames = None if isinstance(source, (str, bytes)) or source is None else np.asarray(source)
+    except (TypeError, ValueError):
+        frames = None
+    if frames is None or frames.ndim == 0:
         raise InputTypeError(f"source must be a video file path, a Video or an (F, H, W, 3) uint8 array, "
                              f"got {type(source).__name__}")
-    frames = np.asarray(source)
     if frames.dtype != np.uint8:
         raise InputTypeError(f"frames must be uint8 (0..255), got dtype {frames.dtype}")
     if frames.ndim == 3:

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import InputError, InputTypeError, as_camera, as_stroke
+from .._validation import InputError, InputTypeError, as_camera, as_number, as_stroke, as_whole
 from ..camera import Camera
 from ..curves import polyline_length, resample
 from ..rigs.base import Rig
@@ -174,11 +174,8 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
     """
     if not isinstance(tracks, TrackedCurves):
         raise InputTypeError(f"tracks must be TrackedCurves (from track_curves), got {type(tracks).__name__}")
-    if not np.isfinite(gain):
-        raise InputError(f"gain must be finite, got {gain}")
-    if int(reference_frame) != reference_frame or not 0 <= reference_frame < tracks.n_frames:
-        raise InputError(f"reference_frame must be a frame index in 0..{tracks.n_frames - 1}, got {reference_frame}")
-    r = int(reference_frame)
+    gain = as_number(gain, "gain")
+    r = as_whole(reference_frame, "reference_frame (a frame index)", 0, tracks.n_frames - 1)
     pairs = _pair(tracks, curves)
     n = tracks.points.shape[2]
     flip = np.array([-1.0, 1.0]) if mirror else np.ones(2)

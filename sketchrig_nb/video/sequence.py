@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import InputError, InputTypeError, as_camera, as_vector
+from .._validation import InputError, InputTypeError, as_camera, as_float_array, as_vector
 from ..posing import PoseProblem, pose
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig
@@ -135,7 +135,7 @@ def _as_inputs(references, targets):
         missing = [n for n in names if n not in list(targets.keys())]
         if missing:
             raise InputError(f"no targets for references {missing}")
-        strokes = [np.asarray(targets[n], dtype=np.float64) for n in names]
+        strokes = [as_float_array(targets[n], f"targets[{n!r}]") for n in names]
         references = [references[n] for n in names]
         index = [list(targets.keys()).index(n) for n in names]
     else:
@@ -146,7 +146,7 @@ def _as_inputs(references, targets):
             targets_list = [targets]                                       # one reference's (F, n, 2)
         else:
             targets_list = list(targets)
-        strokes = [np.asarray(t, dtype=np.float64) for t in targets_list]
+        strokes = [as_float_array(t, f"targets[{k}]") for k, t in enumerate(targets_list)]
         index = list(range(len(strokes)))
     if len(strokes) != len(references):
         raise InputError(f"need one target sequence per reference: {len(references)} references, got {len(strokes)}")
