@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 
-from .io import atomic_write
+from ._validation import InputError, InputTypeError
+from .io import FileFormatError, atomic_write
 from .normals import vertex_normals
 from .rigs.blendshape import BlendShapeRig
 
@@ -98,7 +99,8 @@ def export_glb(path, rig, animation=None, fps: float | None = None, name: str = 
         For an animation of another parameter count or a non-positive fps.
     """
     if not isinstance(rig, BlendShapeRig):
-        raise TypeError(f"export_glb needs a BlendShapeRig (morph targets are blend shapes), got {type(rig).__name__}")
+        raise InputTypeError(f"export_glb needs a BlendShapeRig (morph targets are blend shapes), "
+                             f"got {type(rig).__name__}")
     weights, rate = _animation_weights(animation, rig, fps)
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator="sketchrig_nb"))
     blob = _Blob(gltf)
@@ -136,17 +138,17 @@ def _animation_weights(animation, rig, fps):
         return None, None
     if hasattr(animation, "x") and hasattr(animation, "names"):
         if tuple(animation.names) != tuple(rig.names):
-            raise ValueError("the animation's parameter names differ from the rig's; export it with its own rig")
+            raise InputError("the animation's parameter names differ from the rig's; export it with its own rig")
         weights, rate = np.asarray(animation.x, dtype=np.float64), animation.fps
     else:
         weights, rate = np.asarray(animation, dtype=np.float64), 25.0
     rate = float(rate if fps is None else fps)
     if weights.ndim != 2 or weights.shape[1] != rig.n_params or len(weights) == 0:
-        raise ValueError(f"animation weights must be (F, {rig.n_params}), got shape {weights.shape}")
+        raise InputError(f"animation weights must be (F, {rig.n_params}), got shape {weights.shape}")
     if not np.all(np.isfinite(weights)):
-        raise ValueError("animation weights must be finite")
+        raise InputError("animation weights must be finite")
     if not rate > 0:
-        raise ValueError(f"fps must be positive, got {rate}")
+        raise InputError(f"fps must be positive, got {rate}")
     return weights, rate
 
 
@@ -159,9 +161,9 @@ def _load(path) -> tuple:
     try:
         gltf = pygltflib.GLTF2().load(str(path))
     except Exception as error:  # noqa: BLE001 - pygltflib raises many kinds on malformed files
-        raise ValueError(f"{path} is not a readable glTF file: {error}") from error
+        raise FileFormatError(f"{path} is not a readable glTF file: {error}") from error
     if gltf is None:
-        raise ValueError(f"{path} is not a readable glTF file")
+        raise FileFormatError(f"{path} is not a readable glTF file")
     if gltf.buffers and not gltf.binary_blob():
         _check_buffer_uris(gltf, path)
         gltf.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)      # data URIs or .bin files beside it
@@ -182,26 +184,26 @@ def _check_buffer_uris(gltf, path: Path) -> None:
             continue
         described = f"{path}: buffer {index} names {uri!r}"
         if ":" in uri.split("/")[0] or uri.startswith(("/", "\\")) or Path(uri).is_absolute():
-            raise ValueError(f"{described}; only data: URIs and files beside the model are read, "
+            raise FileFormatError(f"{described}; only data: URIs and files beside the model are read, "
                              f"not absolute paths or other schemes")
         target = (folder / uri).resolve()
         if not target.is_relative_to(folder):
-            raise ValueError(f"{described}, which is outside the model's folder {folder}; "
+            raise FileFormatError(f"{described}, which is outside the model's folder {folder}; "
                              f"only files in that folder are read")
         if not target.is_file():
-            raise ValueError(f"{described}, which does not exist beside the model")
+            raise FileFormatError(f"{described}, which does not exist beside the model")
 
 
 def _accessor(gltf, index):
     """Accessor ``index``, its component dtype and width, with the fields checked."""
     if not isinstance(index, int) or not 0 <= index < len(gltf.accessors):
-        raise ValueError(f"accessor {index!r} does not exist: the file has {len(gltf.accessors)} accessors")
+        raise FileFormatError(f"accessor {index!r} does not exist: the file has {len(gltf.accessors)} accessors")
     accessor = gltf.accessors[index]
     if accessor.componentType not in _COMPONENTS or accessor.type not in _WIDTH:
-        raise ValueError(f"accessor {index} has componentType {accessor.componentType!r} and type "
+        raise FileFormatError(f"accessor {index} has componentType {accessor.componentType!r} and type "
                          f"{accessor.type!r}; expected one of {sorted(_COMPONENTS)} and of {sorted(_WIDTH)}")
     if not isinstance(accessor.count, int) or accessor.count < 0:
-        raise ValueError(f"accessor {index} has count {accessor.count!r}; expected a whole number >= 0")
+        raise FileFormatError(f"accessor {index} has count {accessor.count!r}; expected a whole number >= 0")
     return accessor, np.dtype(_COMPONENTS[accessor.componentType]), _WIDTH[accessor.type]
 
 
@@ -212,18 +214,18 @@ def _span(gltf, blob, view_index, offset, count, element, stride=None, what="acc
     error, not a request for gigabytes.
     """
     if not isinstance(view_index, int) or not 0 <= view_index < len(gltf.bufferViews):
-        raise ValueError(f"{what} uses bufferView {view_index!r}, which does not exist")
+        raise FileFormatError(f"{what} uses bufferView {view_index!r}, which does not exist")
     view = gltf.bufferViews[view_index]
     view_start = view.byteOffset or 0
     view_end = view_start + (view.byteLength or 0)
     if view_start < 0 or view_end > len(blob):
-        raise ValueError(f"bufferView {view_index} spans bytes {view_start}..{view_end}, but the buffer "
+        raise FileFormatError(f"bufferView {view_index} spans bytes {view_start}..{view_end}, but the buffer "
                          f"holds {len(blob)}")
     stride = stride or view.byteStride or element
     start = view_start + (offset or 0)
     needed = 0 if count == 0 else (count - 1) * stride + element
     if stride < element or start < view_start or start + needed > view_end:
-        raise ValueError(f"{what} declares {count} elements of {element} bytes (stride {stride}) at byte "
+        raise FileFormatError(f"{what} declares {count} elements of {element} bytes (stride {stride}) at byte "
                          f"{start}, more than bufferView {view_index}'s {view.byteLength} bytes hold")
     return start, stride
 
@@ -236,11 +238,11 @@ def _read_accessor(gltf, blob, index, count=None) -> np.ndarray:
     """
     accessor, dtype, width = _accessor(gltf, index)
     if count is not None and accessor.count != count:
-        raise ValueError(f"accessor {index} has {accessor.count} elements, expected {count} (one per vertex)")
+        raise FileFormatError(f"accessor {index} has {accessor.count} elements, expected {count} (one per vertex)")
     if accessor.bufferView is None and count is None and accessor.count > len(blob):
         # All zeros but what sparse sets: only morph targets do that, and they
         # have a count to match; a mesh's own data takes bytes per element.
-        raise ValueError(f"accessor {index} declares {accessor.count} elements with no data behind them")
+        raise FileFormatError(f"accessor {index} declares {accessor.count} elements with no data behind them")
     values = None
     if accessor.bufferView is not None:
         start, stride = _span(gltf, blob, accessor.bufferView, accessor.byteOffset, accessor.count,
@@ -261,15 +263,16 @@ def _apply_sparse(gltf, blob, index, accessor, dtype, width, values) -> None:
     """Overwrite ``values`` (count, width) at the sparse indices of accessor ``index``."""
     sparse = accessor.sparse
     if not isinstance(sparse.count, int) or not 0 <= sparse.count <= accessor.count:
-        raise ValueError(f"accessor {index} has {sparse.count!r} sparse values; expected 0..{accessor.count}")
+        raise FileFormatError(f"accessor {index} has {sparse.count!r} sparse values; expected 0..{accessor.count}")
     if sparse.indices.componentType not in (5121, 5123, 5125):
-        raise ValueError(f"accessor {index}'s sparse indices have componentType {sparse.indices.componentType!r}, "
+        raise FileFormatError(f"accessor {index}'s sparse indices have componentType {sparse.indices.componentType!r}, "
                          f"expected an unsigned integer type (5121, 5123 or 5125)")
     ids = _read_raw(gltf, blob, sparse.indices.bufferView, sparse.indices.byteOffset, sparse.count,
                     np.dtype(_COMPONENTS[sparse.indices.componentType]), 1,
                     f"accessor {index}'s sparse indices").ravel().astype(np.int64)
     if ids.size and ids.max() >= accessor.count:
-        raise ValueError(f"accessor {index}'s sparse indices reach {ids.max()}, past its {accessor.count} elements")
+        raise FileFormatError(f"accessor {index}'s sparse indices reach {ids.max()}, "
+                              f"past its {accessor.count} elements")
     changed = _read_raw(gltf, blob, sparse.values.bufferView, sparse.values.byteOffset, sparse.count, dtype,
                         width, f"accessor {index}'s sparse values").astype(np.float64)
     values[ids] = _normalise(changed, dtype) if accessor.normalized else changed
@@ -316,17 +319,17 @@ def _world_matrix(gltf, mesh_index) -> np.ndarray:
 
 def _pick_mesh(gltf, mesh):
     if not gltf.meshes:
-        raise ValueError("the glTF file holds no mesh")
+        raise FileFormatError("the glTF file holds no mesh")
     if mesh is None:
         counts = [max((len(p.targets or []) for p in m.primitives), default=0) for m in gltf.meshes]
         return int(np.argmax(counts))
     if isinstance(mesh, str):
         names = [m.name for m in gltf.meshes]
         if mesh not in names:
-            raise ValueError(f"no mesh named {mesh!r}; the file has {names}")
+            raise FileFormatError(f"no mesh named {mesh!r}; the file has {names}")
         return names.index(mesh)
     if not 0 <= int(mesh) < len(gltf.meshes):
-        raise ValueError(f"mesh index {mesh} out of range: the file has {len(gltf.meshes)} meshes")
+        raise FileFormatError(f"mesh index {mesh} out of range: the file has {len(gltf.meshes)} meshes")
     return int(mesh)
 
 
@@ -364,13 +367,14 @@ def load_gltf_rig(path, mesh=None, apply_transform: bool = True) -> BlendShapeRi
     source = gltf.meshes[index]
     counts = {len(p.targets or []) for p in source.primitives}
     if counts == {0}:
-        raise ValueError(f"mesh {source.name or index!r} has no morph targets, so it is not a blend-shape face")
+        raise FileFormatError(f"mesh {source.name or index!r} has no morph targets, so it is not a blend-shape face")
     if len(counts) != 1:
-        raise ValueError(f"the primitives of mesh {source.name or index!r} have different morph target counts {counts}")
+        raise FileFormatError(f"the primitives of mesh {source.name or index!r} have different morph target "
+                              f"counts {counts}")
     positions, faces, deltas, offset = [], [], [], 0
     for primitive in source.primitives:
         if primitive.mode not in (None, pygltflib.TRIANGLES):
-            raise ValueError(f"only triangle primitives can be read (mode 4), got mode {primitive.mode}")
+            raise FileFormatError(f"only triangle primitives can be read (mode 4), got mode {primitive.mode}")
         points = _read_accessor(gltf, blob, primitive.attributes.POSITION)
         ids = (np.arange(len(points)) if primitive.indices is None
                else _read_accessor(gltf, blob, primitive.indices).astype(np.int64))
@@ -425,7 +429,7 @@ def read_gltf_weights(path, animation: int = 0) -> tuple:
     """
     gltf, blob = _load(path)
     if not 0 <= animation < len(gltf.animations):
-        raise ValueError(f"the file has {len(gltf.animations)} animations, asked for number {animation}")
+        raise FileFormatError(f"the file has {len(gltf.animations)} animations, asked for number {animation}")
     clip = gltf.animations[animation]
     for channel in clip.channels:
         if channel.target.path == "weights":
@@ -435,4 +439,4 @@ def read_gltf_weights(path, animation: int = 0) -> tuple:
             if sampler.interpolation == "CUBICSPLINE":
                 values = values.reshape(len(times), 3, -1)[:, 1]
             return times, values
-    raise ValueError(f"animation {animation} has no morph-target weights channel")
+    raise FileFormatError(f"animation {animation} has no morph-target weights channel")

@@ -13,7 +13,18 @@ import numpy as np
 import trimesh
 
 from ._typing import ArrayLike
-from ._validation import as_faces, as_points, as_stroke
+from ._validation import (
+    InputError,
+    InputTypeError,
+    as_camera,
+    as_faces,
+    as_float_array,
+    as_int_array,
+    as_pixels,
+    as_points,
+    as_stroke,
+    as_whole,
+)
 from .camera import Camera
 from .curves import polyline_length, resample
 
@@ -61,7 +72,7 @@ class Surface:
         self.vertices = as_points(vertices, "vertices", min_count=3)
         self.faces = as_faces(faces, len(self.vertices))
         if len(self.faces) == 0:
-            raise ValueError("faces must hold at least one triangle, got none")
+            raise InputError("faces must hold at least one triangle, got none")
         self.vertices.setflags(write=False)
         self.faces.setflags(write=False)
         self._mesh = trimesh.Trimesh(self.vertices, self.faces, process=False, validate=False)
@@ -84,9 +95,8 @@ class Surface:
         -------
         PickResult
         """
-        if not isinstance(camera, Camera):
-            raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
-        pixels = as_points(pixels, "pixels", dim=2)
+        camera = as_camera(camera)
+        pixels = as_pixels(pixels, "pixels")
         origins, directions = camera.rays(pixels)
         face_ids = np.asarray(self._intersector.intersects_first(origins, directions), dtype=np.int64)
         hit = face_ids >= 0
@@ -151,18 +161,27 @@ class SurfaceCurve:
     """
 
     def __init__(self, corners, barycentric, face_ids=None, stroke=None):
-        corners = np.array(corners, copy=True)
+        corners = as_int_array(corners, "corners (vertex ids)")
         if corners.ndim != 2 or corners.shape[1] != 3 or len(corners) < 2:
-            raise ValueError(f"corners must be (n, 3) vertex ids with n >= 2, got shape {corners.shape}")
-        corners = corners.astype(np.int64)
+            raise InputError(f"corners must be (n, 3) vertex ids with n >= 2, got shape {corners.shape}")
+        if corners.min() < 0:
+            raise InputError(f"corners must be vertex ids >= 0, got {corners.min()}")
         barycentric = as_points(barycentric, "barycentric", dim=3)
         if len(barycentric) != len(corners):
-            raise ValueError(f"need one barycentric row per anchor: {len(corners)} anchors, got {len(barycentric)}")
-        if np.any(np.abs(barycentric.sum(axis=1) - 1) > 1e-6) or corners.min() < 0:
-            raise ValueError("barycentric rows must sum to 1 and corners must be vertex ids >= 0")
+            raise InputError(f"need one barycentric row per anchor: {len(corners)} anchors, got {len(barycentric)}")
+        # A point on a triangle has weights in [0, 1] summing to 1; others lie off the surface.
+        outside = (barycentric < -1e-9).any(axis=1) | (barycentric > 1 + 1e-9).any(axis=1)
+        if outside.any() or np.any(np.abs(barycentric.sum(axis=1) - 1) > 1e-6):
+            row = int(np.flatnonzero(outside | (np.abs(barycentric.sum(axis=1) - 1) > 1e-6))[0])
+            raise InputError(f"barycentric rows must be weights in [0, 1] that sum to 1, got "
+                             f"{barycentric[row].tolist()} for anchor {row}")
         self.corners = corners
         self.barycentric = barycentric
-        self.face_ids = None if face_ids is None else np.asarray(face_ids, dtype=np.int64).copy()
+        if face_ids is not None:
+            face_ids = as_int_array(face_ids, "face_ids")
+            if face_ids.shape != (len(corners),) or (face_ids.size and face_ids.min() < 0):
+                raise InputError(f"face_ids must be ({len(corners)},) face indices >= 0, got shape {face_ids.shape}")
+        self.face_ids = face_ids
         self.stroke = None if stroke is None else as_stroke(stroke, "stroke")
         # Build once: the unique vertices under the curve and where each
         # corner sits among them, so posing evaluates only those vertices.
@@ -176,9 +195,9 @@ class SurfaceCurve:
 
     def points(self, vertices) -> np.ndarray:
         """3D anchor positions (n, 3) on a mesh with these (V, 3) vertex positions."""
-        vertices = np.asarray(vertices, dtype=np.float64)
+        vertices = as_float_array(vertices, "vertices")
         if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) <= self.corners.max():
-            raise ValueError(
+            raise InputError(
                 f"vertices must be (V, 3) with V > {self.corners.max()}, got shape {vertices.shape}"
             )
         return np.einsum("ij,ijk->ik", self.barycentric, vertices[self.corners])
@@ -234,16 +253,16 @@ def project_stroke(surface: Surface, camera: Camera, stroke, count: int | None =
         When fewer than two samples of the stroke land on the mesh.
     """
     if not isinstance(surface, Surface):
-        raise TypeError(f"surface must be a Surface, got {type(surface).__name__}")
+        raise InputTypeError(f"surface must be a Surface, got {type(surface).__name__}")
     stroke = as_stroke(stroke)
     length = polyline_length(stroke)
     if length <= 0:
-        raise ValueError("stroke has zero length: draw a line rather than a dot")
-    count = default_anchor_count(length) if count is None else int(count)
+        raise InputError("stroke has zero length: draw a line rather than a dot")
+    count = default_anchor_count(length) if count is None else as_whole(count, "count (anchors)", 2, 100_000)
     samples = resample(stroke, count)
     picked = surface.pick(camera, samples)
     if picked.hit.sum() < 2:
-        raise ValueError(
+        raise InputError(
             f"the stroke missed the mesh ({int(picked.hit.sum())} of {count} samples landed on it): "
             "draw over the face itself"
         )

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import FileFormatError
+
 
 def _vertex_lines(data: bytes) -> list:
     """The ``v`` records of an OBJ file, without the leading ``v``."""
@@ -37,7 +39,7 @@ def _parse_vertices(lines: list, source: str) -> np.ndarray:
         try:
             out[k] = [float(value) for value in fields[:3]]
         except ValueError as error:
-            raise ValueError(f"{source}: vertex record {k + 1} must hold 3 numbers, got {line!r}") from error
+            raise FileFormatError(f"{source}: vertex record {k + 1} must hold 3 numbers, got {line!r}") from error
     return out
 
 
@@ -58,9 +60,9 @@ def _parse_faces(data: bytes, source: str) -> np.ndarray:
             try:
                 polygon = [int(token.split(b"/", 1)[0]) for token in line[2:].split()]
             except ValueError as error:
-                raise ValueError(f"{source}: face corners must be integer vertex indices, got {line!r}") from error
+                raise FileFormatError(f"{source}: face corners must be integer vertex indices, got {line!r}") from error
             if len(polygon) < 3:
-                raise ValueError(f"{source}: a face needs at least 3 corners, got {line!r}")
+                raise FileFormatError(f"{source}: a face needs at least 3 corners, got {line!r}")
             # OBJ is 1-based; negative indices count back from the vertices so far.
             corners.extend(c - 1 if c > 0 else c + vertex_count for c in polygon)
             sizes.append(len(polygon))
@@ -112,7 +114,7 @@ def read_obj(path, faces: bool = True):
         return vertices, None
     triangles = _parse_faces(data, str(path))
     if triangles.size and (triangles.min() < 0 or triangles.max() >= len(vertices)):
-        raise ValueError(
+        raise FileFormatError(
             f"{path}: faces index vertices {triangles.min() + 1}..{triangles.max() + 1} (1-based) "
             f"but the file has {len(vertices)} vertices"
         )

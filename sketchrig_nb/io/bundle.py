@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import InputError, InputTypeError
 from ..rigs.registry import RIG_KINDS as _RIG_KINDS
 from .atomic import (
     _file_sha256,
@@ -30,8 +31,12 @@ _ARRAY_KINDS = "biuf"
 _MAX_DEFLATE_RATIO = 1032
 
 
-class FileFormatError(ValueError):
-    """A file that exists but does not hold what it should (corrupt, truncated, mixed)."""
+class FileFormatError(InputError):
+    """A file that exists but does not hold what it should (corrupt, truncated, mixed).
+
+    An :class:`~sketchrig_nb.InputError`: the file a person gave is at fault,
+    so the tools show it as a sentence.
+    """
 
 
 def _check_savable(arrays: dict) -> dict:
@@ -39,9 +44,9 @@ def _check_savable(arrays: dict) -> dict:
     for name, array in arrays.items():
         array = np.asarray(array)
         if array.dtype == object:
-            raise TypeError(f"array {name!r} has dtype object, which cannot be saved without pickle")
+            raise InputTypeError(f"array {name!r} has dtype object, which cannot be saved without pickle")
         if array.dtype.kind not in _ARRAY_KINDS:
-            raise TypeError(f"array {name!r} must hold numbers or booleans, got dtype {array.dtype}")
+            raise InputTypeError(f"array {name!r} must hold numbers or booleans, got dtype {array.dtype}")
         checked[name] = array
     return checked
 

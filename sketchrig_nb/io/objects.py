@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 # Importing rigs/ (its __init__ imports every rig module) registers every kind.
+from .._validation import InputTypeError
 from ..rigs.registry import RIG_KINDS as _RIG_KINDS
 from ..surface import SurfaceCurve
 from .atomic import _paths
@@ -14,7 +15,7 @@ def save_rig(path, rig) -> Path:
     """Save any registered rig; returns the JSON path."""
     kind = getattr(type(rig), "file_kind", None)
     if kind is None or not hasattr(rig, "to_state"):
-        raise TypeError(f"{type(rig).__name__} cannot be saved: it is not a registered rig kind")
+        raise InputTypeError(f"{type(rig).__name__} cannot be saved: it is not a registered rig kind")
     meta, arrays = rig.to_state()
     return save_bundle(path, kind, meta, arrays)
 
@@ -41,7 +42,7 @@ def curves_to_state(curves: dict) -> tuple[dict, dict]:
     arrays, names = {}, []
     for index, (name, curve) in enumerate(curves.items()):
         if not isinstance(curve, SurfaceCurve):
-            raise TypeError(f"curve {name!r} must be a SurfaceCurve, got {type(curve).__name__}")
+            raise InputTypeError(f"curve {name!r} must be a SurfaceCurve, got {type(curve).__name__}")
         names.append(str(name))
         arrays[f"c{index}_corners"] = curve.corners
         arrays[f"c{index}_barycentric"] = curve.barycentric
@@ -56,7 +57,7 @@ def curves_from_state(meta: dict, arrays: dict) -> dict:
     """The name -> SurfaceCurve mapping :func:`curves_to_state` describes."""
     names = meta["names"]
     if not isinstance(names, list):
-        raise TypeError(f"'names' must be a list of curve names, got {type(names).__name__}")
+        raise InputTypeError(f"'names' must be a list of curve names, got {type(names).__name__}")
     result = {}
     for index, name in enumerate(names):
         result[str(name)] = SurfaceCurve(

@@ -5,7 +5,7 @@ import colorsys
 
 import numpy as np
 
-from .._validation import as_vector
+from .._validation import InputError, InputTypeError, as_vector
 
 
 def weight_colors(weights, selected=None) -> np.ndarray:
@@ -28,7 +28,7 @@ def weight_colors(weights, selected=None) -> np.ndarray:
     """
     weights = as_vector(weights, None, "weights")
     if weights.size and (weights.min() < 0 or weights.max() > 1):
-        raise ValueError(f"weights must lie in [0, 1], got {weights.min():.3g}..{weights.max():.3g}")
+        raise InputError(f"weights must lie in [0, 1], got {weights.min():.3g}..{weights.max():.3g}")
     selected = weights > 0 if selected is None else _as_mask(selected, weights.size, "selected")
     colours = np.full((weights.size, 3), 255, dtype=np.uint8)
     colours[selected] = 0
@@ -39,9 +39,9 @@ def weight_colors(weights, selected=None) -> np.ndarray:
 def _as_mask(value, count: int, name: str) -> np.ndarray:
     mask = np.asarray(value)
     if mask.shape != (count,):
-        raise ValueError(f"{name} must be a ({count},) boolean mask, got shape {mask.shape}")
+        raise InputError(f"{name} must be a ({count},) boolean mask, got shape {mask.shape}")
     if mask.dtype != bool:
-        raise TypeError(f"{name} must be a boolean mask, got dtype {mask.dtype}")
+        raise InputTypeError(f"{name} must be a boolean mask, got dtype {mask.dtype}")
     return mask
 
 
@@ -73,16 +73,16 @@ def region_colors(weights, selected=None) -> np.ndarray:
         weights = [weights]
     arrays = [as_vector(w, None, f"weights[{k}]") for k, w in enumerate(weights)]
     if not arrays:
-        raise ValueError("region_colors needs at least one weight array, got none")
+        raise InputError("region_colors needs at least one weight array, got none")
     count = arrays[0].size
     stack = np.vstack([as_vector(w, count, f"weights[{k}]") for k, w in enumerate(arrays)])
     if stack.min() < 0 or stack.max() > 1:
-        raise ValueError(f"weights must lie in [0, 1], got {stack.min():.3g}..{stack.max():.3g}")
+        raise InputError(f"weights must lie in [0, 1], got {stack.min():.3g}..{stack.max():.3g}")
     if selected is None:
         masks = stack > 0
     else:
         if len(selected) != len(arrays):
-            raise ValueError(f"selected needs one mask per weight array ({len(arrays)}), got {len(selected)}")
+            raise InputError(f"selected needs one mask per weight array ({len(arrays)}), got {len(selected)}")
         masks = np.vstack([_as_mask(m, count, f"selected[{k}]") for k, m in enumerate(selected)])
     best = np.argmax(np.where(masks, stack, -1.0), axis=0)
     columns = np.arange(count)

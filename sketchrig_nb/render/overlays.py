@@ -4,7 +4,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .._validation import as_points, as_stroke, as_vector
+from .._validation import InputError, as_points, as_stroke, as_vector
 from .raster import _SHIFT
 
 #: Overlay colours (RGB, 0..255), cycled in this order when none is given.
@@ -19,7 +19,7 @@ def _as_rgb255(value, name: str) -> tuple:
     """One colour given as three numbers in 0..255 (RGB); returned as a tuple of floats."""
     colour = as_vector(value, 3, name)
     if colour.min() < 0 or colour.max() > 255:
-        raise ValueError(f"{name} must be RGB in 0..255, got {tuple(colour.tolist())}")
+        raise InputError(f"{name} must be RGB in 0..255, got {tuple(colour.tolist())}")
     return tuple(float(c) for c in colour)
 
 
@@ -37,7 +37,7 @@ def _overlay_items(items, dim, name, default_width):
         colour, width = None, default_width
         if isinstance(item, dict):
             if "points" not in item:
-                raise ValueError(f"{label} as a dict needs a 'points' entry, got keys {sorted(item)}")
+                raise InputError(f"{label} as a dict needs a 'points' entry, got keys {sorted(item)}")
             points = item["points"]
             colour = item.get("color", item.get("colour"))
             width = item.get("width", default_width)
@@ -53,7 +53,7 @@ def _overlay_items(items, dim, name, default_width):
         if colour is not None:
             colour = _as_rgb255(colour, f"{label} colour")
         if int(width) != width or width < 1:
-            raise ValueError(f"{label} width must be a whole number of pixels >= 1, got {width}")
+            raise InputError(f"{label} width must be a whole number of pixels >= 1, got {width}")
         parsed.append((points, colour, int(width)))
     return parsed
 

@@ -3,18 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_faces, as_points
-from ..camera import Camera
+from .._validation import as_camera, as_faces, as_points
 
 _BATCH_SAMPLES = 1 << 20  # samples per edge-function batch: ~25 MB of float64 temporaries
 _SHIFT = 4  # cv2 drawing with 4 fractional bits: sub-pixel placement of anti-aliased lines
 _EMPTY_KEY = np.iinfo(np.int64).max
-
-
-def _check_camera(camera) -> Camera:
-    if not isinstance(camera, Camera):
-        raise TypeError(f"camera must be a sketchrig_nb.Camera, got {type(camera).__name__}")
-    return camera
 
 
 def _size_ladder(limit: int) -> np.ndarray:
@@ -175,7 +168,7 @@ def render_buffers(vertices, faces, camera):
     ValueError, TypeError
         On malformed vertices, faces or camera.
     """
-    camera = _check_camera(camera)
+    camera = as_camera(camera)
     vertices = as_points(vertices, "vertices")
     faces = as_faces(faces, len(vertices))
     face_id, depth, bary = _rasterize(vertices, faces, camera)

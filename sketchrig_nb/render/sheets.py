@@ -4,6 +4,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .._validation import InputError, InputTypeError
 from .overlays import _as_rgb255
 
 
@@ -29,13 +30,13 @@ def side_by_side(images, labels=None, *, gap=4, background=(255, 255, 255), font
     """
     images = [_as_image(image, f"images[{k}]") for k, image in enumerate(images)]
     if not images:
-        raise ValueError("side_by_side needs at least one image, got none")
+        raise InputError("side_by_side needs at least one image, got none")
     if labels is not None:
         labels = [str(label) for label in labels]
         if len(labels) != len(images):
-            raise ValueError(f"need one label per image ({len(images)}), got {len(labels)}")
+            raise InputError(f"need one label per image ({len(images)}), got {len(labels)}")
     if int(gap) != gap or gap < 0:
-        raise ValueError(f"gap must be a whole number of pixels >= 0, got {gap}")
+        raise InputError(f"gap must be a whole number of pixels >= 0, got {gap}")
     fill = np.asarray(_as_rgb255(background, "background")).astype(np.uint8)
     font = cv2.FONT_HERSHEY_SIMPLEX
     strip = 0 if labels is None else int(round(30 * font_scale / 0.5))
@@ -68,7 +69,7 @@ def _as_image(value, name: str) -> np.ndarray:
     if image.ndim == 2:
         image = np.repeat(image[..., None], 3, axis=2)  # greyscale: show it as such
     if image.ndim != 3 or image.shape[2] not in (3, 4):
-        raise ValueError(f"{name} must be an (H, W, 3) RGB image, got shape {image.shape}")
+        raise InputError(f"{name} must be an (H, W, 3) RGB image, got shape {image.shape}")
     if image.dtype != np.uint8:
-        raise TypeError(f"{name} must be uint8, got dtype {image.dtype}")
+        raise InputTypeError(f"{name} must be uint8, got dtype {image.dtype}")
     return np.ascontiguousarray(image[..., :3])

@@ -6,24 +6,30 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._validation import as_faces, as_points, as_vector
+from .._validation import InputError, InputTypeError, as_camera, as_faces, as_points, as_vector
 from .overlays import _as_rgb255, _draw_overlays, _overlay_items, _wireframe_mask
-from .raster import _check_camera, _rasterize
+from .raster import _rasterize
 from .shading import _pixel_normals, _shade
 
 
 def _as_colors(value, count: int, name: str) -> np.ndarray:
     """Per-item colours ``(count, 3)``: uint8/integers in 0..255 or floats in [0, 1]; float [0, 1] copy."""
-    array = np.asarray(value)
+    if isinstance(value, (str, bytes)) or value is None:
+        raise InputTypeError(f"{name} must be a ({count}, 3) array of RGB colours, got {type(value).__name__}")
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as error:
+        raise InputTypeError(f"{name} must be a ({count}, 3) array of RGB colours, got {type(value).__name__}") \
+            from error
     if array.shape != (count, 3):
-        raise ValueError(f"{name} must be a ({count}, 3) array of RGB colours, got shape {array.shape}")
+        raise InputError(f"{name} must be a ({count}, 3) array of RGB colours, got shape {array.shape}")
     if np.issubdtype(array.dtype, np.integer):
         if array.size and (array.min() < 0 or array.max() > 255):
-            raise ValueError(f"{name} as integers must lie in 0..255, got {array.min()}..{array.max()}")
+            raise InputError(f"{name} as integers must lie in 0..255, got {array.min()}..{array.max()}")
         return array.astype(np.float64) / 255.0
     array = as_points(array, name)  # finite float64 copy
     if array.size and (array.min() < 0 or array.max() > 1):
-        raise ValueError(
+        raise InputError(
             f"{name} as floats must lie in [0, 1], got {array.min():.3g}..{array.max():.3g} "
             "(pass uint8 for 0..255 colours)"
         )
@@ -91,25 +97,25 @@ def snapshot(vertices, faces, camera, curves=(), path=None, *, vertex_colors=Non
     ValueError, TypeError
         On malformed input; the message says what was expected and what arrived.
     """
-    camera = _check_camera(camera)
+    camera = as_camera(camera)
     vertices = as_points(vertices, "vertices")
     faces = as_faces(faces, len(vertices))
     if vertex_colors is not None and face_colors is not None:
-        raise ValueError("give vertex_colors or face_colors, not both")
+        raise InputError("give vertex_colors or face_colors, not both")
     colours_v = None if vertex_colors is None else _as_colors(vertex_colors, len(vertices), "vertex_colors")
     colours_f = None if face_colors is None else _as_colors(face_colors, len(faces), "face_colors")
     background = _as_rgb255(background, "background")
     base = np.asarray(_as_rgb255(base_color, "base_color")) / 255.0
     light = -camera.forward if light is None else as_vector(light, 3, "light")
     if np.linalg.norm(light) == 0:
-        raise ValueError("light must be a non-zero direction, got (0, 0, 0)")
+        raise InputError("light must be a non-zero direction, got (0, 0, 0)")
     light = light / np.linalg.norm(light)
     if not 0 <= ambient <= 1:
-        raise ValueError(f"ambient must lie in [0, 1], got {ambient}")
+        raise InputError(f"ambient must lie in [0, 1], got {ambient}")
     if int(supersample) != supersample or supersample < 1:
-        raise ValueError(f"supersample must be a whole number >= 1, got {supersample}")
+        raise InputError(f"supersample must be a whole number >= 1, got {supersample}")
     if int(curve_width) != curve_width or curve_width < 1:
-        raise ValueError(f"curve_width must be a whole number of pixels >= 1, got {curve_width}")
+        raise InputError(f"curve_width must be a whole number of pixels >= 1, got {curve_width}")
     curves = _overlay_items(curves, 3, "curves", curve_width)
     strokes = _overlay_items(strokes, 2, "strokes", curve_width)
     points = _overlay_items(points, 3, "points", curve_width)

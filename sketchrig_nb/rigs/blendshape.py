@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_bounds, as_faces, as_points
+from .._validation import InputError, as_bounds, as_faces, as_float_array, as_points
 from .base import Rig
 from .registry import register_rig
 
@@ -43,19 +43,19 @@ class BlendShapeRig(Rig):
     def __init__(self, neutral, deltas, faces, names, bounds=None):
         neutral = as_points(neutral, "neutral", min_count=3)
         vertex_count = len(neutral)
-        deltas = np.array(deltas, dtype=np.float64, copy=True)
+        deltas = as_float_array(deltas, "deltas")
         if deltas.ndim != 3 or deltas.shape[1:] != (vertex_count, 3):
-            raise ValueError(
+            raise InputError(
                 f"deltas must be (d, {vertex_count}, 3) to match the neutral mesh's "
                 f"{vertex_count} vertices, got shape {deltas.shape}"
             )
         if not np.all(np.isfinite(deltas)):
-            raise ValueError("deltas must be finite, got NaN or infinite values")
+            raise InputError("deltas must be finite, got NaN or infinite values")
         names = tuple(str(name) for name in names)
         if len(names) != len(deltas):
-            raise ValueError(f"need one name per shape: {len(deltas)} shapes, got {len(names)} names")
+            raise InputError(f"need one name per shape: {len(deltas)} shapes, got {len(names)} names")
         if len(set(names)) != len(names):
-            raise ValueError("shape names must be unique")
+            raise InputError("shape names must be unique")
         faces = as_faces(faces, vertex_count)
         if bounds is None:
             bounds = np.tile([0.0, 1.0], (len(names), 1))
@@ -70,7 +70,7 @@ class BlendShapeRig(Rig):
         self._by_vertex = np.ascontiguousarray(np.moveaxis(deltas, 0, -1))
         self._rows32 = np.ascontiguousarray(deltas.reshape(len(names), vertex_count * 3), dtype=np.float32)
         self._flat_rest = self.rest_vertices.reshape(-1)
-        for array in (self.rest_vertices, self.faces, self.bounds, self.deltas, self._by_vertex):
+        for array in (self.rest_vertices, self.faces, self.bounds, self.rest, self.deltas, self._by_vertex):
             array.setflags(write=False)
 
     def _deform(self, x, vertex_ids):
@@ -112,7 +112,7 @@ class BlendShapeRig(Rig):
         """A rig of only the named shapes, in the given order."""
         missing = [name for name in names if name not in self.names]
         if missing:
-            raise ValueError(f"unknown shape names {missing}; this rig has {list(self.names)}")
+            raise InputError(f"unknown shape names {missing}; this rig has {list(self.names)}")
         index = [self.names.index(name) for name in names]
         return BlendShapeRig(self.rest_vertices, self.deltas[index], self.faces, names, self.bounds[index])
 

@@ -10,7 +10,7 @@ import copy
 
 import numpy as np
 
-from .._validation import as_bounds, as_points, as_vector
+from .._validation import InputError, as_bounds, as_camera, as_points, as_vector
 from ..camera import Camera
 from ..curves import closest_parameters
 from ..interpolation import AUTO_THRESHOLD_PX, METHODS, CurveInterpolation, choose_method
@@ -102,34 +102,33 @@ class SketchDeformer:
                  sphere=None, constraint=None, name="deformer", bounds=(0.0, 1.0),
                  threshold_px=AUTO_THRESHOLD_PX, anchor="auto", _coordinates=None):
         rest_vertices = as_points(rest_vertices, "rest_vertices", min_count=3)
-        if not isinstance(camera, Camera):
-            raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        camera = as_camera(camera)
         if interpolation not in METHODS:
-            raise ValueError(f"interpolation must be one of {METHODS}, got {interpolation!r}")
+            raise InputError(f"interpolation must be one of {METHODS}, got {interpolation!r}")
         weights = getattr(weights, "weights", weights)
         weights = as_vector(weights, len(rest_vertices), "weights (one per mesh vertex)")
         if weights.min() < 0 or weights.max() > 1:
-            raise ValueError(f"weights must lie in [0, 1], got {weights.min():.3g}..{weights.max():.3g}")
+            raise InputError(f"weights must lie in [0, 1], got {weights.min():.3g}..{weights.max():.3g}")
         ids = np.flatnonzero(weights > 0)
         if ids.size == 0:
-            raise ValueError("every weight is 0, so the deformer would move nothing: select a region first")
+            raise InputError("every weight is 0, so the deformer would move nothing: select a region first")
         reference = as_points(reference, "reference", min_count=2)
         target = as_points(target, "target", min_count=2)
         if reference.shape != target.shape:
-            raise ValueError(f"reference and target need the same number of points, got {len(reference)} "
+            raise InputError(f"reference and target need the same number of points, got {len(reference)} "
                              f"and {len(target)}: build the target with articulation.target_curve")
         if np.shape(bounds) != (2,):
-            raise ValueError(f"bounds must be (lo, hi), the range of α, got {bounds!r}")
+            raise InputError(f"bounds must be (lo, hi), the range of α, got {bounds!r}")
         lo, hi = as_bounds([bounds], 1, "bounds")[0]
         reference_px, depth = camera.project(reference)
         if np.any(depth <= camera.near):
-            raise ValueError("the reference curve is behind this camera: use the camera the regions were drawn in")
+            raise InputError("the reference curve is behind this camera: use the camera the regions were drawn in")
         target_px, _ = camera.project(target)
         method = interpolation
         if method == "auto":
             method = choose_method(reference_px, target_px, threshold_px)
         if anchor not in ("auto", "start", "end"):
-            raise ValueError(f"anchor must be 'auto', 'start' or 'end', got {anchor!r}")
+            raise InputError(f"anchor must be 'auto', 'start' or 'end', got {anchor!r}")
         moves = np.linalg.norm(target[[0, -1]] - reference[[0, -1]], axis=1)
         if anchor == "end" or (anchor == "auto" and method == "rotation" and moves[1] < moves[0]):
             # The paper's chain starts at r_1: begin it from the end that stays put.
@@ -294,7 +293,7 @@ class SketchDeformer:
         if meta["constraint"] is not None:
             kind = meta["constraint"]["kind"]
             if kind not in CONSTRAINT_KINDS:
-                raise ValueError(f"unknown constraint kind {kind!r}; known kinds are {sorted(CONSTRAINT_KINDS)}")
+                raise InputError(f"unknown constraint kind {kind!r}; known kinds are {sorted(CONSTRAINT_KINDS)}")
             tag = f"{prefix}constraint_"
             constraint = CONSTRAINT_KINDS[kind].from_state(
                 meta["constraint"], {k[len(tag):]: v for k, v in arrays.items() if k.startswith(tag)})

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_faces, as_points
+from .._validation import InputError, InputTypeError, as_faces, as_points
 from .base import Rig
 from .constraints import MeshConstraint, SphereConstraint
 from .deformer import SketchDeformer
@@ -67,7 +67,7 @@ class SketchRig(Rig):
         if names is not None:
             names = [str(n) for n in names]
             if len(names) != len(deformers):
-                raise ValueError(f"need one name per deformer: {len(deformers)} deformers, got {len(names)} names")
+                raise InputError(f"need one name per deformer: {len(deformers)} deformers, got {len(names)} names")
             deformers = [d.renamed(n) for d, n in zip(deformers, names)]
         for deformer in deformers:
             self.add(deformer)
@@ -83,12 +83,16 @@ class SketchRig(Rig):
 
     @property
     def bounds(self) -> np.ndarray:
-        return np.array([d.bounds for d in self._deformers]).reshape(-1, 2)
+        bounds = np.array([d.bounds for d in self._deformers]).reshape(-1, 2)
+        bounds.setflags(write=False)  # read-only like every rig's arrays: edit the deformers instead
+        return bounds
 
     @property
     def rest(self) -> np.ndarray:
         bounds = self.bounds
-        return np.clip(np.zeros(len(bounds)), bounds[:, 0], bounds[:, 1])
+        rest = np.clip(np.zeros(len(bounds)), bounds[:, 0], bounds[:, 1])
+        rest.setflags(write=False)
+        return rest
 
     @property
     def is_linear(self) -> bool:
@@ -97,13 +101,13 @@ class SketchRig(Rig):
     # ----------------------------------------------------------- editing
     def _check_new(self, deformer, name):
         if not isinstance(deformer, SketchDeformer):
-            raise TypeError(f"expected a SketchDeformer, got {type(deformer).__name__}")
+            raise InputTypeError(f"expected a SketchDeformer, got {type(deformer).__name__}")
         if deformer.vertex_count != self.n_vertices or not np.array_equal(
                 deformer.rest_points, self.rest_vertices[deformer.vertex_ids]):
-            raise ValueError("this deformer was built on another mesh (or another rest pose): build it on "
+            raise InputError("this deformer was built on another mesh (or another rest pose): build it on "
                              "this rig's rest_vertices")
         if name in self.names:
-            raise ValueError(f"a deformer named {name!r} already exists: give the new one another name")
+            raise InputError(f"a deformer named {name!r} already exists: give the new one another name")
 
     def add(self, deformer: SketchDeformer, name: str | None = None) -> int:
         """Append a deformer (optionally renamed); returns its parameter index."""
@@ -117,11 +121,11 @@ class SketchRig(Rig):
         """Parameter index of a deformer given by index or name."""
         if isinstance(key, str):
             if key not in self.names:
-                raise ValueError(f"no deformer named {key!r}; this rig has {list(self.names)}")
+                raise InputError(f"no deformer named {key!r}; this rig has {list(self.names)}")
             return self.names.index(key)
         if isinstance(key, (int, np.integer)) and -len(self._deformers) <= key < len(self._deformers):
             return int(key) % len(self._deformers)
-        raise ValueError(f"no deformer {key!r}: give a name or an index in 0..{len(self._deformers) - 1}")
+        raise InputError(f"no deformer {key!r}: give a name or an index in 0..{len(self._deformers) - 1}")
 
     def remove(self, key) -> SketchDeformer:
         """Remove a deformer by index or name and return it."""
@@ -133,7 +137,7 @@ class SketchRig(Rig):
         """Give a deformer (by index or name) a new, unique name."""
         index, name = self.index(key), str(name)
         if name in self.names and self.names.index(name) != index:
-            raise ValueError(f"a deformer named {name!r} already exists: choose another name")
+            raise InputError(f"a deformer named {name!r} already exists: choose another name")
         self._deformers[index] = self._deformers[index].renamed(name)
 
     def weights(self) -> list:

@@ -14,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .._validation import InputError, as_float_array, as_number, as_whole
 from ..curves import resample
 from ..io import built_from, load_bundle, save_bundle
 from .reading import read_video
@@ -53,11 +54,11 @@ class TrackedCurves:
         self.valid = np.asarray(self.valid, dtype=bool)
         self.names = tuple(str(n) for n in self.names)
         if self.points.ndim != 4 or self.points.shape[3] != 2:
-            raise ValueError(f"points must be (F, C, P, 2), got shape {self.points.shape}")
+            raise InputError(f"points must be (F, C, P, 2), got shape {self.points.shape}")
         if self.valid.shape != self.points.shape[:3]:
-            raise ValueError(f"valid must be {self.points.shape[:3]}, got {self.valid.shape}")
+            raise InputError(f"valid must be {self.points.shape[:3]}, got {self.valid.shape}")
         if len(self.names) != self.points.shape[1] or len(set(self.names)) != len(self.names):
-            raise ValueError(f"need {self.points.shape[1]} unique curve names, got {self.names}")
+            raise InputError(f"need {self.points.shape[1]} unique curve names, got {self.names}")
 
     @property
     def n_frames(self) -> int:
@@ -99,16 +100,16 @@ def _named_curves(curves) -> tuple:
     else:
         items = [(str(i), c) for i, c in enumerate(curves)]
     if not items:
-        raise ValueError("give at least one curve to track")
+        raise InputError("give at least one curve to track")
     names, arrays = [], []
     for name, curve in items:
-        array = np.asarray(curve, dtype=np.float64)
+        array = as_float_array(curve, f"curve {name!r}")
         if array.ndim != 2 or array.shape[1] != 2:
-            raise ValueError(f"curve {name!r} must be (n, 2) pixels, got shape {array.shape}")
+            raise InputError(f"curve {name!r} must be (n, 2) pixels, got shape {array.shape}")
         if len(array) < 2:
-            raise ValueError(f"curve {name!r} needs at least 2 points, got {len(array)}: draw a line")
+            raise InputError(f"curve {name!r} needs at least 2 points, got {len(array)}: draw a line")
         if not np.all(np.isfinite(array)):
-            raise ValueError(f"curve {name!r} holds NaN or infinite pixels")
+            raise InputError(f"curve {name!r} holds NaN or infinite pixels")
         names.append(str(name))
         arrays.append(array)
     return tuple(names), arrays
@@ -296,18 +297,18 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     """
     video = read_video(video)
     names, polylines = _named_curves(curves)
-    if int(n_points) != n_points or n_points < 2:
-        raise ValueError(f"n_points must be a whole number >= 2, got {n_points}")
-    if win_size < 3 or max_level < 0 or fb_threshold <= 0 or anchor_tolerance < 0 or outlier <= 0:
-        raise ValueError("need win_size >= 3, max_level >= 0, fb_threshold > 0, anchor_tolerance >= 0 and "
-                         f"outlier > 0; got {win_size}, {max_level}, {fb_threshold}, {anchor_tolerance}, {outlier}")
-    if not smoothing >= 0:
-        raise ValueError(f"smoothing must be >= 0 points, got {smoothing}")
+    n_points = as_whole(n_points, "n_points", 2, 100_000)
+    win_size = as_whole(win_size, "win_size (pixels)", 3, 1000)
+    max_level = as_whole(max_level, "max_level", 0, 16)
+    fb_threshold = as_number(fb_threshold, "fb_threshold (pixels)", low=0, low_open=True)
+    anchor_tolerance = as_number(anchor_tolerance, "anchor_tolerance (pixels)", low=0)
+    outlier = as_number(outlier, "outlier (pixels)", low=0, low_open=True)
+    smoothing = as_number(smoothing, "smoothing (points)", low=0)
     width, height = video.size
     for name, line in zip(names, polylines):
         outside = (line[:, 0] < 0) | (line[:, 0] > width) | (line[:, 1] < 0) | (line[:, 1] > height)
         if outside.any():
-            raise ValueError(f"curve {name!r} has {int(outside.sum())} point(s) off the {width}x{height} frame")
+            raise InputError(f"curve {name!r} has {int(outside.sum())} point(s) off the {width}x{height} frame")
     # OpenCV puts pixel (i, j)'s centre at (j, i); the package (Camera,
     # render) at (j + 0.5, i + 0.5). Track in OpenCV's, report in ours.
     start = np.stack([resample(line, int(n_points)) for line in polylines]) - _HALF      # (C, P, 2)

@@ -25,6 +25,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
+from .._validation import InputError, InputTypeError, as_camera
 from ..articulation import (
     estimate_reference_curve,
     reference_from_stroke,
@@ -36,6 +37,7 @@ from ..camera import Camera
 from ..io import load_rig, read_json_document, save_rig
 from ..render import region_colors, weight_colors
 from ..rigs.base import Rig
+from ..rigs.constraints import as_constraint
 from ..rigs.sketch import SketchDeformer, SketchRig
 from ..surface import Surface
 from ._tool import ToolBase, write_json
@@ -70,9 +72,28 @@ def _mesh_of(mesh):
         return np.asarray(mesh[0], dtype=np.float64), np.asarray(mesh[1], dtype=np.int64), None
     vertices, faces = getattr(mesh, "vertices", None), getattr(mesh, "faces", None)
     if vertices is None or faces is None:
-        raise TypeError(f"mesh must be a Rig, a SketchRig, a trimesh or a (vertices, faces) pair, "
+        raise InputTypeError(f"mesh must be a Rig, a SketchRig, a trimesh or a (vertices, faces) pair, "
                         f"got {type(mesh).__name__}")
     return np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64), None
+
+
+
+def _check_spheres(spheres) -> dict:
+    """``{name: (center (3,), radius)}`` checked once, so a bad sphere is refused before it can be chosen."""
+    if spheres is None:
+        return {}
+    if not isinstance(spheres, dict):
+        raise InputTypeError(f"spheres must be a dict of name -> (center (3,), radius), got {type(spheres).__name__}")
+    checked = {}
+    for name, sphere in spheres.items():
+        if str(name) == "none":
+            raise InputError("a sphere cannot be named 'none': the dropdown uses it for no sphere")
+        try:
+            constraint = as_constraint(sphere, None)
+        except InputError as error:
+            raise type(error)(f"sphere {name!r}: {error}") from None
+        checked[str(name)] = (constraint.center, constraint.radius)
+    return checked
 
 
 class ArticulationTool(ToolBase):
@@ -123,7 +144,7 @@ class ArticulationTool(ToolBase):
         self.rig = rig if rig is not None else SketchRig(vertices, faces)
         self.rest_vertices = self.rig.rest_vertices
         self.faces = self.rig.faces
-        self.spheres = {str(k): (np.asarray(c, dtype=np.float64), float(r)) for k, (c, r) in (spheres or {}).items()}
+        self.spheres = _check_spheres(spheres)
         self.candidates = candidates
         self.autosave = None if autosave is None else Path(autosave)
         self.general = self.regions = None
@@ -133,7 +154,7 @@ class ArticulationTool(ToolBase):
         self.step_cameras: dict = {}
         self._surface = Surface(self.rest_vertices, self.faces)  # the rest mesh never changes: build once
         self._ready = False
-        camera = camera or default_camera(self.rest_vertices, width, height)
+        camera = as_camera(camera) if camera is not None else default_camera(self.rest_vertices, width, height)
         self.viewport = Viewport(self.rest_vertices, self.faces, camera, width, height, antialias=antialias)
         self.viewport.on_error = self.fail
         self.viewport.on_stroke(self._on_stroke, "end")
@@ -141,9 +162,12 @@ class ArticulationTool(ToolBase):
         self._build_status()
         self._build_controls()
         super().__init__(children=self._layout(), **kwargs)
-        for name in ("alpha", "interpolation", "sphere"):
-            traitlets.link((self.controls[name], "value"), (self, name))
-        # Mode by hand, not link: a refused mode (the locked camera) must snap the buttons back.
+        traitlets.link((self.controls["alpha"], "value"), (self, "alpha"))
+        # Options and mode by hand, not link: a refused option or mode (a sphere the deformer
+        # cannot follow, the locked camera) must snap its control back.
+        # (_on_options shows the trait in its control.)
+        for name in ("interpolation", "sphere"):
+            self.controls[name].observe(lambda change, name=name: setattr(self, name, change["new"]), names="value")
         traitlets.dlink((self, "mode"), (self.controls["mode"], "value"))
         self.controls["mode"].observe(self._on_mode_button, names="value")
         self.deformer_names = list(self.rig.names)
@@ -277,7 +301,7 @@ class ArticulationTool(ToolBase):
     def set_specific_lasso(self, lasso) -> None:
         """Step 2: select V_s, colour the weights of eq. 4 and estimate the reference curve (eq. 5)."""
         if self.general is None:
-            raise ValueError("draw the general lasso first (step 1)")
+            raise InputError("draw the general lasso first (step 1)")
         regions = select_specific(self.general, lasso, self.camera)
         reference = estimate_reference_curve(self.rest_vertices, regions)
         self.regions, self.lassos["specific"] = regions, np.asarray(lasso, dtype=np.float64)
@@ -296,7 +320,7 @@ class ArticulationTool(ToolBase):
     def set_reference(self, stroke) -> None:
         """Step 3 (optional): a sketched reference curve instead of the estimated one."""
         if self.regions is None:
-            raise ValueError("select the regions first (general, then specific lasso)")
+            raise InputError("select the regions first (general, then specific lasso)")
         reference = reference_from_stroke(self._surface, self.camera, stroke)
         self.reference, self.strokes["reference"] = reference, np.asarray(stroke, dtype=np.float64)
         self.step_cameras["reference"] = self.camera
@@ -310,7 +334,7 @@ class ArticulationTool(ToolBase):
     def set_target(self, stroke) -> None:
         """Step 4: the target stroke completes a deformer, previewed at α."""
         if self.reference is None:
-            raise ValueError("select the regions first (general, then specific lasso)")
+            raise InputError("select the regions first (general, then specific lasso)")
         target = target_curve(self.camera, self.reference, stroke)
         preview = self._deformer(target)
         self.target, self.strokes["target"], self.preview = target, np.asarray(stroke, dtype=np.float64), preview
@@ -326,12 +350,26 @@ class ArticulationTool(ToolBase):
                               interpolation=self.interpolation, sphere=sphere,
                               name=self.controls["name"].value or self._next_name())
 
+    _reverting = False
+
     @traitlets.observe("interpolation", "sphere")
     def _on_options(self, change):
-        if self.target is None:
+        self.controls[change["name"]].value = change["new"]
+        if self.target is None or self._reverting:
             return
         with self.guarded():
-            self.preview = self._deformer(self.target)
+            try:
+                preview = self._deformer(self.target)
+            except Exception:
+                # A refused option must not stay chosen: "Add to rig" would add the last good
+                # preview while the dropdown shows the option it lacks.
+                self._reverting = True
+                try:
+                    setattr(self, change["name"], change["old"])
+                finally:
+                    self._reverting = False
+                raise
+            self.preview = preview
             self._show_preview()
             self.say(f"Preview: {self.preview.method} interpolation.")
             self._changed()
@@ -345,7 +383,7 @@ class ArticulationTool(ToolBase):
     def preview_vertices(self, alpha: float | None = None) -> np.ndarray:
         """The rest mesh with the previewed deformer at α (V, 3)."""
         if self.preview is None:
-            raise ValueError("there is no deformer to preview yet: draw the target stroke")
+            raise InputError("there is no deformer to preview yet: draw the target stroke")
         alpha = self.alpha if alpha is None else float(alpha)
         return SketchRig(self.rest_vertices, self.faces, [self.preview]).deform(np.array([alpha]))
 
@@ -357,7 +395,7 @@ class ArticulationTool(ToolBase):
     def add_to_rig(self) -> None:
         """Append the previewed deformer to the rig under the chosen name."""
         if self.preview is None:
-            raise ValueError("there is no deformer to add yet: draw the lassos and the target first")
+            raise InputError("there is no deformer to add yet: draw the lassos and the target first")
         name = self.controls["name"].value.strip() or self._next_name()
         self.rig.add(self.preview, name)
         self._clear_steps()
@@ -371,7 +409,7 @@ class ArticulationTool(ToolBase):
     def delete(self, name) -> None:
         """Remove a deformer by name."""
         if not name:
-            raise ValueError("choose a deformer in the list first")
+            raise InputError("choose a deformer in the list first")
         self.rig.remove(name)
         self.deformer_names = list(self.rig.names)
         self._show_rig()
@@ -381,9 +419,9 @@ class ArticulationTool(ToolBase):
     def rename(self, name, new_name) -> None:
         """Give a deformer a new, unique name."""
         if not name:
-            raise ValueError("choose a deformer in the list first")
+            raise InputError("choose a deformer in the list first")
         if not str(new_name).strip():
-            raise ValueError("type the new name first")
+            raise InputError("type the new name first")
         self.rig.rename(name, str(new_name).strip())
         self.deformer_names = list(self.rig.names)
         self.say(f"Renamed {name!r} to {new_name.strip()!r}.")
@@ -428,7 +466,7 @@ class ArticulationTool(ToolBase):
         from .posing_tool import PosingTool
 
         if not self.rig.names:
-            raise ValueError("the rig has no deformers yet: add one first")
+            raise InputError("the rig has no deformers yet: add one first")
         kwargs.setdefault("camera", self.camera)
         kwargs.setdefault("width", self.viewport.width)
         kwargs.setdefault("height", self.viewport.height)
