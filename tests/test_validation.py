@@ -411,3 +411,11 @@ def test_fuzz_retarget_and_animate(value, which):
         options[which] = value
     only_input_errors(sr.retarget, tracks, curves, **options)
     only_input_errors(sr.animate, RIG, CAMERA, [middle_curve()], [value], max_iterations=2, progress=False)
+
+
+def test_complex_arrays_are_refused_not_silently_cast():
+    from sketchrig_nb import InputError
+    from sketchrig_nb.curves import resample
+
+    with pytest.raises(InputError, match="real numbers, got complex"):
+        resample(np.array([[0, 0], [1j, 1]]), 5)
