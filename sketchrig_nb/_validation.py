@@ -36,11 +36,14 @@ def as_float_array(value, name: str) -> np.ndarray:
     """A float64 copy of any array of numbers (shape and finiteness unchecked)."""
     if isinstance(value, (str, bytes)) or value is None:
         raise InputTypeError(f"{name} must be an array of numbers, got {type(value).__name__}")
-    if np.iscomplexobj(value):      # float64 would silently drop the imaginary parts
-        raise InputTypeError(f"{name} must hold real numbers, got complex values")
     try:
-        array = np.array(value, dtype=np.float64, copy=True)
+        raw = np.asarray(value)
+        if np.iscomplexobj(raw):    # a cast to float64 would silently drop the imaginary parts
+            raise InputTypeError(f"{name} must hold real numbers, got complex values")
+        array = np.array(raw, dtype=np.float64, copy=True)
     except (TypeError, ValueError, OverflowError) as error:
+        if isinstance(error, InputTypeError):
+            raise
         raise InputTypeError(f"{name} must be an array of numbers, got {_describe(value)}") from error
     return array
 
