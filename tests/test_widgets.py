@@ -13,7 +13,7 @@ from sketchrig_nb.curves import orient_like, polyline_length, resample
 from sketchrig_nb.io import load_curves, load_rig
 from sketchrig_nb.widgets import PosingTool, Viewport
 from sketchrig_nb.widgets._events import StrokeCapture, Throttle, smooth_stroke
-from sketchrig_nb.widgets.viewport import PASSTHROUGH_CLASS, Overlay, to_browser
+from sketchrig_nb.widgets.viewport import BASE_COLOR, PASSTHROUGH_CLASS, Overlay, to_browser
 
 # --------------------------------------------------------------------------- fixtures
 
@@ -192,11 +192,36 @@ def test_viewport_set_camera_updates_three(rig):
 
 
 def test_viewport_static_picture(rig):
+    import base64
+    import io
+
+    from PIL import Image
+
     viewport = Viewport(rig.rest_vertices, rig.faces, width=160, height=120)
     bundle = viewport._repr_mimebundle_()
-    assert "image/png" in bundle and "application/vnd.jupyter.widget-view+json" in bundle
-    image = viewport.snapshot()
-    assert image.shape == (120, 160, 3) and image.std() > 1
+    assert "application/vnd.jupyter.widget-view+json" in bundle
+    image = np.array(Image.open(io.BytesIO(base64.b64decode(bundle["image/png"]))).convert("RGB"))
+    assert np.array_equal(image, viewport.snapshot())
+    # The face is where the camera puts it: the drawn pixels' box is the projected vertices' box.
+    pixels = viewport.camera.project(rig.rest_vertices)[0]
+    drawn = np.argwhere(np.abs(image.astype(int) - 255).sum(axis=2) > 30)
+    (top, left), (bottom, right) = drawn.min(axis=0), drawn.max(axis=0) + 1
+    assert np.allclose([left, top, right, bottom], [*pixels.min(axis=0), *pixels.max(axis=0)], atol=1.5)
+    # A camera turned away shows it elsewhere: the picture follows the camera, not a fixed frame.
+    viewport.set_camera(_shifted(viewport.camera, [0.3, 0, 0]))
+    moved = viewport.snapshot()
+    shifted = viewport.camera.project(rig.rest_vertices)[0]
+    drawn = np.argwhere(np.abs(moved.astype(int) - 255).sum(axis=2) > 30)
+    assert abs(drawn[:, 1].min() - shifted[:, 0].min()) < 1.5 and abs(drawn[:, 1].min() - left) > 5
+
+
+def _shifted(camera, offset):
+    """The same camera moved by ``offset`` (world units), looking the same way."""
+    from sketchrig_nb.camera import Camera
+
+    return Camera(camera.position + offset, camera.quaternion, fov=camera.fov, width=camera.width,
+                  height=camera.height, near=camera.near, far=camera.far, zoom=camera.zoom,
+                  target=camera.target + offset)
 
 
 # --------------------------------------------------------------------------- posing tool
@@ -205,14 +230,41 @@ def tool(rig):
     return PosingTool(rig, width=400, height=300, live=False)
 
 
-def test_constructor_never_displays(rig, monkeypatch):
-    import IPython.display
+class _RecordingShell:
+    """Stands in for IPython's shell: every display() and publish ends up in ``shown``."""
 
-    def refuse(*args, **kwargs):
-        raise AssertionError("display() called by a constructor")
+    def __init__(self):
+        self.shown = []
+        self.display_formatter = self
+        self.display_pub = self
 
-    monkeypatch.setattr(IPython.display, "display", refuse)
+    def format(self, obj, include=None, exclude=None):
+        self.shown.append(obj)
+        return {"text/plain": repr(obj)}, {}
+
+    def publish(self, data, metadata=None, **kwargs):
+        self.shown.append(data)
+
+
+def test_constructor_never_displays(rig, monkeypatch, capsys):
+    from IPython.core.interactiveshell import InteractiveShell
+    from IPython.display import display  # the binding a module-level import makes
+
+    from sketchrig_nb.widgets import ArticulationTool
+
+    # Every display path of IPython goes through InteractiveShell.instance() (or prints without a
+    # shell), however display was imported: record there, and check stdout too.
+    shell = _RecordingShell()
+    monkeypatch.setattr(InteractiveShell, "initialized", classmethod(lambda cls: True))
+    monkeypatch.setattr(InteractiveShell, "instance", classmethod(lambda cls, *a, **k: shell))
+    display("probe")  # the recorder sees a display: this test can fail
+    assert shell.shown[:1] == ["probe"]
+    shell.shown.clear()
     PosingTool(rig, width=200, height=150)
+    ArticulationTool(rig, width=200, height=150)
+    Viewport(rig.rest_vertices, rig.faces, width=100, height=80)
+    assert shell.shown == [], f"a constructor displayed {shell.shown!r}"
+    assert capsys.readouterr().out == ""
 
 
 def test_reference_stroke_makes_a_curve_on_the_surface(tool):
@@ -283,6 +335,25 @@ def test_sliders_and_pose_stay_in_sync_both_ways(tool):
     tool.undo()
     assert tool.pose == pytest.approx([0.2, 0.1, 0.7])
     assert tool.sliders[2].value == pytest.approx(0.7)
+
+
+def test_moved_sliders_are_highlighted_listed_and_shown_first(tool):
+    from sketchrig_nb.widgets.posing_tool import MOVED_CLASS
+
+    panel = tool.slider_box
+    assert [s.description for s in panel.children] == list(tool.rig.names) and "at rest" in tool.moved_summary.value
+    # A slider dragged keeps its place under the pointer, but is highlighted and listed at once.
+    tool.sliders[2].value = 0.6
+    assert panel.children[2] is tool.sliders[2] and MOVED_CLASS in tool.sliders[2]._dom_classes
+    assert "browUp 0.60" in tool.moved_summary.value and tool.moved() == ["browUp"]
+    # Any other change (a sketched pose, undo, an assignment) brings the moved ones to the top, in rig order.
+    tool.pose = [0.0, 0.3, 0.6]
+    assert [s.description for s in panel.children] == ["mouthWide", "browUp", "jawOpen"]
+    assert [MOVED_CLASS in s._dom_classes for s in tool.sliders] == [False, True, True]
+    assert "2 moved" in tool.moved_summary.value
+    tool.reset()
+    assert not any(MOVED_CLASS in s._dom_classes for s in tool.sliders) and tool.moved() == []
+    assert "at rest" in tool.moved_summary.value
 
 
 def test_bad_pose_assignment_is_refused(tool):
@@ -513,6 +584,7 @@ def make_one(tool, drop_px=20):
     camera = tool.camera
     drag(tool, box_lasso(camera, (0.0, -0.4), (0.45, 0.25)), 1)
     drag(tool, box_lasso(camera, (0.0, -0.4), (0.25, 0.06)), 1)
+    tool.controls["estimated"].click()
     reference_pixels = camera.project(tool.reference)[0]
     drag(tool, reference_pixels + [0, drop_px], 1)
 
@@ -529,20 +601,39 @@ def test_articulation_four_steps_make_a_deformer(articulation):
     assert tool.mode == "specific" and "locked" in tool.error and tool.controls["mode"].value == "specific"
     specific = box_lasso(camera, (0.0, -0.4), (0.25, 0.06))
     drag(tool, specific, 1)
-    assert tool.error == "" and tool.mode == "target"
+    # Step 3 is a choice: the tool waits there with the estimate shown, and says the next stroke is a reference.
+    assert tool.error == "" and tool.mode == "reference" and "reference" in tool.next_stroke.value
+    assert not tool.controls["estimated"].disabled
     regions = tool.regions
     # Weights of eq. 4: 1 inside the specific lasso, 0 outside the general one, between in between.
     inside = np.abs(vertices[:, 0]) < 0.2
     inside &= np.abs(vertices[:, 1] + 0.4) < 0.04
     assert np.all(regions.weights[inside] == 1.0)
     assert np.all(regions.weights[np.abs(vertices[:, 1] + 0.4) > 0.3] == 0.0)
-    # Paper colours: white unselected, blue for weight 1.
+    top = np.argmax(vertices[:, 1])
+    # Light display (default): skin where the weight is 0, so no edge where eq. 4 falls to 0; blue tint at 1.
+    colors = tool.viewport._colors.astype(int)
+    assert tuple(colors[top]) == BASE_COLOR
+    # The tint grows with the weight from nothing: colour distance from the skin is proportional to it.
+    general = np.asarray(regions.general)
+    distance = np.linalg.norm(colors[general] - BASE_COLOR, axis=1)
+    weights = regions.weights[general]
+    assert weights.min() < 0.1 and np.allclose(distance, distance.max() * weights, atol=1.5)
+    full = colors[np.flatnonzero(inside)[0]]
+    assert full[2] > full[0] + 60 and full.sum() > 300  # blue, yet light enough to show the shading
+    # Paper colours: white unselected, blue for weight 1; off: the plain skin.
+    tool.controls["weight_display"].value = "paper"
     colors = tool.viewport._colors
-    assert tuple(colors[np.argmax(vertices[:, 1])]) == (255, 255, 255)
+    assert tuple(colors[top]) == (255, 255, 255)
     assert tuple(colors[np.flatnonzero(inside)[0]]) == (0, 0, 255)
+    tool.weight_display = "off"
+    assert np.all(tool.viewport._colors == BASE_COLOR)
     # The estimated reference runs along the specific region, left to right.
     assert tool.reference.shape[1] == 3 and np.ptp(tool.reference[:, 0]) > 0.3
     assert np.abs(tool.reference[:, 1] + 0.4).max() < 0.05
+    tool.controls["estimated"].click()
+    assert tool.error == "" and tool.mode == "target" and "target" in tool.next_stroke.value
+    assert tool.controls["estimated"].disabled and tool.reference is tool.estimated_reference
     # Target stroke 20 px below: a preview deformer moves the region down.
     drag(tool, camera.project(tool.reference)[0] + [0, 20], 1)
     assert tool.error == "" and tool.preview is not None
@@ -598,11 +689,23 @@ def test_articulation_reference_can_be_redrawn(articulation):
     drag(tool, box_lasso(camera, (0.0, -0.4), (0.45, 0.25)), 1)
     drag(tool, box_lasso(camera, (0.0, -0.4), (0.25, 0.06)), 1)
     estimated = tool.reference
-    tool.mode = "reference"
+    # After the lassos the next stroke is the reference, with no click: the sketched curve replaces the estimate.
+    assert tool.mode == "reference"
     stroke = feature_pixels(tool, -0.35, (-0.3, 0.3))
     drag(tool, stroke, 2)
     assert tool.error == "" and tool.mode == "target" and not np.array_equal(tool.reference, estimated)
     assert np.abs(tool.reference[:, 1] + 0.35).max() < 0.03
+    assert np.array_equal(tool.estimated_reference, estimated)
+    # The target now moves the sketched curve: the deformer's reference is the one drawn.
+    drag(tool, camera.project(tool.reference)[0] + [0, 15], 1)
+    # (the deformer may run it the other way, to pair it with the target's direction)
+    used = tool.preview.reference
+    assert tool.error == "" and (np.array_equal(used, tool.reference) or np.array_equal(used[::-1], tool.reference))
+    assert not np.allclose(tool.preview.reference[:, 1], estimated[:, 1].mean(), atol=0.02)
+    # Back to the estimate is one click in Reference mode.
+    tool.controls["mode"].value = "reference"
+    tool.controls["estimated"].click()
+    assert tool.mode == "target" and np.array_equal(tool.reference, estimated) and tool.preview is None
 
 
 def test_delete_and_rename_deformers(articulation):

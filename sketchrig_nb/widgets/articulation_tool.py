@@ -4,14 +4,18 @@ Each deformer takes the paper's four steps:
 
 1. **General lasso** around the region that may move at all (V_g);
 2. **Specific lasso** around the part that moves fully (V_s): the weights of
-   eq. 4 colour the mesh, white outside V_g, blue (weight 1) to black (0);
-   the camera is locked for these two steps, since eq. 4 compares distances
-   in one image;
-3. **Reference curve**: estimated from V_s (eq. 5) and shown in green;
-   keep it, or sketch your own in Reference mode;
+   eq. 4 tint the mesh from the skin tone (weight 0) to blue (weight 1), or
+   in the paper's colours (white outside V_g, blue 1 to black 0), or not at
+   all (``weight_display``); the camera is locked for these two steps, since
+   eq. 4 compares distances in one image;
+3. **Reference curve**: estimated from V_s (eq. 5) and shown in green. The
+   tool stops here: *Use estimated curve* keeps it, or the next stroke is
+   your own reference (the paper allows both);
 4. **Target stroke** where the reference should go (blue): a preview of the
    deformer appears, with a slider for α, a choice of interpolation
    (auto / linear / rotation) and of a sphere to follow (eyelids).
+
+A line above the view always says what the next stroke will be.
 
 "Add to rig" appends the deformer to :attr:`ArticulationTool.rig`, a
 :class:`~sketchrig_nb.rigs.SketchRig` that :class:`PosingTool` poses like
@@ -40,25 +44,50 @@ from ..rigs.base import Rig
 from ..rigs.sketch import SketchDeformer, SketchRig
 from ..surface import Surface
 from ._tool import ToolBase, write_json
-from .viewport import COLORS, Overlay, Viewport, default_camera
+from .viewport import BASE_COLOR, COLORS, Overlay, Viewport, default_camera
 
 __all__ = ["ArticulationTool"]
 
 MODES = ("general", "specific", "reference", "target", "view")
 INTERPOLATIONS = ("auto", "linear", "rotation")
+WEIGHT_DISPLAYS = ("light", "paper", "off")
+#: How strongly weight 1 tints the skin towards blue in the light display (0..1).
+LIGHT_TINT = 0.6
 SESSION_FORMAT = 1
 
 HELP = {
     "general": "<b>1. General lasso</b>: draw a loop around everything this deformer may move. "
                "<i>The camera is locked until the specific lasso is drawn.</i>",
     "specific": "<b>2. Specific lasso</b>: draw a loop inside the first one, around the part that moves fully. "
-                "Colours show the weights: blue 1 to black 0, white unselected. <i>Camera locked.</i>",
-    "reference": "<b>3. Reference curve</b>: the green curve was estimated from your selection; to use your own, "
-                 "draw it along the feature. Then draw the target.",
+                "The blue tint shows the weights (1 deep blue, 0 none). <i>Camera locked.</i>",
+    "reference": "<b>3. Reference curve</b>: the green curve was estimated from your selection. Keep it with "
+                 "<b>Use estimated curve</b>, or draw your own along the feature.",
     "target": "<b>4. Target</b>: draw where the green curve should go (from any view). Preview with the α slider, "
               "choose the interpolation, then <b>Add to rig</b>.",
     "view": "<b>View</b>: drag to orbit, scroll to zoom, right-drag to pan (not between the two lassos).",
 }
+
+#: What the next stroke will become, shown before it is drawn (colour, text).
+NEXT_STROKE = {
+    "general": ("#d01b8a", "step 1, the general lasso (a loop)"),
+    "specific": ("#d01b8a", "step 2, the specific lasso (a loop inside the first)"),
+    "reference": ("#1aa31a", "step 3, your own reference curve (green), replacing the estimated one"),
+    "target": ("#1f4fe0", "step 4, the target (blue): where the green curve goes"),
+    "view": ("#444444", "none: view mode moves the camera"),
+}
+
+
+def light_weight_colors(weights, base=BASE_COLOR, tint=LIGHT_TINT) -> np.ndarray:
+    """Weights (V,) in [0, 1] as the skin tone tinted towards blue: (V, 3) uint8.
+
+    Weight 0 is the plain skin tone, so the colour is continuous where eq. 4's
+    weights fall to 0 at the general region's border (no jagged white/black
+    edge there), and the shading, hence a deformation, stays readable.
+    """
+    weights = np.clip(np.asarray(weights, dtype=np.float64), 0.0, 1.0)[:, None]
+    blue = np.array([31, 79, 224], dtype=np.float64)
+    colours = np.asarray(base, dtype=np.float64) * (1 - tint * weights) + blue * (tint * weights)
+    return np.round(colours).astype(np.uint8)
 
 
 def _mesh_of(mesh):
@@ -106,6 +135,11 @@ class ArticulationTool(ToolBase):
     interpolation : {"auto", "linear", "rotation"}
     sphere : str
         ``"none"`` or a key of ``spheres``.
+    weight_display : {"light", "paper", "off"}
+        How the mesh shows weights and regions: a light blue tint over the
+        skin, the paper's colours (Figure 10), or not at all.
+    estimated_reference : (n, 3) float or None
+        The curve eq. 5 estimated from the specific region (world units).
     deformer_names : list of str
     revision : int
         Incremented after every change.
@@ -115,6 +149,7 @@ class ArticulationTool(ToolBase):
     alpha = traitlets.Float(1.0)
     interpolation = traitlets.Enum(INTERPOLATIONS, default_value="auto")
     sphere = traitlets.Unicode("none")
+    weight_display = traitlets.Enum(WEIGHT_DISPLAYS, default_value="light")
     deformer_names = traitlets.List(traitlets.Unicode())
     revision = traitlets.Int(0)
 
@@ -128,7 +163,8 @@ class ArticulationTool(ToolBase):
         self.candidates = candidates
         self.autosave = None if autosave is None else Path(autosave)
         self.general = self.regions = None
-        self.reference = self.target = self.preview = None
+        self.reference = self.target = self.preview = self.estimated_reference = None
+        self._weights = None  # (weights (V,), selected (V,) bool) shown while a deformer is made
         self.lassos = {"general": None, "specific": None}
         self.strokes = {"reference": None, "target": None}
         self.step_cameras: dict = {}
@@ -142,7 +178,7 @@ class ArticulationTool(ToolBase):
         self._build_status()
         self._build_controls()
         super().__init__(children=self._layout(), **kwargs)
-        for name in ("alpha", "interpolation", "sphere"):
+        for name in ("alpha", "interpolation", "sphere", "weight_display"):
             traitlets.link((self.controls[name], "value"), (self, name))
         # Mode by hand, not link: a refused mode (the locked camera) must snap the buttons back.
         traitlets.dlink((self, "mode"), (self.controls["mode"], "value"))
@@ -162,12 +198,18 @@ class ArticulationTool(ToolBase):
                      ("4 Target", "target"), ("View", "view")],
             tooltips=["Lasso the region that may move", "Lasso the part that moves fully",
                       "Sketch your own reference curve", "Sketch where the reference goes", "Move the camera"],
-            style={"button_width": "84px"})
+            style={"button_width": "104px"})  # "3 Reference" whole, in JupyterLab's font too
         wide_label = {"description_width": "initial"}
         c["interpolation"] = widgets.Dropdown(options=list(INTERPOLATIONS), description="interpolation",
                                               style=wide_label, layout=widgets.Layout(width="200px"))
         c["sphere"] = widgets.Dropdown(options=["none", *self.spheres], description="follow sphere",
                                        style=wide_label, layout=widgets.Layout(width="220px"))
+        c["weight_display"] = widgets.Dropdown(
+            options=[("light", "light"), ("paper colours", "paper"), ("off", "off")], description="weights",
+            style=wide_label, layout=widgets.Layout(width="190px"))
+        c["estimated"] = widgets.Button(description="Use estimated curve", icon="check", button_style="success",
+                                        tooltip="Keep the green curve estimated from the selection and go to step 4",
+                                        layout=widgets.Layout(width="auto"), disabled=True)
         c["alpha"] = widgets.FloatSlider(value=1.0, min=0.0, max=1.0, step=0.01, description="preview α",
                                          continuous_update=True, layout=widgets.Layout(width="300px"))
         c["name"] = widgets.Text(value=self._next_name(), description="name", layout=widgets.Layout(width="220px"))
@@ -180,23 +222,26 @@ class ArticulationTool(ToolBase):
         c["rename"] = widgets.Button(description="Rename", icon="pencil", tooltip="Rename the selected deformer")
         c["restart"] = widgets.Button(description="Start over", icon="undo",
                                       tooltip="Forget this deformer's lassos and curves")
+        c["estimated"].on_click(lambda _: self._run(self.use_estimated_reference))
         c["add"].on_click(lambda _: self._run(self.add_to_rig))
         c["delete"].on_click(lambda _: self._run(self.delete, c["list"].value))
         c["rename"].on_click(lambda _: self._run(self.rename, c["list"].value, c["rename_to"].value))
         c["restart"].on_click(lambda _: self._run(self.start_over))
         self.controls = c
+        self.next_stroke = widgets.HTML(layout=widgets.Layout(height="1.8em", margin="0 0 0 8px"))
 
     def _layout(self):
         c = self.controls
         toolbar = widgets.HBox([c["mode"], self.busy_indicator], layout=widgets.Layout(flex_flow="row wrap"))
-        options = widgets.HBox([c["interpolation"], c["sphere"], c["alpha"]],
+        options = widgets.HBox([c["interpolation"], c["sphere"], c["weight_display"], c["alpha"]],
                                layout=widgets.Layout(flex_flow="row wrap"))
+        step = widgets.HBox([c["estimated"], self.next_stroke], layout=widgets.Layout(align_items="center"))
         side = widgets.VBox([c["name"], widgets.HBox([c["add"], c["restart"]]), c["list"],
                              widgets.HBox([c["delete"], c["rename_to"], c["rename"]])],
                             layout=widgets.Layout(width="360px"))
         body = widgets.HBox([self.viewport, side],
                             layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap"))
-        return [toolbar, options, self.help, body, self.status, self.output]
+        return [toolbar, options, self.help, step, body, self.status, self.output]
 
     def _next_name(self) -> str:
         k = len(self.rig.names) + 1
@@ -235,7 +280,13 @@ class ArticulationTool(ToolBase):
             self._changed()
 
     def _show_help(self):
-        self.help.value = f'<div style="color:#444">{HELP[self.mode]}</div>'
+        # An explicit line height: JupyterLab gives HTML widgets a 28 px one, which pushed
+        # the second line out of the fixed-height help box.
+        self.help.value = f'<div style="color:#444;line-height:1.35">{HELP[self.mode]}</div>'
+        colour, text = NEXT_STROKE[self.mode]
+        self.next_stroke.value = (f'<span style="color:#444">Next stroke: </span>'
+                                  f'<b style="color:{colour}">{text}</b>')
+        self.controls["estimated"].disabled = self.mode != "reference" or self.estimated_reference is None
 
     def _run(self, action, *args):
         with self.guarded():
@@ -267,8 +318,8 @@ class ArticulationTool(ToolBase):
         self.step_cameras["lassos"] = self.camera
         mask = np.zeros(len(self.rest_vertices), dtype=bool)
         mask[general.vertex_ids] = True
-        # Selected but not yet weighted: a dark blue, the middle of the weight scale.
-        self.viewport.set_colors(weight_colors(mask * 0.5, selected=mask))
+        # Selected but not yet weighted: the middle of the weight scale.
+        self._show_weights(mask * 0.5, mask)
         self._draw()
         self.say(f"General region: {len(general.vertex_ids)} vertices. Now the specific lasso inside it "
                  "(the camera stays locked).")
@@ -283,14 +334,30 @@ class ArticulationTool(ToolBase):
         reference = estimate_reference_curve(self.rest_vertices, regions)
         self.regions, self.lassos["specific"] = regions, np.asarray(lasso, dtype=np.float64)
         self.reference, self.strokes["reference"] = reference, None
+        self.estimated_reference = reference
         self.target = self.preview = None
         mask = np.zeros(len(self.rest_vertices), dtype=bool)
         mask[regions.general] = True
-        self.viewport.set_colors(weight_colors(regions.weights, selected=mask))
+        self._show_weights(regions.weights, mask)
         self.viewport.set_vertices(self.rest_vertices, flush=True)
         self._draw()
         self.say(f"Specific region: {len(regions.specific)} vertices. The green reference curve was estimated: "
-                 "keep it and draw the target, or choose Reference to sketch your own.")
+                 "keep it (Use estimated curve), or draw your own reference now.")
+        # Step 3 is a choice, not a pass-through: the next stroke is a reference unless the estimate is kept.
+        self.mode = "reference"
+        self._show_help()
+        self._changed()
+
+    def use_estimated_reference(self) -> None:
+        """Step 3: keep the curve estimated from V_s (eq. 5) as the reference, and go to step 4."""
+        if self.estimated_reference is None:
+            raise ValueError("there is no estimated curve yet: draw the general, then the specific lasso")
+        self.reference, self.strokes["reference"] = self.estimated_reference, None
+        self.step_cameras.pop("reference", None)
+        self.target = self.preview = None
+        self.viewport.set_vertices(self.rest_vertices, flush=True)
+        self._draw()
+        self.say("Using the estimated reference curve. Now draw the target.")
         self.mode = "target"
         self._changed()
 
@@ -342,6 +409,25 @@ class ArticulationTool(ToolBase):
         if self.preview is not None:
             with self.guarded():
                 self._show_preview(flush=False)
+
+    @traitlets.observe("weight_display")
+    def _on_weight_display(self, change):
+        with self.guarded():
+            if self._weights is not None:
+                self._show_weights(*self._weights)
+            else:
+                self._show_rig(move=False)
+
+    def _show_weights(self, weights, selected):
+        """Colour the mesh by one deformer's weights (V,) over its general region (V,) bool."""
+        self._weights = (weights, selected)
+        if self.weight_display == "paper":
+            colours = weight_colors(weights, selected=selected)
+        elif self.weight_display == "light":
+            colours = light_weight_colors(np.where(selected, weights, 0.0))
+        else:
+            colours = None
+        self.viewport.set_colors(colours)
 
     def preview_vertices(self, alpha: float | None = None) -> np.ndarray:
         """The rest mesh with the previewed deformer at α (V, 3)."""
@@ -404,16 +490,29 @@ class ArticulationTool(ToolBase):
 
     def _clear_steps(self):
         self.general = self.regions = self.reference = self.target = self.preview = None
+        self.estimated_reference = self._weights = None
         self.lassos = {"general": None, "specific": None}
         self.strokes = {"reference": None, "target": None}
         self.step_cameras = {}
 
-    def _show_rig(self):
-        """The rest mesh coloured by deformer region (Figure 10), white where nothing moves."""
+    def _show_rig(self, move: bool = True):
+        """The rest mesh coloured by deformer region (Figure 10), in the chosen weight display."""
         weights = self.rig.weights()
-        self.viewport.set_colors(region_colors(weights) if weights else None)
-        self.viewport.set_vertices(self.rest_vertices, flush=True)
-        self._draw()
+        if not weights or self.weight_display == "off":
+            colours = None
+        elif self.weight_display == "paper":
+            colours = region_colors(weights)
+        else:
+            # Each region's hue over the skin, as strong as its weight: region_colors scales
+            # the hue by the largest weight, so dividing by it gives the hue back.
+            strongest = np.max(np.vstack(weights), axis=0)
+            hues = region_colors(weights).astype(np.float64) / np.maximum(strongest, 1e-9)[:, None]
+            tint = LIGHT_TINT * strongest[:, None]
+            colours = np.round(np.asarray(BASE_COLOR) * (1 - tint) + np.clip(hues, 0, 255) * tint).astype(np.uint8)
+        self.viewport.set_colors(colours)
+        if move:
+            self.viewport.set_vertices(self.rest_vertices, flush=True)
+            self._draw()
 
     def _draw(self):
         overlays = [Overlay(lasso, COLORS["lasso"], 2.0, closed=True, dashed=True)
@@ -442,7 +541,9 @@ class ArticulationTool(ToolBase):
         return {
             "format": SESSION_FORMAT, "mode": self.mode, "deformers": list(self.rig.names),
             "camera": self.camera.to_dict(), "interpolation": self.interpolation, "sphere": self.sphere,
-            "alpha": self.alpha, "lassos": {k: listed(v) for k, v in self.lassos.items()},
+            "alpha": self.alpha, "weight_display": self.weight_display,
+            "estimated_reference": listed(self.estimated_reference),
+            "lassos": {k: listed(v) for k, v in self.lassos.items()},
             "strokes": {k: listed(v) for k, v in self.strokes.items()},
             "reference": listed(self.reference), "target": listed(self.target),
             "step_cameras": {k: c.to_dict() for k, c in self.step_cameras.items()},

@@ -6,7 +6,9 @@ should go (blue): the face follows the pen while the target is being drawn
 previous one and anchored at the pose the stroke started from) and is posed
 properly when the pen lifts. Constraint curves
 (orange) stay where they are. Every pose goes on an undo stack; one slider
-per rig parameter shows the pose and sets it.
+per rig parameter shows the pose and sets it. Sliders away from the rest
+pose are highlighted, listed above the panel and, after a sketched pose,
+moved to its top, so a moved shape is never out of sight in the scroll box.
 
 The tool holds no maths: strokes go to :func:`sketchrig_nb.surface.project_stroke`
 and :func:`sketchrig_nb.posing.pose`, and the mesh shown is ``rig.deform(x)``.
@@ -32,6 +34,10 @@ from ._tool import ToolBase
 from .viewport import COLORS, Overlay, Viewport, default_camera
 
 __all__ = ["PosingTool"]
+
+MOVED_CLASS = "sketchrig-moved"
+_MOVED_STYLE = (f"<style>.{MOVED_CLASS} {{ background: #e8eefc; border-radius: 3px; }} "
+                f".{MOVED_CLASS} .widget-label {{ font-weight: bold; color: #1f4fe0; }}</style>")
 
 MODES = ("reference", "target", "constraint", "view")
 
@@ -114,6 +120,7 @@ class PosingTool(PosingSession, ToolBase):
         self._stroke_start = None
         self._live_x = None
         self._updating_sliders = False
+        self._dragging_slider = False
         vertices = rig.deform(rig.rest)
         camera = camera or default_camera(vertices, width, height)
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
@@ -144,7 +151,7 @@ class PosingTool(PosingSession, ToolBase):
                      ("View", "view")],
             tooltips=["Draw the curve to move", "Draw where it should go", "Draw a curve to keep in place",
                       "Orbit, zoom and pan the camera"],
-            style={"button_width": "86px"},
+            style={"button_width": "100px"},  # "Constraint" whole, in JupyterLab's font too
         )
         button = lambda text, tip, icon: widgets.Button(description=text, tooltip=tip, icon=icon,  # noqa: E731
                                                         layout=widgets.Layout(width="auto"))
@@ -172,9 +179,14 @@ class PosingTool(PosingSession, ToolBase):
             )
             slider.observe(lambda change, k=k: self._on_slider(k, change), names="value")
             self.sliders.append(slider)
+        self.moved_summary = widgets.HTML(layout=widgets.Layout(width="340px", min_height="1.6em"))
         self.slider_box = widgets.VBox(
-            self.sliders, layout=widgets.Layout(height=f"{self.viewport.height}px", overflow="auto",
+            self.sliders, layout=widgets.Layout(height=f"{self.viewport.height - 40}px", overflow="auto",
                                                 width="350px", flex="0 0 auto"))
+        self.slider_panel = widgets.VBox([widgets.HTML(_MOVED_STYLE, layout=widgets.Layout(height="0px")),
+                                          self.moved_summary, self.slider_box],
+                                         layout=widgets.Layout(flex="0 0 auto"))
+        self._moved = np.zeros(len(self.sliders), dtype=bool)
 
     def _layout(self):
         toolbar = widgets.HBox([self.mode_buttons, self.busy_indicator],
@@ -182,7 +194,7 @@ class PosingTool(PosingSession, ToolBase):
         actions = widgets.HBox([self.undo_button, self.redo_button, self.reset_button,
                                 self.constraint_button, self.clear_button],
                                layout=widgets.Layout(flex_flow="row wrap"))
-        body = widgets.HBox([self.viewport, self.slider_box],
+        body = widgets.HBox([self.viewport, self.slider_panel],
                             layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap"))
         return [toolbar, actions, self.help, body, self.status, self.output]
 
@@ -266,6 +278,37 @@ class PosingTool(PosingSession, ToolBase):
                     slider.value = float(value)
         finally:
             self._updating_sliders = False
+        self._show_moved(x)
+
+    def moved(self, x=None) -> list:
+        """Names of the parameters away from the rest pose (by more than half a slider step)."""
+        return [self.rig.names[k] for k in np.flatnonzero(self._moved_mask(self.x if x is None else x))]
+
+    def _moved_mask(self, x) -> np.ndarray:
+        steps = np.array([slider.step for slider in self.sliders])
+        return np.abs(np.asarray(x, dtype=np.float64) - self.rig.rest) > steps / 2
+
+    def _show_moved(self, x):
+        """Highlight moved sliders, list them, and after any change but a slider drag put them first.
+
+        A slider being dragged keeps its place: moving it under the pointer would lose the drag.
+        """
+        moved = self._moved_mask(x)
+        for slider, now, before in zip(self.sliders, moved, self._moved):
+            if now and not before:
+                slider.add_class(MOVED_CLASS)
+            elif before and not now:
+                slider.remove_class(MOVED_CLASS)
+        self._moved = moved
+        names = [f"{self.rig.names[k]} {x[k]:.2f}" for k in np.flatnonzero(moved)]
+        self.moved_summary.value = (f'<div style="line-height:1.3;color:#1f4fe0"><b>{len(names)} moved:</b> '
+                                    f'{", ".join(names)}</div>' if names else
+                                    '<div style="line-height:1.3;color:#666">All shapes at rest.</div>')
+        if not self._dragging_slider:
+            order = [self.sliders[k] for k in np.flatnonzero(moved)]
+            order += [self.sliders[k] for k in np.flatnonzero(~moved)]
+            if tuple(order) != tuple(self.slider_box.children):
+                self.slider_box.children = order
 
     def _on_slider(self, k, change):
         if self._updating_sliders:
@@ -277,7 +320,11 @@ class PosingTool(PosingSession, ToolBase):
         with self.guarded():
             x = self.x
             x[k] = change["new"]
-            self._commit_pose(x, ("slider", k), flush=False)
+            self._dragging_slider = True
+            try:
+                self._commit_pose(x, ("slider", k), flush=False)
+            finally:
+                self._dragging_slider = False
             self.say(f"{self.rig.names[k]} = {change['new']:.3f}")
 
     # -------------------------------------------------------------- modes
@@ -290,7 +337,8 @@ class PosingTool(PosingSession, ToolBase):
             self._changed()
 
     def _show_help(self):
-        self.help.value = f'<div style="color:#444">{HELP[self.mode]}</div>'
+        # An explicit line height: JupyterLab's 28 px one hid the second line of the fixed-height box.
+        self.help.value = f'<div style="color:#444;line-height:1.35">{HELP[self.mode]}</div>'
 
     # ------------------------------------------------------------- curves
     def _surface(self) -> Surface:

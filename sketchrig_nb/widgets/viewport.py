@@ -42,6 +42,8 @@ COLORS = {
     "live": "#1f4fe0",
 }
 BASE_COLOR = (205, 190, 180)
+#: OrbitControls' rotateSpeed: a drag over the whole view height turns the camera 0.35 turn (126°).
+ROTATE_SPEED = 0.35
 PASSTHROUGH_CLASS = "sketchrig-passthrough"
 _STYLE = f"<style>.{PASSTHROUGH_CLASS} {{ pointer-events: none !important; }}</style>"
 
@@ -201,7 +203,10 @@ class Viewport(widgets.GridBox):
             # A light that moves with the camera: the face stays lit from the front as you orbit.
             children=[three.PointLight(color="white", intensity=0.5, position=(0, 0, 0))],
         )
-        self.controls = three.OrbitControls(controlling=self.three_camera, target=tuple(camera.target))
+        # three.js turns 2π·rotateSpeed per view height dragged: at its default 1.0 a 130 px drag
+        # in a 480 px view turned the face almost to profile (97°); at ROTATE_SPEED it turns 34°.
+        self.controls = three.OrbitControls(controlling=self.three_camera, target=tuple(camera.target),
+                                            rotateSpeed=ROTATE_SPEED)
         self.markers = three.Points(
             three.BufferGeometry(attributes={
                 "position": three.BufferAttribute(to_browser(np.zeros((1, 3))), normalized=False),
