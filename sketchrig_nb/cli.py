@@ -160,7 +160,6 @@ def cmd_export_demo_rig(args) -> int:
 
 
 def cmd_pose(args) -> int:
-    from . import render
     from .posing import pose
     from .surface import Surface, project_stroke
 
@@ -189,15 +188,34 @@ def cmd_pose(args) -> int:
         "time_s": float(result.time),
     }
     params_path = _write_json(base.with_suffix(".json"), record)
-    vertices = rig.deform(result.x)
-    png = base.with_suffix(".png")
-    render.snapshot(vertices, rig.faces, camera, curves=[(reference.points(vertices), (0, 170, 0))],
-                    strokes=[(target_stroke, (30, 90, 255))], path=png)
+    png = _write_pose_picture(base.with_suffix(".png"), rig, camera, reference, target_stroke, result,
+                              constraints)
     moved = {n: round(v, 3) for n, v in record["parameters"].items() if abs(v) > 1e-3}
     print(f"posed {len(rig.names)} parameters in {result.time:.2f} s: energy {result.energy:.4g}, "
           f"{result.pixel_error:.2f} px; moved {moved}")
     print(f"wrote {params_path} and {png}")
     return 0
+
+
+def _write_pose_picture(path, rig, camera, reference, target_stroke, result, constraints=()):
+    """Before and after, side by side: each with the reference (green), the target stroke (blue), constraints.
+
+    The picture ``examples/pose_demo.py`` draws: the sketch on the face at rest, then the pose found.
+    """
+    from PIL import Image
+
+    from . import render
+
+    pictures = []
+    for x in (rig.rest, result.x):
+        vertices = rig.deform(x)
+        curves = [(reference.points(vertices), render.REFERENCE_COLOR)]
+        curves += [(c.points(vertices), render.CONSTRAINT_COLOR) for c in constraints]
+        pictures.append(render.snapshot(vertices, rig.faces, camera, curves=curves,
+                                        strokes=[(target_stroke, render.TARGET_COLOR)]))
+    labels = ["sketched: reference green, target blue", f"posed: {result.pixel_error:.1f} px from the target"]
+    Image.fromarray(render.side_by_side(pictures, labels)).save(path)
+    return path
 
 
 def cmd_animate(args) -> int:

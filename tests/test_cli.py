@@ -11,7 +11,7 @@ import urllib.request
 import numpy as np
 import pytest
 
-from sketchrig_nb import cli, datasets
+from sketchrig_nb import cli, datasets, render
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.surface import Surface, project_stroke
 
@@ -62,8 +62,27 @@ def test_pose_end_to_end_recovers_a_known_pose(demo_files, tmp_path):
     x = np.array([record["parameters"][n] for n in rig.names])
     moved = camera.project(reference.points(rig.deform(x)))[0]
     assert np.abs(moved - target).max() < 2.0
-    png = (tmp_path / "result.png").read_bytes()
-    assert png.startswith(b"\x89PNG")
+    # The picture is before | after, as examples/pose_demo.py draws it: the reference (green) on the
+    # face at rest where it was sketched, then on the posed face where the target (blue) is.
+    from PIL import Image
+
+    image = np.array(Image.open(tmp_path / "result.png").convert("RGB")).astype(int)
+    width, height = camera.width, camera.height
+    assert image.shape[1] == 2 * width + 4 and image.shape[0] > height
+
+    def colour_near(panel, pixels, colour, radius=2):
+        hits = 0
+        for x, y in pixels:
+            patch = panel[int(y) - radius:int(y) + radius + 1, int(x) - radius:int(x) + radius + 1]
+            hits += (np.abs(patch - colour).sum(axis=2) < 120).any()
+        return hits / len(pixels)
+
+    before, after = image[:height, :width], image[:height, width + 4:]
+    green, blue = np.array(render.REFERENCE_COLOR), np.array(render.TARGET_COLOR)
+    rest_pixels = camera.project(reference.points(rig.rest_vertices))[0]
+    assert colour_near(before, rest_pixels, green) > 0.8 and colour_near(before, target[1:-1], blue) > 0.8
+    # After, the posed curve lies under the target stroke, and nothing green is left where it was at rest.
+    assert colour_near(after, moved, blue) > 0.8 and colour_near(after, rest_pixels[2:-2], green) < 0.3
 
 
 def test_pose_with_the_simplex_solver_and_default_camera(demo_files, tmp_path):
@@ -184,3 +203,17 @@ def test_demo_serves_the_app_on_localhost():
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def test_export_demo_rig_suggests_the_readme_pose_command(tmp_path, monkeypatch, capsys):
+    """The follow-up command printed is the README's, word for word (a newcomer copies either)."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    start = readme.index("sketchrig pose out/rig.json")
+    documented = readme[start:readme.index("\n", readme.index("--out", start))]
+    documented = " ".join(documented.split("#")[0].replace("\\\n", " ").split())
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["export-demo-rig", "out"]) == 0
+    printed = capsys.readouterr().out.strip().splitlines()[-1]
+    assert " ".join(printed.split()) == documented
