@@ -52,7 +52,7 @@ MODES = ("general", "specific", "reference", "target", "view")
 INTERPOLATIONS = ("auto", "linear", "rotation")
 WEIGHT_DISPLAYS = ("light", "paper", "off")
 #: How strongly weight 1 tints the skin towards blue in the light display (0..1).
-LIGHT_TINT = 0.6
+LIGHT_TINT = 0.45
 SESSION_FORMAT = 1
 
 HELP = {
@@ -286,7 +286,10 @@ class ArticulationTool(ToolBase):
         colour, text = NEXT_STROKE[self.mode]
         self.next_stroke.value = (f'<span style="color:#444">Next stroke: </span>'
                                   f'<b style="color:{colour}">{text}</b>')
-        self.controls["estimated"].disabled = self.mode != "reference" or self.estimated_reference is None
+        offered = self.mode == "reference" and self.estimated_reference is not None
+        self.controls["estimated"].disabled = not offered
+        # Hidden, not removed, when not on offer: the view below must not move under the pen.
+        self.controls["estimated"].layout.visibility = "visible" if offered else "hidden"
 
     def _run(self, action, *args):
         with self.guarded():
