@@ -32,12 +32,12 @@ DOCS = ROOT / "docs"
 _serve = contextlib.contextmanager(browser_support._serve)  # a server process for the with-block
 
 
-def lip_strokes(camera):
-    """Reference along the lower lip and a target below it, bent more in the middle (view pixels)."""
+def brow_strokes(camera):
+    """Reference along the left brow and a target 4 to 12 px above it, higher in the middle (view pixels)."""
     rig = datasets.demo_face()
-    lip = camera.project(rig.rest_vertices[datasets.demo_face_features()["lower_lip"]])[0]
-    bend = np.sin(np.linspace(0, np.pi, len(lip)))
-    return lip, lip + np.column_stack([np.zeros(len(lip)), 6 + 14 * bend])
+    brow = camera.project(rig.rest_vertices[datasets.demo_face_features()["brow_L"]])[0]
+    bend = np.sin(np.linspace(0, np.pi, len(brow)))
+    return brow, brow - np.column_stack([np.zeros(len(brow)), 12 * (0.3 + 0.7 * bend)])
 
 
 def drag(page, viewport, pixels, steps=2):
@@ -85,7 +85,7 @@ def demo_page(tmp):
         page.wait_for_selector(".sketchrig-viewport canvas", timeout=180_000)
         page.wait_for_timeout(3000)  # the first software-GL frames
         camera = datasets.demo_camera()
-        reference, target = lip_strokes(camera)
+        reference, target = brow_strokes(camera)
         viewport = visible_viewport(page)
         drag(page, viewport, reference)
         page.get_by_text("Now draw the target").first.wait_for(timeout=30_000)
@@ -115,7 +115,7 @@ def demo_page(tmp):
 
 
 def lab_notebook(tmp):
-    """Notebook 02 run in JupyterLab, its last cell's PosingTool used once."""
+    """Notebook 02 run in JupyterLab, its last cell's PosingTool used once (the left brow raised)."""
     root = Path(tmp) / "lab"
     (root / "app").mkdir(parents=True)
     shutil.copy(ROOT / "notebooks" / "02_blendshape_posing.ipynb", root / "app" / "02_blendshape_posing.ipynb")
@@ -143,7 +143,7 @@ def lab_notebook(tmp):
         viewport.scroll_into_view_if_needed()
         wait_for(lambda: viewport.bounding_box(), 30, "the tool's layout")
         page.wait_for_timeout(4000)
-        reference, target = lip_strokes(datasets.demo_camera().dolly(0.9))
+        reference, target = brow_strokes(datasets.demo_camera().dolly(0.9))
         drag(page, viewport, reference)
         page.get_by_text("Now draw the target").first.wait_for(timeout=30_000)
         drag(page, viewport, target)
@@ -152,7 +152,7 @@ def lab_notebook(tmp):
         # The tool's top (its toolbars) at the top of the notebook panel, the view and sliders below.
         viewport.evaluate("v => v.scrollIntoView({block: 'center'})")
         page.wait_for_timeout(500)
-        save(page, DOCS / "jupyterlab_posing.png", tool_clip(viewport, left_pad=80, top=150, right=350, bottom=40))
+        save(page, DOCS / "jupyterlab_posing.png", tool_clip(viewport, left_pad=80, top=150, right=420, bottom=40))
 
 
 def main():

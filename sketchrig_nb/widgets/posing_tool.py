@@ -37,7 +37,7 @@ __all__ = ["PosingTool"]
 
 MOVED_CLASS = "sketchrig-moved"
 _MOVED_STYLE = (f"<style>.{MOVED_CLASS} {{ background: #e8eefc; border-radius: 3px; }} "
-                f".{MOVED_CLASS} .widget-label {{ font-weight: bold; color: #1f4fe0; }}</style>")
+                f".{MOVED_CLASS} .widget-label {{ color: #1f4fe0; }}</style>")  # not bold: it would truncate names
 
 MODES = ("reference", "target", "constraint", "view")
 
@@ -175,14 +175,14 @@ class PosingTool(PosingSession, ToolBase):
             slider = widgets.FloatSlider(
                 value=float(self.rig.rest[k]), min=low, max=high, step=(high - low) / 500 or 0.01,
                 description=name, readout_format=".2f", continuous_update=True,
-                style={"description_width": "110px"}, layout=widgets.Layout(width="300px"),
+                style={"description_width": "118px"}, layout=widgets.Layout(width="305px"),
             )
             slider.observe(lambda change, k=k: self._on_slider(k, change), names="value")
             self.sliders.append(slider)
         self.moved_summary = widgets.HTML(layout=widgets.Layout(width="300px", min_height="1.6em"))
         self.slider_box = widgets.VBox(
             self.sliders, layout=widgets.Layout(height=f"{self.viewport.height - 40}px", overflow="auto",
-                                                width="320px", flex="0 0 auto"))
+                                                width="325px", flex="0 0 auto"))
         self.slider_panel = widgets.VBox([widgets.HTML(_MOVED_STYLE, layout=widgets.Layout(height="0px")),
                                           self.moved_summary, self.slider_box],
                                          layout=widgets.Layout(flex="0 0 auto"))
