@@ -5,7 +5,8 @@ general and the specific lasso, then at step 3 a *sketched* reference curve
 (not the estimated one), then the target, then *Add to rig*. Checks that
 the tool stops at step 3 and says the next stroke is the reference, that
 the sketched curve replaced the estimate and lies under the stroke, that
-the deformer added uses it, and that the preview moved the face on screen.
+the deformer added uses it, that the preview moved the face on screen,
+and that orbiting is gentle (a 130 px drag turns the view about 34°).
 
 Screenshots are kept in ``$SKETCHRIG_ARTIFACTS/browser``.
 """
@@ -72,8 +73,10 @@ def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, artifacts):
         wait_for(lambda: (s := page.state)["mode"] == "specific" or s["error"], 30, "the general lasso")
         assert page.state["error"] == "", page.state["error"]
         page.drag(strokes["specific"])
-        state = wait_for(lambda: ((s := page.state)["estimated_reference"] is not None or s["error"]) and s, 30,
-                         "the specific lasso and the estimated curve")
+        # A state file is written at each change (the mode, the page's mesh acknowledgements), so wait for
+        # the last one a step makes rather than read between them.
+        state = wait_for(lambda: ((s := page.state)["mode"] == "reference" or s["error"]) and s, 30,
+                         "the specific lasso, the estimated curve and step 3")
         assert state["error"] == "", state["error"]
         # Step 3 is a choice: the tool waits there and says the next stroke is the reference, on the page too.
         assert state["mode"] == "reference" and "step 3" in state["next_stroke"]
@@ -85,10 +88,10 @@ def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, artifacts):
 
         # Step 3: a sketched reference replaces the estimate and lies under the stroke.
         page.drag(strokes["reference"])
-        state = wait_for(lambda: ((s := page.state)["strokes"]["reference"] is not None or s["error"]) and s, 30,
-                         "the sketched reference curve")
+        state = wait_for(lambda: ((s := page.state)["mode"] == "target" or s["error"]) and s, 30,
+                         "the sketched reference curve and step 4")
         assert state["error"] == "", state["error"]
-        wait_for(lambda: page.state["mode"] == "target", 10, "target mode after the reference")
+        assert state["strokes"]["reference"] is not None
         sketched = np.array(state["reference"])
         on_screen = camera.project(sketched)[0]
         assert distance_to_polyline(on_screen, strokes["reference"]).max() < 2.0
@@ -112,8 +115,25 @@ def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, artifacts):
 
         # Add to rig: the deformer's reference is the sketched curve.
         browser_page.get_by_role("button", name="Add to rig").click()
-        wait_for(lambda: (s := page.state)["deformers"] or s["error"], 30, "the deformer in the rig")
+        wait_for(lambda: ((s := page.state)["deformers"] and s["mode"] == "general") or s["error"], 30,
+                 "the deformer in the rig and step 1 again")
         assert page.state["error"] == "" and page.state["deformers"] == ["deformer_1"]
         added = np.array(page.state["deformer_references"][0])
         assert np.allclose(added, sketched) or np.allclose(added[::-1], sketched)
         assert page.state["mode"] == "general"
+
+        # Orbit is gentle: a 130 px drag across the 480 px-high view turns the camera
+        # 2π·0.35·130/480 ≈ 34°, not to profile (97° at three.js's default speed).
+        browser_page.get_by_role("button", name="View", exact=True).click()
+        wait_for(lambda: page.state["mode"] == "view", 20, "view mode")
+        before_orbit = page.state["camera"]
+        centre = np.array(start["size"]) / 2
+        page.drag([centre, centre + [65, 0], centre + [130, 0]], steps=10)
+        wait_for(lambda: page.state["camera"] != before_orbit, 30, "the orbit to reach the kernel")
+        browser_page.wait_for_timeout(500)
+        turned = Camera.from_dict(page.state["camera"])
+        first = Camera.from_dict(before_orbit)
+        a, b = first.position - first.target, turned.position - turned.target
+        angle = np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
+        print(f"a 130 px drag turned the camera {angle:.1f} degrees")
+        assert 20 < angle < 45, angle
