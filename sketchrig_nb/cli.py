@@ -292,7 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
                             description="Pose a saved rig (io.save_rig) so that the reference stroke's curve on "
                                         "the mesh meets the target stroke (paper §3.1). Strokes are JSON lists "
                                         "of [x, y] pixels. Writes OUT.json (names -> values, energy, "
-                                        "pixel_error) and OUT.png.")
+                                        "pixel_error) and OUT.png: the face at rest and posed, side by "
+                                        "side, with the reference curve (green) and the target (blue).")
     posing.add_argument("rig", metavar="RIG.json", help="a rig written by io.save_rig")
     posing.add_argument("--reference", required=True, help="reference stroke JSON")
     posing.add_argument("--target", required=True, help="target stroke JSON")

@@ -743,9 +743,11 @@ def test_articulated_rig_goes_to_the_posing_tool_and_to_disk(rig, tmp_path):
     drag(posing, lip, 2)
     drag(posing, lip + [0, 12], 2)
     assert posing.error == "" and posing.pose[0] > 0.2
-    # A half-made deformer survives a dead kernel: replayed from the autosave.
+    # A half-made deformer survives a dead kernel: replayed from the autosave, in the weight display chosen.
     make_one(tool, drop_px=10)
+    tool.weight_display = "paper"
     restored = ArticulationTool.from_autosave(folder, width=400, height=300)
+    assert restored.weight_display == "paper" and np.array_equal(restored.viewport._colors, tool.viewport._colors)
     assert restored.rig.names == tool.rig.names and restored.error == ""
     assert np.allclose(restored.target, tool.target) and restored.preview is not None
 

@@ -420,6 +420,8 @@ class ArticulationTool(ToolBase):
                 self._show_weights(*self._weights)
             else:
                 self._show_rig(move=False)
+        if self._ready:
+            self._changed()
 
     def _show_weights(self, weights, selected):
         """Colour the mesh by one deformer's weights (V,) over its general region (V,) bool."""
@@ -587,6 +589,7 @@ class ArticulationTool(ToolBase):
         # Each step is replayed in the view it was drawn in: the regions and
         # curves depend on it.
         self.interpolation, self.sphere = session["interpolation"], session["sphere"]
+        self.weight_display = session.get("weight_display", "light")  # sessions before it was saved: the default
         lassos, strokes = session["lassos"], session["strokes"]
         cameras = {k: Camera.from_dict(v) for k, v in session.get("step_cameras", {}).items()}
         final = self.camera
