@@ -26,13 +26,14 @@ from ._validation import InputError, InputTypeError, as_camera, as_faces, as_poi
 from .camera import Camera
 from .curves import closest_parameters, orient_like, polyline_length, resample, triangle_smooth
 from .posing.correspondence import CameraModel, TargetCurve, fixed_targets
-from .rigs.sketch import SketchDeformer
+from .rigs.base import Rig
+from .rigs.sketch import SketchDeformer, SketchRig
 from .surface import Surface, project_stroke
 
 __all__ = [
     "GeneralRegion", "Regions", "select_general", "select_specific", "select_regions",
     "articulation_weights", "estimate_reference_curve", "reference_from_stroke", "target_curve",
-    "make_deformer", "points_in_polygon", "distance_to_polygon", "MIN_COMPONENT",
+    "make_deformer", "points_in_polygon", "distance_to_polygon", "MIN_COMPONENT", "mesh_to_articulate",
 ]
 
 #: V_g must be a connected set of more than this many vertices (§3.2.1).
@@ -68,6 +69,27 @@ def distance_to_polygon(points, polygon) -> np.ndarray:
     """Distance (n,) in pixels from each pixel (n, 2) to a closed polygon's outline (m, 2)."""
     polygon = np.asarray(polygon, dtype=np.float64)
     return closest_parameters(points, np.vstack([polygon, polygon[:1]]))[1]
+
+
+def mesh_to_articulate(mesh):
+    """(rest vertices (V, 3), faces (f, 3), the SketchRig to extend or None) of what a person articulates.
+
+    ``mesh`` is a Rig (its rest mesh; a SketchRig is extended), a trimesh (or
+    anything with ``vertices`` and ``faces``) or a ``(vertices, faces)`` pair.
+    """
+    if isinstance(mesh, SketchRig):
+        return mesh.rest_vertices, mesh.faces, mesh
+    if isinstance(mesh, Rig):
+        return mesh.rest_vertices, mesh.faces, None
+    if isinstance(mesh, tuple) and len(mesh) == 2:
+        vertices, faces = mesh
+    else:
+        vertices, faces = getattr(mesh, "vertices", None), getattr(mesh, "faces", None)
+        if vertices is None or faces is None:
+            raise InputTypeError(f"mesh must be a Rig, a SketchRig, a trimesh or a (vertices, faces) pair, "
+                                 f"got {type(mesh).__name__}")
+    vertices = as_points(vertices, "mesh vertices", min_count=3)
+    return vertices, as_faces(faces, len(vertices)), None
 
 
 # ------------------------------------------------------------------ regions

@@ -27,13 +27,13 @@ How the rasteriser works (all numpy, no Python loop over triangles):
 4. The winners' perspective-correct barycentrics interpolate normals and
    colours; shading is Lambert from a headlight plus ambient, two-sided.
 """
-from .colors import region_colors, weight_colors
+from .colors import light_weight_colors, region_colors, weight_colors
 from .overlays import CONSTRAINT_COLOR, REFERENCE_COLOR, TARGET_COLOR
 from .raster import id_buffer, render_buffers
 from .sheets import side_by_side
 from .snapshot import snapshot
 
 __all__ = [
-    "snapshot", "render_buffers", "id_buffer", "weight_colors", "region_colors", "side_by_side",
+    "snapshot", "render_buffers", "id_buffer", "weight_colors", "light_weight_colors", "region_colors", "side_by_side",
     "REFERENCE_COLOR", "TARGET_COLOR", "CONSTRAINT_COLOR",
 ]

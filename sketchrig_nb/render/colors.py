@@ -90,3 +90,19 @@ def region_colors(weights, selected=None) -> np.ndarray:
     colours = np.ones((count, 3))
     colours[inside] = _region_hues(len(arrays))[best[inside]] * stack[best, columns][inside, None]
     return np.round(colours * 255).astype(np.uint8)
+
+
+def light_weight_colors(weights, base, tint: float = 0.45) -> np.ndarray:
+    """Weights (V,) in [0, 1] (eq. 4) as a base colour tinted towards blue: (V, 3) uint8.
+
+    ``base`` is an RGB colour in 0..255 (the mesh's own), ``tint`` how far
+    weight 1 goes towards blue (0..1).
+
+    Weight 0 is the plain skin tone, so the colour is continuous where eq. 4's
+    weights fall to 0 at the general region's border (no jagged white/black
+    edge there), and the shading, hence a deformation, stays readable.
+    """
+    weights = np.clip(np.asarray(weights, dtype=np.float64), 0.0, 1.0)[:, None]
+    blue = np.array([31, 79, 224], dtype=np.float64)
+    colours = np.asarray(base, dtype=np.float64) * (1 - tint * weights) + blue * (tint * weights)
+    return np.round(colours).astype(np.uint8)

@@ -14,7 +14,7 @@ import trimesh
 
 from .._validation import InputError, InputTypeError, as_faces, as_number, as_points, as_vector
 
-__all__ = ["SphereConstraint", "MeshConstraint", "CONSTRAINT_KINDS", "as_constraint"]
+__all__ = ["SphereConstraint", "MeshConstraint", "CONSTRAINT_KINDS", "as_constraint", "check_spheres"]
 
 
 class SphereConstraint:
@@ -123,3 +123,21 @@ def as_constraint(sphere, constraint):
     if constraint is not None and not all(hasattr(constraint, m) for m in ("prepare", "apply", "to_state")):
         raise InputTypeError(f"constraint must provide prepare, apply and to_state, got {type(constraint).__name__}")
     return constraint
+
+
+def check_spheres(spheres) -> dict:
+    """``{name: (center (3,), radius)}`` checked once, so a bad sphere is refused before it can be chosen."""
+    if spheres is None:
+        return {}
+    if not isinstance(spheres, dict):
+        raise InputTypeError(f"spheres must be a dict of name -> (center (3,), radius), got {type(spheres).__name__}")
+    checked = {}
+    for name, sphere in spheres.items():
+        if str(name) == "none":
+            raise InputError("a sphere cannot be named 'none': the dropdown uses it for no sphere")
+        try:
+            constraint = as_constraint(sphere, None)
+        except InputError as error:
+            raise type(error)(f"sphere {name!r}: {error}") from None
+        checked[str(name)] = (constraint.center, constraint.radius)
+    return checked

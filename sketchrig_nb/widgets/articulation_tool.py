@@ -29,103 +29,29 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from .._validation import InputError, InputTypeError, as_camera
+from .._validation import InputError, as_camera
 from ..articulation import (
     estimate_reference_curve,
+    mesh_to_articulate,
     reference_from_stroke,
     select_general,
     select_specific,
     target_curve,
 )
 from ..camera import Camera
-from ..io import load_rig, read_json_document, save_rig
-from ..render import region_colors, weight_colors
-from ..rigs.base import Rig
-from ..rigs.constraints import as_constraint
+from ..render import light_weight_colors, region_colors, weight_colors
+from ..rigs.constraints import check_spheres
 from ..rigs.sketch import SketchDeformer, SketchRig
 from ..surface import Surface
-from ._tool import ToolBase, write_json
+from ._articulation_session import ArticulationSession
+from ._articulation_steps import HELP, INTERPOLATIONS, LIGHT_TINT, MODES, NEXT_STROKE, WEIGHT_DISPLAYS
+from ._tool import ToolBase
 from .viewport import BASE_COLOR, COLORS, Overlay, Viewport, default_camera
 
 __all__ = ["ArticulationTool"]
 
-MODES = ("general", "specific", "reference", "target", "view")
-INTERPOLATIONS = ("auto", "linear", "rotation")
-WEIGHT_DISPLAYS = ("light", "paper", "off")
-#: How strongly weight 1 tints the skin towards blue in the light display (0..1).
-LIGHT_TINT = 0.45
-SESSION_FORMAT = 1
 
-HELP = {
-    "general": "<b>1. General lasso</b>: draw a loop around everything this deformer may move. "
-               "<i>The camera is locked until the specific lasso is drawn.</i>",
-    "specific": "<b>2. Specific lasso</b>: draw a loop inside the first one, around the part that moves fully. "
-                "The blue tint shows the weights (1 deep blue, 0 none). <i>Camera locked.</i>",
-    "reference": "<b>3. Reference curve</b>: the green curve was estimated from your selection. Keep it with "
-                 "<b>Use estimated curve</b>, or draw your own along the feature.",
-    "target": "<b>4. Target</b>: draw where the green curve should go (from any view). Preview with the α slider, "
-              "choose the interpolation, then <b>Add to rig</b>.",
-    "view": "<b>View</b>: drag to orbit, scroll to zoom, right-drag to pan (not between the two lassos).",
-}
-
-#: What the next stroke will become, shown before it is drawn (colour, text).
-NEXT_STROKE = {
-    "general": ("#d01b8a", "step 1, the general lasso (a loop)"),
-    "specific": ("#d01b8a", "step 2, the specific lasso (a loop inside the first)"),
-    "reference": ("#1aa31a", "step 3, your own reference curve (green), replacing the estimated one"),
-    "target": ("#1f4fe0", "step 4, the target (blue): where the green curve goes"),
-    "view": ("#444444", "none: view mode moves the camera"),
-}
-
-
-def light_weight_colors(weights, base=BASE_COLOR, tint=LIGHT_TINT) -> np.ndarray:
-    """Weights (V,) in [0, 1] as the skin tone tinted towards blue: (V, 3) uint8.
-
-    Weight 0 is the plain skin tone, so the colour is continuous where eq. 4's
-    weights fall to 0 at the general region's border (no jagged white/black
-    edge there), and the shading, hence a deformation, stays readable.
-    """
-    weights = np.clip(np.asarray(weights, dtype=np.float64), 0.0, 1.0)[:, None]
-    blue = np.array([31, 79, 224], dtype=np.float64)
-    colours = np.asarray(base, dtype=np.float64) * (1 - tint * weights) + blue * (tint * weights)
-    return np.round(colours).astype(np.uint8)
-
-
-def _mesh_of(mesh):
-    """(rest vertices, faces, rig to extend or None) from a Rig, SketchRig or (vertices, faces)."""
-    if isinstance(mesh, SketchRig):
-        return mesh.rest_vertices, mesh.faces, mesh
-    if isinstance(mesh, Rig):
-        return mesh.rest_vertices, mesh.faces, None
-    if isinstance(mesh, tuple) and len(mesh) == 2:
-        return np.asarray(mesh[0], dtype=np.float64), np.asarray(mesh[1], dtype=np.int64), None
-    vertices, faces = getattr(mesh, "vertices", None), getattr(mesh, "faces", None)
-    if vertices is None or faces is None:
-        raise InputTypeError(f"mesh must be a Rig, a SketchRig, a trimesh or a (vertices, faces) pair, "
-                        f"got {type(mesh).__name__}")
-    return np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64), None
-
-
-
-def _check_spheres(spheres) -> dict:
-    """``{name: (center (3,), radius)}`` checked once, so a bad sphere is refused before it can be chosen."""
-    if spheres is None:
-        return {}
-    if not isinstance(spheres, dict):
-        raise InputTypeError(f"spheres must be a dict of name -> (center (3,), radius), got {type(spheres).__name__}")
-    checked = {}
-    for name, sphere in spheres.items():
-        if str(name) == "none":
-            raise InputError("a sphere cannot be named 'none': the dropdown uses it for no sphere")
-        try:
-            constraint = as_constraint(sphere, None)
-        except InputError as error:
-            raise type(error)(f"sphere {name!r}: {error}") from None
-        checked[str(name)] = (constraint.center, constraint.radius)
-    return checked
-
-
-class ArticulationTool(ToolBase):
+class ArticulationTool(ArticulationSession, ToolBase):
     """Sketch deformers onto a mesh and collect them in a SketchRig.
 
     Parameters
@@ -175,11 +101,11 @@ class ArticulationTool(ToolBase):
 
     def __init__(self, mesh, camera: Camera | None = None, width: int = 640, height: int = 480, autosave=None,
                  spheres: dict | None = None, candidates=None, antialias: bool = True, **kwargs):
-        vertices, faces, rig = _mesh_of(mesh)
+        vertices, faces, rig = mesh_to_articulate(mesh)
         self.rig = rig if rig is not None else SketchRig(vertices, faces)
         self.rest_vertices = self.rig.rest_vertices
         self.faces = self.rig.faces
-        self.spheres = _check_spheres(spheres)
+        self.spheres = check_spheres(spheres)
         self.candidates = candidates
         self.autosave = None if autosave is None else Path(autosave)
         self.general = self.regions = None
@@ -467,7 +393,7 @@ class ArticulationTool(ToolBase):
         if self.weight_display == "paper":
             colours = weight_colors(weights, selected=selected)
         elif self.weight_display == "light":
-            colours = light_weight_colors(np.where(selected, weights, 0.0))
+            colours = light_weight_colors(np.where(selected, weights, 0.0), BASE_COLOR, LIGHT_TINT)
         else:
             colours = None
         self.viewport.set_colors(colours)
@@ -576,72 +502,6 @@ class ArticulationTool(ToolBase):
         kwargs.setdefault("width", self.viewport.width)
         kwargs.setdefault("height", self.viewport.height)
         return PosingTool(self.rig, **kwargs)
-
-    # ---------------------------------------------------------- autosave
-    def state(self) -> dict:
-        """A JSON-ready summary (what the session file holds)."""
-        listed = lambda a: None if a is None else np.asarray(a).tolist()  # noqa: E731
-        return {
-            "format": SESSION_FORMAT, "mode": self.mode, "deformers": list(self.rig.names),
-            "camera": self.camera.to_dict(), "interpolation": self.interpolation, "sphere": self.sphere,
-            "alpha": self.alpha, "weight_display": self.weight_display,
-            "estimated_reference": listed(self.estimated_reference),
-            "lassos": {k: listed(v) for k, v in self.lassos.items()},
-            "strokes": {k: listed(v) for k, v in self.strokes.items()},
-            "reference": listed(self.reference), "target": listed(self.target),
-            "step_cameras": {k: c.to_dict() for k, c in self.step_cameras.items()},
-            "message": self.message, "error": self.error,
-        }
-
-    def save(self, folder, rig: bool = True) -> Path:
-        """Write the rig and the session into ``folder`` (each file atomically)."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        if rig:
-            save_rig(folder / "rig", self.rig)
-        write_json(folder / "session.json", self.state())
-        return folder
-
-    def _autosave(self, rig: bool = False):
-        if self.autosave is None or not self._ready:
-            return
-        try:
-            self.save(self.autosave, rig=rig or not (self.autosave / "rig.json").exists())
-        except OSError as error:
-            self.error = f"autosave to {self.autosave} failed: {error}"
-
-    @classmethod
-    def from_autosave(cls, folder, **kwargs) -> ArticulationTool:
-        """A tool over the saved rig, in the saved view; the deformer in progress is replayed."""
-        folder = Path(folder)
-        rig = load_rig(folder / "rig")
-        session = read_json_document(folder / "session.json")
-        kwargs.setdefault("camera", Camera.from_dict(session["camera"]))
-        kwargs.setdefault("autosave", folder)
-        tool = cls(rig, **kwargs)
-        with tool.guarded():
-            tool._replay(session)
-        return tool
-
-    def _replay(self, session):
-        # Each step is replayed in the view it was drawn in: the regions and
-        # curves depend on it.
-        self.interpolation, self.sphere = session["interpolation"], session["sphere"]
-        self.weight_display = session.get("weight_display", "light")  # sessions before it was saved: the default
-        lassos, strokes = session["lassos"], session["strokes"]
-        cameras = {k: Camera.from_dict(v) for k, v in session.get("step_cameras", {}).items()}
-        final = self.camera
-        steps = [(lassos["general"], self.set_general_lasso, "lassos"),
-                 (lassos["specific"], self.set_specific_lasso, "lassos"),
-                 (strokes["reference"], self.set_reference, "reference"),
-                 (strokes["target"], self.set_target, "target")]
-        for stroke, step, view in steps:
-            if stroke is not None:
-                self.viewport.set_camera(cameras.get(view, final))
-                step(stroke)
-        self.viewport.set_camera(final)
-        if session["mode"] != "view":
-            self.mode = session["mode"]
 
     def _repr_mimebundle_(self, **kwargs):
         bundle = super()._repr_mimebundle_(**kwargs)

@@ -1,0 +1,89 @@
+"""ArticulationTool's files: the rig and the deformer in progress an ``autosave`` folder holds.
+
+``rig.json/.npz`` (the SketchRig so far) and ``session.json`` (the lassos,
+strokes and cameras of the deformer being made, and the options), each
+written atomically; a restore replays the steps in the views they were drawn
+in, since the regions and curves depend on the view.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Camera
+from ..io import load_rig, read_json_document, save_rig
+from ._tool import write_json
+
+__all__ = ["ArticulationSession", "SESSION_FORMAT"]
+
+SESSION_FORMAT = 1
+
+
+class ArticulationSession:
+    """Mixin of :class:`ArticulationTool`: what it saves, and how it comes back."""
+
+    def state(self) -> dict:
+        """A JSON-ready summary (what the session file holds)."""
+        listed = lambda a: None if a is None else np.asarray(a).tolist()  # noqa: E731
+        return {
+            "format": SESSION_FORMAT, "mode": self.mode, "deformers": list(self.rig.names),
+            "camera": self.camera.to_dict(), "interpolation": self.interpolation, "sphere": self.sphere,
+            "alpha": self.alpha, "weight_display": self.weight_display,
+            "estimated_reference": listed(self.estimated_reference),
+            "lassos": {k: listed(v) for k, v in self.lassos.items()},
+            "strokes": {k: listed(v) for k, v in self.strokes.items()},
+            "reference": listed(self.reference), "target": listed(self.target),
+            "step_cameras": {k: c.to_dict() for k, c in self.step_cameras.items()},
+            "message": self.message, "error": self.error,
+        }
+
+    def save(self, folder, rig: bool = True) -> Path:
+        """Write the rig and the session into ``folder`` (each file atomically)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        if rig:
+            save_rig(folder / "rig", self.rig)
+        write_json(folder / "session.json", self.state())
+        return folder
+
+    def _autosave(self, rig: bool = False):
+        if self.autosave is None or not self._ready:
+            return
+        try:
+            self.save(self.autosave, rig=rig or not (self.autosave / "rig.json").exists())
+        except OSError as error:
+            self.error = f"autosave to {self.autosave} failed: {error}"
+
+    @classmethod
+    def from_autosave(cls, folder, **kwargs):
+        """A tool over the saved rig, in the saved view; the deformer in progress is replayed."""
+        folder = Path(folder)
+        rig = load_rig(folder / "rig")
+        session = read_json_document(folder / "session.json")
+        kwargs.setdefault("camera", Camera.from_dict(session["camera"]))
+        kwargs.setdefault("autosave", folder)
+        tool = cls(rig, **kwargs)
+        with tool.guarded():
+            tool._replay(session)
+        return tool
+
+    def _replay(self, session):
+        # Each step is replayed in the view it was drawn in: the regions and
+        # curves depend on it.
+        self.interpolation, self.sphere = session["interpolation"], session["sphere"]
+        self.weight_display = session.get("weight_display", "light")  # sessions before it was saved: the default
+        lassos, strokes = session["lassos"], session["strokes"]
+        cameras = {k: Camera.from_dict(v) for k, v in session.get("step_cameras", {}).items()}
+        final = self.camera
+        steps = [(lassos["general"], self.set_general_lasso, "lassos"),
+                 (lassos["specific"], self.set_specific_lasso, "lassos"),
+                 (strokes["reference"], self.set_reference, "reference"),
+                 (strokes["target"], self.set_target, "target")]
+        for stroke, step, view in steps:
+            if stroke is not None:
+                self.viewport.set_camera(cameras.get(view, final))
+                step(stroke)
+        self.viewport.set_camera(final)
+        if session["mode"] != "view":
+            self.mode = session["mode"]
