@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["cleanup", "DEFAULT_CLEANUP_THRESHOLD"]
+__all__ = ["cleanup", "DEFAULT_CLEANUP_THRESHOLD", "CLEANUP_PIXELS"]
 
 #: Cleanup (§3.1) resets a parameter when returning it to its start raises the
 #: energy by less than this fraction of the reference curve's length per
@@ -12,8 +12,25 @@ __all__ = ["cleanup", "DEFAULT_CLEANUP_THRESHOLD"]
 #: lips could ever buy.
 DEFAULT_CLEANUP_THRESHOLD = 2e-3
 
+#: Whatever the threshold, a return that costs less than this many pixels a
+#: curve point (the energy measured in the curve's own image scale) is
+#: invisible, so it always fits the budget: a shape at its bound that buys
+#: 0.03 mm on the lips (ICT's browInnerUp_L for a lip stroke) goes back.
+CLEANUP_PIXELS = 0.5
 
-def cleanup(problem, x, objective, anchor, regularisation, threshold):
+
+def _pixel_budgets(problem, pixels):
+    """Per reference: ``pixels`` px a point, in world units at the curve's image scale (K,)."""
+    budgets = []
+    for part, length in zip(problem._slices, problem.reference_lengths):
+        image = problem.model.project(problem.reference_start[part])[0]
+        image_length = float(np.linalg.norm(np.diff(image, axis=0), axis=1).sum())
+        world_per_pixel = length / max(image_length, 1e-12)
+        budgets.append(pixels * world_per_pixel * (part.stop - part.start))
+    return np.array(budgets)
+
+
+def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLEANUP_PIXELS):
     """The cleanup stage of §3.1: return to the anchor every parameter that barely matters.
 
     Each reference curve has a budget of ``threshold`` x its length x its
@@ -30,6 +47,7 @@ def cleanup(problem, x, objective, anchor, regularisation, threshold):
     Returns (x, returned parameter ids, evaluations).
     """
     budgets, moves = problem.cleanup_budgets(threshold)
+    budgets = np.maximum(budgets, _pixel_budgets(problem, pixels))
 
     def objectives(poses):
         return problem.energies(poses) + np.array([regularisation.penalty(p) for p in poses])

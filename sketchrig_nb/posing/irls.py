@@ -35,6 +35,17 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     """
     weights = problem.weights
     floor = 1e-9 * problem.scale
+    # Rows with a larger floor (the artist prior's far-field hold) are Huber terms: the floored
+    # weight 1 / max(||r||, floor) is exactly Huber's IRLS weight, and the objective counts them so.
+    floors = getattr(problem, "floors", None)
+    if floors is not None:
+        floor = np.maximum(floors, floor)
+
+    def total(norms):
+        if floors is None:
+            return float(weights @ norms)
+        return float(weights @ np.where(norms < floor, 0.5 * (norms * norms / floor + floor), norms))
+
     # Done at an exact fit: the mean point within 1e-13 of the curve's length of its target
     # (Gauss-Newton gets there in one more step, and no converged simplex is then lower).
     done = 1e-13 * problem.scale * len(weights)
@@ -44,14 +55,14 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     x = x.copy()
     residual, jac = problem.residuals(x, active)
     norms = _norms(residual)
-    objective = float(weights @ norms) + regularisation.penalty(x)
+    objective = total(norms) + regularisation.penalty(x)
     nfev, damping, iterations = 1, 0.0, 0
     for iterations in range(1, max_iterations + 1):
         # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
         # H singular. It must stay tiny: at 1e-6 of the mean diagonal it halved every
         # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
         hessian, gradient = _kernels.normal_equations(residual, jac, weights / np.maximum(norms, floor), 1e-10)
-        hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor)
+        hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor, lo, hi)
         diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
@@ -61,7 +72,7 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
             candidate[active] = np.minimum(np.maximum(x[active] + step, lo[active]), hi[active])  # round-off
             new_residual, new_jac = problem.residuals(candidate, active)
             new_norms = _norms(new_residual)
-            value = float(weights @ new_norms) + regularisation.penalty(candidate)
+            value = total(new_norms) + regularisation.penalty(candidate)
             nfev += 1
             # The majoriser guarantees descent when the residual is affine.
             if problem.affine or value <= objective or damping > 1e6:

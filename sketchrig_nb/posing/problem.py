@@ -56,10 +56,13 @@ class PoseProblem:
         self.linear = bool(rig.is_linear)
         if self.linear:
             base, basis = rig.subset_basis(self.vertex_ids)
-            k, d = len(self.vertex_ids), rig.n_params
-            self._base = self._stacked @ base                                              # (N, 3)
-            self._basis = (self._stacked @ basis.reshape(k, 3 * d)).reshape(-1, 3, d)       # (N, 3, d)
-            self._flat_basis = self._basis.reshape(-1, d)
+            # Each point blends three vertices: gather them rather than multiply by the (N, k)
+            # matrix, whose BLAS call costs milliseconds on a busy machine once N and k pass ~100.
+            local = np.vstack([np.searchsorted(self.vertex_ids, c.corners) for c in curves])      # (N, 3)
+            weights = np.vstack([c.barycentric for c in curves])                                    # (N, 3)
+            self._base = np.einsum("nj,njc->nc", weights, base[local])                              # (N, 3)
+            self._basis = np.einsum("nj,njcd->ncd", weights, basis[local])                          # (N, 3, d)
+            self._flat_basis = self._basis.reshape(-1, rig.n_params)
         self.model = CameraModel(camera)
         start_points = self.curve_points(x_start)
         self.reference_start = start_points[: self.n_reference]

@@ -46,6 +46,7 @@ from ..surface import SurfaceCurve
 from .cleanup import DEFAULT_CLEANUP_THRESHOLD
 from .cleanup import cleanup as _cleanup
 from .irls import run_irls
+from .prior import DEFAULT_PRIOR, ArtistPrior, curve_motion, far_field_hold
 from .problem import PoseProblem
 from .regularisation import Regularisation
 from .result import PoseResult
@@ -72,7 +73,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
          solver: str = "irls", cleanup: bool = True, callback=None, *, tol: float | None = None,
          correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
-         max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None) -> PoseResult:
+         max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None,
+         prior="auto") -> PoseResult:
     """Pose a rig so that a reference curve meets a sketched target (paper §3.1).
 
     Parameters
@@ -138,6 +140,17 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         under-determined; l1 prefers sparse poses.
     constraint_weight : float
         Weight of eq. 3 relative to eq. 2 (the paper's 1).
+    prior : "auto", "artist", None or ArtistPrior
+        What to prefer among the poses that fit (:mod:`.prior`). ``"artist"``
+        (with :data:`.prior.DEFAULT_PRIOR`'s weights, or an ``ArtistPrior``
+        of your own) adds a price on curve motion (few shapes, none undoing
+        another) and an implicit eq. 3 hold on the mesh far from every
+        curve (nothing far moves unless the rig ties it to the curves).
+        ``None`` minimises eq. 2 + eq. 3 alone, as the paper does.
+        ``"auto"`` (default) is ``"artist"`` for ``solver="irls"`` and
+        ``None`` for ``"simplex"``, which stays the paper's exactly; the
+        paper's whole method is ``solver="simplex", correspondence="fixed"``.
+        ``result.energy`` is eq. 2 + eq. 3 of the given curves either way.
 
     Returns
     -------
@@ -167,9 +180,19 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
             raise ValueError(f"{name} must lie within the rig's bounds")
     if l1 < 0 or l2 < 0:
         raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
-    problem = PoseProblem(rig, camera, references, targets, constraints, x_anchor, correspondence, constraint_weight)
-    active_ids = _active_parameters(problem, active)
+    prior = _as_prior(prior, solver)
+    hold = None
+    if prior is not None:
+        hold = far_field_hold(rig, (*references, *constraints), x_anchor, prior)
+    held = constraints if hold is None else (*constraints, hold)
+    problem = PoseProblem(rig, camera, references, targets, held, x_anchor, correspondence, constraint_weight)
+    # Only what can move the drawn curves is searched: a parameter that moves only held
+    # vertices could only raise the energy.
+    drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*references, *constraints)]))
+    active_ids = _active_parameters(problem, active, None if hold is None else rig.influence(drawn_ids))
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
+    if prior is not None:
+        _apply_prior(problem, regularisation, prior, hold, x_anchor)
 
     run = run_simplex if solver == "simplex" else run_irls
     x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
@@ -189,6 +212,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
                                                           max_iterations=5)
             nit, nfev = nit + more_nit, nfev + more_nfev
     energy, targets, pixel_error = problem.summary(x)
+    if hold is not None:
+        energy -= float(problem.curve_energies(x)[0, -1])        # the hold is the prior's, not eq. 3's
     result = PoseResult(
         x=x, energy=energy, nit=nit, nfev=nfev, reset=reset,
         reset_names=tuple(rig.names[i] for i in reset), message=message,
@@ -197,6 +222,41 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     )
     result.time = time.perf_counter() - started
     return result
+
+
+def _as_prior(prior, solver):
+    """The ArtistPrior to use, or None for eq. 2 + eq. 3 alone."""
+    if isinstance(prior, ArtistPrior):
+        return prior
+    if prior is None:
+        return None
+    if prior == "auto":
+        return DEFAULT_PRIOR if solver == "irls" else None
+    if prior == "artist":
+        return DEFAULT_PRIOR
+    raise ValueError(f"prior must be 'auto', 'artist', None or an ArtistPrior, got {prior!r}")
+
+
+def _apply_prior(problem, regularisation, prior, hold, anchor):
+    """Weight the far-field hold's eq. 3 rows and price each parameter's curve motion (:mod:`.prior`)."""
+    n = problem.n_reference
+    if hold is not None:
+        problem.weights[-len(hold):] = prior.hold * n / len(hold)
+        # Huber below a pixel: at rest the hold's residuals are 0, and a plain norm's IRLS
+        # weight 1/||r|| would freeze everything it touches (see irls).
+        problem.floors = np.zeros(len(problem.weights))
+        problem.floors[-len(hold):] = prior.hold_pixels * _world_per_pixel(problem)
+    if prior.price > 0:
+        motion = curve_motion(problem.curve_jacobian(anchor), n)
+        regularisation.price = prior.price * n * motion
+        regularisation.centre = np.asarray(anchor, dtype=np.float64).copy()
+
+
+def _world_per_pixel(problem):
+    """World units per pixel at the reference curves' depth (their length over their image length)."""
+    image = sum(float(np.linalg.norm(np.diff(problem.model.project(problem.reference_start[part])[0], axis=0),
+                                     axis=1).sum()) for part in problem._slices)
+    return float(problem.reference_lengths.sum()) / max(image, 1e-12)
 
 
 def _as_pairs(reference, target, vertex_count):
@@ -214,14 +274,14 @@ def _as_pairs(reference, target, vertex_count):
     return references, targets
 
 
-def _active_parameters(problem, active):
+def _active_parameters(problem, active, reach=None):
     rig = problem.rig
     if active is None:
         return np.arange(rig.n_params)
     if isinstance(active, str):
         if active != "auto":
             raise ValueError(f"active must be 'auto', None or parameter indices, got {active!r}")
-        reach, scale = problem.reach, problem.scale
+        reach, scale = (problem.reach if reach is None else reach), problem.scale
         # Keep the parameters that can move the curves by at least 1e-3 of what the
         # strongest one can: ICT's brow and blink shapes reach the lips at 1e-4.
         ids = np.flatnonzero((reach > 1e-12 * scale) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0)))

@@ -1,0 +1,183 @@
+"""The artist's prior: the simplest pose that fits what was drawn (``pose(prior="artist")``).
+
+A stroke a person draws is never exactly reachable, so eq. 2 alone has many
+near-optimal poses, and the one a least-squares search lands on uses every
+shape that buys a little fit: pairs that undo each other, shapes that move
+the eyes for a lip stroke. An animator sets the opposite: few shapes, none
+fighting, nothing moving that was not drawn. Two terms, added to eq. 2 +
+eq. 3, say that, and both are in the energy's own units (world distance
+summed over curve points), so no weight depends on the rig's scale:
+
+**A price on curve motion** (weighted L1 towards the anchor pose). Parameter
+k pays ``lam * n * m_k * |x_k - anchor_k|``, where ``n`` is the number of
+reference points and ``m_k`` the mean distance one unit of x_k moves them.
+A shape then enters only where it moves the curves towards the stroke with
+an efficiency (cosine of its motion with the residual, averaged over the
+points) above ``lam``: a shape whose motion another shape undoes pays twice
+for no motion, so two opposing shapes are never on together; the search
+for exact zeros is exact when the anchor sits at a bound (blend shapes at
+rest), because |x - anchor| is then linear on the box.
+
+**An implicit hold on the far field** (the paper's eq. 3 constraint
+curves, drawn automatically). The rig's moving vertices farther than
+``radius`` from every drawn curve are sampled (at most ``samples`` of them,
+evenly) and held where they are at the anchor, each point's eq. 3 term
+weighted so that the hold totals ``hold`` x (reference points): a shape
+that moves the far field as much as the curves pays ``hold`` times its gain.
+What the rig ties to the curves (the chin with the jaw) still moves, at a
+price. Evaluated on a sample, it stays fast.
+
+With fixed correspondence both terms keep the problem convex (a sum of
+norms, a linear term and a box), so a half-pixel change of the stroke moves
+its minimiser a little and does not jump to another explanation.
+"""
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..surface import SurfaceCurve
+
+__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "opposing_pairs", "far_field_hold", "curve_motion"]
+
+
+@dataclass(frozen=True)
+class ArtistPrior:
+    """Weights of the artist's prior (see the module docstring).
+
+    Attributes
+    ----------
+    price : float
+        ``lam``: the L1 price of a unit of curve motion (dimensionless).
+    hold : float
+        Weight of the far-field hold relative to eq. 2's point count.
+    radius : float
+        Far field: farther than this fraction of the longest reference
+        curve (world length) from every curve vertex.
+    samples : int
+        Most held vertices.
+    hold_pixels : float
+        Below this motion (px, at the curves' image scale) a held point's
+        term is quadratic (Huber), so the hold is weak for sub-pixel motion.
+    """
+
+    price: float = 0.05
+    hold: float = 1.0
+    radius: float = 0.5
+    samples: int = 96
+    hold_pixels: float = 1.0
+
+    def __post_init__(self):
+        for name in ("price", "hold", "radius", "hold_pixels"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
+        if int(self.samples) < 1:
+            raise ValueError(f"ArtistPrior.samples must be >= 1, got {self.samples!r}")
+
+
+DEFAULT_PRIOR = ArtistPrior()
+
+# Per rig, the vertices it moves (build once, query often): a weak cache, so rigs are not kept alive.
+_POOLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_POOL_SIZE = 600
+
+
+def _moving_pool(rig) -> np.ndarray:
+    """Up to 600 vertex ids, evenly through the vertices some parameter moves by >= 1 % of the most."""
+    try:
+        return _POOLS[rig]
+    except (KeyError, TypeError):
+        pass
+    if rig.is_linear and hasattr(rig, "_by_vertex"):
+        motion = np.linalg.norm(rig._by_vertex, axis=1).max(axis=1)          # (V,) per unit of any parameter
+        motion = motion * float(np.abs(rig.bounds).max(initial=1.0))
+    else:
+        lo = np.where(np.isfinite(rig.bounds[:, 0]), rig.bounds[:, 0], rig.rest - 1)
+        hi = np.where(np.isfinite(rig.bounds[:, 1]), rig.bounds[:, 1], rig.rest + 1)
+        rest = rig.deform(rig.rest)
+        motion = np.zeros(rig.n_vertices)
+        for k in range(rig.n_params):
+            for value in (lo[k], hi[k]):
+                x = rig.rest.copy()
+                x[k] = value
+                motion = np.maximum(motion, np.linalg.norm(rig.deform(x) - rest, axis=1))
+    moving = np.flatnonzero(motion >= 1e-2 * motion.max(initial=0.0)) if motion.max(initial=0.0) > 0 else np.empty(0, int)
+    pool = moving[np.linspace(0, len(moving) - 1, min(_POOL_SIZE, len(moving))).astype(np.int64)] if len(moving) else moving
+    try:
+        _POOLS[rig] = pool
+    except TypeError:
+        pass
+    return pool
+
+
+def far_field_hold(rig, curves, anchor, prior: ArtistPrior = DEFAULT_PRIOR):
+    """The implicit hold: a :class:`SurfaceCurve` through far moving vertices, or None.
+
+    Parameters
+    ----------
+    rig : Rig
+    curves : sequence of SurfaceCurve
+        Every drawn curve (references and constraints); the far field is
+        farther than ``prior.radius`` x the longest reference from all of them.
+    anchor : (d,) float
+        The pose the far field is held at.
+    prior : ArtistPrior
+
+    Returns
+    -------
+    SurfaceCurve or None
+        Anchors exactly on vertices (barycentric (1, 0, 0)); None when no
+        moving vertex is that far.
+    """
+    pool = _moving_pool(rig)
+    if pool.size == 0:
+        return None
+    near_ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
+    # Only the pool and the curves' vertices are deformed, not the mesh.
+    ids = np.concatenate([pool, near_ids])
+    positions = rig.deform(np.asarray(anchor, dtype=np.float64), ids)
+    candidates, near = positions[: len(pool)], positions[len(pool):]
+    lengths = [np.linalg.norm(np.diff(c.points_from_subset(positions[len(pool) + np.searchsorted(near_ids, c.vertex_ids)]),
+                                      axis=0), axis=1).sum() for c in curves]
+    radius = prior.radius * max(max(lengths), 1e-12)
+    # (pool, near) squared distances through the dot-product form: one matrix product.
+    d2 = (candidates ** 2).sum(1)[:, None] - 2 * candidates @ near.T + (near ** 2).sum(1)[None]
+    far = pool[d2.min(axis=1) > radius * radius]
+    if far.size < 2:
+        return None
+    far = far[np.linspace(0, len(far) - 1, min(int(prior.samples), len(far))).astype(np.int64)]
+    corners = np.repeat(far[:, None], 3, axis=1)
+    barycentric = np.zeros((len(far), 3))
+    barycentric[:, 0] = 1.0
+    return SurfaceCurve(corners, barycentric)
+
+
+def curve_motion(jacobian, n_reference) -> np.ndarray:
+    """(d,) mean distance one unit of each parameter moves the reference points.
+
+    ``jacobian`` is d(curve points)/dx, (N, 3, d), references first.
+    """
+    return np.linalg.norm(jacobian[:n_reference], axis=1).mean(axis=0)
+
+
+def opposing_pairs(jacobian, cosine: float = -0.5) -> list[tuple[int, int]]:
+    """Parameter pairs whose motions of the given points undo each other.
+
+    Found from the rig, not from names: the columns of ``jacobian``
+    ((N, 3, d), d(points)/dx) are compared and pairs with a cosine below
+    ``cosine`` (strongly opposite motions over the same points) returned.
+
+    Returns
+    -------
+    list of (i, j), i < j
+    """
+    columns = np.asarray(jacobian, dtype=np.float64).reshape(-1, np.shape(jacobian)[-1])
+    norms = np.linalg.norm(columns, axis=0)
+    live = norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300)
+    unit = np.where(live, columns / np.where(live, norms, 1.0), 0.0)
+    similarity = unit.T @ unit
+    i, j = np.nonzero(np.triu(similarity < cosine, k=1))
+    return [(int(a), int(b)) for a, b in zip(i, j)]
