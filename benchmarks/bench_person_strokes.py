@@ -51,7 +51,8 @@ from sketchrig_nb.posing import pose
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
 
-ICT_CAMERA = Camera.look_at([0, -2, 60], [0, -2, 0], fov=30, width=640, height=480)
+#: Frames ICT-FaceKit like demo_camera frames the demo face (brow to chin over ~60 % of the height).
+ICT_CAMERA = Camera.look_at([0, -1, 51], [0, -1, 10], fov=30, width=640, height=480)
 MOUTH = ("upper_lip", "lower_lip")
 EYES = ("brow_L", "brow_R", "upper_lid_L", "upper_lid_R", "lower_lid_L", "lower_lid_R")
 #: (curves drawn, features measured as far from them)

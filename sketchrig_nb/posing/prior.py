@@ -19,11 +19,15 @@ for exact zeros is exact when the anchor sits at a bound (blend shapes at
 rest), because |x - anchor| is then linear on the box.
 
 **An implicit hold on the far field** (the paper's eq. 3 constraint
-curves, drawn automatically). The rig's moving vertices farther than
-``radius`` from every drawn curve are sampled (at most ``samples`` of them,
-evenly) and held where they are at the anchor, each point's eq. 3 term
-weighted so that the hold totals ``hold`` x (reference points): a shape
-that moves the far field as much as the curves pays ``hold`` times its gain.
+curves, drawn automatically). The rig's moving vertices away from every
+drawn curve are sampled (at most ``samples`` of them, evenly) and held
+where they are at the anchor, each point's eq. 3 term weighted by a factor
+that ramps from 0 beside the curves to 1 at ``radius`` x the longest
+curve's length, the weights totalling ``hold`` x (reference points): a
+shape that moves the held vertices as much as the curves pays ``hold``
+times its gain. Below ``hold_pixels`` of motion a held point's term is
+quadratic (Huber), so sub-pixel motion is almost free and the solver's
+reweighting is not frozen at the anchor, where every held residual is 0.
 What the rig ties to the curves (the chin with the jaw) still moves, at a
 price. Evaluated on a sample, it stays fast.
 
@@ -54,8 +58,9 @@ class ArtistPrior:
     hold : float
         Weight of the far-field hold relative to eq. 2's point count.
     radius : float
-        Far field: farther than this fraction of the longest reference
-        curve (world length) from every curve vertex.
+        Vertices this fraction of the longest drawn curve (world length)
+        from every curve vertex are held fully, those nearer than a fifth
+        of it not at all.
     samples : int
         Most held vertices.
     hold_pixels : float
@@ -63,14 +68,16 @@ class ArtistPrior:
         term is quadratic (Huber), so the hold is weak for sub-pixel motion.
     """
 
-    price: float = 0.05
+    price: float = 0.1
     hold: float = 1.0
     radius: float = 0.5
     samples: int = 96
     hold_pixels: float = 1.0
+    ridge: float = 0.0
+    least_motion: float = 0.0
 
     def __post_init__(self):
-        for name in ("price", "hold", "radius", "hold_pixels"):
+        for name in ("price", "hold", "radius", "hold_pixels", "ridge", "least_motion"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
@@ -114,23 +121,28 @@ def _moving_pool(rig) -> np.ndarray:
 
 
 def far_field_hold(rig, curves, anchor, prior: ArtistPrior = DEFAULT_PRIOR):
-    """The implicit hold: a :class:`SurfaceCurve` through far moving vertices, or None.
+    """The implicit hold: a :class:`SurfaceCurve` through sampled moving vertices, with their weights.
+
+    A vertex of the rig's moving pool is held with a factor that ramps from
+    0 at a fifth of ``radius`` x the longest drawn curve from the nearest
+    curve vertex to 1 at ``radius`` x that length and beyond, so what lies
+    on and right beside a curve is free and what lies far from all of them
+    is held fully.
 
     Parameters
     ----------
     rig : Rig
     curves : sequence of SurfaceCurve
-        Every drawn curve (references and constraints); the far field is
-        farther than ``prior.radius`` x the longest reference from all of them.
+        Every drawn curve (references and constraints).
     anchor : (d,) float
-        The pose the far field is held at.
+        The pose the vertices are held at.
     prior : ArtistPrior
 
     Returns
     -------
-    SurfaceCurve or None
-        Anchors exactly on vertices (barycentric (1, 0, 0)); None when no
-        moving vertex is that far.
+    (SurfaceCurve, (h,) float) or None
+        Anchors exactly on vertices (barycentric (1, 0, 0)) and each one's
+        factor in (0, 1]; None when no moving vertex is far enough.
     """
     pool = _moving_pool(rig)
     if pool.size == 0:
@@ -145,14 +157,16 @@ def far_field_hold(rig, curves, anchor, prior: ArtistPrior = DEFAULT_PRIOR):
     radius = prior.radius * max(max(lengths), 1e-12)
     # (pool, near) squared distances through the dot-product form: one matrix product.
     d2 = (candidates ** 2).sum(1)[:, None] - 2 * candidates @ near.T + (near ** 2).sum(1)[None]
-    far = pool[d2.min(axis=1) > radius * radius]
-    if far.size < 2:
+    distance = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+    factor = np.clip((distance - 0.2 * radius) / (0.8 * radius), 0.0, 1.0)
+    kept = np.flatnonzero(factor > 0)
+    if kept.size < 2:
         return None
-    far = far[np.linspace(0, len(far) - 1, min(int(prior.samples), len(far))).astype(np.int64)]
-    corners = np.repeat(far[:, None], 3, axis=1)
-    barycentric = np.zeros((len(far), 3))
+    kept = kept[np.linspace(0, len(kept) - 1, min(int(prior.samples), len(kept))).astype(np.int64)]
+    corners = np.repeat(pool[kept][:, None], 3, axis=1)
+    barycentric = np.zeros((len(kept), 3))
     barycentric[:, 0] = 1.0
-    return SurfaceCurve(corners, barycentric)
+    return SurfaceCurve(corners, barycentric), factor[kept]
 
 
 def curve_motion(jacobian, n_reference) -> np.ndarray:

@@ -16,10 +16,11 @@ __all__ = ["Regularisation"]
 
 @dataclass
 class Regularisation:
-    """``l2 ||x - rest||^2 + l1 ||x - rest||_1 + sum_k price_k |x_k - centre_k|``.
+    """``l2 ||x - rest||^2 + l1 ||x - rest||_1 + sum_k price_k |z_k| + ridge_k z_k^2 / 2``, z = x - centre.
 
-    ``l2``, ``l1`` are world units per unit of x; ``price`` is (d,) world
-    units per unit of each parameter, ``centre`` (d,) where it is zero.
+    ``l2``, ``l1`` are world units per unit of x; ``price`` (d,) world units
+    per unit of each parameter and ``ridge`` (d,) per unit squared (both
+    optional); ``centre`` (d,) is where they are zero.
     """
 
     l2: float = 0.0
@@ -27,6 +28,7 @@ class Regularisation:
     rest: np.ndarray = None
     price: np.ndarray = None
     centre: np.ndarray = None
+    ridge: np.ndarray = None
 
     @property
     def active(self) -> bool:
@@ -40,7 +42,10 @@ class Regularisation:
             z = x - self.rest
             value += self.l2 * float(z @ z) + self.l1 * float(np.abs(z).sum())
         if self.price is not None:
-            value += float(self.price @ np.abs(x - self.centre))
+            z = x - self.centre
+            value += float(self.price @ np.abs(z))
+            if self.ridge is not None:
+                value += 0.5 * float(self.ridge @ (z * z))
         return value
 
     def without_price(self) -> Regularisation:
@@ -71,6 +76,8 @@ class Regularisation:
             linear += np.where(at_lo, price, 0.0) - np.where(at_hi, price, 0.0)
             inside = ~(at_lo | at_hi)
             weight = np.where(inside, price / np.maximum(np.abs(z), 1e-2), 0.0)
+            if self.ridge is not None:
+                weight = weight + self.ridge[active]
             diagonal += weight
             linear += weight * z
         return hessian + np.diag(diagonal), gradient + linear

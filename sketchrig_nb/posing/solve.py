@@ -181,9 +181,10 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     if l1 < 0 or l2 < 0:
         raise ValueError(f"regularisation weights must be >= 0, got l1={l1}, l2={l2}")
     prior = _as_prior(prior, solver)
-    hold = None
+    hold = factors = None
     if prior is not None:
-        hold = far_field_hold(rig, (*references, *constraints), x_anchor, prior)
+        found = far_field_hold(rig, (*references, *constraints), x_anchor, prior)
+        hold, factors = (None, None) if found is None else found
     held = constraints if hold is None else (*constraints, hold)
     problem = PoseProblem(rig, camera, references, targets, held, x_anchor, correspondence, constraint_weight)
     # Only what can move the drawn curves is searched: a parameter that moves only held
@@ -192,7 +193,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     active_ids = _active_parameters(problem, active, None if hold is None else rig.influence(drawn_ids))
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
     if prior is not None:
-        _apply_prior(problem, regularisation, prior, hold, x_anchor)
+        _apply_prior(problem, regularisation, prior, hold, factors, x_anchor)
 
     run = run_simplex if solver == "simplex" else run_irls
     x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
@@ -237,18 +238,22 @@ def _as_prior(prior, solver):
     raise ValueError(f"prior must be 'auto', 'artist', None or an ArtistPrior, got {prior!r}")
 
 
-def _apply_prior(problem, regularisation, prior, hold, anchor):
+def _apply_prior(problem, regularisation, prior, hold, factors, anchor):
     """Weight the far-field hold's eq. 3 rows and price each parameter's curve motion (:mod:`.prior`)."""
     n = problem.n_reference
+    pixel = _world_per_pixel(problem)
     if hold is not None:
-        problem.weights[-len(hold):] = prior.hold * n / len(hold)
+        problem.weights[-len(hold):] = prior.hold * n * factors / factors.sum()
         # Huber below a pixel: at rest the hold's residuals are 0, and a plain norm's IRLS
         # weight 1/||r|| would freeze everything it touches (see irls).
         problem.floors = np.zeros(len(problem.weights))
-        problem.floors[-len(hold):] = prior.hold_pixels * _world_per_pixel(problem)
+        problem.floors[-len(hold):] = prior.hold_pixels * pixel
     if prior.price > 0:
         motion = curve_motion(problem.curve_jacobian(anchor), n)
-        regularisation.price = prior.price * n * motion
+        regularisation.price = prior.price * n * np.maximum(motion, prior.least_motion * pixel)
+        # Each shape's own fit curvature at a one-pixel residual is n m_k^2 / pixel;
+        # the ridge is a fraction of it (an elastic net: similar shapes share, not flip).
+        regularisation.ridge = prior.ridge * n * motion ** 2 / pixel
         regularisation.centre = np.asarray(anchor, dtype=np.float64).copy()
 
 
