@@ -71,7 +71,7 @@ class ArtistPrior:
     price: float = 0.1
     hold: float = 1.0
     radius: float = 0.5
-    samples: int = 96
+    samples: int = 48
     hold_pixels: float = 1.0
     ridge: float = 0.0
     least_motion: float = 0.0
@@ -90,6 +90,7 @@ DEFAULT_PRIOR = ArtistPrior()
 # Per rig, the vertices it moves (build once, query often): a weak cache, so rigs are not kept alive.
 _POOLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _POOL_SIZE = 600
+_HOLDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _moving_pool(rig) -> np.ndarray:
@@ -144,6 +145,30 @@ def far_field_hold(rig, curves, anchor, prior: ArtistPrior = DEFAULT_PRIOR):
         Anchors exactly on vertices (barycentric (1, 0, 0)) and each one's
         factor in (0, 1]; None when no moving vertex is far enough.
     """
+    key = (tuple(id(c) for c in curves), np.asarray(anchor, dtype=np.float64).tobytes(), prior)
+    cached = _HOLDS.get(rig, {}).get(key) if _hashable(rig) else None
+    if cached is not None and all(a is b for a, b in zip(cached[0], curves)):
+        return cached[1]
+    found = _far_field_hold(rig, curves, anchor, prior)
+    if _hashable(rig):
+        # A live drag poses the same curves from the same anchor many times: keep the last few.
+        holds = _HOLDS.setdefault(rig, {})
+        if len(holds) >= 8:
+            holds.pop(next(iter(holds)))
+        holds[key] = (tuple(curves), found)
+    return found
+
+
+def _hashable(rig):
+    try:
+        hash(rig)
+        weakref.ref(rig)
+    except TypeError:
+        return False
+    return True
+
+
+def _far_field_hold(rig, curves, anchor, prior):
     pool = _moving_pool(rig)
     if pool.size == 0:
         return None

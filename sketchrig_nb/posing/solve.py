@@ -46,7 +46,7 @@ from ..surface import SurfaceCurve
 from .cleanup import DEFAULT_CLEANUP_THRESHOLD
 from .cleanup import cleanup as _cleanup
 from .irls import run_irls
-from .prior import DEFAULT_PRIOR, ArtistPrior, curve_motion, far_field_hold
+from .prior import DEFAULT_PRIOR, ArtistPrior, curve_motion, far_field_hold, opposing_pairs
 from .problem import PoseProblem
 from .regularisation import Regularisation
 from .result import PoseResult
@@ -198,6 +198,10 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     run = run_simplex if solver == "simplex" else run_irls
     x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
                                            max_iterations, max_evaluations)
+    if prior is not None and solver == "irls" and not message.startswith("stopped"):
+        x, more_nit, more_nfev, objective, active_ids = _separate_opposing(
+            problem, x, objective, x_anchor, lo, hi, active_ids, tol, regularisation)
+        nit, nfev = nit + more_nit, nfev + more_nfev
     reset = ()
     if cleanup and not message.startswith("stopped"):
         x, reset, extra = _cleanup(problem, x, objective, x_anchor, regularisation, cleanup_threshold)
@@ -255,6 +259,46 @@ def _apply_prior(problem, regularisation, prior, hold, factors, anchor):
         # the ridge is a fraction of it (an elastic net: similar shapes share, not flip).
         regularisation.ridge = prior.ridge * n * motion ** 2 / pixel
         regularisation.centre = np.asarray(anchor, dtype=np.float64).copy()
+
+
+#: Two parameters the rig says undo each other (:func:`.prior.opposing_pairs`) may not both
+#: move from the anchor by more than this (units of x) in an artist's pose.
+OPPOSING_TOGETHER = 0.15
+
+
+def _separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regularisation):
+    """Never two opposing shapes on together: for each such pair, keep the one whose pose is cheaper.
+
+    The price already makes exact cancellation pointless, but shapes that
+    oppose over the curves while each also does something else (the demo
+    face's jawOpen and jawForward on the lower lip) can still both buy fit.
+    Each pair found on together is settled by re-solving twice, with one or
+    the other returned to the anchor, and keeping the lower objective; the
+    one returned leaves the searched parameters (so cleanup's re-solve does
+    not bring it back).
+
+    Returns (x, iterations, evaluations, objective, searched parameter ids).
+    """
+    jacobian = problem.curve_jacobian(anchor)[: problem.n_reference]
+    nit = nfev = 0
+    pairs = [(int(active[i]), int(active[j])) for i, j in opposing_pairs(jacobian[:, :, active])]
+    for i, j in pairs:
+        if min(abs(x[i] - anchor[i]), abs(x[j] - anchor[j])) <= OPPOSING_TOGETHER:
+            continue
+        if i not in active or j not in active:
+            continue
+        best = None
+        for off in (i, j):
+            trial = x.copy()
+            trial[off] = anchor[off]
+            kept = active[active != off]
+            trial, value, more_nit, more_nfev, _ = run_irls(problem, trial, lo, hi, kept, tol, regularisation, None,
+                                                           max_iterations=20)
+            nit, nfev = nit + more_nit, nfev + more_nfev
+            if best is None or value < best[1]:
+                best = (trial, value, kept)
+        x, objective, active = best
+    return x, nit, nfev, objective, active
 
 
 def _world_per_pixel(problem):

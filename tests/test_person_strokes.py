@@ -1,0 +1,210 @@
+"""Strokes like a person's (sketchrig_nb.strokes) and the artist's prior (posing.prior) that poses them."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sketchrig_nb import datasets
+from sketchrig_nb.datasets.demo_rig import FaceFeatures
+from sketchrig_nb.posing import PoseProblem, pose
+from sketchrig_nb.posing.prior import ArtistPrior, opposing_pairs
+from sketchrig_nb.rigs import BlendShapeRig
+from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
+from sketchrig_nb.surface import Surface, project_stroke
+
+EYES = ("brow_L", "brow_R", "upper_lid_L", "upper_lid_R", "lower_lid_L", "lower_lid_R")
+
+
+@pytest.fixture(scope="module")
+def face():
+    rig = datasets.demo_face()
+    camera = datasets.demo_camera(640, 480)
+    return rig, camera, FaceFeatures.demo().lines
+
+
+def _reference(rig, camera, ids):
+    pixels = resample_polyline(camera.project(rig.rest_vertices[ids])[0], 24)
+    return project_stroke(Surface(rig.rest_vertices, rig.faces), camera, pixels)
+
+
+def _image(rig, camera, curve, x):
+    return camera.project(curve.points_from_subset(rig.deform(x, curve.vertex_ids)))[0]
+
+
+def _person_case(rig, camera, lines, name, seed, overshoot=1.0):
+    rng = np.random.default_rng(seed)
+    curve = _reference(rig, camera, lines[name])
+    far = np.concatenate([lines[k] for k in EYES]) if "lip" in name else np.concatenate(
+        [lines["upper_lip"], lines["lower_lip"]])
+    # Meant poses never pair shapes the rig says undo each other on this curve.
+    problem = PoseProblem(rig, camera, curve, camera.project(curve.points(rig.rest_vertices))[0], (), rig.rest)
+    x = intended_pose(rig, lines[name], rng, far, opposing=opposing_pairs(problem.curve_jacobian(rig.rest)))
+    rest, posed = _image(rig, camera, curve, rig.rest), _image(rig, camera, curve, x)
+    return curve, person_stroke(rest + overshoot * (posed - rest), rng), far
+
+
+# --- the stroke generator -----------------------------------------------------------------------
+
+def test_person_stroke_stays_near_what_was_meant_and_is_seeded():
+    rng = np.random.default_rng(3)
+    meant = np.column_stack([np.linspace(100, 300, 50), 200 + 20 * np.sin(np.linspace(0, np.pi, 50))])
+    drawn = person_stroke(meant, rng, offset=2.0, tremor=0.5, bump=1.5, length=0.08)
+    again = person_stroke(meant, np.random.default_rng(3), offset=2.0, tremor=0.5, bump=1.5, length=0.08)
+    np.testing.assert_array_equal(drawn, again)
+    # Offset + bump + 4 sigma of tremor bound how far a drawn point strays from the meant curve,
+    # beyond the ends (which may run 8 % long along the end tangent).
+    assert distance_to_polyline(drawn, meant).max() <= 2.0 + 1.5 + 4 * 0.5 + 1e-9 + 0.08 * 250
+    inner = drawn[len(drawn) // 5: -len(drawn) // 5]
+    assert distance_to_polyline(inner, meant).max() <= 2.0 + 1.5 + 4 * 0.5
+    length = np.linalg.norm(np.diff(drawn, axis=0), axis=1).sum()
+    meant_length = np.linalg.norm(np.diff(meant, axis=0), axis=1).sum()
+    assert 0.9 * meant_length < length < 1.15 * meant_length      # +-8 % ends, plus the wobble's length
+
+
+def test_fast_strokes_have_fewer_unevenly_spaced_points():
+    meant = np.column_stack([np.linspace(0, 240, 10), np.zeros(10)])
+    slow = person_stroke(meant, np.random.default_rng(0), spacing="slow", length=0)
+    fast = person_stroke(meant, np.random.default_rng(0), spacing="fast", length=0)
+    assert len(slow) > 4 * len(fast)
+    steps = np.linalg.norm(np.diff(slow, axis=0), axis=1)
+    assert steps.max() > 1.5 * steps.min()
+
+
+def test_a_perfect_hand_draws_what_was_meant():
+    meant = np.column_stack([np.linspace(0, 100, 20), np.linspace(0, 30, 20) ** 1.2])
+    drawn = person_stroke(meant, np.random.default_rng(1), offset=0, tremor=0, bump=0, length=0)
+    assert distance_to_polyline(drawn, meant).max() < 0.01      # resampling cuts corners by chords only
+
+
+@pytest.mark.parametrize("kwargs, message", [({"spacing": "medium"}, "spacing"), ({"tremor": -1}, ">= 0")])
+def test_person_stroke_refuses_bad_input(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        person_stroke([[0, 0], [10, 0]], np.random.default_rng(0), **kwargs)
+
+
+# --- opposing shapes are found from the rig ------------------------------------------------------
+
+def test_opposing_pairs_come_from_the_deltas_not_the_names(face):
+    rig, camera, lines = face
+    delta = rig.deltas[rig.names.index("jawOpen")]
+    # Three shapes with meaningless names: b undoes a, c is unrelated.
+    other = rig.deltas[rig.names.index("browInnerUp")]
+    toy = BlendShapeRig(rig.rest_vertices, np.stack([delta, -0.7 * delta, other]), rig.faces, ["a", "b", "c"])
+    curve = _reference(toy, camera, lines["lower_lip"])
+    problem = PoseProblem(toy, camera, curve, camera.project(curve.points(toy.rest_vertices))[0], (), toy.rest)
+    assert opposing_pairs(problem.curve_jacobian(toy.rest)) == [(0, 1)]
+    demo = PoseProblem(rig, camera, curve, camera.project(curve.points(rig.rest_vertices))[0], (), rig.rest)
+    found = {(rig.names[i], rig.names[j]) for i, j in opposing_pairs(demo.curve_jacobian(rig.rest))}
+    assert ("mouthLeft", "mouthRight") in found and ("jawLeft", "jawRight") in found
+
+
+# --- the artist's pose ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["lower_lip", "upper_lip", "brow_L"])
+def test_person_strokes_get_few_shapes_none_fighting_nothing_far_moving(face, name):
+    rig, camera, lines = face
+    used, fits = [], []
+    for seed in range(4):
+        curve, stroke, far = _person_case(rig, camera, lines, name, seed, overshoot=1.5 if seed == 3 else 1.0)
+        result = pose(rig, camera, curve, stroke)
+        x = result.x
+        used.append(int((np.abs(x) > 0.05).sum()))
+        fits.append(distance_to_polyline(_image(rig, camera, curve, x), stroke).mean())
+        problem = PoseProblem(rig, camera, curve, stroke, (), rig.rest)
+        for i, j in opposing_pairs(problem.curve_jacobian(rig.rest)):
+            assert not (x[i] > 0.3 and x[j] > 0.3), (rig.names[i], rig.names[j], x[i], x[j])
+        moved = camera.project(rig.deform(x, far))[0] - camera.project(rig.rest_vertices[far])[0]
+        assert np.linalg.norm(moved, axis=1).max() <= 2.0
+    assert np.median(used) <= 5 and max(used) <= 6
+    assert np.median(fits) <= 1.5
+
+
+def test_the_artist_pose_uses_fewer_shapes_than_eq2_alone(face):
+    rig, camera, lines = face
+    artist, plain = [], []
+    for seed in range(4):
+        curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 10 + seed)
+        artist.append((np.abs(pose(rig, camera, curve, stroke).x) > 0.05).sum())
+        plain.append((np.abs(pose(rig, camera, curve, stroke, prior=None).x) > 0.05).sum())
+    assert sum(artist) < sum(plain)
+
+
+def test_half_a_pixel_changes_the_pose_a_little(face):
+    rig, camera, lines = face
+    for seed in range(3):
+        curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 20 + seed)
+        first = pose(rig, camera, curve, stroke).x
+        for shift in ([0.5, 0.0], [0.0, -0.5]):
+            assert np.abs(pose(rig, camera, curve, stroke + shift).x - first).max() <= 0.1
+
+
+def test_known_poses_are_still_recovered_under_a_pixel(face):
+    rig, camera, lines = face
+    rng = np.random.default_rng(5)
+    curve = _reference(rig, camera, lines["lower_lip"])
+    for _ in range(3):
+        x = intended_pose(rig, lines["lower_lip"], rng)
+        target = _image(rig, camera, curve, x)
+        assert pose(rig, camera, curve, target).pixel_error < 1.0
+
+
+def test_energy_reported_is_eq2_and_eq3_without_the_hold(face):
+    rig, camera, lines = face
+    curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 1)
+    result = pose(rig, camera, curve, stroke)
+    plain = PoseProblem(rig, camera, curve, stroke, (), rig.rest).energy(result.x)
+    assert result.energy == pytest.approx(plain, rel=1e-9)
+
+
+def test_the_paper_is_one_switch_away(face):
+    rig, camera, lines = face
+    rig15 = rig.subset(datasets.DEMO_FIFTEEN)
+    curve, stroke, _ = _person_case(rig15, camera, lines, "lower_lip", 2)
+    auto = pose(rig15, camera, curve, stroke, solver="simplex", max_evaluations=300)
+    paper = pose(rig15, camera, curve, stroke, solver="simplex", prior=None, max_evaluations=300)
+    np.testing.assert_array_equal(auto.x, paper.x)
+
+
+@pytest.mark.parametrize("prior, error", [("bogus", ValueError), (3, ValueError)])
+def test_bad_prior_is_refused(face, prior, error):
+    rig, camera, lines = face
+    curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 0)
+    with pytest.raises(error, match="prior must be"):
+        pose(rig, camera, curve, stroke, prior=prior)
+
+
+def test_artist_prior_refuses_negative_weights():
+    with pytest.raises(ValueError, match="price"):
+        ArtistPrior(price=-1)
+
+
+# --- cleanup never keeps a sub-pixel shape at its bound ------------------------------------------
+
+@pytest.mark.parametrize("prior", [None, "artist"])
+def test_cleanup_returns_a_shape_at_its_bound_that_buys_sub_pixel_energy(face, prior):
+    rig, camera, lines = face
+    jaw = rig.deltas[rig.names.index("jawOpen")]
+    brow = rig.deltas[rig.names.index("browInnerUp")]
+    # "leak" moves the brows fully and the lips by 0.3 % of jawOpen: at 1.0, a fraction of a pixel.
+    toy = BlendShapeRig(rig.rest_vertices, np.stack([jaw, brow + 0.003 * jaw]), rig.faces, ["jaw", "leak"])
+    curve = _reference(toy, camera, lines["lower_lip"])
+    target = camera.project(curve.points(toy.rest_vertices))[0] + np.random.default_rng(0).normal(0, 0.3, (len(curve), 2))
+    result = pose(toy, camera, curve, target, x0=[0.0, 1.0], anchor=[0.0, 0.0], prior=prior)
+    assert result.x[1] == 0.0
+
+
+def test_ict_brow_leak_is_not_kept_for_lip_strokes(ict15, ict_landmarks):
+    rig = ict15
+    from sketchrig_nb.camera import Camera
+    camera = Camera.look_at([0, -1, 51], [0, -1, 10], fov=30, width=640, height=480)
+    surface = Surface(rig.rest_vertices, rig.faces)
+    curves = [project_stroke(surface, camera, resample_polyline(camera.project(rig.rest_vertices[ict_landmarks[ids]])[0], 16))
+              for ids in ([48, 49, 50, 51, 52, 53, 54], [48, 59, 58, 57, 56, 55, 54])]
+    rng = np.random.default_rng(2)
+    targets = [camera.project(c.points(rig.rest_vertices))[0] + rng.normal(0, 0.3, (len(c), 2)) for c in curves]
+    brow = rig.names.index("browInnerUp_L")
+    x0 = rig.rest.copy()
+    x0[brow] = 1.0
+    for prior in (None, "artist"):
+        result = pose(rig, camera, curves, targets, x0=x0, anchor=rig.rest, prior=prior)
+        assert result.x[brow] == 0.0
