@@ -79,7 +79,8 @@ def test_default_settings_need_few_evaluations(demo15, camera, lower_lip, rng):
     """Milliseconds, not seconds: a handful of QP steps where the simplex needs hundreds of evaluations."""
     x_true = random_pose(rng, demo15)
     target = target_from_pose(demo15, camera, lower_lip, x_true)
-    fast = pose(demo15, camera, lower_lip, target)
+    # The solver's own cost: prior=None (the artist prior adds stages of its own, see test_person_strokes).
+    fast = pose(demo15, camera, lower_lip, target, prior=None)
     paper = pose(demo15, camera, lower_lip, target, solver="simplex")
     assert fast.nit <= 10 and fast.nfev <= 60
     assert paper.nfev > 5 * fast.nfev
@@ -98,7 +99,8 @@ def test_an_exact_fit_is_reached_in_a_few_steps(demo15, camera, lower_lip, seed)
     x_true = np.zeros(demo15.n_params)
     x_true[moving] = rng.uniform(0.1, 0.7, len(moving))
     target = target_from_pose(demo15, camera, lower_lip, x_true)
-    result = pose(demo15, camera, lower_lip, target, cleanup=False)
+    # IRLS's own convergence: prior=None (the artist prior stops at a hand's accuracy, half a pixel).
+    result = pose(demo15, camera, lower_lip, target, cleanup=False, prior=None)
     problem = PoseProblem(demo15, camera, lower_lip, target, (), demo15.rest.copy())
     assert result.energy < 1e-6 * problem.scale
     assert result.nit <= 8

@@ -112,8 +112,9 @@ def _moving_pool(rig) -> np.ndarray:
                 x = rig.rest.copy()
                 x[k] = value
                 motion = np.maximum(motion, np.linalg.norm(rig.deform(x) - rest, axis=1))
-    moving = np.flatnonzero(motion >= 1e-2 * motion.max(initial=0.0)) if motion.max(initial=0.0) > 0 else np.empty(0, int)
-    pool = moving[np.linspace(0, len(moving) - 1, min(_POOL_SIZE, len(moving))).astype(np.int64)] if len(moving) else moving
+    most = motion.max(initial=0.0)
+    moving = np.flatnonzero(motion >= 1e-2 * most) if most > 0 else np.empty(0, np.int64)
+    pool = moving[np.linspace(0, len(moving) - 1, min(_POOL_SIZE, len(moving))).astype(np.int64)]
     try:
         _POOLS[rig] = pool
     except TypeError:
@@ -177,8 +178,10 @@ def _far_field_hold(rig, curves, anchor, prior):
     ids = np.concatenate([pool, near_ids])
     positions = rig.deform(np.asarray(anchor, dtype=np.float64), ids)
     candidates, near = positions[: len(pool)], positions[len(pool):]
-    lengths = [np.linalg.norm(np.diff(c.points_from_subset(positions[len(pool) + np.searchsorted(near_ids, c.vertex_ids)]),
-                                      axis=0), axis=1).sum() for c in curves]
+    lengths = []
+    for c in curves:
+        points = c.points_from_subset(near[np.searchsorted(near_ids, c.vertex_ids)])
+        lengths.append(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
     radius = prior.radius * max(max(lengths), 1e-12)
     # (pool, near) squared distances through the dot-product form: one matrix product.
     d2 = (candidates ** 2).sum(1)[:, None] - 2 * candidates @ near.T + (near ** 2).sum(1)[None]

@@ -35,6 +35,7 @@ can move the curves; ``l2``/``l1`` add optional regularisation towards rest.
 """
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
@@ -194,28 +195,53 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
     if prior is not None:
         _apply_prior(problem, regularisation, prior, hold, factors, x_anchor)
+        problem.anchor = x_anchor
+        base_price = regularisation.price
 
     run = run_simplex if solver == "simplex" else run_irls
     x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
                                            max_iterations, max_evaluations)
-    if prior is not None and solver == "irls" and not message.startswith("stopped"):
-        x, more_nit, more_nfev, objective, active_ids = _separate_opposing(
-            problem, x, objective, x_anchor, lo, hi, active_ids, tol, regularisation)
+    stopped = message.startswith("stopped")
+    # The prior's stages follow the first solve unless a callback stopped it or a cap the caller set
+    # ended it (caps stay caps).
+    capped = message != "converged" and (max_iterations is not None or max_evaluations is not None)
+    use_prior = prior is not None and solver == "irls" and not stopped and not capped
+
+    def stage(x, objective, factor):
+        """One price: (re-solve,) separate opposing shapes, cleanup, fit on the support.
+
+        At price 0 the hold is off too: eq. 2 + eq. 3 alone, all the rig can reach.
+        """
+        counts = [0, 0]
+        plain = factor == 0
+        with _without_prior(problem, regularisation, hold, plain):
+            if factor is not None:
+                if not plain:
+                    regularisation.price = base_price * factor
+                x, objective, n_it, n_fev, _ = run_irls(problem, x, lo, hi, active_ids, tol, regularisation, None,
+                                                        max_iterations)
+                counts = [n_it, n_fev]
+            searched = active_ids
+            if use_prior and not plain:
+                x, n_it, n_fev, objective, searched = _separate_opposing(
+                    problem, x, objective, x_anchor, lo, hi, active_ids, tol, regularisation)
+                counts = [counts[0] + n_it, counts[1] + n_fev]
+            reset = ()
+            if cleanup and not stopped:
+                x, reset, extra, n_it, n_fev = _cleanup_and_resolve(
+                    problem, x, objective, x_anchor, regularisation, cleanup_threshold, searched, solver, lo, hi, tol)
+                counts = [counts[0] + n_it, counts[1] + n_fev + extra]
+        if use_prior and not plain:
+            x, n_it, n_fev = _fit_on_support(problem, x, x_anchor, lo, hi, tol, regularisation, hold)
+            counts = [counts[0] + n_it, counts[1] + n_fev]
+        return x, reset, counts
+
+    x_first, objective_first = x, objective
+    x, reset, counts = stage(x, objective, None)
+    nit, nfev = nit + counts[0], nfev + counts[1]
+    if use_prior:
+        x, reset, more_nit, more_nfev = _discrepancy(problem, stage, (x, reset), x_first, objective_first)
         nit, nfev = nit + more_nit, nfev + more_nfev
-    reset = ()
-    if cleanup and not message.startswith("stopped"):
-        x, reset, extra = _cleanup(problem, x, objective, x_anchor, regularisation, cleanup_threshold)
-        nfev += extra
-        returned = np.zeros(rig.n_params, dtype=bool)
-        returned[list(reset)] = True
-        searched_and_reset = returned[active_ids]
-        kept = active_ids[~searched_and_reset]
-        # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
-        if solver == "irls" and kept.size and searched_and_reset.any():
-            # Let the parameters that stay make up for the ones returned.
-            x, _, more_nit, more_nfev, _ = run_irls(problem, x, lo, hi, kept, tol, regularisation, None,
-                                                          max_iterations=5)
-            nit, nfev = nit + more_nit, nfev + more_nfev
     energy, targets, pixel_error = problem.summary(x)
     if hold is not None:
         energy -= float(problem.curve_energies(x)[0, -1])        # the hold is the prior's, not eq. 3's
@@ -261,9 +287,88 @@ def _apply_prior(problem, regularisation, prior, hold, factors, anchor):
         regularisation.centre = np.asarray(anchor, dtype=np.float64).copy()
 
 
+#: The artist prior's price is lowered by these factors, in turn, while the pose misses the
+#: strokes by more than FIT_PIXELS (mean px a point) and each step gains FIT_GAIN_PIXELS.
+PRICE_STEPS = (1.0, 0.25, 0.06, 0.0)
+FIT_PIXELS = 0.4
+FIT_GAIN_PIXELS = 0.35
+#: A shape counts as used when it moves more than this from the anchor.
+SHAPE_ON = 0.05
+
+
+def _discrepancy(problem, stage, first, x_start, objective_start):
+    """Lower the prior's price while the pose misses what was drawn (Morozov's discrepancy principle).
+
+    ``first`` is the pose at the full price; it stands if it fits within
+    FIT_PIXELS (mean px a point). Otherwise eq. 2 + eq. 3 alone shows what
+    the rig can reach. If that fits exactly (within FIT_PIXELS) the stroke
+    is one the rig can draw, and the sparsest pose of the prices in
+    PRICE_STEPS that fits within FIT_GAIN_PIXELS of it is kept, or eq. 2's
+    own pose (opposing shapes and all: the drawing asks for them). If not,
+    the stroke is a hand's, beyond reach or off it, and no price below
+    PRICE_STEPS[-2] is used: the pose saturates instead of flipping shapes
+    to their bounds for fractions of a pixel. Among the poses that fit, the
+    one moving fewest shapes (by more than SHAPE_ON) wins.
+
+    Returns (x, reset ids, iterations, evaluations).
+    """
+    nit = nfev = 0
+    error = problem.summary(first[0])[2]
+    if error <= FIT_PIXELS:
+        return (*first, nit, nfev)
+    plain, plain_reset, counts = stage(x_start, objective_start, 0.0)
+    nit, nfev = nit + counts[0], nfev + counts[1]
+    reachable = problem.summary(plain)[2]
+    exact = reachable <= FIT_PIXELS
+    if error <= reachable + FIT_GAIN_PIXELS:
+        return (*first, nit, nfev)
+    candidates = [(first[0], first[1], error)]
+    for factor in PRICE_STEPS[1:-1]:
+        x, reset, counts = stage(x_start, objective_start, factor)
+        nit, nfev = nit + counts[0], nfev + counts[1]
+        candidates.append((x, reset, problem.summary(x)[2]))
+    if exact:
+        candidates.append((plain, plain_reset, reachable))
+    fitting = [c for c in candidates if c[2] <= reachable + FIT_GAIN_PIXELS] or candidates[-1:]
+    # The simplest that fits: no opposing shapes on together, fewest shapes moved, then the closer fit.
+    anchor = problem.anchor
+    pairs = opposing_pairs(problem.curve_jacobian(anchor)[: problem.n_reference])
+
+    def simplicity(candidate):
+        moved = np.abs(candidate[0] - anchor)
+        fighting = sum(1 for i, j in pairs if min(moved[i], moved[j]) > OPPOSING_TOGETHER)
+        return fighting, int((moved > SHAPE_ON).sum()), candidate[2]
+
+    chosen = min(fitting, key=simplicity)
+    if simplicity(chosen)[0]:
+        # Opposing shapes on together must buy SEPARATION_PIXELS, as in _separate_opposing.
+        calmer = [c for c in candidates if not simplicity(c)[0] and c[2] <= reachable + SEPARATION_PIXELS]
+        chosen = min(calmer, key=simplicity) if calmer else chosen
+    return chosen[0], chosen[1], nit, nfev
+
+
+def _cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold, searched, solver, lo, hi, tol):
+    """Cleanup (§3.1), then let the parameters that stay make up for the ones returned (IRLS only).
+
+    Returns (x, reset ids, cleanup evaluations, iterations, evaluations).
+    """
+    x, reset, extra = _cleanup(problem, x, objective, anchor, regularisation, threshold)
+    returned = np.zeros(problem.rig.n_params, dtype=bool)
+    returned[list(reset)] = True
+    searched_and_reset = returned[searched]
+    kept = searched[~searched_and_reset]
+    # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
+    if solver == "irls" and kept.size and searched_and_reset.any():
+        x, _, nit, nfev, _ = run_irls(problem, x, lo, hi, kept, tol, regularisation, None, max_iterations=5)
+        return x, reset, extra, nit, nfev
+    return x, reset, extra, 0, 0
+
+
 #: Two parameters the rig says undo each other (:func:`.prior.opposing_pairs`) may not both
 #: move from the anchor by more than this (units of x) in an artist's pose.
 OPPOSING_TOGETHER = 0.15
+#: ... unless keeping only one misses the strokes by this much more (mean px a point).
+SEPARATION_PIXELS = 1.0
 
 
 def _separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regularisation):
@@ -273,9 +378,10 @@ def _separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regul
     oppose over the curves while each also does something else (the demo
     face's jawOpen and jawForward on the lower lip) can still both buy fit.
     Each pair found on together is settled by re-solving twice, with one or
-    the other returned to the anchor, and keeping the lower objective; the
-    one returned leaves the searched parameters (so cleanup's re-solve does
-    not bring it back).
+    the other returned to the anchor, and keeping the lower objective, unless
+    that pose misses the strokes by SEPARATION_PIXELS more (mean px a point)
+    than the pair did: then the drawing asks for both. The one returned leaves the searched parameters (so
+    cleanup's re-solve does not bring it back).
 
     Returns (x, iterations, evaluations, objective, searched parameter ids).
     """
@@ -297,8 +403,41 @@ def _separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regul
             nit, nfev = nit + more_nit, nfev + more_nfev
             if best is None or value < best[1]:
                 best = (trial, value, kept)
-        x, objective, active = best
+        if problem.summary(best[0])[2] <= problem.summary(x)[2] + SEPARATION_PIXELS:
+            x, objective, active = best
     return x, nit, nfev, objective, active
+
+
+@contextlib.contextmanager
+def _without_prior(problem, regularisation, hold, active=True):
+    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price (when ``active``)."""
+    if not active:
+        yield
+        return
+    weights, floors, price = problem.weights, getattr(problem, "floors", None), regularisation.price
+    if hold is not None:
+        problem.weights = weights.copy()
+        problem.weights[-len(hold):] = 0.0
+    problem.floors, regularisation.price = None, None
+    try:
+        yield
+    finally:
+        problem.weights, problem.floors, regularisation.price = weights, floors, price
+
+
+def _fit_on_support(problem, x, anchor, lo, hi, tol, regularisation, hold):
+    """Re-solve eq. 2 + eq. 3 alone over the parameters the prior chose (a relaxed lasso).
+
+    The prior decides which shapes move; the drawing decides how far. Its
+    price and hold, left in, would shrink every amplitude a little and
+    leave reachable strokes a pixel or more short of an exact fit.
+    """
+    support = np.flatnonzero(x != anchor)
+    if support.size == 0:
+        return x, 0, 0
+    with _without_prior(problem, regularisation, hold):
+        x, _, nit, nfev, _ = run_irls(problem, x, lo, hi, support, tol, regularisation, None)
+    return x, nit, nfev
 
 
 def _world_per_pixel(problem):
