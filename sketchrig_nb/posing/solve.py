@@ -291,7 +291,11 @@ def _apply_prior(problem, regularisation, prior, hold, factors, anchor):
 #: strokes by more than FIT_PIXELS (mean px a point) and each step gains FIT_GAIN_PIXELS.
 PRICE_STEPS = (1.0, 0.25, 0.06, 0.0)
 FIT_PIXELS = 0.4
+#: A stroke eq. 2 alone fits within this (mean px a point) is one the rig can draw: below a hand's tremor.
+FIT_EXACT = 0.3
 FIT_GAIN_PIXELS = 0.35
+#: ... and for a hand's stroke (eq. 2 alone misses it by more than FIT_EXACT), within a hand's own error.
+HAND_GAIN_PIXELS = 0.75
 #: A shape counts as used when it moves more than this from the anchor.
 SHAPE_ON = 0.05
 
@@ -301,12 +305,12 @@ def _discrepancy(problem, stage, first, x_start, objective_start):
 
     ``first`` is the pose at the full price; it stands if it fits within
     FIT_PIXELS (mean px a point). Otherwise eq. 2 + eq. 3 alone shows what
-    the rig can reach. If that fits exactly (within FIT_PIXELS) the stroke
+    the rig can reach. If that fits exactly (within FIT_EXACT) the stroke
     is one the rig can draw, and the sparsest pose of the prices in
     PRICE_STEPS that fits within FIT_GAIN_PIXELS of it is kept, or eq. 2's
     own pose (opposing shapes and all: the drawing asks for them). If not,
-    the stroke is a hand's, beyond reach or off it, and no price below
-    PRICE_STEPS[-2] is used: the pose saturates instead of flipping shapes
+    the stroke is a hand's, beyond reach or off it: the tolerance is
+    HAND_GAIN_PIXELS and no price below PRICE_STEPS[-2] is used: the pose saturates instead of flipping shapes
     to their bounds for fractions of a pixel. Among the poses that fit, the
     one moving fewest shapes (by more than SHAPE_ON) wins.
 
@@ -319,8 +323,9 @@ def _discrepancy(problem, stage, first, x_start, objective_start):
     plain, plain_reset, counts = stage(x_start, objective_start, 0.0)
     nit, nfev = nit + counts[0], nfev + counts[1]
     reachable = problem.summary(plain)[2]
-    exact = reachable <= FIT_PIXELS
-    if error <= reachable + FIT_GAIN_PIXELS:
+    exact = reachable <= FIT_EXACT
+    gain = FIT_GAIN_PIXELS if exact else HAND_GAIN_PIXELS
+    if error <= reachable + gain:
         return (*first, nit, nfev)
     candidates = [(first[0], first[1], error)]
     for factor in PRICE_STEPS[1:-1]:
@@ -329,7 +334,7 @@ def _discrepancy(problem, stage, first, x_start, objective_start):
         candidates.append((x, reset, problem.summary(x)[2]))
     if exact:
         candidates.append((plain, plain_reset, reachable))
-    fitting = [c for c in candidates if c[2] <= reachable + FIT_GAIN_PIXELS] or candidates[-1:]
+    fitting = [c for c in candidates if c[2] <= reachable + gain] or candidates[-1:]
     # The simplest that fits: no opposing shapes on together, fewest shapes moved, then the closer fit.
     anchor = problem.anchor
     pairs = opposing_pairs(problem.curve_jacobian(anchor)[: problem.n_reference])
@@ -426,17 +431,21 @@ def _without_prior(problem, regularisation, hold, active=True):
 
 
 def _fit_on_support(problem, x, anchor, lo, hi, tol, regularisation, hold):
-    """Re-solve eq. 2 + eq. 3 alone over the parameters the prior chose (a relaxed lasso).
+    """Re-solve without the price over the parameters the prior chose (a relaxed lasso).
 
-    The prior decides which shapes move; the drawing decides how far. Its
-    price and hold, left in, would shrink every amplitude a little and
-    leave reachable strokes a pixel or more short of an exact fit.
+    The prior decides which shapes move; the drawing (and the far-field
+    hold, which stays) decides how far. The price, left in, would shrink
+    every amplitude and leave strokes a pixel or more short.
     """
     support = np.flatnonzero(x != anchor)
     if support.size == 0:
         return x, 0, 0
-    with _without_prior(problem, regularisation, hold):
+    price = regularisation.price
+    regularisation.price = None
+    try:
         x, _, nit, nfev, _ = run_irls(problem, x, lo, hi, support, tol, regularisation, None)
+    finally:
+        regularisation.price = price
     return x, nit, nfev
 
 
