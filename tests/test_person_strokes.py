@@ -198,8 +198,8 @@ def test_cleanup_returns_a_shape_at_its_bound_that_buys_sub_pixel_energy(face, p
     rig, camera, lines = face
     jaw = rig.deltas[rig.names.index("jawOpen")]
     brow = rig.deltas[rig.names.index("browInnerUp")]
-    # "leak" moves the brows fully and the lips by 0.3 % of jawOpen: at 1.0, a fraction of a pixel.
-    toy = BlendShapeRig(rig.rest_vertices, np.stack([jaw, brow + 0.003 * jaw]), rig.faces, ["jaw", "leak"])
+    # "leak" moves the brows fully and the lips by 0.1 % of jawOpen: at 1.0, a twentieth of a pixel.
+    toy = BlendShapeRig(rig.rest_vertices, np.stack([jaw, brow + 0.001 * jaw]), rig.faces, ["jaw", "leak"])
     curve = _reference(toy, camera, lines["lower_lip"])
     noise = np.random.default_rng(0).normal(0, 0.3, (len(curve), 2))
     target = camera.project(curve.points(toy.rest_vertices))[0] + noise

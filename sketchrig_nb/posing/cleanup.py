@@ -15,8 +15,10 @@ DEFAULT_CLEANUP_THRESHOLD = 2e-3
 #: Whatever the threshold, a return that costs less than this many pixels a
 #: curve point (the energy measured in the curve's own image scale) is
 #: invisible, so it always fits the budget: a shape at its bound that buys
-#: 0.03 mm on the lips (ICT's browInnerUp_L for a lip stroke) goes back.
-CLEANUP_PIXELS = 0.5
+#: 0.03 mm on the lips (ICT's browInnerUp_L for a lip stroke, ~0.05 px) goes
+#: back. Larger floors hold back real slow motion in video (0.02 of jawOpen
+#: a frame).
+CLEANUP_PIXELS = 0.1
 
 
 def _pixel_budgets(problem, pixels):

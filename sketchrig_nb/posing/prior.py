@@ -32,8 +32,16 @@ What the rig ties to the curves (the chin with the jaw) still moves, at a
 price. Evaluated on a sample, it stays fast.
 
 With fixed correspondence both terms keep the problem convex (a sum of
-norms, a linear term and a box), so a half-pixel change of the stroke moves
-its minimiser a little and does not jump to another explanation.
+norms, a linear term and a box), which makes the minimiser move
+continuously with the stroke.
+
+Around these terms :func:`sketchrig_nb.posing.pose` adds three stages:
+opposing shapes found from the rig (:func:`opposing_pairs`) are never left
+on together unless both buy a pixel; the price is lowered only while the
+pose misses the strokes by more than a hand's error beyond what the rig
+can reach (Morozov's discrepancy principle); and the amplitudes of the
+chosen shapes are re-solved without the price (a relaxed lasso), so known
+poses are still recovered.
 """
 from __future__ import annotations
 
@@ -73,11 +81,9 @@ class ArtistPrior:
     radius: float = 0.5
     samples: int = 48
     hold_pixels: float = 1.0
-    ridge: float = 0.0
-    least_motion: float = 0.0
 
     def __post_init__(self):
-        for name in ("price", "hold", "radius", "hold_pixels", "ridge", "least_motion"):
+        for name in ("price", "hold", "radius", "hold_pixels"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")

@@ -16,11 +16,10 @@ __all__ = ["Regularisation"]
 
 @dataclass
 class Regularisation:
-    """``l2 ||x - rest||^2 + l1 ||x - rest||_1 + sum_k price_k |z_k| + ridge_k z_k^2 / 2``, z = x - centre.
+    """``l2 ||x - rest||^2 + l1 ||x - rest||_1 + sum_k price_k |x_k - centre_k|``.
 
-    ``l2``, ``l1`` are world units per unit of x; ``price`` (d,) world units
-    per unit of each parameter and ``ridge`` (d,) per unit squared (both
-    optional); ``centre`` (d,) is where they are zero.
+    ``l2``, ``l1`` are world units per unit of x; ``price`` (d,, optional)
+    world units per unit of each parameter, zero at ``centre`` (d,).
     """
 
     l2: float = 0.0
@@ -28,7 +27,6 @@ class Regularisation:
     rest: np.ndarray = None
     price: np.ndarray = None
     centre: np.ndarray = None
-    ridge: np.ndarray = None
 
     @property
     def active(self) -> bool:
@@ -44,12 +42,7 @@ class Regularisation:
         if self.price is not None:
             z = x - self.centre
             value += float(self.price @ np.abs(z))
-            if self.ridge is not None:
-                value += 0.5 * float(self.ridge @ (z * z))
         return value
-
-    def without_price(self) -> Regularisation:
-        return Regularisation(l2=self.l2, l1=self.l1, rest=self.rest)
 
     def add_to(self, hessian, gradient, x, active, floor, lo=None, hi=None):
         """Add the regularisation terms to a step's quadratic model (in the step).
@@ -76,8 +69,6 @@ class Regularisation:
             linear += np.where(at_lo, price, 0.0) - np.where(at_hi, price, 0.0)
             inside = ~(at_lo | at_hi)
             weight = np.where(inside, price / np.maximum(np.abs(z), 1e-2), 0.0)
-            if self.ridge is not None:
-                weight = weight + self.ridge[active]
             diagonal += weight
             linear += weight * z
         return hessian + np.diag(diagonal), gradient + linear

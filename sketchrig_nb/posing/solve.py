@@ -32,6 +32,15 @@ still eq. 2 + eq. 3; its zero set is "the posed curve lies on the drawn one".
 
 Large rigs (paper §6): ``active="auto"`` searches only the parameters that
 can move the curves; ``l2``/``l1`` add optional regularisation towards rest.
+
+Which pose among those that fit (:mod:`sketchrig_nb.posing.prior`). A
+person's stroke is never exactly reachable, and eq. 2 alone then buys
+fractions of a pixel with opposing shapes and far-away motion. The IRLS
+default, ``prior="artist"``, prices curve motion (L1 towards the anchor),
+holds the mesh far from the curves (implicit eq. 3), never leaves opposing
+shapes on together for less than a pixel, and lowers its price only while
+the fit misses what was drawn. ``prior=None`` is eq. 2 + eq. 3 alone;
+``solver="simplex"`` is never changed by the prior.
 """
 from __future__ import annotations
 
@@ -194,7 +203,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     active_ids = _active_parameters(problem, active, None if hold is None else rig.influence(drawn_ids))
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
     if prior is not None:
-        _apply_prior(problem, regularisation, prior, hold, factors, x_anchor)
+        _apply_prior(problem, regularisation, prior, hold, factors, x_start)
         problem.anchor = x_anchor
         base_price = regularisation.price
 
@@ -268,23 +277,28 @@ def _as_prior(prior, solver):
     raise ValueError(f"prior must be 'auto', 'artist', None or an ArtistPrior, got {prior!r}")
 
 
-def _apply_prior(problem, regularisation, prior, hold, factors, anchor):
-    """Weight the far-field hold's eq. 3 rows and price each parameter's curve motion (:mod:`.prior`)."""
+def _apply_prior(problem, regularisation, prior, hold, factors, start):
+    """Weight the far-field hold's eq. 3 rows and price each parameter's curve motion (:mod:`.prior`).
+
+    The price is zero, and the hold holds, at the search's start (a live
+    drag's current pose, the previous pass of a sequential video frame): a
+    minimum change from there.
+    """
     n = problem.n_reference
     pixel = _world_per_pixel(problem)
     if hold is not None:
+        # Held where they are at the start, not the anchor: a second pass of a sequential video
+        # frame must not undo the first (in place: the packed kernel arguments share this array).
+        problem.constraint_targets[-len(hold):] = problem.curve_points(start)[-len(hold):]
         problem.weights[-len(hold):] = prior.hold * n * factors / factors.sum()
         # Huber below a pixel: at rest the hold's residuals are 0, and a plain norm's IRLS
         # weight 1/||r|| would freeze everything it touches (see irls).
         problem.floors = np.zeros(len(problem.weights))
         problem.floors[-len(hold):] = prior.hold_pixels * pixel
     if prior.price > 0:
-        motion = curve_motion(problem.curve_jacobian(anchor), n)
-        regularisation.price = prior.price * n * np.maximum(motion, prior.least_motion * pixel)
-        # Each shape's own fit curvature at a one-pixel residual is n m_k^2 / pixel;
-        # the ridge is a fraction of it (an elastic net: similar shapes share, not flip).
-        regularisation.ridge = prior.ridge * n * motion ** 2 / pixel
-        regularisation.centre = np.asarray(anchor, dtype=np.float64).copy()
+        motion = curve_motion(problem.curve_jacobian(start), n)
+        regularisation.price = prior.price * n * motion
+        regularisation.centre = np.asarray(start, dtype=np.float64).copy()
 
 
 #: The artist prior's price is lowered by these factors, in turn, while the pose misses the
