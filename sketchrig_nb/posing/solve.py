@@ -32,6 +32,15 @@ still eq. 2 + eq. 3; its zero set is "the posed curve lies on the drawn one".
 
 Large rigs (paper §6): ``active="auto"`` searches only the parameters that
 can move the curves; ``l2``/``l1`` add optional regularisation towards rest.
+
+Which pose among those that fit (:mod:`sketchrig_nb.posing.prior`). A
+person's stroke is never exactly reachable, and eq. 2 alone then buys
+fractions of a pixel with opposing shapes and far-away motion. The IRLS
+default, ``prior="artist"``, prices curve motion (L1 towards the anchor),
+holds the mesh far from the curves (implicit eq. 3), never leaves opposing
+shapes on together for less than a pixel, and lowers its price only while
+the fit misses what was drawn. ``prior=None`` is eq. 2 + eq. 3 alone;
+``solver="simplex"`` is never changed by the prior.
 """
 from __future__ import annotations
 
@@ -54,12 +63,20 @@ from ..camera import Camera
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve
 from .cleanup import DEFAULT_CLEANUP_THRESHOLD
-from .cleanup import cleanup as _cleanup
 from .irls import run_irls
+from .prior import DEFAULT_PRIOR, ArtistPrior, far_field_hold
 from .problem import PoseProblem
 from .regularisation import Regularisation
 from .result import PoseResult
 from .simplex import run_simplex
+from .stages import (
+    apply_prior,
+    cleanup_and_resolve,
+    discrepancy,
+    fit_on_support,
+    separate_opposing,
+    without_prior,
+)
 
 __all__ = ["pose", "SOLVERS", "AUTO_ACTIVE_FRACTION"]
 
@@ -82,7 +99,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
          solver: str = "irls", cleanup: bool = True, callback=None, *, tol: float | None = None,
          correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
-         max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None) -> PoseResult:
+         max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None,
+         prior="auto") -> PoseResult:
     """Pose a rig so that a reference curve meets a sketched target (paper §3.1).
 
     Parameters
@@ -148,6 +166,17 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         under-determined; l1 prefers sparse poses.
     constraint_weight : float
         Weight of eq. 3 relative to eq. 2 (the paper's 1).
+    prior : "auto", "artist", None or ArtistPrior
+        What to prefer among the poses that fit (:mod:`.prior`). ``"artist"``
+        (with :data:`.prior.DEFAULT_PRIOR`'s weights, or an ``ArtistPrior``
+        of your own) adds a price on curve motion (few shapes, none undoing
+        another) and an implicit eq. 3 hold on the mesh far from every
+        curve (nothing far moves unless the rig ties it to the curves).
+        ``None`` minimises eq. 2 + eq. 3 alone, as the paper does.
+        ``"auto"`` (default) is ``"artist"`` for ``solver="irls"`` and
+        ``None`` for ``"simplex"``, which stays the paper's exactly; the
+        paper's whole method is ``solver="simplex", correspondence="fixed"``.
+        ``result.energy`` is eq. 2 + eq. 3 of the given curves either way.
 
     Returns
     -------
@@ -182,28 +211,70 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     tol = None if tol is None else as_number(tol, "tol", low=0, low_open=True)
     max_iterations = None if max_iterations is None else as_whole(max_iterations, "max_iterations", 1)
     max_evaluations = None if max_evaluations is None else as_whole(max_evaluations, "max_evaluations", 1)
-    problem = PoseProblem(rig, camera, references, targets, constraints, x_anchor, correspondence, constraint_weight)
-    active_ids = _active_parameters(problem, active)
+    prior = _as_prior(prior, solver)
+    hold = factors = None
+    if prior is not None:
+        found = far_field_hold(rig, (*references, *constraints), x_anchor, prior)
+        hold, factors = (None, None) if found is None else found
+    held = constraints if hold is None else (*constraints, hold)
+    problem = PoseProblem(rig, camera, references, targets, held, x_anchor, correspondence, constraint_weight)
+    # Only what can move the drawn curves is searched: a parameter that moves only held
+    # vertices could only raise the energy.
+    drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*references, *constraints)]))
+    active_ids = _active_parameters(problem, active, None if hold is None else rig.influence(drawn_ids))
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
+    if prior is not None:
+        apply_prior(problem, regularisation, prior, hold, factors, x_start)
+        problem.anchor = x_anchor
+        base_price = regularisation.price
 
     run = run_simplex if solver == "simplex" else run_irls
     x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
                                            max_iterations, max_evaluations)
-    reset = ()
-    if cleanup and not message.startswith("stopped"):
-        x, reset, extra = _cleanup(problem, x, objective, x_anchor, regularisation, cleanup_threshold)
-        nfev += extra
-        returned = np.zeros(rig.n_params, dtype=bool)
-        returned[list(reset)] = True
-        searched_and_reset = returned[active_ids]
-        kept = active_ids[~searched_and_reset]
-        # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
-        if solver == "irls" and kept.size and searched_and_reset.any():
-            # Let the parameters that stay make up for the ones returned.
-            x, _, more_nit, more_nfev, _ = run_irls(problem, x, lo, hi, kept, tol, regularisation, None,
-                                                          max_iterations=5)
-            nit, nfev = nit + more_nit, nfev + more_nfev
+    stopped = message.startswith("stopped")
+    # The prior's stages follow the first solve unless a callback stopped it or a cap the caller set
+    # ended it (caps stay caps).
+    capped = message != "converged" and (max_iterations is not None or max_evaluations is not None)
+    use_prior = prior is not None and solver == "irls" and not stopped and not capped
+
+    def stage(x, objective, factor):
+        """One price: (re-solve,) separate opposing shapes, cleanup, fit on the support.
+
+        At price 0 the hold is off too: eq. 2 + eq. 3 alone, all the rig can reach.
+        """
+        counts = [0, 0]
+        plain = factor == 0
+        with without_prior(problem, regularisation, hold, plain):
+            if factor is not None:
+                if not plain:
+                    regularisation.price = base_price * factor
+                x, objective, n_it, n_fev, _ = run_irls(problem, x, lo, hi, active_ids, tol, regularisation, None,
+                                                        max_iterations)
+                counts = [n_it, n_fev]
+            searched = active_ids
+            if use_prior and not plain:
+                x, n_it, n_fev, objective, searched = separate_opposing(
+                    problem, x, objective, x_anchor, lo, hi, active_ids, tol, regularisation)
+                counts = [counts[0] + n_it, counts[1] + n_fev]
+            reset = ()
+            if cleanup and not stopped:
+                x, reset, extra, n_it, n_fev = cleanup_and_resolve(
+                    problem, x, objective, x_anchor, regularisation, cleanup_threshold, searched, solver, lo, hi, tol)
+                counts = [counts[0] + n_it, counts[1] + n_fev + extra]
+        if use_prior and not plain:
+            x, n_it, n_fev = fit_on_support(problem, x, x_anchor, lo, hi, tol, regularisation, hold)
+            counts = [counts[0] + n_it, counts[1] + n_fev]
+        return x, reset, counts
+
+    x_first, objective_first = x, objective
+    x, reset, counts = stage(x, objective, None)
+    nit, nfev = nit + counts[0], nfev + counts[1]
+    if use_prior:
+        x, reset, more_nit, more_nfev = discrepancy(problem, stage, (x, reset), x_first, objective_first)
+        nit, nfev = nit + more_nit, nfev + more_nfev
     energy, targets, pixel_error = problem.summary(x)
+    if hold is not None:
+        energy -= float(problem.curve_energies(x)[0, -1])        # the hold is the prior's, not eq. 3's
     result = PoseResult(
         x=x, energy=energy, nit=nit, nfev=nfev, reset=reset,
         reset_names=tuple(rig.names[i] for i in reset), message=message,
@@ -212,6 +283,19 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     )
     result.time = time.perf_counter() - started
     return result
+
+
+def _as_prior(prior, solver):
+    """The ArtistPrior to use, or None for eq. 2 + eq. 3 alone."""
+    if isinstance(prior, ArtistPrior):
+        return prior
+    if prior is None:
+        return None
+    if prior == "auto":
+        return DEFAULT_PRIOR if solver == "irls" else None
+    if prior == "artist":
+        return DEFAULT_PRIOR
+    raise InputError(f"prior must be 'auto', 'artist', None or an ArtistPrior, got {prior!r}")
 
 
 def _as_pairs(reference, target, vertex_count):
@@ -229,14 +313,14 @@ def _as_pairs(reference, target, vertex_count):
     return references, targets
 
 
-def _active_parameters(problem, active):
+def _active_parameters(problem, active, reach=None):
     rig = problem.rig
     if active is None:
         return np.arange(rig.n_params)
     if isinstance(active, str):
         if active != "auto":
             raise InputError(f"active must be 'auto', None or parameter indices, got {active!r}")
-        reach, scale = problem.reach, problem.scale
+        reach, scale = (problem.reach if reach is None else reach), problem.scale
         # Keep the parameters that can move the curves by at least 1e-3 of what the
         # strongest one can: ICT's brow and blink shapes reach the lips at 1e-4.
         ids = np.flatnonzero((reach > 1e-12 * scale) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0)))

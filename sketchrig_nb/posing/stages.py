@@ -1,0 +1,212 @@
+"""The artist prior's stages around the solve (:mod:`.prior` says why; :func:`.solve.pose` runs them).
+
+After the first IRLS solve with the prior's price on curve motion and its
+far-field hold: opposing shapes are separated, cleanup (§3.1) returns what
+barely matters, the amplitudes are re-fitted without the price on the
+shapes kept (the support), and the price is lowered step by step only while
+the fit misses what was drawn (a discrepancy principle).
+"""
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+
+from .cleanup import cleanup as _cleanup
+from .irls import run_irls
+from .prior import curve_motion, opposing_pairs
+
+__all__ = ["apply_prior", "discrepancy", "cleanup_and_resolve", "separate_opposing", "without_prior", "fit_on_support"]
+
+
+def apply_prior(problem, regularisation, prior, hold, factors, start):
+    """Weight the far-field hold's eq. 3 rows and price each parameter's curve motion (:mod:`.prior`).
+
+    The price is zero, and the hold holds, at the search's start (a live
+    drag's current pose, the previous pass of a sequential video frame): a
+    minimum change from there.
+    """
+    n = problem.n_reference
+    pixel = world_per_pixel(problem)
+    if hold is not None:
+        # Held where they are at the start, not the anchor: a second pass of a sequential video
+        # frame must not undo the first (in place: the packed kernel arguments share this array).
+        problem.constraint_targets[-len(hold):] = problem.curve_points(start)[-len(hold):]
+        problem.weights[-len(hold):] = prior.hold * n * factors / factors.sum()
+        # Huber below a pixel: at rest the hold's residuals are 0, and a plain norm's IRLS
+        # weight 1/||r|| would freeze everything it touches (see irls).
+        problem.floors = np.zeros(len(problem.weights))
+        problem.floors[-len(hold):] = prior.hold_pixels * pixel
+    if prior.price > 0:
+        motion = curve_motion(problem.curve_jacobian(start), n)
+        regularisation.price = prior.price * n * motion
+        regularisation.centre = np.asarray(start, dtype=np.float64).copy()
+
+
+#: The artist prior's price is lowered by these factors, in turn, while the pose misses the
+#: strokes by more than FIT_PIXELS (mean px a point) and each step gains FIT_GAIN_PIXELS.
+PRICE_STEPS = (1.0, 0.25, 0.06, 0.0)
+FIT_PIXELS = 0.4
+#: A stroke eq. 2 alone fits within this (mean px a point) is one the rig can draw: below a hand's tremor.
+FIT_EXACT = 0.3
+FIT_GAIN_PIXELS = 0.35
+#: ... and for a hand's stroke (eq. 2 alone misses it by more than FIT_EXACT), within a hand's own error.
+HAND_GAIN_PIXELS = 0.75
+#: A shape counts as used when it moves more than this from the anchor.
+SHAPE_ON = 0.05
+
+
+def discrepancy(problem, stage, first, x_start, objective_start):
+    """Lower the prior's price while the pose misses what was drawn (Morozov's discrepancy principle).
+
+    ``first`` is the pose at the full price; it stands if it fits within
+    FIT_PIXELS (mean px a point). Otherwise eq. 2 + eq. 3 alone shows what
+    the rig can reach. If that fits exactly (within FIT_EXACT) the stroke
+    is one the rig can draw, and the sparsest pose of the prices in
+    PRICE_STEPS that fits within FIT_GAIN_PIXELS of it is kept, or eq. 2's
+    own pose (opposing shapes and all: the drawing asks for them). If not,
+    the stroke is a hand's, beyond reach or off it: the tolerance is
+    HAND_GAIN_PIXELS and no price below PRICE_STEPS[-2] is used: the pose saturates instead of flipping shapes
+    to their bounds for fractions of a pixel. Among the poses that fit, the
+    one moving fewest shapes (by more than SHAPE_ON) wins.
+
+    Returns (x, reset ids, iterations, evaluations).
+    """
+    nit = nfev = 0
+    error = problem.summary(first[0])[2]
+    if error <= FIT_PIXELS:
+        return (*first, nit, nfev)
+    plain, plain_reset, counts = stage(x_start, objective_start, 0.0)
+    nit, nfev = nit + counts[0], nfev + counts[1]
+    reachable = problem.summary(plain)[2]
+    exact = reachable <= FIT_EXACT
+    gain = FIT_GAIN_PIXELS if exact else HAND_GAIN_PIXELS
+    if error <= reachable + gain:
+        return (*first, nit, nfev)
+    candidates = [(first[0], first[1], error)]
+    for factor in PRICE_STEPS[1:-1]:
+        x, reset, counts = stage(x_start, objective_start, factor)
+        nit, nfev = nit + counts[0], nfev + counts[1]
+        candidates.append((x, reset, problem.summary(x)[2]))
+    if exact:
+        candidates.append((plain, plain_reset, reachable))
+    fitting = [c for c in candidates if c[2] <= reachable + gain] or candidates[-1:]
+    # The simplest that fits: no opposing shapes on together, fewest shapes moved, then the closer fit.
+    anchor = problem.anchor
+    pairs = opposing_pairs(problem.curve_jacobian(anchor)[: problem.n_reference])
+
+    def simplicity(candidate):
+        moved = np.abs(candidate[0] - anchor)
+        fighting = sum(1 for i, j in pairs if min(moved[i], moved[j]) > OPPOSING_TOGETHER)
+        return fighting, int((moved > SHAPE_ON).sum()), candidate[2]
+
+    chosen = min(fitting, key=simplicity)
+    if simplicity(chosen)[0]:
+        # Opposing shapes on together must buy SEPARATION_PIXELS, as in separate_opposing.
+        calmer = [c for c in candidates if not simplicity(c)[0] and c[2] <= reachable + SEPARATION_PIXELS]
+        chosen = min(calmer, key=simplicity) if calmer else chosen
+    return chosen[0], chosen[1], nit, nfev
+
+
+def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold, searched, solver, lo, hi, tol):
+    """Cleanup (§3.1), then let the parameters that stay make up for the ones returned (IRLS only).
+
+    Returns (x, reset ids, cleanup evaluations, iterations, evaluations).
+    """
+    x, reset, extra = _cleanup(problem, x, objective, anchor, regularisation, threshold)
+    returned = np.zeros(problem.rig.n_params, dtype=bool)
+    returned[list(reset)] = True
+    searched_and_reset = returned[searched]
+    kept = searched[~searched_and_reset]
+    # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
+    if solver == "irls" and kept.size and searched_and_reset.any():
+        x, _, nit, nfev, _ = run_irls(problem, x, lo, hi, kept, tol, regularisation, None, max_iterations=5)
+        return x, reset, extra, nit, nfev
+    return x, reset, extra, 0, 0
+
+
+#: Two parameters the rig says undo each other (:func:`.prior.opposing_pairs`) may not both
+#: move from the anchor by more than this (units of x) in an artist's pose.
+OPPOSING_TOGETHER = 0.15
+#: ... unless keeping only one misses the strokes by this much more (mean px a point).
+SEPARATION_PIXELS = 1.0
+
+
+def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regularisation):
+    """Never two opposing shapes on together: for each such pair, keep the one whose pose is cheaper.
+
+    The price already makes exact cancellation pointless, but shapes that
+    oppose over the curves while each also does something else (the demo
+    face's jawOpen and jawForward on the lower lip) can still both buy fit.
+    Each pair found on together is settled by re-solving twice, with one or
+    the other returned to the anchor, and keeping the lower objective, unless
+    that pose misses the strokes by SEPARATION_PIXELS more (mean px a point)
+    than the pair did: then the drawing asks for both. The one returned leaves the searched parameters (so
+    cleanup's re-solve does not bring it back).
+
+    Returns (x, iterations, evaluations, objective, searched parameter ids).
+    """
+    jacobian = problem.curve_jacobian(anchor)[: problem.n_reference]
+    nit = nfev = 0
+    pairs = [(int(active[i]), int(active[j])) for i, j in opposing_pairs(jacobian[:, :, active])]
+    for i, j in pairs:
+        if min(abs(x[i] - anchor[i]), abs(x[j] - anchor[j])) <= OPPOSING_TOGETHER:
+            continue
+        if i not in active or j not in active:
+            continue
+        best = None
+        for off in (i, j):
+            trial = x.copy()
+            trial[off] = anchor[off]
+            kept = active[active != off]
+            trial, value, more_nit, more_nfev, _ = run_irls(problem, trial, lo, hi, kept, tol, regularisation, None,
+                                                           max_iterations=20)
+            nit, nfev = nit + more_nit, nfev + more_nfev
+            if best is None or value < best[1]:
+                best = (trial, value, kept)
+        if problem.summary(best[0])[2] <= problem.summary(x)[2] + SEPARATION_PIXELS:
+            x, objective, active = best
+    return x, nit, nfev, objective, active
+
+
+@contextlib.contextmanager
+def without_prior(problem, regularisation, hold, active=True):
+    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price (when ``active``)."""
+    if not active:
+        yield
+        return
+    weights, floors, price = problem.weights, getattr(problem, "floors", None), regularisation.price
+    if hold is not None:
+        problem.weights = weights.copy()
+        problem.weights[-len(hold):] = 0.0
+    problem.floors, regularisation.price = None, None
+    try:
+        yield
+    finally:
+        problem.weights, problem.floors, regularisation.price = weights, floors, price
+
+
+def fit_on_support(problem, x, anchor, lo, hi, tol, regularisation, hold):
+    """Re-solve without the price over the parameters the prior chose (a relaxed lasso).
+
+    The prior decides which shapes move; the drawing (and the far-field
+    hold, which stays) decides how far. The price, left in, would shrink
+    every amplitude and leave strokes a pixel or more short.
+    """
+    support = np.flatnonzero(x != anchor)
+    if support.size == 0:
+        return x, 0, 0
+    price = regularisation.price
+    regularisation.price = None
+    try:
+        x, _, nit, nfev, _ = run_irls(problem, x, lo, hi, support, tol, regularisation, None)
+    finally:
+        regularisation.price = price
+    return x, nit, nfev
+
+
+def world_per_pixel(problem):
+    """World units per pixel at the reference curves' depth (their length over their image length)."""
+    image = sum(float(np.linalg.norm(np.diff(problem.model.project(problem.reference_start[part])[0], axis=0),
+                                     axis=1).sum()) for part in problem._slices)
+    return float(problem.reference_lengths.sum()) / max(image, 1e-12)
