@@ -5,8 +5,14 @@ or import them from a landmark detector, :mod:`.landmarks`), carry their
 frame-to-frame changes onto curves on the mesh (eq. 8, :mod:`.retargeting`),
 and pose every frame (:mod:`.sequence`), giving an :class:`Animation`
 (:mod:`.animation`). :mod:`.synthetic` renders test clips from known poses.
+:mod:`.detect` places the curves with an offline landmark detector (the
+``video`` extra), :mod:`.head_motion` removes the head's motion before eq. 8,
+and :mod:`.auto` chains it all (:func:`animate_video`).
 """
 from .animation import Animation, smooth_poses
+from .auto import CURVE_SETS, VideoAnimation, animate_video, front_camera, landmark_references
+from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_landmarks, detector_available
+from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
 from .reading import Video, read_video
 from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
@@ -16,4 +22,7 @@ from .tracking import TrackedCurves, draw_tracks, track_curves
 
 __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "draw_tracks", "curves_from_landmarks",
            "LANDMARK_LAYOUTS", "FEATURE_NAMES", "RetargetedCurves", "retarget", "reference_strokes",
-           "neutral_frame", "animate", "Animation", "smooth_poses", "render_video", "marked_colors"]
+           "neutral_frame", "animate", "Animation", "smooth_poses", "render_video", "marked_colors",
+           "detector_available", "detect_landmarks", "automatic_curves", "STABLE_LANDMARKS_68",
+           "HEAD_MODELS", "fit_head_motion", "remove_head_motion",
+           "animate_video", "VideoAnimation", "CURVE_SETS", "front_camera", "landmark_references"]

@@ -40,6 +40,8 @@ FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L"
 LANDMARK_LAYOUTS = {
     "68": {
         "count": (68,),
+        # Nose bridge, tip, nostrils and eye corners: they do not move with expression.
+        "stable": [27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45],
         "curves": {
             "brow_R": [17, 18, 19, 20, 21],
             "brow_L": [22, 23, 24, 25, 26],
@@ -55,6 +57,7 @@ LANDMARK_LAYOUTS = {
     },
     "mediapipe": {
         "count": (468, 478),
+        "stable": [6, 197, 195, 5, 4, 1, 98, 327, 33, 133, 362, 263],
         "curves": {
             "brow_R": [70, 63, 105, 66, 107],
             "brow_L": [336, 296, 334, 293, 300],
@@ -101,6 +104,8 @@ def curves_from_landmarks(landmarks, layout: str = "68", n_points: int = 16, fps
     Returns
     -------
     TrackedCurves
+        With ``stable`` set to the layout's nose and eye-corner landmarks,
+        so that :func:`~sketchrig_nb.video.retarget` removes head motion.
 
     Raises
     ------
@@ -131,9 +136,11 @@ def curves_from_landmarks(landmarks, layout: str = "68", n_points: int = 16, fps
     for c, name in enumerate(names):
         chain = array[:, spec["curves"][name]]                                   # (F, k, 2)
         points[:, c], valid[:, c] = _fixed_blend(chain, int(n_points), name)
+    # Stable points (nose, eye corners) let retarget remove head motion; NaN where missed.
+    stable = array[:, spec["stable"]]
     return TrackedCurves(points, valid, names, fps,
                          None if image_size is None else tuple(int(v) for v in image_size),
-                         {"method": f"landmarks, layout {layout}"})
+                         {"method": f"landmarks, layout {layout}"}, stable, np.isfinite(stable).all(axis=2))
 
 
 def _fixed_blend(chain, n_points, name):

@@ -30,6 +30,7 @@ from .._validation import as_stroke
 from ..camera import Camera
 from ..curves import polyline_length, resample
 from ..surface import SurfaceCurve
+from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
 from .tracking import TrackedCurves
 
 __all__ = ["retarget", "RetargetedCurves", "reference_strokes", "neutral_frame"]
@@ -132,7 +133,7 @@ def _pair(tracks: TrackedCurves, curves) -> list:
 
 
 def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 1.0,
-             reference_frame: int = 0) -> RetargetedCurves:
+             reference_frame: int = 0, head_motion: str | None = "auto") -> RetargetedCurves:
     """Apply tracked curves' changes from frame 0 to curves drawn on the mesh (eq. 8).
 
     Parameters
@@ -155,6 +156,15 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
         changes c_i and the length |C_v0| are taken from it. Choose a frame
         in which the subject's face is as neutral as the mesh's (mouth
         closed, for a mesh at rest), when frame 0 is not.
+    head_motion : {"auto", "similarity", "affine", "homography", None}
+        Remove the head's motion before eq. 8: a transform per frame is
+        fitted to ``tracks.stable`` (points that do not move with
+        expression) and undone on every curve point, so c_i is motion
+        relative to the head (:mod:`~sketchrig_nb.video.head_motion`).
+        ``"auto"`` (default) fits a similarity when the tracks carry stable
+        points (tracks from :func:`~sketchrig_nb.video.automatic_curves`, or
+        ``track_curves(stable=)``, or 68-point landmarks) and keeps the
+        changes raw when they do not. ``None`` is the paper's raw eq. 8.
 
     Returns
     -------
@@ -176,11 +186,12 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
         raise ValueError(f"reference_frame must be a frame index in 0..{tracks.n_frames - 1}, got {reference_frame}")
     r = int(reference_frame)
     pairs = _pair(tracks, curves)
+    points = _without_head_motion(tracks, head_motion, r)
     n = tracks.points.shape[2]
     flip = np.array([-1.0, 1.0]) if mirror else np.ones(2)
     strokes, scales, flipped, names = [], [], [], []
     for index, name, drawn in pairs:
-        track = tracks.points[:, index]                                       # (F, n, 2)
+        track = points[:, index]                                              # (F, n, 2)
         length = polyline_length(track[r])
         if length <= 0:
             raise ValueError(f"tracked curve {name!r} has zero length at frame {r}; it cannot set a scale")
@@ -199,6 +210,20 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
     lost = tracks.lost[:, [index for index, _, _ in pairs]]
     return RetargetedCurves(np.stack(strokes, axis=1), tuple(names), lost, tracks.fps, np.array(scales),
                             np.array(flipped))
+
+
+def _without_head_motion(tracks, head_motion, reference):
+    """Tracked points (F, C, n, 2) with the head's motion from the reference frame removed (or as they are)."""
+    if head_motion is None or (head_motion == "auto" and tracks.stable is None):
+        return tracks.points
+    model = "similarity" if head_motion == "auto" else head_motion
+    if model not in HEAD_MODELS:
+        raise ValueError(f"head_motion must be 'auto', None or one of {HEAD_MODELS}, got {head_motion!r}")
+    if tracks.stable is None:
+        raise ValueError(f"head_motion={head_motion!r} needs stable points in the tracks: give track_curves(stable=) "
+                         "(automatic_curves returns them), or pass head_motion=None for the raw eq. 8")
+    transforms = fit_head_motion(tracks.stable, tracks.stable_valid, model, reference)
+    return remove_head_motion(tracks.points, transforms)
 
 
 def neutral_frame(tracks: TrackedCurves) -> int:

@@ -39,6 +39,12 @@ class TrackedCurves:
     names : tuple of C str
     fps : float
     image_size : (width, height) or None
+    stable : (F, k, 2) float64 or None
+        Points that do not move with expression (nose, eye corners),
+        followed with the curves; :func:`~sketchrig_nb.video.retarget` fits
+        the head's motion to them and removes it before eq. 8.
+    stable_valid : (F, k) bool or None
+        Where a stable point was measured.
     """
 
     points: np.ndarray
@@ -47,6 +53,8 @@ class TrackedCurves:
     fps: float = 25.0
     image_size: tuple | None = None
     info: dict = field(default_factory=dict)
+    stable: np.ndarray | None = None
+    stable_valid: np.ndarray | None = None
 
     def __post_init__(self):
         self.points = np.asarray(self.points, dtype=np.float64)
@@ -58,6 +66,14 @@ class TrackedCurves:
             raise ValueError(f"valid must be {self.points.shape[:3]}, got {self.valid.shape}")
         if len(self.names) != self.points.shape[1] or len(set(self.names)) != len(self.names):
             raise ValueError(f"need {self.points.shape[1]} unique curve names, got {self.names}")
+        if self.stable is not None:
+            self.stable = np.asarray(self.stable, dtype=np.float64)
+            if self.stable.ndim != 3 or self.stable.shape[0] != self.n_frames or self.stable.shape[2] != 2:
+                raise ValueError(f"stable must be ({self.n_frames}, k, 2), got shape {self.stable.shape}")
+            self.stable_valid = (np.isfinite(self.stable).all(axis=2) if self.stable_valid is None
+                                 else np.asarray(self.stable_valid, dtype=bool))
+            if self.stable_valid.shape != self.stable.shape[:2]:
+                raise ValueError(f"stable_valid must be {self.stable.shape[:2]}, got {self.stable_valid.shape}")
 
     @property
     def n_frames(self) -> int:
@@ -80,14 +96,18 @@ class TrackedCurves:
         """Write path.json + path.npz (no pickle); :meth:`load` reads them back exactly."""
         meta = {"names": list(self.names), "fps": self.fps,
                 "image_size": None if self.image_size is None else list(self.image_size), "info": self.info}
-        return save_bundle(path, "tracked_curves", meta, {"points": self.points, "valid": self.valid})
+        arrays = {"points": self.points, "valid": self.valid}
+        if self.stable is not None:
+            arrays.update(stable=self.stable, stable_valid=self.stable_valid)
+        return save_bundle(path, "tracked_curves", meta, arrays)
 
     @classmethod
     def load(cls, path) -> TrackedCurves:
         meta, arrays = load_bundle(path, "tracked_curves")
         size = meta.get("image_size")
         return cls(arrays["points"], arrays["valid"], meta["names"], meta["fps"],
-                   None if size is None else tuple(size), meta.get("info", {}))
+                   None if size is None else tuple(size), meta.get("info", {}), arrays.get("stable"),
+                   arrays.get("stable_valid"))
 
 
 def _named_curves(curves) -> tuple:
@@ -236,7 +256,7 @@ def _interpolate(previous, measured, ok):
 
 def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_level: int = 3,
                  fb_threshold: float = 1.0, anchor: bool = True, anchor_tolerance: float = 4.0,
-                 smoothing: float = 3.0, outlier: float = 2.0, progress: bool = False) -> TrackedCurves:
+                 smoothing: float = 3.0, outlier: float = 2.0, stable=None, progress: bool = False) -> TrackedCurves:
     """Track pixel polylines drawn on frame 0 through a video (paper §4).
 
     Every curve is resampled to ``n_points`` points evenly spaced by arc
@@ -278,6 +298,12 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     outlier : float
         Distance from that fit, pixels, beyond which a measured point is
         treated as lost.
+    stable : (k, 2) float, optional
+        Pixels on frame 0 of points that do not move with expression (the
+        nose, the eye corners; :func:`~sketchrig_nb.video.automatic_curves`
+        gives them). They are tracked point by point (same checks, no curve
+        fit) and kept in ``TrackedCurves.stable``, so that
+        :func:`~sketchrig_nb.video.retarget` can remove head motion.
     progress : bool
         Show a tqdm progress bar.
 
@@ -285,7 +311,8 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     -------
     TrackedCurves
         ``points`` (F, C, P, 2), ``valid`` (F, C, P); frames where every
-        point of a curve is lost show in ``lost``.
+        point of a curve is lost show in ``lost``; ``stable`` (F, k, 2)
+        when stable points were given.
 
     Raises
     ------
@@ -303,7 +330,16 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     if not smoothing >= 0:
         raise ValueError(f"smoothing must be >= 0 points, got {smoothing}")
     width, height = video.size
-    for name, line in zip(names, polylines):
+    stable_start = None
+    if stable is not None:
+        stable_start = np.asarray(stable, dtype=np.float64)
+        if stable_start.ndim != 2 or stable_start.shape[1] != 2 or len(stable_start) < 2 \
+                or not np.all(np.isfinite(stable_start)):
+            raise ValueError(f"stable must be finite (k, 2) pixels with k >= 2, got shape {np.shape(stable)}")
+        polylines_all = [*polylines, stable_start]
+    else:
+        polylines_all = polylines
+    for name, line in zip([*names, "stable"], polylines_all):
         outside = (line[:, 0] < 0) | (line[:, 0] > width) | (line[:, 1] < 0) | (line[:, 1] > height)
         if outside.any():
             raise ValueError(f"curve {name!r} has {int(outside.sum())} point(s) off the {width}x{height} frame")
@@ -319,6 +355,12 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     first = start.reshape(-1, 2)
     settings = (win_size, max_level, fb_threshold, video.size)
     gray_first = gray_prev = video.gray(0)
+    stable_points = stable_ok = None
+    if stable_start is not None:
+        stable_start = stable_start - _HALF
+        stable_points = np.empty((frames, *stable_start.shape))
+        stable_ok = np.zeros((frames, len(stable_start)), dtype=bool)
+        stable_points[0], stable_ok[0] = stable_start, True
     steps = range(1, frames)
     if progress:
         from tqdm.auto import tqdm
@@ -342,11 +384,35 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
         estimate[..., 0] = np.clip(estimate[..., 0], 0, width - 1)
         estimate[..., 1] = np.clip(estimate[..., 1], 0, height - 1)
         points[f], valid[f] = estimate, ok
+        if stable_start is not None:
+            stable_points[f], stable_ok[f] = _track_stable(gray_first, gray_prev, gray, stable_points[f - 1],
+                                                           stable_start, settings, anchor_tolerance)
         gray_prev = gray
     info = {"method": "pyramidal Lucas-Kanade, forward-backward check", "win_size": win_size,
             "max_level": max_level, "fb_threshold": fb_threshold, "anchor": anchor,
             "anchor_tolerance": anchor_tolerance, "smoothing": smoothing, "outlier": outlier}
-    return TrackedCurves(points + _HALF, valid, names, video.fps, video.size, info)
+    return TrackedCurves(points + _HALF, valid, names, video.fps, video.size, info,
+                         None if stable_points is None else stable_points + _HALF, stable_ok)
+
+
+def _track_stable(gray_first, gray_prev, gray, previous, start, settings, anchor_tolerance):
+    """One frame of stable points: frame-to-frame LK, corrected from frame 0; lost ones move with the rest.
+
+    Returns (positions (k, 2), measured (k,) bool). A lost point takes the
+    median displacement of the measured ones (the head moves them alike), so
+    it stays near its place until it is measured again.
+    """
+    moved, ok = _track(gray_prev, gray, previous, None, *settings)
+    guess = np.where(ok[:, None], moved, previous)
+    again, ok_again = _track(gray_first, gray, start, guess, *settings)
+    use = ok_again & (np.linalg.norm(again - guess, axis=1) <= anchor_tolerance)
+    out = np.where(use[:, None], again, moved)
+    ok = ok | use
+    if ok.any() and not ok.all():
+        out[~ok] = previous[~ok] + np.median(out[ok] - previous[ok], axis=0)
+    elif not ok.any():
+        out = previous.copy()
+    return out, ok
 
 
 

@@ -1,0 +1,137 @@
+"""Video to animation with no coordinates given: detect, track, remove head motion, retarget, pose (paper §4).
+
+:func:`animate_video` chains the steps for a rig that knows where the 68
+Multi-PIE landmarks sit on its mesh (``rig.landmarks``, as
+:func:`~sketchrig_nb.datasets.load_ict_facekit` sets, or ``landmark_vertices=``):
+
+1. the detector places the feature curves and stable points on frame 0
+   (:func:`~sketchrig_nb.video.automatic_curves`, the ``video`` extra);
+2. optical flow follows them (:func:`~sketchrig_nb.video.track_curves`);
+3. the neutral frame is chosen (:func:`~sketchrig_nb.video.neutral_frame`)
+   when lids and lips are tracked;
+4. the head's motion, fitted to the stable points, is removed and eq. 8
+   carries the changes onto the mesh's curves, drawn through the same
+   landmarks (:func:`~sketchrig_nb.video.retarget`);
+5. every frame is posed (:func:`~sketchrig_nb.video.animate`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..camera import Camera
+from ..surface import Surface, project_stroke
+from .detect import automatic_curves
+from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS
+from .reading import read_video
+from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
+from .sequence import animate
+from .tracking import TrackedCurves, track_curves
+
+__all__ = ["CURVE_SETS", "VideoAnimation", "animate_video", "front_camera", "landmark_references"]
+
+#: Named groups of curves for ``curves=``.
+CURVE_SETS = {
+    "lips": ("outer_upper_lip", "outer_lower_lip"),
+    "face": ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
+             "outer_upper_lip", "outer_lower_lip"),
+}
+
+
+@dataclass
+class VideoAnimation:
+    """What :func:`animate_video` made: the animation and every intermediate, for inspection."""
+
+    animation: object
+    tracks: TrackedCurves
+    targets: RetargetedCurves
+    references: dict
+    camera: Camera
+    reference_frame: int
+
+
+def front_camera(rig, landmark_vertices, width: int = 640, height: int = 480, distance: float = 60.0,
+                 fov: float = 20.0) -> Camera:
+    """A camera on the mesh's +z axis looking at its landmarks' centre (ICT's units: cm)."""
+    centre = rig.rest_vertices[np.asarray(landmark_vertices)].mean(axis=0)
+    return Camera.look_at(centre + [0.0, 0.0, distance], centre, fov=fov, width=width, height=height)
+
+
+def landmark_references(rig, camera, landmark_vertices, names) -> dict:
+    """Reference curves on the mesh through its 68 landmark vertices, as eq. 8's C_u.
+
+    Returns a dict name -> SurfaceCurve, each drawn through the same
+    landmarks (:data:`LANDMARK_LAYOUTS` ``"68"``) as the detector's curve of
+    that name, so the video's and the mesh's curves match point for point.
+    """
+    ids = np.asarray(landmark_vertices, dtype=np.int64)
+    if ids.shape != (68,):
+        raise ValueError(f"landmark_vertices must be 68 vertex ids (Multi-PIE markup), got shape {ids.shape}")
+    vertices = rig.deform(rig.rest)
+    surface = Surface(vertices, rig.faces)
+    spec = LANDMARK_LAYOUTS["68"]["curves"]
+    return {n: project_stroke(surface, camera, camera.project(vertices[ids[spec[n]]])[0]) for n in names}
+
+
+def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
+                  head_motion: str | None = "auto", reference_frame: int | None = None, n_points: int = 16,
+                  progress: bool = False, **animate_options) -> VideoAnimation:
+    """Animate a rig from a talking-face video with no hand-placed coordinates.
+
+    Parameters
+    ----------
+    video : Video, path or frames
+    rig : Rig
+        With 68 landmark vertex ids in ``rig.landmarks`` or ``landmark_vertices``.
+    curves : {"face", "lips"} or sequence of str
+        The curves to pose from: ``"face"`` brows, lids and outer lips;
+        ``"lips"`` the outer lips only; or names of :data:`FEATURE_NAMES`.
+        All ten are tracked (the lids choose the neutral frame).
+    camera : Camera, optional
+        The mesh view; :func:`front_camera` by default.
+    landmark_vertices : (68,) int, optional
+    head_motion : {"auto", "similarity", "affine", "homography", None}
+        As for :func:`~sketchrig_nb.video.retarget`; None is the raw eq. 8.
+    reference_frame : int, optional
+        The frame the mesh at rest matches; :func:`neutral_frame` by default.
+    n_points : int
+        Points tracked per curve.
+    progress : bool
+    **animate_options
+        Passed to :func:`~sketchrig_nb.video.animate` (``solver``,
+        ``smoothing``, pose options).
+
+    Returns
+    -------
+    VideoAnimation
+
+    Raises
+    ------
+    ImportError
+        Without the ``video`` extra (the detector).
+    ValueError
+        For a rig without landmarks, unknown curve names, or no face on frame 0.
+    """
+    names = CURVE_SETS[curves] if isinstance(curves, str) and curves in CURVE_SETS else tuple(curves)
+    if isinstance(curves, str) and curves not in CURVE_SETS:
+        raise ValueError(f"curves must be one of {sorted(CURVE_SETS)} or a list of {list(FEATURE_NAMES)}, "
+                         f"got {curves!r}")
+    unknown = [n for n in names if n not in FEATURE_NAMES]
+    if unknown or not names:
+        raise ValueError(f"unknown curve names {unknown}; choose from {list(FEATURE_NAMES)}")
+    ids = getattr(rig, "landmarks", None) if landmark_vertices is None else landmark_vertices
+    if ids is None:
+        raise ValueError("the rig has no landmark vertices: pass landmark_vertices= (68 vertex ids in the "
+                         "Multi-PIE markup), or draw reference curves and use retarget/animate directly")
+    video = read_video(video)
+    frame0, stable = automatic_curves(video, 0)
+    tracks = track_curves(video, frame0, n_points=n_points, stable=stable, progress=progress)
+    if reference_frame is None:
+        reference_frame = neutral_frame(tracks)
+    camera = front_camera(rig, ids) if camera is None else camera
+    references = landmark_references(rig, camera, ids, names)
+    targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=reference_frame,
+                       head_motion=head_motion)
+    animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
+    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame))
