@@ -200,12 +200,50 @@ def cmd_pose(args) -> int:
     return 0
 
 
+def _animate_rig(args):
+    """(rig, camera or None): ``--rig ict`` loads ICT-FaceKit (15 shapes) from SKETCHRIG_DATA."""
+    if args.rig != "ict":
+        return _load_rig(args.rig), None
+    from .datasets import ict_facekit_path, load_ict_facekit
+    from .video.auto import ICT_VIDEO_FIFTEEN
+
+    path = ict_facekit_path()
+    if path is None:
+        raise UsageError("--rig ict needs the ICT-FaceKit: set SKETCHRIG_DATA to the folder holding it")
+    return load_ict_facekit(path, ICT_VIDEO_FIFTEEN), None
+
+
+def _animate_auto(args, rig):
+    """The animation with no coordinates given: detector curves, head motion removed (video.animate_video)."""
+    from .video import animate_video, read_video
+
+    if getattr(rig, "landmarks", None) is None:
+        raise UsageError("without --curves the rig needs its 68 landmark vertices (e.g. --rig ict); "
+                         "for another rig, give --curves")
+    camera = _read_camera(args.camera) if args.camera else None
+    try:
+        video = read_video(args.video, max_frames=args.max_frames)
+        result = animate_video(video, rig, curves=args.curve_set, camera=camera,
+                               head_motion=None if args.head_motion == "none" else args.head_motion,
+                               reference_frame=args.reference_frame, n_points=args.points, solver=args.solver,
+                               smoothing=args.smoothing or None)
+    except ImportError as error:
+        raise UsageError(str(error)) from None
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    return result.animation
+
+
 def cmd_animate(args) -> int:
     from . import animation as anim
     from .surface import Surface, project_stroke
     from .video import read_video, reference_strokes, retarget, track_curves
 
-    rig = _load_rig(args.rig)
+    if not Path(args.video).is_file():
+        raise UsageError(f"video file {args.video} does not exist")
+    rig, _ = _animate_rig(args)
+    if args.curves is None:
+        return _write_animation(args, rig, _animate_auto(args, rig))
     camera = _read_camera(args.camera)
     curves = _read_json(args.curves, "curves")
     if not isinstance(curves, dict) or not curves:
@@ -227,12 +265,18 @@ def cmd_animate(args) -> int:
         tracks = track_curves(video, video_curves, n_points=args.points)
         surface = Surface(rig.deform(rig.rest), rig.faces)
         references = {name: project_stroke(surface, camera, stroke) for name, stroke in mesh_curves.items()}
-        targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=args.reference_frame)
+        targets = retarget(tracks, reference_strokes(rig, camera, references),
+                           reference_frame=args.reference_frame or 0,
+                           head_motion=None if args.head_motion == "none" else args.head_motion)
         animation = anim.animate(rig, camera, references, targets, solver=args.solver, progress=False,
                                  smoothing=args.smoothing or None)
     except ValueError as error:
         raise UsageError(str(error)) from None
-    out = Path(args.out)
+    return _write_animation(args, rig, animation)
+
+
+def _write_animation(args, rig, animation) -> int:
+    out = Path(args.out) if args.out else Path(args.video).with_suffix("")
     out.parent.mkdir(parents=True, exist_ok=True)
     animation.save(out)
     animation.to_csv(out.with_suffix(".csv"))
@@ -291,16 +335,24 @@ def build_parser() -> argparse.ArgumentParser:
                              description="Track curves drawn on frame 0 of VIDEO, retarget their changes onto "
                                          "curves on the rig (eq. 8) and pose every frame (paper §4). The curves "
                                          "file is a JSON object {name: {\"video\": [[x, y], ...], \"mesh\": "
-                                         "[[x, y], ...]}}. Writes OUT.json/.npz (Animation), OUT.csv and OUT.glb.")
+                                         "[[x, y], ...]}}. Without --curves the face-landmark detector (the "
+                                         "'video' extra) places them, and the rig's 68 landmark vertices give the "
+                                         "mesh's (--rig ict). Writes OUT.json/.npz (Animation), OUT.csv and OUT.glb.")
     animate.add_argument("video", metavar="VIDEO")
-    animate.add_argument("--rig", required=True, help="a rig written by io.save_rig")
-    animate.add_argument("--curves", required=True, help="curves JSON (see above)")
+    animate.add_argument("--rig", required=True, help="a rig written by io.save_rig, or 'ict' (ICT-FaceKit, 15 "
+                                                      "shapes, from SKETCHRIG_DATA)")
+    animate.add_argument("--curves", default=None, help="curves JSON (see above); placed automatically if omitted")
+    animate.add_argument("--curve-set", choices=("face", "lips"), default="face",
+                         help="without --curves: brows, lids and outer lips, or outer lips only")
+    animate.add_argument("--head-motion", choices=("auto", "similarity", "affine", "homography", "none"),
+                         default="auto", help="head motion removed before eq. 8 ('none': the paper's raw eq. 8)")
     animate.add_argument("--camera", default=None, help="camera JSON of the mesh view; demo camera by default")
-    animate.add_argument("--out", required=True, help="output path without extension")
+    animate.add_argument("--out", default=None, help="output path without extension (default: the video's name)")
     animate.add_argument("--solver", choices=("irls", "simplex"), default="irls")
     animate.add_argument("--points", type=int, default=16, help="points tracked per curve")
     animate.add_argument("--max-frames", type=int, default=None)
-    animate.add_argument("--reference-frame", type=int, default=0, help="the frame the mesh curves match")
+    animate.add_argument("--reference-frame", type=int, default=None,
+                         help="the frame the mesh curves match (0 with --curves; the most neutral frame without)")
     animate.add_argument("--smoothing", type=float, default=0.0, help="Gaussian sigma in frames (0: off)")
     animate.set_defaults(run=cmd_animate)
     return parser

@@ -29,7 +29,14 @@ from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, ret
 from .sequence import animate
 from .tracking import TrackedCurves, track_curves
 
-__all__ = ["CURVE_SETS", "VideoAnimation", "animate_video", "front_camera", "landmark_references"]
+__all__ = ["ICT_VIDEO_FIFTEEN", "measurable_shapes", "CURVE_SETS", "VideoAnimation", "animate_video", "front_camera",
+           "landmark_references"]
+
+#: ICT-FaceKit's shapes for video: the mouth's seven, brows' six, two blinks
+#: (the issue's "ICT with 15 shapes"; ``sketchrig animate --rig ict``).
+ICT_VIDEO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFunnel", "mouthPucker", "mouthStretch_L",
+                     "mouthStretch_R", "browInnerUp_L", "browInnerUp_R", "browDown_L", "browDown_R", "browOuterUp_L",
+                     "browOuterUp_R", "eyeBlink_L", "eyeBlink_R")
 
 #: Named groups of curves for ``curves=``.
 CURVE_SETS = {
@@ -74,6 +81,27 @@ def landmark_references(rig, camera, landmark_vertices, names) -> dict:
     return {n: project_stroke(surface, camera, camera.project(vertices[ids[spec[n]]])[0]) for n in names}
 
 
+#: A shape is posed from the tracked curves only when it moves their vertices
+#: by at least this fraction of what the strongest shape does.
+MEASURABLE_FRACTION = 0.02
+
+
+def measurable_shapes(rig, references, fraction: float = MEASURABLE_FRACTION) -> np.ndarray:
+    """Indices of the blend shapes the reference curves can measure.
+
+    A shape whose largest displacement of the curves' vertices (at its upper
+    bound) is below ``fraction`` of the strongest shape's cannot be told from
+    noise by those curves: ICT's brow shapes move the lips by 0.003 cm against
+    the jaw's 4 cm. Left in the search they soak up tracking error and head
+    motion and reach 1.0 (the issue's "untracked shapes"); left out they stay
+    at rest. (d,) int64, sorted.
+    """
+    ids = np.unique(np.concatenate([np.asarray(c.corners).ravel() for c in references]))
+    upper = np.abs(rig.bounds[:, 1] - rig.bounds[:, 0])
+    reach = np.linalg.norm(rig.deltas[:, ids], axis=-1).max(axis=1) * upper
+    return np.flatnonzero(reach >= fraction * reach.max())
+
+
 def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
                   head_motion: str | None = "auto", reference_frame: int | None = None, n_points: int = 16,
                   progress: bool = False, **animate_options) -> VideoAnimation:
@@ -100,7 +128,9 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     progress : bool
     **animate_options
         Passed to :func:`~sketchrig_nb.video.animate` (``solver``,
-        ``smoothing``, pose options).
+        ``smoothing``, pose options). ``active`` defaults, for a blend-shape
+        rig, to :func:`measurable_shapes` of the posed curves, so shapes of
+        features that are not tracked stay at rest.
 
     Returns
     -------
@@ -133,5 +163,7 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     references = landmark_references(rig, camera, ids, names)
     targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=reference_frame,
                        head_motion=head_motion)
+    if "active" not in animate_options and hasattr(rig, "deltas"):
+        animate_options["active"] = measurable_shapes(rig, references.values())
     animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
     return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame))
