@@ -109,3 +109,70 @@ def test_reference_strokes_project_surface_curves(demo_rig):
     assert np.allclose(reference_strokes(demo_rig, camera, [curve])[0], projected)
     with pytest.raises(TypeError):
         reference_strokes(demo_rig, Camera.look_at((0, 0, 50), (0, 0, 0)), [stroke])
+
+
+# -------------------------------------------------------------- head motion (before eq. 8)
+def similarity(angle, scale, shift):
+    c, s = scale * np.cos(angle), scale * np.sin(angle)
+    return np.array([[c, -s, shift[0]], [s, c, shift[1]], [0.0, 0.0, 1.0]])
+
+
+def moved_by(matrix, points):
+    return points @ matrix[:2, :2].T + matrix[:2, 2]
+
+
+def head_moving_tracks(rng, frames=8, expression=None):
+    """A lip curve and stable points on a head that rolls, scales and drifts; the lip also opens by ``expression``."""
+    lip = np.c_[np.linspace(150, 190, 9), np.full(9, 215.0)]
+    stable = np.array([[157, 158], [158, 189], [123, 161], [142, 163], [169, 162], [188, 158.0]])
+    matrices = [similarity(0.04 * np.sin(f), 1 + 0.02 * f, (3.0 * f, -1.5 * f)) for f in range(frames)]
+    offsets = np.zeros((frames, 9, 2)) if expression is None else expression
+    points = np.stack([moved_by(m, lip + offsets[f]) for f, m in enumerate(matrices)])[:, None]
+    stable_points = np.stack([moved_by(m, stable) for m in matrices])
+    tracks = TrackedCurves(points, np.ones(points.shape[:3], bool), ("lip",), 25.0, stable=stable_points)
+    return tracks, np.stack(matrices)
+
+
+def test_fit_head_motion_recovers_a_similarity_and_ignores_one_bad_point(rng):
+    from sketchrig_nb.video import fit_head_motion, remove_head_motion
+    tracks, matrices = head_moving_tracks(rng)
+    fitted = fit_head_motion(tracks.stable)
+    assert np.allclose(fitted, matrices, atol=1e-9)
+    stable = tracks.stable.copy()
+    stable[3, 2] += 8.0                                   # one point slides 8 px in frame 3
+    robust = fit_head_motion(stable, model="similarity")
+    assert np.allclose(robust[3], matrices[3], atol=1e-6)
+    back = remove_head_motion(tracks.points, fitted)
+    assert np.allclose(back, tracks.points[0][None], atol=1e-9)
+    # Affine and homography contain the similarity, so they recover it too.
+    for model in ("affine", "homography"):
+        again = remove_head_motion(tracks.points, fit_head_motion(tracks.stable, model=model))
+        assert np.abs(again - tracks.points[0][None]).max() < 1e-3          # OpenCV's homography is float32-ish
+
+
+def test_retarget_removes_head_motion_by_default_and_keeps_expression(rng):
+    opening = np.zeros((8, 9, 2))
+    opening[:, :, 1] = np.linspace(0, 4, 8)[:, None] * np.sin(np.linspace(0, np.pi, 9))[None]
+    tracks, _ = head_moving_tracks(rng, expression=opening)
+    drawn = {"lip": np.c_[np.linspace(0, 40, 9), np.zeros(9)]}   # same length: eq. 8's ratio is 1
+    clean = retarget(tracks, drawn)
+    assert np.allclose(clean["lip"] - clean["lip"][0], opening, atol=1e-9)
+    raw = retarget(tracks, drawn, head_motion=None)
+    assert np.abs(raw["lip"] - raw["lip"][0] - opening).max() > 10       # the head's drift became "lip motion"
+    # Without stable points "auto" is the raw eq. 8; asking for a model then is an error.
+    bare = TrackedCurves(tracks.points, tracks.valid, tracks.names)
+    assert np.allclose(retarget(bare, drawn).strokes, raw.strokes)
+    with pytest.raises(ValueError, match="stable points"):
+        retarget(bare, drawn, head_motion="similarity")
+    with pytest.raises(ValueError, match="head_motion"):
+        retarget(tracks, drawn, head_motion="projective")
+
+
+def test_fit_head_motion_bad_input():
+    from sketchrig_nb.video import fit_head_motion
+    with pytest.raises(ValueError, match="model"):
+        fit_head_motion(np.zeros((3, 4, 2)), model="rigid3d")
+    with pytest.raises(ValueError, match=r"\(F, k, 2\)"):
+        fit_head_motion(np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="needs 4 stable points"):
+        fit_head_motion(np.zeros((3, 3, 2)), model="homography")

@@ -24,8 +24,8 @@ Models (``model=``):
 
 The stable points are not coplanar (the nose tip stands out of the eye
 corners' plane), so a nod also moves the nose tip against the eyes; a
-robust fit (two passes, dropping points off by more than three times the
-median residual) keeps the fit from following one bad point.
+robust fit (dropping, one by one, points the others predict badly) keeps
+the fit from following one bad point.
 """
 from __future__ import annotations
 
@@ -79,12 +79,28 @@ def _apply(matrix, points):
 
 
 def _robust_fit(src, dst, model):
-    matrix = _fit(src, dst, model)
-    residual = np.linalg.norm(_apply(matrix, src) - dst, axis=1)
-    keep = residual <= max(3.0 * np.median(residual), 0.5)
-    if keep.sum() >= _MIN_POINTS[model] + 1 and not keep.all():
-        matrix = _fit(src[keep], dst[keep], model)
-    return matrix
+    """Least squares, dropping one by one the point that the others predict worst.
+
+    A least-squares fit spreads one bad point's error over all, so residuals
+    of the full fit hide it; each point is instead judged by the fit to the
+    other points (leave one out). The worst is dropped while its error
+    exceeds 1 px and twice the median of the others', at most a third
+    of the points.
+    """
+    keep = np.ones(len(src), dtype=bool)
+    for _ in range(len(src) // 3):
+        if keep.sum() <= _MIN_POINTS[model] + 1:
+            break
+        kept = np.flatnonzero(keep)
+        error = np.empty(len(kept))
+        for j, i in enumerate(kept):
+            others = kept[kept != i]
+            error[j] = np.linalg.norm(_apply(_fit(src[others], dst[others], model), src[i]) - dst[i])
+        worst = int(np.argmax(error))
+        if error[worst] <= max(2.0 * np.median(np.delete(error, worst)), 1.0):
+            break
+        keep[kept[worst]] = False
+    return _fit(src[keep], dst[keep], model)
 
 
 def fit_head_motion(stable, valid=None, model: str = "similarity", reference: int = 0) -> np.ndarray:
