@@ -332,3 +332,99 @@ def test_grid_curves_stay_on_their_features(grid_tracks):
     cv2.imwrite(str(artifacts_dir() / "grid_tracks.png"), picture)
     zoom = draw_tracks(video.frames[0], tracks, 0, scale=6)[135 * 6:230 * 6, 130 * 6:230 * 6]
     cv2.imwrite(str(artifacts_dir() / "grid_frame0_curves.png"), zoom)
+
+
+# -------------------------------------------------------------- stable points, detector, no-coordinates pipeline
+def test_stable_points_are_tracked_with_the_curves(rng):
+    shifts = np.cumsum(np.r_[[[0.0, 0.0]], rng.uniform(-1.5, 1.5, (9, 2))], axis=0)
+    video = read_video(shifted_video(rng, shifts), channel_order="rgb")
+    stable = np.array([[30.0, 30.0], [130.0, 30.0], [80.0, 100.0], [60.0, 70.0]])
+    tracks = track_curves(video, two_curves(), n_points=8, stable=stable)
+    assert tracks.stable.shape == (10, 4, 2) and tracks.stable_valid.shape == (10, 4)
+    assert np.allclose(tracks.stable[0], stable)
+    error = tracks.stable - stable[None] - shifts[:, None, :]
+    assert np.abs(error).max() < 0.15, f"stable points off by {np.abs(error).max():.3f} px on a translation"
+    # The fitted head motion is that translation, so retargeting removes it all.
+    from sketchrig_nb.video import fit_head_motion
+    assert np.allclose(fit_head_motion(tracks.stable)[:, :2, 2], shifts, atol=0.15)
+    for bad in (np.zeros((1, 2)), np.full((3, 2), np.nan), np.zeros((3, 3))):
+        with pytest.raises(ValueError, match="stable"):
+            track_curves(video, two_curves(), stable=bad)
+
+
+def test_stable_points_save_load_and_come_from_landmarks(tmp_path):
+    tracks = curves_from_landmarks(fake_68(4))
+    assert tracks.stable.shape == (4, 13, 2) and tracks.stable_valid.all()
+    assert np.allclose(tracks.stable, fake_68(4)[:, [27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45]])
+    tracks.save(tmp_path / "t")
+    again = TrackedCurves.load(tmp_path / "t")
+    assert np.array_equal(again.stable, tracks.stable) and np.array_equal(again.stable_valid, tracks.stable_valid)
+    with pytest.raises(ValueError, match="stable must be"):
+        TrackedCurves(tracks.points, tracks.valid, tracks.names, stable=np.zeros((2, 13, 2)))
+
+
+def test_without_the_video_extra_the_detector_says_how_to_get_it(monkeypatch):
+    import sys
+
+    from sketchrig_nb.video import detect
+    monkeypatch.setattr(detect, "_MODELS", {})
+    monkeypatch.setitem(sys.modules, "dlib", None)                # import dlib now raises ImportError
+    assert not detect.detector_available()
+    with pytest.raises(ImportError, match=r'pip install -e "\.\[video\]"'):
+        detect.detect_landmarks(np.zeros((2, 40, 40, 3), np.uint8))
+    # Landmarks given: no detector needed.
+    curves, stable = detect.automatic_curves(None, landmarks=fake_68(1)[0])
+    assert set(curves) == set(FEATURE_NAMES) and stable.shape == (13, 2)
+    assert np.array_equal(curves["outer_upper_lip"], fake_68(1)[0][48:55])
+
+
+def needs_detector():
+    from sketchrig_nb.video import detector_available
+    if not detector_available():
+        pytest.skip('the face-landmark detector is not installed (pip install -e ".[video]")')
+
+
+@pytest.mark.data
+def test_detector_places_the_curves_where_the_hand_placed_ones_are():
+    needs_detector()
+    from sketchrig_nb.video import automatic_curves, detect_landmarks
+    video = grid_clip()
+    curves, stable = automatic_curves(video, 0)
+    for name in ("outer_upper_lip", "outer_lower_lip", "upper_lid_L", "upper_lid_R"):
+        hand = resample(np.array(GRID_CURVES[name]), 16)
+        auto = resample(curves[name], 16)
+        # Mean distance between the detector's and the hand-placed curves, point for point.
+        error = np.linalg.norm(hand - auto, axis=1).mean()
+        assert error < 4.0, f"{name}: detector curve {error:.2f} px from the hand-placed one"
+    landmarks = detect_landmarks(video)
+    assert landmarks.shape == (video.count, 68, 2) and np.isfinite(landmarks).all()
+    assert np.allclose(landmarks[0, [27, 30, 36, 45]], stable[[0, 3, 9, 12]])
+
+
+@pytest.mark.data
+def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
+    needs_detector()
+    from sketchrig_nb.datasets import ict_facekit_path, load_ict_facekit
+    from sketchrig_nb.video import animate_video, detect_landmarks
+    from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN
+    if ict_facekit_path() is None:
+        pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit")
+    rig = load_ict_facekit(ict_facekit_path(), ICT_VIDEO_FIFTEEN)
+    video = read_video(grid_clip().frames[:50])
+    inner = [61, 62, 63], [67, 66, 65]
+
+    def gap(points):
+        return np.linalg.norm(points[:, inner[0]] - points[:, inner[1]], axis=-1).mean(axis=1)
+
+    speaker = gap(detect_landmarks(video))
+    results = {}
+    for head in ("auto", None):
+        result = animate_video(video, rig, curves="lips", head_motion=head)
+        posed = np.stack([rig.deform(x)[rig.landmarks] for x in result.animation.x])
+        results[head] = (np.corrcoef(gap(posed), speaker)[0, 1], result)
+    correlation, result = results["auto"]
+    print(f"lip-gap correlation {correlation:.3f} (raw eq. 8: {results[None][0]:.3f})")
+    assert correlation > 0.7
+    untracked = [i for i, n in enumerate(rig.names) if n.startswith(("brow", "eye"))]
+    assert np.abs(result.animation.x[:, untracked]).max() < 0.1, "shapes of untracked features moved"
+    assert result.tracks.stable is not None and result.animation.failed.sum() == 0
