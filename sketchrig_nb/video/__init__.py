@@ -10,7 +10,15 @@ and pose every frame (:mod:`.sequence`), giving an :class:`Animation`
 and :mod:`.auto` chains it all (:func:`animate_video`).
 """
 from .animation import Animation, smooth_poses
-from .auto import CURVE_SETS, VideoAnimation, animate_video, front_camera, landmark_references
+from .auto import (
+    CURVE_SETS,
+    ICT_VIDEO_FIFTEEN,
+    VideoAnimation,
+    animate_video,
+    front_camera,
+    landmark_references,
+    measurable_shapes,
+)
 from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_landmarks, detector_available
 from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
@@ -25,4 +33,5 @@ __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "draw_tracks"
            "neutral_frame", "animate", "Animation", "smooth_poses", "render_video", "marked_colors",
            "detector_available", "detect_landmarks", "automatic_curves", "STABLE_LANDMARKS_68",
            "HEAD_MODELS", "fit_head_motion", "remove_head_motion",
-           "animate_video", "VideoAnimation", "CURVE_SETS", "front_camera", "landmark_references"]
+           "animate_video", "VideoAnimation", "CURVE_SETS", "front_camera", "landmark_references",
+           "measurable_shapes", "ICT_VIDEO_FIFTEEN"]
