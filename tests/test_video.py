@@ -428,3 +428,26 @@ def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(("brow", "eye"))]
     assert np.abs(result.animation.x[:, untracked]).max() < 0.1, "shapes of untracked features moved"
     assert result.tracks.stable is not None and result.animation.failed.sum() == 0
+
+
+@pytest.mark.data
+def test_cli_animate_a_clip_with_no_coordinates(tmp_path, capsys):
+    needs_detector()
+    from sketchrig_nb.cli import main
+    from sketchrig_nb.datasets import grid_path, ict_facekit_path
+    if ict_facekit_path() is None or grid_path() is None or not (grid_path() / "lbax4n.mpg").exists():
+        pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit or no grid/lbax4n.mpg")
+    out = tmp_path / "lbax4n"
+    assert main(["animate", str(grid_path() / "lbax4n.mpg"), "--rig", "ict", "--max-frames", "30",
+                 "--out", str(out)]) == 0
+    for suffix in (".json", ".npz", ".csv", ".glb"):
+        assert out.with_suffix(suffix).is_file(), suffix
+    from sketchrig_nb.video import Animation
+    animation = Animation.load(out)
+    assert animation.n_frames == 30 and animation.x.shape[1] == 15 and not animation.failed.any()
+    # A rig file that does not know its landmarks needs --curves: said in one line, exit status 2.
+    from sketchrig_nb import datasets
+    from sketchrig_nb.io import save_rig
+    save_rig(tmp_path / "demo", datasets.demo_face())
+    assert main(["animate", str(grid_path() / "lbax4n.mpg"), "--rig", str(tmp_path / "demo"), "--out", str(out)]) == 2
+    assert "--curves" in capsys.readouterr().err
