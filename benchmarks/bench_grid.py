@@ -17,6 +17,13 @@ through :func:`sketchrig_nb.video.animate_video`:
   (brows and blinks with "lips"; none with "face");
 - ``px``: mean pixel error of the poses (eq. 2 residual);
 - fps of detection (every frame), tracking and animating.
+
+``--synthetic``: a round trip with known answers. ICT (15 shapes, then all 53)
+is posed from known smooth weights while its head drifts 2 cm towards the
+camera and across, nods +-5 deg, turns +-6 deg and rolls +-3 deg; the curves
+and stable points are its 68 landmarks projected (perfect tracks). Recovered
+weights against true ones: mean absolute error over every shape and frame, and
+the correlation per animated shape, for each head-motion model.
 """
 from __future__ import annotations
 
@@ -59,7 +66,11 @@ def main(argv=None):
     parser.add_argument("--clips", nargs="*", default=None, help="clip names without .mpg; all by default")
     parser.add_argument("--sets", nargs="*", default=["lips", "face"], choices=["lips", "face"])
     parser.add_argument("--head-motion", default="auto", help="auto, similarity, affine, homography or none")
+    parser.add_argument("--synthetic", action="store_true",
+                        help="only the synthetic round trip (ICT from known weights, moving head), every head model")
     args = parser.parse_args(argv)
+    if args.synthetic:
+        return synthetic_main([None, "similarity", "affine", "homography"])
     folder = datasets.grid_path()
     if folder is None or datasets.ict_facekit_path() is None:
         raise SystemExit("needs SKETCHRIG_DATA with grid/ and the ICT-FaceKit (see /work/shared/data/README)")
@@ -79,6 +90,72 @@ def main(argv=None):
             print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['untracked']:>9.2f} {r['px']:>5.2f} "
                   f"{r['reference']:>4d} {detect_fps:>8.1f} {r['frames'] / r['total']:>14.1f} "
                   f"{r['frames'] / r['animate']:>8.1f}", flush=True)
+
+
+# ------------------------------------------------------------------ synthetic round trip with head motion
+def _rotation(yaw, pitch, roll):
+    cy, sy, cp, sp, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
+    rz = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1]])
+    return rz @ rx @ ry
+
+
+def synthetic_weights(names, frames, rng):
+    """(F, d) smooth weights in [0, 0.8]: each of the 15 video shapes pulses on and off; others stay 0."""
+    t = np.arange(frames) / 25.0
+    x = np.zeros((frames, len(names)))
+    for name in ICT_FIFTEEN:
+        k = names.index(name)
+        phase, rate = rng.uniform(0, 2 * np.pi), rng.uniform(0.4, 1.2)
+        x[:, k] = rng.uniform(0.3, 0.8) * np.clip(np.sin(2 * np.pi * rate * t + phase), 0, None) ** 2
+    return x
+
+
+def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False):
+    """ICT posed from known weights with a drifting, nodding, turning head; curves and stable points from its
+    68 projected landmarks (perfect tracks); recovered by retarget + animate. Returns rows per head model."""
+    from sketchrig_nb.video import animate, curves_from_landmarks, front_camera, landmark_references
+    from sketchrig_nb.video.auto import CURVE_SETS, measurable_shapes
+    from sketchrig_nb.video.retargeting import reference_strokes, retarget
+    rng = np.random.default_rng(seed)
+    path = datasets.ict_facekit_path()
+    rig = datasets.load_ict_facekit(path, ICT_FIFTEEN) if n_shapes == 15 else datasets.load_ict_facekit(path)
+    camera = front_camera(rig, rig.landmarks)
+    truth = synthetic_weights(list(rig.names), frames, rng)
+    centre = rig.rest_vertices[rig.landmarks].mean(axis=0) - [0, 0, 8.0]      # turn about a point inside the head
+    t = np.arange(frames) / 25.0
+    angles = np.radians(np.c_[6 * np.sin(2 * np.pi * 0.3 * t), 5 * np.sin(2 * np.pi * 0.5 * t + 1),
+                              3 * np.sin(2 * np.pi * 0.2 * t)])
+    shift = np.c_[1.5 * np.sin(2 * np.pi * 0.25 * t), 1.0 * np.sin(2 * np.pi * 0.4 * t), 2.0 * t / t[-1]]
+    if still:                                          # the baseline: what posing and eq. 8 lose without head motion
+        angles, shift = 0 * angles, 0 * shift
+    landmarks = np.empty((frames, 68, 2))
+    for f in range(frames):
+        moved = (rig.deform(truth[f])[rig.landmarks] - centre) @ _rotation(*angles[f]).T + centre + shift[f]
+        landmarks[f] = camera.project(moved)[0]
+    tracks = curves_from_landmarks(landmarks)
+    references = landmark_references(rig, camera, rig.landmarks, CURVE_SETS["face"])
+    drawn = reference_strokes(rig, camera, references)
+    active = measurable_shapes(rig, references.values())
+    rows = []
+    for model in head_models:
+        targets = retarget(tracks, drawn, head_motion=model)
+        x = animate(rig, camera, references, targets, progress=False, active=active).x
+        animated = [k for k in range(rig.n_params) if np.ptp(truth[:, k]) > 0]
+        corr = {rig.names[k]: float(np.corrcoef(x[:, k], truth[:, k])[0, 1]) if np.ptp(x[:, k]) > 0 else 0.0
+                for k in animated}
+        rows.append((n_shapes, ("still head, " if still else "") + str(model), float(np.abs(x - truth).mean()), corr))
+    return rows
+
+
+def synthetic_main(models):
+    print(f"{'shapes':>6} {'head':<22} {'MAE':>6} {'jawOpen r':>9}  correlation per animated shape")
+    runs = [(n, models, False) for n in (15, 53)] + [(n, [None], True) for n in (15, 53)]
+    for n, chosen, still in runs:
+        for shapes, model, mae, corr in synthetic_round_trip(n, chosen, still=still):
+            print(f"{shapes:>6} {model:<22} {mae:>6.3f} {corr['jawOpen']:>9.3f}  "
+                  + " ".join(f"{k}={v:.2f}" for k, v in corr.items()), flush=True)
 
 
 if __name__ == "__main__":

@@ -451,3 +451,25 @@ def test_cli_animate_a_clip_with_no_coordinates(tmp_path, capsys):
     save_rig(tmp_path / "demo", datasets.demo_face())
     assert main(["animate", str(grid_path() / "lbax4n.mpg"), "--rig", str(tmp_path / "demo"), "--out", str(out)]) == 2
     assert "--curves" in capsys.readouterr().err
+
+
+def test_one_euro_removes_jitter_on_a_still_point_and_does_not_lag_a_fast_one(rng):
+    from sketchrig_nb.video import filter_tracks, one_euro
+    frames = 100
+    still = 50 + rng.normal(0, 0.3, frames)                       # tracking jitter, 0.3 px
+    filtered = one_euro(still, fps=25)
+    assert np.std(np.diff(filtered)) < 0.35 * np.std(np.diff(still))
+    # A mouth opening 8 px in 4 frames: the filtered path reaches 90 % of it within a frame of the input.
+    ramp = np.clip((np.arange(frames) - 40) / 4, 0, 1) * 8.0
+    out = one_euro(ramp, fps=25)
+    first = lambda signal: int(np.argmax(signal >= 0.9 * 8.0))  # noqa: E731
+    assert first(out) - first(ramp) <= 1
+    # A constant low-pass as smooth on the still point lags the same ramp by several frames.
+    slow = one_euro(ramp, fps=25, beta=0.0)
+    assert first(slow) - first(ramp) >= 5
+    tracks = curves_from_landmarks(fake_68(6))
+    smoothed = filter_tracks(tracks)
+    assert smoothed.points.shape == tracks.points.shape and np.array_equal(smoothed.points[0], tracks.points[0])
+    assert "one_euro" in smoothed.info["filter"] and smoothed.stable.shape == tracks.stable.shape
+    with pytest.raises(ValueError, match="fps"):
+        one_euro(ramp, fps=0)

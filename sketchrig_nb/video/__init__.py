@@ -20,6 +20,7 @@ from .auto import (
     measurable_shapes,
 )
 from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_landmarks, detector_available
+from .filters import filter_tracks, one_euro
 from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
 from .reading import Video, read_video
@@ -34,4 +35,4 @@ __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "draw_tracks"
            "detector_available", "detect_landmarks", "automatic_curves", "STABLE_LANDMARKS_68",
            "HEAD_MODELS", "fit_head_motion", "remove_head_motion",
            "animate_video", "VideoAnimation", "CURVE_SETS", "front_camera", "landmark_references",
-           "measurable_shapes", "ICT_VIDEO_FIFTEEN"]
+           "measurable_shapes", "ICT_VIDEO_FIFTEEN", "one_euro", "filter_tracks"]

@@ -23,6 +23,7 @@ import numpy as np
 from ..camera import Camera
 from ..surface import Surface, project_stroke
 from .detect import automatic_curves
+from .filters import filter_tracks
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS
 from .reading import read_video
 from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
@@ -104,7 +105,7 @@ def measurable_shapes(rig, references, fraction: float = MEASURABLE_FRACTION) ->
 
 def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
                   head_motion: str | None = "auto", reference_frame: int | None = None, n_points: int = 16,
-                  progress: bool = False, **animate_options) -> VideoAnimation:
+                  temporal_filter: dict | None = None, progress: bool = False, **animate_options) -> VideoAnimation:
     """Animate a rig from a talking-face video with no hand-placed coordinates.
 
     Parameters
@@ -125,6 +126,9 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         The frame the mesh at rest matches; :func:`neutral_frame` by default.
     n_points : int
         Points tracked per curve.
+    temporal_filter : dict, optional
+        One-Euro filter options (:func:`~sketchrig_nb.video.filters.filter_tracks`)
+        applied to the tracks before eq. 8; off by default.
     progress : bool
     **animate_options
         Passed to :func:`~sketchrig_nb.video.animate` (``solver``,
@@ -157,6 +161,8 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     video = read_video(video)
     frame0, stable = automatic_curves(video, 0)
     tracks = track_curves(video, frame0, n_points=n_points, stable=stable, progress=progress)
+    if temporal_filter is not None:
+        tracks = filter_tracks(tracks, **temporal_filter)
     if reference_frame is None:
         reference_frame = neutral_frame(tracks)
     camera = front_camera(rig, ids) if camera is None else camera

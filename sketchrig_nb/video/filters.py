@@ -1,0 +1,92 @@
+"""Temporal smoothing of tracked points that does not lag fast motion: the One-Euro filter.
+
+Casiez, Roussel and Vogel, "1€ Filter: A Simple Speed-based Low-pass Filter
+for Noisy Input in Interactive Systems", CHI 2012. Each coordinate is an
+exponential low-pass filter whose cut-off rises with the signal's speed:
+
+    f_c = min_cutoff + beta |dx/dt|,      alpha = 1 / (1 + fps / (2 pi f_c))
+
+so a still point is smoothed hard (tracking jitter, a fraction of a pixel, is
+removed) while a moving one passes almost unfiltered (a mouth opening in
+three frames is not delayed). The speed itself is low-passed at
+``d_cutoff``. It is causal (uses only past frames), so it works live too.
+
+Compared with a Gaussian over frames (``animate(smoothing=)``), which lags
+nothing but rounds off every peak, and a constant low-pass, which lags fast
+motion by about fps / (2 pi f_c) frames, the One-Euro filter keeps a mouth's
+openings and closings sharp.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .tracking import TrackedCurves
+
+__all__ = ["one_euro", "filter_tracks"]
+
+
+def _alpha(cutoff, fps):
+    return 1.0 / (1.0 + fps / (2.0 * np.pi * cutoff))
+
+
+def one_euro(signal, fps: float, min_cutoff: float = 1.0, beta: float = 0.1, d_cutoff: float = 1.0) -> np.ndarray:
+    """One-Euro filter along the first axis of ``signal``.
+
+    Parameters
+    ----------
+    signal : (F, ...) float
+        Frames first; every other element is filtered on its own (use
+        pixels, so that ``beta`` is per pixel per second).
+    fps : float
+        Frames per second.
+    min_cutoff : float
+        Cut-off (Hz) of a still signal: lower removes more jitter.
+    beta : float
+        Cut-off increase per unit of speed (Hz per pixel/s): higher lags
+        fast motion less. 0.1 at 25 fps lets a lip moving 2 px a frame
+        through with a cut-off of 6 Hz.
+    d_cutoff : float
+        Cut-off (Hz) of the speed estimate.
+
+    Returns
+    -------
+    (F, ...) float64
+        The filtered signal; its first frame is the input's.
+
+    Raises
+    ------
+    ValueError
+        For non-positive fps or cut-offs, negative beta, or non-finite input.
+    """
+    x = np.asarray(signal, dtype=np.float64)
+    if not (fps > 0 and min_cutoff > 0 and d_cutoff > 0 and beta >= 0):
+        raise ValueError(f"need fps, min_cutoff, d_cutoff > 0 and beta >= 0; got {fps}, {min_cutoff}, "
+                         f"{d_cutoff}, {beta}")
+    if x.ndim == 0 or not np.all(np.isfinite(x)):
+        raise ValueError(f"signal must be a finite (F, ...) array, got shape {x.shape}")
+    out = np.empty_like(x)
+    out[0] = x[0]
+    speed = np.zeros_like(x[0])
+    a_d = _alpha(d_cutoff, fps)
+    for f in range(1, len(x)):
+        speed = a_d * (x[f] - out[f - 1]) * fps + (1 - a_d) * speed
+        a = _alpha(min_cutoff + beta * np.abs(speed), fps)
+        out[f] = a * x[f] + (1 - a) * out[f - 1]
+    return out
+
+
+def filter_tracks(tracks: TrackedCurves, min_cutoff: float = 1.0, beta: float = 0.1,
+                  d_cutoff: float = 1.0) -> TrackedCurves:
+    """A copy of ``tracks`` with every point's path (curves and stable points) One-Euro filtered.
+
+    See :func:`one_euro` for the parameters; ``tracks.fps`` sets the time
+    step. ``valid`` is unchanged and ``info["filter"]`` records the settings.
+    """
+    if not isinstance(tracks, TrackedCurves):
+        raise TypeError(f"tracks must be TrackedCurves, got {type(tracks).__name__}")
+    options = dict(fps=tracks.fps, min_cutoff=min_cutoff, beta=beta, d_cutoff=d_cutoff)
+    stable = None if tracks.stable is None else one_euro(tracks.stable, **options)
+    info = {**tracks.info, "filter": {"one_euro": {k: float(v) for k, v in options.items()}}}
+    return dataclasses.replace(tracks, points=one_euro(tracks.points, **options), stable=stable, info=info)
