@@ -66,11 +66,14 @@ def main(argv=None):
     parser.add_argument("--clips", nargs="*", default=None, help="clip names without .mpg; all by default")
     parser.add_argument("--sets", nargs="*", default=["lips", "face"], choices=["lips", "face"])
     parser.add_argument("--head-motion", default="auto", help="auto, similarity, affine, homography or none")
+    parser.add_argument("--models", nargs="*", default=["none", "similarity", "affine", "perspective",
+                                                        "perspective, guessed focal"],
+                        help="head-motion models of the synthetic round trip")
     parser.add_argument("--synthetic", action="store_true",
                         help="only the synthetic round trip (ICT from known weights, moving head), every head model")
     args = parser.parse_args(argv)
     if args.synthetic:
-        return synthetic_main([None, "similarity", "affine", "homography"])
+        return synthetic_main(args.models)
     folder = datasets.grid_path()
     if folder is None or datasets.ict_facekit_path() is None:
         raise SystemExit("needs SKETCHRIG_DATA with grid/ and the ICT-FaceKit (see /work/shared/data/README)")
@@ -135,12 +138,20 @@ def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False):
         moved = (rig.deform(truth[f])[rig.landmarks] - centre) @ _rotation(*angles[f]).T + centre + shift[f]
         landmarks[f] = camera.project(moved)[0]
     tracks = curves_from_landmarks(landmarks)
+    tracks.image_size = (camera.width, camera.height)
     references = landmark_references(rig, camera, rig.landmarks, CURVE_SETS["face"])
     drawn = reference_strokes(rig, camera, references)
     active = measurable_shapes(rig, references.values())
     rows = []
+    focal = (camera.height / 2) / np.tan(np.radians(camera.fov) / 2)
     for model in head_models:
-        targets = retarget(tracks, drawn, head_motion=model)
+        if model in ("perspective", "perspective, guessed focal"):
+            from sketchrig_nb.video.head_motion import stabilise_perspective
+            fixed = stabilise_perspective(tracks, rig.rest_vertices[rig.landmarks], 0,
+                                          focal if model == "perspective" else None)
+            targets = retarget(fixed, drawn)
+        else:
+            targets = retarget(tracks, drawn, head_motion=model)
         x = animate(rig, camera, references, targets, progress=False, active=active).x
         animated = [k for k in range(rig.n_params) if np.ptp(truth[:, k]) > 0]
         corr = {rig.names[k]: float(np.corrcoef(x[:, k], truth[:, k])[0, 1]) if np.ptp(x[:, k]) > 0 else 0.0
@@ -151,6 +162,7 @@ def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False):
 
 def synthetic_main(models):
     print(f"{'shapes':>6} {'head':<22} {'MAE':>6} {'jawOpen r':>9}  correlation per animated shape")
+    models = [None if m == "none" else m for m in models]
     runs = [(n, models, False) for n in (15, 53)] + [(n, [None], True) for n in (15, 53)]
     for n, chosen, still in runs:
         for shapes, model, mae, corr in synthetic_round_trip(n, chosen, still=still):

@@ -24,6 +24,7 @@ from ..camera import Camera
 from ..surface import Surface, project_stroke
 from .detect import automatic_curves
 from .filters import filter_tracks
+from .head_motion import stabilise_perspective
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS
 from .reading import read_video
 from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
@@ -120,8 +121,11 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     camera : Camera, optional
         The mesh view; :func:`front_camera` by default.
     landmark_vertices : (68,) int, optional
-    head_motion : {"auto", "similarity", "affine", "homography", None}
+    head_motion : {"auto", "similarity", "affine", "homography", "perspective", None}
         As for :func:`~sketchrig_nb.video.retarget`; None is the raw eq. 8.
+        ``"perspective"`` fits a rigid 3-D head to the stable points (PnP on
+        the rig's own landmarks) and removes the image motion it causes
+        (:func:`~sketchrig_nb.video.head_motion.stabilise_perspective`).
     reference_frame : int, optional
         The frame the mesh at rest matches; :func:`neutral_frame` by default.
     n_points : int
@@ -167,6 +171,9 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         reference_frame = neutral_frame(tracks)
     camera = front_camera(rig, ids) if camera is None else camera
     references = landmark_references(rig, camera, ids, names)
+    if head_motion == "perspective":
+        tracks = stabilise_perspective(tracks, rig.rest_vertices[np.asarray(ids)], reference_frame)
+        head_motion = None
     targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=reference_frame,
                        head_motion=head_motion)
     if "active" not in animate_options and hasattr(rig, "deltas"):

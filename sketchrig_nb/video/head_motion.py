@@ -31,7 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HEAD_MODELS", "fit_head_motion", "remove_head_motion"]
+__all__ = ["HEAD_MODELS", "fit_head_motion", "remove_head_motion", "fit_head_pose", "remove_head_motion_perspective",
+           "stabilise_perspective"]
 
 #: Transform models :func:`fit_head_motion` fits.
 HEAD_MODELS = ("similarity", "affine", "homography")
@@ -179,3 +180,137 @@ def remove_head_motion(points, transforms) -> np.ndarray:
     for f in range(len(points)):
         out[f] = _apply(np.linalg.inv(transforms[f]), points[f])
     return out
+
+
+# ------------------------------------------------------------------ the head as a 3-D body, seen in perspective
+def _pinhole(width, height, focal):
+    return np.array([[focal, 0.0, width / 2.0], [0.0, focal, height / 2.0], [0.0, 0.0, 1.0]])
+
+
+def fit_head_pose(stable, model, image_size, focal=None, valid=None):
+    """The head's rotation and translation per frame (OpenCV camera axes: x right, y down, z forward).
+
+    Parameters
+    ----------
+    stable : (F, k, 2) float
+        Stable points' pixels (package convention: centres at +0.5).
+    model : (k, 3) float
+        The same points on a 3-D face, in any right-handed units (ICT: cm),
+        x right, y up, z towards the viewer (a mesh's usual front view).
+    image_size : (width, height)
+    focal : float, optional
+        Focal length in pixels; 2 x width by default (a 28-degree view, a
+        typical talking-head shot; a wrong guess mainly scales the depth).
+    valid : (F, k) bool, optional
+
+    Returns
+    -------
+    rotations : (F, 3, 3), translations : (F, 3)
+        X_camera = R_f X_model' + t_f, with X_model' = model in OpenCV axes.
+    """
+    import cv2
+    stable = np.asarray(stable, dtype=np.float64)
+    model = np.asarray(model, dtype=np.float64) * [1.0, -1.0, -1.0]      # to OpenCV's axes (a 180-degree turn)
+    if model.shape != (stable.shape[1], 3):
+        raise ValueError(f"model must be ({stable.shape[1]}, 3), got shape {model.shape}")
+    width, height = image_size
+    matrix = _pinhole(width, height, 2.0 * width if focal is None else float(focal))
+    valid = np.isfinite(stable).all(axis=2) if valid is None else np.asarray(valid, bool) & np.isfinite(stable).all(2)
+    rotations, translations = np.empty((len(stable), 3, 3)), np.empty((len(stable), 3))
+    rvec = tvec = None
+    for f in range(len(stable)):
+        keep = valid[f]
+        if keep.sum() >= 6:
+            pixels = stable[f, keep] - 0.5
+            if rvec is None:
+                _, rvec, tvec = cv2.solvePnP(model[keep], pixels, matrix, None, flags=cv2.SOLVEPNP_SQPNP)
+            _, rvec, tvec = cv2.solvePnP(model[keep], pixels, matrix, None, rvec.copy(), tvec.copy(),
+                                         useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+        if rvec is None:
+            raise ValueError(f"frame {f}: fewer than 6 stable points measured before any pose was found")
+        rotations[f], translations[f] = cv2.Rodrigues(rvec)[0], tvec.ravel()
+    return rotations, translations, matrix
+
+
+def remove_head_motion_perspective(points, depth_points, rotations, translations, matrix, reference: int = 0):
+    """Tracked points with the image motion a rigid 3-D head would cause removed.
+
+    Each point of the reference frame is lifted onto the head (its ray cut at
+    the mean depth of its curve's 3-D points), carried by the head's motion
+    to frame f and projected: the image motion that head motion alone gives
+    it, with the perspective (a turn moves the near mouth corner more than
+    the far one, a nod shortens the lip gap). That motion is subtracted.
+
+    Parameters
+    ----------
+    points : (F, C, P, 2) float
+        Tracked pixels.
+    depth_points : list of C (m_c, 3) float
+        Points of each curve on the 3-D face (model axes, as for :func:`fit_head_pose`).
+    rotations, translations, matrix
+        From :func:`fit_head_pose`.
+    reference : int
+
+    Returns
+    -------
+    (F, C, P, 2) float64
+        p_f - (head-only position in frame f) + p_reference.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    inverse = np.linalg.inv(matrix)
+    r_ref, t_ref = rotations[reference], translations[reference]
+    out = np.empty_like(points)
+    for c in range(points.shape[1]):
+        depth = ((np.asarray(depth_points[c], dtype=np.float64) * [1.0, -1.0, -1.0]) @ r_ref.T + t_ref)[:, 2].mean()
+        rays = np.c_[points[reference, c] - 0.5, np.ones(points.shape[2])] @ inverse.T
+        on_head = (rays * (depth / rays[:, 2:3]) - t_ref) @ r_ref           # rows: R^T (X - t)
+        for f in range(len(points)):
+            camera = on_head @ rotations[f].T + translations[f]
+            projected = camera @ matrix.T
+            head_only = projected[:, :2] / projected[:, 2:3] + 0.5
+            out[f, c] = points[f, c] - head_only + points[reference, c]
+    return out
+
+
+def stabilise_perspective(tracks, landmarks_3d, reference: int = 0, focal=None):
+    """Tracks (68-point names) with a rigid 3-D head's motion removed (:func:`remove_head_motion_perspective`).
+
+    Parameters
+    ----------
+    tracks : TrackedCurves
+        With ``stable`` holding the :data:`~sketchrig_nb.video.STABLE_LANDMARKS_68`
+        points and curve names of :data:`~sketchrig_nb.video.FEATURE_NAMES`.
+    landmarks_3d : (68, 3) float
+        The 68 landmarks on a 3-D face (e.g. ICT's ``rig.rest_vertices[rig.landmarks]``).
+    reference : int
+    focal : float, optional
+        Focal length in pixels (see :func:`fit_head_pose`).
+
+    Returns
+    -------
+    TrackedCurves
+        The corrected points, ``stable`` dropped (so ``retarget``'s default
+        does not remove the motion twice), ``info["head_motion"]`` set.
+    """
+    import dataclasses
+
+    from .detect import STABLE_LANDMARKS_68
+    from .landmarks import LANDMARK_LAYOUTS
+    if tracks.stable is None or tracks.stable.shape[1] != len(STABLE_LANDMARKS_68):
+        raise ValueError("tracks need the 13 stable points of STABLE_LANDMARKS_68 (automatic_curves gives them)")
+    landmarks_3d = np.asarray(landmarks_3d, dtype=np.float64)
+    if landmarks_3d.shape != (68, 3):
+        raise ValueError(f"landmarks_3d must be (68, 3), got shape {landmarks_3d.shape}")
+    spec = LANDMARK_LAYOUTS["68"]["curves"]
+    unknown = [n for n in tracks.names if n not in spec]
+    if unknown:
+        raise ValueError(f"curves {unknown} are not 68-point layout curves")
+    size = tracks.image_size
+    if size is None:
+        raise ValueError("tracks.image_size is needed for the camera's principal point")
+    rotations, translations, matrix = fit_head_pose(tracks.stable, landmarks_3d[list(STABLE_LANDMARKS_68)], size,
+                                                    focal, tracks.stable_valid)
+    depth = [landmarks_3d[spec[n]] for n in tracks.names]
+    points = remove_head_motion_perspective(tracks.points, depth, rotations, translations, matrix, reference)
+    return dataclasses.replace(tracks, points=points, stable=None, stable_valid=None,
+                               info={**tracks.info, "head_motion": "perspective (rigid 3-D head, PnP)"})
