@@ -176,3 +176,38 @@ def test_fit_head_motion_bad_input():
         fit_head_motion(np.zeros((3, 4)))
     with pytest.raises(ValueError, match="needs 4 stable points"):
         fit_head_motion(np.zeros((3, 3, 2)), model="homography")
+
+
+def test_perspective_head_motion_removes_a_turning_nodding_head_exactly():
+    """Points fixed on a rigid 3-D head that turns and nods, seen in perspective: a similarity leaves
+    pixels of motion, the PnP head pose removes it to within numerical precision."""
+    from sketchrig_nb.video import STABLE_LANDMARKS_68
+    from sketchrig_nb.video.head_motion import fit_head_pose, remove_head_motion_perspective
+
+    rng = np.random.default_rng(5)
+    model = np.c_[rng.uniform(-6, 6, 68), rng.uniform(-8, 6, 68), rng.uniform(-2, 3, 68)]   # a face-sized body, cm
+    lip = [48, 49, 50, 51, 52, 53, 54]
+    model[lip, 2] = 2.5                                # the lip curve at one depth: lifting it is then exact
+    focal, size = 900.0, (640, 480)
+    matrix = np.array([[focal, 0, 320], [0, focal, 240], [0, 0, 1.0]])
+    import cv2
+    frames = 6
+    pixels = np.empty((frames, 68, 2))
+    for f in range(frames):
+        rvec = np.radians([6 * np.sin(f), 8 * np.cos(f) - 8, 2 * f])          # nod, turn, roll (degrees)
+        tvec = np.array([0.5 * f, -0.3 * f, 60.0 + f])
+        opencv_model = model * [1.0, -1.0, -1.0]
+        projected, _ = cv2.projectPoints(opencv_model, rvec, tvec, matrix, None)
+        pixels[f] = projected.reshape(-1, 2) + 0.5
+    stable = pixels[:, list(STABLE_LANDMARKS_68)]
+    rotations, translations, fitted = fit_head_pose(stable, model[list(STABLE_LANDMARKS_68)], size, focal)
+    true_rotation = cv2.Rodrigues(np.radians([6 * np.sin(3), 8 * np.cos(3) - 8, 6]))[0]
+    assert np.allclose(rotations[3], true_rotation, atol=1e-6)
+    points = pixels[:, None, lip]                                              # one curve, fixed on the head
+    still = remove_head_motion_perspective(points, [model[lip]], rotations, translations, fitted)
+    motion = np.abs(points - points[0]).max()
+    residual = np.abs(still - points[0]).max()
+    assert motion > 20 and residual < 1e-4, (motion, residual)
+    similarity = retarget(TrackedCurves(points, np.ones(points.shape[:3], bool), ("lip",), stable=stable),
+                          {"lip": points[0, 0]})
+    assert np.abs(similarity["lip"] - similarity["lip"][0]).max() > residual
