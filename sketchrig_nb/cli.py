@@ -213,6 +213,11 @@ def _animate_rig(args):
     return load_ict_facekit(path, ICT_VIDEO_FIFTEEN), None
 
 
+def _head_motion(choice, default):
+    """--head-motion as retarget/animate_video take it: None for 'none', the default when not given."""
+    return default if choice is None else None if choice == "none" else choice
+
+
 def _animate_auto(args, rig):
     """The animation with no coordinates given: detector curves, head motion removed (video.animate_video)."""
     from .video import animate_video, read_video
@@ -224,7 +229,7 @@ def _animate_auto(args, rig):
     try:
         video = read_video(args.video, max_frames=args.max_frames)
         result = animate_video(video, rig, curves=args.curve_set, camera=camera,
-                               head_motion=None if args.head_motion == "none" else args.head_motion,
+                               head_motion=_head_motion(args.head_motion, "perspective"),
                                reference_frame=args.reference_frame, n_points=args.points, solver=args.solver,
                                smoothing=args.smoothing or None)
     except ImportError as error:
@@ -267,7 +272,7 @@ def cmd_animate(args) -> int:
         references = {name: project_stroke(surface, camera, stroke) for name, stroke in mesh_curves.items()}
         targets = retarget(tracks, reference_strokes(rig, camera, references),
                            reference_frame=args.reference_frame or 0,
-                           head_motion=None if args.head_motion == "none" else args.head_motion)
+                           head_motion=_head_motion(args.head_motion, "auto"))
         animation = anim.animate(rig, camera, references, targets, solver=args.solver, progress=False,
                                  smoothing=args.smoothing or None)
     except ValueError as error:
@@ -344,8 +349,10 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--curves", default=None, help="curves JSON (see above); placed automatically if omitted")
     animate.add_argument("--curve-set", choices=("face", "lips"), default="face",
                          help="without --curves: brows, lids and outer lips, or outer lips only")
-    animate.add_argument("--head-motion", choices=("auto", "similarity", "affine", "homography", "none"),
-                         default="auto", help="head motion removed before eq. 8 ('none': the paper's raw eq. 8)")
+    animate.add_argument("--head-motion", choices=("perspective", "auto", "similarity", "affine", "homography", "none"),
+                         default=None, help="head motion removed before eq. 8: 'perspective' (a rigid 3-D head; the "
+                                            "default without --curves), 'auto' (a similarity when stable points "
+                                            "exist; the default with --curves), ..., 'none': the paper's raw eq. 8")
     animate.add_argument("--camera", default=None, help="camera JSON of the mesh view; demo camera by default")
     animate.add_argument("--out", default=None, help="output path without extension (default: the video's name)")
     animate.add_argument("--solver", choices=("irls", "simplex"), default="irls")

@@ -9,7 +9,8 @@ Multi-PIE landmarks sit on its mesh (``rig.landmarks``, as
 2. optical flow follows them (:func:`~sketchrig_nb.video.track_curves`);
 3. the neutral frame is chosen (:func:`~sketchrig_nb.video.neutral_frame`)
    when lids and lips are tracked;
-4. the head's motion, fitted to the stable points, is removed and eq. 8
+4. the head's motion (a rigid 3-D head fitted to the stable points, seen in
+   perspective) is removed and eq. 8
    carries the changes onto the mesh's curves, drawn through the same
    landmarks (:func:`~sketchrig_nb.video.retarget`);
 5. every frame is posed (:func:`~sketchrig_nb.video.animate`).
@@ -105,7 +106,7 @@ def measurable_shapes(rig, references, fraction: float = MEASURABLE_FRACTION) ->
 
 
 def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
-                  head_motion: str | None = "auto", reference_frame: int | None = None, n_points: int = 16,
+                  head_motion: str | None = "perspective", reference_frame: int | None = None, n_points: int = 16,
                   temporal_filter: dict | None = None, progress: bool = False, **animate_options) -> VideoAnimation:
     """Animate a rig from a talking-face video with no hand-placed coordinates.
 
@@ -122,10 +123,15 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         The mesh view; :func:`front_camera` by default.
     landmark_vertices : (68,) int, optional
     head_motion : {"auto", "similarity", "affine", "homography", "perspective", None}
-        As for :func:`~sketchrig_nb.video.retarget`; None is the raw eq. 8.
-        ``"perspective"`` fits a rigid 3-D head to the stable points (PnP on
-        the rig's own landmarks) and removes the image motion it causes
-        (:func:`~sketchrig_nb.video.head_motion.stabilise_perspective`).
+        ``"perspective"`` (default) fits a rigid 3-D head to the stable
+        points (PnP on the rig's own landmarks) and removes the image motion
+        it causes (:func:`~sketchrig_nb.video.head_motion.stabilise_perspective`);
+        the others are :func:`~sketchrig_nb.video.retarget`'s 2-D models
+        ("auto": a similarity); None is the paper's raw eq. 8. Measured
+        (benchmarks/bench_grid.py): on a synthetic turning, nodding ICT head
+        the perspective model recovers jawOpen at r = 0.97 against 0.90 for
+        a similarity; on the eleven GRID clips the mean lip-gap correlation
+        is 0.844 against 0.834.
     reference_frame : int, optional
         The frame the mesh at rest matches; :func:`neutral_frame` by default.
     n_points : int
