@@ -4,6 +4,7 @@ Run from the repository root (needs SKETCHRIG_DATA and the ``video`` extra)::
 
     python benchmarks/bench_grid.py                      # all clips, both curve sets
     python benchmarks/bench_grid.py --clips bbaf2n --head-motion none
+    python benchmarks/bench_grid.py --synthetic            # the round trip with known weights
 
 Per clip and curve set ("lips": outer lips; "face": brows, lids, outer lips),
 through :func:`sketchrig_nb.video.animate_video`:
@@ -16,7 +17,10 @@ through :func:`sketchrig_nb.video.animate_video`:
 - ``untracked``: the largest value any shape of an untracked feature reaches
   (brows and blinks with "lips"; none with "face");
 - ``px``: mean pixel error of the poses (eq. 2 residual);
-- fps of detection (every frame), tracking and animating.
+- fps of detection (dlib on every frame, for the measure above), tracking
+  (optical flow, 10 curves x 16 points + 13 stable points), head motion with
+  eq. 8, animating, and the last three together. The machine is shared:
+  compare rows of one run, not runs.
 
 ``--synthetic``: a round trip with known answers. ICT (15 shapes, then all 53)
 is posed from known smooth weights while its head drifts 2 cm towards the
@@ -55,17 +59,18 @@ def run_clip(path, rig, curve_set, head_motion, landmarks):
     corr = float(np.corrcoef(lip_gap(posed), lip_gap(landmarks))[0, 1])
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(UNTRACKED[curve_set])]
     peak = float(x[:, untracked].max()) if untracked else float("nan")
-    animate_seconds = float(result.animation.time.sum())
+    s = result.seconds
     return {"corr": corr, "untracked": peak, "px": float(np.nanmean(result.animation.pixel_error)),
-            "frames": video.count, "total": total, "animate": animate_seconds,
-            "reference": result.reference_frame}
+            "frames": video.count, "total": total, "track": s["track"], "animate": s["animate"],
+            "head": s["head_motion"], "reference": result.reference_frame}
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clips", nargs="*", default=None, help="clip names without .mpg; all by default")
     parser.add_argument("--sets", nargs="*", default=["lips", "face"], choices=["lips", "face"])
-    parser.add_argument("--head-motion", default="auto", help="auto, similarity, affine, homography or none")
+    parser.add_argument("--head-motion", default="perspective",
+                        help="perspective (animate_video's default), auto, similarity, affine, homography or none")
     parser.add_argument("--models", nargs="*", default=["none", "similarity", "affine", "perspective",
                                                         "perspective, guessed focal"],
                         help="head-motion models of the synthetic round trip")
@@ -82,7 +87,7 @@ def main(argv=None):
     rig = datasets.load_ict_facekit(datasets.ict_facekit_path(), ICT_FIFTEEN)
     print(f"head_motion={args.head_motion}")
     print(f"{'clip':<16} {'set':<5} {'corr':>6} {'untracked':>9} {'px':>5} {'ref':>4} {'det fps':>8} "
-          f"{'track+anim fps':>14} {'anim fps':>8}")
+          f"{'track fps':>9} {'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19}")
     for clip in clips:
         video = read_video(folder / f"{clip}.mpg")
         started = time.perf_counter()
@@ -90,9 +95,11 @@ def main(argv=None):
         detect_fps = video.count / (time.perf_counter() - started)
         for curve_set in args.sets:
             r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks)
+            together = r["track"] + r["head"] + r["animate"]
             print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['untracked']:>9.2f} {r['px']:>5.2f} "
-                  f"{r['reference']:>4d} {detect_fps:>8.1f} {r['frames'] / r['total']:>14.1f} "
-                  f"{r['frames'] / r['animate']:>8.1f}", flush=True)
+                  f"{r['reference']:>4d} {detect_fps:>8.1f} {r['frames'] / r['track']:>9.1f} "
+                  f"{r['frames'] / r['head']:>12.1f} {r['frames'] / r['animate']:>8.1f} "
+                  f"{r['frames'] / together:>19.1f}", flush=True)
 
 
 # ------------------------------------------------------------------ synthetic round trip with head motion

@@ -17,7 +17,8 @@ Multi-PIE landmarks sit on its mesh (``rig.landmarks``, as
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,6 +60,8 @@ class VideoAnimation:
     references: dict
     camera: Camera
     reference_frame: int
+    #: Seconds per stage: "detect" (frame 0), "track", "head_motion" (with eq. 8), "animate".
+    seconds: dict = field(default_factory=dict)
 
 
 def front_camera(rig, landmark_vertices, width: int = 640, height: int = 480, distance: float = 60.0,
@@ -169,12 +172,21 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         raise ValueError("the rig has no landmark vertices: pass landmark_vertices= (68 vertex ids in the "
                          "Multi-PIE markup), or draw reference curves and use retarget/animate directly")
     video = read_video(video)
+    clock = [time.perf_counter()]
+    seconds = {}
+
+    def lap(name):
+        clock.append(time.perf_counter())
+        seconds[name] = clock[-1] - clock[-2]
+
     frame0, stable = automatic_curves(video, 0)
+    lap("detect")
     tracks = track_curves(video, frame0, n_points=n_points, stable=stable, progress=progress)
     if temporal_filter is not None:
         tracks = filter_tracks(tracks, **temporal_filter)
     if reference_frame is None:
         reference_frame = neutral_frame(tracks)
+    lap("track")
     camera = front_camera(rig, ids) if camera is None else camera
     references = landmark_references(rig, camera, ids, names)
     if head_motion == "perspective":
@@ -182,7 +194,9 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         head_motion = None
     targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=reference_frame,
                        head_motion=head_motion)
+    lap("head_motion")
     if "active" not in animate_options and hasattr(rig, "deltas"):
         animate_options["active"] = measurable_shapes(rig, references.values())
     animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
-    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame))
+    lap("animate")
+    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), seconds)
