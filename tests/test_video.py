@@ -473,3 +473,21 @@ def test_one_euro_removes_jitter_on_a_still_point_and_does_not_lag_a_fast_one(rn
     assert "one_euro" in smoothed.info["filter"] and smoothed.stable.shape == tracks.stable.shape
     with pytest.raises(ValueError, match="fps"):
         one_euro(ramp, fps=0)
+
+
+def test_fuse_landmarks_removes_slow_drift_and_keeps_fast_motion(rng):
+    from sketchrig_nb.video import filters
+    truth = curves_from_landmarks(fake_68(60))
+    motion = 4 * np.sin(np.arange(60) / 2.0)[:, None, None, None] * [0.0, 1.0]       # a fast lip-like motion
+    drift = np.linspace(0, 3, 60)[:, None, None, None] * [1.0, 0.5]                    # 3 px over the clip
+    flow = TrackedCurves(truth.points + motion + drift, truth.valid, truth.names)
+    detector = TrackedCurves(truth.points + motion + rng.normal(0, 0.8, truth.points.shape), truth.valid,
+                             truth.names)
+    fused = filters.fuse_landmarks(flow, detector)
+    # Eq. 8 uses changes from a reference frame, so compare changes (frame 10 as reference, away from the ends).
+    change = truth.points + motion - (truth.points + motion)[10]
+    error = lambda t: np.abs(t.points - t.points[10] - change)[10:-10].mean()  # noqa: E731
+    assert error(fused) < 0.3 * error(flow) and error(fused) < 0.5 * error(detector)
+    assert np.allclose(fused.points[0], flow.points[0], atol=1e-9)
+    with pytest.raises(ValueError, match="lack the curves"):
+        filters.fuse_landmarks(flow, TrackedCurves(truth.points[:, :2], truth.valid[:, :2], ("a", "b")))

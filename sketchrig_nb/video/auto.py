@@ -24,10 +24,10 @@ import numpy as np
 
 from ..camera import Camera
 from ..surface import Surface, project_stroke
-from .detect import automatic_curves
-from .filters import filter_tracks
+from .detect import automatic_curves, detect_landmarks
+from .filters import filter_tracks, fuse_landmarks
 from .head_motion import stabilise_perspective
-from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS
+from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
 from .reading import read_video
 from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
 from .sequence import animate
@@ -110,7 +110,8 @@ def measurable_shapes(rig, references, fraction: float = MEASURABLE_FRACTION) ->
 
 def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
                   head_motion: str | None = "perspective", reference_frame: int | None = None, n_points: int = 16,
-                  temporal_filter: dict | None = None, progress: bool = False, **animate_options) -> VideoAnimation:
+                  temporal_filter: dict | None = None, drift: str | None = None, progress: bool = False,
+                  **animate_options) -> VideoAnimation:
     """Animate a rig from a talking-face video with no hand-placed coordinates.
 
     Parameters
@@ -139,6 +140,10 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         The frame the mesh at rest matches; :func:`neutral_frame` by default.
     n_points : int
         Points tracked per curve.
+    drift : {None, "landmarks"}
+        ``"landmarks"`` runs the detector on every frame and removes the
+        optical flow's slow drift with it (:func:`~sketchrig_nb.video.filters.fuse_landmarks`);
+        off by default (detection is slower than tracking).
     temporal_filter : dict, optional
         One-Euro filter options (:func:`~sketchrig_nb.video.filters.filter_tracks`)
         applied to the tracks before eq. 8; off by default.
@@ -182,6 +187,12 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     frame0, stable = automatic_curves(video, 0)
     lap("detect")
     tracks = track_curves(video, frame0, n_points=n_points, stable=stable, progress=progress)
+    if drift not in (None, "landmarks"):
+        raise ValueError(f"drift must be None or 'landmarks', got {drift!r}")
+    if drift == "landmarks":
+        detected = curves_from_landmarks(detect_landmarks(video), n_points=n_points, fps=video.fps,
+                                         names=tracks.names)
+        tracks = fuse_landmarks(tracks, detected)
     if temporal_filter is not None:
         tracks = filter_tracks(tracks, **temporal_filter)
     if reference_frame is None:

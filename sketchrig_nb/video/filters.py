@@ -24,7 +24,7 @@ import numpy as np
 
 from .tracking import TrackedCurves
 
-__all__ = ["one_euro", "filter_tracks"]
+__all__ = ["one_euro", "filter_tracks", "fuse_landmarks"]
 
 
 def _alpha(cutoff, fps):
@@ -90,3 +90,57 @@ def filter_tracks(tracks: TrackedCurves, min_cutoff: float = 1.0, beta: float = 
     stable = None if tracks.stable is None else one_euro(tracks.stable, **options)
     info = {**tracks.info, "filter": {"one_euro": {k: float(v) for k, v in options.items()}}}
     return dataclasses.replace(tracks, points=one_euro(tracks.points, **options), stable=stable, info=info)
+
+
+def fuse_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, sigma: float = 12.0) -> TrackedCurves:
+    """Optical-flow tracks with their slow drift taken out by per-frame detector landmarks.
+
+    A complementary filter: the flow's frame-to-frame detail is kept, and the
+    low-frequency part of (landmarks - flow), a Gaussian of ``sigma`` frames
+    (zero phase, so it does not lag), is added back. Flow is precise from
+    frame to frame but drifts over seconds (on GRID's swiz3n the tracked lip
+    gap falls 3 px behind in two seconds); the detector does not drift but
+    jitters by a pixel from frame to frame.
+
+    Parameters
+    ----------
+    tracks : TrackedCurves
+        From :func:`~sketchrig_nb.video.track_curves` on curves placed by
+        :func:`~sketchrig_nb.video.automatic_curves`.
+    landmark_tracks : TrackedCurves
+        :func:`~sketchrig_nb.video.curves_from_landmarks` of the detector's
+        per-frame landmarks, with the same curve names and points per curve
+        (point i of both is the same blend of the same landmarks at frame 0).
+    sigma : float
+        Frames; 12 (half a second at 25 fps) is slower than any lip motion.
+
+    Returns
+    -------
+    TrackedCurves
+        ``info["fused"]`` records ``sigma``; stable points are fused alike
+        when both carry the same number.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    if not isinstance(tracks, TrackedCurves) or not isinstance(landmark_tracks, TrackedCurves):
+        raise TypeError("tracks and landmark_tracks must be TrackedCurves")
+    if not sigma > 0:
+        raise ValueError(f"sigma must be > 0 frames, got {sigma}")
+    missing = [n for n in tracks.names if n not in landmark_tracks.names]
+    if missing:
+        raise ValueError(f"landmark_tracks lack the curves {missing}")
+    order = [landmark_tracks.names.index(n) for n in tracks.names]
+    other = landmark_tracks.points[:, order]
+    if other.shape != tracks.points.shape:
+        raise ValueError(f"landmark_tracks must match the tracks' (F, C, P, 2) = {tracks.points.shape}, "
+                         f"got {other.shape}")
+
+    def fused(flow, detected):
+        gap = gaussian_filter1d(detected - flow, sigma, axis=0, mode="nearest")
+        return flow + gap - gap[0]                 # frame 0 stays where the curves were placed
+
+    stable = tracks.stable
+    if stable is not None and landmark_tracks.stable is not None and landmark_tracks.stable.shape == stable.shape:
+        stable = fused(stable, np.where(np.isfinite(landmark_tracks.stable), landmark_tracks.stable, stable))
+    return dataclasses.replace(tracks, points=fused(tracks.points, other), stable=stable,
+                               info={**tracks.info, "fused": {"landmarks_sigma": float(sigma)}})
