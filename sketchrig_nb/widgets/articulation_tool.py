@@ -304,7 +304,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
     def use_estimated_reference(self) -> None:
         """Step 3: keep the curve estimated from V_s (eq. 5) as the reference, and go to step 4."""
         if self.estimated_reference is None:
-            raise ValueError("there is no estimated curve yet: draw the general, then the specific lasso")
+            raise InputError("there is no estimated curve yet: draw the general, then the specific lasso")
         self.reference, self.strokes["reference"] = self.estimated_reference, None
         self.step_cameras.pop("reference", None)
         self.target = self.preview = None

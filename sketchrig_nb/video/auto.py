@@ -1,0 +1,214 @@
+"""Video to animation with no coordinates given: detect, track, remove head motion, retarget, pose (paper §4).
+
+:func:`animate_video` chains the steps for a rig that knows where the 68
+Multi-PIE landmarks sit on its mesh (``rig.landmarks``, as
+:func:`~sketchrig_nb.datasets.load_ict_facekit` sets, or ``landmark_vertices=``):
+
+1. the detector places the feature curves and stable points on frame 0
+   (:func:`~sketchrig_nb.video.automatic_curves`, the ``video`` extra);
+2. optical flow follows them (:func:`~sketchrig_nb.video.track_curves`);
+3. the neutral frame is chosen (:func:`~sketchrig_nb.video.neutral_frame`)
+   when lids and lips are tracked;
+4. the head's motion (a rigid 3-D head fitted to the stable points, seen in
+   perspective) is removed and eq. 8
+   carries the changes onto the mesh's curves, drawn through the same
+   landmarks (:func:`~sketchrig_nb.video.retarget`);
+5. every frame is posed (:func:`~sketchrig_nb.video.animate`).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import InputError
+from ..camera import Camera
+from ..surface import Surface, project_stroke
+from .detect import automatic_curves, detect_landmarks
+from .filters import filter_tracks, fuse_landmarks
+from .head_motion import stabilise_perspective
+from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
+from .reading import read_video
+from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
+from .sequence import animate
+from .tracking import TrackedCurves, track_curves
+
+__all__ = ["ICT_VIDEO_FIFTEEN", "measurable_shapes", "CURVE_SETS", "VideoAnimation", "animate_video", "front_camera",
+           "landmark_references"]
+
+#: ICT-FaceKit's shapes for video: the mouth's seven, brows' six, two blinks
+#: (the issue's "ICT with 15 shapes"; ``sketchrig animate --rig ict``).
+ICT_VIDEO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFunnel", "mouthPucker", "mouthStretch_L",
+                     "mouthStretch_R", "browInnerUp_L", "browInnerUp_R", "browDown_L", "browDown_R", "browOuterUp_L",
+                     "browOuterUp_R", "eyeBlink_L", "eyeBlink_R")
+
+#: Named groups of curves for ``curves=``.
+CURVE_SETS = {
+    "lips": ("outer_upper_lip", "outer_lower_lip"),
+    "face": ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
+             "outer_upper_lip", "outer_lower_lip"),
+}
+
+
+@dataclass
+class VideoAnimation:
+    """What :func:`animate_video` made: the animation and every intermediate, for inspection."""
+
+    animation: object
+    tracks: TrackedCurves
+    targets: RetargetedCurves
+    references: dict
+    camera: Camera
+    reference_frame: int
+    #: Seconds per stage: "detect" (frame 0), "track", "head_motion" (with eq. 8), "animate".
+    seconds: dict = field(default_factory=dict)
+
+
+def front_camera(rig, landmark_vertices, width: int = 640, height: int = 480, distance: float = 60.0,
+                 fov: float = 20.0) -> Camera:
+    """A camera on the mesh's +z axis looking at its landmarks' centre (ICT's units: cm)."""
+    centre = rig.rest_vertices[np.asarray(landmark_vertices)].mean(axis=0)
+    return Camera.look_at(centre + [0.0, 0.0, distance], centre, fov=fov, width=width, height=height)
+
+
+def landmark_references(rig, camera, landmark_vertices, names) -> dict:
+    """Reference curves on the mesh through its 68 landmark vertices, as eq. 8's C_u.
+
+    Returns a dict name -> SurfaceCurve, each drawn through the same
+    landmarks (:data:`LANDMARK_LAYOUTS` ``"68"``) as the detector's curve of
+    that name, so the video's and the mesh's curves match point for point.
+    """
+    ids = np.asarray(landmark_vertices, dtype=np.int64)
+    if ids.shape != (68,):
+        raise InputError(f"landmark_vertices must be 68 vertex ids (Multi-PIE markup), got shape {ids.shape}")
+    vertices = rig.deform(rig.rest)
+    surface = Surface(vertices, rig.faces)
+    spec = LANDMARK_LAYOUTS["68"]["curves"]
+    return {n: project_stroke(surface, camera, camera.project(vertices[ids[spec[n]]])[0]) for n in names}
+
+
+#: A shape is posed from the tracked curves only when it moves their vertices
+#: by at least this fraction of what the strongest shape does.
+MEASURABLE_FRACTION = 0.02
+
+
+def measurable_shapes(rig, references, fraction: float = MEASURABLE_FRACTION) -> np.ndarray:
+    """Indices of the blend shapes the reference curves can measure.
+
+    A shape whose largest displacement of the curves' vertices (at its upper
+    bound) is below ``fraction`` of the strongest shape's cannot be told from
+    noise by those curves: ICT's brow shapes move the lips by 0.003 cm against
+    the jaw's 4 cm. Left in the search they soak up tracking error and head
+    motion and reach 1.0 (the issue's "untracked shapes"); left out they stay
+    at rest. (d,) int64, sorted.
+    """
+    ids = np.unique(np.concatenate([np.asarray(c.corners).ravel() for c in references]))
+    upper = np.abs(rig.bounds[:, 1] - rig.bounds[:, 0])
+    reach = np.linalg.norm(rig.deltas[:, ids], axis=-1).max(axis=1) * upper
+    return np.flatnonzero(reach >= fraction * reach.max())
+
+
+def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
+                  head_motion: str | None = "perspective", reference_frame: int | None = None, n_points: int = 16,
+                  temporal_filter: dict | None = None, drift: str | None = None, progress: bool = False,
+                  **animate_options) -> VideoAnimation:
+    """Animate a rig from a talking-face video with no hand-placed coordinates.
+
+    Parameters
+    ----------
+    video : Video, path or frames
+    rig : Rig
+        With 68 landmark vertex ids in ``rig.landmarks`` or ``landmark_vertices``.
+    curves : {"face", "lips"} or sequence of str
+        The curves to pose from: ``"face"`` brows, lids and outer lips;
+        ``"lips"`` the outer lips only; or names of :data:`FEATURE_NAMES`.
+        All ten are tracked (the lids choose the neutral frame).
+    camera : Camera, optional
+        The mesh view; :func:`front_camera` by default.
+    landmark_vertices : (68,) int, optional
+    head_motion : {"auto", "similarity", "affine", "homography", "perspective", None}
+        ``"perspective"`` (default) fits a rigid 3-D head to the stable
+        points (PnP on the rig's own landmarks) and removes the image motion
+        it causes (:func:`~sketchrig_nb.video.head_motion.stabilise_perspective`);
+        the others are :func:`~sketchrig_nb.video.retarget`'s 2-D models
+        ("auto": a similarity); None is the paper's raw eq. 8. Measured
+        (benchmarks/bench_grid.py): on a synthetic turning, nodding ICT head
+        the perspective model recovers jawOpen at r = 0.97 against 0.90 for
+        a similarity; on the eleven GRID clips the mean lip-gap correlation
+        is 0.844 against 0.834.
+    reference_frame : int, optional
+        The frame the mesh at rest matches; :func:`neutral_frame` by default.
+    n_points : int
+        Points tracked per curve.
+    drift : {None, "landmarks"}
+        ``"landmarks"`` runs the detector on every frame and removes the
+        optical flow's slow drift with it (:func:`~sketchrig_nb.video.filters.fuse_landmarks`);
+        off by default (detection is slower than tracking).
+    temporal_filter : dict, optional
+        One-Euro filter options (:func:`~sketchrig_nb.video.filters.filter_tracks`)
+        applied to the tracks before eq. 8; off by default.
+    progress : bool
+    **animate_options
+        Passed to :func:`~sketchrig_nb.video.animate` (``solver``,
+        ``smoothing``, pose options). ``active`` defaults, for a blend-shape
+        rig, to :func:`measurable_shapes` of the posed curves, so shapes of
+        features that are not tracked stay at rest.
+
+    Returns
+    -------
+    VideoAnimation
+
+    Raises
+    ------
+    ImportError
+        Without the ``video`` extra (the detector).
+    ValueError
+        For a rig without landmarks, unknown curve names, or no face on frame 0.
+    """
+    names = CURVE_SETS[curves] if isinstance(curves, str) and curves in CURVE_SETS else tuple(curves)
+    if isinstance(curves, str) and curves not in CURVE_SETS:
+        raise InputError(f"curves must be one of {sorted(CURVE_SETS)} or a list of {list(FEATURE_NAMES)}, "
+                         f"got {curves!r}")
+    unknown = [n for n in names if n not in FEATURE_NAMES]
+    if unknown or not names:
+        raise InputError(f"unknown curve names {unknown}; choose from {list(FEATURE_NAMES)}")
+    ids = getattr(rig, "landmarks", None) if landmark_vertices is None else landmark_vertices
+    if ids is None:
+        raise InputError("the rig has no landmark vertices: pass landmark_vertices= (68 vertex ids in the "
+                         "Multi-PIE markup), or draw reference curves and use retarget/animate directly")
+    video = read_video(video)
+    clock = [time.perf_counter()]
+    seconds = {}
+
+    def lap(name):
+        clock.append(time.perf_counter())
+        seconds[name] = clock[-1] - clock[-2]
+
+    frame0, stable = automatic_curves(video, 0)
+    lap("detect")
+    tracks = track_curves(video, frame0, n_points=n_points, stable=stable, progress=progress)
+    if drift not in (None, "landmarks"):
+        raise InputError(f"drift must be None or 'landmarks', got {drift!r}")
+    if drift == "landmarks":
+        detected = curves_from_landmarks(detect_landmarks(video), n_points=n_points, fps=video.fps,
+                                         names=tracks.names)
+        tracks = fuse_landmarks(tracks, detected)
+    if temporal_filter is not None:
+        tracks = filter_tracks(tracks, **temporal_filter)
+    if reference_frame is None:
+        reference_frame = neutral_frame(tracks)
+    lap("track")
+    camera = front_camera(rig, ids) if camera is None else camera
+    references = landmark_references(rig, camera, ids, names)
+    if head_motion == "perspective":
+        tracks = stabilise_perspective(tracks, rig.rest_vertices[np.asarray(ids)], reference_frame)
+        head_motion = None
+    targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=reference_frame,
+                       head_motion=head_motion)
+    lap("head_motion")
+    if "active" not in animate_options and hasattr(rig, "deltas"):
+        animate_options["active"] = measurable_shapes(rig, references.values())
+    animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
+    lap("animate")
+    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), seconds)

@@ -1,0 +1,147 @@
+"""Temporal smoothing of tracked points that does not lag fast motion: the One-Euro filter.
+
+Casiez, Roussel and Vogel, "1€ Filter: A Simple Speed-based Low-pass Filter
+for Noisy Input in Interactive Systems", CHI 2012. Each coordinate is an
+exponential low-pass filter whose cut-off rises with the signal's speed:
+
+    f_c = min_cutoff + beta |dx/dt|,      alpha = 1 / (1 + fps / (2 pi f_c))
+
+so a still point is smoothed hard (tracking jitter, a fraction of a pixel, is
+removed) while a moving one passes almost unfiltered (a mouth opening in
+three frames is not delayed). The speed itself is low-passed at
+``d_cutoff``. It is causal (uses only past frames), so it works live too.
+
+Compared with a Gaussian over frames (``animate(smoothing=)``), which lags
+nothing but rounds off every peak, and a constant low-pass, which lags fast
+motion by about fps / (2 pi f_c) frames, the One-Euro filter keeps a mouth's
+openings and closings sharp.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .._validation import InputError, InputTypeError
+from .tracking import TrackedCurves
+
+__all__ = ["one_euro", "filter_tracks", "fuse_landmarks"]
+
+
+def _alpha(cutoff, fps):
+    return 1.0 / (1.0 + fps / (2.0 * np.pi * cutoff))
+
+
+def one_euro(signal, fps: float, min_cutoff: float = 1.0, beta: float = 0.1, d_cutoff: float = 1.0) -> np.ndarray:
+    """One-Euro filter along the first axis of ``signal``.
+
+    Parameters
+    ----------
+    signal : (F, ...) float
+        Frames first; every other element is filtered on its own (use
+        pixels, so that ``beta`` is per pixel per second).
+    fps : float
+        Frames per second.
+    min_cutoff : float
+        Cut-off (Hz) of a still signal: lower removes more jitter.
+    beta : float
+        Cut-off increase per unit of speed (Hz per pixel/s): higher lags
+        fast motion less. 0.1 at 25 fps lets a lip moving 2 px a frame
+        through with a cut-off of 6 Hz.
+    d_cutoff : float
+        Cut-off (Hz) of the speed estimate.
+
+    Returns
+    -------
+    (F, ...) float64
+        The filtered signal; its first frame is the input's.
+
+    Raises
+    ------
+    ValueError
+        For non-positive fps or cut-offs, negative beta, or non-finite input.
+    """
+    x = np.asarray(signal, dtype=np.float64)
+    if not (fps > 0 and min_cutoff > 0 and d_cutoff > 0 and beta >= 0):
+        raise InputError(f"need fps, min_cutoff, d_cutoff > 0 and beta >= 0; got {fps}, {min_cutoff}, "
+                         f"{d_cutoff}, {beta}")
+    if x.ndim == 0 or not np.all(np.isfinite(x)):
+        raise InputError(f"signal must be a finite (F, ...) array, got shape {x.shape}")
+    out = np.empty_like(x)
+    out[0] = x[0]
+    speed = np.zeros_like(x[0])
+    a_d = _alpha(d_cutoff, fps)
+    for f in range(1, len(x)):
+        speed = a_d * (x[f] - out[f - 1]) * fps + (1 - a_d) * speed
+        a = _alpha(min_cutoff + beta * np.abs(speed), fps)
+        out[f] = a * x[f] + (1 - a) * out[f - 1]
+    return out
+
+
+def filter_tracks(tracks: TrackedCurves, min_cutoff: float = 1.0, beta: float = 0.1,
+                  d_cutoff: float = 1.0) -> TrackedCurves:
+    """A copy of ``tracks`` with every point's path (curves and stable points) One-Euro filtered.
+
+    See :func:`one_euro` for the parameters; ``tracks.fps`` sets the time
+    step. ``valid`` is unchanged and ``info["filter"]`` records the settings.
+    """
+    if not isinstance(tracks, TrackedCurves):
+        raise InputTypeError(f"tracks must be TrackedCurves, got {type(tracks).__name__}")
+    options = dict(fps=tracks.fps, min_cutoff=min_cutoff, beta=beta, d_cutoff=d_cutoff)
+    stable = None if tracks.stable is None else one_euro(tracks.stable, **options)
+    info = {**tracks.info, "filter": {"one_euro": {k: float(v) for k, v in options.items()}}}
+    return dataclasses.replace(tracks, points=one_euro(tracks.points, **options), stable=stable, info=info)
+
+
+def fuse_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, sigma: float = 12.0) -> TrackedCurves:
+    """Optical-flow tracks with their slow drift taken out by per-frame detector landmarks.
+
+    A complementary filter: the flow's frame-to-frame detail is kept, and the
+    low-frequency part of (landmarks - flow), a Gaussian of ``sigma`` frames
+    (zero phase, so it does not lag), is added back. Flow is precise from
+    frame to frame but drifts over seconds (on GRID's swiz3n the tracked lip
+    gap falls 3 px behind in two seconds); the detector does not drift but
+    jitters by a pixel from frame to frame.
+
+    Parameters
+    ----------
+    tracks : TrackedCurves
+        From :func:`~sketchrig_nb.video.track_curves` on curves placed by
+        :func:`~sketchrig_nb.video.automatic_curves`.
+    landmark_tracks : TrackedCurves
+        :func:`~sketchrig_nb.video.curves_from_landmarks` of the detector's
+        per-frame landmarks, with the same curve names and points per curve
+        (point i of both is the same blend of the same landmarks at frame 0).
+    sigma : float
+        Frames; 12 (half a second at 25 fps) is slower than any lip motion.
+
+    Returns
+    -------
+    TrackedCurves
+        ``info["fused"]`` records ``sigma``; stable points are fused alike
+        when both carry the same number.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    if not isinstance(tracks, TrackedCurves) or not isinstance(landmark_tracks, TrackedCurves):
+        raise InputTypeError("tracks and landmark_tracks must be TrackedCurves")
+    if not sigma > 0:
+        raise InputError(f"sigma must be > 0 frames, got {sigma}")
+    missing = [n for n in tracks.names if n not in landmark_tracks.names]
+    if missing:
+        raise InputError(f"landmark_tracks lack the curves {missing}")
+    order = [landmark_tracks.names.index(n) for n in tracks.names]
+    other = landmark_tracks.points[:, order]
+    if other.shape != tracks.points.shape:
+        raise InputError(f"landmark_tracks must match the tracks' (F, C, P, 2) = {tracks.points.shape}, "
+                         f"got {other.shape}")
+
+    def fused(flow, detected):
+        gap = gaussian_filter1d(detected - flow, sigma, axis=0, mode="nearest")
+        return flow + gap - gap[0]                 # frame 0 stays where the curves were placed
+
+    stable = tracks.stable
+    if stable is not None and landmark_tracks.stable is not None and landmark_tracks.stable.shape == stable.shape:
+        stable = fused(stable, np.where(np.isfinite(landmark_tracks.stable), landmark_tracks.stable, stable))
+    return dataclasses.replace(tracks, points=fused(tracks.points, other), stable=stable,
+                               info={**tracks.info, "fused": {"landmarks_sigma": float(sigma)}})
