@@ -90,7 +90,7 @@ def test_simplex_callback_can_stop():
 def test_warm_up_compiles_every_kernel():
     from sketchrig_nb.posing import _kernels
     _kernels.warm_up_in_background().join(timeout=600)
-    for name in _kernels.__all__:
-        function = getattr(_kernels, name)
-        if hasattr(function, "signatures"):
-            assert function.signatures, f"{name} was not compiled by warm_up"
+    assert _kernels.ready(), _kernels.failure
+    for name, function in _kernels.COMPILED.items():
+        assert function.signatures, f"{name} was not compiled by warm_up"
+        assert getattr(_kernels, name) is function, f"{name} still runs the numpy reference"

@@ -17,22 +17,33 @@ kernels do the same arithmetic in one compiled pass each:
   (:func:`sketchrig_nb.posing.qp.solve_box_qp`).
 
 The maths is documented where the Python callers are; here every loop
-names the formula it computes. Kernels are compiled on first use and cached
-on disk (``cache=True``, next to this file or in numba's user cache when the
-package folder is read-only): the first pose after installation compiles
-them (about 20 s on a 2-core machine), later processes load them in about
-0.4 s. :func:`warm_up` does that up front; the posing widget runs it in a
-background thread when it is created.
+names the formula it computes. Kernels are cached on disk (``cache=True``,
+next to this file or in numba's user cache when the package folder is
+read-only). Compiling them takes about 20 s on a 2-core machine, loading
+them from the cache about 0.4 s; neither is ever waited for. Until they
+are loaded, the public names here are the numpy kernels of
+:mod:`._reference` (same results, tens of milliseconds a pose), and the
+first call starts :func:`warm_up_in_background`: a child process compiles
+and fills the cache, this process loads it, and the names are rebound to
+the compiled kernels. :func:`use` picks a backend explicitly (benchmarks
+use ``"compiled"``); ``SKETCHRIG_KERNELS=compiled`` restores compiling on
+first use in the calling thread.
 """
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import numba
 import numpy as np
 
-__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations",
-           "box_qp", "warm_up", "warm_up_in_background"]
+from . import _reference
+
+__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations", "box_qp", "warm_up",
+           "warm_up_in_background", "ready", "use"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -59,7 +70,7 @@ WORK_COLUMNS = 16
 
 
 @_jit
-def pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
             knots, knot_pixels, knot_tangents, residual, d_residual, work):
     """Re-projected pairing of one posed reference curve with its drawn target.
 
@@ -173,7 +184,7 @@ def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, k
 
 
 @_jit
-def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+def _curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                     curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
                     residual, d_residual, work):
     """Eq. 2 + eq. 3 residuals of a whole posing problem, and their Jacobian.
@@ -189,7 +200,7 @@ def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, 
     for k in range(len(curve_bounds) - 1):
         a, b = curve_bounds[k], curve_bounds[k + 1]
         ka, kb = knot_bounds[k], knot_bounds[k + 1]
-        pairing(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+        _pairing(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                 knots[ka:kb], knot_pixels[ka:kb], knot_tangents[ka:kb - 1], residual[a:b], d_residual[a:b],
                 work[a:b])
     start = curve_bounds[len(curve_bounds) - 1]
@@ -202,7 +213,7 @@ def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, 
 
 
 @_jit
-def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+def _curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                     curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets):
     """Per-point distances ||f_i|| (m, N) of :func:`curve_residuals` for m poses' points (m, N, 3)."""
     m, count = points.shape[0], points.shape[1]
@@ -211,7 +222,7 @@ def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale,
     no_jacobian = np.empty((count, 3, 0))
     work = np.empty((count, WORK_COLUMNS))
     for j in range(m):
-        curve_residuals(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+        _curve_residuals(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                         curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
                         residual, no_jacobian, work)
         for i in range(count):
@@ -220,7 +231,7 @@ def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale,
 
 
 @_jit
-def normal_equations(residual, jacobian, weights, ridge):
+def _normal_equations(residual, jacobian, weights, ridge):
     """IRLS normal equations H = sum_i w_i J_i^T J_i + ridge (d, d) and g = sum_i w_i J_i^T f_i (d,).
 
     ``residual`` (N, 3), ``jacobian`` (N, 3, d), ``weights`` (N,): the
@@ -438,7 +449,7 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations):
 
 
 @_jit
-def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
+def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi: see :func:`sketchrig_nb.posing.qp.solve_box_qp`.
 
     ``x0`` (d,) starts the active-set fallback; an empty array means "from
@@ -470,8 +481,8 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
 
 
 # ----------------------------------------------------------------- warm-up
-def warm_up() -> None:
-    """Compile (or load from the disk cache) every kernel, on a tiny problem."""
+def _exercise() -> None:
+    """Call every compiled kernel once on a tiny problem: compiles it, or loads it from the disk cache."""
     n, d = 4, 2
     points = np.column_stack([np.linspace(-1, 1, n), np.zeros(n), np.full(n, -10.0)])
     jacobian = np.ones((n, 3, d))
@@ -480,23 +491,132 @@ def warm_up() -> None:
     bounds = np.array([0, n], dtype=np.int64), np.array([0, 2], dtype=np.int64)
     residual, d_residual = np.empty((n, 3)), np.empty((n, 3, d))
     work = np.empty((n, WORK_COLUMNS))
-    curve_residuals(points, jacobian, *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)),
-                    residual, d_residual, work)
-    curve_residuals(points, np.empty((n, 3, 0)), *camera, *bounds, knots, knot_pixels, tangents,
-                    np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
-    curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
-    pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
-    hessian, gradient = normal_equations(residual, d_residual, np.ones(n), 1e-10)
-    box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
+    _curve_residuals(points, jacobian, *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)),
+                     residual, d_residual, work)
+    _curve_residuals(points, np.empty((n, 3, 0)), *camera, *bounds, knots, knot_pixels, tangents,
+                     np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
+    _curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
+    _pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
+    hessian, gradient = _normal_equations(residual, d_residual, np.ones(n), 1e-10)
+    _box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
 
 
+# ------------------------------------------------------- choosing a backend
+#: The compiled kernels, by public name.
+COMPILED = {"pairing": _pairing, "curve_residuals": _curve_residuals, "curve_distances": _curve_distances,
+            "normal_equations": _normal_equations, "box_qp": _box_qp}
+_lock = threading.Lock()
 _warming = None
+#: "reference" (numpy, until the compiled kernels are loaded), "compiled", "pinned" (numpy by
+#: ``use("reference")``) or "failed" (numba could not compile them here; numpy stays: slower, as exact).
+state = "reference"
+#: Why compiling failed, when state == "failed".
+failure = None
+
+
+def _install(functions) -> None:
+    # Callers look kernels up as attributes of this module at each call, so
+    # rebinding the names switches every later call at no per-call cost.
+    globals().update(functions)
+
+
+def _starting(name):
+    """The reference kernel ``name``, which first starts compiling in the background (once)."""
+    reference = getattr(_reference, name)
+
+    def kernel(*args):
+        warm_up_in_background()
+        return reference(*args)
+
+    kernel.__name__, kernel.__doc__ = name, reference.__doc__
+    return kernel
+
+
+def ready() -> bool:
+    """Whether the compiled kernels are in use (rather than the numpy reference)."""
+    return state == "compiled"
+
+
+def use(backend: str) -> None:
+    """Pose with ``"compiled"`` kernels (compiling or loading them now, in this thread) or ``"reference"`` ones.
+
+    ``"reference"`` also stops a background warm-up from switching later.
+
+    Raises
+    ------
+    ValueError
+        For another backend name.
+    """
+    global state
+    if backend == "compiled":
+        _exercise()
+        with _lock:
+            state = "compiled"
+            _install(COMPILED)
+    elif backend == "reference":
+        with _lock:
+            state = "pinned"
+            _install({name: getattr(_reference, name) for name in COMPILED})
+    else:
+        raise ValueError(f"backend must be 'compiled' or 'reference', got {backend!r}")
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) every kernel in this thread, then pose with them."""
+    global state
+    _exercise()
+    with _lock:
+        if state != "pinned":
+            state = "compiled"
+            _install(COMPILED)
+
+
+def _compile_elsewhere() -> bool:
+    """Compile the kernels in a child process, which fills numba's disk cache; True if it did.
+
+    A child compiles on another core without taking this process's GIL, so
+    the numpy kernels keep posing at full speed meanwhile; this process then
+    only loads the cache (about 0.4 s).
+    """
+    package_parent = str(Path(__file__).resolve().parents[2])
+    environment = dict(os.environ)
+    environment["PYTHONPATH"] = os.pathsep.join(filter(None, [package_parent, environment.get("PYTHONPATH")]))
+    try:
+        done = subprocess.run([sys.executable, "-c", "from sketchrig_nb.posing import _kernels; _kernels._exercise()"],
+                              env=environment, capture_output=True, timeout=600, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return done.returncode == 0
+
+
+def _background() -> None:
+    global state, failure
+    try:
+        if os.environ.get("SKETCHRIG_COMPILE_IN_PROCESS") != "1":
+            _compile_elsewhere()          # if it fails, warm_up compiles here instead
+        warm_up()
+    except Exception as error:  # noqa: BLE001 - numba could not compile here: numpy keeps posing
+        with _lock:
+            state, failure = "failed", f"{type(error).__name__}: {error}"
 
 
 def warm_up_in_background() -> threading.Thread:
-    """Start :func:`warm_up` in a daemon thread (once per process) and return it."""
+    """Start compiling (or loading) the kernels in a daemon thread (once per process) and return it.
+
+    Until it finishes, the kernels are the numpy reference ones; then every
+    later call uses the compiled ones.
+    """
     global _warming
-    if _warming is None:
-        _warming = threading.Thread(target=warm_up, name="sketchrig-warm-up", daemon=True)
-        _warming.start()
+    with _lock:
+        if _warming is None:
+            _warming = threading.Thread(target=_background, name="sketchrig-warm-up", daemon=True)
+            _warming.start()
     return _warming
+
+
+if os.environ.get("SKETCHRIG_KERNELS", "auto") == "compiled":
+    # Compiled on first use, in the calling thread (the behaviour before the numpy stand-ins).
+    pairing, curve_residuals, curve_distances, normal_equations, box_qp = COMPILED.values()
+    state = "compiled"
+else:
+    pairing, curve_residuals, curve_distances, normal_equations, box_qp = (_starting(name) for name in COMPILED)

@@ -1,0 +1,127 @@
+"""The numpy reference kernels pose exactly as the compiled ones, and stand in until those are loaded."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from test_solvers import assert_optimal
+
+from sketchrig_nb.camera import Camera
+from sketchrig_nb.posing import _kernels, _reference
+from sketchrig_nb.posing.correspondence import CameraModel, TargetCurve, _reprojected
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    _kernels.warm_up_in_background().join(timeout=600)
+    assert _kernels.COMPILED["pairing"].signatures
+    return _kernels.COMPILED
+
+
+@pytest.fixture
+def two_curves():
+    """Two reference curves and a constraint, as PoseProblem packs them."""
+    rng = np.random.default_rng(4)
+    camera = Camera.look_at([2.0, 1.0, 30.0], [0, 0, 0], fov=30, width=640, height=480)
+    model = CameraModel(camera)
+    t = np.linspace(-1, 1, 9)
+    first = np.column_stack([4 * t, np.sin(2 * t), 0.3 * t ** 2])
+    second = first[::-1] + [0.0, 3.0, 0.5]
+    constraint = rng.normal(size=(4, 3))
+    points = np.vstack([first, second, constraint])
+    basis = rng.normal(size=(len(points), 3, 6)) * 0.2
+    targets = [TargetCurve(camera.project(c + [0.0, -1.0, 0.0])[0] + rng.normal(size=(9, 2))) for c in (first, second)]
+    knots = np.concatenate([c.s for c in targets])
+    pixels = np.concatenate([c.pixels for c in targets])
+    tangents = np.concatenate([c.padded_tangents for c in targets])
+    bounds = np.array([0, 9, 18], dtype=np.int64), np.array([0, len(targets[0].s), len(knots)], dtype=np.int64)
+    args = (*model.kernel_args, *bounds, knots, pixels, tangents, constraint + 0.1)
+    return model, targets, points, basis, args
+
+
+def test_reference_residuals_match_the_compiled_kernel_and_the_readable_pairing(compiled, two_curves):
+    model, targets, points, basis, args = two_curves
+    out = {}
+    for name, kernel in (("compiled", compiled["curve_residuals"]), ("reference", _reference.curve_residuals)):
+        residual, d_residual = np.empty((len(points), 3)), np.empty_like(basis)
+        kernel(points, basis, *args, residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
+        out[name] = residual, d_residual
+    np.testing.assert_allclose(out["reference"][0], out["compiled"][0], atol=1e-12)
+    np.testing.assert_allclose(out["reference"][1], out["compiled"][1], atol=1e-10)
+    # The first curve's rows are correspondence._reprojected's (an independent transcription).
+    found, d_found = _reprojected(model, targets[0], points[:9], basis[:9])
+    np.testing.assert_allclose(out["reference"][0][:9], points[:9] - found, atol=1e-12)
+    np.testing.assert_allclose(out["reference"][1][:9], basis[:9] - d_found, atol=1e-10)
+    np.testing.assert_allclose(out["reference"][0][18:], points[18:] - args[-1], atol=0)
+    batch = np.stack([points, points + 0.05])
+    np.testing.assert_allclose(_reference.curve_distances(batch, *args), compiled["curve_distances"](batch, *args),
+                               atol=1e-12)
+
+
+def test_reference_normal_equations_match(compiled):
+    rng = np.random.default_rng(2)
+    residual, jacobian, weights = rng.normal(size=(20, 3)), rng.normal(size=(20, 3, 7)), rng.uniform(0.1, 2, 20)
+    for a, b in zip(_reference.normal_equations(residual, jacobian, weights, 1e-6),
+                    compiled["normal_equations"](residual, jacobian, weights, 1e-6)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_reference_box_qp_is_optimal_and_agrees(compiled, seed):
+    rng = np.random.default_rng(seed)
+    d = 40
+    a = rng.normal(size=(20, d))
+    hessian = a.T @ a + 1e-10 * np.trace(a.T @ a) / d * np.eye(d)
+    gradient = a.T @ rng.normal(size=20) * 3
+    lo, hi = -rng.uniform(0, 1, d), rng.uniform(0, 1, d)
+    x = _reference.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10)
+    assert_optimal(hessian, gradient, lo, hi, x)
+    y = compiled["box_qp"](hessian, gradient, lo, hi, np.empty(0), 3 * d + 10)
+    value = lambda z: 0.5 * z @ hessian @ z + gradient @ z  # noqa: E731
+    assert abs(value(x) - value(y)) <= 1e-9 * abs(value(y))
+
+
+def test_a_pose_with_the_reference_kernels_is_the_compiled_pose(compiled, demo15):
+    from sketchrig_nb import datasets
+    from sketchrig_nb.posing import pose
+    from sketchrig_nb.surface import Surface, project_stroke
+    camera = datasets.demo_camera(640, 480)
+    ids = datasets.demo_face_features()["lower_lip"]
+    curve = project_stroke(Surface(demo15.rest_vertices, demo15.faces), camera,
+                           camera.project(demo15.rest_vertices[ids])[0])
+    x_true = np.zeros(demo15.n_params)
+    x_true[[0, 3, 7]] = 0.6
+    target = camera.project(curve.points_from_subset(demo15.deform(x_true, curve.vertex_ids)))[0]
+    results = {}
+    for backend in ("reference", "compiled"):
+        _kernels.use(backend)
+        results[backend] = pose(demo15, camera, curve, target)
+    assert _kernels.ready()
+    np.testing.assert_allclose(results["reference"].x, results["compiled"].x, atol=1e-8)
+    assert results["reference"].energy == pytest.approx(results["compiled"].energy, rel=1e-8, abs=1e-12)
+
+
+def test_unknown_backend_is_refused():
+    with pytest.raises(ValueError, match="'compiled' or 'reference'"):
+        _kernels.use("gpu")
+
+
+def test_a_new_process_poses_at_once_and_switches_when_compiled(tmp_path):
+    # An empty compile cache: the first pose may not wait for numba.
+    code = (
+        "import time, numpy as np\n"
+        "from sketchrig_nb.posing import _kernels, _reference\n"
+        "hessian = np.eye(3); gradient = -np.ones(3)\n"
+        "start = time.perf_counter()\n"
+        "x = _kernels.box_qp(hessian, gradient, np.zeros(3), np.full(3, 0.5), np.empty(0), 10)\n"
+        "first = time.perf_counter() - start\n"
+        "assert _kernels.state == 'reference' and np.allclose(x, 0.5), (_kernels.state, x)\n"
+        "_kernels.warm_up_in_background().join(600)\n"
+        "assert _kernels.ready() and _kernels.box_qp is _kernels.COMPILED['box_qp'], _kernels.state\n"
+        "print(first)\n"
+    )
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr
+    assert float(out.stdout.strip()) < 1.0
+    assert any(tmp_path.rglob("*.nbi")), "the child process did not fill the cache"
