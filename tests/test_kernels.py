@@ -125,3 +125,19 @@ def test_a_new_process_poses_at_once_and_switches_when_compiled(tmp_path):
     assert out.returncode == 0, out.stderr
     assert float(out.stdout.strip()) < 1.0
     assert any(tmp_path.rglob("*.nbi")), "the child process did not fill the cache"
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_growing_active_set_solves_large_rank_deficient_steps(compiled, seed):
+    # 150 parameters seen through 60 residual rows, at the lower bound (a step from rest):
+    # the large-rig case the growing method is for; it must finish, and be optimal.
+    rng = np.random.default_rng(seed)
+    d = 150
+    a = rng.normal(size=(60, d)) * (rng.uniform(size=(60, d)) < 0.2)
+    hessian = a.T @ a + 1e-10 * np.trace(a.T @ a) / d * np.eye(d)
+    gradient = a.T @ rng.normal(size=60) * 3
+    lo, hi = np.zeros(d), rng.uniform(0.2, 1, d)
+    x, done = _kernels._growing(hessian, gradient, lo, hi, 3 * d + 10, _kernels.GROWING_MAX_FREE)
+    assert done
+    assert_optimal(hessian, gradient, lo, hi, x)
+    assert_optimal(hessian, gradient, lo, hi, _kernels.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10))

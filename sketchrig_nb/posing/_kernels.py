@@ -230,6 +230,15 @@ def _curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale
     return out
 
 
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _dot(a, b):
+    """sum_r a_r b_r, reassociated so that it vectorises (the order of a sum of 3N terms is immaterial)."""
+    total = 0.0
+    for r in range(len(a)):
+        total += a[r] * b[r]
+    return total
+
+
 @_jit
 def _normal_equations(residual, jacobian, weights, ridge):
     """IRLS normal equations H = sum_i w_i J_i^T J_i + ridge (d, d) and g = sum_i w_i J_i^T f_i (d,).
@@ -237,23 +246,35 @@ def _normal_equations(residual, jacobian, weights, ridge):
     ``residual`` (N, 3), ``jacobian`` (N, 3, d), ``weights`` (N,): the
     majoriser weights w_i / ||f_i|| of the current step. ``ridge`` times
     the mean of H's diagonal is added to the diagonal.
+
+    Written as d (d + 1) / 2 contiguous dot products over the 3N rows
+    rather than a BLAS product: on a loaded 2-core machine multi-threaded
+    BLAS took 40-60 ms for d = 200-400 (3 ms single-threaded); this takes
+    0.4 ms at d = 200 and never starts a thread.
     """
     count, d = residual.shape[0], jacobian.shape[2]
-    scaled = np.empty((3 * count, d))
-    scaled_residual = np.empty(3 * count)
+    rows = 3 * count
+    columns = np.empty((d, rows))                 # (sqrt(w) J)^T, one contiguous row per parameter
+    scaled_residual = np.empty(rows)
     for i in range(count):
         root = np.sqrt(weights[i])
         for c in range(3):
             scaled_residual[3 * i + c] = root * residual[i, c]
             for p in range(d):
-                scaled[3 * i + c, p] = root * jacobian[i, c, p]
-    hessian = scaled.T @ scaled
+                columns[p, 3 * i + c] = root * jacobian[i, c, p]
+    hessian = np.empty((d, d))
+    gradient = np.empty(d)
     mean = 0.0
     for p in range(d):
+        gradient[p] = _dot(columns[p], scaled_residual)
+        for q in range(p, d):
+            value = _dot(columns[p], columns[q])
+            hessian[p, q] = value
+            hessian[q, p] = value
         mean += hessian[p, p] / d
     for p in range(d):
         hessian[p, p] += ridge * mean + 1e-300
-    return hessian, scaled.T @ scaled_residual
+    return hessian, gradient
 
 
 # ------------------------------------------------------------------ box QP
@@ -302,17 +323,12 @@ def _semidefinite_solve(matrix, rhs):
         scale = max(scale, abs(matrix[a, a]))
     floor = 1e-13 * scale
     for j in range(k):
-        total = matrix[j, j]
-        for p in range(j):
-            total -= lower[j, p] * lower[j, p]
+        total = matrix[j, j] - _dot(lower[j, :j], lower[j, :j])
         if not total > floor:
             continue                      # a null direction: column j stays zero
         lower[j, j] = np.sqrt(total)
         for i in range(j + 1, k):
-            value = matrix[i, j]
-            for p in range(j):
-                value -= lower[i, p] * lower[j, p]
-            lower[i, j] = value / lower[j, j]
+            lower[i, j] = (matrix[i, j] - _dot(lower[i, :j], lower[j, :j])) / lower[j, j]
     y = np.zeros(k)
     for i in range(k):
         if lower[i, i] > 0:
@@ -448,6 +464,163 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations):
     return x
 
 
+#: From this many variables on, the box QP first grows the free set from the start (see :func:`_growing`).
+GROWING_MIN = 48
+
+
+@_jit
+def _cholesky(hessian, ids, k, lower):
+    """Cholesky factor of H[ids[:k], ids[:k]] into lower[:k, :k]; False if a pivot is not positive enough."""
+    scale = 0.0
+    for a in range(k):
+        scale = max(scale, abs(hessian[ids[a], ids[a]]))
+    for j in range(k):
+        if not _append(hessian, ids, j, lower, 1e-13 * scale):
+            return False
+    return True
+
+
+@_jit
+def _append(hessian, ids, k, lower, floor):
+    """Extend the factor of H over ids[:k] by the variable ids[k] (O(k^2)); False if it is dependent."""
+    row = ids[k]
+    for a in range(k):
+        value = hessian[ids[a], row] - _dot(lower[a, :a], lower[k, :a])
+        lower[k, a] = value / lower[a, a]
+    pivot = hessian[row, row] - _dot(lower[k, :k], lower[k, :k])
+    if not pivot > floor:
+        return False
+    lower[k, k] = np.sqrt(pivot)
+    return True
+
+
+#: The growing method gives up past this many free variables: a solution with
+#: more is found faster from the unconstrained minimiser (late IRLS steps, where
+#: every parameter makes a tiny move, have 100 to 400 free).
+GROWING_MAX_FREE = 96
+
+
+@_jit
+def _move(hessian, grad, x, i, value):
+    """Set x_i = value and update grad = H x + g for it (O(d))."""
+    change = value - x[i]
+    x[i] = value
+    if change != 0:
+        for r in range(len(x)):
+            grad[r] += hessian[r, i] * change
+
+
+@_jit
+def _growing(hessian, gradient, lo, hi, max_iterations, max_free):
+    """Box QP by a primal active-set method that grows the free set from none; (x, True) if it finished.
+
+    Starts at x = clip(0) with every variable fixed and frees, one at a
+    time, the one whose gradient most wants to move it (Lawson and Hanson's
+    NNLS, with bounds on both sides, Stark and Parker's BVLS). Each step is
+    a Newton step on the free variables with a ratio test; a variable that
+    reaches a bound is fixed again. The free set stays about as large as
+    the solution's, so on the rank-deficient Hessians of large rigs (d
+    parameters seen through 3N < d residual rows) every solve is a small
+    one, and the factor of the free block is extended in O(k^2) rather than
+    refactored. False when a freed variable is linearly dependent on the
+    free ones, when more than ``max_free`` would be free, or after
+    ``max_iterations``.
+    """
+    d = len(gradient)
+    x = np.empty(d)
+    for i in range(d):
+        x[i] = min(max(0.0, lo[i]), hi[i])
+    grad = np.empty(d)
+    _qp_gradient(hessian, gradient, x, grad)
+    scale, diagonal = 0.0, 0.0
+    for i in range(d):
+        scale = max(scale, abs(grad[i]))
+        diagonal = max(diagonal, abs(hessian[i, i]))
+    tol, floor = 1e-11 * scale, 1e-13 * diagonal
+    free = np.zeros(d, dtype=np.bool_)
+    ids = np.empty(d, dtype=np.int64)
+    lower = np.empty((d, d))
+    k = 0
+    y = np.empty(d)
+    step = np.empty(d)
+    for _ in range(max_iterations):
+        # Free the fixed variable whose gradient points into the box the most.
+        worst, worst_size = -1, tol
+        for i in range(d):
+            if free[i]:
+                continue
+            g = grad[i]
+            size = -g if x[i] <= lo[i] else (g if x[i] >= hi[i] else abs(g))
+            if size > worst_size:
+                worst, worst_size = i, size
+        if worst < 0:
+            # The gradient was updated step by step: check with a fresh one before stopping.
+            _qp_gradient(hessian, gradient, x, grad)
+            if _is_optimal(hessian, gradient, lo, hi, x, grad):
+                return x, True
+            continue
+        if k >= max_free:
+            return x, False
+        ids[k] = worst
+        if not _append(hessian, ids, k, lower, floor):
+            return x, False
+        free[worst] = True
+        k += 1
+        while k > 0:
+            # Newton step on the free variables: L L^T step = -grad_f.
+            for a in range(k):
+                y[a] = (-grad[ids[a]] - _dot(lower[a, :a], y[:a])) / lower[a, a]
+            for a in range(k - 1, -1, -1):
+                value = y[a]
+                for b in range(a + 1, k):
+                    value -= lower[b, a] * step[b]
+                step[a] = value / lower[a, a]
+            t = 1.0
+            for a in range(k):
+                i = ids[a]
+                if step[a] < 0:
+                    t = min(t, (lo[i] - x[i]) / step[a])
+                elif step[a] > 0:
+                    t = min(t, (hi[i] - x[i]) / step[a])
+            t = max(t, 0.0)
+            for a in range(k):
+                i = ids[a]
+                x[i] += t * step[a]
+                for r in range(d):
+                    grad[r] += hessian[r, i] * (t * step[a])
+            if t >= 1.0:
+                break
+            # Fix the variables that reached a bound, and refactor the rest.
+            kept = 0
+            for a in range(k):
+                i = ids[a]
+                if step[a] != 0 and (x[i] - lo[i] <= 1e-12 * (hi[i] - lo[i] + 1) if step[a] < 0
+                                     else hi[i] - x[i] <= 1e-12 * (hi[i] - lo[i] + 1)):
+                    _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
+                    free[i] = False
+                else:
+                    ids[kept] = i
+                    kept += 1
+            if kept == k:                   # round-off: the limiting variable did not land
+                a = 0
+                best = np.inf
+                for b in range(k):
+                    i = ids[b]
+                    room = (x[i] - lo[i]) if step[b] < 0 else ((hi[i] - x[i]) if step[b] > 0 else np.inf)
+                    if room < best:
+                        best, a = room, b
+                i = ids[a]
+                _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
+                free[i] = False
+                for b in range(a, k - 1):
+                    ids[b] = ids[b + 1]
+                kept = k - 1
+            k = kept
+            if not _cholesky(hessian, ids, k, lower):
+                return x, False
+    return x, False
+
+
 @_jit
 def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi: see :func:`sketchrig_nb.posing.qp.solve_box_qp`.
@@ -456,6 +629,10 @@ def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     the clipped unconstrained minimiser".
     """
     d = len(gradient)
+    if d >= GROWING_MIN:
+        x, done = _growing(hessian, gradient, lo, hi, max_iterations, GROWING_MAX_FREE)
+        if done:
+            return x
     unconstrained = np.zeros(d)
     everything = np.ones(d, dtype=np.bool_)
     _solve_block(hessian, gradient, unconstrained, everything)
@@ -478,6 +655,21 @@ def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     for i in range(d):
         start[i] = min(max(start[i], lo[i]), hi[i])
     return _active_set(hessian, gradient, lo, hi, start, max_iterations)
+
+
+@_jit
+def _is_optimal(hessian, gradient, lo, hi, x, grad):
+    """KKT at x to 1e-9 of max |g|: ``grad`` (H x + g) is 0 on free variables and points outward at bounds."""
+    d = len(gradient)
+    scale = 0.0
+    for i in range(d):
+        scale = max(scale, abs(gradient[i]))
+    tol = 1e-9 * scale
+    for i in range(d):
+        g = grad[i]
+        if (x[i] <= lo[i] and g < -tol) or (x[i] >= hi[i] and g > tol) or (lo[i] < x[i] < hi[i] and abs(g) > tol):
+            return False
+    return True
 
 
 # ----------------------------------------------------------------- warm-up

@@ -39,8 +39,10 @@ class CameraModel:
     """The parts of a :class:`Camera` the pairing needs, unpacked once."""
 
     def __init__(self, camera: Camera):
-        self.eye = np.asarray(camera.position, dtype=np.float64)
-        self.rotation = np.ascontiguousarray(camera.rotation, dtype=np.float64)
+        # A writable copy: Camera's arrays are read-only, and numba compiles (20 s) a
+        # second version of every kernel for a read-only argument.
+        self.eye = np.array(camera.position, dtype=np.float64)
+        self.rotation = np.array(camera.rotation, dtype=np.float64, order="C")
         self.top = math.tan(math.radians(camera.fov) / 2) / camera.zoom
         self.right = self.top * camera.aspect
         self.width, self.height = float(camera.width), float(camera.height)
