@@ -374,9 +374,9 @@ def test_live_posing_follows_the_pen(rig, monkeypatch):
     shown = []
     original = tool.viewport.set_vertices
 
-    def spy(vertices, flush=False):
+    def spy(vertices, flush=False, **kwargs):
         shown.append(tool.reference.points(vertices)[:, 1].mean())
-        original(vertices, flush)
+        original(vertices, flush, **kwargs)
 
     tool.viewport.set_vertices = spy
     calls = []
@@ -714,3 +714,35 @@ def test_player_refuses_mismatched_inputs(rig, clip):
     with pytest.raises(traitlets.TraitError):
         player.frame = 99
     assert player.frame == 0
+
+
+def test_the_one_reach_into_ipycanvas_is_checked(monkeypatch):
+    import warnings
+
+    from sketchrig_nb.widgets import viewport
+    assert viewport.IPYCANVAS_VERIFIED, "a new ipycanvas: check forget_current_canvas against it"
+    assert viewport.forget_current_canvas()
+    monkeypatch.setattr(viewport.canvas_module, "_CANVAS_MANAGER", None)
+    monkeypatch.setattr(viewport, "_warned_ipycanvas", [])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert not viewport.forget_current_canvas() and not viewport.forget_current_canvas()
+    assert len(caught) == 1 and "ipycanvas" in str(caught[0].message)
+
+
+def test_live_pushes_send_positions_only_and_final_ones_normals_too(demo15):
+    from sketchrig_nb.widgets import PosingTool
+    tool = PosingTool(demo15, antialias=False)
+    viewport = tool.viewport
+    calls = []
+    viewport.geometry.exec_three_obj_method = lambda name, *args: calls.append(name)
+    normals_before = viewport.geometry.attributes["normal"].array.copy()
+    sent = viewport.bytes_sent
+    x = np.full(demo15.n_params, 0.4)
+    viewport.set_vertices(demo15.deform(x), flush=True, live=True)
+    assert calls == ["computeVertexNormals"] and viewport.bytes_sent - sent == demo15.n_vertices * 12
+    np.testing.assert_array_equal(viewport.geometry.attributes["normal"].array, normals_before)
+    sent = viewport.bytes_sent
+    viewport.set_vertices(demo15.deform(x), flush=True)
+    assert calls == ["computeVertexNormals"] and viewport.bytes_sent - sent == demo15.n_vertices * 24
+    assert not np.array_equal(viewport.geometry.attributes["normal"].array, normals_before)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..io import load_curves, load_rig, save_curves, save_rig
+from ..posing.live import PoseHistory
 from ._tool import write_json
 
 __all__ = ["PosingSession", "SESSION_FORMAT"]
@@ -37,7 +38,7 @@ class PosingSession:
         """A JSON-ready summary of the tool (what the session file holds)."""
         return {
             "format": SESSION_FORMAT, "names": list(self.rig.names), "pose": list(self.pose),
-            "history": [list(map(float, x)) for x, _ in self._history], "position": self._position,
+            "history": [list(map(float, x)) for x in self._history.poses()], "position": self._history.position,
             "camera": self.camera.to_dict(), "mode": self.mode, "counts": dict(self.counts),
             "energy": self.energy, "message": self.message, "error": self.error,
             "reference_used": self._reference_used,
@@ -88,8 +89,7 @@ class PosingSession:
         if session.get("target_points") is not None:
             self.target_points = np.array(session["target_points"], dtype=np.float64)
         self.counts.update(session.get("counts", {}))
-        self._history = [(np.array(x, dtype=np.float64), "restored") for x in session["history"]]
-        self._position = int(session["position"])
+        self._history = PoseHistory.restore(session["history"], session["position"])
         self.pose = [float(v) for v in session["pose"]]
         self.viewport.flush()
         self._draw_curves()

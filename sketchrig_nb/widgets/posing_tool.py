@@ -24,8 +24,9 @@ from ..camera import Camera
 from ..curves import polyline_length
 from ..posing import _kernels
 from ..posing import pose as solve_pose
+from ..posing.live import PoseHistory, partial_reference
 from ..rigs.base import Rig
-from ..surface import Surface, SurfaceCurve, project_stroke
+from ..surface import Surface, project_stroke
 from ._events import Throttle, smooth_stroke
 from ._posing_session import PosingSession
 from ._tool import ToolBase
@@ -108,8 +109,7 @@ class PosingTool(PosingSession, ToolBase):
         self.counts = {"reference": 0, "target": 0, "constraint": 0}
         self.live_solves: list = []
         self._reference_used = False
-        self._history: list = [(np.array(rig.rest, dtype=np.float64), "rest")]
-        self._position = 0
+        self._history = PoseHistory(rig.rest)
         self._surface_cache = None
         self._stroke_start = None
         self._live_x = None
@@ -199,11 +199,11 @@ class PosingTool(PosingSession, ToolBase):
 
     @property
     def can_undo(self) -> bool:
-        return self._position > 0
+        return self._history.can_undo
 
     @property
     def can_redo(self) -> bool:
-        return self._position < len(self._history) - 1
+        return self._history.can_redo
 
     @traitlets.validate("pose")
     def _validate_pose(self, proposal):
@@ -218,8 +218,7 @@ class PosingTool(PosingSession, ToolBase):
     def _on_pose(self, change):
         # Assigning tool.pose from a notebook is a change like any other: keep it undoable.
         x = self.x
-        if not np.array_equal(x, self._history[self._position][0]):
-            self._record(x, "assigned")
+        self._history.record(x, "assigned")
         vertices = self.rig.deform(x)
         self._surface_cache = None
         self.viewport.set_vertices(vertices)
@@ -227,21 +226,10 @@ class PosingTool(PosingSession, ToolBase):
         self._draw_curves(vertices)
         self._changed()
 
-    def _record(self, x, kind):
-        """Push a pose on the undo stack; consecutive moves of one slider make one step."""
-        top_x, top_kind = self._history[self._position]
-        del self._history[self._position + 1:]
-        if kind == top_kind and isinstance(kind, tuple) and self._position > 0:
-            self._history[self._position] = (x.copy(), kind)
-        else:
-            self._history.append((x.copy(), kind))
-            self._position += 1
-
     def _commit_pose(self, x, kind, flush: bool = True):
         """Make ``x`` the pose, recorded for undo, and show it."""
         x = np.asarray(x, dtype=np.float64)
-        if not np.array_equal(x, self._history[self._position][0]):
-            self._record(x, kind)
+        self._history.record(x, kind)         # consecutive moves of one slider make one step
         self.pose = [float(v) for v in x]
         if flush:
             self.viewport.flush()
@@ -378,23 +366,10 @@ class PosingTool(PosingSession, ToolBase):
                           **options)
 
     def _live_reference(self, partial):
-        """The part of the reference that a partial target stroke stands for.
-
-        A half-drawn target is half of the target: pairing it with the whole
-        reference would squeeze the whole curve onto it and the face would
-        lurch. So the stroke takes the reference's anchors from the end
-        nearer its first point, as many as its length covers of the
-        reference's length on screen (at least a fifth, at most all).
-        """
+        """The part of the reference a partial target stroke stands for (see ``posing.live.partial_reference``)."""
         curve = self.reference
-        pixels = self.camera.project(curve.points(self.rig.deform(self._stroke_start)))[0]
-        if np.linalg.norm(partial[0] - pixels[-1]) < np.linalg.norm(partial[0] - pixels[0]):
-            curve, pixels = curve.reversed(), pixels[::-1]
-        fraction = np.clip(polyline_length(partial) / max(polyline_length(pixels), 1e-9), 0.2, 1.0)
-        count = max(2, int(np.ceil(fraction * len(curve))))
-        if count >= len(curve):
-            return curve
-        return SurfaceCurve(curve.corners[:count], curve.barycentric[:count])
+        points = curve.points_from_subset(self.rig.deform(self._stroke_start, curve.vertex_ids))
+        return partial_reference(curve, self.camera.project(points)[0], partial)
 
     def pose_to(self, stroke) -> None:
         """Pose so that the reference curve meets a target stroke (n, 2) pixels; undoable."""
@@ -427,7 +402,7 @@ class PosingTool(PosingSession, ToolBase):
                                  reference=self._live_reference(stroke))
             self._live_x = result.x
             vertices = self.rig.deform(result.x)
-            self.viewport.set_vertices(vertices)
+            self.viewport.set_vertices(vertices, live=True)       # positions only: the page computes normals
             self._draw_live(vertices, result)
             self.live_solves.append((started, time.perf_counter() - started))
 
@@ -481,18 +456,18 @@ class PosingTool(PosingSession, ToolBase):
         """Go back to the previous pose."""
         if not self.can_undo:
             raise ValueError("nothing to undo")
-        self._position -= 1
+        x = self._history.undo()
         self.say("Undone.")
-        self.pose = [float(v) for v in self._history[self._position][0]]
+        self.pose = [float(v) for v in x]
         self.viewport.flush()
 
     def redo(self) -> None:
         """Reapply the pose last undone."""
         if not self.can_redo:
             raise ValueError("nothing to redo")
-        self._position += 1
+        x = self._history.redo()
         self.say("Redone.")
-        self.pose = [float(v) for v in self._history[self._position][0]]
+        self.pose = [float(v) for v in x]
         self.viewport.flush()
 
     def reset(self) -> None:
@@ -514,7 +489,7 @@ class PosingTool(PosingSession, ToolBase):
         x = np.array([old.get(name, rest) for name, rest in zip(rig.names, rig.rest)], dtype=np.float64)
         x = np.clip(x, rig.bounds[:, 0], rig.bounds[:, 1])
         self.rig = rig
-        self._history, self._position = [(x.copy(), "rig")], 0
+        self._history = PoseHistory(x, "rig")
         self._build_sliders()
         self.children = self._layout()
         self.pose = [float(v) for v in x]

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import base64
 import io
+import warnings
 from dataclasses import dataclass
 
+import ipycanvas
 import ipycanvas.canvas as canvas_module
 import ipywidgets as widgets
 import numpy as np
@@ -159,6 +161,8 @@ class Viewport(widgets.GridBox):
         self.acks = 0
         #: Position arrays sent, and how many of them the page reports applied.
         self.sent = self.applied = 0
+        #: Bytes of vertex arrays (positions, normals) sent to the browser.
+        self.bytes_sent = 0
         self._version_base = None
         self._sent_at = None
         self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate)
@@ -304,19 +308,26 @@ class Viewport(widgets.GridBox):
         self._dispatch("camera", change["new"])
 
     # ------------------------------------------------------------ geometry
-    def set_vertices(self, vertices, flush: bool = False) -> None:
+    def set_vertices(self, vertices, flush: bool = False, live: bool = False) -> None:
         """Show the mesh at new positions (V, 3); pushes are throttled to ``fps``.
 
         The latest positions always arrive: a throttled push is delivered
         when the interval has passed (or at once with ``flush=True``).
         Overlays in world coordinates are redrawn at once: they are cheap,
         and the tools pass curve points computed from the same vertices.
+
+        ``live=True`` (a frame of live posing) sends the positions only and
+        has the browser recompute the normals (three.js
+        ``computeVertexNormals``, the same area-weighted normals as
+        :class:`~sketchrig_nb.normals.VertexNormals`): half the bytes, and
+        no normals to compute here. Other pushes send our normals too, so
+        the mesh a pose leaves on screen never depends on the browser's.
         """
         vertices = np.asarray(vertices, dtype=np.float64)
         if vertices.shape != self._vertices.shape:
             raise ValueError(f"vertices must be {self._vertices.shape}, got shape {vertices.shape}")
         self._vertices = vertices.copy()
-        self._push(self._vertices)
+        self._push(self._vertices, bool(live))
         if flush:
             self._push.flush()
 
@@ -324,16 +335,22 @@ class Viewport(widgets.GridBox):
         """Deliver a throttled geometry push now."""
         self._push.flush()
 
-    def _push_vertices(self, vertices):
+    def _push_vertices(self, vertices, live=False):
         attributes = self.geometry.attributes
-        normals = to_browser(self._normals(vertices))
+        normals = None if live else to_browser(self._normals(vertices))
         self._sent_at = self._push.clock()  # before sending: an ack may come back at once
         # Positions and normals are two messages; without the hold the page
         # may draw between them, which costs a whole extra frame in software GL.
         with self.renderer.hold():
             attributes["position"].array = to_browser(vertices)
-            attributes["normal"].array = normals
+            if live:
+                # Processed after the position update (the page handles a kernel's
+                # messages in order), so the normals are those of these positions.
+                self.geometry.exec_three_obj_method("computeVertexNormals")
+            else:
+                attributes["normal"].array = normals
         self.sent += 1
+        self.bytes_sent += vertices.size * 4 + (0 if live else normals.nbytes)
 
     def _geometry_gate(self) -> float:
         """Seconds until the next push may go: 0 once the browser acknowledged the last one."""
@@ -418,17 +435,8 @@ class Viewport(widgets.GridBox):
         return pixels[depth > 0]
 
     def _hold(self):
-        """Batch drawing commands for this canvas into one message.
-
-        ipycanvas sends a "switch canvas" command only when the target
-        canvas changes; if that one message went out before the page was
-        connected (Voila runs the notebook first), every later command would
-        draw nowhere. Forgetting the current canvas makes each batch start
-        with the switch, which also keeps several tools in one page apart.
-        """
-        manager = getattr(canvas_module, "_CANVAS_MANAGER", None)
-        if manager is not None and hasattr(manager, "_current_canvas"):
-            manager._current_canvas = None
+        """Batch drawing commands for this canvas into one message (see :func:`forget_current_canvas`)."""
+        forget_current_canvas()
         return hold_canvas()
 
     def _on_client_ready(self):
@@ -544,6 +552,42 @@ class Viewport(widgets.GridBox):
         bundle = super()._repr_mimebundle_(**kwargs)
         bundle["image/png"] = _png_data(self.snapshot())
         return bundle
+
+
+#: ipycanvas versions whose private ``_CANVAS_MANAGER._current_canvas`` we know (checked with 0.13 and 0.14).
+IPYCANVAS_KNOWN = ((0, 13), (0, 14))
+_warned_ipycanvas = []
+
+
+def forget_current_canvas() -> bool:
+    """Make ipycanvas's next drawing batch start with its "switch canvas" command; True if it could.
+
+    ipycanvas sends that command only when the target canvas changes; if
+    that one message went out before the page was connected (Voila runs the
+    notebook first), every later command would draw nowhere. Forgetting the
+    current canvas makes each batch start with the switch, which also keeps
+    several tools in one page apart. This is the one reach into ipycanvas's
+    internals: it is checked against the versions we know, and on another
+    version it is skipped with one warning if the attribute is gone.
+    """
+    manager = getattr(canvas_module, "_CANVAS_MANAGER", None)
+    if manager is None or not hasattr(manager, "_current_canvas"):
+        if not _warned_ipycanvas:
+            _warned_ipycanvas.append(True)
+            warnings.warn(f"ipycanvas {getattr(ipycanvas, '__version__', '?')} has no _CANVAS_MANAGER._current_canvas"
+                          f" (known: {IPYCANVAS_KNOWN}); a page loaded after the tool was drawn may stay blank "
+                          "until the next redraw", RuntimeWarning, stacklevel=3)
+        return False
+    manager._current_canvas = None
+    return True
+
+
+def _ipycanvas_version() -> tuple:
+    return tuple(int(part) for part in str(ipycanvas.__version__).split(".")[:2] if part.isdigit())
+
+
+#: Whether the installed ipycanvas is one :func:`forget_current_canvas` was checked with.
+IPYCANVAS_VERIFIED = _ipycanvas_version() in IPYCANVAS_KNOWN
 
 
 def _rgb(color: str) -> tuple:
