@@ -74,10 +74,14 @@ def pen(page, points, interval_ms=1000 / 60):
     return page.page.evaluate(PEN, [points, box["x"], box["y"], interval_ms])
 
 
-def run_face(face, repeats, antialias, live=True):
+def run_face(face, repeats, antialias, live=True, cold=False):
     with tempfile.TemporaryDirectory() as folder:
         state_path = Path(folder) / "state.json"
         environment = {"SKETCHRIG_BROWSER_LIVE": "1" if live else "0"}
+        if cold:
+            # An empty compile cache: what a fresh install sees (numba compiles for ~20 s).
+            (Path(folder) / "numba").mkdir()
+            environment["NUMBA_CACHE_DIR"] = str(Path(folder) / "numba")
         with voila_server(state_path, face=face, antialias=antialias, extra_env=environment) as url, \
                 chromium_page() as browser_page:
             started = time.time()
@@ -104,6 +108,8 @@ def run_face(face, repeats, antialias, live=True):
                     print("uploads after up (ms):", [round(u[0] - up) for u in after], "during:", len(during))
                 samples.append({
                     "latency_ms": (after[-1][0] - up) if after else float("nan"),
+                    "since_load_s": time.time() - started,
+                    "message": done.get("message"),
                     "pose_ms": 1000 * done["pose_time"],
                     "live_hz": len(during) / 2 / ((up - start) / 1000),
                     "stroke_s": (up - start) / 1000,
@@ -116,7 +122,8 @@ def run_face(face, repeats, antialias, live=True):
                 wait_for(lambda: max(abs(a - b) for a, b in zip(page.state["pose"], state["rest"])) < 1e-9, 60,
                          "the reset")
                 page.settle()
-            return {"face": face + ("" if live else " (live posing off)"), "vertices": state["n_vertices"],
+            name = face + ("" if live else " (live posing off)") + (" (cold compile cache)" if cold else "")
+            return {"face": name, "vertices": state["n_vertices"],
                     "parameters": len(state["rest"]),
                     "page_load_s": load, "samples": samples}
 
@@ -130,6 +137,9 @@ def summary(result):
 
     lines = [f"{result['face']}: {result['vertices']} vertices, {result['parameters']} parameters, "
              f"page ready in {result['page_load_s']:.1f} s, {len(samples)} target strokes"]
+    first = samples[0]
+    lines.append(f"  first target stroke: posed mesh on screen {first['latency_ms']:.0f} ms after the pen lifted, "
+                 f"{first['since_load_s']:.1f} s after the page was ready; status: {first['message']!r}")
     for key, label, unit in (("latency_ms", "stroke end -> posed mesh on screen", "ms"),
                              ("pose_ms", "  of which pose() in the kernel", "ms"),
                              ("live_hz", "live posing while dragging", "meshes/s"),
@@ -144,6 +154,8 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--faces", default="demo,ict")
     parser.add_argument("--antialias", action="store_true", help="multisampled rendering (slow in software GL)")
+    parser.add_argument("--cold", action="store_true",
+                        help="an empty numba cache (NUMBA_CACHE_DIR): a fresh install's first poses")
     parser.add_argument("--no-live", action="store_true",
                         help="PosingTool(live=False): no live posing, so no live mesh is in flight at the pen's lift")
     args = parser.parse_args(argv)
@@ -160,7 +172,7 @@ def main(argv=None):
             faces.remove("ict")
     results = []
     for face in faces:
-        result = run_face(face, args.repeats, args.antialias, live=not args.no_live)
+        result = run_face(face, args.repeats, args.antialias, live=not args.no_live, cold=args.cold)
         results.append(result)
         print(summary(result), flush=True)
     out = Path(os.environ.get("SKETCHRIG_ARTIFACTS", ROOT / "artifacts")) / "browser" / "bench_browser.json"

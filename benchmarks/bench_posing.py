@@ -4,6 +4,7 @@ Run from the repository root::
 
     python benchmarks/bench_posing.py            # demo face, plus ICT when SKETCHRIG_DATA is set
     python benchmarks/bench_posing.py --quick    # fewer targets, no converged simplex on 53 shapes
+    python benchmarks/bench_posing.py --scaling-only   # 15 to 500 parameters, dense and local rigs
 
 Every figure is a median over repeats measured side by side in one run on
 this machine; ratios matter more than absolute times on a shared machine.
@@ -21,7 +22,7 @@ from _timing import median_seconds
 
 from sketchrig_nb import datasets
 from sketchrig_nb.camera import Camera
-from sketchrig_nb.posing import pose
+from sketchrig_nb.posing import _kernels, pose
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.surface import Surface, project_stroke
 
@@ -129,22 +130,48 @@ def ratios(name, results):
     print(line)
 
 
-def scaling(base_rig, camera, curve, sizes, seed=3, count=5):
-    """Synthetic linear rigs of many parameters: random sparse mixtures of the real shapes.
+def dense_deltas(base_rig, size, rng):
+    """(size, V, 3) random sparse mixtures of the real shapes: every shape moves much of the face."""
+    mix = rng.uniform(0, 1, (size, base_rig.n_params)) * (rng.uniform(size=(size, base_rig.n_params)) < 0.1)
+    mix /= np.maximum(mix.sum(axis=1, keepdims=True), 1e-9)
+    return np.einsum("sk,kvc->svc", mix, base_rig.deltas)
 
-    "Error" is against the known pose's anchors; with many shapes a sketch
-    under-determines the pose and points may slide along the drawn curve,
-    so the mean distance of the posed points from the drawn curve (the
-    pose's ``pixel_error``) is shown too.
+
+def local_deltas(base_rig, size, rng, radius=0.12):
+    """(size, V, 3) local shapes, as production rigs have: one real shape's motion within a ball.
+
+    Each shape takes a random real shape's deltas under a smooth falloff
+    (1 - (r / R)^2)^2 around a random moving vertex, R = ``radius`` x the
+    face's height; so most shapes leave a given curve alone.
+    """
+    vertices = base_rig.rest_vertices
+    moving = np.flatnonzero(np.abs(base_rig.deltas).max(axis=(0, 2)) > 0)
+    scale = radius * np.ptp(vertices[:, 1])
+    deltas = np.empty((size, len(vertices), 3))
+    for s in range(size):
+        centre = vertices[rng.choice(moving)]
+        falloff = np.clip(1 - np.sum((vertices - centre) ** 2, axis=1) / scale ** 2, 0, None) ** 2
+        deltas[s] = base_rig.deltas[rng.integers(base_rig.n_params)] * falloff[:, None]
+    return deltas
+
+
+def scaling(base_rig, camera, curve, sizes, seed=3, count=5, kind="dense"):
+    """Synthetic linear rigs of many parameters over the same mesh: dense or local shapes.
+
+    Dense: random sparse mixtures of the real shapes (each moves much of
+    the face, so every parameter reaches the curve). Local: each shape is
+    one real shape's motion within a ball (:func:`local_deltas`), as in
+    production rigs. "Error" is against the known pose's anchors; with
+    many shapes a sketch under-determines the pose and points may slide
+    along the drawn curve, so the mean distance of the posed points from
+    the drawn curve (the pose's ``pixel_error``) is shown too.
     """
     rng = np.random.default_rng(seed)
-    print("\n### Scaling: synthetic linear rigs over the same mesh\n")
+    print(f"\n### Scaling: synthetic linear rigs over the same mesh, {kind} shapes\n")
     print("| parameters | searched (auto) | median pose | median error | max error | max off the drawn curve |")
     print("|---|---|---|---|---|---|")
     for size in sizes:
-        mix = rng.uniform(0, 1, (size, base_rig.n_params)) * (rng.uniform(size=(size, base_rig.n_params)) < 0.1)
-        mix /= np.maximum(mix.sum(axis=1, keepdims=True), 1e-9)
-        deltas = np.einsum("sk,kvc->svc", mix, base_rig.deltas)
+        deltas = (dense_deltas if kind == "dense" else local_deltas)(base_rig, size, rng)
         rig = BlendShapeRig(base_rig.rest_vertices, deltas, base_rig.faces, [f"p{i}" for i in range(size)])
         cases = targets_for(rig, camera, curve, count, seed + size)
         times, errors, off_curve, searched = [], [], [], 0
@@ -162,9 +189,16 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer targets; skip the slowest simplex runs")
     parser.add_argument("--targets", type=int, default=None, help="targets per rig (default 10, quick 4)")
+    parser.add_argument("--scaling-only", action="store_true", help="only the scaling section")
     args = parser.parse_args(argv)
+    _kernels.use("compiled")          # compile or load now: no pose here runs the numpy stand-ins
     count = args.targets or (4 if args.quick else 10)
 
+    if args.scaling_only:
+        name, base, camera, curve = (ict_cases() or [("demo face 15 shapes", *demo_case())])[-1]
+        for kind in ("dense", "local"):
+            scaling(base, camera, curve, (15, 50, 100, 200, 500), kind=kind)
+        return
     cases = [("demo face 15 shapes", *demo_case()), ("SketchRig 15 deformers", *sketch_case())] + ict_cases()
     if len(cases) == 2:
         print("(SKETCHRIG_DATA is not set: ICT-FaceKit rows skipped)")
@@ -195,7 +229,8 @@ def main(argv=None):
 
     name, base, camera, curve = cases[-1] if len(cases) > 2 else cases[0]
     sizes = (15, 50, 100) if args.quick else (15, 50, 100, 200, 500)
-    scaling(base, camera, curve, sizes)
+    for kind in ("dense", "local"):
+        scaling(base, camera, curve, sizes, kind=kind)
 
 
 if __name__ == "__main__":

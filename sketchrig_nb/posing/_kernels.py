@@ -781,10 +781,18 @@ def _compile_elsewhere() -> bool:
     return done.returncode == 0
 
 
+def _cached() -> bool:
+    """Whether numba's disk cache has an index for every kernel (then loading here is quicker than a child)."""
+    try:
+        return all(Path(f._cache._cache_file._index_path).exists() for f in COMPILED.values())
+    except AttributeError:                # numba internals moved: let the child find out
+        return False
+
+
 def _background() -> None:
     global state, failure
     try:
-        if os.environ.get("SKETCHRIG_COMPILE_IN_PROCESS") != "1":
+        if os.environ.get("SKETCHRIG_COMPILE_IN_PROCESS") != "1" and not _cached():
             _compile_elsewhere()          # if it fails, warm_up compiles here instead
         warm_up()
     except Exception as error:  # noqa: BLE001 - numba could not compile here: numpy keeps posing

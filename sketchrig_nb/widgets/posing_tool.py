@@ -374,6 +374,10 @@ class PosingTool(PosingSession, ToolBase):
     def pose_to(self, stroke) -> None:
         """Pose so that the reference curve meets a target stroke (n, 2) pixels; undoable."""
         stroke = np.asarray(stroke, dtype=np.float64)
+        compiled = _kernels.ready()
+        if not compiled:
+            # The numpy kernels take tens of milliseconds (hundreds on big rigs): say so first.
+            self.say("Posing with the numpy solver while the compiled one loads in the background…")
         self.busy = True
         try:
             # Warm-started from the last live preview, which is usually a step away.
@@ -382,7 +386,8 @@ class PosingTool(PosingSession, ToolBase):
             self.busy = False
             self._live_x = None
         reset = f"; reset {', '.join(result.reset_names)}" if result.reset_names else ""
-        self.say(f"Posed in {result.time * 1000:.0f} ms: {result.pixel_error:.1f} px from the stroke{reset}.")
+        solver = "" if compiled else " (numpy solver; the compiled one is still loading)"
+        self.say(f"Posed in {result.time * 1000:.0f} ms{solver}: {result.pixel_error:.1f} px from the stroke{reset}.")
         self.result, self.energy = result, float(result.energy)
         self.target_stroke, self.target_points = stroke, np.asarray(result.target_points)
         self._reference_used = True
