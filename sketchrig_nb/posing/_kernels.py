@@ -494,10 +494,12 @@ def _append(hessian, ids, k, lower, floor):
     return True
 
 
-#: The growing method gives up past this many free variables: a solution with
-#: more is found faster from the unconstrained minimiser (late IRLS steps, where
-#: every parameter makes a tiny move, have 100 to 400 free).
-GROWING_MAX_FREE = 96
+#: The growing method gives up past this many free variables, and block pivoting
+#: continues from its bounds. Early IRLS steps of large rigs end with 15 to 35
+#: free; late ones, where every parameter makes a tiny move, with 100 to 400,
+#: which pivoting reaches in a few d x d solves (32 was the fastest of 32, 48
+#: and 96 over the steps of the 200- and 500-parameter benchmark rigs).
+GROWING_MAX_FREE = 32
 
 
 @_jit
@@ -629,9 +631,18 @@ def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     the clipped unconstrained minimiser".
     """
     d = len(gradient)
+    x = np.empty(d)
+    at_lo = np.empty(d, dtype=np.bool_)
+    at_hi = np.empty(d, dtype=np.bool_)
     if d >= GROWING_MIN:
-        x, done = _growing(hessian, gradient, lo, hi, max_iterations, GROWING_MAX_FREE)
+        grown, done = _growing(hessian, gradient, lo, hi, max_iterations, GROWING_MAX_FREE)
         if done:
+            return grown
+        # It stopped with a large free set: its bounds so far are the pivoting's first guess.
+        for i in range(d):
+            at_lo[i] = grown[i] <= lo[i] and lo[i] < hi[i]
+            at_hi[i] = grown[i] >= hi[i] and lo[i] < hi[i]
+        if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS):
             return x
     unconstrained = np.zeros(d)
     everything = np.ones(d, dtype=np.bool_)
@@ -641,11 +652,8 @@ def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
         inside = inside and lo[i] <= unconstrained[i] <= hi[i]
     if inside:
         return unconstrained
-    x = np.empty(d)
     # Warm start: variables at a bound (a step bound of 0) that the gradient pushes
     # against, and those the unconstrained minimiser puts beyond any other bound.
-    at_lo = np.empty(d, dtype=np.bool_)
-    at_hi = np.empty(d, dtype=np.bool_)
     for i in range(d):
         at_lo[i] = (lo[i] == 0 and gradient[i] > 0) or (lo[i] != 0 and unconstrained[i] < lo[i])
         at_hi[i] = (hi[i] == 0 and gradient[i] < 0) or (hi[i] != 0 and unconstrained[i] > hi[i])
