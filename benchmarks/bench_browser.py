@@ -77,7 +77,10 @@ def pen(page, points, interval_ms=1000 / 60):
 def run_face(face, repeats, antialias, live=True, cold=False):
     with tempfile.TemporaryDirectory() as folder:
         state_path = Path(folder) / "state.json"
-        environment = {"SKETCHRIG_BROWSER_LIVE": "1" if live else "0"}
+        # The kernel's BLAS threads as `sketchrig demo` sets them (cli.demo_environment).
+        from sketchrig_nb.cli import demo_environment
+        blas = {k: v for k, v in demo_environment().items() if k.endswith("_NUM_THREADS")}
+        environment = {"SKETCHRIG_BROWSER_LIVE": "1" if live else "0", **blas}
         if cold:
             # An empty compile cache: what a fresh install sees (numba compiles for ~20 s).
             (Path(folder) / "numba").mkdir()
@@ -115,8 +118,11 @@ def run_face(face, repeats, antialias, live=True, cold=False):
                     "stroke_s": (up - start) / 1000,
                     "live_solves": len(done["live_solves"]),
                     # Kernel side of one live update: solve, full-mesh deform, geometry push.
-                    "live_solve_ms": (1000 * statistics.median(d for _, d in done["live_solves"])
+                    "live_solve_ms": (1000 * statistics.median(d for _, d, *_ in done["live_solves"])
                                       if done["live_solves"] else float("nan")),
+                    # Its stages: solve, full-mesh deform, geometry push, overlays (ms, medians).
+                    "live_stages_ms": [1000 * statistics.median(s[k] for s in done["live_solves"])
+                                       for k in range(2, 6)] if done["live_solves"] else [],
                 })
                 browser_page.locator("button", has_text="Reset").first.click()
                 wait_for(lambda: max(abs(a - b) for a, b in zip(page.state["pose"], state["rest"])) < 1e-9, 60,
@@ -137,6 +143,11 @@ def summary(result):
 
     lines = [f"{result['face']}: {result['vertices']} vertices, {result['parameters']} parameters, "
              f"page ready in {result['page_load_s']:.1f} s, {len(samples)} target strokes"]
+    stages = [s["live_stages_ms"] for s in samples if s["live_stages_ms"]]
+    if stages:
+        split = ", ".join(f"{name} {statistics.median(v[k] for v in stages):.1f}"
+                          for k, name in enumerate(("solve", "mesh", "push", "overlays")))
+        lines.append(f"  live update by stage (ms, median): {split}")
     first = samples[0]
     lines.append(f"  first target stroke: posed mesh on screen {first['latency_ms']:.0f} ms after the pen lifted, "
                  f"{first['since_load_s']:.1f} s after the page was ready; status: {first['message']!r}")

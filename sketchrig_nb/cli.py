@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -107,6 +108,24 @@ def voila_command(port: int, no_browser: bool = True) -> list:
     return command
 
 
+#: BLAS thread variables ``sketchrig demo`` sets to 1 for its kernel unless already set.
+SINGLE_THREAD_BLAS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def demo_environment() -> dict:
+    """The environment of the demo's Voila server and kernel: single-threaded BLAS unless the user chose.
+
+    Posing's matrices are tiny (the 29-shape demo face's full-mesh deform is
+    a 29 x 76,000 product): multi-threaded BLAS only adds synchronisation,
+    which on a busy 2-core machine made that product 8 ms instead of 0.4 ms
+    and the kernel's side of a live update miss one display frame.
+    """
+    environment = dict(os.environ)
+    for name in SINGLE_THREAD_BLAS:
+        environment.setdefault(name, "1")
+    return environment
+
+
 def cmd_demo(args) -> int:
     try:
         import voila  # noqa: F401
@@ -116,7 +135,7 @@ def cmd_demo(args) -> int:
     command = voila_command(port, args.no_browser)
     url = f"http://127.0.0.1:{port}/"
     print(f"sketchrig demo: serving {demo_notebook().name} at {url}  (Ctrl-C to stop)", flush=True)
-    process = subprocess.Popen(command)
+    process = subprocess.Popen(command, env=demo_environment())
     # Stop Voila (and its kernel) on SIGTERM too, or a supervisor's stop orphans it.
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:

@@ -107,6 +107,7 @@ class PosingTool(PosingSession, ToolBase):
         self.target_points = None
         self.result = None
         self.counts = {"reference": 0, "target": 0, "constraint": 0}
+        #: One (start, total, solve, mesh, push, overlays) tuple of seconds per live update.
         self.live_solves: list = []
         self._reference_used = False
         self._history = PoseHistory(rig.rest)
@@ -405,11 +406,17 @@ class PosingTool(PosingSession, ToolBase):
             # constraints and the reference's depths stay those of the pose the stroke began at.
             result = self._solve(stroke, self._stroke_start, warm=self._live_x, cleanup=False,
                                  reference=self._live_reference(stroke))
+            solved = time.perf_counter()
             self._live_x = result.x
             vertices = self.rig.deform(result.x)
+            meshed = time.perf_counter()
             self.viewport.set_vertices(vertices, live=True)       # positions only: the page computes normals
+            pushed = time.perf_counter()
             self._draw_live(vertices, result)
-            self.live_solves.append((started, time.perf_counter() - started))
+            done = time.perf_counter()
+            # (start, total, solve, mesh, push, overlays) seconds: the benchmarks' stage split.
+            self.live_solves.append((started, done - started, solved - started, meshed - solved, pushed - meshed,
+                                     done - pushed))
 
     def _draw_live(self, vertices, result):
         overlays = [Overlay(c.points(vertices), COLORS["constraint"]) for c in self.constraints]
