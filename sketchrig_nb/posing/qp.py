@@ -32,6 +32,15 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     definite H. Blocks are solved by Cholesky; directions a singular block
     does not see get 0.
 
+    From 48 variables on (large rigs: d parameters seen through 3N < d
+    residual rows, so H is rank-deficient and, with IRLS's 1e-10 ridge,
+    conditioned about 1e10), a primal active-set method first grows the
+    free set from none, one variable at a time with an O(k^2) update of
+    the free block's factor (Lawson-Hanson / BVLS); early posing steps end
+    with 15 to 35 free variables, so it needs that many small solves where
+    the methods above needed several d x d ones. Past 32 free variables it
+    stops and block pivoting starts from the bounds it reached.
+
     Compiled (:func:`sketchrig_nb.posing._kernels.box_qp`): a 15-variable step
     takes a few microseconds instead of the ~0.3 ms of numpy's per-call
     overhead.
