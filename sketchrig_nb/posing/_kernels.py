@@ -17,22 +17,33 @@ kernels do the same arithmetic in one compiled pass each:
   (:func:`sketchrig_nb.posing.qp.solve_box_qp`).
 
 The maths is documented where the Python callers are; here every loop
-names the formula it computes. Kernels are compiled on first use and cached
-on disk (``cache=True``, next to this file or in numba's user cache when the
-package folder is read-only): the first pose after installation compiles
-them (about 20 s on a 2-core machine), later processes load them in about
-0.4 s. :func:`warm_up` does that up front; the posing widget runs it in a
-background thread when it is created.
+names the formula it computes. Kernels are cached on disk (``cache=True``,
+next to this file or in numba's user cache when the package folder is
+read-only). Compiling them takes about 20 s on a 2-core machine, loading
+them from the cache about 0.4 s; neither is ever waited for. Until they
+are loaded, the public names here are the numpy kernels of
+:mod:`._reference` (same results, tens of milliseconds a pose), and the
+first call starts :func:`warm_up_in_background`: a child process compiles
+and fills the cache, this process loads it, and the names are rebound to
+the compiled kernels. :func:`use` picks a backend explicitly (benchmarks
+use ``"compiled"``); ``SKETCHRIG_KERNELS=compiled`` restores compiling on
+first use in the calling thread.
 """
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import numba
 import numpy as np
 
-__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations",
-           "box_qp", "warm_up", "warm_up_in_background"]
+from . import _reference
+
+__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations", "box_qp", "warm_up",
+           "warm_up_in_background", "ready", "use"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -59,7 +70,7 @@ WORK_COLUMNS = 16
 
 
 @_jit
-def pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
             knots, knot_pixels, knot_tangents, residual, d_residual, work):
     """Re-projected pairing of one posed reference curve with its drawn target.
 
@@ -173,7 +184,7 @@ def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, k
 
 
 @_jit
-def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+def _curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                     curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
                     residual, d_residual, work):
     """Eq. 2 + eq. 3 residuals of a whole posing problem, and their Jacobian.
@@ -189,7 +200,7 @@ def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, 
     for k in range(len(curve_bounds) - 1):
         a, b = curve_bounds[k], curve_bounds[k + 1]
         ka, kb = knot_bounds[k], knot_bounds[k + 1]
-        pairing(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+        _pairing(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                 knots[ka:kb], knot_pixels[ka:kb], knot_tangents[ka:kb - 1], residual[a:b], d_residual[a:b],
                 work[a:b])
     start = curve_bounds[len(curve_bounds) - 1]
@@ -202,7 +213,7 @@ def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, 
 
 
 @_jit
-def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+def _curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                     curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets):
     """Per-point distances ||f_i|| (m, N) of :func:`curve_residuals` for m poses' points (m, N, 3)."""
     m, count = points.shape[0], points.shape[1]
@@ -211,7 +222,7 @@ def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale,
     no_jacobian = np.empty((count, 3, 0))
     work = np.empty((count, WORK_COLUMNS))
     for j in range(m):
-        curve_residuals(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+        _curve_residuals(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                         curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
                         residual, no_jacobian, work)
         for i in range(count):
@@ -219,30 +230,51 @@ def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale,
     return out
 
 
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _dot(a, b):
+    """sum_r a_r b_r, reassociated so that it vectorises (the order of a sum of 3N terms is immaterial)."""
+    total = 0.0
+    for r in range(len(a)):
+        total += a[r] * b[r]
+    return total
+
+
 @_jit
-def normal_equations(residual, jacobian, weights, ridge):
+def _normal_equations(residual, jacobian, weights, ridge):
     """IRLS normal equations H = sum_i w_i J_i^T J_i + ridge (d, d) and g = sum_i w_i J_i^T f_i (d,).
 
     ``residual`` (N, 3), ``jacobian`` (N, 3, d), ``weights`` (N,): the
     majoriser weights w_i / ||f_i|| of the current step. ``ridge`` times
     the mean of H's diagonal is added to the diagonal.
+
+    Written as d (d + 1) / 2 contiguous dot products over the 3N rows
+    rather than a BLAS product: on a loaded 2-core machine multi-threaded
+    BLAS took 40-60 ms for d = 200-400 (3 ms single-threaded); this takes
+    0.4 ms at d = 200 and never starts a thread.
     """
     count, d = residual.shape[0], jacobian.shape[2]
-    scaled = np.empty((3 * count, d))
-    scaled_residual = np.empty(3 * count)
+    rows = 3 * count
+    columns = np.empty((d, rows))                 # (sqrt(w) J)^T, one contiguous row per parameter
+    scaled_residual = np.empty(rows)
     for i in range(count):
         root = np.sqrt(weights[i])
         for c in range(3):
             scaled_residual[3 * i + c] = root * residual[i, c]
             for p in range(d):
-                scaled[3 * i + c, p] = root * jacobian[i, c, p]
-    hessian = scaled.T @ scaled
+                columns[p, 3 * i + c] = root * jacobian[i, c, p]
+    hessian = np.empty((d, d))
+    gradient = np.empty(d)
     mean = 0.0
     for p in range(d):
+        gradient[p] = _dot(columns[p], scaled_residual)
+        for q in range(p, d):
+            value = _dot(columns[p], columns[q])
+            hessian[p, q] = value
+            hessian[q, p] = value
         mean += hessian[p, p] / d
     for p in range(d):
         hessian[p, p] += ridge * mean + 1e-300
-    return hessian, scaled.T @ scaled_residual
+    return hessian, gradient
 
 
 # ------------------------------------------------------------------ box QP
@@ -291,17 +323,12 @@ def _semidefinite_solve(matrix, rhs):
         scale = max(scale, abs(matrix[a, a]))
     floor = 1e-13 * scale
     for j in range(k):
-        total = matrix[j, j]
-        for p in range(j):
-            total -= lower[j, p] * lower[j, p]
+        total = matrix[j, j] - _dot(lower[j, :j], lower[j, :j])
         if not total > floor:
             continue                      # a null direction: column j stays zero
         lower[j, j] = np.sqrt(total)
         for i in range(j + 1, k):
-            value = matrix[i, j]
-            for p in range(j):
-                value -= lower[i, p] * lower[j, p]
-            lower[i, j] = value / lower[j, j]
+            lower[i, j] = (matrix[i, j] - _dot(lower[i, :j], lower[j, :j])) / lower[j, j]
     y = np.zeros(k)
     for i in range(k):
         if lower[i, i] > 0:
@@ -437,14 +464,186 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations):
     return x
 
 
+#: From this many variables on, the box QP first grows the free set from the start (see :func:`_growing`).
+GROWING_MIN = 48
+
+
 @_jit
-def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
+def _cholesky(hessian, ids, k, lower):
+    """Cholesky factor of H[ids[:k], ids[:k]] into lower[:k, :k]; False if a pivot is not positive enough."""
+    scale = 0.0
+    for a in range(k):
+        scale = max(scale, abs(hessian[ids[a], ids[a]]))
+    for j in range(k):
+        if not _append(hessian, ids, j, lower, 1e-13 * scale):
+            return False
+    return True
+
+
+@_jit
+def _append(hessian, ids, k, lower, floor):
+    """Extend the factor of H over ids[:k] by the variable ids[k] (O(k^2)); False if it is dependent."""
+    row = ids[k]
+    for a in range(k):
+        value = hessian[ids[a], row] - _dot(lower[a, :a], lower[k, :a])
+        lower[k, a] = value / lower[a, a]
+    pivot = hessian[row, row] - _dot(lower[k, :k], lower[k, :k])
+    if not pivot > floor:
+        return False
+    lower[k, k] = np.sqrt(pivot)
+    return True
+
+
+#: The growing method gives up past this many free variables, and block pivoting
+#: continues from its bounds. Early IRLS steps of large rigs end with 15 to 35
+#: free; late ones, where every parameter makes a tiny move, with 100 to 400,
+#: which pivoting reaches in a few d x d solves (32 was the fastest of 32, 48
+#: and 96 over the steps of the 200- and 500-parameter benchmark rigs).
+GROWING_MAX_FREE = 32
+
+
+@_jit
+def _move(hessian, grad, x, i, value):
+    """Set x_i = value and update grad = H x + g for it (O(d))."""
+    change = value - x[i]
+    x[i] = value
+    if change != 0:
+        for r in range(len(x)):
+            grad[r] += hessian[r, i] * change
+
+
+@_jit
+def _growing(hessian, gradient, lo, hi, max_iterations, max_free):
+    """Box QP by a primal active-set method that grows the free set from none; (x, True) if it finished.
+
+    Starts at x = clip(0) with every variable fixed and frees, one at a
+    time, the one whose gradient most wants to move it (Lawson and Hanson's
+    NNLS, with bounds on both sides, Stark and Parker's BVLS). Each step is
+    a Newton step on the free variables with a ratio test; a variable that
+    reaches a bound is fixed again. The free set stays about as large as
+    the solution's, so on the rank-deficient Hessians of large rigs (d
+    parameters seen through 3N < d residual rows) every solve is a small
+    one, and the factor of the free block is extended in O(k^2) rather than
+    refactored. False when a freed variable is linearly dependent on the
+    free ones, when more than ``max_free`` would be free, or after
+    ``max_iterations``.
+    """
+    d = len(gradient)
+    x = np.empty(d)
+    for i in range(d):
+        x[i] = min(max(0.0, lo[i]), hi[i])
+    grad = np.empty(d)
+    _qp_gradient(hessian, gradient, x, grad)
+    scale, diagonal = 0.0, 0.0
+    for i in range(d):
+        scale = max(scale, abs(grad[i]))
+        diagonal = max(diagonal, abs(hessian[i, i]))
+    tol, floor = 1e-11 * scale, 1e-13 * diagonal
+    free = np.zeros(d, dtype=np.bool_)
+    ids = np.empty(d, dtype=np.int64)
+    lower = np.empty((d, d))
+    k = 0
+    y = np.empty(d)
+    step = np.empty(d)
+    for _ in range(max_iterations):
+        # Free the fixed variable whose gradient points into the box the most.
+        worst, worst_size = -1, tol
+        for i in range(d):
+            if free[i]:
+                continue
+            g = grad[i]
+            size = -g if x[i] <= lo[i] else (g if x[i] >= hi[i] else abs(g))
+            if size > worst_size:
+                worst, worst_size = i, size
+        if worst < 0:
+            # The gradient was updated step by step: check with a fresh one before stopping.
+            _qp_gradient(hessian, gradient, x, grad)
+            if _is_optimal(hessian, gradient, lo, hi, x, grad):
+                return x, True
+            continue
+        if k >= max_free:
+            return x, False
+        ids[k] = worst
+        if not _append(hessian, ids, k, lower, floor):
+            return x, False
+        free[worst] = True
+        k += 1
+        while k > 0:
+            # Newton step on the free variables: L L^T step = -grad_f.
+            for a in range(k):
+                y[a] = (-grad[ids[a]] - _dot(lower[a, :a], y[:a])) / lower[a, a]
+            for a in range(k - 1, -1, -1):
+                value = y[a]
+                for b in range(a + 1, k):
+                    value -= lower[b, a] * step[b]
+                step[a] = value / lower[a, a]
+            t = 1.0
+            for a in range(k):
+                i = ids[a]
+                if step[a] < 0:
+                    t = min(t, (lo[i] - x[i]) / step[a])
+                elif step[a] > 0:
+                    t = min(t, (hi[i] - x[i]) / step[a])
+            t = max(t, 0.0)
+            for a in range(k):
+                i = ids[a]
+                x[i] += t * step[a]
+                for r in range(d):
+                    grad[r] += hessian[r, i] * (t * step[a])
+            if t >= 1.0:
+                break
+            # Fix the variables that reached a bound, and refactor the rest.
+            kept = 0
+            for a in range(k):
+                i = ids[a]
+                if step[a] != 0 and (x[i] - lo[i] <= 1e-12 * (hi[i] - lo[i] + 1) if step[a] < 0
+                                     else hi[i] - x[i] <= 1e-12 * (hi[i] - lo[i] + 1)):
+                    _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
+                    free[i] = False
+                else:
+                    ids[kept] = i
+                    kept += 1
+            if kept == k:                   # round-off: the limiting variable did not land
+                a = 0
+                best = np.inf
+                for b in range(k):
+                    i = ids[b]
+                    room = (x[i] - lo[i]) if step[b] < 0 else ((hi[i] - x[i]) if step[b] > 0 else np.inf)
+                    if room < best:
+                        best, a = room, b
+                i = ids[a]
+                _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
+                free[i] = False
+                for b in range(a, k - 1):
+                    ids[b] = ids[b + 1]
+                kept = k - 1
+            k = kept
+            if not _cholesky(hessian, ids, k, lower):
+                return x, False
+    return x, False
+
+
+@_jit
+def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi: see :func:`sketchrig_nb.posing.qp.solve_box_qp`.
 
     ``x0`` (d,) starts the active-set fallback; an empty array means "from
     the clipped unconstrained minimiser".
     """
     d = len(gradient)
+    x = np.empty(d)
+    at_lo = np.empty(d, dtype=np.bool_)
+    at_hi = np.empty(d, dtype=np.bool_)
+    if d >= GROWING_MIN:
+        grown, done = _growing(hessian, gradient, lo, hi, max_iterations, GROWING_MAX_FREE)
+        if done:
+            return grown
+        # It stopped with a large free set: its bounds so far are the pivoting's first guess.
+        for i in range(d):
+            at_lo[i] = grown[i] <= lo[i] and lo[i] < hi[i]
+            at_hi[i] = grown[i] >= hi[i] and lo[i] < hi[i]
+        if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS):
+            return x
     unconstrained = np.zeros(d)
     everything = np.ones(d, dtype=np.bool_)
     _solve_block(hessian, gradient, unconstrained, everything)
@@ -453,11 +652,8 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
         inside = inside and lo[i] <= unconstrained[i] <= hi[i]
     if inside:
         return unconstrained
-    x = np.empty(d)
     # Warm start: variables at a bound (a step bound of 0) that the gradient pushes
     # against, and those the unconstrained minimiser puts beyond any other bound.
-    at_lo = np.empty(d, dtype=np.bool_)
-    at_hi = np.empty(d, dtype=np.bool_)
     for i in range(d):
         at_lo[i] = (lo[i] == 0 and gradient[i] > 0) or (lo[i] != 0 and unconstrained[i] < lo[i])
         at_hi[i] = (hi[i] == 0 and gradient[i] < 0) or (hi[i] != 0 and unconstrained[i] > hi[i])
@@ -469,9 +665,24 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     return _active_set(hessian, gradient, lo, hi, start, max_iterations)
 
 
+@_jit
+def _is_optimal(hessian, gradient, lo, hi, x, grad):
+    """KKT at x to 1e-9 of max |g|: ``grad`` (H x + g) is 0 on free variables and points outward at bounds."""
+    d = len(gradient)
+    scale = 0.0
+    for i in range(d):
+        scale = max(scale, abs(gradient[i]))
+    tol = 1e-9 * scale
+    for i in range(d):
+        g = grad[i]
+        if (x[i] <= lo[i] and g < -tol) or (x[i] >= hi[i] and g > tol) or (lo[i] < x[i] < hi[i] and abs(g) > tol):
+            return False
+    return True
+
+
 # ----------------------------------------------------------------- warm-up
-def warm_up() -> None:
-    """Compile (or load from the disk cache) every kernel, on a tiny problem."""
+def _exercise() -> None:
+    """Call every compiled kernel once on a tiny problem: compiles it, or loads it from the disk cache."""
     n, d = 4, 2
     points = np.column_stack([np.linspace(-1, 1, n), np.zeros(n), np.full(n, -10.0)])
     jacobian = np.ones((n, 3, d))
@@ -480,23 +691,140 @@ def warm_up() -> None:
     bounds = np.array([0, n], dtype=np.int64), np.array([0, 2], dtype=np.int64)
     residual, d_residual = np.empty((n, 3)), np.empty((n, 3, d))
     work = np.empty((n, WORK_COLUMNS))
-    curve_residuals(points, jacobian, *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)),
-                    residual, d_residual, work)
-    curve_residuals(points, np.empty((n, 3, 0)), *camera, *bounds, knots, knot_pixels, tangents,
-                    np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
-    curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
-    pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
-    hessian, gradient = normal_equations(residual, d_residual, np.ones(n), 1e-10)
-    box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
+    _curve_residuals(points, jacobian, *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)),
+                     residual, d_residual, work)
+    _curve_residuals(points, np.empty((n, 3, 0)), *camera, *bounds, knots, knot_pixels, tangents,
+                     np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
+    _curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
+    _pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
+    hessian, gradient = _normal_equations(residual, d_residual, np.ones(n), 1e-10)
+    _box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
 
 
+# ------------------------------------------------------- choosing a backend
+#: The compiled kernels, by public name.
+COMPILED = {"pairing": _pairing, "curve_residuals": _curve_residuals, "curve_distances": _curve_distances,
+            "normal_equations": _normal_equations, "box_qp": _box_qp}
+_lock = threading.Lock()
 _warming = None
+#: "reference" (numpy, until the compiled kernels are loaded), "compiled", "pinned" (numpy by
+#: ``use("reference")``) or "failed" (numba could not compile them here; numpy stays: slower, as exact).
+state = "reference"
+#: Why compiling failed, when state == "failed".
+failure = None
+
+
+def _install(functions) -> None:
+    # Callers look kernels up as attributes of this module at each call, so
+    # rebinding the names switches every later call at no per-call cost.
+    globals().update(functions)
+
+
+def _starting(name):
+    """The reference kernel ``name``, which first starts compiling in the background (once)."""
+    reference = getattr(_reference, name)
+
+    def kernel(*args):
+        warm_up_in_background()
+        return reference(*args)
+
+    kernel.__name__, kernel.__doc__ = name, reference.__doc__
+    return kernel
+
+
+def ready() -> bool:
+    """Whether the compiled kernels are in use (rather than the numpy reference)."""
+    return state == "compiled"
+
+
+def use(backend: str) -> None:
+    """Pose with ``"compiled"`` kernels (compiling or loading them now, in this thread) or ``"reference"`` ones.
+
+    ``"reference"`` also stops a background warm-up from switching later.
+
+    Raises
+    ------
+    ValueError
+        For another backend name.
+    """
+    global state
+    if backend == "compiled":
+        _exercise()
+        with _lock:
+            state = "compiled"
+            _install(COMPILED)
+    elif backend == "reference":
+        with _lock:
+            state = "pinned"
+            _install({name: getattr(_reference, name) for name in COMPILED})
+    else:
+        raise ValueError(f"backend must be 'compiled' or 'reference', got {backend!r}")
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) every kernel in this thread, then pose with them."""
+    global state
+    _exercise()
+    with _lock:
+        if state != "pinned":
+            state = "compiled"
+            _install(COMPILED)
+
+
+def _compile_elsewhere() -> bool:
+    """Compile the kernels in a child process, which fills numba's disk cache; True if it did.
+
+    A child compiles on another core without taking this process's GIL, so
+    the numpy kernels keep posing at full speed meanwhile; this process then
+    only loads the cache (about 0.4 s).
+    """
+    package_parent = str(Path(__file__).resolve().parents[2])
+    environment = dict(os.environ)
+    environment["PYTHONPATH"] = os.pathsep.join(filter(None, [package_parent, environment.get("PYTHONPATH")]))
+    try:
+        done = subprocess.run([sys.executable, "-c", "from sketchrig_nb.posing import _kernels; _kernels._exercise()"],
+                              env=environment, capture_output=True, timeout=600, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return done.returncode == 0
+
+
+def _cached() -> bool:
+    """Whether numba's disk cache has an index for every kernel (then loading here is quicker than a child)."""
+    try:
+        return all(Path(f._cache._cache_file._index_path).exists() for f in COMPILED.values())
+    except AttributeError:                # numba internals moved: let the child find out
+        return False
+
+
+def _background() -> None:
+    global state, failure
+    try:
+        if os.environ.get("SKETCHRIG_COMPILE_IN_PROCESS") != "1" and not _cached():
+            _compile_elsewhere()          # if it fails, warm_up compiles here instead
+        warm_up()
+    except Exception as error:  # noqa: BLE001 - numba could not compile here: numpy keeps posing
+        with _lock:
+            state, failure = "failed", f"{type(error).__name__}: {error}"
 
 
 def warm_up_in_background() -> threading.Thread:
-    """Start :func:`warm_up` in a daemon thread (once per process) and return it."""
+    """Start compiling (or loading) the kernels in a daemon thread (once per process) and return it.
+
+    Until it finishes, the kernels are the numpy reference ones; then every
+    later call uses the compiled ones.
+    """
     global _warming
-    if _warming is None:
-        _warming = threading.Thread(target=warm_up, name="sketchrig-warm-up", daemon=True)
-        _warming.start()
+    with _lock:
+        if _warming is None:
+            _warming = threading.Thread(target=_background, name="sketchrig-warm-up", daemon=True)
+            _warming.start()
     return _warming
+
+
+if os.environ.get("SKETCHRIG_KERNELS", "auto") == "compiled":
+    # Compiled on first use, in the calling thread (the behaviour before the numpy stand-ins).
+    pairing, curve_residuals, curve_distances, normal_equations, box_qp = COMPILED.values()
+    state = "compiled"
+else:
+    pairing, curve_residuals, curve_distances, normal_equations, box_qp = (_starting(name) for name in COMPILED)
