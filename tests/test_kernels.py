@@ -7,7 +7,7 @@ import pytest
 from test_solvers import assert_optimal
 
 from sketchrig_nb.camera import Camera
-from sketchrig_nb.posing import _kernels, _reference
+from sketchrig_nb.posing import _jit_qp, _kernels, _reference
 from sketchrig_nb.posing.correspondence import CameraModel, TargetCurve, _reprojected
 
 
@@ -137,7 +137,7 @@ def test_growing_active_set_solves_large_rank_deficient_steps(compiled, seed):
     hessian = a.T @ a + 1e-10 * np.trace(a.T @ a) / d * np.eye(d)
     gradient = a.T @ rng.normal(size=60) * 3
     lo, hi = np.zeros(d), rng.uniform(0.2, 1, d)
-    x, done = _kernels._growing(hessian, gradient, lo, hi, 3 * d + 10, _kernels.GROWING_MAX_FREE)
+    x, done = _jit_qp._growing(hessian, gradient, lo, hi, 3 * d + 10, _jit_qp.GROWING_MAX_FREE)
     assert done
     assert_optimal(hessian, gradient, lo, hi, x)
     assert_optimal(hessian, gradient, lo, hi, _kernels.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10))

@@ -149,7 +149,7 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     at_lo = ((lo == 0) & (gradient > 0)) | ((lo != 0) & (unconstrained < lo))
     at_hi = ((hi == 0) & (gradient < 0)) | ((hi != 0) & (unconstrained > hi))
     best, spare = d + 1, 3
-    for _ in range(12):                                  # _kernels.PIVOTING_ROUNDS
+    for _ in range(12):                                  # _jit_qp.PIVOTING_ROUNDS
         free = ~(at_lo | at_hi)
         x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
         if not np.isfinite(x[~free]).all():
@@ -176,7 +176,7 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
 
 
 def _active_set(hessian, gradient, lo, hi, x, max_iterations):
-    """The primal active-set method of :func:`._kernels._active_set`, from a feasible x."""
+    """The primal active-set method of :func:`._jit_qp._active_set`, from a feasible x."""
     grad = hessian @ x + gradient
     free = ~(((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0)))
     for _ in range(max_iterations):

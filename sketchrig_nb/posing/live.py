@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validation import InputError
 from ..curves import polyline_length
 from ..surface import SurfaceCurve
 
@@ -52,9 +53,9 @@ def partial_reference(curve: SurfaceCurve, pixels, partial) -> SurfaceCurve:
     pixels = np.asarray(pixels, dtype=np.float64)
     partial = np.asarray(partial, dtype=np.float64).reshape(-1, 2)
     if pixels.shape != (len(curve), 2):
-        raise ValueError(f"pixels must be ({len(curve)}, 2), one per anchor of the curve, got {pixels.shape}")
+        raise InputError(f"pixels must be ({len(curve)}, 2), one per anchor of the curve, got {pixels.shape}")
     if len(partial) == 0:
-        raise ValueError("the partial stroke is empty: give at least one pixel")
+        raise InputError("the partial stroke is empty: give at least one pixel")
     if np.linalg.norm(partial[0] - pixels[-1]) < np.linalg.norm(partial[0] - pixels[0]):
         curve, pixels = curve.reversed(), pixels[::-1]
     fraction = np.clip(polyline_length(partial) / max(polyline_length(pixels), 1e-9), MIN_PARTIAL_FRACTION, 1.0)
@@ -84,7 +85,7 @@ class PoseHistory:
     def _as_pose(self, x, size):
         x = np.array(x, dtype=np.float64)
         if x.ndim != 1 or (size is not None and x.shape != (size,)):
-            raise ValueError(f"a pose must be ({size if size is not None else 'd'},) floats, got shape {x.shape}")
+            raise InputError(f"a pose must be ({size if size is not None else 'd'},) floats, got shape {x.shape}")
         return x
 
     @property
@@ -124,14 +125,14 @@ class PoseHistory:
     def undo(self) -> np.ndarray:
         """Step back; returns the pose now current. Raises ValueError when there is nothing to undo."""
         if not self.can_undo:
-            raise ValueError("nothing to undo")
+            raise InputError("nothing to undo")
         self.position -= 1
         return self.current
 
     def redo(self) -> np.ndarray:
         """Step forward; returns the pose now current. Raises ValueError when there is nothing to redo."""
         if not self.can_redo:
-            raise ValueError("nothing to redo")
+            raise InputError("nothing to redo")
         self.position += 1
         return self.current
 
@@ -140,7 +141,7 @@ class PoseHistory:
         """A history of ``poses`` (sequence of (d,)) at ``position``, as a session file holds it."""
         poses = list(poses)
         if not poses or not 0 <= int(position) < len(poses):
-            raise ValueError(f"position must index the {len(poses)} poses, got {position}")
+            raise InputError(f"position must index the {len(poses)} poses, got {position}")
         history = cls(poses[0], kind)
         size = len(history._entries[0][0])
         history._entries = [(history._as_pose(x, size), kind) for x in poses]

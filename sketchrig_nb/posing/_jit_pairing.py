@@ -1,0 +1,245 @@
+"""Compiled (numba) correspondence, residuals and normal equations of posing; see :mod:`._kernels`.
+
+Every loop names the formula it computes; the maths is documented where the
+Python callers are (:mod:`.correspondence`, :mod:`.problem`, :mod:`.irls`).
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+# ----------------------------------------------------------- correspondence
+@_jit
+def _segment(knots, s):
+    """Index of the target segment holding arc-length fraction s (searchsorted 'right' - 1, clamped)."""
+    lo, hi = 0, len(knots)
+    while lo < hi:                       # first knot > s
+        mid = (lo + hi) // 2
+        if knots[mid] <= s:
+            lo = mid + 1
+        else:
+            hi = mid
+    return min(max(lo - 1, 0), len(knots) - 2)
+
+
+# Columns of the (n, WORK_COLUMNS) workspace that :func:`pairing` keeps per point:
+# camera-space point, depth, pixel, arc-length fraction s, ray direction
+# (world), unit ray m/|m| (camera), |m|, distance from the eye, target segment.
+_LOCAL, _DEPTH, _PIXEL, _S, _DIRECTION, _UNIT, _RAY_NORM, _DISTANCE, _SEGMENT = 0, 3, 4, 6, 7, 10, 13, 14, 15
+WORK_COLUMNS = 16
+
+
+@_jit
+def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+            knots, knot_pixels, knot_tangents, residual, d_residual, work):
+    """Re-projected pairing of one posed reference curve with its drawn target.
+
+    Writes f_i = p_i - t_i(x) into ``residual`` (n, 3) and, when ``d_residual``
+    has d > 0 columns, df/dx = dp/dx - dt/dx into it (n, 3, d), where
+    ``t_i = eye + r_i * ray(T(s_i))`` (see :mod:`sketchrig_nb.posing.correspondence`).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Posed reference points p_i (world units).
+    jacobian : (n, 3, d) float
+        dp/dx; d may be 0 when no Jacobian is wanted.
+    eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset
+        The camera (:class:`sketchrig_nb.posing.correspondence.CameraModel`).
+    knots, knot_pixels, knot_tangents : (m,), (m, 2), (m-1, 2) float
+        The target: arc-length fractions, pixels and dT/ds per segment.
+    residual : (n, 3) float, out
+    d_residual : (n, 3, d) float, out
+    work : (n, WORK_COLUMNS) float
+        Scratch space, so that batches allocate nothing per pose.
+    """
+    n, d = points.shape[0], d_residual.shape[2]
+    # Project: local = R^T (p - eye), depth = -local_z, pixel = local_xy / depth * scale + offset.
+    for i in range(n):
+        for j in range(3):
+            work[i, _LOCAL + j] = ((points[i, 0] - eye[0]) * rotation[0, j] + (points[i, 1] - eye[1]) * rotation[1, j]
+                                   + (points[i, 2] - eye[2]) * rotation[2, j])
+        work[i, _DEPTH] = -work[i, _LOCAL + 2]
+        for a in range(2):
+            work[i, _PIXEL + a] = work[i, _LOCAL + a] / work[i, _DEPTH] * pixel_scale[a] + pixel_offset[a]
+    # Arc-length fraction s_i of each point along the posed curve's image.
+    work[0, _S] = 0.0
+    for e in range(n - 1):
+        dx, dy = work[e + 1, _PIXEL] - work[e, _PIXEL], work[e + 1, _PIXEL + 1] - work[e, _PIXEL + 1]
+        work[e + 1, _S] = work[e, _S] + np.sqrt(dx * dx + dy * dy)
+    total = work[n - 1, _S] if work[n - 1, _S] > 0 else 1.0
+    for i in range(n):
+        work[i, _S] /= total
+    # Target t_i = eye + r_i * ray(T(s_i)): the ray through the target pixel, at the point's distance.
+    for i in range(n):
+        si = min(max(work[i, _S], 0.0), 1.0)
+        k = _segment(knots, si)
+        work[i, _SEGMENT] = k
+        u = si - knots[k]
+        m0 = (knot_pixels[k, 0] + u * knot_tangents[k, 0]) * ray_scale[0] + ray_offset[0]
+        m1 = (knot_pixels[k, 1] + u * knot_tangents[k, 1]) * ray_scale[1] + ray_offset[1]
+        norm = np.sqrt(m0 * m0 + m1 * m1 + 1.0)
+        work[i, _RAY_NORM] = norm
+        work[i, _UNIT], work[i, _UNIT + 1], work[i, _UNIT + 2] = m0 / norm, m1 / norm, -1.0 / norm
+        offset2 = 0.0
+        for c in range(3):
+            work[i, _DIRECTION + c] = (rotation[c, 0] * work[i, _UNIT] + rotation[c, 1] * work[i, _UNIT + 1]
+                                       + rotation[c, 2] * work[i, _UNIT + 2])
+            offset2 += (points[i, c] - eye[c]) ** 2
+        work[i, _DISTANCE] = np.sqrt(offset2)
+        for c in range(3):
+            residual[i, c] = points[i, c] - eye[c] - work[i, _DIRECTION + c] * work[i, _DISTANCE]
+    if d > 0:
+        _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
+                          d_residual)
+
+
+@_jit
+def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
+                      d_residual):
+    """df/dx (n, 3, d) of :func:`pairing`, from the quantities it left in ``work``."""
+    n, d = points.shape[0], jacobian.shape[2]
+    # d(pixels)/dx through the perspective divide: (n, 2, d)
+    d_pixels = np.empty((n, 2, d))
+    for i in range(n):
+        inv = 1.0 / work[i, _DEPTH]
+        for c in range(d):
+            dl0 = (rotation[0, 0] * jacobian[i, 0, c] + rotation[1, 0] * jacobian[i, 1, c]
+                   + rotation[2, 0] * jacobian[i, 2, c])
+            dl1 = (rotation[0, 1] * jacobian[i, 0, c] + rotation[1, 1] * jacobian[i, 1, c]
+                   + rotation[2, 1] * jacobian[i, 2, c])
+            dl2 = (rotation[0, 2] * jacobian[i, 0, c] + rotation[1, 2] * jacobian[i, 1, c]
+                   + rotation[2, 2] * jacobian[i, 2, c])
+            d_pixels[i, 0, c] = (dl0 + work[i, _LOCAL] * inv * dl2) * inv * pixel_scale[0]
+            d_pixels[i, 1, c] = (dl1 + work[i, _LOCAL + 1] * inv * dl2) * inv * pixel_scale[1]
+    # d(cumulative arc length)/dx, then d s_i = (d cum_i - s_i d cum_last) / total
+    d_cumulative = np.zeros((n, d))
+    for e in range(n - 1):
+        dx, dy = work[e + 1, _PIXEL] - work[e, _PIXEL], work[e + 1, _PIXEL + 1] - work[e, _PIXEL + 1]
+        length = max(np.sqrt(dx * dx + dy * dy), 1e-300)
+        ux, uy = dx / length, dy / length
+        for c in range(d):
+            d_cumulative[e + 1, c] = d_cumulative[e, c] + ux * (d_pixels[e + 1, 0, c] - d_pixels[e, 0, c]) \
+                + uy * (d_pixels[e + 1, 1, c] - d_pixels[e, 1, c])
+    for i in range(n):
+        k = int(work[i, _SEGMENT])
+        inv_norm = 1.0 / work[i, _RAY_NORM]
+        inv_distance = 1.0 / max(work[i, _DISTANCE], 1e-300)
+        u0, u1, u2 = work[i, _UNIT], work[i, _UNIT + 1], work[i, _UNIT + 2]
+        for c in range(d):
+            d_s = (d_cumulative[i, c] - work[i, _S] * d_cumulative[n - 1, c]) / total
+            # d(unit ray) from dm = (dT/ds * ds) * ray_scale, dm_z = 0
+            dm0 = knot_tangents[k, 0] * d_s * ray_scale[0]
+            dm1 = knot_tangents[k, 1] * d_s * ray_scale[1]
+            along = u0 * dm0 + u1 * dm1
+            du0 = (dm0 - u0 * along) * inv_norm
+            du1 = (dm1 - u1 * along) * inv_norm
+            du2 = -u2 * along * inv_norm
+            d_distance = ((points[i, 0] - eye[0]) * jacobian[i, 0, c] + (points[i, 1] - eye[1]) * jacobian[i, 1, c]
+                          + (points[i, 2] - eye[2]) * jacobian[i, 2, c]) * inv_distance
+            for r in range(3):
+                d_direction = rotation[r, 0] * du0 + rotation[r, 1] * du1 + rotation[r, 2] * du2
+                d_residual[i, r, c] = (jacobian[i, r, c] - work[i, _DIRECTION + r] * d_distance
+                                       - work[i, _DISTANCE] * d_direction)
+
+
+@_jit
+def _curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
+                    residual, d_residual, work):
+    """Eq. 2 + eq. 3 residuals of a whole posing problem, and their Jacobian.
+
+    Points are the K reference curves, one after another (curve k is rows
+    ``curve_bounds[k]:curve_bounds[k+1]``, its target's knots rows
+    ``knot_bounds[k]:knot_bounds[k+1]``), then the constraint points, whose
+    residual is their offset from ``constraint_targets`` (eq. 3). Writes
+    into ``residual`` (N, 3) and, when it has d > 0 columns,
+    ``d_residual`` (N, 3, d); ``jacobian`` (N, 3, d) is dp/dx. ``work`` is
+    (N, WORK_COLUMNS) scratch space.
+    """
+    for k in range(len(curve_bounds) - 1):
+        a, b = curve_bounds[k], curve_bounds[k + 1]
+        ka, kb = knot_bounds[k], knot_bounds[k + 1]
+        _pairing(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                knots[ka:kb], knot_pixels[ka:kb], knot_tangents[ka:kb - 1], residual[a:b], d_residual[a:b],
+                work[a:b])
+    start = curve_bounds[len(curve_bounds) - 1]
+    d = d_residual.shape[2]
+    for i in range(start, points.shape[0]):
+        for c in range(3):
+            residual[i, c] = points[i, c] - constraint_targets[i - start, c]
+            for p in range(d):
+                d_residual[i, c, p] = jacobian[i, c, p]
+
+
+@_jit
+def _curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets):
+    """Per-point distances ||f_i|| (m, N) of :func:`curve_residuals` for m poses' points (m, N, 3)."""
+    m, count = points.shape[0], points.shape[1]
+    out = np.empty((m, count))
+    residual = np.empty((count, 3))
+    no_jacobian = np.empty((count, 3, 0))
+    work = np.empty((count, WORK_COLUMNS))
+    for j in range(m):
+        _curve_residuals(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                        curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
+                        residual, no_jacobian, work)
+        for i in range(count):
+            out[j, i] = np.sqrt(residual[i, 0] ** 2 + residual[i, 1] ** 2 + residual[i, 2] ** 2)
+    return out
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _dot(a, b):
+    """sum_r a_r b_r, reassociated so that it vectorises (the order of a sum of 3N terms is immaterial)."""
+    total = 0.0
+    for r in range(len(a)):
+        total += a[r] * b[r]
+    return total
+
+
+@_jit
+def _normal_equations(residual, jacobian, weights, ridge):
+    """IRLS normal equations H = sum_i w_i J_i^T J_i + ridge (d, d) and g = sum_i w_i J_i^T f_i (d,).
+
+    ``residual`` (N, 3), ``jacobian`` (N, 3, d), ``weights`` (N,): the
+    majoriser weights w_i / ||f_i|| of the current step. ``ridge`` times
+    the mean of H's diagonal is added to the diagonal.
+
+    Written as d (d + 1) / 2 contiguous dot products over the 3N rows
+    rather than a BLAS product: on a loaded 2-core machine multi-threaded
+    BLAS took 40-60 ms for d = 200-400 (3 ms single-threaded); this takes
+    0.4 ms at d = 200 and never starts a thread.
+    """
+    count, d = residual.shape[0], jacobian.shape[2]
+    rows = 3 * count
+    columns = np.empty((d, rows))                 # (sqrt(w) J)^T, one contiguous row per parameter
+    scaled_residual = np.empty(rows)
+    for i in range(count):
+        root = np.sqrt(weights[i])
+        for c in range(3):
+            scaled_residual[3 * i + c] = root * residual[i, c]
+            for p in range(d):
+                columns[p, 3 * i + c] = root * jacobian[i, c, p]
+    hessian = np.empty((d, d))
+    gradient = np.empty(d)
+    mean = 0.0
+    for p in range(d):
+        gradient[p] = _dot(columns[p], scaled_residual)
+        for q in range(p, d):
+            value = _dot(columns[p], columns[q])
+            hessian[p, q] = value
+            hessian[q, p] = value
+        mean += hessian[p, p] / d
+    for p in range(d):
+        hessian[p, p] += ridge * mean + 1e-300
+    return hessian, gradient
+
+
+# ------------------------------------------------------------------ box QP
+# Written with scalar loops only (no numpy.linalg, no boolean-array algebra):
+# that keeps the compile on first use to about a second.

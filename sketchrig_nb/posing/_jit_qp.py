@@ -1,0 +1,416 @@
+"""Compiled (numba) box-constrained QP of every IRLS step; see :mod:`._kernels` and :func:`.qp.solve_box_qp`.
+
+Block principal pivoting, a growing free set for large rigs, and a primal
+active-set finish, in scalar loops with a semidefinite Cholesky (no
+``numpy.linalg``, which compiles slowly and has per-call overhead).
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ._jit_pairing import _dot
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def _solve_block(hessian, gradient, x, free):
+    """Solve H_ff x_f = -(g_f + H_fb x_b) for the free variables, in place in x."""
+    d = len(gradient)
+    ids = np.empty(d, dtype=np.int64)
+    k = 0
+    for i in range(d):
+        if free[i]:
+            ids[k] = i
+            k += 1
+    block = np.empty((k, k))
+    rhs = np.empty(k)
+    for a in range(k):
+        row = ids[a]
+        total = gradient[row]
+        for b in range(d):
+            if not free[b]:
+                total += hessian[row, b] * x[b]
+        rhs[a] = -total
+        for b in range(k):
+            block[a, b] = hessian[row, ids[b]]
+    solution = _semidefinite_solve(block, rhs)
+    for a in range(k):
+        x[ids[a]] = solution[a]
+
+
+@_jit
+def _semidefinite_solve(matrix, rhs):
+    """x with matrix @ x = rhs for a symmetric positive semi-definite matrix.
+
+    Cholesky; a pivot below 1e-13 of the largest diagonal marks a direction
+    the matrix does not see, whose component is set to 0 (shapes that move
+    the curves identically, or not at all). Exact for positive definite
+    matrices; for singular ones a solution when rhs is in the range.
+    """
+    k = len(rhs)
+    lower = np.zeros((k, k))
+    scale = 0.0
+    for a in range(k):
+        scale = max(scale, abs(matrix[a, a]))
+    floor = 1e-13 * scale
+    for j in range(k):
+        total = matrix[j, j] - _dot(lower[j, :j], lower[j, :j])
+        if not total > floor:
+            continue                      # a null direction: column j stays zero
+        lower[j, j] = np.sqrt(total)
+        for i in range(j + 1, k):
+            lower[i, j] = (matrix[i, j] - _dot(lower[i, :j], lower[j, :j])) / lower[j, j]
+    y = np.zeros(k)
+    for i in range(k):
+        if lower[i, i] > 0:
+            value = rhs[i]
+            for p in range(i):
+                value -= lower[i, p] * y[p]
+            y[i] = value / lower[i, i]
+    x = np.zeros(k)
+    for i in range(k - 1, -1, -1):
+        if lower[i, i] > 0:
+            value = y[i]
+            for p in range(i + 1, k):
+                value -= lower[p, i] * x[p]
+            x[i] = value / lower[i, i]
+    return x
+
+
+@_jit
+def _qp_gradient(hessian, gradient, x, out):
+    """out = H x + g."""
+    d = len(gradient)
+    for i in range(d):
+        total = gradient[i]
+        for j in range(d):
+            total += hessian[i, j] * x[j]
+        out[i] = total
+
+
+#: Block pivoting rounds before the active-set method takes over. Pivoting settles in
+#: 2 to 4 rounds on most posing steps; on the badly conditioned Hessians of 50
+#: shapes under one curve it can flip variables for 2 d + 10 rounds and fail, and
+#: the active-set method then needs 40 to 70 solves anyway (measured on ICT-FaceKit).
+PIVOTING_ROUNDS = 12
+
+
+@_jit
+def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rounds):
+    """Block principal pivoting with Murty's single-pivot safeguard; writes x, False if it stalls.
+
+    See :func:`sketchrig_nb.posing.qp.solve_box_qp`. ``at_lo``/``at_hi`` (d,)
+    bool are the starting guess of which variables sit at which bound, and
+    are updated in place.
+    """
+    d = len(gradient)
+    free = np.empty(d, dtype=np.bool_)
+    grad = np.empty(d)
+    flip = np.empty(d, dtype=np.bool_)
+    best, spare = d + 1, backups
+    for _ in range(max_rounds):
+        for i in range(d):
+            free[i] = not (at_lo[i] or at_hi[i])
+            x[i] = lo[i] if at_lo[i] else (hi[i] if at_hi[i] else 0.0)
+            if not free[i] and not np.isfinite(x[i]):
+                return False
+        _solve_block(hessian, gradient, x, free)
+        _qp_gradient(hessian, gradient, x, grad)
+        count, last = 0, -1
+        for i in range(d):
+            # infeasible: a free variable outside its bounds, or a bound one the gradient pulls inside
+            flip[i] = (free[i] and (x[i] < lo[i] or x[i] > hi[i])) or (at_lo[i] and grad[i] < 0) \
+                or (at_hi[i] and grad[i] > 0)
+            if flip[i]:
+                count += 1
+                last = i
+        if count == 0:
+            return True
+        if count < best:
+            best, spare = count, backups
+        elif spare > 0:
+            spare -= 1
+        else:
+            for i in range(d):
+                flip[i] = i == last
+        for i in range(d):
+            if flip[i]:
+                if free[i]:
+                    at_lo[i], at_hi[i] = x[i] < lo[i], x[i] > hi[i]
+                else:
+                    at_lo[i], at_hi[i] = False, False
+    return False
+
+
+@_jit
+def _active_set(hessian, gradient, lo, hi, x, max_iterations):
+    """Primal active-set method for the box QP from a feasible x (the stall fallback).
+
+    Newton steps on the free variables, a ratio test that fixes the first
+    variable to reach a bound, and release of the fixed variable whose
+    multiplier has the wrong sign the most.
+    """
+    d = len(gradient)
+    x = x.copy()
+    grad = np.empty(d)
+    _qp_gradient(hessian, gradient, x, grad)
+    free = np.empty(d, dtype=np.bool_)
+    for i in range(d):
+        free[i] = not ((x[i] <= lo[i] and grad[i] > 0) or (x[i] >= hi[i] and grad[i] < 0))
+    limit = np.empty(d)
+    target = np.empty(d)
+    for _ in range(max_iterations):
+        if free.any():
+            target[:] = x
+            _solve_block(hessian, gradient, target, free)
+            t = 1.0
+            for i in range(d):
+                limit[i] = np.inf
+                step = target[i] - x[i]
+                if free[i] and step < 0:
+                    limit[i] = (lo[i] - x[i]) / step
+                elif free[i] and step > 0:
+                    limit[i] = (hi[i] - x[i]) / step
+                t = min(t, limit[i])
+            for i in range(d):
+                if free[i]:
+                    step = target[i] - x[i]
+                    x[i] += t * step
+                    if t < 1.0 and limit[i] <= t * (1 + 1e-12):
+                        x[i] = lo[i] if step < 0 else hi[i]
+                        free[i] = False
+            if t < 1.0:
+                continue
+        _qp_gradient(hessian, gradient, x, grad)
+        worst, worst_size = -1, -1.0
+        for i in range(d):
+            if not free[i] and ((x[i] <= lo[i] and grad[i] < 0) or (x[i] >= hi[i] and grad[i] > 0)):
+                if abs(grad[i]) > worst_size:
+                    worst, worst_size = i, abs(grad[i])
+        if worst < 0:
+            break
+        free[worst] = True
+    for i in range(d):
+        x[i] = min(max(x[i], lo[i]), hi[i])
+    return x
+
+
+#: From this many variables on, the box QP first grows the free set from the start (see :func:`_growing`).
+GROWING_MIN = 48
+
+
+@_jit
+def _cholesky(hessian, ids, k, lower):
+    """Cholesky factor of H[ids[:k], ids[:k]] into lower[:k, :k]; False if a pivot is not positive enough."""
+    scale = 0.0
+    for a in range(k):
+        scale = max(scale, abs(hessian[ids[a], ids[a]]))
+    for j in range(k):
+        if not _append(hessian, ids, j, lower, 1e-13 * scale):
+            return False
+    return True
+
+
+@_jit
+def _append(hessian, ids, k, lower, floor):
+    """Extend the factor of H over ids[:k] by the variable ids[k] (O(k^2)); False if it is dependent."""
+    row = ids[k]
+    for a in range(k):
+        value = hessian[ids[a], row] - _dot(lower[a, :a], lower[k, :a])
+        lower[k, a] = value / lower[a, a]
+    pivot = hessian[row, row] - _dot(lower[k, :k], lower[k, :k])
+    if not pivot > floor:
+        return False
+    lower[k, k] = np.sqrt(pivot)
+    return True
+
+
+#: The growing method gives up past this many free variables, and block pivoting
+#: continues from its bounds. Early IRLS steps of large rigs end with 15 to 35
+#: free; late ones, where every parameter makes a tiny move, with 100 to 400,
+#: which pivoting reaches in a few d x d solves (32 was the fastest of 32, 48
+#: and 96 over the steps of the 200- and 500-parameter benchmark rigs).
+GROWING_MAX_FREE = 32
+
+
+@_jit
+def _move(hessian, grad, x, i, value):
+    """Set x_i = value and update grad = H x + g for it (O(d))."""
+    change = value - x[i]
+    x[i] = value
+    if change != 0:
+        for r in range(len(x)):
+            grad[r] += hessian[r, i] * change
+
+
+@_jit
+def _growing(hessian, gradient, lo, hi, max_iterations, max_free):
+    """Box QP by a primal active-set method that grows the free set from none; (x, True) if it finished.
+
+    Starts at x = clip(0) with every variable fixed and frees, one at a
+    time, the one whose gradient most wants to move it (Lawson and Hanson's
+    NNLS, with bounds on both sides, Stark and Parker's BVLS). Each step is
+    a Newton step on the free variables with a ratio test; a variable that
+    reaches a bound is fixed again. The free set stays about as large as
+    the solution's, so on the rank-deficient Hessians of large rigs (d
+    parameters seen through 3N < d residual rows) every solve is a small
+    one, and the factor of the free block is extended in O(k^2) rather than
+    refactored. False when a freed variable is linearly dependent on the
+    free ones, when more than ``max_free`` would be free, or after
+    ``max_iterations``.
+    """
+    d = len(gradient)
+    x = np.empty(d)
+    for i in range(d):
+        x[i] = min(max(0.0, lo[i]), hi[i])
+    grad = np.empty(d)
+    _qp_gradient(hessian, gradient, x, grad)
+    scale, diagonal = 0.0, 0.0
+    for i in range(d):
+        scale = max(scale, abs(grad[i]))
+        diagonal = max(diagonal, abs(hessian[i, i]))
+    tol, floor = 1e-11 * scale, 1e-13 * diagonal
+    free = np.zeros(d, dtype=np.bool_)
+    ids = np.empty(d, dtype=np.int64)
+    lower = np.empty((d, d))
+    k = 0
+    y = np.empty(d)
+    step = np.empty(d)
+    for _ in range(max_iterations):
+        # Free the fixed variable whose gradient points into the box the most.
+        worst, worst_size = -1, tol
+        for i in range(d):
+            if free[i]:
+                continue
+            g = grad[i]
+            size = -g if x[i] <= lo[i] else (g if x[i] >= hi[i] else abs(g))
+            if size > worst_size:
+                worst, worst_size = i, size
+        if worst < 0:
+            # The gradient was updated step by step: check with a fresh one before stopping.
+            _qp_gradient(hessian, gradient, x, grad)
+            if _is_optimal(hessian, gradient, lo, hi, x, grad):
+                return x, True
+            continue
+        if k >= max_free:
+            return x, False
+        ids[k] = worst
+        if not _append(hessian, ids, k, lower, floor):
+            return x, False
+        free[worst] = True
+        k += 1
+        while k > 0:
+            # Newton step on the free variables: L L^T step = -grad_f.
+            for a in range(k):
+                y[a] = (-grad[ids[a]] - _dot(lower[a, :a], y[:a])) / lower[a, a]
+            for a in range(k - 1, -1, -1):
+                value = y[a]
+                for b in range(a + 1, k):
+                    value -= lower[b, a] * step[b]
+                step[a] = value / lower[a, a]
+            t = 1.0
+            for a in range(k):
+                i = ids[a]
+                if step[a] < 0:
+                    t = min(t, (lo[i] - x[i]) / step[a])
+                elif step[a] > 0:
+                    t = min(t, (hi[i] - x[i]) / step[a])
+            t = max(t, 0.0)
+            for a in range(k):
+                i = ids[a]
+                x[i] += t * step[a]
+                for r in range(d):
+                    grad[r] += hessian[r, i] * (t * step[a])
+            if t >= 1.0:
+                break
+            # Fix the variables that reached a bound, and refactor the rest.
+            kept = 0
+            for a in range(k):
+                i = ids[a]
+                if step[a] != 0 and (x[i] - lo[i] <= 1e-12 * (hi[i] - lo[i] + 1) if step[a] < 0
+                                     else hi[i] - x[i] <= 1e-12 * (hi[i] - lo[i] + 1)):
+                    _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
+                    free[i] = False
+                else:
+                    ids[kept] = i
+                    kept += 1
+            if kept == k:                   # round-off: the limiting variable did not land
+                a = 0
+                best = np.inf
+                for b in range(k):
+                    i = ids[b]
+                    room = (x[i] - lo[i]) if step[b] < 0 else ((hi[i] - x[i]) if step[b] > 0 else np.inf)
+                    if room < best:
+                        best, a = room, b
+                i = ids[a]
+                _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
+                free[i] = False
+                for b in range(a, k - 1):
+                    ids[b] = ids[b + 1]
+                kept = k - 1
+            k = kept
+            if not _cholesky(hessian, ids, k, lower):
+                return x, False
+    return x, False
+
+
+@_jit
+def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
+    """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi: see :func:`sketchrig_nb.posing.qp.solve_box_qp`.
+
+    ``x0`` (d,) starts the active-set fallback; an empty array means "from
+    the clipped unconstrained minimiser".
+    """
+    d = len(gradient)
+    x = np.empty(d)
+    at_lo = np.empty(d, dtype=np.bool_)
+    at_hi = np.empty(d, dtype=np.bool_)
+    if d >= GROWING_MIN:
+        grown, done = _growing(hessian, gradient, lo, hi, max_iterations, GROWING_MAX_FREE)
+        if done:
+            return grown
+        # It stopped with a large free set: its bounds so far are the pivoting's first guess.
+        for i in range(d):
+            at_lo[i] = grown[i] <= lo[i] and lo[i] < hi[i]
+            at_hi[i] = grown[i] >= hi[i] and lo[i] < hi[i]
+        if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS):
+            return x
+    unconstrained = np.zeros(d)
+    everything = np.ones(d, dtype=np.bool_)
+    _solve_block(hessian, gradient, unconstrained, everything)
+    inside = True
+    for i in range(d):
+        inside = inside and lo[i] <= unconstrained[i] <= hi[i]
+    if inside:
+        return unconstrained
+    # Warm start: variables at a bound (a step bound of 0) that the gradient pushes
+    # against, and those the unconstrained minimiser puts beyond any other bound.
+    for i in range(d):
+        at_lo[i] = (lo[i] == 0 and gradient[i] > 0) or (lo[i] != 0 and unconstrained[i] < lo[i])
+        at_hi[i] = (hi[i] == 0 and gradient[i] < 0) or (hi[i] != 0 and unconstrained[i] > hi[i])
+    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS):
+        return x
+    start = unconstrained.copy() if len(x0) == 0 else x0.copy()
+    for i in range(d):
+        start[i] = min(max(start[i], lo[i]), hi[i])
+    return _active_set(hessian, gradient, lo, hi, start, max_iterations)
+
+
+@_jit
+def _is_optimal(hessian, gradient, lo, hi, x, grad):
+    """KKT at x to 1e-9 of max |g|: ``grad`` (H x + g) is 0 on free variables and points outward at bounds."""
+    d = len(gradient)
+    scale = 0.0
+    for i in range(d):
+        scale = max(scale, abs(gradient[i]))
+    tol = 1e-9 * scale
+    for i in range(d):
+        g = grad[i]
+        if (x[i] <= lo[i] and g < -tol) or (x[i] >= hi[i] and g > tol) or (lo[i] < x[i] < hi[i] and abs(g) > tol):
+            return False
+    return True
+
+
+# ----------------------------------------------------------------- warm-up
