@@ -338,7 +338,7 @@ def test_sliders_and_pose_stay_in_sync_both_ways(tool):
 
 
 def test_moved_sliders_are_highlighted_listed_and_shown_first(tool):
-    from sketchrig_nb.widgets.posing_tool import MOVED_CLASS
+    from sketchrig_nb.widgets._sliders import MOVED_CLASS
 
     panel = tool.slider_box
     assert [s.description for s in panel.children] == list(tool.rig.names) and "at rest" in tool.moved_summary.value

@@ -33,14 +33,13 @@ from ..rigs.base import Rig
 from ..surface import Surface, project_stroke
 from ._events import Throttle, smooth_stroke
 from ._posing_session import PosingSession
+from ._sliders import ParameterSliders
 from ._tool import ToolBase
 from .viewport import COLORS, Overlay, Viewport, default_camera
 
 __all__ = ["PosingTool"]
 
-MOVED_CLASS = "sketchrig-moved"
-_MOVED_STYLE = (f"<style>.{MOVED_CLASS} {{ background: #e8eefc; border-radius: 3px; }} "
-                f".{MOVED_CLASS} .widget-label {{ color: #1f4fe0; }}</style>")  # not bold: it would truncate names
+
 
 MODES = ("reference", "target", "constraint", "view")
 
@@ -125,8 +124,6 @@ class PosingTool(PosingSession, ToolBase):
         self._surface_cache = None
         self._stroke_start = None
         self._live_x = None
-        self._updating_sliders = False
-        self._dragging_slider = False
         vertices = rig.deform(rig.rest)
         camera = as_camera(camera) if camera is not None else default_camera(vertices, width, height)
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
@@ -175,24 +172,9 @@ class PosingTool(PosingSession, ToolBase):
         self._build_sliders()
 
     def _build_sliders(self):
-        self.sliders = []
-        for k, name in enumerate(self.rig.names):
-            low, high = (float(v) for v in self.rig.bounds[k])
-            slider = widgets.FloatSlider(
-                value=float(self.rig.rest[k]), min=low, max=high, step=(high - low) / 500 or 0.01,
-                description=name, readout_format=".2f", continuous_update=True,
-                style={"description_width": "118px"}, layout=widgets.Layout(width="305px"),
-            )
-            slider.observe(lambda change, k=k: self._on_slider(k, change), names="value")
-            self.sliders.append(slider)
-        self.moved_summary = widgets.HTML(layout=widgets.Layout(width="300px", min_height="1.6em"))
-        self.slider_box = widgets.VBox(
-            self.sliders, layout=widgets.Layout(height=f"{self.viewport.height - 40}px", overflow="auto",
-                                                width="325px", flex="0 0 auto"))
-        self.slider_panel = widgets.VBox([widgets.HTML(_MOVED_STYLE, layout=widgets.Layout(height="0px")),
-                                          self.moved_summary, self.slider_box],
-                                         layout=widgets.Layout(flex="0 0 auto"))
-        self._moved = np.zeros(len(self.sliders), dtype=bool)
+        self.slider_panel = ParameterSliders(self.rig, self.viewport.height - 40, self._on_slider)
+        self.sliders, self.slider_box, self.moved_summary = (self.slider_panel.sliders, self.slider_panel.box,
+                                                             self.slider_panel.summary)
 
     def _layout(self):
         toolbar = widgets.HBox([self.mode_buttons, self.busy_indicator],
@@ -240,7 +222,7 @@ class PosingTool(PosingSession, ToolBase):
         vertices = self.rig.deform(x)
         self._surface_cache = None
         self.viewport.set_vertices(vertices)
-        self._sync_sliders(x)
+        self.slider_panel.show(x)
         self._draw_curves(vertices)
         self._changed()
 
@@ -264,62 +246,24 @@ class PosingTool(PosingSession, ToolBase):
             action(*args)
 
     # ------------------------------------------------------------ sliders
-    def _sync_sliders(self, x):
-        self._updating_sliders = True
-        try:
-            for slider, value in zip(self.sliders, x):
-                if slider.value != value:
-                    slider.value = float(value)
-        finally:
-            self._updating_sliders = False
-        self._show_moved(x)
-
     def moved(self, x=None) -> list:
         """Names of the parameters away from the rest pose (by more than half a slider step)."""
-        return [self.rig.names[k] for k in np.flatnonzero(self._moved_mask(self.x if x is None else x))]
+        return [self.rig.names[k] for k in np.flatnonzero(self.slider_panel.moved(self.x if x is None else x))]
 
-    def _moved_mask(self, x) -> np.ndarray:
-        steps = np.array([slider.step for slider in self.sliders])
-        return np.abs(np.asarray(x, dtype=np.float64) - self.rig.rest) > steps / 2
-
-    def _show_moved(self, x):
-        """Highlight moved sliders, list them, and after any change but a slider drag put them first.
-
-        A slider being dragged keeps its place: moving it under the pointer would lose the drag.
-        """
-        moved = self._moved_mask(x)
-        for slider, now, before in zip(self.sliders, moved, self._moved):
-            if now and not before:
-                slider.add_class(MOVED_CLASS)
-            elif before and not now:
-                slider.remove_class(MOVED_CLASS)
-        self._moved = moved
-        names = [f"{self.rig.names[k]} {x[k]:.2f}" for k in np.flatnonzero(moved)]
-        self.moved_summary.value = (f'<div style="line-height:1.3;color:#1f4fe0"><b>{len(names)} moved:</b> '
-                                    f'{", ".join(names)}</div>' if names else
-                                    '<div style="line-height:1.3;color:#666">All shapes at rest.</div>')
-        if not self._dragging_slider:
-            order = [self.sliders[k] for k in np.flatnonzero(moved)]
-            order += [self.sliders[k] for k in np.flatnonzero(~moved)]
-            if tuple(order) != tuple(self.slider_box.children):
-                self.slider_box.children = order
-
-    def _on_slider(self, k, change):
-        if self._updating_sliders:
-            return
-        if abs(change["new"] - self.pose[k]) <= self.sliders[k].step / 2 + 1e-12:
+    def _on_slider(self, k, value):
+        if abs(value - self.pose[k]) <= self.sliders[k].step / 2 + 1e-12:
             # The page's slider snaps a value we set to its step and sends it
             # back; that is not the user moving it.
             return
         with self.guarded():
             x = self.x
-            x[k] = change["new"]
-            self._dragging_slider = True
+            x[k] = value
+            self.slider_panel.dragging = True
             try:
                 self._commit_pose(x, ("slider", k), flush=False)
             finally:
-                self._dragging_slider = False
-            self.say(f"{self.rig.names[k]} = {change['new']:.3f}")
+                self.slider_panel.dragging = False
+            self.say(f"{self.rig.names[k]} = {value:.3f}")
 
     # -------------------------------------------------------------- modes
     @traitlets.observe("mode")
