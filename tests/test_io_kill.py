@@ -83,7 +83,7 @@ SAVER = textwrap.dedent("""
             tool.rig = make_rig(g)
             tool.reference = curves["reference"]
             tool.constraints = [curves["constraint_0"], curves["constraint_1"]]
-            tool._autosave(rig_changed=True)
+            tool._autosave(rig=True)
 
     import time
     start = time.perf_counter()

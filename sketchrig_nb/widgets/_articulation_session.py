@@ -12,16 +12,18 @@ from pathlib import Path
 import numpy as np
 
 from ..camera import Camera
-from ..io import load_rig, read_json_document, save_rig
-from ._tool import write_json
+from ..io import save_rig
+from ._session import AutosaveFolder
 
 __all__ = ["ArticulationSession", "SESSION_FORMAT"]
 
 SESSION_FORMAT = 1
 
 
-class ArticulationSession:
+class ArticulationSession(AutosaveFolder):
     """Mixin of :class:`ArticulationTool`: what it saves, and how it comes back."""
+
+    REQUIRED = ("camera", "mode", "lassos", "strokes", "interpolation", "sphere")
 
     def state(self) -> dict:
         """A JSON-ready summary (what the session file holds)."""
@@ -44,28 +46,21 @@ class ArticulationSession:
         folder.mkdir(parents=True, exist_ok=True)
         if rig:
             save_rig(folder / "rig", self.rig)
-        write_json(folder / "session.json", self.state())
+        self._write_session(folder)
         return folder
-
-    def _autosave(self, rig: bool = False):
-        if self.autosave is None or not self._ready:
-            return
-        try:
-            self.save(self.autosave, rig=rig or not (self.autosave / "rig.json").exists())
-        except OSError as error:
-            self.error = f"autosave to {self.autosave} failed: {error}"
 
     @classmethod
     def from_autosave(cls, folder, **kwargs):
         """A tool over the saved rig, in the saved view; the deformer in progress is replayed."""
-        folder = Path(folder)
-        rig = load_rig(folder / "rig")
-        session = read_json_document(folder / "session.json")
-        kwargs.setdefault("camera", Camera.from_dict(session["camera"]))
+        folder, rig, session, camera, torn = cls._read_autosave(folder)
+        kwargs.setdefault("camera", camera)
         kwargs.setdefault("autosave", folder)
         tool = cls(rig, **kwargs)
         with tool.guarded():
             tool._replay(session)
+        if torn:
+            tool.say("Restored from autosave, which was interrupted between two files: the rig is newer than "
+                     "the deformer in progress. Check it before going on.")
         return tool
 
     def _replay(self, session):

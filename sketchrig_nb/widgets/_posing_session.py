@@ -15,21 +15,19 @@ from pathlib import Path
 
 import numpy as np
 
-from ..camera import Camera
-from ..io import FileFormatError, built_from, load_curves, load_rig, read_json_document, save_curves, save_rig
-from ..io.atomic import _file_sha256
+from ..io import load_curves, save_curves, save_rig
 from ..posing.live import PoseHistory
-from ._tool import write_json
+from ._session import AutosaveFolder
 
 __all__ = ["PosingSession", "SESSION_FORMAT"]
 
 SESSION_FORMAT = 1
-#: The files of an autosave whose content session.json vouches for.
-_PARTS = ("rig.json", "curves.json")
 
-
-class PosingSession:
+class PosingSession(AutosaveFolder):
     """Mixin of :class:`PosingTool`: what it saves, and how it comes back."""
+
+    PARTS = ("rig.json", "curves.json")
+    REQUIRED = ("camera", "history", "position", "pose")
 
     def curves(self) -> dict:
         """The curves drawn, by name: ``reference``, ``constraint_i``, ``previous_i``."""
@@ -61,36 +59,19 @@ class PosingSession:
         if rig:
             save_rig(folder / "rig", self.rig)
         save_curves(folder / "curves", self.curves())
-        parts = {name: _file_sha256(folder / name) for name in _PARTS}
-        write_json(folder / "session.json", {**self.state(), "parts": parts})
+        self._write_session(folder)
         return folder
-
-    def _autosave(self, rig_changed: bool = False):
-        if self.autosave is None or not getattr(self, "_ready", False):
-            return
-        try:
-            self.save(self.autosave, rig=rig_changed)
-        except OSError as error:
-            self.error = f"autosave to {self.autosave} failed: {error}"
 
     @classmethod
     def from_autosave(cls, folder, **kwargs):
         """A tool restored from an autosave folder: rig, curves, pose, history and camera."""
-        folder = Path(folder)
-        rig = load_rig(folder / "rig")
+        folder, rig, session, camera, torn = cls._read_autosave(folder)
         curves = load_curves(folder / "curves")
-        session = read_json_document(folder / "session.json")
-        missing = [key for key in ("camera", "history", "position", "pose") if key not in session]
-        if missing:
-            raise FileFormatError(f"{folder / 'session.json'} lacks {missing}: it is not a PosingTool autosave")
-        with built_from(folder / "session", "PosingTool session"):
-            camera = Camera.from_dict(session["camera"])
         kwargs.setdefault("camera", camera)
         kwargs.setdefault("autosave", folder)
         tool = cls(rig, **kwargs)
         tool._restore(session, curves)
-        recorded = session.get("parts", {})
-        if any(recorded.get(name) not in (None, _file_sha256(folder / name)) for name in _PARTS):
+        if torn:
             tool.say("Restored from autosave, which was interrupted between two files: the curves or the rig "
                      "are newer than the pose and undo history. Check the pose before going on.")
         return tool

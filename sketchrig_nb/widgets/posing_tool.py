@@ -145,7 +145,7 @@ class PosingTool(PosingSession, ToolBase):
         self._show_help()
         self.say("Draw a reference curve on the face.")
         self._ready = True
-        self._autosave(rig_changed=True)
+        self._autosave(rig=True)
 
     # ----------------------------------------------------------- building
     def _build_controls(self):
@@ -503,7 +503,7 @@ class PosingTool(PosingSession, ToolBase):
         self.children = self._layout()
         self.pose = [float(v) for v in x]
         self.viewport.flush()
-        self._autosave(rig_changed=True)
+        self._autosave(rig=True)
         self.say(f"Posing {len(rig.names)} parameters.")
 
     # ----------------------------------------------------------- display
