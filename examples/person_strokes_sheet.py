@@ -53,7 +53,7 @@ def row(rig, camera, curves, strokes, title):
         used[name] = on
         pictures.append(render.snapshot(posed, rig.faces, camera, curves=[c.points(posed) for c in curves],
                                         strokes=strokes, supersample=2))
-        labels.append(f"{name}: {len(on)} shapes")
+        labels.append(f"{name}: {len(on)} shape{'' if len(on) == 1 else 's'}")
     return render.side_by_side(pictures, labels), used
 
 
