@@ -118,7 +118,9 @@ class Viewport(widgets.GridBox):
     colors : (V, 3) uint8, optional
         Per-vertex colours; a skin tone by default.
     fps : float
-        Most geometry pushes per second (the browser has no back-pressure).
+        Most geometry pushes per second. Besides, a push waits until the page
+        acknowledged the previous one (at most ``ack_timeout`` seconds), so a
+        slow page gets fewer updates rather than a growing queue.
     antialias : bool
         Multisampled edges; costly under software GL.
 
@@ -157,9 +159,10 @@ class Viewport(widgets.GridBox):
         #: Longest wait (s) for the browser to acknowledge a geometry push before sending the next.
         self.ack_timeout = 0.5
         self.acks = 0
-        #: Position arrays sent, and how many of them the page reports applied.
+        #: Position arrays that went to the page, and how many of them it reports applied.
         self.sent = self.applied = 0
         self._version_base = None
+        self._last_version = None
         self._sent_at = None
         self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate)
         self._antialias = bool(antialias)
@@ -168,7 +171,9 @@ class Viewport(widgets.GridBox):
         # `version` back: that is our back-pressure. At most one geometry
         # message is in flight, so a slow browser (software GL, big meshes)
         # gets fewer, never stale, updates instead of a growing queue.
-        self.geometry.attributes["position"].observe(self._on_geometry_ack, names="version")
+        position = self.geometry.attributes["position"]
+        position.observe(self._on_position_sent, names="array")
+        position.observe(self._on_geometry_ack, names="version")
         self._build_canvas()
         style = widgets.HTML(_STYLE, layout=widgets.Layout(grid_area="stack", width="0px", height="0px"))
         # flex "0 0 auto": in a narrow notebook cell the view must keep its pixel size (the camera
@@ -327,13 +332,25 @@ class Viewport(widgets.GridBox):
     def _push_vertices(self, vertices):
         attributes = self.geometry.attributes
         normals = to_browser(self._normals(vertices))
-        self._sent_at = self._push.clock()  # before sending: an ack may come back at once
         # Positions and normals are two messages; without the hold the page
         # may draw between them, which costs a whole extra frame in software GL.
+        # Whether the positions go out at all is decided by the trait (see
+        # _on_position_sent), not here.
         with self.renderer.hold():
             attributes["position"].array = to_browser(vertices)
             attributes["normal"].array = normals
+
+    def _on_position_sent(self, change):
+        # The array trait compares values (np.array_equal): positions equal
+        # to the last ones notify nothing and send nothing, so the page has
+        # nothing to acknowledge. Counting every push instead (a pose that
+        # did not move the mesh, a paused Player frame) left one
+        # acknowledgement missing for good: each later push then waited out
+        # the whole ack_timeout, about 2 updates a second. Counted here, a
+        # push is in flight only when a message really went. This runs as the
+        # message is sent, before any acknowledgement can be handled.
         self.sent += 1
+        self._sent_at = self._push.clock()
 
     def _geometry_gate(self) -> float:
         """Seconds until the next push may go: 0 once the browser acknowledged the last one."""
@@ -347,13 +364,24 @@ class Viewport(widgets.GridBox):
         return self.sent - self.applied
 
     def _on_geometry_ack(self, change):
-        # three.js bumps an attribute's version once per array applied, and
-        # pythreejs syncs it back, several applies sometimes in one message.
-        # The first report covers everything sent before the page connected
-        # (it loads the latest state), hence the base; a report beyond what
-        # was sent re-bases, so the count can only err towards waiting.
+        # three.js bumps an attribute's version once per array applied and
+        # pythreejs syncs it back; ipywidgets keeps one update in flight per
+        # model, so several applies may come back as one report of the latest
+        # version. We therefore never count reports: ``version - base`` is the
+        # number of the last push the page applied, and the gate opens when
+        # that is the latest push sent. The base is set when a page starts
+        # reporting, and a page that starts reporting loaded the latest state,
+        # so it has everything sent so far. That is the case for the first
+        # report, for a report lower than the one before (the notebook was
+        # reloaded, or a second page opened: its three.js counter starts
+        # again near 1; matching it to the old base would leave every later
+        # push waiting for the timeout), and for one beyond what was sent
+        # (the page's start-up bumps, which are not pushes). Each of these
+        # errs towards sending the next mesh at once, never towards a stall.
         version = int(change["new"])
-        if self._version_base is None or version - self._version_base > self.sent:
+        restarted = self._last_version is not None and version < self._last_version
+        self._last_version = version
+        if self._version_base is None or restarted or version - self._version_base > self.sent:
             self._version_base = version - self.sent
         self.applied = max(self.applied, version - self._version_base)
         self.acks += 1

@@ -1,0 +1,138 @@
+"""The viewport's geometry back-pressure against a fake page, without a browser.
+
+The fake page sees exactly the messages ipywidgets would put on the wire
+(it replaces the position attribute's ``_send``) and answers like pythreejs
+2.4: three.js bumps the attribute's ``version`` once per array applied, and
+the page syncs the version back, sometimes several applies in one report.
+Each test loses an acknowledgement the way a real page does and checks that
+the next update goes out at once instead of after ``ack_timeout``.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from browser_app.app import sheet_face
+from sketchrig_nb.widgets import Viewport
+
+
+class FakeClock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+class FakePage:
+    """A page holding the viewport's position attribute: applies what was sent, reports versions.
+
+    Parameters
+    ----------
+    viewport : Viewport
+    """
+
+    def __init__(self, viewport):
+        self.position = viewport.geometry.attributes["position"]
+        self.inbox = []
+        self.position._send = self._receive
+        self.connect()
+
+    def _receive(self, msg, buffers=None):
+        if msg.get("method") == "update" and "array" in msg.get("state", {}):
+            self.inbox.append(msg)
+
+    def connect(self):
+        """A page (re)loads: it builds the attribute from the latest state and reports its version.
+
+        pythreejs's start-up leaves three.js's counter at 1 or 2 (two
+        ``needsUpdate`` bumps), whatever happened in the kernel before.
+        """
+        self.inbox.clear()
+        self.version = 2
+        self.position.version = self.version
+
+    def apply(self, report=True):
+        """Apply every array received; report the last version in one message (as ipywidgets coalesces)."""
+        self.version += len(self.inbox)
+        self.inbox.clear()
+        if report:
+            self.position.version = self.version
+
+
+@pytest.fixture
+def setup():
+    rig = sheet_face(15)
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=160, height=120, fps=1e9)
+    clock = FakeClock()
+    viewport._push.clock = clock
+    page = FakePage(viewport)
+    assert viewport.in_flight == 0 and viewport.geometry_wait() < 1e-6
+    return rig, viewport, page, clock
+
+
+def pose(rig, value):
+    return rig.deform(np.array([value, 0.0, 0.0]))
+
+
+def test_an_unchanged_mesh_sends_nothing_and_waits_for_nothing(setup):
+    rig, viewport, page, clock = setup
+    viewport.set_vertices(pose(rig, 0.1))
+    page.apply()
+    assert viewport.in_flight == 0
+    # The same positions again (a solve that did not move the mesh, a paused
+    # player): the trait compares values, no message goes, no ack will come.
+    clock.now += 0.01
+    before = viewport.pushes
+    viewport.set_vertices(pose(rig, 0.1))
+    assert viewport.pushes == before + 1 and page.inbox == []
+    assert viewport.in_flight == 0 and viewport.geometry_wait() < 1e-6
+    clock.now += 0.01
+    before = viewport.pushes
+    viewport.set_vertices(pose(rig, 0.2))
+    assert viewport.pushes == before + 1, "the next mesh waited for an acknowledgement that cannot come"
+    assert len(page.inbox) == 1
+
+
+def test_acknowledgements_coalesced_into_one_report_release_the_gate(setup):
+    rig, viewport, page, clock = setup
+    viewport.set_vertices(pose(rig, 0.1))
+    clock.now += viewport.ack_timeout + 0.01  # the page is slow: a second push goes on the timeout
+    viewport.set_vertices(pose(rig, 0.2))
+    assert viewport.in_flight == 2 and len(page.inbox) == 2
+    page.apply()  # both applied, one report carrying the latest version
+    assert viewport.in_flight == 0 and viewport.geometry_wait() < 1e-6
+    clock.now += 0.01
+    viewport.set_vertices(pose(rig, 0.3))
+    assert len(page.inbox) == 1
+
+
+def test_a_reloaded_page_is_not_matched_to_the_old_versions(setup):
+    rig, viewport, page, clock = setup
+    for step in range(1, 6):  # the old page applied five meshes: its counter reached 7
+        viewport.set_vertices(pose(rig, step / 10))
+        page.apply()
+        clock.now += 0.01
+    assert page.version == 7 and viewport.in_flight == 0
+    page.connect()  # reload: the new page starts at version 2 with the latest mesh
+    viewport.set_vertices(pose(rig, 0.9))
+    assert len(page.inbox) == 1
+    page.apply()
+    assert viewport.in_flight == 0, "the new page's acknowledgement was taken for an old one"
+    clock.now += 0.01
+    viewport.set_vertices(pose(rig, 0.8))
+    assert len(page.inbox) == 1, "the update after a reload waited for the timeout"
+
+
+def test_a_lost_report_costs_at_most_the_timeout(setup):
+    rig, viewport, page, clock = setup
+    viewport.set_vertices(pose(rig, 0.1))
+    page.apply(report=False)  # applied, but the report never comes
+    clock.now += 0.01
+    viewport.set_vertices(pose(rig, 0.2))
+    assert page.inbox == [] and viewport._push.pending  # held back while we cannot know
+    clock.now += viewport.ack_timeout + 0.01
+    viewport.set_vertices(pose(rig, 0.3))
+    assert len(page.inbox) == 1
+    page.apply()  # the next report covers both: nothing is left in flight
+    assert viewport.in_flight == 0
