@@ -204,7 +204,11 @@ class Viewport(widgets.GridBox):
             fov=camera.fov, aspect=width / height, near=camera.near, far=camera.far, zoom=camera.zoom,
             position=tuple(camera.position), quaternion=tuple(camera.quaternion),
             # A light that moves with the camera: the face stays lit from the front as you orbit.
-            children=[three.PointLight(color="white", intensity=0.5, position=(0, 0, 0))],
+            # Its shadow model comes from here, never cast: left 'uninitialized', pythreejs builds
+            # it in the page from the three.js object, which logs "Error setting state: t.on is
+            # not a function" on every page load.
+            children=[three.PointLight(color="white", intensity=0.5, position=(0, 0, 0),
+                                       shadow=three.LightShadow(camera=three.PerspectiveCamera()))],
         )
         self.controls = three.OrbitControls(controlling=self.three_camera, target=tuple(camera.target))
         self.markers = three.Points(
