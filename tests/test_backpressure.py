@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from browser_app.app import sheet_face
+
 from sketchrig_nb.widgets import Viewport
 
 
