@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import socket
 import signal
 import subprocess
@@ -98,29 +99,89 @@ def demo_notebook() -> Path:
     return Path(__file__).resolve().parent / "demo_app" / "app.ipynb"
 
 
-def voila_command(port: int, no_browser: bool = True) -> list:
-    """The Voila command line ``sketchrig demo`` runs, bound to 127.0.0.1."""
+#: Idle seconds after which ``sketchrig demo`` ends a kernel no page is connected to.
+CULL_AFTER = 120
+#: Most kernels ``sketchrig demo`` keeps at once (each holds the demo face, ~400 MB).
+MAX_KERNELS = 4
+#: Voila log lines that every load of the packaged demo prints and that ask nothing of the user:
+#: the shipped notebook carries no signature (its outputs are made on the spot, so trust has
+#: nothing to protect), and the kernel talks to Voila over TCP on 127.0.0.1 only.
+EXPECTED_LOG_LINES = (f"Notebook {demo_notebook().name} is not trusted",
+                      "Kernel is running over TCP without encryption")
+
+
+def voila_options(cull_after: float = CULL_AFTER, max_kernels: int = MAX_KERNELS) -> list:
+    """Voila options the demo serves with (the browser tests serve their page with them too).
+
+    - bound to 127.0.0.1, without the Notebook 7 lab extension (it errs under Voila);
+    - the ``sketchrig`` template (:mod:`sketchrig_nb.demo_app`): no Font Awesome from a CDN;
+    - a kernel no page is connected to (a closed tab that sent no shutdown, a bare HTTP GET)
+      ends after ``cull_after`` idle seconds, checked every quarter of that (0: never);
+    - at most ``max_kernels`` kernels (:class:`sketchrig_nb.demo_app.kernels.DemoKernelManager`).
+    """
+    options = ["--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension",
+               "--VoilaConfiguration.template=sketchrig",
+               "--VoilaConfiguration.multi_kernel_manager_class=sketchrig_nb.demo_app.kernels.DemoKernelManager",
+               f"--DemoKernelManager.max_kernels={int(max_kernels)}"]
+    if cull_after > 0:
+        interval = max(1, min(30, int(cull_after // 4)))
+        options += [f"--MappingKernelManager.cull_idle_timeout={int(max(1, round(cull_after)))}",
+                    f"--MappingKernelManager.cull_interval={interval}"]
+    return options
+
+
+def voila_environment(environ=None) -> dict:
+    """The environment Voila runs in: our template folder first on ``JUPYTER_PATH``."""
+    from .demo_app import SHARE
+
+    environ = dict(os.environ if environ is None else environ)
+    paths = [str(SHARE)] + [p for p in environ.get("JUPYTER_PATH", "").split(os.pathsep) if p]
+    environ["JUPYTER_PATH"] = os.pathsep.join(paths)
+    return environ
+
+
+def voila_command(port: int, no_browser: bool = True, cull_after: float = CULL_AFTER,
+                  max_kernels: int = MAX_KERNELS) -> list:
+    """The Voila command line ``sketchrig demo`` runs, bound to 127.0.0.1 (see :func:`voila_options`)."""
     command = [sys.executable, "-m", "voila", str(demo_notebook()), f"--port={int(port)}",
-               "--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension"]
+               *voila_options(cull_after, max_kernels)]
     if no_browser:
         command.append("--no-browser")
     return command
 
 
+def _copy_log(stream, out, expected=EXPECTED_LOG_LINES):
+    """Copy Voila's output line by line to ``out``, leaving out the lines listed in ``expected``."""
+    for line in stream:
+        if not any(text in line for text in expected):
+            out.write(line)
+            out.flush()
+
+
 def cmd_demo(args) -> int:
+    import threading
+
     try:
         import voila  # noqa: F401
     except ImportError:
         raise UsageError("Voila is not installed: pip install 'sketchrig_nb[demo]'") from None
+    if args.cull_after < 0 or args.max_kernels < 0:
+        raise UsageError("--cull-after and --max-kernels must be 0 (off) or positive")
     port = args.port or _free_port()
-    command = voila_command(port, args.no_browser)
+    command = voila_command(port, args.no_browser, args.cull_after, args.max_kernels)
     url = f"http://127.0.0.1:{port}/"
     print(f"sketchrig demo: serving {demo_notebook().name} at {url}  (Ctrl-C to stop)", flush=True)
-    process = subprocess.Popen(command)
+    # Voila's output (and its kernels', which inherit it) passes through us, less the expected noise.
+    process = subprocess.Popen(command, env=voila_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True, errors="replace", bufsize=1)
+    copier = threading.Thread(target=_copy_log, args=(process.stdout, sys.stderr), daemon=True)
+    copier.start()
     # Stop Voila (and its kernel) on SIGTERM too, or a supervisor's stop orphans it.
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
-        return process.wait()
+        code = process.wait()
+        copier.join(5)
+        return code
     except KeyboardInterrupt:
         process.terminate()
         try:
@@ -261,6 +322,12 @@ def build_parser() -> argparse.ArgumentParser:
                                       "page with Voila, bound to 127.0.0.1; prints the URL.")
     demo.add_argument("--port", type=int, default=None, help="port to serve on (a free one by default)")
     demo.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    demo.add_argument("--cull-after", type=float, default=CULL_AFTER, metavar="SECONDS",
+                      help="end a kernel no page is connected to after this many idle seconds (0: never; "
+                           f"default {CULL_AFTER})")
+    demo.add_argument("--max-kernels", type=int, default=MAX_KERNELS, metavar="N",
+                      help="most kernels kept at once, one per open page (each ~400 MB); starting one more "
+                           f"ends the least recently used (0: no limit; default {MAX_KERNELS})")
     demo.set_defaults(run=cmd_demo)
 
     export = sub.add_parser("export-demo-rig", help="write the demo face rig, its camera and example strokes",

@@ -7,6 +7,7 @@ import sys
 import time
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -184,3 +185,29 @@ def test_demo_serves_the_app_on_localhost():
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def test_demo_options_cull_cap_and_skip_the_cdn():
+    options = cli.voila_options(cull_after=40, max_kernels=3)
+    assert "--MappingKernelManager.cull_idle_timeout=40" in options
+    assert "--MappingKernelManager.cull_interval=10" in options
+    assert "--DemoKernelManager.max_kernels=3" in options and "--VoilaConfiguration.template=sketchrig" in options
+    assert not any("cull" in option for option in cli.voila_options(cull_after=0))
+    environment = cli.voila_environment({"JUPYTER_PATH": "/elsewhere"})
+    first, rest = environment["JUPYTER_PATH"].split(os.pathsep, 1)
+    assert rest == "/elsewhere"
+    template = Path(first) / "voila" / "templates" / "sketchrig"
+    assert (template / "index.html.j2").is_file() and (template / "conf.json").is_file()
+
+
+def test_demo_log_leaves_out_only_the_expected_noise():
+    import io
+
+    lines = ["[Voila] Voilà is running at: http://127.0.0.1:8866/\n",
+             "[W 2026-12-15 00:40:00.123 Voila] Notebook app.ipynb is not trusted\n",
+             "[IPKernelApp] WARNING | Kernel is running over TCP without encryption. All communication ...\n",
+             "[W 2026-12-15 00:40:01.000 Voila] Notebook other.ipynb is not trusted\n",
+             "Traceback (most recent call last):\n"]
+    out = io.StringIO()
+    cli._copy_log(iter(lines), out)
+    assert out.getvalue() == lines[0] + lines[3] + lines[4]
