@@ -68,39 +68,69 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def voila_server(state_path, face="demo", antialias=False, extra_env=None, timeout=90):
-    """Serve tests/browser_app/posing.ipynb with Voila on 127.0.0.1; yields the URL."""
+def voila_server(state_path, face="demo", antialias=False, extra_env=None, timeout=90, notebook="posing.ipynb"):
+    """Serve a notebook of tests/browser_app with Voila on 127.0.0.1, as ``sketchrig demo`` does; yields the URL.
+
+    The options and environment are the demo's own (:func:`sketchrig_nb.cli.voila_options`):
+    what these tests check is what a user of the demo gets.
+    """
+    from sketchrig_nb.cli import voila_environment, voila_options
+
     port = free_port()
-    env = dict(os.environ, SKETCHRIG_BROWSER_STATE=str(state_path), SKETCHRIG_BROWSER_FACE=face,
-               SKETCHRIG_BROWSER_ANTIALIAS="1" if antialias else "0", **(extra_env or {}))
-    command = [sys.executable, "-m", "voila", "posing.ipynb", "--no-browser", f"--port={port}",
-               "--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension"]
-    yield from _serve(command, APP, env, f"http://127.0.0.1:{port}/", "", Path(state_path).with_suffix(".voila.log"),
-                      timeout)
+    env = voila_environment(dict(os.environ, SKETCHRIG_BROWSER_STATE=str(state_path), SKETCHRIG_BROWSER_FACE=face,
+                                 SKETCHRIG_BROWSER_ANTIALIAS="1" if antialias else "0", **(extra_env or {})))
+    command = [sys.executable, "-m", "voila", notebook, "--no-browser", f"--port={port}", *voila_options()]
+    yield from _serve(command, APP, env, f"http://127.0.0.1:{port}/", "",
+                      Path(state_path).with_suffix(".voila.log"), timeout)
 
 
-@contextlib.contextmanager
-def lab_server(state_path, root, timeout=90):
-    """JupyterLab on 127.0.0.1 over a copy of the browser app in ``root``; yields the notebook's URL.
+def _jupyter_root(root, lab_settings=True):
+    """A copy of the browser app in ``root`` and private Jupyter settings; returns (root, environment).
 
-    The copy keeps JupyterLab from ever saving outputs into the repository's
-    notebook; a private settings folder turns off news and update checks.
+    The copy keeps the server from ever saving outputs into the repository's
+    notebooks; the settings turn off news and update checks (requests to the
+    internet, which fail offline).
     """
     root = Path(root)
     shutil.copytree(APP, root / "app", dirs_exist_ok=True, ignore=shutil.ignore_patterns("__pycache__"))
     settings = root / "settings" / "@jupyterlab" / "apputils-extension"
     settings.mkdir(parents=True, exist_ok=True)
-    (settings / "notification.jupyterlab-settings").write_text('{"fetchNews": "false", "checkForUpdates": false}')
+    if lab_settings:
+        (settings / "notification.jupyterlab-settings").write_text('{"fetchNews": "false", "checkForUpdates": false}')
+    env = dict(os.environ, SKETCHRIG_BROWSER_ANTIALIAS="0", JUPYTERLAB_SETTINGS_DIR=str(root / "settings"),
+               JUPYTER_RUNTIME_DIR=str(root / "runtime"))
+    return root, env
+
+
+def _server_options(root, port):
+    return ["--allow-root", "--no-browser", f"--port={port}", "--ServerApp.ip=127.0.0.1",
+            "--IdentityProvider.token=", "--ServerApp.password=", f"--ServerApp.root_dir={root / 'app'}"]
+
+
+@contextlib.contextmanager
+def lab_server(state_path, root, timeout=90, notebook="posing.ipynb"):
+    """JupyterLab on 127.0.0.1 over a copy of the browser app in ``root``; yields the notebook's URL."""
+    root, env = _jupyter_root(root)
+    env["SKETCHRIG_BROWSER_STATE"] = str(state_path)
     port = free_port()
-    env = dict(os.environ, SKETCHRIG_BROWSER_STATE=str(state_path), SKETCHRIG_BROWSER_ANTIALIAS="0",
-               JUPYTERLAB_SETTINGS_DIR=str(root / "settings"), JUPYTER_RUNTIME_DIR=str(root / "runtime"))
-    command = [sys.executable, "-m", "jupyter", "lab", "--allow-root", "--no-browser", f"--port={port}",
-               "--ServerApp.ip=127.0.0.1", "--IdentityProvider.token=", "--ServerApp.password=",
-               f"--ServerApp.root_dir={root / 'app'}", f"--LabApp.workspaces_dir={root / 'workspaces'}",
+    command = [sys.executable, "-m", "jupyter", "lab", *_server_options(root, port),
+               f"--LabApp.workspaces_dir={root / 'workspaces'}",
                "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate", "--LabApp.news_url=None",
                "--LabApp.extension_manager=readonly"]
-    yield from _serve(command, root / "app", env, f"http://127.0.0.1:{port}/", "lab/tree/posing.ipynb",
+    yield from _serve(command, root / "app", env, f"http://127.0.0.1:{port}/", f"lab/tree/{notebook}",
                       Path(state_path).with_suffix(".lab.log"), timeout)
+
+
+@contextlib.contextmanager
+def notebook_server(state_path, root, timeout=90, notebook="posing.ipynb"):
+    """Notebook 7 on 127.0.0.1 over a copy of the browser app in ``root``; yields the notebook's URL."""
+    root, env = _jupyter_root(root, lab_settings=False)
+    env["SKETCHRIG_BROWSER_STATE"] = str(state_path)
+    port = free_port()
+    command = [sys.executable, "-m", "jupyter", "notebook", *_server_options(root, port),
+               f"--JupyterNotebookApp.workspaces_dir={root / 'workspaces'}"]
+    yield from _serve(command, root / "app", env, f"http://127.0.0.1:{port}/", f"notebooks/{notebook}",
+                      Path(state_path).with_suffix(".notebook.log"), timeout)
 
 
 def _serve(command, cwd, env, base, path, log_path, timeout):
@@ -132,16 +162,81 @@ def _serve(command, cwd, env, base, path, log_path, timeout):
         log.close()
 
 
+#: Page and console errors the browser tests accept: upstream bugs we cannot fix from here, each
+#: matched as narrowly as we can (message, and where it is thrown) and tied to its upstream issue.
+#: Everything else a page logs as an error fails the test (see :class:`PageErrors`).
+KNOWN_ERRORS = (
+    {
+        "message": "Cannot read properties of undefined (reading 'schema')",
+        "where": "/static/notebook/notebook_core.",
+        "issue": "https://github.com/jupyter/notebook/issues/7862",
+        "why": "Notebook 7's shortcuts plugin reads registry.plugins[id].schema before that plugin's "
+               "settings loaded (a start-up race, thrown as an uncaught page error); nothing of ours runs yet.",
+    },
+)
+
+
+class PageErrors:
+    """Collects a page's uncaught errors and console errors, and tells the listed ones apart.
+
+    Warnings are not collected: the front ends log dozens (shared-module
+    versions, WebGL performance notes) that say nothing about our code.
+
+    Parameters
+    ----------
+    page : playwright Page
+    known : sequence of dict
+        :data:`KNOWN_ERRORS` entries: ``message`` must occur in the error's
+        text and ``where`` in its stack or source URL.
+    """
+
+    def __init__(self, page, known=KNOWN_ERRORS):
+        self.known = known
+        self.errors = []
+        page.on("pageerror", lambda error: self.errors.append(
+            {"kind": "pageerror", "text": str(error), "where": error.stack or ""}))
+        page.on("console", self._on_console)
+
+    def _on_console(self, message):
+        if message.type != "error":
+            return
+        location = message.location or {}
+        self.errors.append({"kind": "console", "text": message.text, "where": location.get("url", "")})
+
+    def issue(self, error):
+        """The upstream issue that explains ``error``, or None if it is not on the list."""
+        for entry in self.known:
+            if entry["message"] in error["text"] and entry["where"] in error["where"]:
+                return entry["issue"]
+        return None
+
+    def unexpected(self) -> list:
+        return [error for error in self.errors if self.issue(error) is None]
+
+    def check(self):
+        """Raise AssertionError listing every error not on the list."""
+        unexpected = self.unexpected()
+        assert not unexpected, "the page logged errors not on browser_support.KNOWN_ERRORS:\n" + "\n".join(
+            f"  {e['kind']}: {e['text']}  (at {e['where'][:300]})" for e in unexpected)
+
+
 @contextlib.contextmanager
-def chromium_page(width=1100, height=900):
+def chromium_page(width=1100, height=900, check_errors=True):
+    """A Chromium page (software WebGL); on a clean exit, fails on page or console errors not listed.
+
+    The collector is ``page.errors`` (a :class:`PageErrors`).
+    """
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         try:
             page = browser.new_page(viewport={"width": width, "height": height}, device_scale_factor=1)
+            page.errors = PageErrors(page)
             page.add_init_script(UPLOAD_HOOK)
             yield page
+            if check_errors:
+                page.errors.check()
         finally:
             browser.close()
 
@@ -181,10 +276,15 @@ class Page:
         wait_for(lambda: self.rendered(), 60, "the face to be rendered")
 
     def _run_all(self, timeout):
-        """JupyterLab opens the notebook unexecuted: Run > Run All Cells once the kernel is idle."""
+        """JupyterLab and Notebook 7 open the notebook unexecuted: Run > Run All Cells once the kernel is idle.
+
+        Both have the menu command ``runmenu:run-all`` and the toolbar's
+        execution indicator, whose ``data-status`` says when the kernel is idle.
+        """
         page = self.page
         page.wait_for_selector(".jp-Notebook", timeout=timeout * 1000)
-        page.get_by_text("| Idle").first.wait_for(timeout=timeout * 1000)
+        page.wait_for_selector('.jp-Notebook-ExecutionIndicator[data-status="idle"]', state="attached",
+                               timeout=timeout * 1000)
         for _ in range(3):  # the menu bar may not take the first click while the page settles
             page.get_by_role("menuitem", name="Run", exact=True).click()
             page.locator('li[data-command="runmenu:run-all"]').click()
@@ -193,7 +293,7 @@ class Page:
                 return
             except Exception:  # noqa: BLE001 - playwright's TimeoutError; try the menu again
                 page.keyboard.press("Escape")
-        raise TimeoutError("JupyterLab did not run the notebook")
+        raise TimeoutError("the front end did not run the notebook")
 
     @property
     def state(self) -> dict:
@@ -238,18 +338,20 @@ class Page:
     def settle(self, timeout=30, ack_wait=10):
         """Wait until the kernel is idle and the page acknowledged every geometry push, then two frames.
 
-        The acknowledgement is pythreejs syncing an attribute's version back;
-        in JupyterLab one is now and then never synced (the viewport's own
-        0.5 s ack timeout keeps pushes flowing for a user). So after
-        ``ack_wait`` seconds without it this goes on: the screenshots that
-        follow are what the tests assert on.
+        The acknowledgement is pythreejs syncing the position attribute's
+        version back (see ``Viewport._on_geometry_ack``). Every mesh sent
+        must be acknowledged: one that never is (as when an unchanged mesh
+        was counted as sent) caps live updates at the viewport's 0.5 s
+        timeout, so it fails the test rather than being waited out.
         """
         wait_for(lambda: (s := read_state(self.state_path)) and not s["busy"], timeout, "the kernel to finish posing")
         try:
-            wait_for(lambda: read_state(self.state_path)["in_flight"] <= 0, ack_wait, "the page to apply the last mesh")
+            wait_for(lambda: (s := read_state(self.state_path)) and s["in_flight"] <= 0, ack_wait,
+                     "the page to acknowledge the last mesh sent")
         except TimeoutError as error:
-            print(f"note: {error}; going on after one more second")
-            self.page.wait_for_timeout(1000)
+            keys = ("pushes", "sent", "applied", "acks", "page_version", "version_base", "in_flight")
+            state = read_state(self.state_path) or {}
+            raise TimeoutError(f"{error}: {({k: state.get(k) for k in keys})}") from None
         self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
 
 
@@ -262,3 +364,28 @@ def marker_centres(image, colors, tolerance=60):
         # +0.5: a pixel's centre, the point the projection formula refers to.
         centres.append([xs.mean() + 0.5, ys.mean() + 0.5] if len(xs) else [np.nan, np.nan])
     return np.array(centres)
+
+
+def kernel_processes(root_pid) -> list:
+    """(pid, resident MB) of every ipykernel process descending from ``root_pid`` (Linux /proc)."""
+    children = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = [], list(children.get(int(root_pid), []))
+    while todo:
+        pid = todo.pop()
+        todo.extend(children.get(pid, []))
+        try:
+            command = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ")
+            status = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            continue
+        if b"ipykernel" in command:
+            rss = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:")), 0)
+            found.append((pid, rss / 1024))
+    return found
+

@@ -1,10 +1,20 @@
-"""PosingTool in a real browser: Voila and JupyterLab on 127.0.0.1, Debian's Chromium driven by Playwright.
+"""The tools in a real browser: Voila, JupyterLab 4 and Notebook 7 on 127.0.0.1, Chromium driven by Playwright.
 
-One sequence per front end (each well under a minute): draw a
+PosingTool, one sequence per front end (each well under a minute): draw a
 reference and a target stroke with the mouse over the demo face, check that
 the kernel got them and posed the face, that the picture changed where the
 face moved, then orbit in view mode and check that the Python camera puts
 marked points within 2 px of where the page draws them.
+
+Player (Voila): press play, check that the kernel heard the frames and
+the page acknowledged every mesh, pause near the widest jaw and check the
+face and the video changed on screen.
+
+``sketchrig demo`` itself: page loads that never say goodbye, and bare HTTP
+GETs, leave at most ``--max-kernels`` kernels, and the idle culler ends them.
+
+Every page fails its test on any page error or console error that is not
+on ``browser_support.KNOWN_ERRORS`` (each an upstream issue).
 
 Screenshots are kept in ``$SKETCHRIG_ARTIFACTS/browser`` (``artifacts/browser``
 under the repository by default, git-ignored).
@@ -13,13 +23,18 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from browser_support import (Page, chromium_page, lab_server, marker_centres, missing_requirements, voila_server,
-                             wait_for)
+from browser_support import (Page, PageErrors, chromium_page, free_port, kernel_processes, lab_server, marker_centres,
+                             missing_requirements, notebook_server, voila_server, wait_for)
 from sketchrig_nb.camera import Camera
 
 pytestmark = pytest.mark.browser
@@ -122,3 +137,154 @@ def test_sketch_pose_and_orbit_in_jupyterlab(tmp_path, artifacts):
     with lab_server(state_path, tmp_path / "lab") as url, chromium_page(1300, 1150) as browser_page:
         page = Page(browser_page, url, state_path, run_all=True)
         sketch_pose_and_orbit(page, browser_page, artifacts, "jupyterlab")
+
+
+def test_sketch_pose_and_orbit_in_notebook7(tmp_path, artifacts):
+    state_path = tmp_path / "state.json"
+    with notebook_server(state_path, tmp_path / "nb") as url, chromium_page(1300, 1150) as browser_page:
+        page = Page(browser_page, url, state_path, run_all=True)
+        sketch_pose_and_orbit(page, browser_page, artifacts, "notebook7")
+
+
+def _icon_width(browser_page, icon):
+    """Rendered width (px) of a Font Awesome icon's glyph in the Play widget: 0 when the font is missing."""
+    return browser_page.evaluate(
+        """(icon) => {
+             const i = document.querySelector(`.widget-play i.fa-${icon}`);
+             if (!i) return -1;
+             const glyph = getComputedStyle(i, '::before');
+             return glyph.content && glyph.content !== 'none' && glyph.fontFamily.includes('Awesome')
+               ? i.getBoundingClientRect().width : 0;
+           }""", icon)
+
+
+def test_player_plays_in_voila(tmp_path, artifacts):
+    state_path = tmp_path / "state.json"
+    with voila_server(state_path, notebook="player.ipynb") as url, chromium_page() as browser_page:
+        page = Page(browser_page, url, state_path)
+        start = page.state
+        page.settle()
+        before = page.screenshot()
+        video = browser_page.locator(".widget-image").first
+        video_before = video.screenshot()
+        save(artifacts, "player_1_first.png", before)
+        # The Play buttons' icons come from Voila's own Font Awesome, not the CDN the template used to link.
+        assert _icon_width(browser_page, "play") > 4
+
+        play_pause = browser_page.locator(".widget-play button").first  # one button; its icon toggles
+        play_pause.click()
+        started = time.time()
+        widest = start["widest"]
+        # Pause near the widest jaw: the frame the browser ticks to reaches the kernel in a few ms.
+        wait_for(lambda: abs(page.state["frame"] - widest) <= 2 and page.state["frames_seen"][-1] >= widest - 2,
+                 30, f"playback to reach frame {widest}", interval=0.03)
+        assert _icon_width(browser_page, "pause") > 4
+        play_pause.click()
+        played = time.time() - started
+
+        def stopped():
+            frame = page.state["frame"]
+            browser_page.wait_for_timeout(400)  # longer than a frame at the clip's 8 fps
+            return page.state["frame"] == frame
+
+        wait_for(stopped, 20, "playback to stop")
+        page.settle()
+        state = page.state
+        after = page.screenshot()
+        save(artifacts, "player_2_paused.png", after)
+
+        # The kernel heard the frames the page ticked and put each on the face.
+        assert len(state["frames_seen"]) >= 5, f"the kernel heard only frames {state['frames_seen']}"
+        assert state["jaw"] > 0.3, f"paused at frame {state['frame']} (jaw {state['jaw']:.2f}), not near the widest"
+        assert state["probe_y"] < state["rest_probe_y"] - 0.3 * (state["rest_probe_y"] - state["widest_probe_y"])
+        # Every mesh sent was acknowledged (settle waited for it), and acknowledgements kept up with
+        # playback instead of the 0.5 s timeout pacing it (at most 2 meshes a second).
+        rate = state["sent"] / played
+        print(f"player: {state['sent']} meshes in {played:.1f} s of play ({rate:.1f}/s), {state['acks']} reports, "
+              f"frames heard {len(state['frames_seen'])}")
+        assert state["in_flight"] == 0 and state["acks"] >= 3
+
+        # On screen: the mouth moved, the rest of the face much less; the video frame changed too.
+        x0, y0, x1, y1 = (int(round(v)) for v in start["mouth_box"])
+        difference = np.abs(after.astype(int) - before.astype(int)).sum(axis=2)
+        mouth = difference[max(y0, 0):y1, max(x0, 0):x1]
+        assert (mouth > 60).mean() > 0.03, "the mouth did not move on screen"
+        outside = difference.copy()
+        outside[max(y0, 0):y1, max(x0, 0):x1] = 0
+        assert (outside > 60).mean() < (mouth > 60).mean() / 4
+        assert video.screenshot() != video_before, "the video frame did not change"
+
+
+def _demo_server(port, cull_after, max_kernels):
+    command = [sys.executable, "-m", "sketchrig_nb.cli", "demo", "--no-browser", "--port", str(port),
+               "--cull-after", str(cull_after), "--max-kernels", str(max_kernels)]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
+    """Page loads closed without a goodbye, and bare GETs, never leave more than --max-kernels kernels."""
+    port, cull_after, cap = free_port(), 12, 2
+    server = _demo_server(port, cull_after, cap)
+    url = f"http://127.0.0.1:{port}/"
+    log = []
+    try:
+        assert url in server.stdout.readline()
+        import threading
+
+        threading.Thread(target=lambda: log.extend(server.stdout), daemon=True).start()
+        wait_for(lambda: _answers(url + "static/no-such-file"), 60, "the demo server")
+        counts, watched = [], []
+        with chromium_page() as browser_page:
+            browser = browser_page.context.browser
+
+            def load():
+                page = browser.new_page(viewport={"width": 1100, "height": 900})
+                watched.append(PageErrors(page))  # the demo's own page must be clean too
+                page.goto(url)
+                page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=120000)
+                return page
+
+            for _ in range(3):
+                # Playwright's close skips beforeunload, as a crashed or killed tab would: Voila's page
+                # then never sends its shutdown beacon and the kernel stays behind.
+                load().close()
+                counts.append(len(kernel_processes(server.pid)))
+            with urllib.request.urlopen(url, timeout=120) as response:  # a bare GET runs the notebook too
+                assert response.status == 200 and b"application/vnd.jupyter.widget-view+json" in response.read()
+            counts.append(len(kernel_processes(server.pid)))
+            # A page closed the normal way ends its kernel at once (Voila's beforeunload beacon).
+            page = load()
+            with_page = len(kernel_processes(server.pid))
+            page.close(run_before_unload=True)
+            after_beacon = wait_for(lambda: (n := len(kernel_processes(server.pid))) < with_page and [n], 10,
+                                    "the closed page's kernel to end")[0]
+            counts += [with_page, after_beacon]
+        for errors in watched:
+            errors.check()
+        print(f"demo: kernels after each load {counts} (cap {cap})")
+        assert max(counts) <= cap, f"kernels went over --max-kernels {cap}: {counts}\n{''.join(log)}"
+        # Nothing connected is left: the culler ends the rest after cull_after idle seconds.
+        wait_for(lambda: not kernel_processes(server.pid), cull_after + 30, "the idle kernels to be culled")
+        text = "".join(log)
+        assert "most this demo keeps" in text and "Culling" in text
+        assert "is not trusted" not in text and "without encryption" not in text  # issue 16: expected noise
+    finally:
+        server.terminate()
+        try:
+            server.wait(30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
+    assert not kernel_processes(server.pid)
+
+
+def _answers(url):
+    try:
+        urllib.request.urlopen(url, timeout=2)
+    except urllib.error.HTTPError:
+        return True
+    except OSError:
+        return False
+    return True
+

@@ -97,6 +97,12 @@ def load_face(width=WIDTH, height=HEIGHT, face=None):
         return _sheet(width, height)
 
 
+def geometry_accounting(viewport) -> dict:
+    """The viewport's back-pressure bookkeeping, for a test to say why a mesh was not acknowledged."""
+    return {"sent": viewport.sent, "applied": viewport.applied, "page_version": viewport._last_version,
+            "version_base": viewport._version_base}
+
+
 class StateRecorder:
     """Writes the tool's state to a JSON file after every change (atomically)."""
 
@@ -115,7 +121,7 @@ class StateRecorder:
         state.update(self.extras, revision=self.tool.revision, writes=self.writes, time=time.time(),
                      busy=self.tool.busy, live_solves=[list(s) for s in self.tool.live_solves],
                      pushes=self.tool.viewport.pushes, acks=self.tool.viewport.acks,
-                     in_flight=self.tool.viewport.in_flight)
+                     in_flight=self.tool.viewport.in_flight, **geometry_accounting(self.tool.viewport))
         write_json(self.path, state)
 
 
@@ -140,3 +146,79 @@ def build(width=WIDTH, height=HEIGHT, state_path=None, face=None):
     }
     tool.recorder = StateRecorder(tool, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
     return tool
+
+
+# --------------------------------------------------------------------------- player page
+#: The Player page's clip: frames, rate, and the frame where the jaw is widest open.
+PLAYER_FRAMES, PLAYER_FPS = 24, 8.0
+PLAYER_SIZE = (480, 360)
+
+
+def player_clip(rig, frames=PLAYER_FRAMES, fps=PLAYER_FPS):
+    """An animation that opens the jaw and closes it again, a video of a bar that moves with it, its track."""
+    from sketchrig_nb import Animation, TrackedCurves, read_video
+
+    t = np.arange(frames) / (frames - 1)
+    x = np.tile(np.asarray(rig.rest, float), (frames, 1))
+    x[:, rig.names.index("jawOpen")] = 0.8 * np.sin(np.pi * t)
+    animation = Animation(x=x, energy=np.zeros(frames), pixel_error=np.full(frames, 0.5), time=np.zeros(frames),
+                          names=rig.names, fps=fps)
+    height, width = 120, 160
+    video = np.full((frames, height, width, 3), 40, np.uint8)
+    rows = (30 + 60 * np.sin(np.pi * t)).astype(int)
+    for frame, row in enumerate(rows):
+        video[frame, row:row + 8, 20:140] = (60, 200, 240)  # BGR: a yellow bar going down and up
+    points = np.stack([np.column_stack([np.linspace(20, 140, 8), np.full(8, row + 4.0)]) for row in rows])[:, None]
+    tracks = TrackedCurves(points, np.ones(points.shape[:3], bool), ("bar",), fps=fps, image_size=(width, height))
+    return animation, read_video(video, fps=fps), tracks
+
+
+class PlayerRecorder:
+    """Writes the Player's state (frame, what the viewport shows, acknowledgements) to a JSON file."""
+
+    def __init__(self, player, path, extras):
+        self.player, self.path, self.extras = player, path, extras
+        self.writes = 0
+        self.frames_shown = set()
+        player.observe(self.write, names=["frame"])
+        player.viewport.on_stroke(self.write, "ready")
+        self.write()
+
+    def write(self, change=None):
+        if not self.path:
+            return
+        self.writes += 1
+        player, viewport = self.player, self.player.viewport
+        self.frames_shown.add(int(player.frame))
+        jaw = player.rig.names.index("jawOpen")
+        # What the kernel last put on the face, read back from the mesh: its jaw opening.
+        shown = float(viewport.vertices[self.extras["probe"], 1].mean())
+        state = dict(self.extras, writes=self.writes, time=time.time(), busy=False, frame=int(player.frame),
+                     playing=bool(player.play.playing), jaw=float(player.animation.x[player.frame, jaw]),
+                     probe_y=shown, frames_seen=sorted(self.frames_shown), pushes=viewport.pushes, acks=viewport.acks,
+                     in_flight=viewport.in_flight, **geometry_accounting(viewport),
+                     error=getattr(player, "error", ""), camera=viewport.camera.to_dict())
+        write_json(self.path, state)
+
+
+def build_player(width=PLAYER_SIZE[0], height=PLAYER_SIZE[1], state_path=None):
+    """A Player on the demo face (or the test sheet), with the clip of :func:`player_clip` and a state file."""
+    from sketchrig_nb.widgets import Player
+
+    rig, camera, lip, marks, mouth = load_face(width, height)
+    animation, video, tracks = player_clip(rig)
+    player = Player(rig, animation, video, tracks, camera=camera, width=width, height=height,
+                    antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1")
+    jaw = rig.names.index("jawOpen")
+    widest = int(np.argmax(animation.x[:, jaw]))
+    moved = np.linalg.norm(rig.deform(animation.x[widest]) - rig.rest_vertices, axis=1)
+    probe = np.flatnonzero(moved > 0.5 * moved.max())  # the vertices the jaw moves most
+    pixels = player.viewport.camera.project(rig.rest_vertices[moved > 0.1 * moved.max()])[0]
+    low, high = pixels.min(axis=0) - 10, pixels.max(axis=0) + 10
+    rest_y = float(rig.rest_vertices[probe, 1].mean())
+    extras = {"n_frames": animation.n_frames, "fps": animation.fps, "size": [width, height], "widest": widest,
+              "probe": probe.tolist(), "rest_probe_y": rest_y,
+              "widest_probe_y": float(rig.deform(animation.x[widest])[probe, 1].mean()),
+              "mouth_box": [float(low[0]), float(low[1]), float(high[0]), float(high[1])]}
+    player.recorder = PlayerRecorder(player, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
+    return player
