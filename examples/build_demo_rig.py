@@ -3,7 +3,7 @@
     python examples/build_demo_rig.py [output-folder]      # default /tmp/sketchrig_demo_rig
     python examples/build_demo_rig.py --ict [folder]       # the ICT-FaceKit face (SKETCHRIG_DATA set)
 
-The builder itself is :mod:`sketchrig_nb.demo_rig`.
+The builder itself is :mod:`sketchrig_nb.datasets.demo_rig`.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from sketchrig_nb import datasets
-from sketchrig_nb.demo_rig import FaceFeatures, build_demo_rig
+from sketchrig_nb.datasets.demo_rig import FaceFeatures, build_demo_rig
 
 
 # ------------------------------------------------------------------- main

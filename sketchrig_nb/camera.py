@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ._typing import ArrayLike, Depths, Pixels, Points
 from ._validation import as_points, as_vector
 
 __all__ = ["Camera"]
@@ -122,7 +123,7 @@ class Camera:
     # ------------------------------------------------------------------ build
     @classmethod
     def look_at(cls, eye, target, up=(0.0, 1.0, 0.0), fov=30.0, width=640, height=480,
-                near=0.1, far=1000.0, zoom=1.0) -> "Camera":
+                near=0.1, far=1000.0, zoom=1.0) -> Camera:
         """A camera at ``eye`` looking at ``target`` with ``up`` roughly up (three.js lookAt)."""
         eye = as_vector(eye, 3, "eye")
         target = as_vector(target, 3, "target")
@@ -130,11 +131,11 @@ class Camera:
         rotation = _look_rotation(eye, target, up)
         return cls(eye, _quaternion_from_matrix(rotation), fov, width, height, near, far, zoom, target)
 
-    def with_size(self, width: int, height: int) -> "Camera":
+    def with_size(self, width: int, height: int) -> Camera:
         """The same camera drawing into a canvas of another size."""
         return replace(self, width=width, height=height)
 
-    def orbit(self, azimuth: float = 0.0, elevation: float = 0.0) -> "Camera":
+    def orbit(self, azimuth: float = 0.0, elevation: float = 0.0) -> Camera:
         """Orbit about ``target`` as OrbitControls does: degrees about world y, then tilt.
 
         ``azimuth`` turns the eye about the world up axis (positive: to the
@@ -150,7 +151,7 @@ class Camera:
         return Camera.look_at(self.target + new_offset, self.target, (0, 1, 0), self.fov, self.width,
                               self.height, self.near, self.far, self.zoom)
 
-    def dolly(self, factor: float) -> "Camera":
+    def dolly(self, factor: float) -> Camera:
         """Move the eye towards (factor < 1) or away from the target, keeping orientation."""
         if factor <= 0:
             raise ValueError(f"dolly factor must be positive, got {factor}")
@@ -205,12 +206,12 @@ class Camera:
         return -self.rotation[:, 2]
 
     # ------------------------------------------------------------- projection
-    def to_camera(self, points) -> np.ndarray:
+    def to_camera(self, points: ArrayLike) -> Points:
         """World points (n, 3) in camera coordinates (n, 3); visible points have z < 0."""
         points = as_points(points, "points")
         return (points - self.position) @ self.rotation
 
-    def project(self, points):
+    def project(self, points: ArrayLike) -> tuple[Pixels, Depths]:
         """Project world points to pixels.
 
         Parameters
@@ -236,7 +237,7 @@ class Camera:
         pixels = np.column_stack([(ndc_x + 1) / 2 * self.width, (1 - ndc_y) / 2 * self.height])
         return pixels, depth
 
-    def rays(self, pixels):
+    def rays(self, pixels: ArrayLike) -> tuple[Points, Points]:
         """Rays through pixel positions.
 
         Parameters
@@ -262,13 +263,13 @@ class Camera:
         origins = np.broadcast_to(self.position, directions.shape).copy()
         return origins, directions
 
-    def unproject(self, pixels, distances) -> np.ndarray:
+    def unproject(self, pixels: ArrayLike, distances: ArrayLike) -> Points:
         """World points (n, 3) at Euclidean ``distances`` (n,) from the eye along pixel rays."""
         origins, directions = self.rays(pixels)
         distances = as_vector(distances, len(origins), "distances")
         return origins + directions * distances[:, None]
 
-    def distances(self, points) -> np.ndarray:
+    def distances(self, points: ArrayLike) -> Depths:
         """Euclidean distance (n,) of world points from the eye."""
         points = as_points(points, "points")
         return np.linalg.norm(points - self.position, axis=1)
@@ -283,7 +284,7 @@ class Camera:
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Camera":
+    def from_dict(cls, data: dict) -> Camera:
         return cls(**data)
 
     def __eq__(self, other):

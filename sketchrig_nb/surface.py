@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from ._typing import ArrayLike
 from ._validation import as_faces, as_points, as_stroke
 from .camera import Camera
 from .curves import polyline_length, resample
@@ -66,11 +67,11 @@ class Surface:
         self._mesh = trimesh.Trimesh(self.vertices, self.faces, process=False, validate=False)
         self._intersector = self._mesh.ray
 
-    def updated(self, vertices) -> "Surface":
+    def updated(self, vertices) -> Surface:
         """A surface over the same faces with new (posed) vertex positions."""
         return Surface(vertices, self.faces)
 
-    def pick(self, camera: Camera, pixels) -> PickResult:
+    def pick(self, camera: Camera, pixels: ArrayLike) -> PickResult:
         """Cast pixel rays and keep each ray's nearest hit.
 
         Parameters
@@ -193,7 +194,7 @@ class SurfaceCurve:
         np.add.at(matrix, (rows, self._local.reshape(-1)), self.barycentric.reshape(-1))
         return matrix
 
-    def reversed(self) -> "SurfaceCurve":
+    def reversed(self) -> SurfaceCurve:
         stroke = None if self.stroke is None else self.stroke[::-1]
         faces = None if self.face_ids is None else self.face_ids[::-1]
         return SurfaceCurve(self.corners[::-1], self.barycentric[::-1], faces, stroke)

@@ -32,9 +32,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browser_support import (
+    Page,
+    PageErrors,
+    chromium_page,
+    free_port,
+    kernel_processes,
+    lab_server,
+    marker_centres,
+    missing_requirements,
+    notebook_server,
+    voila_server,
+    wait_for,
+)
 
-from browser_support import (Page, PageErrors, chromium_page, free_port, kernel_processes, lab_server, marker_centres,
-                             missing_requirements, notebook_server, voila_server, wait_for)
 from sketchrig_nb.camera import Camera
 
 pytestmark = pytest.mark.browser

@@ -3,7 +3,9 @@ import numpy as np
 import pytest
 
 from sketchrig_nb.datasets import demo_camera, demo_face_features
-from sketchrig_nb.posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, _cleanup, _Regularisation, pose
+from sketchrig_nb.posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, pose
+from sketchrig_nb.posing.cleanup import cleanup as _cleanup
+from sketchrig_nb.posing.regularisation import Regularisation as _Regularisation
 from sketchrig_nb.rigs import BlendShapeRig, Rig
 from sketchrig_nb.surface import Surface, project_stroke
 
@@ -306,3 +308,25 @@ def test_l1_regularisation_lets_parameters_leave_rest(demo15, camera, lower_lip,
     sparse = pose(demo15, camera, lower_lip, target, l1=1e-3)
     assert np.count_nonzero(sparse.x) > 0
     assert image_error(demo15, camera, lower_lip, sparse.x, target) < 2.0
+
+
+def test_pose_result_rejects_unknown_fields_and_lists_its_own(demo15, camera, lower_lip):
+    target = camera.project(lower_lip.points(demo15.rest_vertices))[0] + [0.0, 6.0]
+    result = pose(demo15, camera, lower_lip, target)
+    with pytest.raises(AttributeError, match="no field 'enrgy'"):
+        result.enrgy  # noqa: B018  (the misspelling is the point)
+    fields = dir(result)
+    for name in ("x", "energy", "nit", "nfev", "reset", "reset_names", "message", "success", "pixel_error", "time"):
+        assert name in fields and getattr(result, name) is result[name]
+    assert not hasattr(result, "enrgy")
+
+
+def test_iteration_and_evaluation_caps_are_what_they_say(demo15, camera, lower_lip):
+    target = camera.project(lower_lip.points(demo15.rest_vertices))[0] + [3.0, 14.0]
+    capped = pose(demo15, camera, lower_lip, target, max_iterations=1, cleanup=False)
+    assert capped.nit == 1 and "maximum number of iterations (1)" in capped.message
+    few = pose(demo15, camera, lower_lip, target, max_evaluations=2, cleanup=False)
+    assert few.nfev <= 3 and "maximum number of evaluations (2)" in few.message
+    simplex = pose(demo15, camera, lower_lip, target, solver="simplex", max_iterations=3, cleanup=False)
+    assert simplex.nit == 3 and "iterations" in simplex.message
+    assert pose(demo15, camera, lower_lip, target).message == "converged"

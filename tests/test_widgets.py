@@ -6,16 +6,14 @@ import json
 import numpy as np
 import pytest
 import traitlets
+from browser_app.app import sheet_face  # the small test face the browser page uses too
 
 from sketchrig_nb import BlendShapeRig
-from sketchrig_nb.curves import polyline_length, resample
-from sketchrig_nb.io import load_curves, load_rig
-from sketchrig_nb.curves import orient_like
+from sketchrig_nb.curves import orient_like, polyline_length, resample
+from sketchrig_nb.io import load_curves, load_rig, save_curves
 from sketchrig_nb.widgets import PosingTool, Viewport
-from browser_app.app import sheet_face  # the small test face the browser page uses too
 from sketchrig_nb.widgets._events import StrokeCapture, Throttle, smooth_stroke
 from sketchrig_nb.widgets.viewport import PASSTHROUGH_CLASS, Overlay, to_browser
-
 
 # --------------------------------------------------------------------------- fixtures
 
@@ -426,8 +424,21 @@ def test_autosave_writes_loadable_files_atomically(rig, tmp_path):
     restored = PosingTool.from_autosave(folder, width=400, height=300)
     assert restored.pose == pytest.approx(tool.pose)
     assert np.array_equal(restored.reference.barycentric, tool.reference.barycentric)
+    assert restored.message == "Restored from autosave."
     restored.undo()
     assert np.allclose(restored.x, rig.rest)
+
+
+def test_autosave_interrupted_between_files_restores_and_says_so(rig, tmp_path):
+    folder = tmp_path / "session"
+    tool = PosingTool(rig, width=400, height=300, autosave=folder, live=False)
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
+    # A kill after a save's new curves and before its session.json: the old session beside new curves.
+    save_curves(folder / "curves", {**tool.curves(), "constraint_0": tool.reference})
+    restored = PosingTool.from_autosave(folder, width=400, height=300)
+    assert "interrupted between two files" in restored.message
+    assert restored.pose == pytest.approx(tool.pose) and len(restored.constraints) == 1
 
 
 def test_tools_of_different_sizes_coexist(rig):
@@ -662,8 +673,11 @@ def test_posing_tool_follows_a_growing_sketch_rig(rig):
 
 
 # --------------------------------------------------------------------------- player
-from sketchrig_nb.animation import Animation  # noqa: E402
-from sketchrig_nb.video import TrackedCurves, read_video  # noqa: E402
+from sketchrig_nb.video import (  # noqa: E402
+    Animation,  # noqa: E402
+    TrackedCurves,
+    read_video,
+)
 from sketchrig_nb.widgets import Player  # noqa: E402
 
 
@@ -713,3 +727,15 @@ def test_player_refuses_mismatched_inputs(rig, clip):
     with pytest.raises(traitlets.TraitError):
         player.frame = 99
     assert player.frame == 0
+
+
+def test_an_autosave_session_without_its_entries_is_a_file_error(rig, tmp_path):
+    from sketchrig_nb.io import FileFormatError
+
+    folder = tmp_path / "session"
+    PosingTool(rig, width=200, height=150, autosave=folder, live=False)
+    session = json.loads((folder / "session.json").read_text())
+    del session["camera"]
+    (folder / "session.json").write_text(json.dumps(session))
+    with pytest.raises(FileFormatError, match=r"session.json lacks \['camera'\]"):
+        PosingTool.from_autosave(folder)

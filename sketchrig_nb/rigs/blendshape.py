@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_bounds, as_faces, as_points
-from ..io import register_rig
 from .base import Rig
+from .registry import register_rig
 
 __all__ = ["BlendShapeRig"]
 
@@ -108,7 +108,7 @@ class BlendShapeRig(Rig):
     def from_state(cls, meta, arrays):
         return cls(arrays["neutral"], arrays["deltas"], arrays["faces"], meta["names"], arrays["bounds"])
 
-    def subset(self, names) -> "BlendShapeRig":
+    def subset(self, names) -> BlendShapeRig:
         """A rig of only the named shapes, in the given order."""
         missing = [name for name in names if name not in self.names]
         if missing:

@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
+from ..camera import Camera
 from . import _kernels
-from .camera import Camera
 
 __all__ = ["CameraModel", "TargetCurve", "fixed_targets", "reprojected_residual", "reprojected_targets",
            "reprojected_distances"]
@@ -86,7 +86,7 @@ class TargetCurve:
         self.s = cumulative / self.length
         # Pixels per unit of s on each segment: the derivative dT/ds. Stored with a
         # zero row after the last segment, so that knots and tangents of several
-        # curves can be packed with the same bounds (pose_problem.PoseProblem).
+        # curves can be packed with the same bounds (problem.PoseProblem).
         self.padded_tangents = np.zeros((len(self.pixels), 2))
         self.padded_tangents[:-1] = steps * (self.length / segment)[:, None]
         self.tangents = self.padded_tangents[:-1]
@@ -132,7 +132,7 @@ def reprojected_distances(model: CameraModel, target: TargetCurve, points):
 def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobian=None, out=None):
     """f_i(x) = p_i - t_i(x) (n, 3) and, given dp/dx (n, 3, d), df/dx (n, 3, d).
 
-    Computed by one compiled pass (:func:`sketchrig_nb._kernels.pairing`);
+    Computed by one compiled pass (:func:`sketchrig_nb.posing._kernels.pairing`);
     :func:`_reprojected` is the same maths in numpy, kept as the readable
     reference the tests compare it with. ``out`` optionally gives the
     (residual, Jacobian) arrays to write into.

@@ -26,18 +26,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_stroke
-from .camera import Camera
-from .curves import polyline_length, resample
-from .surface import SurfaceCurve
-from .video import TrackedCurves
+from .._validation import as_stroke
+from ..camera import Camera
+from ..curves import polyline_length, resample
+from ..surface import SurfaceCurve
+from .tracking import TrackedCurves
 
 __all__ = ["retarget", "RetargetedCurves", "reference_strokes", "neutral_frame"]
 
 
 @dataclass
 class RetargetedCurves:
-    """Target strokes per curve per frame (eq. 8), ready for :func:`~sketchrig_nb.animation.animate`.
+    """Target strokes per curve per frame (eq. 8), ready for :func:`~sketchrig_nb.video.animate`.
 
     Behaves as a read-only mapping ``name -> (F, n, 2)`` pixels.
 
