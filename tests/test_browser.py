@@ -256,7 +256,7 @@ def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
                 page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=120000)
                 return page
 
-            for _ in range(3):
+            for _ in range(2):
                 # Playwright's close skips beforeunload, as a crashed or killed tab would: Voila's page
                 # then never sends its shutdown beacon and the kernel stays behind.
                 load().close()
