@@ -206,7 +206,8 @@ class Viewport(widgets.GridBox):
             # A light that moves with the camera: the face stays lit from the front as you orbit.
             # Its shadow model comes from here, never cast: left 'uninitialized', pythreejs builds
             # it in the page from the three.js object, which logs "Error setting state: t.on is
-            # not a function" on every page load.
+            # not a function" on every page load (shadow models made in the page fail with
+            # newer widget managers: jupyter-widgets/pythreejs#389 and #388).
             children=[three.PointLight(color="white", intensity=0.5, position=(0, 0, 0),
                                        shadow=three.LightShadow(camera=three.PerspectiveCamera()))],
         )
