@@ -118,6 +118,19 @@ def voila_options(cull_after: float = CULL_AFTER, max_kernels: int = MAX_KERNELS
     - a kernel no page is connected to (a closed tab that sent no shutdown, a bare HTTP GET)
       ends after ``cull_after`` idle seconds, checked every quarter of that (0: never);
     - at most ``max_kernels`` kernels (:class:`sketchrig_nb.demo_app.kernels.DemoKernelManager`).
+
+    Parameters
+    ----------
+    cull_after : float
+        Idle seconds before an unconnected kernel is ended; 0 turns culling off.
+    max_kernels : int
+        Most kernels at once; 0 means no limit.
+
+    Returns
+    -------
+    list of str
+        Command-line options for ``python -m voila``; the template also needs
+        :func:`voila_environment`.
     """
     options = ["--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension",
                "--VoilaConfiguration.template=sketchrig",
@@ -131,7 +144,20 @@ def voila_options(cull_after: float = CULL_AFTER, max_kernels: int = MAX_KERNELS
 
 
 def voila_environment(environ=None) -> dict:
-    """The environment Voila runs in: our template folder first on ``JUPYTER_PATH``."""
+    """The environment Voila runs in: our template folder first on ``JUPYTER_PATH``.
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment to extend; ``os.environ`` by default.
+
+    Returns
+    -------
+    dict
+        A copy of ``environ`` whose ``JUPYTER_PATH`` starts with
+        :data:`sketchrig_nb.demo_app.SHARE`, where Voila finds the
+        ``sketchrig`` template.
+    """
     from .demo_app import SHARE
 
     environ = dict(os.environ if environ is None else environ)
@@ -151,7 +177,17 @@ def voila_command(port: int, no_browser: bool = True, cull_after: float = CULL_A
 
 
 def _copy_log(stream, out, expected=EXPECTED_LOG_LINES):
-    """Copy Voila's output line by line to ``out``, leaving out the lines listed in ``expected``."""
+    """Copy Voila's output line by line to ``out``, leaving out the lines listed in ``expected``.
+
+    Parameters
+    ----------
+    stream : iterable of str
+        Voila's merged standard output and error (its kernels write there too).
+    out : text file
+        Where the rest goes (our standard error).
+    expected : sequence of str
+        A line containing any of these is dropped (:data:`EXPECTED_LOG_LINES`).
+    """
     for line in stream:
         if not any(text in line for text in expected):
             out.write(line)
