@@ -849,7 +849,7 @@ def test_an_autosave_session_without_its_entries_is_a_file_error(rig, tmp_path):
 def test_the_one_reach_into_ipycanvas_is_checked(monkeypatch):
     import warnings
 
-    from sketchrig_nb.widgets import viewport
+    from sketchrig_nb.widgets import _ipycanvas as viewport
     assert viewport.IPYCANVAS_VERIFIED, "a new ipycanvas: check forget_current_canvas against it"
     assert viewport.forget_current_canvas()
     monkeypatch.setattr(viewport.canvas_module, "_CANVAS_MANAGER", None)

@@ -14,13 +14,6 @@ This module is the only place that casts arrays for the browser
 """
 from __future__ import annotations
 
-import base64
-import io
-import warnings
-from dataclasses import dataclass
-
-import ipycanvas
-import ipycanvas.canvas as canvas_module
 import ipywidgets as widgets
 import numpy as np
 import pythreejs as three
@@ -31,20 +24,13 @@ from .._validation import InputError, as_camera, as_number
 from ..camera import Camera
 from ..normals import VertexNormals
 from ..render import snapshot
+from ._backpressure import GeometryBackPressure
+from ._drawing import BASE_COLOR, COLORS, Overlay, _png_data, _rgb
 from ._events import StrokeCapture, Throttle
+from ._ipycanvas import forget_current_canvas
 
 __all__ = ["Viewport", "Overlay", "to_browser", "COLORS", "default_camera"]
 
-#: The paper's figure colours: reference green, target blue, constraints orange.
-COLORS = {
-    "reference": "#1aa31a",
-    "target": "#1f4fe0",
-    "constraint": "#ff8c00",
-    "previous": "#8fbf8f",
-    "lasso": "#d01b8a",
-    "live": "#1f4fe0",
-}
-BASE_COLOR = (205, 190, 180)
 #: OrbitControls' rotateSpeed: a drag over the whole view height turns the camera 0.35 turn (126°).
 ROTATE_SPEED = 0.35
 PASSTHROUGH_CLASS = "sketchrig-passthrough"
@@ -74,39 +60,7 @@ def default_camera(vertices, width: int, height: int, fov: float = 30.0) -> Came
                           near=distance / 100, far=distance * 100)
 
 
-@dataclass(frozen=True)
-class Overlay:
-    """A polyline drawn on the sketch layer.
-
-    Parameters
-    ----------
-    points : (n, 3) world or (n, 2) pixel coordinates
-        World polylines are re-projected whenever the camera moves; pixel
-        polylines belong to the view they were drawn in.
-    color : str
-        CSS colour.
-    width : float
-        Line width, pixels.
-    closed : bool
-        Join the last point to the first (lassos).
-    """
-
-    points: np.ndarray
-    color: str = COLORS["reference"]
-    width: float = 2.5
-    closed: bool = False
-    dashed: bool = False
-
-
-def _png_data(image: np.ndarray) -> str:
-    from PIL import Image
-
-    buffer = io.BytesIO()
-    Image.fromarray(image).save(buffer, format="PNG")
-    return base64.b64encode(buffer.getvalue()).decode("ascii")
-
-
-class Viewport(widgets.GridBox):
+class Viewport(GeometryBackPressure, widgets.GridBox):
     """A mesh in pythreejs under a transparent ipycanvas layer for sketching.
 
     Parameters
@@ -371,65 +325,6 @@ class Viewport(widgets.GridBox):
                 attributes["normal"].array = normals
         self.bytes_sent += vertices.size * 4 + (0 if live else normals.nbytes)
 
-    def _on_position_sent(self, change):
-        # The array trait compares values (np.array_equal): positions equal
-        # to the last ones notify nothing and send nothing, so the page has
-        # nothing to acknowledge. Counting every push instead (a pose that
-        # did not move the mesh, a paused Player frame) left one
-        # acknowledgement missing for good: each later push then waited out
-        # the whole ack_timeout, about 2 updates a second. Counted here, a
-        # push is in flight only when a message really went. This runs as the
-        # message is sent, before any acknowledgement can be handled.
-        self.sent += 1
-        self._sent_at = self._push.clock()
-
-    def _geometry_gate(self) -> float:
-        """Seconds until the next push may go: 0 once the browser acknowledged the last one."""
-        if self._sent_at is None:
-            return 0.0
-        return max(0.0, self._sent_at + self.ack_timeout - self._push.clock())
-
-    @property
-    def in_flight(self) -> int:
-        """Position arrays sent that the page has not yet reported applied."""
-        return self.sent - self.applied
-
-    def _on_geometry_ack(self, change):
-        # three.js bumps an attribute's version once per array applied and
-        # pythreejs syncs it back; ipywidgets keeps one update in flight per
-        # model, so several applies may come back as one report of the latest
-        # version. We therefore never count reports: ``version - base`` is the
-        # number of the last push the page applied, and the gate opens when
-        # that is the latest push sent. The base is set when a page starts
-        # reporting, and a page that starts reporting loaded the latest state,
-        # so it has everything sent so far. That is the case for the first
-        # report, for a report lower than the one before (the notebook was
-        # reloaded, or a second page opened: its three.js counter starts
-        # again near 1; matching it to the old base would leave every later
-        # push waiting for the timeout), and for one beyond what was sent
-        # (the page's start-up bumps, which are not pushes). Each of these
-        # errs towards sending the next mesh at once, never towards a stall.
-        version = int(change["new"])
-        restarted = self._last_version is not None and version < self._last_version
-        self._last_version = version
-        if self._version_base is None or restarted or version - self._version_base > self.sent:
-            self._version_base = version - self.sent
-        self.applied = max(self.applied, version - self._version_base)
-        self.acks += 1
-        if self.in_flight <= 0:
-            self._sent_at = None
-            self._push.release()
-        self._dispatch("ready")
-
-    def geometry_wait(self) -> float:
-        """Seconds before the browser will take new geometry (0: now); see ``on_stroke(..., "ready")``."""
-        return max(self._geometry_gate(), self._push._wait())
-
-    @property
-    def pushes(self) -> int:
-        """How many geometry pushes were sent (for tests and benchmarks)."""
-        return self._push.calls
-
     def set_colors(self, colors=None) -> None:
         """Per-vertex colours (V, 3) uint8; ``None`` restores the skin tone."""
         colors = np.tile(np.array(BASE_COLOR, np.uint8), (len(self._vertices), 1)) if colors is None \
@@ -594,45 +489,3 @@ class Viewport(widgets.GridBox):
         bundle = super()._repr_mimebundle_(**kwargs)
         bundle["image/png"] = _png_data(self.snapshot())
         return bundle
-
-
-#: ipycanvas versions whose private ``_CANVAS_MANAGER._current_canvas`` we know (checked with 0.13 and 0.14).
-IPYCANVAS_KNOWN = ((0, 13), (0, 14))
-_warned_ipycanvas = []
-
-
-def forget_current_canvas() -> bool:
-    """Make ipycanvas's next drawing batch start with its "switch canvas" command; True if it could.
-
-    ipycanvas sends that command only when the target canvas changes; if
-    that one message went out before the page was connected (Voila runs the
-    notebook first), every later command would draw nowhere. Forgetting the
-    current canvas makes each batch start with the switch, which also keeps
-    several tools in one page apart. This is the one reach into ipycanvas's
-    internals: it is checked against the versions we know, and on another
-    version it is skipped with one warning if the attribute is gone.
-    """
-    manager = getattr(canvas_module, "_CANVAS_MANAGER", None)
-    if manager is None or not hasattr(manager, "_current_canvas"):
-        if not _warned_ipycanvas:
-            _warned_ipycanvas.append(True)
-            warnings.warn(f"ipycanvas {getattr(ipycanvas, '__version__', '?')} has no _CANVAS_MANAGER._current_canvas"
-                          f" (known: {IPYCANVAS_KNOWN}); a page loaded after the tool was drawn may stay blank "
-                          "until the next redraw", RuntimeWarning, stacklevel=3)
-        return False
-    manager._current_canvas = None
-    return True
-
-
-def _ipycanvas_version() -> tuple:
-    return tuple(int(part) for part in str(ipycanvas.__version__).split(".")[:2] if part.isdigit())
-
-
-#: Whether the installed ipycanvas is one :func:`forget_current_canvas` was checked with.
-IPYCANVAS_VERIFIED = _ipycanvas_version() in IPYCANVAS_KNOWN
-
-
-def _rgb(color: str) -> tuple:
-    """'#rrggbb' as an (r, g, b) tuple of 0..255."""
-    color = color.lstrip("#")
-    return tuple(int(color[i:i + 2], 16) for i in (0, 2, 4))
