@@ -17,7 +17,7 @@ import numbers
 import numpy as np
 
 __all__ = ["InputError", "InputTypeError", "as_points", "as_stroke", "as_faces", "as_vector", "as_bounds",
-           "as_index_array", "as_float_array", "as_pixels", "as_int_array", "as_camera", "as_number", "as_whole"]
+           "as_index_array", "as_float_array", "as_pixels", "as_int_array", "as_number", "as_whole"]
 
 
 class InputError(ValueError):
@@ -76,16 +76,6 @@ def as_int_array(value, name: str) -> np.ndarray:
     elif array.dtype == np.uint64 and array.max() > np.iinfo(np.int64).max:
         raise InputError(f"{name} holds an index too large for int64: {array.max()}")
     return array.astype(np.int64)
-
-
-def as_camera(value, name: str = "camera"):
-    """Check that ``value`` is a :class:`sketchrig_nb.Camera` and return it."""
-    from .camera import Camera  # camera.py itself validates with this module
-
-    if not isinstance(value, Camera):
-        raise InputTypeError(f"{name} must be a sketchrig_nb.Camera (e.g. Camera.look_at(...)), "
-                             f"got {type(value).__name__}")
-    return value
 
 
 def as_number(value, name: str, *, low: float | None = None, high: float | None = None,

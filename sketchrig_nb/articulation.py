@@ -22,8 +22,8 @@ from scipy import sparse
 from scipy.signal import fftconvolve
 from scipy.sparse.csgraph import connected_components
 
-from ._validation import InputError, InputTypeError, as_camera, as_faces, as_points, as_stroke
-from .camera import Camera
+from ._validation import InputError, InputTypeError, as_faces, as_points, as_stroke
+from .camera import Camera, as_camera
 from .curves import closest_parameters, orient_like, polyline_length, resample, triangle_smooth
 from .posing.correspondence import CameraModel, TargetCurve, fixed_targets
 from .rigs.base import Rig

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ._typing import ArrayLike, Depths, Pixels, Points
-from ._validation import InputError, as_number, as_pixels, as_points, as_vector, as_whole
+from ._validation import InputError, InputTypeError, as_number, as_pixels, as_points, as_vector, as_whole
 
-__all__ = ["Camera"]
+__all__ = ["Camera", "as_camera"]
 
 
 def _quaternion_from_matrix(rotation: np.ndarray) -> np.ndarray:
@@ -302,3 +302,17 @@ class Camera:
 
     def __hash__(self):
         return hash(tuple(np.round(np.concatenate([self.position, self.quaternion]), 12)))
+
+
+def as_camera(value, name: str = "camera") -> Camera:
+    """Check that ``value`` is a :class:`Camera` and return it (the one home of this check).
+
+    Raises
+    ------
+    InputTypeError
+        For anything else, naming what arrived.
+    """
+    if not isinstance(value, Camera):
+        raise InputTypeError(f"{name} must be a sketchrig_nb.Camera (e.g. Camera.look_at(...)), "
+                             f"got {type(value).__name__}")
+    return value

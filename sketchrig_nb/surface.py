@@ -16,7 +16,6 @@ from ._typing import ArrayLike
 from ._validation import (
     InputError,
     InputTypeError,
-    as_camera,
     as_faces,
     as_float_array,
     as_int_array,
@@ -25,7 +24,7 @@ from ._validation import (
     as_stroke,
     as_whole,
 )
-from .camera import Camera
+from .camera import Camera, as_camera
 from .curves import polyline_length, resample
 
 __all__ = ["Surface", "SurfaceCurve", "PickResult", "project_stroke"]

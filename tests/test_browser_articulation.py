@@ -12,14 +12,12 @@ Screenshots are kept in ``$SKETCHRIG_ARTIFACTS/browser``.
 """
 from __future__ import annotations
 
-import contextlib
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from browser_support import APP, Page, _serve, chromium_page, free_port, missing_requirements, wait_for
+from browser_support import Page, chromium_page, missing_requirements, voila_server, wait_for
 
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.curves import resample
@@ -31,15 +29,9 @@ if REASON:
     pytest.skip(f"browser test skipped: {REASON}", allow_module_level=True)
 
 
-@contextlib.contextmanager
 def articulation_server(state_path, timeout=90):
-    """Voila serving tests/browser_app/articulation.ipynb on 127.0.0.1; yields the URL."""
-    port = free_port()
-    env = dict(os.environ, SKETCHRIG_BROWSER_STATE=str(state_path), SKETCHRIG_BROWSER_ANTIALIAS="0")
-    command = [sys.executable, "-m", "voila", "articulation.ipynb", "--no-browser", f"--port={port}",
-               "--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension"]
-    yield from _serve(command, APP, env, f"http://127.0.0.1:{port}/", "", Path(state_path).with_suffix(".voila.log"),
-                      timeout)
+    """Voila serving tests/browser_app/articulation.ipynb on 127.0.0.1, as ``sketchrig demo`` serves; yields the URL."""
+    return voila_server(state_path, timeout=timeout, notebook="articulation.ipynb")
 
 
 @pytest.fixture(scope="module")

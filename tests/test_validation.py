@@ -29,7 +29,8 @@ from sketchrig_nb import (
     track_curves,
 )
 from sketchrig_nb import curves as curve_tools
-from sketchrig_nb._validation import as_camera, as_number, as_whole
+from sketchrig_nb._validation import as_number, as_whole
+from sketchrig_nb.camera import as_camera
 from sketchrig_nb.cli import main
 
 # ------------------------------------------------------------------ a tiny rig

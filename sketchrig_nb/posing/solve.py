@@ -51,7 +51,6 @@ import numpy as np
 from .._validation import (
     InputError,
     InputTypeError,
-    as_camera,
     as_index_array,
     as_int_array,
     as_number,
@@ -59,7 +58,7 @@ from .._validation import (
     as_vector,
     as_whole,
 )
-from ..camera import Camera
+from ..camera import Camera, as_camera
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve
 from .cleanup import DEFAULT_CLEANUP_THRESHOLD

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_camera, as_faces, as_points
+from .._validation import as_faces, as_points
+from ..camera import as_camera
 
 _BATCH_SAMPLES = 1 << 20  # samples per edge-function batch: ~25 MB of float64 temporaries
 _SHIFT = 4  # cv2 drawing with 4 fractional bits: sub-pixel placement of anti-aliased lines

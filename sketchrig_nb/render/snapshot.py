@@ -6,7 +6,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._validation import InputError, InputTypeError, as_camera, as_faces, as_points, as_vector
+from .._validation import InputError, InputTypeError, as_faces, as_points, as_vector
+from ..camera import as_camera
 from .overlays import _as_rgb255, _draw_overlays, _overlay_items, _wireframe_mask
 from .raster import _rasterize
 from .shading import _pixel_normals, _shade

@@ -10,8 +10,8 @@ import copy
 
 import numpy as np
 
-from .._validation import InputError, as_bounds, as_camera, as_points, as_vector
-from ..camera import Camera
+from .._validation import InputError, as_bounds, as_points, as_vector
+from ..camera import Camera, as_camera
 from ..curves import closest_parameters
 from ..interpolation import AUTO_THRESHOLD_PX, METHODS, CurveInterpolation, choose_method
 from .constraints import CONSTRAINT_KINDS, as_constraint

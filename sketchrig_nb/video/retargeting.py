@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import InputError, InputTypeError, as_camera, as_number, as_stroke, as_whole
-from ..camera import Camera
+from .._validation import InputError, InputTypeError, as_number, as_stroke, as_whole
+from ..camera import Camera, as_camera
 from ..curves import polyline_length, resample
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import InputError, InputTypeError, as_camera, as_float_array, as_vector
+from .._validation import InputError, InputTypeError, as_float_array, as_vector
+from ..camera import as_camera
 from ..posing import PoseProblem, pose
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig

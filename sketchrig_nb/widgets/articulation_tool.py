@@ -29,7 +29,7 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from .._validation import InputError, as_camera
+from .._validation import InputError
 from ..articulation import (
     estimate_reference_curve,
     mesh_to_articulate,
@@ -38,7 +38,7 @@ from ..articulation import (
     select_specific,
     target_curve,
 )
-from ..camera import Camera
+from ..camera import Camera, as_camera
 from ..render import light_weight_colors, region_colors, weight_colors
 from ..rigs.constraints import check_spheres
 from ..rigs.sketch import SketchDeformer, SketchRig

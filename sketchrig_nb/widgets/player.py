@@ -15,8 +15,8 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from .._validation import InputError, InputTypeError, as_camera, as_number
-from ..camera import Camera
+from .._validation import InputError, InputTypeError, as_number
+from ..camera import Camera, as_camera
 from ..rigs.base import Rig
 from ..video import Animation, TrackedCurves, Video, draw_tracks
 from ._events import Throttle

@@ -22,8 +22,8 @@ import ipywidgets as widgets
 import numpy as np
 import traitlets
 
-from .._validation import InputError, InputTypeError, as_camera, as_number
-from ..camera import Camera
+from .._validation import InputError, InputTypeError, as_number
+from ..camera import Camera, as_camera
 from ..curves import polyline_length
 from ..posing import _kernels
 from ..posing import pose as solve_pose

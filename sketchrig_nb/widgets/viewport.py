@@ -20,8 +20,8 @@ import pythreejs as three
 import traitlets
 from ipycanvas import Canvas, hold_canvas
 
-from .._validation import InputError, as_camera, as_number
-from ..camera import Camera
+from .._validation import InputError, as_number
+from ..camera import Camera, as_camera
 from ..normals import VertexNormals
 from ..render import snapshot
 from ._backpressure import GeometryBackPressure
