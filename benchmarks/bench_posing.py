@@ -164,25 +164,28 @@ def scaling(base_rig, camera, curve, sizes, seed=3, count=5, kind="dense"):
     production rigs. "Error" is against the known pose's anchors; with
     many shapes a sketch under-determines the pose and points may slide
     along the drawn curve, so the mean distance of the posed points from
-    the drawn curve (the pose's ``pixel_error``) is shown too.
+    the drawn curve (the pose's ``pixel_error``) is shown too. Each size is
+    posed with the default (the artist prior) and with ``prior=None``
+    (eq. 2 alone), side by side.
     """
     rng = np.random.default_rng(seed)
     print(f"\n### Scaling: synthetic linear rigs over the same mesh, {kind} shapes\n")
-    print("| parameters | searched (auto) | median pose | median error | max error | max off the drawn curve |")
-    print("|---|---|---|---|---|---|")
+    print("| parameters | prior | searched (auto) | median pose | median error | max error | max off the drawn curve |")
+    print("|---|---|---|---|---|---|---|")
     for size in sizes:
         deltas = (dense_deltas if kind == "dense" else local_deltas)(base_rig, size, rng)
         rig = BlendShapeRig(base_rig.rest_vertices, deltas, base_rig.faces, [f"p{i}" for i in range(size)])
         cases = targets_for(rig, camera, curve, count, seed + size)
-        times, errors, off_curve, searched = [], [], [], 0
-        for _x_true, target in cases:
-            result = pose(rig, camera, curve, target)
-            times.append(result.time)
-            searched = len(result.active)
-            errors.append(np.linalg.norm(project_anchors(rig, camera, curve, result.x) - target, axis=1).mean())
-            off_curve.append(result.pixel_error)
-        print(f"| {size} | {searched} | {np.median(times) * 1e3:.1f} ms | {np.median(errors):.3f} px | "
-              f"{np.max(errors):.3f} px | {np.max(off_curve):.3f} px |")
+        for label, options in (("artist (default)", {}), ("None", {"prior": None})):
+            times, errors, off_curve, searched = [], [], [], 0
+            for _x_true, target in cases:
+                result = pose(rig, camera, curve, target, **options)
+                times.append(result.time)
+                searched = len(result.active)
+                errors.append(np.linalg.norm(project_anchors(rig, camera, curve, result.x) - target, axis=1).mean())
+                off_curve.append(result.pixel_error)
+            print(f"| {size} | {label} | {searched} | {np.median(times) * 1e3:.1f} ms | {np.median(errors):.3f} px | "
+                  f"{np.max(errors):.3f} px | {np.max(off_curve):.3f} px |")
 
 
 def main(argv=None):

@@ -332,3 +332,18 @@ def test_iteration_and_evaluation_caps_are_what_they_say(demo15, camera, lower_l
     simplex = pose(demo15, camera, lower_lip, target, solver="simplex", max_iterations=3, cleanup=False)
     assert simplex.nit == 3 and "iterations" in simplex.message
     assert pose(demo15, camera, lower_lip, target).message == "converged"
+
+
+def test_auto_prior_is_the_artist_prior_up_to_its_searched_limit(demo15, camera, lower_lip, monkeypatch):
+    from sketchrig_nb.posing import solve
+
+    target = camera.project(lower_lip.points(demo15.rest_vertices))[0] + [0.0, 9.0]
+    artist = pose(demo15, camera, lower_lip, target, prior="artist")
+    auto = pose(demo15, camera, lower_lip, target)
+    assert np.array_equal(auto.x, artist.x)
+    # A problem searching more parameters than the limit poses with eq. 2 alone, unless asked.
+    monkeypatch.setattr(solve, "AUTO_PRIOR_MAX_SEARCHED", len(auto.active) - 1)
+    plain = pose(demo15, camera, lower_lip, target, prior=None)
+    assert not np.allclose(plain.x, artist.x, atol=1e-3)       # the two are told apart
+    assert np.array_equal(pose(demo15, camera, lower_lip, target).x, plain.x)
+    assert np.array_equal(pose(demo15, camera, lower_lip, target, prior="artist").x, artist.x)

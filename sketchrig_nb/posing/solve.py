@@ -77,13 +77,17 @@ from .stages import (
     without_prior,
 )
 
-__all__ = ["pose", "SOLVERS", "AUTO_ACTIVE_FRACTION"]
+__all__ = ["pose", "SOLVERS", "AUTO_ACTIVE_FRACTION", "AUTO_PRIOR_MAX_SEARCHED"]
 
 SOLVERS = ("irls", "simplex")
 
 #: ``active="auto"`` searches the parameters that can move the curves by at
 #: least this fraction of the strongest parameter's reach (paper §6).
 AUTO_ACTIVE_FRACTION = 1e-3
+
+#: ``prior="auto"`` is the artist prior only for problems that search at most this many
+#: parameters (see ``pose``'s ``prior``): beyond it, its re-solves cost seconds a pose.
+AUTO_PRIOR_MAX_SEARCHED = 128
 
 
 def _check_curve(curve, name, vertex_count):
@@ -172,9 +176,14 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         another) and an implicit eq. 3 hold on the mesh far from every
         curve (nothing far moves unless the rig ties it to the curves).
         ``None`` minimises eq. 2 + eq. 3 alone, as the paper does.
-        ``"auto"`` (default) is ``"artist"`` for ``solver="irls"`` and
-        ``None`` for ``"simplex"``, which stays the paper's exactly; the
-        paper's whole method is ``solver="simplex", correspondence="fixed"``.
+        ``"auto"`` (default) is ``"artist"`` for ``solver="irls"`` when at
+        most :data:`AUTO_PRIOR_MAX_SEARCHED` (128) parameters can move the
+        curves, and ``None`` for ``"simplex"``, which stays the paper's
+        exactly; the paper's whole method is ``solver="simplex",
+        correspondence="fixed"``. Above 128 searched parameters the prior's
+        re-solves (up to twenty IRLS solves) cost seconds a pose, and on such
+        rigs it was measured to fit known poses worse, so ``"auto"`` is
+        ``None`` there; ``prior="artist"`` insists.
         ``result.energy`` is eq. 2 + eq. 3 of the given curves either way.
 
     Returns
@@ -210,7 +219,9 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     tol = None if tol is None else as_number(tol, "tol", low=0, low_open=True)
     max_iterations = None if max_iterations is None else as_whole(max_iterations, "max_iterations", 1)
     max_evaluations = None if max_evaluations is None else as_whole(max_evaluations, "max_evaluations", 1)
-    prior = _as_prior(prior, solver)
+    drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*references, *constraints)]))
+    drawn_reach = _Once(lambda: rig.influence(drawn_ids))       # (d,) each parameter's reach of the curves
+    prior = _as_prior(prior, solver, lambda: _searched_count(rig, drawn_reach, active))
     hold = factors = None
     if prior is not None:
         found = far_field_hold(rig, (*references, *constraints), x_anchor, prior)
@@ -219,8 +230,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     problem = PoseProblem(rig, camera, references, targets, held, x_anchor, correspondence, constraint_weight)
     # Only what can move the drawn curves is searched: a parameter that moves only held
     # vertices could only raise the energy.
-    drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*references, *constraints)]))
-    active_ids = _active_parameters(problem, active, None if hold is None else rig.influence(drawn_ids))
+    active_ids = _active_parameters(problem, active, None if hold is None else drawn_reach())
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
     if prior is not None:
         apply_prior(problem, regularisation, prior, hold, factors, x_start)
@@ -284,17 +294,39 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     return result
 
 
-def _as_prior(prior, solver):
-    """The ArtistPrior to use, or None for eq. 2 + eq. 3 alone."""
+def _as_prior(prior, solver, searched_count):
+    """The ArtistPrior to use, or None for eq. 2 + eq. 3 alone; ``searched_count()`` is asked only for "auto"."""
     if isinstance(prior, ArtistPrior):
         return prior
     if prior is None:
         return None
     if prior == "auto":
-        return DEFAULT_PRIOR if solver == "irls" else None
+        return DEFAULT_PRIOR if solver == "irls" and searched_count() <= AUTO_PRIOR_MAX_SEARCHED else None
     if prior == "artist":
         return DEFAULT_PRIOR
     raise InputError(f"prior must be 'auto', 'artist', None or an ArtistPrior, got {prior!r}")
+
+
+class _Once:
+    """A value computed on first use, then kept."""
+
+    def __init__(self, compute):
+        self._compute, self._value = compute, None
+
+    def __call__(self):
+        if self._value is None:
+            self._value = self._compute()
+        return self._value
+
+
+def _searched_count(rig, drawn_reach, active):
+    """How many parameters ``active`` would search: all, an explicit list's length, or those that reach the curves."""
+    if active is None:
+        return rig.n_params
+    if not isinstance(active, str):
+        return len(np.unique(np.atleast_1d(as_int_array(active, "active (parameter indices)"))))
+    reach = drawn_reach()
+    return int(np.count_nonzero((reach > 0) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0))))
 
 
 def _as_pairs(reference, target, vertex_count):
