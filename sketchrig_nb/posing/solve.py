@@ -44,6 +44,7 @@ the fit misses what was drawn. ``prior=None`` is eq. 2 + eq. 3 alone;
 """
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
@@ -220,7 +221,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     max_iterations = None if max_iterations is None else as_whole(max_iterations, "max_iterations", 1)
     max_evaluations = None if max_evaluations is None else as_whole(max_evaluations, "max_evaluations", 1)
     drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*references, *constraints)]))
-    drawn_reach = _Once(lambda: rig.influence(drawn_ids))       # (d,) each parameter's reach of the curves
+    # (d,) each parameter's reach of the drawn curves; computed once, only if asked for.
+    drawn_reach = functools.cache(lambda: rig.influence(drawn_ids))
     prior = _as_prior(prior, solver, lambda: _searched_count(rig, drawn_reach, active))
     hold = factors = None
     if prior is not None:
@@ -307,26 +309,23 @@ def _as_prior(prior, solver, searched_count):
     raise InputError(f"prior must be 'auto', 'artist', None or an ArtistPrior, got {prior!r}")
 
 
-class _Once:
-    """A value computed on first use, then kept."""
-
-    def __init__(self, compute):
-        self._compute, self._value = compute, None
-
-    def __call__(self):
-        if self._value is None:
-            self._value = self._compute()
-        return self._value
-
-
 def _searched_count(rig, drawn_reach, active):
     """How many parameters ``active`` would search: all, an explicit list's length, or those that reach the curves."""
     if active is None:
         return rig.n_params
     if not isinstance(active, str):
         return len(np.unique(np.atleast_1d(as_int_array(active, "active (parameter indices)"))))
-    reach = drawn_reach()
-    return int(np.count_nonzero((reach > 0) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0))))
+    return len(_reaching(drawn_reach()))
+
+
+def _reaching(reach, floor=0.0):
+    """Ids of the parameters whose reach (d,) of the curves is above ``floor`` and at least
+    :data:`AUTO_ACTIVE_FRACTION` of the strongest parameter's: what ``active="auto"`` searches.
+
+    The fraction keeps ICT's brow and blink shapes, which reach the lips at 1e-4 of what the
+    mouth shapes do, out of a lip pose.
+    """
+    return np.flatnonzero((reach > floor) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0)))
 
 
 def _as_pairs(reference, target, vertex_count):
@@ -351,10 +350,7 @@ def _active_parameters(problem, active, reach=None):
     if isinstance(active, str):
         if active != "auto":
             raise InputError(f"active must be 'auto', None or parameter indices, got {active!r}")
-        reach, scale = (problem.reach if reach is None else reach), problem.scale
-        # Keep the parameters that can move the curves by at least 1e-3 of what the
-        # strongest one can: ICT's brow and blink shapes reach the lips at 1e-4.
-        ids = np.flatnonzero((reach > 1e-12 * scale) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0)))
+        ids = _reaching(problem.reach if reach is None else reach, 1e-12 * problem.scale)
         if ids.size == 0:
             raise InputError(
                 "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"
