@@ -49,9 +49,8 @@ def _animate_auto(args, rig):
 
 
 def cmd_animate(args) -> int:
-    from .. import video as anim
     from ..surface import Surface, project_stroke
-    from ..video import read_video, reference_strokes, retarget, track_curves
+    from ..video import animate, read_video, reference_strokes, retarget, track_curves
 
     if args.out is not None:
         _check_out(args.out)
@@ -82,8 +81,8 @@ def cmd_animate(args) -> int:
         targets = retarget(tracks, reference_strokes(rig, camera, references),
                            reference_frame=args.reference_frame or 0,
                            head_motion=_head_motion(args.head_motion, "auto"))
-        animation = anim.animate(rig, camera, references, targets, solver=args.solver, progress=False,
-                                 smoothing=args.smoothing or None)
+        animation = animate(rig, camera, references, targets, solver=args.solver, progress=False,
+                            smoothing=args.smoothing or None)
     except ValueError as error:
         raise UsageError(str(error)) from None
     return _write_animation(args, rig, animation)
