@@ -7,6 +7,8 @@ import secrets
 import threading
 from pathlib import Path
 
+__all__ = ["atomic_write", "file_sha256"]
+
 
 def _paths(path) -> tuple[Path, Path]:
     path = Path(path)
@@ -112,7 +114,8 @@ def _sha256(stream) -> str:
     return digest.hexdigest()
 
 
-def _file_sha256(path: Path) -> str | None:
+def file_sha256(path: Path) -> str | None:
+    """The sha256 (hex) of a file's bytes, or None when there is no such file."""
     try:
         with open(path, "rb") as stream:
             return _sha256(stream)

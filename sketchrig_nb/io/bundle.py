@@ -13,7 +13,6 @@ import numpy as np
 from .._validation import InputError, InputTypeError
 from ..rigs.registry import RIG_KINDS as _RIG_KINDS
 from .atomic import (
-    _file_sha256,
     _fsync_directory,
     _lock,
     _paths,
@@ -21,6 +20,7 @@ from .atomic import (
     _sha256,
     _staged,
     _write_temporary,
+    file_sha256,
 )
 
 FORMAT_VERSION = 2
@@ -62,7 +62,7 @@ def _settle(json_path: Path, npz_path: Path) -> None:
         committed = _read_json(json_path).get("npz_sha256")
     except (OSError, FileFormatError):
         committed = None
-    if committed is not None and committed == _file_sha256(staged):
+    if committed is not None and committed == file_sha256(staged):
         os.replace(staged, npz_path)                 # that save had committed: finish its step 3
         _fsync_directory(npz_path.parent)
     else:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..camera import Camera
 from ..io import FileFormatError, built_from, load_rig, read_json_document
-from ..io.atomic import _file_sha256
+from ..io.atomic import file_sha256
 from ._tool import write_json
 
 __all__ = ["AutosaveFolder"]
@@ -26,7 +26,7 @@ class AutosaveFolder:
     REQUIRED = ("camera",)
 
     def _write_session(self, folder: Path) -> None:
-        parts = {name: _file_sha256(folder / name) for name in self.PARTS}
+        parts = {name: file_sha256(folder / name) for name in self.PARTS}
         write_json(folder / "session.json", {**self.state(), "parts": parts})
 
     def _autosave(self, rig: bool = False):
@@ -56,5 +56,5 @@ class AutosaveFolder:
         with built_from(folder / "session", f"{cls.__name__} session"):
             camera = Camera.from_dict(session["camera"])
         recorded = session.get("parts", {})
-        torn = any(recorded.get(name) not in (None, _file_sha256(folder / name)) for name in cls.PARTS)
+        torn = any(recorded.get(name) not in (None, file_sha256(folder / name)) for name in cls.PARTS)
         return folder, rig, session, camera, torn
