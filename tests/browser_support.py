@@ -153,13 +153,18 @@ def _serve(command, cwd, env, base, path, log_path, timeout):
                 time.sleep(0.3)
         yield base + path
     finally:
-        process.terminate()
-        try:
-            process.wait(15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(5)
+        stop(process, 15)
         log.close()
+
+
+def stop(process, grace: float) -> None:
+    """End a server: SIGTERM, then SIGKILL if it has not exited within ``grace`` seconds."""
+    process.terminate()
+    try:
+        process.wait(grace)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(5)
 
 
 #: Page and console errors the browser tests accept: upstream bugs we cannot fix from here, each

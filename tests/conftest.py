@@ -16,6 +16,14 @@ def artifacts_dir() -> Path:
     return path
 
 
+@pytest.fixture(scope="session")
+def browser_artifacts() -> Path:
+    """``artifacts/browser``: the browser tests' screenshots and reports."""
+    folder = artifacts_dir() / "browser"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
 @functools.cache
 def _ict_rig(names):
     from sketchrig_nb.datasets import ict_facekit_path, load_ict_facekit

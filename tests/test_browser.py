@@ -28,7 +28,6 @@ import sys
 import time
 import urllib.error
 import urllib.request
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,6 +41,7 @@ from browser_support import (
     marker_centres,
     missing_requirements,
     notebook_server,
+    stop,
     voila_server,
     wait_for,
 )
@@ -55,26 +55,29 @@ if REASON:
     pytest.skip(f"browser test skipped: {REASON}", allow_module_level=True)
 
 
-@pytest.fixture(scope="module")
-def artifacts():
-    root = Path(os.environ.get("SKETCHRIG_ARTIFACTS", Path(__file__).resolve().parents[1] / "artifacts"))
-    folder = root / "browser"
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
-
-
 def save(folder, name, image):
     from PIL import Image
 
     Image.fromarray(image).save(folder / name)
 
 
-def sketch_pose_and_orbit(page, browser_page, artifacts, prefix):
+def assert_changed_at_the_mouth(before, after, mouth_box, share, message):
+    """Screenshots (H, W, 3) differ on at least ``share`` of the mouth box's pixels, and 4x less often outside it."""
+    x0, y0, x1, y1 = (int(round(v)) for v in mouth_box)
+    difference = np.abs(after.astype(int) - before.astype(int)).sum(axis=2)
+    mouth = difference[max(y0, 0):y1, max(x0, 0):x1]
+    assert (mouth > 60).mean() > share, message
+    outside = difference.copy()
+    outside[max(y0, 0):y1, max(x0, 0):x1] = 0
+    assert (outside > 60).mean() < (mouth > 60).mean() / 4
+
+
+def sketch_pose_and_orbit(page, browser_page, browser_artifacts, prefix):
     """The sequence both front ends go through; screenshots are saved as ``prefix``_*.png."""
     start = page.state
     rest = np.array(start["rest"])
     before = page.screenshot()
-    save(artifacts, f"{prefix}_1_rest.png", before)
+    save(browser_artifacts, f"{prefix}_1_rest.png", before)
     assert before.shape[:2] == (start["size"][1], start["size"][0])
 
     # Reference stroke along the lower lip: the kernel projects it onto the face.
@@ -96,16 +99,10 @@ def sketch_pose_and_orbit(page, browser_page, artifacts, prefix):
     assert state["pixel_error"] < 5
     page.settle()
     posed = page.screenshot()
-    save(artifacts, f"{prefix}_2_posed.png", posed)
+    save(browser_artifacts, f"{prefix}_2_posed.png", posed)
 
     # The picture changed where the mouth moved, and much less elsewhere.
-    x0, y0, x1, y1 = (int(round(v)) for v in start["mouth_box"])
-    difference = np.abs(posed.astype(int) - before.astype(int)).sum(axis=2)
-    mouth = difference[max(y0, 0):y1, max(x0, 0):x1]
-    assert (mouth > 60).mean() > 0.05, "the mouth region did not change on screen"
-    outside = difference.copy()
-    outside[max(y0, 0):y1, max(x0, 0):x1] = 0
-    assert (outside > 60).mean() < (mouth > 60).mean() / 4
+    assert_changed_at_the_mouth(before, posed, start["mouth_box"], 0.05, "the mouth region did not change on screen")
 
     # View mode: the canvas lets the pointer through and OrbitControls turns the camera.
     browser_page.get_by_role("button", name="View", exact=True).click()
@@ -117,7 +114,7 @@ def sketch_pose_and_orbit(page, browser_page, artifacts, prefix):
     browser_page.wait_for_timeout(300)  # OrbitControls' last frame
     orbited = page.state
     after = page.screenshot()
-    save(artifacts, f"{prefix}_3_orbited.png", after)
+    save(browser_artifacts, f"{prefix}_3_orbited.png", after)
 
     # The Python camera is what is on screen: markers land within 2 px of their projection.
     camera = Camera.from_dict(orbited["camera"])
@@ -127,34 +124,34 @@ def sketch_pose_and_orbit(page, browser_page, artifacts, prefix):
     found = marker_centres(after, orbited["markers"]["colors"])
     report = {"expected": expected.tolist(), "found": found.tolist(),
               "initial": initial.tolist(), "camera": orbited["camera"]}
-    (artifacts / f"{prefix}_orbit_markers.json").write_text(json.dumps(report, indent=1))
+    (browser_artifacts / f"{prefix}_orbit_markers.json").write_text(json.dumps(report, indent=1))
     assert np.abs(expected - initial).max() > 10, "the orbit did not move the camera"
     assert not np.isnan(found).any(), f"a marker is missing from the screenshot: {found.tolist()}"
     error = np.linalg.norm(found - expected, axis=1)
     print(f"{prefix}: marker projection error after orbit (px): {np.round(error, 2).tolist()}; "
-          f"screenshots in {artifacts}")
+          f"screenshots in {browser_artifacts}")
     assert error.max() < 2.0, f"projection off by {error.max():.2f} px: {report}"
 
 
-def test_sketch_pose_and_orbit_in_voila(tmp_path, artifacts):
+def test_sketch_pose_and_orbit_in_voila(tmp_path, browser_artifacts):
     state_path = tmp_path / "state.json"
     with voila_server(state_path) as url, chromium_page() as browser_page:
         page = Page(browser_page, url, state_path)
-        sketch_pose_and_orbit(page, browser_page, artifacts, "voila")
+        sketch_pose_and_orbit(page, browser_page, browser_artifacts, "voila")
 
 
-def test_sketch_pose_and_orbit_in_jupyterlab(tmp_path, artifacts):
+def test_sketch_pose_and_orbit_in_jupyterlab(tmp_path, browser_artifacts):
     state_path = tmp_path / "state.json"
     with lab_server(state_path, tmp_path / "lab") as url, chromium_page(1300, 1150) as browser_page:
         page = Page(browser_page, url, state_path, run_all=True, lenient_acks=True)
-        sketch_pose_and_orbit(page, browser_page, artifacts, "jupyterlab")
+        sketch_pose_and_orbit(page, browser_page, browser_artifacts, "jupyterlab")
 
 
-def test_sketch_pose_and_orbit_in_notebook7(tmp_path, artifacts):
+def test_sketch_pose_and_orbit_in_notebook7(tmp_path, browser_artifacts):
     state_path = tmp_path / "state.json"
     with notebook_server(state_path, tmp_path / "nb") as url, chromium_page(1300, 1150) as browser_page:
         page = Page(browser_page, url, state_path, run_all=True, lenient_acks=True)
-        sketch_pose_and_orbit(page, browser_page, artifacts, "notebook7")
+        sketch_pose_and_orbit(page, browser_page, browser_artifacts, "notebook7")
 
 
 def _icon_width(browser_page, icon):
@@ -169,7 +166,7 @@ def _icon_width(browser_page, icon):
            }""", icon)
 
 
-def test_player_plays_in_voila(tmp_path, artifacts):
+def test_player_plays_in_voila(tmp_path, browser_artifacts):
     state_path = tmp_path / "state.json"
     with voila_server(state_path, notebook="player.ipynb") as url, chromium_page() as browser_page:
         page = Page(browser_page, url, state_path)
@@ -178,7 +175,7 @@ def test_player_plays_in_voila(tmp_path, artifacts):
         before = page.screenshot()
         video = browser_page.locator(".widget-image").first
         video_before = video.screenshot()
-        save(artifacts, "player_1_first.png", before)
+        save(browser_artifacts, "player_1_first.png", before)
         # The Play buttons' icons come from Voila's own Font Awesome, not the CDN the template used to link.
         assert _icon_width(browser_page, "play") > 4
 
@@ -202,7 +199,7 @@ def test_player_plays_in_voila(tmp_path, artifacts):
         page.settle()
         state = page.state
         after = page.screenshot()
-        save(artifacts, "player_2_paused.png", after)
+        save(browser_artifacts, "player_2_paused.png", after)
 
         # The kernel heard the frames the page ticked and put each on the face.
         assert len(state["frames_seen"]) >= 5, f"the kernel heard only frames {state['frames_seen']}"
@@ -216,13 +213,7 @@ def test_player_plays_in_voila(tmp_path, artifacts):
         assert state["in_flight"] == 0 and state["acks"] >= 3
 
         # On screen: the mouth moved, the rest of the face much less; the video frame changed too.
-        x0, y0, x1, y1 = (int(round(v)) for v in start["mouth_box"])
-        difference = np.abs(after.astype(int) - before.astype(int)).sum(axis=2)
-        mouth = difference[max(y0, 0):y1, max(x0, 0):x1]
-        assert (mouth > 60).mean() > 0.03, "the mouth did not move on screen"
-        outside = difference.copy()
-        outside[max(y0, 0):y1, max(x0, 0):x1] = 0
-        assert (outside > 60).mean() < (mouth > 60).mean() / 4
+        assert_changed_at_the_mouth(before, after, start["mouth_box"], 0.03, "the mouth did not move on screen")
         assert video.screenshot() != video_before, "the video frame did not change"
 
 
@@ -281,12 +272,7 @@ def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
         assert "most this demo keeps" in text and "Culling" in text
         assert "is not trusted" not in text and "without encryption" not in text  # issue 16: expected noise
     finally:
-        server.terminate()
-        try:
-            server.wait(30)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait()
+        stop(server, 30)
     assert not kernel_processes(server.pid)
 
 

@@ -12,9 +12,6 @@ Screenshots are kept in ``$SKETCHRIG_ARTIFACTS/browser``.
 """
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 from browser_support import Page, chromium_page, missing_requirements, voila_server, wait_for
@@ -34,21 +31,13 @@ def articulation_server(state_path, timeout=90):
     return voila_server(state_path, timeout=timeout, notebook="articulation.ipynb")
 
 
-@pytest.fixture(scope="module")
-def artifacts():
-    root = Path(os.environ.get("SKETCHRIG_ARTIFACTS", Path(__file__).resolve().parents[1] / "artifacts"))
-    folder = root / "browser"
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
-
-
 def distance_to_polyline(points, polyline):
     """Each point's (n, 2) distance in pixels to a densely resampled polyline (m, 2)."""
     dense = resample(np.asarray(polyline, dtype=float), 2000)
     return np.min(np.linalg.norm(np.asarray(points)[:, None] - dense[None], axis=2), axis=1)
 
 
-def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, artifacts):
+def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, browser_artifacts):
     from PIL import Image
 
     state_path = tmp_path / "state.json"
@@ -76,7 +65,7 @@ def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, artifacts):
         assert browser_page.get_by_role("button", name="Use estimated curve").is_enabled()
         estimated = np.array(state["estimated_reference"])
         page.settle()
-        Image.fromarray(page.screenshot()).save(artifacts / "articulation_1_weights.png")
+        Image.fromarray(page.screenshot()).save(browser_artifacts / "articulation_1_weights.png")
 
         # Step 3: a sketched reference replaces the estimate and lies under the stroke.
         page.drag(strokes["reference"])
@@ -99,7 +88,7 @@ def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, artifacts):
         assert np.allclose(used, sketched) or np.allclose(used[::-1], sketched)
         page.settle()
         preview = page.screenshot()
-        Image.fromarray(preview).save(artifacts / "articulation_2_preview.png")
+        Image.fromarray(preview).save(browser_artifacts / "articulation_2_preview.png")
         difference = np.abs(preview.astype(int) - before.astype(int)).sum(axis=2)
         lip = np.array(strokes["reference"])
         (x0, y0), (x1, y1) = lip.min(axis=0).astype(int) - 10, lip.max(axis=0).astype(int) + 40

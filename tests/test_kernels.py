@@ -4,7 +4,7 @@ import sys
 
 import numpy as np
 import pytest
-from test_solvers import assert_optimal
+from test_solvers import assert_optimal, posing_step
 
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.posing import _jit_qp, _kernels, _reference
@@ -70,9 +70,7 @@ def test_reference_normal_equations_match(compiled):
 def test_reference_box_qp_is_optimal_and_agrees(compiled, seed):
     rng = np.random.default_rng(seed)
     d = 40
-    a = rng.normal(size=(20, d))
-    hessian = a.T @ a + 1e-10 * np.trace(a.T @ a) / d * np.eye(d)
-    gradient = a.T @ rng.normal(size=20) * 3
+    hessian, gradient = posing_step(rng.normal(size=(20, d)), rng)
     lo, hi = -rng.uniform(0, 1, d), rng.uniform(0, 1, d)
     x = _reference.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10)
     assert_optimal(hessian, gradient, lo, hi, x)
@@ -133,9 +131,7 @@ def test_growing_active_set_solves_large_rank_deficient_steps(compiled, seed):
     # the large-rig case the growing method is for; it must finish, and be optimal.
     rng = np.random.default_rng(seed)
     d = 150
-    a = rng.normal(size=(60, d)) * (rng.uniform(size=(60, d)) < 0.2)
-    hessian = a.T @ a + 1e-10 * np.trace(a.T @ a) / d * np.eye(d)
-    gradient = a.T @ rng.normal(size=60) * 3
+    hessian, gradient = posing_step(rng.normal(size=(60, d)) * (rng.uniform(size=(60, d)) < 0.2), rng)
     lo, hi = np.zeros(d), rng.uniform(0.2, 1, d)
     x, done = _jit_qp._growing(hessian, gradient, lo, hi, 3 * d + 10, _jit_qp.GROWING_MAX_FREE)
     assert done

@@ -7,6 +7,16 @@ from sketchrig_nb.posing.qp import solve_box_qp
 from sketchrig_nb.posing.simplex import downhill_simplex, initial_simplex
 
 
+def posing_step(rows, rng):
+    """(hessian, gradient) of an IRLS step seen through ``rows`` (k, d) residual rows, with the step's ridge.
+
+    Rank k < d and a ridge of 1e-10 of the mean diagonal: conditioned like a posing step (about 1e10).
+    """
+    d = rows.shape[1]
+    hessian = rows.T @ rows + 1e-10 * np.trace(rows.T @ rows) / d * np.eye(d)
+    return hessian, rows.T @ rng.normal(size=len(rows)) * 3
+
+
 def assert_optimal(hessian, gradient, lo, hi, x):
     """x is feasible, no worse than L-BFGS-B run to tight tolerances, and meets KKT."""
     def value(z):
@@ -40,9 +50,7 @@ def test_box_qp_on_a_rank_deficient_hessian_is_optimal(seed):
     # with a posing step's ridge: badly conditioned (about 1e10), as in IRLS.
     rng = np.random.default_rng(seed)
     d = 60
-    a = rng.normal(size=(25, d))
-    hessian = a.T @ a + 1e-10 * np.trace(a.T @ a) / d * np.eye(d)
-    gradient = a.T @ rng.normal(size=25) * 3
+    hessian, gradient = posing_step(rng.normal(size=(25, d)), rng)
     lo, hi = -rng.uniform(0, 1, d), rng.uniform(0, 1, d)
     assert_optimal(hessian, gradient, lo, hi, solve_box_qp(hessian, gradient, lo, hi))
 
