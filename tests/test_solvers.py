@@ -55,6 +55,29 @@ def test_box_qp_on_a_rank_deficient_hessian_is_optimal(seed):
     assert_optimal(hessian, gradient, lo, hi, solve_box_qp(hessian, gradient, lo, hi))
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_box_qp_through_the_hessians_factor_is_the_same_optimum(seed):
+    # 300 parameters seen through 40 rows of rank 30 (mixtures of fewer shapes, as the
+    # scaling benchmark's dense rigs): free blocks of up to 300 go through the 40 x 40 dual.
+    rng = np.random.default_rng(seed)
+    d = 300
+    rows = rng.normal(size=(40, 30)) @ rng.normal(size=(30, d))
+    hessian, gradient = posing_step(rows, rng)
+    ridge = 1e-10 * np.trace(rows.T @ rows) / d
+    lo, hi = -rng.uniform(0, 1, d), rng.uniform(0, 1, d)
+    factored = solve_box_qp(hessian, gradient, lo, hi, factor=(rows.T, np.full(d, ridge)))
+    assert_optimal(hessian, gradient, lo, hi, factored)
+    explicit = solve_box_qp(hessian, gradient, lo, hi)
+    value = lambda z: 0.5 * z @ hessian @ z + gradient @ z  # noqa: E731
+    assert abs(value(factored) - value(explicit)) <= 1e-9 * abs(value(explicit))
+
+
+def test_box_qp_factor_of_the_wrong_shape_is_refused():
+    hessian, gradient = np.eye(3), np.ones(3)
+    with pytest.raises(ValueError, match=r"factor's C must be \(3, m\)"):
+        solve_box_qp(hessian, gradient, np.zeros(3), np.ones(3), factor=(np.ones((2, 3)), np.ones(3)))
+
+
 def test_box_qp_handles_a_singular_hessian():
     hessian = np.diag([1.0, 0.0])
     x = solve_box_qp(hessian, np.array([-2.0, 0.0]), np.array([0.0, -1.0]), np.array([1.0, 1.0]))

@@ -15,8 +15,14 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
-def _solve_block(hessian, gradient, x, free):
-    """Solve H_ff x_f = -(g_f + H_fb x_b) for the free variables, in place in x."""
+def _solve_block(hessian, gradient, x, free, columns, diagonal):
+    """Solve H_ff x_f = -(g_f + H_fb x_b) for the free variables, in place in x.
+
+    With a factor (``columns`` (d, m), m > 0: H = columns columns^T +
+    diag(``diagonal``)) and a free block much larger than m, the block is
+    solved through its m x m dual (:func:`_factored_solve`) in O(m^2 k)
+    rather than by a k x k Cholesky in O(k^3).
+    """
     d = len(gradient)
     ids = np.empty(d, dtype=np.int64)
     k = 0
@@ -24,7 +30,6 @@ def _solve_block(hessian, gradient, x, free):
         if free[i]:
             ids[k] = i
             k += 1
-    block = np.empty((k, k))
     rhs = np.empty(k)
     for a in range(k):
         row = ids[a]
@@ -33,11 +38,125 @@ def _solve_block(hessian, gradient, x, free):
             if not free[b]:
                 total += hessian[row, b] * x[b]
         rhs[a] = -total
-        for b in range(k):
-            block[a, b] = hessian[row, ids[b]]
-    solution = _semidefinite_solve(block, rhs)
+    if _use_factor(hessian, columns, diagonal, ids, k):
+        solution = _factored_solve(hessian, columns, diagonal, ids, k, rhs)
+    else:
+        block = np.empty((k, k))
+        for a in range(k):
+            for b in range(k):
+                block[a, b] = hessian[ids[a], ids[b]]
+        solution = _semidefinite_solve(block, rhs)
     for a in range(k):
         x[ids[a]] = solution[a]
+
+
+#: The dual solve pays from free blocks this many times the factor's rows on (its
+#: O(m^2 k) against the block Cholesky's O(k^3 / 6); 2 was fastest of 1, 2 and 4 on
+#: the 500-parameter benchmark rigs).
+FACTOR_MIN_RATIO = 2
+
+
+@_jit
+def _use_factor(hessian, columns, diagonal, ids, k):
+    """Whether the free block ids[:k] is solved through the factor: it is large, and its diagonal part is not so
+    small against H's diagonal that its inverse would lose the block's scale (then the Cholesky, which drops null
+    directions, is the safer one)."""
+    m = columns.shape[1]
+    if m == 0 or k <= FACTOR_MIN_RATIO * m + 16:
+        return False
+    for a in range(k):
+        i = ids[a]
+        if not diagonal[i] > 1e-14 * hessian[i, i]:
+            return False
+    return True
+
+
+@_jit
+def _factored_solve(hessian, columns, diagonal, ids, k, rhs):
+    """z with H_ff z = rhs for H = C C^T + diag(D), through the m x m dual (Woodbury).
+
+    With C_f the free rows of ``columns`` (k, m) and D_f their diagonal,
+    z = D_f^-1 (rhs - C_f y) where (I + C_f^T D_f^-1 C_f) y = C_f^T D_f^-1 rhs.
+    When D is a tiny ridge the dual is badly conditioned and z loses about
+    1e-6 of its size, so iterative refinement against the explicit H
+    (O(k^2) a step; every other part of the QP reads that H) follows until
+    the residual is at round-off.
+    """
+    m = columns.shape[1]
+    dual = np.zeros((m, m))
+    for i in range(m):
+        dual[i, i] = 1.0
+    for a in range(k):
+        i = ids[a]
+        inverse = 1.0 / diagonal[i]
+        for r in range(m):
+            scaled = inverse * columns[i, r]
+            for c in range(r + 1):
+                dual[r, c] += scaled * columns[i, c]
+    lower = _cholesky_dense(dual)
+    z = _dual_apply(columns, diagonal, ids, k, lower, rhs)
+    residual = np.empty(k)
+    size = np.sqrt(_dot(rhs, rhs))
+    last = np.inf
+    for _ in range(MAX_REFINEMENTS):
+        for a in range(k):
+            total = rhs[a]
+            for b in range(k):
+                total -= hessian[ids[a], ids[b]] * z[b]
+            residual[a] = total
+        error = np.sqrt(_dot(residual, residual))
+        # Done at round-off, or when refinement has stopped paying (rhs outside C's range:
+        # the ridge alone sees it, and z is as exact as the explicit Cholesky's would be).
+        if error <= 1e-14 * size or error > 0.5 * last:
+            break
+        last = error
+        correction = _dual_apply(columns, diagonal, ids, k, lower, residual)
+        for a in range(k):
+            z[a] += correction[a]
+    return z
+
+
+#: Refinement steps at most; each gains 3 to 5 digits on the posing steps' blocks, and block
+#: pivoting needs the block's solution to round-off (at 1e-12 a variable at its bound flipped
+#: back and forth between rounds and the QP fell through to the active-set method).
+MAX_REFINEMENTS = 8
+
+
+@_jit
+def _cholesky_dense(matrix):
+    """Lower Cholesky factor of a symmetric positive definite matrix given by its lower triangle."""
+    m = len(matrix)
+    lower = np.zeros((m, m))
+    for j in range(m):
+        lower[j, j] = np.sqrt(max(matrix[j, j] - _dot(lower[j, :j], lower[j, :j]), 1e-300))
+        for i in range(j + 1, m):
+            lower[i, j] = (matrix[i, j] - _dot(lower[i, :j], lower[j, :j])) / lower[j, j]
+    return lower
+
+
+@_jit
+def _dual_apply(columns, diagonal, ids, k, lower, rhs):
+    """D_f^-1 (rhs - C_f y), (L L^T) y = C_f^T D_f^-1 rhs: one Woodbury solve with the dual's factor L."""
+    m = columns.shape[1]
+    t = np.zeros(m)
+    for a in range(k):
+        i = ids[a]
+        scaled = rhs[a] / diagonal[i]
+        for r in range(m):
+            t[r] += columns[i, r] * scaled
+    y = np.empty(m)
+    for r in range(m):
+        y[r] = (t[r] - _dot(lower[r, :r], y[:r])) / lower[r, r]
+    for r in range(m - 1, -1, -1):
+        value = y[r]
+        for c in range(r + 1, m):
+            value -= lower[c, r] * y[c]
+        y[r] = value / lower[r, r]
+    z = np.empty(k)
+    for a in range(k):
+        i = ids[a]
+        z[a] = (rhs[a] - _dot(columns[i], y)) / diagonal[i]
+    return z
 
 
 @_jit
@@ -98,7 +217,7 @@ PIVOTING_ROUNDS = 12
 
 
 @_jit
-def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rounds):
+def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rounds, columns, diagonal):
     """Block principal pivoting with Murty's single-pivot safeguard; writes x, False if it stalls.
 
     See :func:`sketchrig_nb.posing.qp.solve_box_qp`. ``at_lo``/``at_hi`` (d,)
@@ -116,7 +235,7 @@ def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rou
             x[i] = lo[i] if at_lo[i] else (hi[i] if at_hi[i] else 0.0)
             if not free[i] and not np.isfinite(x[i]):
                 return False
-        _solve_block(hessian, gradient, x, free)
+        _solve_block(hessian, gradient, x, free, columns, diagonal)
         _qp_gradient(hessian, gradient, x, grad)
         count, last = 0, -1
         for i in range(d):
@@ -145,7 +264,7 @@ def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rou
 
 
 @_jit
-def _active_set(hessian, gradient, lo, hi, x, max_iterations):
+def _active_set(hessian, gradient, lo, hi, x, max_iterations, columns, diagonal):
     """Primal active-set method for the box QP from a feasible x (the stall fallback).
 
     Newton steps on the free variables, a ratio test that fixes the first
@@ -164,7 +283,7 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations):
     for _ in range(max_iterations):
         if free.any():
             target[:] = x
-            _solve_block(hessian, gradient, target, free)
+            _solve_block(hessian, gradient, target, free, columns, diagonal)
             t = 1.0
             for i in range(d):
                 limit[i] = np.inf
@@ -242,7 +361,7 @@ def _move(hessian, grad, x, i, value):
     x[i] = value
     if change != 0:
         for r in range(len(x)):
-            grad[r] += hessian[r, i] * change
+            grad[r] += hessian[i, r] * change     # H is symmetric: its row i, read contiguously
 
 
 @_jit
@@ -321,8 +440,9 @@ def _growing(hessian, gradient, lo, hi, max_iterations, max_free):
             for a in range(k):
                 i = ids[a]
                 x[i] += t * step[a]
+                moved = t * step[a]
                 for r in range(d):
-                    grad[r] += hessian[r, i] * (t * step[a])
+                    grad[r] += hessian[i, r] * moved  # row i of the symmetric H: contiguous, unlike its column
             if t >= 1.0:
                 break
             # Fix the variables that reached a bound, and refactor the rest.
@@ -363,6 +483,16 @@ def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     ``x0`` (d,) starts the active-set fallback; an empty array means "from
     the clipped unconstrained minimiser".
     """
+    return _box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, np.empty((len(gradient), 0)),
+                            np.empty(0))
+
+
+@_jit
+def _box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, columns, diagonal):
+    """:func:`_box_qp` given also H's factor H = columns columns^T + diag(diagonal), ``columns`` (d, m).
+
+    The factor only changes how large free blocks are solved (:func:`_solve_block`).
+    """
     d = len(gradient)
     x = np.empty(d)
     at_lo = np.empty(d, dtype=np.bool_)
@@ -375,11 +505,11 @@ def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
         for i in range(d):
             at_lo[i] = grown[i] <= lo[i] and lo[i] < hi[i]
             at_hi[i] = grown[i] >= hi[i] and lo[i] < hi[i]
-        if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS):
+        if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS, columns, diagonal):
             return x
     unconstrained = np.zeros(d)
     everything = np.ones(d, dtype=np.bool_)
-    _solve_block(hessian, gradient, unconstrained, everything)
+    _solve_block(hessian, gradient, unconstrained, everything, columns, diagonal)
     inside = True
     for i in range(d):
         inside = inside and lo[i] <= unconstrained[i] <= hi[i]
@@ -390,12 +520,12 @@ def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     for i in range(d):
         at_lo[i] = (lo[i] == 0 and gradient[i] > 0) or (lo[i] != 0 and unconstrained[i] < lo[i])
         at_hi[i] = (hi[i] == 0 and gradient[i] < 0) or (hi[i] != 0 and unconstrained[i] > hi[i])
-    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS):
+    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS, columns, diagonal):
         return x
     start = unconstrained.copy() if len(x0) == 0 else x0.copy()
     for i in range(d):
         start[i] = min(max(start[i], lo[i]), hi[i])
-    return _active_set(hessian, gradient, lo, hi, start, max_iterations)
+    return _active_set(hessian, gradient, lo, hi, start, max_iterations, columns, diagonal)
 
 
 @_jit

@@ -14,7 +14,8 @@ kernels do the same arithmetic in one compiled pass each:
   cleanup stage);
 - :func:`normal_equations`: the weighted normal equations of an IRLS step;
 - :func:`box_qp`: the box-constrained QP of every IRLS step (:mod:`._jit_qp`)
-  (:func:`sketchrig_nb.posing.qp.solve_box_qp`).
+  (:func:`sketchrig_nb.posing.qp.solve_box_qp`), and :func:`box_qp_factored`,
+  the same given the Hessian's low-rank factor, for large rigs.
 
 The maths is documented where the Python callers are; here every loop
 names the formula it computes. Kernels are cached on disk (``cache=True``,
@@ -42,9 +43,9 @@ import numpy as np
 from .._validation import InputError
 from . import _reference
 from ._jit_pairing import WORK_COLUMNS, _curve_distances, _curve_residuals, _normal_equations, _pairing
-from ._jit_qp import _box_qp
+from ._jit_qp import _box_qp, _box_qp_factored
 
-__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations", "box_qp", "warm_up",
+__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations", "box_qp", "box_qp_factored", "warm_up",
            "warm_up_in_background", "ready", "use"]
 
 def _exercise() -> None:
@@ -65,12 +66,14 @@ def _exercise() -> None:
     _pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
     hessian, gradient = _normal_equations(residual, d_residual, np.ones(n), 1e-10)
     _box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
+    _box_qp_factored(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10, np.eye(d),
+                     np.ones(d))
 
 
 # ------------------------------------------------------- choosing a backend
 #: The compiled kernels, by public name.
 COMPILED = {"pairing": _pairing, "curve_residuals": _curve_residuals, "curve_distances": _curve_distances,
-            "normal_equations": _normal_equations, "box_qp": _box_qp}
+            "normal_equations": _normal_equations, "box_qp": _box_qp, "box_qp_factored": _box_qp_factored}
 _lock = threading.Lock()
 _warming = None
 #: "reference" (numpy, until the compiled kernels are loaded), "compiled", "pinned" (numpy by
@@ -190,7 +193,8 @@ def warm_up_in_background() -> threading.Thread:
 
 if os.environ.get("SKETCHRIG_KERNELS", "auto") == "compiled":
     # Compiled on first use, in the calling thread (the behaviour before the numpy stand-ins).
-    pairing, curve_residuals, curve_distances, normal_equations, box_qp = COMPILED.values()
+    pairing, curve_residuals, curve_distances, normal_equations, box_qp, box_qp_factored = COMPILED.values()
     state = "compiled"
 else:
-    pairing, curve_residuals, curve_distances, normal_equations, box_qp = (_starting(name) for name in COMPILED)
+    pairing, curve_residuals, curve_distances, normal_equations, box_qp, box_qp_factored = (
+        _starting(name) for name in COMPILED)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations", "box_qp"]
+__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations", "box_qp", "box_qp_factored"]
 
 
 def _rows(vectors):
@@ -173,6 +173,11 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
         at_hi = np.where(flip, was_free & (x > hi), at_hi)
     start = unconstrained if len(x0) == 0 else x0
     return _active_set(hessian, gradient, lo, hi, np.clip(start, lo, hi), max_iterations)
+
+
+def box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, columns, diagonal):
+    """:func:`box_qp`: the factor H = columns columns^T + diag(diagonal) only makes the compiled kernel faster."""
+    return box_qp(hessian, gradient, lo, hi, x0, max_iterations)
 
 
 def _active_set(hessian, gradient, lo, hi, x, max_iterations):

@@ -61,13 +61,17 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
         # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
         # H singular. It must stay tiny: at 1e-6 of the mean diagonal it halved every
         # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
-        hessian, gradient = _kernels.normal_equations(residual, jac, weights / np.maximum(norms, floor), 1e-10)
+        row_weights = weights / np.maximum(norms, floor)
+        hessian, gradient = _kernels.normal_equations(residual, jac, row_weights, RIDGE)
+        unregularised = hessian.diagonal().copy()
         hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor, lo, hi)
         diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
+        factor = _low_rank_factor(jac, row_weights, diagonal - unregularised)
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
-            step = solve_box_qp(damped, gradient, step_lo, step_hi)
+            damped_factor = factor if factor is None or damping == 0 else (factor[0], factor[1] + damping * diagonal)
+            step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor)
             candidate = x.copy()
             candidate[active] = np.minimum(np.maximum(x[active] + step, lo[active]), hi[active])  # round-off
             new_residual, new_jac = problem.residuals(candidate, active)
@@ -89,6 +93,28 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
         if max_evaluations is not None and nfev >= max_evaluations:
             return x, objective, iterations, nfev, f"maximum number of evaluations ({max_evaluations}) reached"
     return x, objective, iterations, nfev, f"maximum number of iterations ({max_iterations}) reached"
+
+
+#: The ridge on each step's Hessian, relative to the mean of its diagonal (see :func:`irls`).
+RIDGE = 1e-10
+
+
+def _low_rank_factor(jacobian, row_weights, added_diagonal):
+    """H = C C^T + diag(D) of a step whose parameters outnumber its residual rows enough to pay, else None.
+
+    ``jacobian`` (N, 3, d), ``row_weights`` (N,) the majoriser weights;
+    C (d, 3N) = (sqrt(w) J)^T and D (d,) the ridge that
+    :func:`._kernels.normal_equations` adds plus ``added_diagonal`` (the
+    regularisation's). Large rigs seen through one or two curves (d of
+    200 to 500 parameters, 3N of 78 rows) then solve their QP blocks
+    through the 3N x 3N dual (:func:`.qp.solve_box_qp`).
+    """
+    count, _, d = jacobian.shape
+    if d <= 2 * 3 * count + 16:
+        return None
+    columns = np.ascontiguousarray((jacobian * np.sqrt(row_weights)[:, None, None]).reshape(3 * count, d).T)
+    ridge = RIDGE * float(np.einsum("ij,ij->", columns, columns)) / d + 1e-300
+    return columns, ridge + added_diagonal
 
 
 #: IRLS steps allowed when ``pose(max_iterations=None)``; posing converges in 2 to 20.

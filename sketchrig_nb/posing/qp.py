@@ -13,7 +13,7 @@ from . import _kernels
 __all__ = ["solve_box_qp"]
 
 
-def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
+def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None, factor=None):
     """Minimise ``0.5 x^T H x + g^T x`` subject to ``lo <= x <= hi``.
 
     Block principal pivoting first (Judice & Pires): guess which variables
@@ -42,6 +42,14 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     the methods above needed several d x d ones. Past 32 free variables it
     stops and block pivoting starts from the bounds it reached.
 
+    Given the Hessian's factor H = C C^T + diag(D), with C (d, m) and
+    m much less than d (an IRLS step: m weighted residual rows; D the ridge,
+    damping and regularisation), a free block of k > 2 m + 16 variables is
+    solved through its m x m dual by the Woodbury identity, with one step
+    of iterative refinement, in O(m^2 k) instead of O(k^3): on the
+    500-parameter benchmark rigs late IRLS steps free 300 to 450 variables
+    seen through 78 rows.
+
     Compiled (:func:`sketchrig_nb.posing._kernels.box_qp`): a 15-variable step
     takes a few microseconds instead of the ~0.3 ms of numpy's per-call
     overhead.
@@ -56,6 +64,8 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
         Start for the active-set phase.
     max_iterations : int, optional
         Of the active-set phase; 3 d + 10 by default.
+    factor : tuple (C (d, m) float, D (d,) float), optional
+        H = C C^T + diag(D), D > 0; only makes large free blocks faster.
 
     Returns
     -------
@@ -68,7 +78,12 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None):
     lo, hi = _as_float64(lo, d), _as_float64(hi, d)
     start = np.empty(0) if x0 is None else _as_float64(x0, d)
     iterations = 3 * d + 10 if max_iterations is None else int(max_iterations)
-    return _kernels.box_qp(hessian, gradient, lo, hi, start, iterations)
+    if factor is None:
+        return _kernels.box_qp(hessian, gradient, lo, hi, start, iterations)
+    columns, diagonal = _as_float64(factor[0]), _as_float64(factor[1], d)
+    if columns.ndim != 2 or columns.shape[0] != d:
+        raise InputError(f"factor's C must be ({d}, m) for a gradient of {d}, got {columns.shape}")
+    return _kernels.box_qp_factored(hessian, gradient, lo, hi, start, iterations, columns, diagonal)
 
 
 def _as_float64(value, size=None):
