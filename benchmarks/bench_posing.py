@@ -16,6 +16,7 @@ them.
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 from _timing import median_seconds
@@ -170,21 +171,27 @@ def scaling(base_rig, camera, curve, sizes, seed=3, count=5, kind="dense"):
     """
     rng = np.random.default_rng(seed)
     print(f"\n### Scaling: synthetic linear rigs over the same mesh, {kind} shapes\n")
-    print("| parameters | prior | searched (auto) | median pose | median error | max error | max off the drawn curve |")
+    print("| parameters | prior | searched (auto) | median pose (CPU) | median error | max error "
+          "| max off the drawn curve |")
     print("|---|---|---|---|---|---|---|")
     for size in sizes:
         deltas = (dense_deltas if kind == "dense" else local_deltas)(base_rig, size, rng)
         rig = BlendShapeRig(base_rig.rest_vertices, deltas, base_rig.faces, [f"p{i}" for i in range(size)])
         cases = targets_for(rig, camera, curve, count, seed + size)
         for label, options in (("artist (default)", {}), ("None", {"prior": None})):
-            times, errors, off_curve, searched = [], [], [], 0
+            times, cpu, errors, off_curve, searched = [], [], [], [], 0
             for _x_true, target in cases:
+                # The thread's CPU time beside the wall time: on a shared 2-core machine the
+                # wall time also counts the turns other processes took on the core.
+                start = time.thread_time()
                 result = pose(rig, camera, curve, target, **options)
+                cpu.append(time.thread_time() - start)
                 times.append(result.time)
                 searched = len(result.active)
                 errors.append(np.linalg.norm(project_anchors(rig, camera, curve, result.x) - target, axis=1).mean())
                 off_curve.append(result.pixel_error)
-            print(f"| {size} | {label} | {searched} | {np.median(times) * 1e3:.1f} ms | {np.median(errors):.3f} px | "
+            wall, own = np.median(times) * 1e3, np.median(cpu) * 1e3
+            print(f"| {size} | {label} | {searched} | {wall:.1f} ms ({own:.1f} ms) | {np.median(errors):.3f} px | "
                   f"{np.max(errors):.3f} px | {np.max(off_curve):.3f} px |")
 
 
