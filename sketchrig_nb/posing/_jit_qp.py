@@ -15,7 +15,7 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
-def _solve_block(hessian, gradient, x, free, columns, diagonal):
+def _solve_block(hessian, gradient, x, free, columns, diagonal, full_dual):
     """Solve H_ff x_f = -(g_f + H_fb x_b) for the free variables, in place in x.
 
     With a factor (``columns`` (d, m), m > 0: H = columns columns^T +
@@ -39,7 +39,7 @@ def _solve_block(hessian, gradient, x, free, columns, diagonal):
                 total += hessian[row, b] * x[b]
         rhs[a] = -total
     if _use_factor(hessian, columns, diagonal, ids, k):
-        solution = _factored_solve(hessian, columns, diagonal, ids, k, rhs)
+        solution = _factored_solve(hessian, columns, diagonal, full_dual, free, ids, k, rhs)
     else:
         block = np.empty((k, k))
         for a in range(k):
@@ -72,27 +72,28 @@ def _use_factor(hessian, columns, diagonal, ids, k):
 
 
 @_jit
-def _factored_solve(hessian, columns, diagonal, ids, k, rhs):
+def _factored_solve(hessian, columns, diagonal, full_dual, free, ids, k, rhs):
     """z with H_ff z = rhs for H = C C^T + diag(D), through the m x m dual (Woodbury).
 
     With C_f the free rows of ``columns`` (k, m) and D_f their diagonal,
     z = D_f^-1 (rhs - C_f y) where (I + C_f^T D_f^-1 C_f) y = C_f^T D_f^-1 rhs.
+    The dual is built from the free rows, or, when most variables are free,
+    as ``full_dual`` (every row's) less the bound rows' terms: late posing
+    steps free 400 of 480 variables, and every pivoting round then costs
+    O(m^2) per bound variable rather than per free one.
     When D is a tiny ridge the dual is badly conditioned and z loses about
     1e-6 of its size, so iterative refinement against the explicit H
     (O(k^2) a step; every other part of the QP reads that H) follows until
     the residual is at round-off.
     """
-    m = columns.shape[1]
-    dual = np.zeros((m, m))
-    for i in range(m):
-        dual[i, i] = 1.0
-    for a in range(k):
-        i = ids[a]
-        inverse = 1.0 / diagonal[i]
-        for r in range(m):
-            scaled = inverse * columns[i, r]
-            for c in range(r + 1):
-                dual[r, c] += scaled * columns[i, c]
+    d = len(diagonal)
+    if 2 * k > d:
+        dual = full_dual.copy()
+        for i in range(d):
+            if not free[i]:
+                _add_outer(dual, columns[i], -1.0 / diagonal[i])
+    else:
+        dual = _dual(columns, diagonal, ids, k)
     lower = _cholesky_dense(dual)
     z = _dual_apply(columns, diagonal, ids, k, lower, rhs)
     residual = np.empty(k)
@@ -120,6 +121,27 @@ def _factored_solve(hessian, columns, diagonal, ids, k, rhs):
 #: pivoting needs the block's solution to round-off (at 1e-12 a variable at its bound flipped
 #: back and forth between rounds and the QP fell through to the active-set method).
 MAX_REFINEMENTS = 8
+
+
+@_jit
+def _add_outer(dual, column, weight):
+    """dual += weight * column column^T, on the lower triangle."""
+    for r in range(len(column)):
+        scaled = weight * column[r]
+        for c in range(r + 1):
+            dual[r, c] += scaled * column[c]
+
+
+@_jit
+def _dual(columns, diagonal, ids, k):
+    """I + C_f^T D_f^-1 C_f (m, m), lower triangle, over the rows ids[:k]."""
+    m = columns.shape[1]
+    dual = np.zeros((m, m))
+    for i in range(m):
+        dual[i, i] = 1.0
+    for a in range(k):
+        _add_outer(dual, columns[ids[a]], 1.0 / diagonal[ids[a]])
+    return dual
 
 
 @_jit
@@ -217,7 +239,8 @@ PIVOTING_ROUNDS = 12
 
 
 @_jit
-def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rounds, columns, diagonal):
+def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rounds, columns, diagonal,
+                    full_dual):
     """Block principal pivoting with Murty's single-pivot safeguard; writes x, False if it stalls.
 
     See :func:`sketchrig_nb.posing.qp.solve_box_qp`. ``at_lo``/``at_hi`` (d,)
@@ -235,7 +258,7 @@ def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rou
             x[i] = lo[i] if at_lo[i] else (hi[i] if at_hi[i] else 0.0)
             if not free[i] and not np.isfinite(x[i]):
                 return False
-        _solve_block(hessian, gradient, x, free, columns, diagonal)
+        _solve_block(hessian, gradient, x, free, columns, diagonal, full_dual)
         _qp_gradient(hessian, gradient, x, grad)
         count, last = 0, -1
         for i in range(d):
@@ -264,7 +287,7 @@ def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rou
 
 
 @_jit
-def _active_set(hessian, gradient, lo, hi, x, max_iterations, columns, diagonal):
+def _active_set(hessian, gradient, lo, hi, x, max_iterations, columns, diagonal, full_dual):
     """Primal active-set method for the box QP from a feasible x (the stall fallback).
 
     Newton steps on the free variables, a ratio test that fixes the first
@@ -283,7 +306,7 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations, columns, diagonal)
     for _ in range(max_iterations):
         if free.any():
             target[:] = x
-            _solve_block(hessian, gradient, target, free, columns, diagonal)
+            _solve_block(hessian, gradient, target, free, columns, diagonal, full_dual)
             t = 1.0
             for i in range(d):
                 limit[i] = np.inf
@@ -501,15 +524,21 @@ def _box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, columns, dia
         grown, done = _growing(hessian, gradient, lo, hi, max_iterations, GROWING_MAX_FREE)
         if done:
             return grown
+    # Every row's dual, for the large free blocks of what follows (not built when growing finished).
+    m = columns.shape[1]
+    full_dual = _dual(columns, diagonal, np.arange(d), d) if m > 0 and d > FACTOR_MIN_RATIO * m + 16 \
+        else np.empty((0, 0))
+    if d >= GROWING_MIN:
         # It stopped with a large free set: its bounds so far are the pivoting's first guess.
         for i in range(d):
             at_lo[i] = grown[i] <= lo[i] and lo[i] < hi[i]
             at_hi[i] = grown[i] >= hi[i] and lo[i] < hi[i]
-        if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS, columns, diagonal):
+        if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS, columns, diagonal,
+                           full_dual):
             return x
     unconstrained = np.zeros(d)
     everything = np.ones(d, dtype=np.bool_)
-    _solve_block(hessian, gradient, unconstrained, everything, columns, diagonal)
+    _solve_block(hessian, gradient, unconstrained, everything, columns, diagonal, full_dual)
     inside = True
     for i in range(d):
         inside = inside and lo[i] <= unconstrained[i] <= hi[i]
@@ -520,12 +549,13 @@ def _box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, columns, dia
     for i in range(d):
         at_lo[i] = (lo[i] == 0 and gradient[i] > 0) or (lo[i] != 0 and unconstrained[i] < lo[i])
         at_hi[i] = (hi[i] == 0 and gradient[i] < 0) or (hi[i] != 0 and unconstrained[i] > hi[i])
-    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS, columns, diagonal):
+    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS, columns, diagonal,
+                       full_dual):
         return x
     start = unconstrained.copy() if len(x0) == 0 else x0.copy()
     for i in range(d):
         start[i] = min(max(start[i], lo[i]), hi[i])
-    return _active_set(hessian, gradient, lo, hi, start, max_iterations, columns, diagonal)
+    return _active_set(hessian, gradient, lo, hi, start, max_iterations, columns, diagonal, full_dual)
 
 
 @_jit
