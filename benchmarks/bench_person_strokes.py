@@ -13,9 +13,11 @@ a bump of up to 1.5 px, ends up to 8 % long or short, slow (2 px) or fast
 1.5 x beyond what the rig can reach. Curves: upper and lower lip, brow,
 upper lid alone, and lips, brows and upper lids two at once.
 
-Three methods side by side: ``default`` (today's IRLS, ``prior=None``),
-``artist`` (the new default, ``prior="artist"``) and ``simplex`` (the
-paper's downhill simplex, ``solver="simplex"``). Per method:
+Four methods side by side: ``eq. 2 alone`` (IRLS, ``prior=None``),
+``staged prior`` (the artist prior's previous search over prices,
+``prior=STAGED_PRIOR``), ``artist (default)`` (two convex solves,
+``prior="artist"``, see :mod:`sketchrig_nb.posing.prior`) and ``simplex``
+(the paper's downhill simplex, ``solver="simplex"``). Per method:
 
 fit
     mean distance (px) of the posed curve's points from the drawn stroke
@@ -48,6 +50,7 @@ from sketchrig_nb import datasets
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.datasets.demo_rig import FaceFeatures
 from sketchrig_nb.posing import pose
+from sketchrig_nb.posing.prior import STAGED_PRIOR
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
 
@@ -61,8 +64,9 @@ CURVE_SETS = (
     (("upper_lip", "lower_lip"), EYES), (("brow_L", "brow_R"), MOUTH), (("upper_lid_L", "upper_lid_R"), MOUTH),
 )
 METHODS = {
-    "default": {"prior": None},
-    "artist": {},
+    "eq. 2 alone": {"prior": None},
+    "staged prior": {"prior": STAGED_PRIOR},
+    "artist (default)": {},
     "simplex": {"solver": "simplex"},
 }
 _OPPOSITE_NAMES = (("Left", "Right"), ("Smile", "Frown"), ("Down", "InnerUp"), ("Down", "OuterUp"),

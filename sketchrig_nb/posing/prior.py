@@ -53,7 +53,7 @@ import numpy as np
 from .._validation import InputError
 from ..surface import SurfaceCurve
 
-__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "opposing_pairs", "far_field_hold", "curve_motion"]
+__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "STAGED_PRIOR", "opposing_pairs", "far_field_hold", "curve_motion"]
 
 
 @dataclass(frozen=True)
@@ -75,16 +75,47 @@ class ArtistPrior:
     hold_pixels : float
         Below this motion (px, at the curves' image scale) a held point's
         term is quadratic (Huber), so the hold is weak for sub-pixel motion.
+    price_pixels : float
+        Floor (px) of the curve motion a unit of a parameter is priced at:
+        a shape that moves the curves less than this per unit pays as if it
+        moved them this far, so it is not a cheap way to buy a fraction of
+        a pixel (the demo face's mouthSmile/mouthFrown move a lip ~2 px).
+    relax : float
+        The second solve's price of a parameter is
+        ``price * max(0, 1 - |x1 - start| / relax)`` with x1 the first
+        solve's (an adaptive lasso with Lipschitz weights): a shape the
+        first solve moved by ``relax`` or more fits the stroke unpriced.
+        0: one solve.
+    opposing : float
+        In the second solve, each of two shapes the rig says undo each other
+        (:func:`opposing_pairs`) that the first solve moved together is
+        priced at up to ``opposing`` x its price, by the share of the pair's
+        curve motion its partner makes: the lesser of the two pays most.
+    ridge : float
+        A ridge towards the start, ``ridge`` x eq. 2's curvature at 1 px of
+        residual: strongly convex, so the minimiser is unique.
+    search : {"continuous", "staged"}
+        ``"continuous"`` (default): the two convex solves above, then cleanup.
+        ``"staged"``: the previous default, kept for comparison (see
+        :data:`STAGED_PRIOR`): a search over prices with opposing shapes
+        separated and a refit on the support, each a discrete choice.
     """
 
-    price: float = 0.1
+    price: float = 0.2
     hold: float = 1.0
     radius: float = 0.5
     samples: int = 48
     hold_pixels: float = 1.0
+    price_pixels: float = 6.0
+    relax: float = 0.2
+    opposing: float = 2.0
+    ridge: float = 0.001
+    search: str = "continuous"
 
     def __post_init__(self):
-        for name in ("price", "hold", "radius", "hold_pixels"):
+        if self.search not in ("continuous", "staged"):
+            raise InputError(f"ArtistPrior.search must be 'continuous' or 'staged', got {self.search!r}")
+        for name in ("price", "hold", "radius", "hold_pixels", "price_pixels", "relax", "opposing", "ridge"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
@@ -93,6 +124,8 @@ class ArtistPrior:
 
 
 DEFAULT_PRIOR = ArtistPrior()
+#: The staged prior as it was the default before (0.1.x): a price of 0.1, no floor.
+STAGED_PRIOR = ArtistPrior(price=0.1, price_pixels=0.0, search="staged")
 
 # Per rig, the vertices it moves (build once, query often): a weak cache, so rigs are not kept alive.
 _POOLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

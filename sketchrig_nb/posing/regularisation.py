@@ -16,10 +16,12 @@ __all__ = ["Regularisation"]
 
 @dataclass
 class Regularisation:
-    """``l2 ||x - rest||^2 + l1 ||x - rest||_1 + sum_k price_k |x_k - centre_k|``.
+    """``l2 ||x - rest||^2 + l1 ||x - rest||_1 + sum_k (price_k |z_k| + ridge_k z_k^2)``, ``z = x - centre``.
 
     ``l2``, ``l1`` are world units per unit of x; ``price`` (d,, optional)
-    world units per unit of each parameter, zero at ``centre`` (d,).
+    world units per unit of each parameter, zero at ``centre`` (d,);
+    ``ridge`` (d,, optional) world units per unit of x squared (the artist
+    prior's, :func:`.stages.ridge_weights`).
     """
 
     l2: float = 0.0
@@ -27,10 +29,11 @@ class Regularisation:
     rest: np.ndarray = None
     price: np.ndarray = None
     centre: np.ndarray = None
+    ridge: np.ndarray = None
 
     @property
     def active(self) -> bool:
-        return self.l2 != 0 or self.l1 != 0 or self.price is not None
+        return self.l2 != 0 or self.l1 != 0 or self.price is not None or self.ridge is not None
 
     def penalty(self, x):
         if not self.active:
@@ -42,6 +45,9 @@ class Regularisation:
         if self.price is not None:
             z = x - self.centre
             value += float(self.price @ np.abs(z))
+        if self.ridge is not None:
+            z = x - self.centre
+            value += float(self.ridge @ (z * z))
         return value
 
     def add_to(self, hessian, gradient, x, active, floor, lo=None, hi=None):
@@ -71,4 +77,8 @@ class Regularisation:
             weight = np.where(inside, price / np.maximum(np.abs(z), 1e-2), 0.0)
             diagonal += weight
             linear += weight * z
+        if self.ridge is not None:
+            ridge = self.ridge[active]
+            diagonal += 2 * ridge
+            linear += 2 * ridge * (x[active] - self.centre[active])
         return hessian + np.diag(diagonal), gradient + linear

@@ -74,6 +74,7 @@ from .stages import (
     cleanup_and_resolve,
     discrepancy,
     fit_on_support,
+    relaxed_solve,
     separate_opposing,
     without_prior,
 )
@@ -247,6 +248,12 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     # ended it (caps stay caps).
     capped = message != "converged" and (max_iterations is not None or max_evaluations is not None)
     use_prior = prior is not None and solver == "irls" and not stopped and not capped
+    if use_prior and prior.search == "continuous":
+        x, more_nit, more_nfev = relaxed_solve(problem, x, lo, hi, active_ids, tol, regularisation, prior,
+                                               max_iterations)
+        nit, nfev = nit + more_nit, nfev + more_nfev
+        use_prior = False
+    continuous = prior is not None and prior.search == "continuous" and solver == "irls"
 
     def stage(x, objective, factor):
         """One price: (re-solve,) separate opposing shapes, cleanup, fit on the support.
@@ -269,8 +276,10 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
                 counts = [counts[0] + n_it, counts[1] + n_fev]
             reset = ()
             if cleanup and not stopped:
+                # The continuous prior's cleanup is judged by eq. 2 + eq. 3 alone (see cleanup_and_resolve).
                 x, reset, extra, n_it, n_fev = cleanup_and_resolve(
-                    problem, x, objective, x_anchor, regularisation, cleanup_threshold, searched, solver, lo, hi, tol)
+                    problem, x, objective, x_anchor, regularisation, cleanup_threshold, searched, solver, lo, hi, tol,
+                    continuous, hold)
                 counts = [counts[0] + n_it, counts[1] + n_fev + extra]
         if use_prior and not plain:
             x, n_it, n_fev = fit_on_support(problem, x, x_anchor, lo, hi, tol, regularisation, hold)

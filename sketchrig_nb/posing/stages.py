@@ -15,6 +15,7 @@ import numpy as np
 from .cleanup import cleanup as _cleanup
 from .irls import run_irls
 from .prior import curve_motion, opposing_pairs
+from .regularisation import Regularisation
 
 __all__ = ["apply_prior", "discrepancy", "cleanup_and_resolve", "separate_opposing", "without_prior", "fit_on_support"]
 
@@ -37,10 +38,30 @@ def apply_prior(problem, regularisation, prior, hold, factors, start):
         # weight 1/||r|| would freeze everything it touches (see irls).
         problem.floors = np.zeros(len(problem.weights))
         problem.floors[-len(hold):] = prior.hold_pixels * pixel
+    motion = curve_motion(problem.curve_jacobian(start), n)
+    regularisation.centre = np.asarray(start, dtype=np.float64).copy()
     if prior.price > 0:
-        motion = curve_motion(problem.curve_jacobian(start), n)
-        regularisation.price = prior.price * n * motion
-        regularisation.centre = np.asarray(start, dtype=np.float64).copy()
+        # A floor of price_pixels (px a unit): a shape that barely moves the curves is not cheap to set.
+        floor = prior.price_pixels * pixel
+        regularisation.price = prior.price * n * np.maximum(motion, floor)
+    if prior.search == "continuous" and prior.ridge > 0:
+        regularisation.ridge = ridge_weights(problem, prior, motion, pixel)
+
+
+def ridge_weights(problem, prior, motion, pixel):
+    """(d,) the continuous prior's ridge towards the start: parameter k pays ``ridge_k * (x_k - start_k)^2``.
+
+    In eq. 2's units (world distance summed over the n reference points),
+    ``ridge_k = ridge * n * w * M_k^2 / 2``, where M_k is the mean distance
+    (px) one unit of parameter k moves the reference points and w the world
+    size of a pixel: ``ridge`` x the curvature eq. 2 has at 1 px of
+    residual. It makes the problem strongly convex (one minimiser) without
+    shrinking what was drawn; eq. 2's gradient is bounded (a sum of norms),
+    so a stronger ridge pulls far strokes back (measured on the demo face:
+    a ridge of 0.05 and more cost pixels of fit).
+    """
+    pixels = motion / max(pixel, 1e-300)
+    return 0.5 * prior.ridge * problem.n_reference * pixel * pixels ** 2
 
 
 #: The artist prior's price is lowered by these factors, in turn, while the pose misses the
@@ -108,12 +129,23 @@ def discrepancy(problem, stage, first, x_start, objective_start):
     return chosen[0], chosen[1], nit, nfev
 
 
-def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold, searched, solver, lo, hi, tol):
+def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold, searched, solver, lo, hi, tol,
+                        plain=False, hold=None):
     """Cleanup (§3.1), then let the parameters that stay make up for the ones returned (IRLS only).
+
+    ``plain``: the returns are judged by eq. 2 + eq. 3 alone, without the
+    artist prior's price, ridge and far-field ``hold`` (``objective`` is
+    then not used), so what those save cannot pay for a visible loss of
+    fit; the re-solve still minimises with them.
 
     Returns (x, reset ids, cleanup evaluations, iterations, evaluations).
     """
-    x, reset, extra = _cleanup(problem, x, objective, anchor, regularisation, threshold)
+    if not plain:
+        x, reset, extra = _cleanup(problem, x, objective, anchor, regularisation, threshold)
+    else:
+        with without_prior(problem, regularisation, hold):
+            plain = Regularisation(l2=regularisation.l2, l1=regularisation.l1, rest=regularisation.rest)
+            x, reset, extra = _cleanup(problem, x, problem.energy(x) + plain.penalty(x), anchor, plain, threshold)
     returned = np.zeros(problem.rig.n_params, dtype=bool)
     returned[list(reset)] = True
     searched_and_reset = returned[searched]
@@ -210,3 +242,31 @@ def world_per_pixel(problem):
     image = sum(float(np.linalg.norm(np.diff(problem.model.project(problem.reference_start[part])[0], axis=0),
                                      axis=1).sum()) for part in problem._slices)
     return float(problem.reference_lengths.sum()) / max(image, 1e-12)
+
+
+def relaxed_solve(problem, x, lo, hi, active, tol, regularisation, prior, max_iterations=None):
+    """The second of the continuous prior's two convex solves: the price relaxed by how far each shape moved.
+
+    Parameter k's price becomes ``price_k * max(0, 1 - |x_k - centre_k| / relax)``
+    (an adaptive lasso whose weights are a Lipschitz function of the first
+    solve): what the first solve left at the start keeps its full price and
+    stays there, what it moved by ``relax`` or more is free to fit the
+    stroke fully (the first solve's price shrank it).
+    """
+    if regularisation.price is None or prior.relax <= 0:
+        return x, 0, 0
+    moved = np.abs(x - regularisation.centre)
+    factor = np.maximum(0.0, 1.0 - moved / prior.relax)
+    if prior.opposing > 0:
+        # Opposing shapes on together: each is charged up to `opposing` x its price by the share of the
+        # pair's curve motion its partner makes (continuous in the first solve: no choice is made).
+        reach = moved * curve_motion(problem.curve_jacobian(x), problem.n_reference)
+        for i, j in opposing_pairs(problem.curve_jacobian(x)[: problem.n_reference]):
+            both = reach[i] + reach[j]
+            if both > 0:
+                factor[i] = max(factor[i], prior.opposing * reach[j] / both)
+                factor[j] = max(factor[j], prior.opposing * reach[i] / both)
+    # Left relaxed: cleanup's re-solve that follows minimises the same problem.
+    regularisation.price = regularisation.price * factor
+    x, _, nit, nfev, _ = run_irls(problem, x, lo, hi, active, tol, regularisation, None, max_iterations)
+    return x, nit, nfev
