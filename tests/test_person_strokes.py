@@ -7,7 +7,7 @@ import pytest
 from sketchrig_nb import datasets
 from sketchrig_nb.datasets.demo_rig import FaceFeatures
 from sketchrig_nb.posing import PoseProblem, pose
-from sketchrig_nb.posing.prior import ArtistPrior, opposing_pairs
+from sketchrig_nb.posing.prior import STAGED_PRIOR, ArtistPrior, opposing_pairs
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
@@ -145,8 +145,27 @@ def test_half_a_pixel_changes_the_pose_a_little_mostly(face):
     assert np.median(_jitter(face, range(20, 23))) <= 0.2
 
 
-@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the discrepancy stage's choice between prices "
-                          "can still switch explanation (measured max 0.5 on the demo face)", strict=False)
+def test_half_a_pixel_never_swings_a_slider(face):
+    # The staged search switched explanations here (a slider 0 -> 1.0); the convex default may follow
+    # the stroke with a weak shape, but never swings one across most of its range.
+    assert _jitter(face, range(20, 23)).max() <= 0.3
+
+
+def test_the_default_is_the_continuous_prior_and_the_staged_one_stays_available(face):
+    rig, camera, lines = face
+    curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 4)
+    default = pose(rig, camera, curve, stroke)
+    np.testing.assert_array_equal(default.x, pose(rig, camera, curve, stroke, prior="artist").x)
+    staged = pose(rig, camera, curve, stroke, prior=STAGED_PRIOR)
+    assert staged.nit > default.nit          # its ladder of prices re-solves many times
+    with pytest.raises(ValueError, match="search"):
+        ArtistPrior(search="ladder")
+
+
+@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the convex default changes continuously (no discrete "
+                          "choice is left), but weak shapes (demo mouthSmile/mouthFrown/mouthClose move the lower "
+                          "lip 2-4 px at full) must move 0.1-0.25 to follow half a pixel: measured max 0.2",
+                   strict=False)
 def test_half_a_pixel_never_changes_the_explanation(face):
     assert _jitter(face, range(20, 23)).max() <= 0.05
 

@@ -32,7 +32,7 @@ def _pixel_budgets(problem, pixels):
     return np.array(budgets)
 
 
-def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLEANUP_PIXELS):
+def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLEANUP_PIXELS, only=None):
     """The cleanup stage of §3.1: return to the anchor every parameter that barely matters.
 
     Each reference curve has a budget of ``threshold`` x its length x its
@@ -44,7 +44,8 @@ def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLE
     *together* stay within the run's budget goes back, so many tiny changes
     cannot add up to a visible one. All trials are evaluated in two batches.
 
-    ``objective`` is the energy (plus any regularisation) at x.
+    ``objective`` is the energy (plus any regularisation) at x; ``only``
+    ((d,) bool, optional) limits the candidates to those parameters.
 
     Returns (x, returned parameter ids, evaluations).
     """
@@ -55,7 +56,7 @@ def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLE
         return problem.energies(poses) + np.array([regularisation.penalty(p) for p in poses])
 
     solved = float(objective)
-    changed = np.flatnonzero(x != anchor)
+    changed = np.flatnonzero((x != anchor) if only is None else (x != anchor) & only)
     if changed.size == 0:
         return x, (), 0
     singles = np.repeat(x[None], len(changed), axis=0)

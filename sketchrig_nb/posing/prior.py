@@ -9,8 +9,9 @@ eq. 3, say that, and both are in the energy's own units (world distance
 summed over curve points), so no weight depends on the rig's scale:
 
 **A price on curve motion** (weighted L1 towards the anchor pose). Parameter
-k pays ``lam * n * m_k * |x_k - anchor_k|``, where ``n`` is the number of
-reference points and ``m_k`` the mean distance one unit of x_k moves them.
+k pays ``lam * n * max(m_k, P) * |x_k - start_k|``, where ``n`` is the number of
+reference points, ``m_k`` the mean distance one unit of x_k moves them and
+``P`` the world size of ``price_pixels`` px.
 A shape then enters only where it moves the curves towards the stroke with
 an efficiency (cosine of its motion with the residual, averaged over the
 points) above ``lam``: a shape whose motion another shape undoes pays twice
@@ -31,17 +32,27 @@ reweighting is not frozen at the anchor, where every held residual is 0.
 What the rig ties to the curves (the chin with the jaw) still moves, at a
 price. Evaluated on a sample, it stays fast.
 
-With fixed correspondence both terms keep the problem convex (a sum of
-norms, a linear term and a box), which makes the minimiser move
-continuously with the stroke.
-
-Around these terms :func:`sketchrig_nb.posing.pose` adds three stages:
-opposing shapes found from the rig (:func:`opposing_pairs`) are never left
-on together unless both buy a pixel; the price is lowered only while the
-pose misses the strokes by more than a hand's error beyond what the rig
-can reach (Morozov's discrepancy principle); and the amplitudes of the
-chosen shapes are re-solved without the price (a relaxed lasso), so known
-poses are still recovered.
+**How the pose is found: two convex solves** (``search="continuous"``, the
+default). Eq. 2 + eq. 3 are sums of norms; with the price (linear on the
+box when the start sits at a bound), a small ridge towards the start
+(:func:`.stages.ridge_weights`) and the hold, the problem at a fixed
+correspondence is strongly convex, so its minimiser is unique and moves
+continuously with the stroke. It is solved by IRLS (each step the box QP
+of :mod:`.qp`) twice: first at the full price, in which a shape must buy
+curve motion at an efficiency above ``price`` and a shape that moves the
+curves less than ``price_pixels`` a unit pays as if it moved them that far;
+then with each shape's price relaxed by how far the first solve moved it
+(an adaptive lasso, Zou 2006, whose weights are a Lipschitz function of the
+first solve), so the amplitudes the first solve shrank fit the stroke, and
+with each of two opposing shapes the first solve set together
+(:func:`opposing_pairs`) charged by its partner's share of their motion.
+No choice between poses is ever made, which a discrete search (the
+``search="staged"`` stages: a ladder of prices, opposing shapes settled by
+trial, a refit on the chosen shapes) cannot avoid: there half a pixel of
+stroke could switch the pose to another explanation (1.0 on a slider).
+Cleanup (§3.1) then returns only parameters the search started away from
+the anchor (a drag's, a video frame's), judged by eq. 2 + eq. 3 alone: the
+price has already returned every other one that buys less than it costs.
 """
 from __future__ import annotations
 

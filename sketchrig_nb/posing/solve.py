@@ -36,10 +36,12 @@ can move the curves; ``l2``/``l1`` add optional regularisation towards rest.
 Which pose among those that fit (:mod:`sketchrig_nb.posing.prior`). A
 person's stroke is never exactly reachable, and eq. 2 alone then buys
 fractions of a pixel with opposing shapes and far-away motion. The IRLS
-default, ``prior="artist"``, prices curve motion (L1 towards the anchor),
-holds the mesh far from the curves (implicit eq. 3), never leaves opposing
-shapes on together for less than a pixel, and lowers its price only while
-the fit misses what was drawn. ``prior=None`` is eq. 2 + eq. 3 alone;
+default, ``prior="artist"``, prices curve motion (L1 towards the start),
+holds the mesh far from the curves (implicit eq. 3) and adds a small ridge:
+one strongly convex problem, solved twice (the second time with the price
+relaxed on the shapes the first moved and raised on opposing shapes moved
+together), so half a pixel of stroke changes the pose continuously, never
+by a choice between explanations. ``prior=None`` is eq. 2 + eq. 3 alone;
 ``solver="simplex"`` is never changed by the prior.
 """
 from __future__ import annotations
@@ -183,7 +185,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         curves, and ``None`` for ``"simplex"``, which stays the paper's
         exactly; the paper's whole method is ``solver="simplex",
         correspondence="fixed"``. Above 128 searched parameters the prior's
-        re-solves (up to twenty IRLS solves) cost seconds a pose, and on such
+        solves cost seconds a pose, and on such
         rigs it was measured to fit known poses worse, so ``"auto"`` is
         ``None`` there; ``prior="artist"`` insists.
         ``result.energy`` is eq. 2 + eq. 3 of the given curves either way.

@@ -1,10 +1,13 @@
-"""The artist prior's stages around the solve (:mod:`.prior` says why; :func:`.solve.pose` runs them).
+"""The artist prior's terms and stages around the solve (:mod:`.prior` says why; :func:`.solve.pose` runs them).
 
-After the first IRLS solve with the prior's price on curve motion and its
-far-field hold: opposing shapes are separated, cleanup (§3.1) returns what
-barely matters, the amplitudes are re-fitted without the price on the
-shapes kept (the support), and the price is lowered step by step only while
-the fit misses what was drawn (a discrepancy principle).
+:func:`apply_prior` adds the prior's terms to eq. 2 + eq. 3 (price, ridge,
+far-field hold). The default (``search="continuous"``) then needs only
+:func:`relaxed_solve` after the first IRLS solve, and cleanup. The staged
+search (``search="staged"``), kept for comparison: after the first solve,
+opposing shapes are separated, cleanup (§3.1) returns what barely matters,
+the amplitudes are re-fitted without the price on the shapes kept (the
+support), and the price is lowered step by step only while the fit misses
+what was drawn (a discrepancy principle).
 """
 from __future__ import annotations
 
@@ -133,10 +136,12 @@ def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold
                         plain=False, hold=None):
     """Cleanup (§3.1), then let the parameters that stay make up for the ones returned (IRLS only).
 
-    ``plain``: the returns are judged by eq. 2 + eq. 3 alone, without the
-    artist prior's price, ridge and far-field ``hold`` (``objective`` is
-    then not used), so what those save cannot pay for a visible loss of
-    fit; the re-solve still minimises with them.
+    ``plain`` (the continuous artist prior): only parameters the search
+    started away from the anchor are candidates, and their returns are
+    judged by eq. 2 + eq. 3 alone, without the prior's price, ridge and
+    far-field ``hold`` (``objective`` is then not used), so what those save
+    cannot pay for a visible loss of fit; the re-solve still minimises with
+    them.
 
     Returns (x, reset ids, cleanup evaluations, iterations, evaluations).
     """
@@ -145,7 +150,11 @@ def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold
     else:
         with without_prior(problem, regularisation, hold):
             plain = Regularisation(l2=regularisation.l2, l1=regularisation.l1, rest=regularisation.rest)
-            x, reset, extra = _cleanup(problem, x, problem.energy(x) + plain.penalty(x), anchor, plain, threshold)
+            # Only what the search started away from the anchor: the price (an L1 towards the start) has
+            # already returned, continuously, every other parameter that buys less than it costs.
+            started = regularisation.centre != anchor
+            x, reset, extra = _cleanup(problem, x, problem.energy(x) + plain.penalty(x), anchor, plain, threshold,
+                                       only=started)
     returned = np.zeros(problem.rig.n_params, dtype=bool)
     returned[list(reset)] = True
     searched_and_reset = returned[searched]
@@ -245,13 +254,19 @@ def world_per_pixel(problem):
 
 
 def relaxed_solve(problem, x, lo, hi, active, tol, regularisation, prior, max_iterations=None):
-    """The second of the continuous prior's two convex solves: the price relaxed by how far each shape moved.
+    """The second of the continuous prior's two convex solves (eq. 2 + eq. 3 + the prior's terms).
 
     Parameter k's price becomes ``price_k * max(0, 1 - |x_k - centre_k| / relax)``
     (an adaptive lasso whose weights are a Lipschitz function of the first
     solve): what the first solve left at the start keeps its full price and
     stays there, what it moved by ``relax`` or more is free to fit the
-    stroke fully (the first solve's price shrank it).
+    stroke fully (the first solve's price shrank it). Of two opposing
+    shapes (:func:`.prior.opposing_pairs`) both moved, each is priced at
+    least ``opposing`` x its partner's share of their curve motion.
+    Continuous in x: no support is chosen.
+
+    Returns (x, iterations, evaluations); ``regularisation.price`` is left
+    relaxed, for cleanup's re-solve.
     """
     if regularisation.price is None or prior.relax <= 0:
         return x, 0, 0
