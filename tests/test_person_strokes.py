@@ -7,7 +7,7 @@ import pytest
 from sketchrig_nb import datasets
 from sketchrig_nb.datasets.demo_rig import FaceFeatures
 from sketchrig_nb.posing import PoseProblem, pose
-from sketchrig_nb.posing.prior import STAGED_PRIOR, ArtistPrior, opposing_pairs
+from sketchrig_nb.posing.prior import CONTINUOUS_PRIOR, ArtistPrior, opposing_pairs
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
@@ -129,14 +129,14 @@ def test_the_artist_pose_uses_fewer_shapes_than_eq2_alone(face):
     assert sum(artist) < sum(plain)
 
 
-def _jitter(face, seeds):
+def _jitter(face, seeds, **options):
     rig, camera, lines = face
     changes = []
     for seed in seeds:
         curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", seed)
-        first = pose(rig, camera, curve, stroke).x
+        first = pose(rig, camera, curve, stroke, **options).x
         for shift in ([0.5, 0.0], [0.0, -0.5]):
-            changes.append(np.abs(pose(rig, camera, curve, stroke + shift).x - first).max())
+            changes.append(np.abs(pose(rig, camera, curve, stroke + shift, **options).x - first).max())
     return np.array(changes)
 
 
@@ -145,29 +145,31 @@ def test_half_a_pixel_changes_the_pose_a_little_mostly(face):
     assert np.median(_jitter(face, range(20, 23))) <= 0.2
 
 
-def test_half_a_pixel_never_swings_a_slider(face):
-    # The staged search switched explanations here (a slider 0 -> 1.0); the convex default may follow
-    # the stroke with a weak shape, but never swings one across most of its range.
-    assert _jitter(face, range(20, 23)).max() <= 0.3
-
-
-def test_the_default_is_the_continuous_prior_and_the_staged_one_stays_available(face):
-    rig, camera, lines = face
-    curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 4)
-    default = pose(rig, camera, curve, stroke)
-    np.testing.assert_array_equal(default.x, pose(rig, camera, curve, stroke, prior="artist").x)
-    staged = pose(rig, camera, curve, stroke, prior=STAGED_PRIOR)
-    assert staged.nit > default.nit          # its ladder of prices re-solves many times
-    with pytest.raises(ValueError, match="search"):
-        ArtistPrior(search="ladder")
-
-
-@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the convex default changes continuously (no discrete "
-                          "choice is left), but weak shapes (demo mouthSmile/mouthFrown/mouthClose move the lower "
-                          "lip 2-4 px at full) must move 0.1-0.25 to follow half a pixel: measured max 0.2",
+@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the staged default's choice between prices can "
+                          "switch explanation (measured max 1.0); prior=CONTINUOUS_PRIOR has no discrete choice "
+                          "(max 0.2-0.4: weak shapes follow the stroke) but misses some known poses",
                    strict=False)
 def test_half_a_pixel_never_changes_the_explanation(face):
     assert _jitter(face, range(20, 23)).max() <= 0.05
+
+
+def test_the_continuous_prior_never_swings_a_slider(face):
+    # No discrete choice is left: half a pixel may make a weak shape follow the stroke (demo
+    # mouthSmile/mouthFrown/mouthClose move the lower lip 2-4 px at full), never swing across its range.
+    assert _jitter(face, range(20, 23), prior=CONTINUOUS_PRIOR).max() <= 0.3
+
+
+def test_the_continuous_prior_is_one_switch_away(face):
+    rig, camera, lines = face
+    curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 4)
+    staged = pose(rig, camera, curve, stroke)
+    continuous = pose(rig, camera, curve, stroke, prior=CONTINUOUS_PRIOR)
+    assert continuous.nit < staged.nit          # the staged ladder of prices re-solves many times
+    x = continuous.x
+    for i, j in opposing_pairs(PoseProblem(rig, camera, curve, stroke, (), rig.rest).curve_jacobian(rig.rest)):
+        assert not (x[i] > 0.3 and x[j] > 0.3)
+    with pytest.raises(ValueError, match="search"):
+        ArtistPrior(search="ladder")
 
 
 def test_known_poses_are_still_recovered_under_a_pixel(face):

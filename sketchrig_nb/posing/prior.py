@@ -32,9 +32,9 @@ reweighting is not frozen at the anchor, where every held residual is 0.
 What the rig ties to the curves (the chin with the jaw) still moves, at a
 price. Evaluated on a sample, it stays fast.
 
-**How the pose is found: two convex solves** (``search="continuous"``, the
-default). Eq. 2 + eq. 3 are sums of norms; with the price (linear on the
-box when the start sits at a bound), a small ridge towards the start
+**How the pose is found: two convex solves** (``search="continuous"``,
+:data:`CONTINUOUS_PRIOR`; not yet the default, see there). Eq. 2 + eq. 3
+are sums of norms; with the price (linear on the box when the start sits at a bound), a small ridge towards the start
 (:func:`.stages.ridge_weights`) and the hold, the problem at a fixed
 correspondence is strongly convex, so its minimiser is unique and moves
 continuously with the stroke. It is solved by IRLS (each step the box QP
@@ -64,7 +64,7 @@ import numpy as np
 from .._validation import InputError
 from ..surface import SurfaceCurve
 
-__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "STAGED_PRIOR", "opposing_pairs", "far_field_hold", "curve_motion"]
+__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "STAGED_PRIOR", "CONTINUOUS_PRIOR", "opposing_pairs", "far_field_hold", "curve_motion"]
 
 
 @dataclass(frozen=True)
@@ -106,22 +106,22 @@ class ArtistPrior:
         A ridge towards the start, ``ridge`` x eq. 2's curvature at 1 px of
         residual: strongly convex, so the minimiser is unique.
     search : {"continuous", "staged"}
-        ``"continuous"`` (default): the two convex solves above, then cleanup.
-        ``"staged"``: the previous default, kept for comparison (see
-        :data:`STAGED_PRIOR`): a search over prices with opposing shapes
+        ``"staged"`` (default): a search over prices with opposing shapes
         separated and a refit on the support, each a discrete choice.
+        ``"continuous"``: two convex solves, then cleanup (see the module
+        docstring and :data:`CONTINUOUS_PRIOR`).
     """
 
-    price: float = 0.2
+    price: float = 0.1
     hold: float = 1.0
     radius: float = 0.5
     samples: int = 48
     hold_pixels: float = 1.0
-    price_pixels: float = 6.0
+    price_pixels: float = 0.0
     relax: float = 0.2
     opposing: float = 2.0
     ridge: float = 0.001
-    search: str = "continuous"
+    search: str = "staged"
 
     def __post_init__(self):
         if self.search not in ("continuous", "staged"):
@@ -135,8 +135,11 @@ class ArtistPrior:
 
 
 DEFAULT_PRIOR = ArtistPrior()
-#: The staged prior as it was the default before (0.1.x): a price of 0.1, no floor.
-STAGED_PRIOR = ArtistPrior(price=0.1, price_pixels=0.0, search="staged")
+#: The staged prior (the default): a price of 0.1, no floor, a search over prices.
+STAGED_PRIOR = DEFAULT_PRIOR
+#: Two convex solves and no discrete choice (see the module docstring): not the default yet, because
+#: it misses some exactly reachable poses by 2-10 px (tests/test_posing.py's known ICT and demo poses).
+CONTINUOUS_PRIOR = ArtistPrior(price=0.2, price_pixels=6.0, search="continuous")
 
 # Per rig, the vertices it moves (build once, query often): a weak cache, so rigs are not kept alive.
 _POOLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
