@@ -64,7 +64,8 @@ import numpy as np
 from .._validation import InputError
 from ..surface import SurfaceCurve
 
-__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "STAGED_PRIOR", "CONTINUOUS_PRIOR", "opposing_pairs", "far_field_hold", "curve_motion"]
+__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "STAGED_PRIOR", "CONTINUOUS_PRIOR", "opposing_pairs", "far_field_hold",
+           "curve_motion"]
 
 
 @dataclass(frozen=True)
