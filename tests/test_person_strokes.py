@@ -7,7 +7,7 @@ import pytest
 from sketchrig_nb import datasets
 from sketchrig_nb.datasets.demo_rig import FaceFeatures
 from sketchrig_nb.posing import PoseProblem, pose
-from sketchrig_nb.posing.prior import CONTINUOUS_PRIOR, ArtistPrior, opposing_pairs
+from sketchrig_nb.posing.prior import CONTINUOUS_PRIOR, STAGED_PRIOR, ArtistPrior, opposing_pairs
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
@@ -162,10 +162,10 @@ def test_the_continuous_prior_never_swings_a_slider(face):
 def test_the_continuous_prior_is_one_switch_away(face):
     rig, camera, lines = face
     curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 4)
-    staged = pose(rig, camera, curve, stroke)
     continuous = pose(rig, camera, curve, stroke, prior=CONTINUOUS_PRIOR)
-    assert continuous.nit < staged.nit          # the staged ladder of prices re-solves many times
+    assert not np.array_equal(continuous.x, pose(rig, camera, curve, stroke, prior=STAGED_PRIOR).x)
     x = continuous.x
+    assert distance_to_polyline(_image(rig, camera, curve, x), stroke).mean() <= 1.5
     for i, j in opposing_pairs(PoseProblem(rig, camera, curve, stroke, (), rig.rest).curve_jacobian(rig.rest)):
         assert not (x[i] > 0.3 and x[j] > 0.3)
     with pytest.raises(ValueError, match="search"):

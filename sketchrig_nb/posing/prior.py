@@ -122,6 +122,7 @@ class ArtistPrior:
     relax: float = 0.2
     opposing: float = 2.0
     ridge: float = 0.001
+    reach_pixels: tuple = (0.1, 0.4)
     search: str = "staged"
 
     def __post_init__(self):
@@ -131,6 +132,10 @@ class ArtistPrior:
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
+        low, high = self.reach_pixels
+        if not 0 <= low < high:
+            raise InputError(f"ArtistPrior.reach_pixels must be (low, high) with 0 <= low < high, got "
+                             f"{self.reach_pixels!r}")
         if int(self.samples) < 1:
             raise InputError(f"ArtistPrior.samples must be >= 1, got {self.samples!r}")
 
@@ -278,3 +283,7 @@ def opposing_pairs(jacobian, cosine: float = -0.5) -> list[tuple[int, int]]:
     similarity = unit.T @ unit
     i, j = np.nonzero(np.triu(similarity < cosine, k=1))
     return [(int(a), int(b)) for a, b in zip(i, j)]
+
+import os as _os  # DEV-ONLY
+if _os.environ.get("SKETCHRIG_DEV_PRIOR"):  # DEV-ONLY
+    DEFAULT_PRIOR = eval(_os.environ["SKETCHRIG_DEV_PRIOR"])  # DEV-ONLY

@@ -77,6 +77,7 @@ from .stages import (
     discrepancy,
     fit_on_support,
     relaxed_solve,
+    scale_by_reach,
     separate_opposing,
     without_prior,
 )
@@ -242,20 +243,31 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         problem.anchor = x_anchor
         base_price = regularisation.price
 
-    run = run_simplex if solver == "simplex" else run_irls
-    x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
-                                           max_iterations, max_evaluations)
+    continuous = prior is not None and prior.search == "continuous" and solver == "irls"
+    weight, reach_nit, reach_nfev = 1.0, 0, 0
+    if continuous and max_iterations is None and max_evaluations is None and callback is None:
+        # Caps and callbacks see one solve, as they would without the prior.
+        weight, plain = scale_by_reach(problem, regularisation, prior, hold, x_start, lo, hi, active_ids, tol)
+        reach_nit, reach_nfev = plain[2], plain[3]
+    if weight == 0:
+        x, objective, nit, nfev, message = plain       # the rig draws the stroke: eq. 2 + eq. 3's pose
+        reach_nit = reach_nfev = 0
+    else:
+        run = run_simplex if solver == "simplex" else run_irls
+        x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
+                                               max_iterations, max_evaluations)
     stopped = message.startswith("stopped")
     # The prior's stages follow the first solve unless a callback stopped it or a cap the caller set
     # ended it (caps stay caps).
     capped = message != "converged" and (max_iterations is not None or max_evaluations is not None)
     use_prior = prior is not None and solver == "irls" and not stopped and not capped
-    if use_prior and prior.search == "continuous":
-        x, more_nit, more_nfev = relaxed_solve(problem, x, lo, hi, active_ids, tol, regularisation, prior,
-                                               max_iterations)
-        nit, nfev = nit + more_nit, nfev + more_nfev
-        use_prior = False
-    continuous = prior is not None and prior.search == "continuous" and solver == "irls"
+    if use_prior and continuous:
+        if weight > 0:
+            x, more_nit, more_nfev = relaxed_solve(problem, x, lo, hi, active_ids, tol, regularisation, prior,
+                                                   max_iterations)
+            nit, nfev = nit + more_nit, nfev + more_nfev
+        use_prior = False            # no stages: cleanup follows
+    nit, nfev = nit + reach_nit, nfev + reach_nfev
 
     def stage(x, objective, factor):
         """One price: (re-solve,) separate opposing shapes, cleanup, fit on the support.

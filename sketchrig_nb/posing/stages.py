@@ -212,19 +212,21 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
 
 @contextlib.contextmanager
 def without_prior(problem, regularisation, hold, active=True):
-    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price (when ``active``)."""
+    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price, no ridge (when ``active``)."""
     if not active:
         yield
         return
-    weights, floors, price = problem.weights, getattr(problem, "floors", None), regularisation.price
+    weights, floors = problem.weights, getattr(problem, "floors", None)
+    price, ridge = regularisation.price, regularisation.ridge
     if hold is not None:
         problem.weights = weights.copy()
         problem.weights[-len(hold):] = 0.0
-    problem.floors, regularisation.price = None, None
+    problem.floors, regularisation.price, regularisation.ridge = None, None, None
     try:
         yield
     finally:
-        problem.weights, problem.floors, regularisation.price = weights, floors, price
+        problem.weights, problem.floors = weights, floors
+        regularisation.price, regularisation.ridge = price, ridge
 
 
 def fit_on_support(problem, x, anchor, lo, hi, tol, regularisation, hold):
@@ -285,3 +287,31 @@ def relaxed_solve(problem, x, lo, hi, active, tol, regularisation, prior, max_it
     regularisation.price = regularisation.price * factor
     x, _, nit, nfev, _ = run_irls(problem, x, lo, hi, active, tol, regularisation, None, max_iterations)
     return x, nit, nfev
+
+
+def scale_by_reach(problem, regularisation, prior, hold, x, lo, hi, active, tol, max_iterations=None):
+    """Weigh the continuous prior by how far the stroke is from what the rig can draw (a continuous discrepancy).
+
+    Eq. 2 + eq. 3 alone are minimised first; their fit e0 (mean px a point)
+    is what the rig can reach. A stroke it reaches within ``reach_pixels[0]``
+    is one the rig can draw exactly (a known pose, a video frame's retargeted
+    curve): the drawing itself asks for every shape, so the price and the
+    hold are off. From ``reach_pixels[1]`` on (a hand's tremor) they are
+    full, and in between scaled linearly. The minimum of a problem moves
+    continuously with its data even where its minimiser jumps, so this
+    weight, unlike a choice between prices, is continuous in the stroke.
+
+    Returns (weight in [0, 1], eq. 2 + eq. 3's (x, objective, iterations,
+    evaluations, message)); the price and the hold rows' weights are scaled
+    in place. At weight 0 that solve is the pose.
+    """
+    with without_prior(problem, regularisation, hold):
+        solved = run_irls(problem, x, lo, hi, active, tol, regularisation, None, max_iterations)
+    low, high = prior.reach_pixels
+    reached = problem.summary(solved[0])[2]
+    weight = float(np.clip((reached - low) / max(high - low, 1e-12), 0.0, 1.0))
+    if regularisation.price is not None:
+        regularisation.price = regularisation.price * weight
+    if hold is not None:
+        problem.weights[-len(hold):] *= weight
+    return weight, solved
