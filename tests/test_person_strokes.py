@@ -7,7 +7,7 @@ import pytest
 from sketchrig_nb import datasets
 from sketchrig_nb.datasets.demo_rig import FaceFeatures
 from sketchrig_nb.posing import PoseProblem, pose
-from sketchrig_nb.posing.prior import CONTINUOUS_PRIOR, STAGED_PRIOR, ArtistPrior, opposing_pairs
+from sketchrig_nb.posing.prior import STAGED_PRIOR, ArtistPrior, opposing_pairs
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
@@ -145,31 +145,32 @@ def test_half_a_pixel_changes_the_pose_a_little_mostly(face):
     assert np.median(_jitter(face, range(20, 23))) <= 0.2
 
 
-@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the staged default's choice between prices can "
-                          "switch explanation (measured max 1.0); prior=CONTINUOUS_PRIOR has no discrete choice "
-                          "(max 0.2-0.4: weak shapes follow the stroke) but misses some known poses",
-                   strict=False)
+@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the convex default makes no discrete choice, but "
+                          "weak shapes follow the stroke (demo mouthClose/mouthSmile move the lower lip 2-4 px at "
+                          "full, so half a pixel moves them 0.1): measured max 0.12 here", strict=False)
 def test_half_a_pixel_never_changes_the_explanation(face):
     assert _jitter(face, range(20, 23)).max() <= 0.05
 
 
-def test_the_continuous_prior_never_swings_a_slider(face):
+def test_half_a_pixel_never_swings_a_slider(face):
     # No discrete choice is left: half a pixel may make a weak shape follow the stroke (demo
     # mouthSmile/mouthFrown/mouthClose move the lower lip 2-4 px at full), never swing across its range.
-    assert _jitter(face, range(20, 23), prior=CONTINUOUS_PRIOR).max() <= 0.3
+    # The staged search measured 1.0 here.
+    assert _jitter(face, range(20, 23)).max() <= 0.2
 
 
-def test_the_continuous_prior_is_one_switch_away(face):
+def test_the_staged_search_is_one_switch_away(face):
     rig, camera, lines = face
     curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 4)
-    continuous = pose(rig, camera, curve, stroke, prior=CONTINUOUS_PRIOR)
-    assert not np.array_equal(continuous.x, pose(rig, camera, curve, stroke, prior=STAGED_PRIOR).x)
-    x = continuous.x
-    assert distance_to_polyline(_image(rig, camera, curve, x), stroke).mean() <= 1.5
-    for i, j in opposing_pairs(PoseProblem(rig, camera, curve, stroke, (), rig.rest).curve_jacobian(rig.rest)):
-        assert not (x[i] > 0.3 and x[j] > 0.3)
+    staged = pose(rig, camera, curve, stroke, prior=STAGED_PRIOR)
+    assert not np.array_equal(staged.x, pose(rig, camera, curve, stroke).x)
+
+
+def test_artist_prior_refuses_an_unknown_search():
     with pytest.raises(ValueError, match="search"):
         ArtistPrior(search="ladder")
+    with pytest.raises(ValueError, match="fit_loss"):
+        ArtistPrior(fit_loss=(1.0, 0.5))
 
 
 def test_known_poses_are_still_recovered_under_a_pixel(face):

@@ -64,6 +64,8 @@ def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLE
     # A parameter that moves no curve costs nothing to return: it always goes.
     tiny = 1e-12 * problem.scale
     slack = objectives(singles) - solved - moves[:, changed].T @ budgets
+    # ... so it goes first, and a run of others that overshoots the budget cannot hold it back.
+    slack[~moves[:, changed].any(axis=0)] = -np.inf
     order = np.argsort(slack, kind="stable")
     candidates = changed[order][slack[order] <= tiny]
     evaluations = len(changed)

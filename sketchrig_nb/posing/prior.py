@@ -32,27 +32,40 @@ reweighting is not frozen at the anchor, where every held residual is 0.
 What the rig ties to the curves (the chin with the jaw) still moves, at a
 price. Evaluated on a sample, it stays fast.
 
-**How the pose is found: two convex solves** (``search="continuous"``,
-:data:`CONTINUOUS_PRIOR`; not yet the default, see there). Eq. 2 + eq. 3
-are sums of norms; with the price (linear on the box when the start sits at a bound), a small ridge towards the start
-(:func:`.stages.ridge_weights`) and the hold, the problem at a fixed
-correspondence is strongly convex, so its minimiser is unique and moves
-continuously with the stroke. It is solved by IRLS (each step the box QP
-of :mod:`.qp`) twice: first at the full price, in which a shape must buy
-curve motion at an efficiency above ``price`` and a shape that moves the
-curves less than ``price_pixels`` a unit pays as if it moved them that far;
-then with each shape's price relaxed by how far the first solve moved it
-(an adaptive lasso, Zou 2006, whose weights are a Lipschitz function of the
-first solve), so the amplitudes the first solve shrank fit the stroke, and
-with each of two opposing shapes the first solve set together
-(:func:`opposing_pairs`) charged by its partner's share of their motion.
-No choice between poses is ever made, which a discrete search (the
-``search="staged"`` stages: a ladder of prices, opposing shapes settled by
-trial, a refit on the chosen shapes) cannot avoid: there half a pixel of
-stroke could switch the pose to another explanation (1.0 on a slider).
-Cleanup (§3.1) then returns only parameters the search started away from
-the anchor (a drag's, a video frame's), judged by eq. 2 + eq. 3 alone: the
-price has already returned every other one that buys less than it costs.
+**How the pose is found: one convex problem** (``search="continuous"``).
+Eq. 2 + eq. 3 are sums of norms; with the price (linear on the box when
+the start sits at a bound, as blend shapes at rest do), a small ridge
+towards the start (:func:`.stages.ridge_weights`) and the hold, the problem
+at a fixed correspondence is strongly convex, so its minimiser is unique
+and moves continuously with the stroke; IRLS solves it (each step the box
+QP of :mod:`.qp`). A shape enters only where it buys curve motion at an
+efficiency above ``price``, and one that moves the curves less than
+``price_pixels`` a unit pays as if it moved them that far, so weak shapes
+(the demo face's mouthSmile and mouthFrown move a lip ~2 px at full) are
+not a cheap way to buy fractions of a pixel; opposing shapes pay twice for
+motion they cancel, and two the rig says undo each other
+(:func:`opposing_pairs`) that the solve still moves together are solved
+once more with each priced up by its partner's share of their motion
+(:func:`.stages.charge_opposing`, a Lipschitz function of the pose: no
+choice of which one goes). How strongly the prior speaks is set once per
+stroke, continuously, by what it costs in fit (:func:`.stages.prior_weight`):
+whole while its pose misses the strokes by at most 0.5 px more than eq. 2 +
+eq. 3 alone or eq. 2 itself misses them by 0.3 px (a hand's stroke), none
+from 1 px more for a stroke eq. 2 reaches within 0.1 px (a known pose is
+then eq. 2's), linear in between. Cleanup (§3.1) then returns only the
+parameters the search started away from the anchor (a drag's, a video
+frame's), judged by eq. 2 + eq. 3 alone: the price has already returned,
+continuously, every other one that buys less than it costs.
+
+Why not search: the ``search="staged"`` stages (a ladder of prices, opposing
+shapes settled by trial, a refit on the chosen shapes, up to twenty
+solves) each make a discrete choice, and half a pixel of stroke could
+switch the pose to another explanation (a slider from 0 to 1.0). A second
+convex solve with the price relaxed by how far the first moved each shape
+(an adaptive lasso) was tried and measured: it fit 0.05 px closer and
+doubled the largest jitter (0.14 to 0.37 on the demo face). A convex
+penalty cannot keep two opposing shapes apart by itself (one that is zero
+with either alone is zero between), hence the second, re-priced solve.
 """
 from __future__ import annotations
 
@@ -92,25 +105,24 @@ class ArtistPrior:
         a shape that moves the curves less than this per unit pays as if it
         moved them this far, so it is not a cheap way to buy a fraction of
         a pixel (the demo face's mouthSmile/mouthFrown move a lip ~2 px).
-    relax : float
-        The second solve's price of a parameter is
-        ``price * max(0, 1 - |x1 - start| / relax)`` with x1 the first
-        solve's (an adaptive lasso with Lipschitz weights): a shape the
-        first solve moved by ``relax`` or more fits the stroke unpriced.
-        0: one solve.
-    opposing : float
-        In the second solve, each of two shapes the rig says undo each other
-        (:func:`opposing_pairs`) that the first solve moved together is
-        priced at up to ``opposing`` x its price, by the share of the pair's
-        curve motion its partner makes: the lesser of the two pays most.
     ridge : float
         A ridge towards the start, ``ridge`` x eq. 2's curvature at 1 px of
         residual: strongly convex, so the minimiser is unique.
+    fit_loss, reach : (float, float)
+        Mean px a point (:func:`.stages.prior_weight`): the prior is whole
+        while its pose misses the strokes by at most ``fit_loss[0]`` more
+        than eq. 2 + eq. 3 alone, or eq. 2 itself misses them by
+        ``reach[1]``; it is off from ``fit_loss[1]`` more for strokes eq. 2
+        reaches within ``reach[0]``.
+    opposing : float
+        Two opposing shapes moved together: each one's price is multiplied
+        by ``1 + opposing`` x its partner's share of their curve motion.
     search : {"continuous", "staged"}
-        ``"staged"`` (default): a search over prices with opposing shapes
-        separated and a refit on the support, each a discrete choice.
-        ``"continuous"``: two convex solves, then cleanup (see the module
-        docstring and :data:`CONTINUOUS_PRIOR`).
+        ``"continuous"`` (default): one convex problem, weighted by what it
+        costs in fit, then cleanup (the module docstring).
+        ``"staged"``: the earlier search over prices with opposing shapes
+        separated and a refit on the support, each a discrete choice
+        (:data:`STAGED_PRIOR`).
     """
 
     price: float = 0.1
@@ -118,34 +130,34 @@ class ArtistPrior:
     radius: float = 0.5
     samples: int = 48
     hold_pixels: float = 1.0
-    price_pixels: float = 0.0
-    relax: float = 0.2
-    opposing: float = 2.0
+    price_pixels: float = 6.0
     ridge: float = 0.001
-    reach_pixels: tuple = (0.1, 0.4)
-    search: str = "staged"
+    fit_loss: tuple = (0.5, 1.0)
+    reach: tuple = (0.1, 0.3)
+    opposing: float = 4.0
+    search: str = "continuous"
 
     def __post_init__(self):
         if self.search not in ("continuous", "staged"):
             raise InputError(f"ArtistPrior.search must be 'continuous' or 'staged', got {self.search!r}")
-        for name in ("price", "hold", "radius", "hold_pixels", "price_pixels", "relax", "opposing", "ridge"):
+        for name in ("price", "hold", "radius", "hold_pixels", "price_pixels", "ridge", "opposing"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
-        low, high = self.reach_pixels
-        if not 0 <= low < high:
-            raise InputError(f"ArtistPrior.reach_pixels must be (low, high) with 0 <= low < high, got "
-                             f"{self.reach_pixels!r}")
+        for name in ("fit_loss", "reach"):
+            low, high = getattr(self, name)
+            if not 0 <= low < high:
+                raise InputError(f"ArtistPrior.{name} must be (low, high) with 0 <= low < high, got "
+                                 f"{getattr(self, name)!r}")
         if int(self.samples) < 1:
             raise InputError(f"ArtistPrior.samples must be >= 1, got {self.samples!r}")
 
 
 DEFAULT_PRIOR = ArtistPrior()
-#: The staged prior (the default): a price of 0.1, no floor, a search over prices.
-STAGED_PRIOR = DEFAULT_PRIOR
-#: Two convex solves and no discrete choice (see the module docstring): not the default yet, because
-#: it misses some exactly reachable poses by 2-10 px (tests/test_posing.py's known ICT and demo poses).
-CONTINUOUS_PRIOR = ArtistPrior(price=0.2, price_pixels=6.0, search="continuous")
+#: One convex problem, no discrete choice (the module docstring): the default.
+CONTINUOUS_PRIOR = DEFAULT_PRIOR
+#: The staged search over prices, the default before: a price of 0.1 with no floor.
+STAGED_PRIOR = ArtistPrior(price_pixels=0.0, search="staged")
 
 # Per rig, the vertices it moves (build once, query often): a weak cache, so rigs are not kept alive.
 _POOLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -283,7 +295,3 @@ def opposing_pairs(jacobian, cosine: float = -0.5) -> list[tuple[int, int]]:
     similarity = unit.T @ unit
     i, j = np.nonzero(np.triu(similarity < cosine, k=1))
     return [(int(a), int(b)) for a, b in zip(i, j)]
-
-import os as _os  # DEV-ONLY
-if _os.environ.get("SKETCHRIG_DEV_PRIOR"):  # DEV-ONLY
-    DEFAULT_PRIOR = eval(_os.environ["SKETCHRIG_DEV_PRIOR"])  # DEV-ONLY

@@ -37,11 +37,11 @@ Which pose among those that fit (:mod:`sketchrig_nb.posing.prior`). A
 person's stroke is never exactly reachable, and eq. 2 alone then buys
 fractions of a pixel with opposing shapes and far-away motion. The IRLS
 default, ``prior="artist"``, prices curve motion (L1 towards the start),
-holds the mesh far from the curves (implicit eq. 3) and adds a small ridge:
-one strongly convex problem, solved twice (the second time with the price
-relaxed on the shapes the first moved and raised on opposing shapes moved
-together), so half a pixel of stroke changes the pose continuously, never
-by a choice between explanations. ``prior=None`` is eq. 2 + eq. 3 alone;
+holds the mesh far from the curves (implicit eq. 3) and adds a small
+ridge: one strongly convex problem, weighted by how far the stroke is from
+what eq. 2 alone can reach, so half a pixel of stroke changes the pose
+continuously, never by a choice between explanations (``search="staged"``
+is the earlier search over prices). ``prior=None`` is eq. 2 + eq. 3 alone;
 ``solver="simplex"`` is never changed by the prior.
 """
 from __future__ import annotations
@@ -73,12 +73,14 @@ from .result import PoseResult
 from .simplex import run_simplex
 from .stages import (
     apply_prior,
+    charge_opposing,
     cleanup_and_resolve,
     discrepancy,
     fit_on_support,
-    relaxed_solve,
-    scale_by_reach,
+    plain_solve,
+    prior_weight,
     separate_opposing,
+    weigh_prior,
     without_prior,
 )
 
@@ -244,30 +246,20 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         base_price = regularisation.price
 
     continuous = prior is not None and prior.search == "continuous" and solver == "irls"
-    weight, reach_nit, reach_nfev = 1.0, 0, 0
+    run = run_simplex if solver == "simplex" else run_irls
+    x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
+                                           max_iterations, max_evaluations)
     if continuous and max_iterations is None and max_evaluations is None and callback is None:
         # Caps and callbacks see one solve, as they would without the prior.
-        weight, plain = scale_by_reach(problem, regularisation, prior, hold, x_start, lo, hi, active_ids, tol)
-        reach_nit, reach_nfev = plain[2], plain[3]
-    if weight == 0:
-        x, objective, nit, nfev, message = plain       # the rig draws the stroke: eq. 2 + eq. 3's pose
-        reach_nit = reach_nfev = 0
-    else:
-        run = run_simplex if solver == "simplex" else run_irls
-        x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
-                                               max_iterations, max_evaluations)
+        x, more_nit, more_nfev = _weighted(problem, regularisation, prior, hold, x_start, x, lo, hi, active_ids, tol)
+        nit, nfev = nit + more_nit, nfev + more_nfev
     stopped = message.startswith("stopped")
     # The prior's stages follow the first solve unless a callback stopped it or a cap the caller set
     # ended it (caps stay caps).
     capped = message != "converged" and (max_iterations is not None or max_evaluations is not None)
     use_prior = prior is not None and solver == "irls" and not stopped and not capped
-    if use_prior and continuous:
-        if weight > 0:
-            x, more_nit, more_nfev = relaxed_solve(problem, x, lo, hi, active_ids, tol, regularisation, prior,
-                                                   max_iterations)
-            nit, nfev = nit + more_nit, nfev + more_nfev
-        use_prior = False            # no stages: cleanup follows
-    nit, nfev = nit + reach_nit, nfev + reach_nfev
+    if continuous:
+        use_prior = False            # one convex problem, no stages: cleanup follows
 
     def stage(x, objective, factor):
         """One price: (re-solve,) separate opposing shapes, cleanup, fit on the support.
@@ -317,6 +309,28 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     )
     result.time = time.perf_counter() - started
     return result
+
+
+def _weighted(problem, regularisation, prior, hold, x_start, priced, lo, hi, active, tol):
+    """The continuous prior's pose: ``priced`` (full prior) unless it costs more fit than a hand's error.
+
+    Eq. 2 + eq. 3 alone are solved too; :func:`.stages.prior_weight` says
+    how much of the prior to keep, and below 1 the prior is scaled and the
+    problem solved again from ``priced`` (strongly convex: the start does
+    not change the minimiser). Returns (x, iterations, evaluations).
+    """
+    plain, _, nit, nfev, _ = plain_solve(problem, regularisation, hold, x_start, lo, hi, active, tol)
+    if charge_opposing(problem, regularisation, prior, priced):
+        priced, _, more_nit, more_nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
+        nit, nfev = nit + more_nit, nfev + more_nfev
+    weight = prior_weight(problem, prior, plain, priced)
+    if weight == 1:
+        return priced, nit, nfev
+    weigh_prior(problem, regularisation, hold, weight)
+    if weight == 0:
+        return plain, nit, nfev               # the drawing asks for what eq. 2 uses
+    x, _, more_nit, more_nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
+    return x, nit + more_nit, nfev + more_nfev
 
 
 def _as_prior(prior, solver, searched_count):

@@ -1,8 +1,8 @@
 """The artist prior's terms and stages around the solve (:mod:`.prior` says why; :func:`.solve.pose` runs them).
 
 :func:`apply_prior` adds the prior's terms to eq. 2 + eq. 3 (price, ridge,
-far-field hold). The default (``search="continuous"``) then needs only
-:func:`relaxed_solve` after the first IRLS solve, and cleanup. The staged
+far-field hold). The continuous search (``search="continuous"``) needs only
+:func:`scale_by_reach` before its one IRLS solve, and cleanup after it. The staged
 search (``search="staged"``), kept for comparison: after the first solve,
 opposing shapes are separated, cleanup (§3.1) returns what barely matters,
 the amplitudes are re-fitted without the price on the shapes kept (the
@@ -255,63 +255,68 @@ def world_per_pixel(problem):
     return float(problem.reference_lengths.sum()) / max(image, 1e-12)
 
 
-def relaxed_solve(problem, x, lo, hi, active, tol, regularisation, prior, max_iterations=None):
-    """The second of the continuous prior's two convex solves (eq. 2 + eq. 3 + the prior's terms).
 
-    Parameter k's price becomes ``price_k * max(0, 1 - |x_k - centre_k| / relax)``
-    (an adaptive lasso whose weights are a Lipschitz function of the first
-    solve): what the first solve left at the start keeps its full price and
-    stays there, what it moved by ``relax`` or more is free to fit the
-    stroke fully (the first solve's price shrank it). Of two opposing
-    shapes (:func:`.prior.opposing_pairs`) both moved, each is priced at
-    least ``opposing`` x its partner's share of their curve motion.
-    Continuous in x: no support is chosen.
-
-    Returns (x, iterations, evaluations); ``regularisation.price`` is left
-    relaxed, for cleanup's re-solve.
-    """
-    if regularisation.price is None or prior.relax <= 0:
-        return x, 0, 0
-    moved = np.abs(x - regularisation.centre)
-    factor = np.maximum(0.0, 1.0 - moved / prior.relax)
-    if prior.opposing > 0:
-        # Opposing shapes on together: each is charged up to `opposing` x its price by the share of the
-        # pair's curve motion its partner makes (continuous in the first solve: no choice is made).
-        reach = moved * curve_motion(problem.curve_jacobian(x), problem.n_reference)
-        for i, j in opposing_pairs(problem.curve_jacobian(x)[: problem.n_reference]):
-            both = reach[i] + reach[j]
-            if both > 0:
-                factor[i] = max(factor[i], prior.opposing * reach[j] / both)
-                factor[j] = max(factor[j], prior.opposing * reach[i] / both)
-    # Left relaxed: cleanup's re-solve that follows minimises the same problem.
-    regularisation.price = regularisation.price * factor
-    x, _, nit, nfev, _ = run_irls(problem, x, lo, hi, active, tol, regularisation, None, max_iterations)
-    return x, nit, nfev
-
-
-def scale_by_reach(problem, regularisation, prior, hold, x, lo, hi, active, tol, max_iterations=None):
-    """Weigh the continuous prior by how far the stroke is from what the rig can draw (a continuous discrepancy).
-
-    Eq. 2 + eq. 3 alone are minimised first; their fit e0 (mean px a point)
-    is what the rig can reach. A stroke it reaches within ``reach_pixels[0]``
-    is one the rig can draw exactly (a known pose, a video frame's retargeted
-    curve): the drawing itself asks for every shape, so the price and the
-    hold are off. From ``reach_pixels[1]`` on (a hand's tremor) they are
-    full, and in between scaled linearly. The minimum of a problem moves
-    continuously with its data even where its minimiser jumps, so this
-    weight, unlike a choice between prices, is continuous in the stroke.
-
-    Returns (weight in [0, 1], eq. 2 + eq. 3's (x, objective, iterations,
-    evaluations, message)); the price and the hold rows' weights are scaled
-    in place. At weight 0 that solve is the pose.
-    """
+def plain_solve(problem, regularisation, hold, x, lo, hi, active, tol):
+    """Eq. 2 + eq. 3 alone from x: (x, objective, iterations, evaluations, message); what the rig can reach."""
     with without_prior(problem, regularisation, hold):
-        solved = run_irls(problem, x, lo, hi, active, tol, regularisation, None, max_iterations)
-    low, high = prior.reach_pixels
-    reached = problem.summary(solved[0])[2]
-    weight = float(np.clip((reached - low) / max(high - low, 1e-12), 0.0, 1.0))
+        return run_irls(problem, x, lo, hi, active, tol, regularisation, None)
+
+
+def prior_weight(problem, prior, plain, priced):
+    """How strongly the continuous prior speaks: 1 unless it costs more fit than a hand's error (a discrepancy).
+
+    ``plain`` and ``priced`` are the poses of eq. 2 + eq. 3 alone (what the
+    rig can reach) and with the full prior. If the prior's pose misses the
+    strokes by at most ``fit_loss[0]`` (mean px a point) more than eq. 2's,
+    the weight is 1: the prior's simpler pose stands. From ``fit_loss[1]``
+    on it is 0: the drawing asks for the shapes eq. 2 uses (a known pose, a
+    stroke the rig draws exactly). In between, linear. But a stroke eq. 2
+    itself misses by ``reach[1]`` or more (a hand's, beyond what the rig can
+    draw) keeps the whole prior whatever it costs, and one it misses by
+    ``reach[0]`` to ``reach[1]`` keeps that share: chasing an unreachable
+    stroke is what flips opposing shapes to their bounds. Both fits are values
+    of minimisations, which move continuously with the strokes, so, unlike
+    a choice between prices (Morozov's discrepancy principle as the staged
+    search applies it), the weight never jumps.
+    """
+    low, high = prior.fit_loss
+    reached = problem.summary(plain)[2]
+    loss = problem.summary(priced)[2] - reached
+    costly = np.clip((high - loss) / (high - low), 0.0, 1.0)
+    exact, hand = prior.reach
+    unreachable = np.clip((reached - exact) / (hand - exact), 0.0, 1.0)
+    return float(max(costly, unreachable))
+
+
+def weigh_prior(problem, regularisation, hold, weight):
+    """Scale the prior's price and far-field hold rows by ``weight`` (in place)."""
     if regularisation.price is not None:
         regularisation.price = regularisation.price * weight
     if hold is not None:
         problem.weights[-len(hold):] *= weight
-    return weight, solved
+
+
+def charge_opposing(problem, regularisation, prior, x):
+    """Price each of two opposing shapes moved together by its partner's share of their motion (in place).
+
+    For a pair the rig says undo each other over the curves
+    (:func:`.prior.opposing_pairs`), both moved from the start in x, each
+    one's price is multiplied by ``1 + opposing * s``, where s is the share
+    of the pair's curve motion its partner makes: the lesser of the two pays
+    most, and the price is a Lipschitz function of x (no choice of which
+    one goes). Returns whether any price changed.
+    """
+    if regularisation.price is None or prior.opposing <= 0:
+        return False
+    jacobian = problem.curve_jacobian(x)[: problem.n_reference]
+    motion = np.abs(x - regularisation.centre) * curve_motion(jacobian, problem.n_reference)
+    factor = np.ones(len(x))
+    for i, j in opposing_pairs(jacobian):
+        both = motion[i] + motion[j]
+        if both > 0:
+            factor[i] = max(factor[i], 1 + prior.opposing * motion[j] / both)
+            factor[j] = max(factor[j], 1 + prior.opposing * motion[i] / both)
+    if (factor == 1).all():
+        return False
+    regularisation.price = regularisation.price * factor
+    return True
