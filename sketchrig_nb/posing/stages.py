@@ -1,8 +1,11 @@
 """The artist prior's terms and stages around the solve (:mod:`.prior` says why; :func:`.solve.pose` runs them).
 
 :func:`apply_prior` adds the prior's terms to eq. 2 + eq. 3 (price, ridge,
-far-field hold). The continuous search (``search="continuous"``) needs only
-:func:`scale_by_reach` before its one IRLS solve, and cleanup after it. The staged
+far-field hold). The continuous search (``search="continuous"``, the
+default) adds, after its one IRLS solve, eq. 2 + eq. 3 alone
+(:func:`plain_solve`), one re-priced solve if opposing shapes moved
+together (:func:`charge_opposing`), the prior's weight from what it costs
+in fit (:func:`prior_weight`, :func:`weigh_prior`), and cleanup. The staged
 search (``search="staged"``), kept for comparison: after the first solve,
 opposing shapes are separated, cleanup (§3.1) returns what barely matters,
 the amplitudes are re-fitted without the price on the shapes kept (the
