@@ -51,8 +51,9 @@ choice of which one goes). How strongly the prior speaks is set once per
 stroke, continuously, by what it costs in fit (:func:`.stages.prior_weight`):
 whole while its pose misses the strokes by at most 0.5 px more than eq. 2 +
 eq. 3 alone or eq. 2 itself misses them by 0.3 px (a hand's stroke), none
-from 1 px more for a stroke eq. 2 reaches within 0.1 px (a known pose is
-then eq. 2's), linear in between. Cleanup (§3.1) then returns only the
+from 1.5 px more for a stroke eq. 2 reaches within 0.1 px (a known pose is
+then eq. 2's), linear in between (a ramp to 1 px instead was measured to
+double ICT-53's largest jitter, 0.27 to 0.61). Cleanup (§3.1) then returns only the
 parameters the search started away from the anchor (a drag's, a video
 frame's), judged by eq. 2 + eq. 3 alone: the price has already returned,
 continuously, every other one that buys less than it costs.
@@ -132,7 +133,7 @@ class ArtistPrior:
     hold_pixels: float = 1.0
     price_pixels: float = 6.0
     ridge: float = 0.001
-    fit_loss: tuple = (0.5, 1.0)
+    fit_loss: tuple = (0.5, 1.5)
     reach: tuple = (0.1, 0.3)
     opposing: float = 4.0
     search: str = "continuous"
