@@ -314,15 +314,21 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
 def _weighted(problem, regularisation, prior, hold, x_start, priced, lo, hi, active, tol):
     """The continuous prior's pose: ``priced`` (full prior) unless it costs more fit than a hand's error.
 
-    Eq. 2 + eq. 3 alone are solved too; :func:`.stages.prior_weight` says
+    Opposing shapes moved together are re-priced and solved once more
+    (:func:`.stages.charge_opposing`). Unless the pose is then within
+    ``fit_loss[0]`` of the strokes (the weight is 1 whatever eq. 2 reaches),
+    eq. 2 + eq. 3 alone are solved too; :func:`.stages.prior_weight` says
     how much of the prior to keep, and below 1 the prior is scaled and the
     problem solved again from ``priced`` (strongly convex: the start does
     not change the minimiser). Returns (x, iterations, evaluations).
     """
-    plain, _, nit, nfev, _ = plain_solve(problem, regularisation, hold, x_start, lo, hi, active, tol)
+    nit = nfev = 0
     if charge_opposing(problem, regularisation, prior, priced):
-        priced, _, more_nit, more_nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
-        nit, nfev = nit + more_nit, nfev + more_nfev
+        priced, _, nit, nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
+    if problem.summary(priced)[2] <= prior.fit_loss[0]:
+        return priced, nit, nfev              # within fit_loss[0] of the stroke: the weight is 1 whatever eq. 2 reaches
+    plain, _, more_nit, more_nfev, _ = plain_solve(problem, regularisation, hold, x_start, lo, hi, active, tol)
+    nit, nfev = nit + more_nit, nfev + more_nfev
     weight = prior_weight(problem, prior, plain, priced)
     if weight == 1:
         return priced, nit, nfev
