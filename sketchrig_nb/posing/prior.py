@@ -8,14 +8,15 @@ fighting, nothing moving that was not drawn. Two terms, added to eq. 2 +
 eq. 3, say that, and both are in the energy's own units (world distance
 summed over curve points), so no weight depends on the rig's scale:
 
-**A price on curve motion** (weighted L1 towards the anchor pose). Parameter
+**A price on curve motion** (weighted L1 towards the search's start, the
+anchor unless ``x0`` differs: a live drag's current pose). Parameter
 k pays ``lam * n * max(m_k, P) * |x_k - start_k|``, where ``n`` is the number of
 reference points, ``m_k`` the mean distance one unit of x_k moves them and
 ``P`` the world size of ``price_pixels`` px.
 A shape then enters only where it moves the curves towards the stroke with
 an efficiency (cosine of its motion with the residual, averaged over the
 points) above ``lam``: a shape whose motion another shape undoes pays twice
-for no motion, so two opposing shapes are never on together; the search
+for no motion, so two opposing shapes rarely buy enough together; the search
 for exact zeros is exact when the anchor sits at a bound (blend shapes at
 rest), because |x - anchor| is then linear on the box.
 
@@ -53,9 +54,9 @@ whole while its pose misses the strokes by at most 0.5 px more than eq. 2 +
 eq. 3 alone or eq. 2 itself misses them by 0.3 px (a hand's stroke), none
 from 1.5 px more for a stroke eq. 2 reaches within 0.1 px (a known pose is
 then eq. 2's), linear in between (a ramp to 1 px instead was measured to
-double ICT-53's largest jitter, 0.27 to 0.61). Cleanup (§3.1) then returns only the
-parameters the search started away from the anchor (a drag's, a video
-frame's), judged by eq. 2 + eq. 3 alone: the price has already returned,
+double ICT-53's largest jitter, 0.27 to 0.61). Cleanup (§3.1) then
+returns only the parameters the search started away from the anchor (a
+drag's, a video frame's), judged by eq. 2 + eq. 3 alone: the price has already returned,
 continuously, every other one that buys less than it costs.
 
 Why not search: the ``search="staged"`` stages (a ladder of prices, opposing

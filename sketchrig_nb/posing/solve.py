@@ -38,10 +38,11 @@ person's stroke is never exactly reachable, and eq. 2 alone then buys
 fractions of a pixel with opposing shapes and far-away motion. The IRLS
 default, ``prior="artist"``, prices curve motion (L1 towards the start),
 holds the mesh far from the curves (implicit eq. 3) and adds a small
-ridge: one strongly convex problem, weighted by how far the stroke is from
-what eq. 2 alone can reach, so half a pixel of stroke changes the pose
-continuously, never by a choice between explanations (``search="staged"``
-is the earlier search over prices). ``prior=None`` is eq. 2 + eq. 3 alone;
+ridge: one strongly convex problem, re-priced once for opposing shapes
+moved together and weighted by what it costs in fit against eq. 2 alone,
+so half a pixel of stroke changes the pose continuously, never by a choice
+between explanations (``search="staged"`` is the earlier search over
+prices). ``prior=None`` is eq. 2 + eq. 3 alone;
 ``solver="simplex"`` is never changed by the prior.
 """
 from __future__ import annotations
