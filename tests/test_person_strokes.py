@@ -7,7 +7,7 @@ import pytest
 from sketchrig_nb import datasets
 from sketchrig_nb.datasets.demo_rig import FaceFeatures
 from sketchrig_nb.posing import PoseProblem, pose
-from sketchrig_nb.posing.prior import ArtistPrior, opposing_pairs
+from sketchrig_nb.posing.prior import STAGED_PRIOR, ArtistPrior, opposing_pairs
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
@@ -129,14 +129,14 @@ def test_the_artist_pose_uses_fewer_shapes_than_eq2_alone(face):
     assert sum(artist) < sum(plain)
 
 
-def _jitter(face, seeds):
+def _jitter(face, seeds, **options):
     rig, camera, lines = face
     changes = []
     for seed in seeds:
         curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", seed)
-        first = pose(rig, camera, curve, stroke).x
+        first = pose(rig, camera, curve, stroke, **options).x
         for shift in ([0.5, 0.0], [0.0, -0.5]):
-            changes.append(np.abs(pose(rig, camera, curve, stroke + shift).x - first).max())
+            changes.append(np.abs(pose(rig, camera, curve, stroke + shift, **options).x - first).max())
     return np.array(changes)
 
 
@@ -145,10 +145,32 @@ def test_half_a_pixel_changes_the_pose_a_little_mostly(face):
     assert np.median(_jitter(face, range(20, 23))) <= 0.2
 
 
-@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the discrepancy stage's choice between prices "
-                          "can still switch explanation (measured max 0.5 on the demo face)", strict=False)
+@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the convex default makes no discrete choice, but "
+                          "weak shapes follow the stroke (demo mouthClose/mouthSmile move the lower lip 2-4 px at "
+                          "full, so half a pixel moves them 0.1): measured max 0.12 here", strict=False)
 def test_half_a_pixel_never_changes_the_explanation(face):
     assert _jitter(face, range(20, 23)).max() <= 0.05
+
+
+def test_half_a_pixel_never_swings_a_slider(face):
+    # No discrete choice is left: half a pixel may make a weak shape follow the stroke (demo
+    # mouthSmile/mouthFrown/mouthClose move the lower lip 2-4 px at full), never swing across its range.
+    # The staged search measured 1.0 here.
+    assert _jitter(face, range(20, 23)).max() <= 0.2
+
+
+def test_the_staged_search_is_one_switch_away(face):
+    rig, camera, lines = face
+    curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 4)
+    staged = pose(rig, camera, curve, stroke, prior=STAGED_PRIOR)
+    assert not np.array_equal(staged.x, pose(rig, camera, curve, stroke).x)
+
+
+def test_artist_prior_refuses_an_unknown_search():
+    with pytest.raises(ValueError, match="search"):
+        ArtistPrior(search="ladder")
+    with pytest.raises(ValueError, match="fit_loss"):
+        ArtistPrior(fit_loss=(1.0, 0.5))
 
 
 def test_known_poses_are_still_recovered_under_a_pixel(face):

@@ -8,13 +8,15 @@ fighting, nothing moving that was not drawn. Two terms, added to eq. 2 +
 eq. 3, say that, and both are in the energy's own units (world distance
 summed over curve points), so no weight depends on the rig's scale:
 
-**A price on curve motion** (weighted L1 towards the anchor pose). Parameter
-k pays ``lam * n * m_k * |x_k - anchor_k|``, where ``n`` is the number of
-reference points and ``m_k`` the mean distance one unit of x_k moves them.
+**A price on curve motion** (weighted L1 towards the search's start, the
+anchor unless ``x0`` differs: a live drag's current pose). Parameter
+k pays ``lam * n * max(m_k, P) * |x_k - start_k|``, where ``n`` is the number of
+reference points, ``m_k`` the mean distance one unit of x_k moves them and
+``P`` the world size of ``price_pixels`` px.
 A shape then enters only where it moves the curves towards the stroke with
 an efficiency (cosine of its motion with the residual, averaged over the
 points) above ``lam``: a shape whose motion another shape undoes pays twice
-for no motion, so two opposing shapes are never on together; the search
+for no motion, so two opposing shapes rarely buy enough together; the search
 for exact zeros is exact when the anchor sits at a bound (blend shapes at
 rest), because |x - anchor| is then linear on the box.
 
@@ -31,17 +33,41 @@ reweighting is not frozen at the anchor, where every held residual is 0.
 What the rig ties to the curves (the chin with the jaw) still moves, at a
 price. Evaluated on a sample, it stays fast.
 
-With fixed correspondence both terms keep the problem convex (a sum of
-norms, a linear term and a box), which makes the minimiser move
-continuously with the stroke.
+**How the pose is found: one convex problem** (``search="continuous"``).
+Eq. 2 + eq. 3 are sums of norms; with the price (linear on the box when
+the start sits at a bound, as blend shapes at rest do), a small ridge
+towards the start (:func:`.stages.ridge_weights`) and the hold, the problem
+at a fixed correspondence is strongly convex, so its minimiser is unique
+and moves continuously with the stroke; IRLS solves it (each step the box
+QP of :mod:`.qp`). A shape enters only where it buys curve motion at an
+efficiency above ``price``, and one that moves the curves less than
+``price_pixels`` a unit pays as if it moved them that far, so weak shapes
+(the demo face's mouthSmile and mouthFrown move a lip ~2 px at full) are
+not a cheap way to buy fractions of a pixel; opposing shapes pay twice for
+motion they cancel, and two the rig says undo each other
+(:func:`opposing_pairs`) that the solve still moves together are solved
+once more with each priced up by its partner's share of their motion
+(:func:`.stages.charge_opposing`, a Lipschitz function of the pose: no
+choice of which one goes). How strongly the prior speaks is set once per
+stroke, continuously, by what it costs in fit (:func:`.stages.prior_weight`):
+whole while its pose misses the strokes by at most 0.5 px more than eq. 2 +
+eq. 3 alone or eq. 2 itself misses them by 0.3 px (a hand's stroke), none
+from 1.5 px more for a stroke eq. 2 reaches within 0.1 px (a known pose is
+then eq. 2's), linear in between (a ramp to 1 px instead was measured to
+double ICT-53's largest jitter, 0.27 to 0.61). Cleanup (§3.1) then
+returns only the parameters the search started away from the anchor (a
+drag's, a video frame's), judged by eq. 2 + eq. 3 alone: the price has already returned,
+continuously, every other one that buys less than it costs.
 
-Around these terms :func:`sketchrig_nb.posing.pose` adds three stages:
-opposing shapes found from the rig (:func:`opposing_pairs`) are never left
-on together unless both buy a pixel; the price is lowered only while the
-pose misses the strokes by more than a hand's error beyond what the rig
-can reach (Morozov's discrepancy principle); and the amplitudes of the
-chosen shapes are re-solved without the price (a relaxed lasso), so known
-poses are still recovered.
+Why not search: the ``search="staged"`` stages (a ladder of prices, opposing
+shapes settled by trial, a refit on the chosen shapes, up to twenty
+solves) each make a discrete choice, and half a pixel of stroke could
+switch the pose to another explanation (a slider from 0 to 1.0). A second
+convex solve with the price relaxed by how far the first moved each shape
+(an adaptive lasso) was tried and measured: it fit 0.05 px closer and
+doubled the largest jitter (0.14 to 0.37 on the demo face). A convex
+penalty cannot keep two opposing shapes apart by itself (one that is zero
+with either alone is zero between), hence the second, re-priced solve.
 """
 from __future__ import annotations
 
@@ -53,7 +79,8 @@ import numpy as np
 from .._validation import InputError
 from ..surface import SurfaceCurve
 
-__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "opposing_pairs", "far_field_hold", "curve_motion"]
+__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "STAGED_PRIOR", "CONTINUOUS_PRIOR", "opposing_pairs", "far_field_hold",
+           "curve_motion"]
 
 
 @dataclass(frozen=True)
@@ -75,6 +102,29 @@ class ArtistPrior:
     hold_pixels : float
         Below this motion (px, at the curves' image scale) a held point's
         term is quadratic (Huber), so the hold is weak for sub-pixel motion.
+    price_pixels : float
+        Floor (px) of the curve motion a unit of a parameter is priced at:
+        a shape that moves the curves less than this per unit pays as if it
+        moved them this far, so it is not a cheap way to buy a fraction of
+        a pixel (the demo face's mouthSmile/mouthFrown move a lip ~2 px).
+    ridge : float
+        A ridge towards the start, ``ridge`` x eq. 2's curvature at 1 px of
+        residual: strongly convex, so the minimiser is unique.
+    fit_loss, reach : (float, float)
+        Mean px a point (:func:`.stages.prior_weight`): the prior is whole
+        while its pose misses the strokes by at most ``fit_loss[0]`` more
+        than eq. 2 + eq. 3 alone, or eq. 2 itself misses them by
+        ``reach[1]``; it is off from ``fit_loss[1]`` more for strokes eq. 2
+        reaches within ``reach[0]``.
+    opposing : float
+        Two opposing shapes moved together: each one's price is multiplied
+        by ``1 + opposing`` x its partner's share of their curve motion.
+    search : {"continuous", "staged"}
+        ``"continuous"`` (default): one convex problem, weighted by what it
+        costs in fit, then cleanup (the module docstring).
+        ``"staged"``: the earlier search over prices with opposing shapes
+        separated and a refit on the support, each a discrete choice
+        (:data:`STAGED_PRIOR`).
     """
 
     price: float = 0.1
@@ -82,17 +132,34 @@ class ArtistPrior:
     radius: float = 0.5
     samples: int = 48
     hold_pixels: float = 1.0
+    price_pixels: float = 6.0
+    ridge: float = 0.001
+    fit_loss: tuple = (0.5, 1.5)
+    reach: tuple = (0.1, 0.3)
+    opposing: float = 4.0
+    search: str = "continuous"
 
     def __post_init__(self):
-        for name in ("price", "hold", "radius", "hold_pixels"):
+        if self.search not in ("continuous", "staged"):
+            raise InputError(f"ArtistPrior.search must be 'continuous' or 'staged', got {self.search!r}")
+        for name in ("price", "hold", "radius", "hold_pixels", "price_pixels", "ridge", "opposing"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
+        for name in ("fit_loss", "reach"):
+            low, high = getattr(self, name)
+            if not 0 <= low < high:
+                raise InputError(f"ArtistPrior.{name} must be (low, high) with 0 <= low < high, got "
+                                 f"{getattr(self, name)!r}")
         if int(self.samples) < 1:
             raise InputError(f"ArtistPrior.samples must be >= 1, got {self.samples!r}")
 
 
 DEFAULT_PRIOR = ArtistPrior()
+#: One convex problem, no discrete choice (the module docstring): the default.
+CONTINUOUS_PRIOR = DEFAULT_PRIOR
+#: The staged search over prices, the default before: a price of 0.1 with no floor.
+STAGED_PRIOR = ArtistPrior(price_pixels=0.0, search="staged")
 
 # Per rig, the vertices it moves (build once, query often): a weak cache, so rigs are not kept alive.
 _POOLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

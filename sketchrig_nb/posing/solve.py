@@ -36,10 +36,13 @@ can move the curves; ``l2``/``l1`` add optional regularisation towards rest.
 Which pose among those that fit (:mod:`sketchrig_nb.posing.prior`). A
 person's stroke is never exactly reachable, and eq. 2 alone then buys
 fractions of a pixel with opposing shapes and far-away motion. The IRLS
-default, ``prior="artist"``, prices curve motion (L1 towards the anchor),
-holds the mesh far from the curves (implicit eq. 3), never leaves opposing
-shapes on together for less than a pixel, and lowers its price only while
-the fit misses what was drawn. ``prior=None`` is eq. 2 + eq. 3 alone;
+default, ``prior="artist"``, prices curve motion (L1 towards the start),
+holds the mesh far from the curves (implicit eq. 3) and adds a small
+ridge: one strongly convex problem, re-priced once for opposing shapes
+moved together and weighted by what it costs in fit against eq. 2 alone,
+so half a pixel of stroke changes the pose continuously, never by a choice
+between explanations (``search="staged"`` is the earlier search over
+prices). ``prior=None`` is eq. 2 + eq. 3 alone;
 ``solver="simplex"`` is never changed by the prior.
 """
 from __future__ import annotations
@@ -71,10 +74,14 @@ from .result import PoseResult
 from .simplex import run_simplex
 from .stages import (
     apply_prior,
+    charge_opposing,
     cleanup_and_resolve,
     discrepancy,
     fit_on_support,
+    plain_solve,
+    prior_weight,
     separate_opposing,
+    weigh_prior,
     without_prior,
 )
 
@@ -182,7 +189,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         curves, and ``None`` for ``"simplex"``, which stays the paper's
         exactly; the paper's whole method is ``solver="simplex",
         correspondence="fixed"``. Above 128 searched parameters the prior's
-        re-solves (up to twenty IRLS solves) cost seconds a pose, and on such
+        solves cost seconds a pose, and on such
         rigs it was measured to fit known poses worse, so ``"auto"`` is
         ``None`` there; ``prior="artist"`` insists.
         ``result.energy`` is eq. 2 + eq. 3 of the given curves either way.
@@ -239,14 +246,21 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         problem.anchor = x_anchor
         base_price = regularisation.price
 
+    continuous = prior is not None and prior.search == "continuous" and solver == "irls"
     run = run_simplex if solver == "simplex" else run_irls
     x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
                                            max_iterations, max_evaluations)
+    if continuous and max_iterations is None and max_evaluations is None and callback is None:
+        # Caps and callbacks see one solve, as they would without the prior.
+        x, more_nit, more_nfev = _weighted(problem, regularisation, prior, hold, x_start, x, lo, hi, active_ids, tol)
+        nit, nfev = nit + more_nit, nfev + more_nfev
     stopped = message.startswith("stopped")
     # The prior's stages follow the first solve unless a callback stopped it or a cap the caller set
     # ended it (caps stay caps).
     capped = message != "converged" and (max_iterations is not None or max_evaluations is not None)
     use_prior = prior is not None and solver == "irls" and not stopped and not capped
+    if continuous:
+        use_prior = False            # one convex problem, no stages: cleanup follows
 
     def stage(x, objective, factor):
         """One price: (re-solve,) separate opposing shapes, cleanup, fit on the support.
@@ -269,8 +283,10 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
                 counts = [counts[0] + n_it, counts[1] + n_fev]
             reset = ()
             if cleanup and not stopped:
+                # The continuous prior's cleanup is judged by eq. 2 + eq. 3 alone (see cleanup_and_resolve).
                 x, reset, extra, n_it, n_fev = cleanup_and_resolve(
-                    problem, x, objective, x_anchor, regularisation, cleanup_threshold, searched, solver, lo, hi, tol)
+                    problem, x, objective, x_anchor, regularisation, cleanup_threshold, searched, solver, lo, hi, tol,
+                    continuous, hold)
                 counts = [counts[0] + n_it, counts[1] + n_fev + extra]
         if use_prior and not plain:
             x, n_it, n_fev = fit_on_support(problem, x, x_anchor, lo, hi, tol, regularisation, hold)
@@ -294,6 +310,34 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     )
     result.time = time.perf_counter() - started
     return result
+
+
+def _weighted(problem, regularisation, prior, hold, x_start, priced, lo, hi, active, tol):
+    """The continuous prior's pose: ``priced`` (full prior) unless it costs more fit than a hand's error.
+
+    Opposing shapes moved together are re-priced and solved once more
+    (:func:`.stages.charge_opposing`). Unless the pose is then within
+    ``fit_loss[0]`` of the strokes (the weight is 1 whatever eq. 2 reaches),
+    eq. 2 + eq. 3 alone are solved too; :func:`.stages.prior_weight` says
+    how much of the prior to keep, and below 1 the prior is scaled and the
+    problem solved again from ``priced`` (strongly convex: the start does
+    not change the minimiser). Returns (x, iterations, evaluations).
+    """
+    nit = nfev = 0
+    if charge_opposing(problem, regularisation, prior, priced):
+        priced, _, nit, nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
+    if problem.summary(priced)[2] <= prior.fit_loss[0]:
+        return priced, nit, nfev              # within fit_loss[0] of the stroke: the weight is 1 whatever eq. 2 reaches
+    plain, _, more_nit, more_nfev, _ = plain_solve(problem, regularisation, hold, x_start, lo, hi, active, tol)
+    nit, nfev = nit + more_nit, nfev + more_nfev
+    weight = prior_weight(problem, prior, plain, priced)
+    if weight == 1:
+        return priced, nit, nfev
+    weigh_prior(problem, regularisation, hold, weight)
+    if weight == 0:
+        return plain, nit, nfev               # the drawing asks for what eq. 2 uses
+    x, _, more_nit, more_nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
+    return x, nit + more_nit, nfev + more_nfev
 
 
 def _as_prior(prior, solver, searched_count):

@@ -1,10 +1,16 @@
-"""The artist prior's stages around the solve (:mod:`.prior` says why; :func:`.solve.pose` runs them).
+"""The artist prior's terms and stages around the solve (:mod:`.prior` says why; :func:`.solve.pose` runs them).
 
-After the first IRLS solve with the prior's price on curve motion and its
-far-field hold: opposing shapes are separated, cleanup (§3.1) returns what
-barely matters, the amplitudes are re-fitted without the price on the
-shapes kept (the support), and the price is lowered step by step only while
-the fit misses what was drawn (a discrepancy principle).
+:func:`apply_prior` adds the prior's terms to eq. 2 + eq. 3 (price, ridge,
+far-field hold). The continuous search (``search="continuous"``, the
+default) adds, after its one IRLS solve, eq. 2 + eq. 3 alone
+(:func:`plain_solve`), one re-priced solve if opposing shapes moved
+together (:func:`charge_opposing`), the prior's weight from what it costs
+in fit (:func:`prior_weight`, :func:`weigh_prior`), and cleanup. The staged
+search (``search="staged"``), kept for comparison: after the first solve,
+opposing shapes are separated, cleanup (§3.1) returns what barely matters,
+the amplitudes are re-fitted without the price on the shapes kept (the
+support), and the price is lowered step by step only while the fit misses
+what was drawn (a discrepancy principle).
 """
 from __future__ import annotations
 
@@ -15,6 +21,7 @@ import numpy as np
 from .cleanup import cleanup as _cleanup
 from .irls import run_irls
 from .prior import curve_motion, opposing_pairs
+from .regularisation import Regularisation
 
 __all__ = ["apply_prior", "discrepancy", "cleanup_and_resolve", "separate_opposing", "without_prior", "fit_on_support"]
 
@@ -37,10 +44,30 @@ def apply_prior(problem, regularisation, prior, hold, factors, start):
         # weight 1/||r|| would freeze everything it touches (see irls).
         problem.floors = np.zeros(len(problem.weights))
         problem.floors[-len(hold):] = prior.hold_pixels * pixel
+    motion = curve_motion(problem.curve_jacobian(start), n)
+    regularisation.centre = np.asarray(start, dtype=np.float64).copy()
     if prior.price > 0:
-        motion = curve_motion(problem.curve_jacobian(start), n)
-        regularisation.price = prior.price * n * motion
-        regularisation.centre = np.asarray(start, dtype=np.float64).copy()
+        # A floor of price_pixels (px a unit): a shape that barely moves the curves is not cheap to set.
+        floor = prior.price_pixels * pixel
+        regularisation.price = prior.price * n * np.maximum(motion, floor)
+    if prior.search == "continuous" and prior.ridge > 0:
+        regularisation.ridge = ridge_weights(problem, prior, motion, pixel)
+
+
+def ridge_weights(problem, prior, motion, pixel):
+    """(d,) the continuous prior's ridge towards the start: parameter k pays ``ridge_k * (x_k - start_k)^2``.
+
+    In eq. 2's units (world distance summed over the n reference points),
+    ``ridge_k = ridge * n * w * M_k^2 / 2``, where M_k is the mean distance
+    (px) one unit of parameter k moves the reference points and w the world
+    size of a pixel: ``ridge`` x the curvature eq. 2 has at 1 px of
+    residual. It makes the problem strongly convex (one minimiser) without
+    shrinking what was drawn; eq. 2's gradient is bounded (a sum of norms),
+    so a stronger ridge pulls far strokes back (measured on the demo face:
+    a ridge of 0.05 and more cost pixels of fit).
+    """
+    pixels = motion / max(pixel, 1e-300)
+    return 0.5 * prior.ridge * problem.n_reference * pixel * pixels ** 2
 
 
 #: The artist prior's price is lowered by these factors, in turn, while the pose misses the
@@ -108,12 +135,29 @@ def discrepancy(problem, stage, first, x_start, objective_start):
     return chosen[0], chosen[1], nit, nfev
 
 
-def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold, searched, solver, lo, hi, tol):
+def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold, searched, solver, lo, hi, tol,
+                        plain=False, hold=None):
     """Cleanup (§3.1), then let the parameters that stay make up for the ones returned (IRLS only).
+
+    ``plain`` (the continuous artist prior): only parameters the search
+    started away from the anchor are candidates, and their returns are
+    judged by eq. 2 + eq. 3 alone, without the prior's price, ridge and
+    far-field ``hold`` (``objective`` is then not used), so what those save
+    cannot pay for a visible loss of fit; the re-solve still minimises with
+    them.
 
     Returns (x, reset ids, cleanup evaluations, iterations, evaluations).
     """
-    x, reset, extra = _cleanup(problem, x, objective, anchor, regularisation, threshold)
+    if not plain:
+        x, reset, extra = _cleanup(problem, x, objective, anchor, regularisation, threshold)
+    else:
+        with without_prior(problem, regularisation, hold):
+            plain = Regularisation(l2=regularisation.l2, l1=regularisation.l1, rest=regularisation.rest)
+            # Only what the search started away from the anchor: the price (an L1 towards the start) has
+            # already returned, continuously, every other parameter that buys less than it costs.
+            started = regularisation.centre != anchor
+            x, reset, extra = _cleanup(problem, x, problem.energy(x) + plain.penalty(x), anchor, plain, threshold,
+                                       only=started)
     returned = np.zeros(problem.rig.n_params, dtype=bool)
     returned[list(reset)] = True
     searched_and_reset = returned[searched]
@@ -171,19 +215,21 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
 
 @contextlib.contextmanager
 def without_prior(problem, regularisation, hold, active=True):
-    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price (when ``active``)."""
+    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price, no ridge (when ``active``)."""
     if not active:
         yield
         return
-    weights, floors, price = problem.weights, getattr(problem, "floors", None), regularisation.price
+    weights, floors = problem.weights, getattr(problem, "floors", None)
+    price, ridge = regularisation.price, regularisation.ridge
     if hold is not None:
         problem.weights = weights.copy()
         problem.weights[-len(hold):] = 0.0
-    problem.floors, regularisation.price = None, None
+    problem.floors, regularisation.price, regularisation.ridge = None, None, None
     try:
         yield
     finally:
-        problem.weights, problem.floors, regularisation.price = weights, floors, price
+        problem.weights, problem.floors = weights, floors
+        regularisation.price, regularisation.ridge = price, ridge
 
 
 def fit_on_support(problem, x, anchor, lo, hi, tol, regularisation, hold):
@@ -210,3 +256,70 @@ def world_per_pixel(problem):
     image = sum(float(np.linalg.norm(np.diff(problem.model.project(problem.reference_start[part])[0], axis=0),
                                      axis=1).sum()) for part in problem._slices)
     return float(problem.reference_lengths.sum()) / max(image, 1e-12)
+
+
+
+def plain_solve(problem, regularisation, hold, x, lo, hi, active, tol):
+    """Eq. 2 + eq. 3 alone from x: (x, objective, iterations, evaluations, message); what the rig can reach."""
+    with without_prior(problem, regularisation, hold):
+        return run_irls(problem, x, lo, hi, active, tol, regularisation, None)
+
+
+def prior_weight(problem, prior, plain, priced):
+    """How strongly the continuous prior speaks: 1 unless it costs more fit than a hand's error (a discrepancy).
+
+    ``plain`` and ``priced`` are the poses of eq. 2 + eq. 3 alone (what the
+    rig can reach) and with the full prior. If the prior's pose misses the
+    strokes by at most ``fit_loss[0]`` (mean px a point) more than eq. 2's,
+    the weight is 1: the prior's simpler pose stands. From ``fit_loss[1]``
+    on it is 0: the drawing asks for the shapes eq. 2 uses (a known pose, a
+    stroke the rig draws exactly). In between, linear. But a stroke eq. 2
+    itself misses by ``reach[1]`` or more (a hand's, beyond what the rig can
+    draw) keeps the whole prior whatever it costs, and one it misses by
+    ``reach[0]`` to ``reach[1]`` keeps that share: chasing an unreachable
+    stroke is what flips opposing shapes to their bounds. Both fits are values
+    of minimisations, which move continuously with the strokes, so, unlike
+    a choice between prices (Morozov's discrepancy principle as the staged
+    search applies it), the weight never jumps.
+    """
+    low, high = prior.fit_loss
+    reached = problem.summary(plain)[2]
+    loss = problem.summary(priced)[2] - reached
+    costly = np.clip((high - loss) / (high - low), 0.0, 1.0)
+    exact, hand = prior.reach
+    unreachable = np.clip((reached - exact) / (hand - exact), 0.0, 1.0)
+    return float(max(costly, unreachable))
+
+
+def weigh_prior(problem, regularisation, hold, weight):
+    """Scale the prior's price and far-field hold rows by ``weight`` (in place)."""
+    if regularisation.price is not None:
+        regularisation.price = regularisation.price * weight
+    if hold is not None:
+        problem.weights[-len(hold):] *= weight
+
+
+def charge_opposing(problem, regularisation, prior, x):
+    """Price each of two opposing shapes moved together by its partner's share of their motion (in place).
+
+    For a pair the rig says undo each other over the curves
+    (:func:`.prior.opposing_pairs`), both moved from the start in x, each
+    one's price is multiplied by ``1 + opposing * s``, where s is the share
+    of the pair's curve motion its partner makes: the lesser of the two pays
+    most, and the price is a Lipschitz function of x (no choice of which
+    one goes). Returns whether any price changed.
+    """
+    if regularisation.price is None or prior.opposing <= 0:
+        return False
+    jacobian = problem.curve_jacobian(x)[: problem.n_reference]
+    motion = np.abs(x - regularisation.centre) * curve_motion(jacobian, problem.n_reference)
+    factor = np.ones(len(x))
+    for i, j in opposing_pairs(jacobian):
+        both = motion[i] + motion[j]
+        if both > 0:
+            factor[i] = max(factor[i], 1 + prior.opposing * motion[j] / both)
+            factor[j] = max(factor[j], 1 + prior.opposing * motion[i] / both)
+    if (factor == 1).all():
+        return False
+    regularisation.price = regularisation.price * factor
+    return True
