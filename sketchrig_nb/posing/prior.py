@@ -174,7 +174,10 @@ def _moving_pool(rig) -> np.ndarray:
     except (KeyError, TypeError):
         pass
     if rig.is_linear and hasattr(rig, "_by_vertex"):
-        motion = np.linalg.norm(rig._by_vertex, axis=1).max(axis=1)          # (V,) per unit of any parameter
+        # (V,) per unit of any parameter. einsum rather than linalg.norm over the middle axis, whose
+        # strided reduction took 0.5 s on a 100-shape rig of 27k vertices (this takes 40 ms).
+        by_vertex = rig._by_vertex
+        motion = np.sqrt(np.einsum("vcd,vcd->vd", by_vertex, by_vertex).max(axis=1, initial=0.0))
         motion = motion * float(np.abs(rig.bounds).max(initial=1.0))
     else:
         lo = np.where(np.isfinite(rig.bounds[:, 0]), rig.bounds[:, 0], rig.rest - 1)
