@@ -6,17 +6,21 @@ Multi-PIE landmarks sit on its mesh (``rig.landmarks``, as
 
 1. the detector places the feature curves and stable points on frame 0
    (:func:`~sketchrig_nb.video.automatic_curves`, the ``video`` extra);
-2. optical flow follows them (:func:`~sketchrig_nb.video.track_curves`);
+2. optical flow follows them (:func:`~sketchrig_nb.video.track_curves`),
+   and the detector's landmarks on every frame hold the flow's drift
+   (:func:`~sketchrig_nb.video.filters.blend_landmarks`);
 3. the neutral frame is chosen (:func:`~sketchrig_nb.video.neutral_frame`)
    when lids and lips are tracked;
 4. the head's motion (a rigid 3-D head fitted to the stable points, seen in
    perspective) is removed and eq. 8
    carries the changes onto the mesh's curves, drawn through the same
    landmarks (:func:`~sketchrig_nb.video.retarget`);
-5. every frame is posed (:func:`~sketchrig_nb.video.animate`).
+5. every frame is posed (:func:`~sketchrig_nb.video.animate`), each
+   feature with a free image offset (:mod:`~sketchrig_nb.video.offsets`).
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -24,11 +28,13 @@ import numpy as np
 
 from .._validation import InputError
 from ..camera import Camera
+from ..rigs.blendshape import BlendShapeRig
 from ..surface import Surface, project_stroke
 from .detect import automatic_curves, detect_landmarks
-from .filters import filter_tracks, fuse_landmarks
+from .filters import DETECTOR_GAIN, blend_landmarks, filter_tracks, fuse_landmarks
 from .head_motion import stabilise_perspective
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
+from .offsets import feature_groups, with_offsets
 from .reading import read_video
 from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
 from .sequence import animate
@@ -61,8 +67,12 @@ class VideoAnimation:
     references: dict
     camera: Camera
     reference_frame: int
-    #: Seconds per stage: "detect" (frame 0), "track", "head_motion" (with eq. 8), "animate".
+    #: Seconds per stage: "detect" (frame 0, or every frame with ``drift``), "track", "head_motion"
+    #: (with eq. 8), "animate".
     seconds: dict = field(default_factory=dict)
+    #: (F, G, 2) world units: each feature group's free translation (``offsets=True``; None otherwise),
+    #: groups in :func:`~sketchrig_nb.video.offsets.feature_groups` order, along the camera's right and up.
+    offsets: np.ndarray | None = None
 
 
 def front_camera(rig, landmark_vertices, width: int = 640, height: int = 480, distance: float = 60.0,
@@ -111,7 +121,8 @@ def measurable_shapes(rig, references, fraction: float = MEASURABLE_FRACTION) ->
 
 def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
                   head_motion: str | None = "perspective", reference_frame: int | None = None, n_points: int = 16,
-                  temporal_filter: dict | None = None, drift: str | None = None, progress: bool = False,
+                  temporal_filter: dict | None = None, drift: str | None = "blend",
+                  detector_gain: float = DETECTOR_GAIN, offsets: bool = True, progress: bool = False,
                   **animate_options) -> VideoAnimation:
     """Animate a rig from a talking-face video with no hand-placed coordinates.
 
@@ -141,10 +152,24 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         The frame the mesh at rest matches; :func:`neutral_frame` by default.
     n_points : int
         Points tracked per curve.
-    drift : {None, "landmarks"}
-        ``"landmarks"`` runs the detector on every frame and removes the
-        optical flow's slow drift with it (:func:`~sketchrig_nb.video.filters.fuse_landmarks`);
-        off by default (detection is slower than tracking).
+    drift : {"blend", "landmarks", None}
+        How the optical flow's drift is held: ``"blend"`` (default) runs the
+        detector on every frame and fuses it with the flow by a constant-gain
+        filter (:func:`~sketchrig_nb.video.filters.blend_landmarks`, gain
+        ``detector_gain``); ``"landmarks"`` removes only the slow part of
+        the difference (:func:`~sketchrig_nb.video.filters.fuse_landmarks`);
+        None is the flow alone (no detection after frame 0, the fastest).
+        Detection costs more than tracking: its time is ``seconds["detect"]``.
+    detector_gain : float
+        The detector's share of each frame's estimate with ``drift="blend"``.
+    offsets : bool
+        Pose each feature (the lips; each eye's brow and lids) with a free
+        image translation as well (:mod:`~sketchrig_nb.video.offsets`), so
+        residual head motion and motion no shape can make (both lips moving
+        down) do not open the jaw; the translations are in
+        ``VideoAnimation.offsets``, the poses hold the rig's shapes only.
+        Blend-shape rigs without ``constraints`` only; False poses the
+        eq. 8 targets as they are.
     temporal_filter : dict, optional
         One-Euro filter options (:func:`~sketchrig_nb.video.filters.filter_tracks`)
         applied to the tracks before eq. 8; off by default.
@@ -185,15 +210,21 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         clock.append(time.perf_counter())
         seconds[name] = clock[-1] - clock[-2]
 
-    frame0, stable = automatic_curves(video, 0)
+    if drift not in (None, "blend", "landmarks"):
+        raise InputError(f"drift must be 'blend', 'landmarks' or None, got {drift!r}")
+    if drift is None:
+        frame0, stable = automatic_curves(video, 0)
+    else:
+        landmarks = detect_landmarks(video, progress=progress)
+        if not np.isfinite(landmarks[0]).all():
+            raise InputError("no face found in frame 0; draw the curves by hand instead")
+        frame0, stable = automatic_curves(video, 0, landmarks=landmarks[0])
     lap("detect")
     tracks = track_curves(video, frame0, n_points=n_points, stable=stable, progress=progress)
-    if drift not in (None, "landmarks"):
-        raise InputError(f"drift must be None or 'landmarks', got {drift!r}")
-    if drift == "landmarks":
-        detected = curves_from_landmarks(detect_landmarks(video), n_points=n_points, fps=video.fps,
-                                         names=tracks.names)
-        tracks = fuse_landmarks(tracks, detected)
+    if drift is not None:
+        detected = curves_from_landmarks(landmarks, n_points=n_points, fps=video.fps, names=tracks.names)
+        tracks = (blend_landmarks(tracks, detected, detector_gain) if drift == "blend"
+                  else fuse_landmarks(tracks, detected))
     if temporal_filter is not None:
         tracks = filter_tracks(tracks, **temporal_filter)
     if reference_frame is None:
@@ -209,6 +240,24 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     lap("head_motion")
     if "active" not in animate_options and hasattr(rig, "deltas"):
         animate_options["active"] = measurable_shapes(rig, references.values())
-    animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
+    shifts = None
+    if offsets and isinstance(rig, BlendShapeRig) and not animate_options.get("constraints"):
+        posed, moved = with_offsets(rig, references, feature_groups(names), camera)
+        added = np.arange(rig.n_params, posed.n_params)
+        if animate_options.get("active") is not None:
+            animate_options["active"] = np.concatenate([np.asarray(animate_options["active"], np.int64), added])
+        if animate_options.get("x0") is not None:
+            animate_options["x0"] = np.r_[np.asarray(animate_options["x0"], np.float64), np.zeros(len(added))]
+        full = animate(posed, camera, moved, targets, progress=progress, **animate_options)
+        animation, shifts = _drop_offsets(full, rig), full.x[:, rig.n_params:].reshape(len(full.x), -1, 2)
+    else:
+        animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
     lap("animate")
-    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), seconds)
+    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), seconds, shifts)
+
+
+def _drop_offsets(animation, rig):
+    """The Animation with only the rig's own parameters (the first ``rig.n_params`` columns)."""
+    d = rig.n_params
+    return dataclasses.replace(animation, x=animation.x[:, :d], names=rig.names,
+                               x_raw=None if animation.x_raw is None else animation.x_raw[:, :d])

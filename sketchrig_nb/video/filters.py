@@ -25,7 +25,7 @@ import numpy as np
 from .._validation import InputError, InputTypeError
 from .tracking import TrackedCurves
 
-__all__ = ["one_euro", "filter_tracks", "fuse_landmarks"]
+__all__ = ["one_euro", "filter_tracks", "fuse_landmarks", "blend_landmarks", "DETECTOR_GAIN"]
 
 
 def _alpha(cutoff, fps):
@@ -145,3 +145,83 @@ def fuse_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, sigma:
         stable = fused(stable, np.where(np.isfinite(landmark_tracks.stable), landmark_tracks.stable, stable))
     return dataclasses.replace(tracks, points=fused(tracks.points, other), stable=stable,
                                info={**tracks.info, "fused": {"landmarks_sigma": float(sigma)}})
+
+
+#: :func:`blend_landmarks`' default gain: the share of each frame's estimate
+#: taken from the detector. Chosen as the measured balance on all eleven GRID
+#: clips (``benchmarks/bench_grid.py``): 0.15-0.3 keeps more of the flow's
+#: drift on the clips where it drifts, 1 (the detector alone) its jitter.
+DETECTOR_GAIN = 0.5
+
+
+def _blend(flow, detected, seen, gain):
+    """Causal constant-gain blend: predict with the flow's step, correct towards the detection.
+
+    flow, detected : (F, ...) pixels; seen : (F, ...) bool broadcastable to
+    them, where the detection is usable. Returns (F, ...) float64.
+    """
+    out = np.empty_like(flow)
+    out[0] = flow[0]
+    for f in range(1, len(flow)):
+        predicted = out[f - 1] + (flow[f] - flow[f - 1])
+        out[f] = np.where(seen[f], (1.0 - gain) * predicted + gain * np.nan_to_num(detected[f]), predicted)
+    return out
+
+
+def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain: float = DETECTOR_GAIN
+                    ) -> TrackedCurves:
+    """Optical flow and per-frame detector landmarks fused by a constant-gain (alpha) filter.
+
+    Each frame's estimate is predicted from the previous estimate plus the
+    flow's frame-to-frame step (precise, but its errors add up into drift:
+    on GRID's swiz3n the flow's lip gap correlates 0.6 with the detector's)
+    and corrected towards that frame's detection (no drift, but a pixel of
+    jitter and its own bias):
+
+        p_f = (1 - g) (p_{f-1} + flow_f - flow_{f-1}) + g detected_f
+
+    This is the steady-state Kalman filter of a random walk measured twice
+    (the flow's step, the detection), with ``g`` set by the ratio of their
+    noises. The drift cannot build up: an error e decays as (1 - g)^n. It is
+    causal, so it works live. Unlike :func:`fuse_landmarks` (a zero-phase
+    Gaussian of the difference, which leaves several frames of drift in),
+    the detector corrects every frame.
+
+    Parameters
+    ----------
+    tracks : TrackedCurves
+        Optical-flow tracks (:func:`~sketchrig_nb.video.track_curves`).
+    landmark_tracks : TrackedCurves
+        :func:`~sketchrig_nb.video.curves_from_landmarks` of the detector's
+        landmarks on every frame: same curve names and points per curve,
+        point i the same blend of landmarks as in ``tracks`` at frame 0.
+        Frames where the detector found nothing (``valid`` False, or NaN
+        stable points) are predicted from the flow alone.
+    gain : float
+        g in [0, 1]: 0 is the flow alone, 1 the detector alone.
+
+    Returns
+    -------
+    TrackedCurves
+        Fused ``points`` (and ``stable`` when both carry the same stable
+        points); ``valid`` unchanged; ``info["fused"]`` records the gain.
+    """
+    if not isinstance(tracks, TrackedCurves) or not isinstance(landmark_tracks, TrackedCurves):
+        raise InputTypeError("tracks and landmark_tracks must be TrackedCurves")
+    if not 0.0 <= gain <= 1.0:
+        raise InputError(f"gain must be in [0, 1], got {gain!r}")
+    missing = [n for n in tracks.names if n not in landmark_tracks.names]
+    if missing:
+        raise InputError(f"landmark_tracks lack the curves {missing}")
+    order = [landmark_tracks.names.index(n) for n in tracks.names]
+    other, seen = landmark_tracks.points[:, order], landmark_tracks.valid[:, order]
+    if other.shape != tracks.points.shape:
+        raise InputError(f"landmark_tracks must match the tracks' (F, C, P, 2) = {tracks.points.shape}, "
+                         f"got {other.shape}")
+    points = _blend(tracks.points, other, seen[..., None], float(gain))
+    stable = tracks.stable
+    if stable is not None and landmark_tracks.stable is not None and landmark_tracks.stable.shape == stable.shape:
+        ok = np.isfinite(landmark_tracks.stable).all(axis=-1, keepdims=True)
+        stable = _blend(stable, landmark_tracks.stable, ok, float(gain))
+    return dataclasses.replace(tracks, points=points, stable=stable,
+                               info={**tracks.info, "fused": {"detector_gain": float(gain)}})
