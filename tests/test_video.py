@@ -491,3 +491,71 @@ def test_fuse_landmarks_removes_slow_drift_and_keeps_fast_motion(rng):
     assert np.allclose(fused.points[0], flow.points[0], atol=1e-9)
     with pytest.raises(ValueError, match="lack the curves"):
         filters.fuse_landmarks(flow, TrackedCurves(truth.points[:, :2], truth.valid[:, :2], ("a", "b")))
+
+
+def test_blend_landmarks_bounds_the_flows_drift_and_keeps_its_steps(rng):
+    from sketchrig_nb.video import filters
+    frames = 80
+    truth = curves_from_landmarks(fake_68(frames))
+    motion = 4 * np.sin(np.arange(frames) / 2.0)[:, None, None, None] * [0.0, 1.0]
+    drift = np.linspace(0, 6, frames)[:, None, None, None] * [1.0, 0.5]                # 6 px over the clip
+    moving = truth.points + motion
+    flow = TrackedCurves(moving + drift, truth.valid, truth.names, stable=truth.stable + drift[:, 0],
+                         stable_valid=truth.stable_valid)
+    detector = TrackedCurves(moving + rng.normal(0, 0.8, moving.shape), truth.valid, truth.names,
+                             stable=truth.stable, stable_valid=truth.stable_valid)
+    blended = filters.blend_landmarks(flow, detector, gain=0.5)
+    error = lambda t: np.abs(t.points - moving)[10:].mean()  # noqa: E731
+    # The drift, 3 px on average, is held to its per-frame step / gain; the detector's jitter is averaged down.
+    assert error(blended) < 0.15 * error(flow) and error(blended) < 0.7 * error(detector)
+    assert np.abs(blended.stable - truth.stable)[10:].mean() < 0.15 * np.abs(drift).mean()
+    assert np.allclose(filters.blend_landmarks(flow, detector, 0.0).points, flow.points)
+    assert np.allclose(filters.blend_landmarks(flow, detector, 1.0).points[1:], detector.points[1:])
+    # Where the detector found nothing, the flow's step carries the estimate.
+    seen = truth.valid.copy()
+    seen[40:50] = False
+    gappy = filters.blend_landmarks(flow, TrackedCurves(np.where(seen[..., None], detector.points, np.nan), seen,
+                                                         truth.names), 1.0)
+    assert np.allclose(gappy.points[40:50] - gappy.points[39], flow.points[40:50] - flow.points[39])
+    assert gappy.info["fused"]["detector_gain"] == 1.0
+    with pytest.raises(ValueError, match="gain"):
+        filters.blend_landmarks(flow, detector, 1.5)
+
+
+@pytest.mark.data
+def test_offsets_take_a_shift_of_both_lips_and_leave_the_jaw_shut():
+    """Both lips moved down (residual head motion): with offsets the jaw stays shut; without, it opens."""
+    from sketchrig_nb.video import animate, front_camera, landmark_references, reference_strokes
+    from sketchrig_nb.video.auto import CURVE_SETS, ICT_VIDEO_FIFTEEN
+    from sketchrig_nb.video.offsets import feature_groups, with_offsets
+    if datasets.ict_facekit_path() is None:
+        pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit")
+    face = datasets.load_ict_facekit(datasets.ict_facekit_path(), ICT_VIDEO_FIFTEEN)
+    references = landmark_references(face, front_camera(face, face.landmarks), face.landmarks, CURVE_SETS["lips"])
+    camera = front_camera(face, face.landmarks)
+    drawn = reference_strokes(face, camera, references)
+    frames = 6
+    shift = np.linspace(0, 8, frames)[:, None, None] * [0.0, 1.0]                   # 8 px down, both lips
+    targets = {n: drawn[n][None] + shift for n in drawn}
+    groups = feature_groups(references)
+    assert groups == {"mouth": ("outer_upper_lip", "outer_lower_lip")}
+    posed, moved = with_offsets(face, references, groups, camera)
+    assert posed.names[-2:] == ("offset_mouth_x", "offset_mouth_y") and posed.n_params == face.n_params + 2
+    free = animate(posed, camera, moved, targets, progress=False)
+    plain = animate(face, camera, references, targets, progress=False)
+    assert free.x[:, :face.n_params].max() < 0.1 < plain.x.max()
+    assert free.pixel_error[-1] < 0.3 * plain.pixel_error[-1]
+    assert free.x[-1, -1] < 0 and abs(free.x[-1, -2]) < 0.2 * abs(free.x[-1, -1])    # down the view: -y
+    with pytest.raises(ValueError, match="not among the references"):
+        with_offsets(face, references, {"eye_R": ("brow_R",)})
+    with pytest.raises(TypeError, match="BlendShapeRig"):
+        with_offsets(object(), references, groups)
+
+
+def test_feature_groups_pair_each_brow_with_its_lids():
+    from sketchrig_nb.video import FEATURE_NAMES
+    from sketchrig_nb.video.offsets import feature_groups
+    groups = feature_groups(FEATURE_NAMES)
+    assert groups["eye_R"] == ("brow_R", "upper_lid_R", "lower_lid_R")
+    assert groups["eye_L"] == ("brow_L", "upper_lid_L", "lower_lid_L")
+    assert len(groups["mouth"]) == 4 and feature_groups(["nose"]) == {"nose": ("nose",)}
