@@ -12,8 +12,14 @@ through :func:`sketchrig_nb.video.animate_video`:
 - ``corr``: correlation over frames of the posed face's inner-lip gap (mean
   distance between ICT's inner-lip landmark vertices 61-63 and 67-65,
   whatever shapes open the mouth) with the speaker's inner-lip gap measured
-  from the detector's own landmarks on every frame (independent of the
-  optical-flow tracks, which follow the outer lips only);
+  from the detector's landmarks on every frame. What it compares: the
+  pipeline tracks the *outer* lips (12 landmarks), by default the optical
+  flow blended with the detector on every frame (``drift="blend"``); the
+  measure reads the *inner* lips (8 other landmarks) from a separate run of
+  the same detector. dlib is deterministic, so that run returns the same
+  landmarks: the measure is independent of the flow, and of which landmarks
+  are posed, but not of the detector's own errors, which both share
+  (``--drift none`` gives the flow-only figures, independent of it);
 - ``untracked``: the largest value any shape of an untracked feature reaches
   (brows and blinks with "lips"; none with "face");
 - ``px``: mean pixel error of the poses (eq. 2 residual);
@@ -49,10 +55,10 @@ def lip_gap(points):
     return np.linalg.norm(points[:, INNER_UP] - points[:, INNER_DOWN], axis=-1).mean(axis=1)
 
 
-def run_clip(path, rig, curve_set, head_motion, landmarks):
+def run_clip(path, rig, curve_set, head_motion, landmarks, **options):
     video = read_video(path)
     started = time.perf_counter()
-    result = animate_video(video, rig, curves=curve_set, head_motion=head_motion)
+    result = animate_video(video, rig, curves=curve_set, head_motion=head_motion, **options)
     total = time.perf_counter() - started
     x = result.animation.x
     posed = np.stack([rig.deform(p)[rig.landmarks] for p in x])
@@ -62,7 +68,7 @@ def run_clip(path, rig, curve_set, head_motion, landmarks):
     s = result.seconds
     return {"corr": corr, "untracked": peak, "px": float(np.nanmean(result.animation.pixel_error)),
             "frames": video.count, "total": total, "track": s["track"], "animate": s["animate"],
-            "head": s["head_motion"], "reference": result.reference_frame}
+            "head": s["head_motion"], "detect": s["detect"], "reference": result.reference_frame}
 
 
 def main(argv=None):
@@ -71,6 +77,9 @@ def main(argv=None):
     parser.add_argument("--sets", nargs="*", default=["lips", "face"], choices=["lips", "face"])
     parser.add_argument("--head-motion", default="perspective",
                         help="perspective (animate_video's default), auto, similarity, affine, homography or none")
+    parser.add_argument("--drift", default="blend", help="animate_video's drift: blend (default), landmarks, none")
+    parser.add_argument("--detector-gain", type=float, default=None, help="animate_video's detector_gain")
+    parser.add_argument("--no-offsets", action="store_true", help="animate_video(offsets=False)")
     parser.add_argument("--models", nargs="*", default=["none", "similarity", "affine", "perspective",
                                                         "perspective, guessed focal"],
                         help="head-motion models of the synthetic round trip")
@@ -85,7 +94,10 @@ def main(argv=None):
     head = None if args.head_motion == "none" else args.head_motion
     clips = sorted(p.stem for p in folder.glob("*.mpg")) if args.clips is None else args.clips
     rig = datasets.load_ict_facekit(datasets.ict_facekit_path(), ICT_FIFTEEN)
-    print(f"head_motion={args.head_motion}")
+    options = {"drift": None if args.drift == "none" else args.drift, "offsets": not args.no_offsets}
+    if args.detector_gain is not None:
+        options["detector_gain"] = args.detector_gain
+    print(f"head_motion={args.head_motion} {options}")
     print(f"{'clip':<16} {'set':<5} {'corr':>6} {'untracked':>9} {'px':>5} {'ref':>4} {'det fps':>8} "
           f"{'track fps':>9} {'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19}")
     for clip in clips:
@@ -94,7 +106,7 @@ def main(argv=None):
         landmarks = detect_landmarks(video)
         detect_fps = video.count / (time.perf_counter() - started)
         for curve_set in args.sets:
-            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks)
+            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks, **options)
             together = r["track"] + r["head"] + r["animate"]
             print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['untracked']:>9.2f} {r['px']:>5.2f} "
                   f"{r['reference']:>4d} {detect_fps:>8.1f} {r['frames'] / r['track']:>9.1f} "

@@ -520,6 +520,15 @@ def test_blend_landmarks_bounds_the_flows_drift_and_keeps_its_steps(rng):
     assert gappy.info["fused"]["detector_gain"] == 1.0
     with pytest.raises(ValueError, match="gain"):
         filters.blend_landmarks(flow, detector, 1.5)
+    # The gain estimated from the clip: high when the flow's steps err more than the detector, low when less.
+    steps = rng.normal(0, 1.0, moving.shape).cumsum(axis=0)                             # flow error: a random walk
+    noisy_flow = TrackedCurves(moving + 0.5 * steps, truth.valid, truth.names)
+    sharp = TrackedCurves(moving + rng.normal(0, 0.1, moving.shape), truth.valid, truth.names)
+    blurred = TrackedCurves(moving + rng.normal(0, 3.0, moving.shape), truth.valid, truth.names)
+    high = filters.detector_gain(noisy_flow.points, sharp.points)
+    low = filters.detector_gain(noisy_flow.points, blurred.points)
+    assert high > 0.9 and 0.1 < low < 0.4, (high, low)
+    assert filters.blend_landmarks(noisy_flow, sharp).info["fused"]["detector_gain"] == pytest.approx(high)
 
 
 @pytest.mark.data

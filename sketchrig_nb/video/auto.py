@@ -122,7 +122,7 @@ def measurable_shapes(rig, references, fraction: float = MEASURABLE_FRACTION) ->
 def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
                   head_motion: str | None = "perspective", reference_frame: int | None = None, n_points: int = 16,
                   temporal_filter: dict | None = None, drift: str | None = "blend",
-                  detector_gain: float = DETECTOR_GAIN, offsets: bool = True, progress: bool = False,
+                  detector_gain=DETECTOR_GAIN, offsets: bool = True, progress: bool = False,
                   **animate_options) -> VideoAnimation:
     """Animate a rig from a talking-face video with no hand-placed coordinates.
 
@@ -160,8 +160,10 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         the difference (:func:`~sketchrig_nb.video.filters.fuse_landmarks`);
         None is the flow alone (no detection after frame 0, the fastest).
         Detection costs more than tracking: its time is ``seconds["detect"]``.
-    detector_gain : float
-        The detector's share of each frame's estimate with ``drift="blend"``.
+    detector_gain : float or "auto"
+        The detector's share of each frame's estimate with ``drift="blend"``;
+        ``"auto"`` (default) estimates it from the clip
+        (:func:`~sketchrig_nb.video.filters.detector_gain`).
     offsets : bool
         Pose each feature (the lips; each eye's brow and lids) with a free
         image translation as well (:mod:`~sketchrig_nb.video.offsets`), so

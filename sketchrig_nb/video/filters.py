@@ -25,7 +25,7 @@ import numpy as np
 from .._validation import InputError, InputTypeError
 from .tracking import TrackedCurves
 
-__all__ = ["one_euro", "filter_tracks", "fuse_landmarks", "blend_landmarks", "DETECTOR_GAIN"]
+__all__ = ["one_euro", "filter_tracks", "fuse_landmarks", "blend_landmarks", "detector_gain", "DETECTOR_GAIN"]
 
 
 def _alpha(cutoff, fps):
@@ -147,11 +147,58 @@ def fuse_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, sigma:
                                info={**tracks.info, "fused": {"landmarks_sigma": float(sigma)}})
 
 
-#: :func:`blend_landmarks`' default gain: the share of each frame's estimate
-#: taken from the detector. Chosen as the measured balance on all eleven GRID
-#: clips (``benchmarks/bench_grid.py``): 0.15-0.3 keeps more of the flow's
-#: drift on the clips where it drifts, 1 (the detector alone) its jitter.
-DETECTOR_GAIN = 0.5
+#: :func:`blend_landmarks`' default gain: estimated from the clip (:func:`detector_gain`).
+DETECTOR_GAIN = "auto"
+
+
+def detector_gain(flow, detected, seen=None) -> float:
+    """The steady-state Kalman gain of :func:`blend_landmarks`, estimated from the clip itself.
+
+    Model: the true point moves as a random walk that the flow's step
+    follows with an error of variance q per frame, and the detector sees it
+    with white noise of variance r. The difference d_f = detected_f - flow_f
+    then has steps with variance q + 2r and lag-one autocovariance -r (the
+    detector's noise enters two neighbouring steps with opposite signs), so
+
+        r = -cov(dd_f, dd_{f-1}),    q = var(dd_f) - 2 r,
+
+    pooled over every point and coordinate. The steady-state gain of that
+    filter is g = P / (P + r) with P = (q + sqrt(q^2 + 4 q r)) / 2 (the
+    prior variance's fixed point). On the eleven GRID clips it comes out at
+    0.7-1.0: the flow's steps err by about as much as the detector.
+
+    Parameters
+    ----------
+    flow, detected : (F, ...) float
+        The same points, tracked and detected, pixels.
+    seen : (F, ...) bool, optional
+        Where the detection is usable (broadcast to the points' shape
+        without the last axis); steps touching an unusable frame are left out.
+
+    Returns
+    -------
+    float in [0, 1]; 0.5 when the clip is too short (fewer than 4 frames) to tell.
+    """
+    flow, detected = np.asarray(flow, dtype=np.float64), np.asarray(detected, dtype=np.float64)
+    if flow.shape != detected.shape:
+        raise InputError(f"flow and detected must have one shape, got {flow.shape} and {detected.shape}")
+    if len(flow) < 4:
+        return 0.5
+    ok = np.isfinite(detected).all(axis=-1)
+    if seen is not None:
+        ok &= np.broadcast_to(np.asarray(seen, bool), ok.shape)
+    step = np.diff(detected - flow, axis=0)
+    good = ok[1:] & ok[:-1]
+    both = good[1:] & good[:-1]
+    if both.sum() < 2:
+        return 0.5
+    var = float((step[1:][both] ** 2).mean())
+    r = max(-float((step[1:][both] * step[:-1][both]).mean()), 0.0)
+    q = max(var - 2.0 * r, 0.0)
+    if q == 0.0:
+        return 0.0
+    prior = (q + np.sqrt(q * q + 4.0 * q * r)) / 2.0
+    return float(prior / (prior + r))
 
 
 def _blend(flow, detected, seen, gain):
@@ -168,8 +215,7 @@ def _blend(flow, detected, seen, gain):
     return out
 
 
-def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain: float = DETECTOR_GAIN
-                    ) -> TrackedCurves:
+def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain="auto") -> TrackedCurves:
     """Optical flow and per-frame detector landmarks fused by a constant-gain (alpha) filter.
 
     Each frame's estimate is predicted from the previous estimate plus the
@@ -182,8 +228,9 @@ def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain:
 
     This is the steady-state Kalman filter of a random walk measured twice
     (the flow's step, the detection), with ``g`` set by the ratio of their
-    noises. The drift cannot build up: an error e decays as (1 - g)^n. It is
-    causal, so it works live. Unlike :func:`fuse_landmarks` (a zero-phase
+    noises, which :func:`detector_gain` estimates from the clip. The drift
+    cannot build up: an error e decays as (1 - g)^n. It is causal, so it
+    works live. Unlike :func:`fuse_landmarks` (a zero-phase
     Gaussian of the difference, which leaves several frames of drift in),
     the detector corrects every frame.
 
@@ -197,8 +244,10 @@ def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain:
         point i the same blend of landmarks as in ``tracks`` at frame 0.
         Frames where the detector found nothing (``valid`` False, or NaN
         stable points) are predicted from the flow alone.
-    gain : float
-        g in [0, 1]: 0 is the flow alone, 1 the detector alone.
+    gain : float or "auto"
+        g in [0, 1]: 0 is the flow alone, 1 the detector alone; ``"auto"``
+        (default) estimates it from the clip (:func:`detector_gain`, pooled
+        over the curves and, separately, the stable points).
 
     Returns
     -------
@@ -208,8 +257,8 @@ def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain:
     """
     if not isinstance(tracks, TrackedCurves) or not isinstance(landmark_tracks, TrackedCurves):
         raise InputTypeError("tracks and landmark_tracks must be TrackedCurves")
-    if not 0.0 <= gain <= 1.0:
-        raise InputError(f"gain must be in [0, 1], got {gain!r}")
+    if not (gain == "auto" or (isinstance(gain, (int, float)) and 0.0 <= gain <= 1.0)):
+        raise InputError(f"gain must be 'auto' or a number in [0, 1], got {gain!r}")
     missing = [n for n in tracks.names if n not in landmark_tracks.names]
     if missing:
         raise InputError(f"landmark_tracks lack the curves {missing}")
@@ -218,10 +267,12 @@ def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain:
     if other.shape != tracks.points.shape:
         raise InputError(f"landmark_tracks must match the tracks' (F, C, P, 2) = {tracks.points.shape}, "
                          f"got {other.shape}")
-    points = _blend(tracks.points, other, seen[..., None], float(gain))
-    stable = tracks.stable
+    g = detector_gain(tracks.points, other, seen) if gain == "auto" else float(gain)
+    points = _blend(tracks.points, other, seen[..., None], g)
+    stable, info = tracks.stable, {"detector_gain": g}
     if stable is not None and landmark_tracks.stable is not None and landmark_tracks.stable.shape == stable.shape:
-        ok = np.isfinite(landmark_tracks.stable).all(axis=-1, keepdims=True)
-        stable = _blend(stable, landmark_tracks.stable, ok, float(gain))
-    return dataclasses.replace(tracks, points=points, stable=stable,
-                               info={**tracks.info, "fused": {"detector_gain": float(gain)}})
+        ok = np.isfinite(landmark_tracks.stable).all(axis=-1)
+        g_stable = detector_gain(stable, landmark_tracks.stable, ok) if gain == "auto" else float(gain)
+        stable = _blend(stable, landmark_tracks.stable, ok[..., None], g_stable)
+        info["stable_gain"] = g_stable
+    return dataclasses.replace(tracks, points=points, stable=stable, info={**tracks.info, "fused": info})
