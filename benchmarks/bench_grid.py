@@ -83,11 +83,12 @@ def main(argv=None):
     parser.add_argument("--models", nargs="*", default=["none", "similarity", "affine", "perspective",
                                                         "perspective, guessed focal"],
                         help="head-motion models of the synthetic round trip")
+    parser.add_argument("--shapes", nargs="*", type=int, default=[15, 53], help="rig sizes of the synthetic trip")
     parser.add_argument("--synthetic", action="store_true",
                         help="only the synthetic round trip (ICT from known weights, moving head), every head model")
     args = parser.parse_args(argv)
     if args.synthetic:
-        return synthetic_main(args.models)
+        return synthetic_main(args.models, not args.no_offsets, args.shapes)
     folder = datasets.grid_path()
     if folder is None or datasets.ict_facekit_path() is None:
         raise SystemExit("needs SKETCHRIG_DATA with grid/ and the ICT-FaceKit (see /work/shared/data/README)")
@@ -124,21 +125,27 @@ def _rotation(yaw, pitch, roll):
 
 
 def synthetic_weights(names, frames, rng):
-    """(F, d) smooth weights in [0, 0.8]: each of the 15 video shapes pulses on and off; others stay 0."""
+    """(F, d) smooth weights in [0, 0.8]: each of the 15 video shapes pulses on and off; others stay 0.
+
+    Every shape is at rest on frame 0 (each pulse train starts after a
+    delay of up to half a period): frame 0 is eq. 8's reference frame, the
+    one the mesh at rest matches, as a video's neutral frame does.
+    """
     t = np.arange(frames) / 25.0
     x = np.zeros((frames, len(names)))
     for name in ICT_FIFTEEN:
         k = names.index(name)
         phase, rate = rng.uniform(0, 2 * np.pi), rng.uniform(0.4, 1.2)
-        x[:, k] = rng.uniform(0.3, 0.8) * np.clip(np.sin(2 * np.pi * rate * t + phase), 0, None) ** 2
+        x[:, k] = rng.uniform(0.3, 0.8) * np.clip(np.sin(2 * np.pi * rate * t - phase / 2), 0, None) ** 2
     return x
 
 
-def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False):
+def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False, offsets=True):
     """ICT posed from known weights with a drifting, nodding, turning head; curves and stable points from its
     68 projected landmarks (perfect tracks); recovered by retarget + animate. Returns rows per head model."""
     from sketchrig_nb.video import animate, curves_from_landmarks, front_camera, landmark_references
     from sketchrig_nb.video.auto import CURVE_SETS, measurable_shapes
+    from sketchrig_nb.video.offsets import animate_with_offsets
     from sketchrig_nb.video.retargeting import reference_strokes, retarget
     rng = np.random.default_rng(seed)
     path = datasets.ict_facekit_path()
@@ -171,21 +178,25 @@ def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False):
             targets = retarget(fixed, drawn)
         else:
             targets = retarget(tracks, drawn, head_motion=model)
-        x = animate(rig, camera, references, targets, progress=False, active=active).x
+        if offsets:
+            x = animate_with_offsets(rig, camera, references, targets, active=active)[0].x
+        else:
+            x = animate(rig, camera, references, targets, progress=False, active=active).x
         animated = [k for k in range(rig.n_params) if np.ptp(truth[:, k]) > 0]
         corr = {rig.names[k]: float(np.corrcoef(x[:, k], truth[:, k])[0, 1]) if np.ptp(x[:, k]) > 0 else 0.0
                 for k in animated}
-        rows.append((n_shapes, ("still head, " if still else "") + str(model), float(np.abs(x - truth).mean()), corr))
+        label = ("still head, " if still else "") + str(model) + ("" if offsets else ", no offsets")
+        rows.append((n_shapes, label, float(np.abs(x - truth).mean()), corr))
     return rows
 
 
-def synthetic_main(models):
-    print(f"{'shapes':>6} {'head':<22} {'MAE':>6} {'jawOpen r':>9}  correlation per animated shape")
+def synthetic_main(models, offsets=True, shapes=(15, 53)):
+    print(f"{'shapes':>6} {'head':<34} {'MAE':>6} {'jawOpen r':>9}  correlation per animated shape")
     models = [None if m == "none" else m for m in models]
-    runs = [(n, models, False) for n in (15, 53)] + [(n, [None], True) for n in (15, 53)]
+    runs = [(n, models, False) for n in shapes] + [(n, [None], True) for n in shapes]
     for n, chosen, still in runs:
-        for shapes, model, mae, corr in synthetic_round_trip(n, chosen, still=still):
-            print(f"{shapes:>6} {model:<22} {mae:>6.3f} {corr['jawOpen']:>9.3f}  "
+        for count, model, mae, corr in synthetic_round_trip(n, chosen, still=still, offsets=offsets):
+            print(f"{count:>6} {model:<34} {mae:>6.4f} {corr['jawOpen']:>9.3f}  "
                   + " ".join(f"{k}={v:.2f}" for k, v in corr.items()), flush=True)
 
 

@@ -211,3 +211,32 @@ def test_perspective_head_motion_removes_a_turning_nodding_head_exactly():
     similarity = retarget(TrackedCurves(points, np.ones(points.shape[:3], bool), ("lip",), stable=stable),
                           {"lip": points[0, 0]})
     assert np.abs(similarity["lip"] - similarity["lip"][0]).max() > residual
+
+
+def test_perspective_head_motion_lifts_each_point_at_its_own_depth():
+    """A lip curve whose corners lie 1.5 cm behind its middle, on a turning head: lifted point by point
+    (depths along the curve's 3-D points) it stays still; at the curve's mean depth it would move."""
+    import cv2
+
+    from sketchrig_nb.video import STABLE_LANDMARKS_68
+    from sketchrig_nb.video.head_motion import fit_head_pose, remove_head_motion_perspective
+
+    rng = np.random.default_rng(6)
+    model = np.c_[rng.uniform(-6, 6, 68), rng.uniform(-8, 6, 68), rng.uniform(-2, 3, 68)]
+    lip = [48, 49, 50, 51, 52, 53, 54]
+    model[lip] = np.c_[np.linspace(-2.5, 2.5, 7), np.full(7, -4.0), 3.0 - 1.5 * np.linspace(-1, 1, 7) ** 2]
+    focal, matrix = 900.0, np.array([[900.0, 0, 320], [0, 900.0, 240], [0, 0, 1.0]])
+    frames = 5
+    pixels = np.empty((frames, 68, 2))
+    for f in range(frames):
+        projected, _ = cv2.projectPoints(model * [1.0, -1.0, -1.0], np.radians([3.0 * f, 6.0 * f, 0.0]),
+                                         np.array([0.0, 0.0, 60.0]), matrix, None)
+        pixels[f] = projected.reshape(-1, 2) + 0.5
+    stable = pixels[:, list(STABLE_LANDMARKS_68)]
+    rotations, translations, fitted = fit_head_pose(stable, model[list(STABLE_LANDMARKS_68)], (640, 480), focal)
+    points = pixels[:, None, lip]                            # the tracked points are the lip's own landmarks
+    still = remove_head_motion_perspective(points, [model[lip]], rotations, translations, fitted)
+    flat = model[lip].copy()
+    flat[:, 2] = flat[:, 2].mean()                           # one depth for the whole curve, as before
+    rough = remove_head_motion_perspective(points, [flat], rotations, translations, fitted)
+    assert np.abs(still - points[0]).max() < 1e-3 < 0.5 < np.abs(rough - points[0]).max()

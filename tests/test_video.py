@@ -536,7 +536,7 @@ def test_offsets_take_a_shift_of_both_lips_and_leave_the_jaw_shut():
     """Both lips moved down (residual head motion): with offsets the jaw stays shut; without, it opens."""
     from sketchrig_nb.video import animate, front_camera, landmark_references, reference_strokes
     from sketchrig_nb.video.auto import CURVE_SETS, ICT_VIDEO_FIFTEEN
-    from sketchrig_nb.video.offsets import feature_groups, with_offsets
+    from sketchrig_nb.video.offsets import animate_with_offsets, feature_groups, with_offsets
     if datasets.ict_facekit_path() is None:
         pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit")
     face = datasets.load_ict_facekit(datasets.ict_facekit_path(), ICT_VIDEO_FIFTEEN)
@@ -549,12 +549,25 @@ def test_offsets_take_a_shift_of_both_lips_and_leave_the_jaw_shut():
     groups = feature_groups(references)
     assert groups == {"mouth": ("outer_upper_lip", "outer_lower_lip")}
     posed, moved = with_offsets(face, references, groups, camera)
-    assert posed.names[-2:] == ("offset_mouth_x", "offset_mouth_y") and posed.n_params == face.n_params + 2
+    assert posed.names[-4:] == ("offset_mouth+x", "offset_mouth-x", "offset_mouth+y", "offset_mouth-y")
+    assert posed.n_params == face.n_params + 4 and np.all(posed.bounds[-4:, 0] == 0)
     free = animate(posed, camera, moved, targets, progress=False)
     plain = animate(face, camera, references, targets, progress=False)
     assert free.x[:, :face.n_params].max() < 0.1 < plain.x.max()
     assert free.pixel_error[-1] < 0.3 * plain.pixel_error[-1]
-    assert free.x[-1, -1] < 0 and abs(free.x[-1, -2]) < 0.2 * abs(free.x[-1, -1])    # down the view: -y
+    animation, shifts = animate_with_offsets(face, camera, references, targets)
+    assert animation.x.shape == (frames, face.n_params) and animation.names == face.names
+    assert shifts.shape == (frames, 1, 2) and shifts[-1, 0, 1] < 0                    # down the view: -y
+    assert abs(shifts[-1, 0, 0]) < 0.2 * abs(shifts[-1, 0, 1])
+    # A jaw opening (the lower lip alone moves) is still the jaw, not a shift.
+    jaw = np.zeros(face.n_params)
+    jaw[list(face.names).index("jawOpen")] = 0.4
+    opened = reference_strokes(face, camera, references, jaw)
+    ramp = np.linspace(0, 1, frames)[:, None, None]
+    animation, shifts = animate_with_offsets(face, camera, references,
+                                             {n: drawn[n][None] + ramp * (opened[n] - drawn[n])[None] for n in drawn})
+    assert animation.x[-1, list(face.names).index("jawOpen")] == pytest.approx(0.4, abs=0.05)
+    assert np.abs(shifts).max() < 0.05
     with pytest.raises(ValueError, match="not among the references"):
         with_offsets(face, references, {"eye_R": ("brow_R",)})
     with pytest.raises(TypeError, match="BlendShapeRig"):

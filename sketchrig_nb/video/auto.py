@@ -20,7 +20,6 @@ Multi-PIE landmarks sit on its mesh (``rig.landmarks``, as
 """
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -34,7 +33,7 @@ from .detect import automatic_curves, detect_landmarks
 from .filters import DETECTOR_GAIN, blend_landmarks, filter_tracks, fuse_landmarks
 from .head_motion import stabilise_perspective
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
-from .offsets import feature_groups, with_offsets
+from .offsets import animate_with_offsets, feature_groups
 from .reading import read_video
 from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
 from .sequence import animate
@@ -244,22 +243,10 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         animate_options["active"] = measurable_shapes(rig, references.values())
     shifts = None
     if offsets and isinstance(rig, BlendShapeRig) and not animate_options.get("constraints"):
-        posed, moved = with_offsets(rig, references, feature_groups(names), camera)
-        added = np.arange(rig.n_params, posed.n_params)
-        if animate_options.get("active") is not None:
-            animate_options["active"] = np.concatenate([np.asarray(animate_options["active"], np.int64), added])
-        if animate_options.get("x0") is not None:
-            animate_options["x0"] = np.r_[np.asarray(animate_options["x0"], np.float64), np.zeros(len(added))]
-        full = animate(posed, camera, moved, targets, progress=progress, **animate_options)
-        animation, shifts = _drop_offsets(full, rig), full.x[:, rig.n_params:].reshape(len(full.x), -1, 2)
+        animation, shifts = animate_with_offsets(rig, camera, references, targets, feature_groups(names),
+                                                 progress=progress, **animate_options)
     else:
         animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
     lap("animate")
     return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), seconds, shifts)
 
-
-def _drop_offsets(animation, rig):
-    """The Animation with only the rig's own parameters (the first ``rig.n_params`` columns)."""
-    d = rig.n_params
-    return dataclasses.replace(animation, x=animation.x[:, :d], names=rig.names,
-                               x_raw=None if animation.x_raw is None else animation.x_raw[:, :d])

@@ -34,7 +34,7 @@ import numpy as np
 from .._validation import InputError
 
 __all__ = ["HEAD_MODELS", "fit_head_motion", "remove_head_motion", "fit_head_pose", "remove_head_motion_perspective",
-           "stabilise_perspective"]
+           "stabilise_perspective", "HEAD_POSE_LANDMARKS_68"]
 
 #: Transform models :func:`fit_head_motion` fits.
 HEAD_MODELS = ("similarity", "affine", "homography")
@@ -238,7 +238,9 @@ def remove_head_motion_perspective(points, depth_points, rotations, translations
     """Tracked points with the image motion a rigid 3-D head would cause removed.
 
     Each point of the reference frame is lifted onto the head (its ray cut at
-    the mean depth of its curve's 3-D points), carried by the head's motion
+    its own depth, interpolated along its curve's 3-D points: a mouth corner
+    lies a centimetre behind the lips' middle, which a turn of 6 degrees
+    shows as 2 px of false motion at a single depth), carried by the head's motion
     to frame f and projected: the image motion that head motion alone gives
     it, with the perspective (a turn moves the near mouth corner more than
     the far one, a nod shortens the lip gap). That motion is subtracted.
@@ -263,9 +265,10 @@ def remove_head_motion_perspective(points, depth_points, rotations, translations
     r_ref, t_ref = rotations[reference], translations[reference]
     out = np.empty_like(points)
     for c in range(points.shape[1]):
-        depth = ((np.asarray(depth_points[c], dtype=np.float64) * [1.0, -1.0, -1.0]) @ r_ref.T + t_ref)[:, 2].mean()
+        depth = _depths_along(((np.asarray(depth_points[c], dtype=np.float64) * [1.0, -1.0, -1.0]) @ r_ref.T
+                               + t_ref)[:, 2], points.shape[2])
         rays = np.c_[points[reference, c] - 0.5, np.ones(points.shape[2])] @ inverse.T
-        on_head = (rays * (depth / rays[:, 2:3]) - t_ref) @ r_ref           # rows: R^T (X - t)
+        on_head = (rays * (depth[:, None] / rays[:, 2:3]) - t_ref) @ r_ref   # rows: R^T (X - t)
         for f in range(len(points)):
             camera = on_head @ rotations[f].T + translations[f]
             projected = camera @ matrix.T
@@ -310,9 +313,35 @@ def stabilise_perspective(tracks, landmarks_3d, reference: int = 0, focal=None):
     size = tracks.image_size
     if size is None:
         raise InputError("tracks.image_size is needed for the camera's principal point")
-    rotations, translations, matrix = fit_head_pose(tracks.stable, landmarks_3d[list(STABLE_LANDMARKS_68)], size,
-                                                    focal, tracks.stable_valid)
+    rotations, translations, matrix = _head_pose(tracks, landmarks_3d, size, focal)
     depth = [landmarks_3d[spec[n]] for n in tracks.names]
     points = remove_head_motion_perspective(tracks.points, depth, rotations, translations, matrix, reference)
     return dataclasses.replace(tracks, points=points, stable=None, stable_valid=None,
                                info={**tracks.info, "head_motion": "perspective (rigid 3-D head, PnP)"})
+
+
+#: The stable points the rigid head is fitted to: the nose bridge and tip
+#: (27-30) and the eye corners. The nostrils (31-35), tracked with them,
+#: are left out: a smile or an opening jaw moves them (on ICT by up to
+#: 5 px in the mesh view at 0.8, twice as much as any point here), and a
+#: head fitted to them nods with the mouth.
+HEAD_POSE_LANDMARKS_68 = (27, 28, 29, 30, 36, 39, 42, 45)
+
+
+def _head_pose(tracks, landmarks_3d, size, focal):
+    """:func:`fit_head_pose` on the :data:`HEAD_POSE_LANDMARKS_68` among the tracks' stable points."""
+    from .detect import STABLE_LANDMARKS_68
+    columns = [STABLE_LANDMARKS_68.index(k) for k in HEAD_POSE_LANDMARKS_68]
+    valid = None if tracks.stable_valid is None else tracks.stable_valid[:, columns]
+    return fit_head_pose(tracks.stable[:, columns], landmarks_3d[list(HEAD_POSE_LANDMARKS_68)], size, focal, valid)
+
+
+def _depths_along(depths, count):
+    """(count,) values of a polyline's per-vertex ``depths`` at evenly spaced fractions of its vertex index.
+
+    Tracked points sit at even arc-length fractions of their curve; the
+    landmarks of the 68-point curves are about evenly spaced, so the vertex
+    index stands in for arc length.
+    """
+    depths = np.asarray(depths, dtype=np.float64)
+    return np.interp(np.linspace(0.0, len(depths) - 1.0, count), np.arange(len(depths)), depths)

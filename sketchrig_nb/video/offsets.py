@@ -22,13 +22,15 @@ clip's lip-gap correlation most; see the README.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .._validation import InputError, InputTypeError
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import SurfaceCurve
 
-__all__ = ["feature_groups", "with_offsets", "OFFSET_REACH"]
+__all__ = ["feature_groups", "with_offsets", "animate_with_offsets", "OFFSET_REACH"]
 
 #: The largest offset, as a fraction of the widest group's width on the mesh:
 #: residual head motion is a few percent of a face.
@@ -72,9 +74,13 @@ def with_offsets(rig: BlendShapeRig, references: dict, groups: dict, camera=None
     -------
     compact : BlendShapeRig
         Over only the curves' vertices (posing evaluates nothing else), with
-        the rig's d shapes first and then ``offset_<group>_x`` and
-        ``offset_<group>_y`` for each group, bounded to +-:data:`OFFSET_REACH`
-        of the widest group's width (world units), rest 0.
+        the rig's d shapes first and then four one-sided translations per
+        group, ``offset_<group>+x``, ``-x``, ``+y`` and ``-y``, each in [0,
+        :data:`OFFSET_REACH` x the widest group's width] (world units), rest
+        0. One-sided, like blend shapes, so that each sits at a bound at rest:
+        the artist prior's price is then exact there, and its rule for
+        opposing parameters (found from their motions) keeps a shift from
+        being undone by its opposite or by a shape moving the other way.
     moved : dict name -> SurfaceCurve
         ``references`` re-indexed to ``compact``'s vertices.
 
@@ -104,14 +110,56 @@ def with_offsets(rig: BlendShapeRig, references: dict, groups: dict, camera=None
     for group, members in groups.items():
         inside = np.isin(ids, np.unique(np.concatenate([references[n].vertex_ids for n in members])))
         widths.append(float(np.ptp(rest[inside] @ right)))
-        for axis, direction in (("x", right), ("y", up)):
+        for axis, direction in (("+x", right), ("-x", -right), ("+y", up), ("-y", -up)):
             delta = np.zeros((1, len(ids), 3))
             delta[0, inside] = direction
             deltas.append(delta)
-            names.append(f"offset_{group}_{axis}")
+            names.append(f"offset_{group}{axis}")
     reach = OFFSET_REACH * max(widths)
-    n_offsets = 2 * len(groups)
-    bounds = np.vstack([rig.bounds, np.tile([-reach, reach], (n_offsets, 1))])
+    bounds = np.vstack([rig.bounds, np.tile([0.0, reach], (4 * len(groups), 1))])
     compact = BlendShapeRig(rest, np.concatenate(deltas), np.array([[0, 1, 2]]), names, bounds)
     moved = {n: SurfaceCurve(np.searchsorted(ids, c.corners), c.barycentric) for n, c in references.items()}
     return compact, moved
+
+
+def animate_with_offsets(rig: BlendShapeRig, camera, references: dict, targets, groups: dict | None = None,
+                         progress: bool = False, **options):
+    """:func:`~sketchrig_nb.video.animate` with a free translation per feature group; offsets dropped after.
+
+    Parameters
+    ----------
+    rig : BlendShapeRig
+    camera : Camera
+    references : dict name -> SurfaceCurve
+    targets : RetargetedCurves or dict name -> (F, n, 2)
+    groups : dict, optional
+        :func:`feature_groups` of the references' names by default.
+    progress : bool
+    **options
+        For :func:`~sketchrig_nb.video.animate`; ``active`` and ``x0``
+        index the rig's own parameters (the offsets are added to them).
+
+    Returns
+    -------
+    animation : Animation
+        Poses of the rig's d parameters only.
+    offsets : (F, G, 2) float64
+        Each group's translation per frame, world units along the camera's
+        right and up, groups in ``groups`` order.
+    """
+    from .sequence import animate
+
+    groups = feature_groups(references) if groups is None else groups
+    posed, moved = with_offsets(rig, references, groups, camera)
+    added = np.arange(rig.n_params, posed.n_params)
+    if options.get("active") is not None:
+        options["active"] = np.concatenate([np.asarray(options["active"], np.int64).ravel(), added])
+    if options.get("x0") is not None:
+        options["x0"] = np.r_[np.asarray(options["x0"], np.float64), np.zeros(len(added))]
+    full = animate(posed, camera, moved, targets, progress=progress, **options)
+    d = rig.n_params
+    animation = dataclasses.replace(full, x=full.x[:, :d], names=rig.names,
+                                    x_raw=None if full.x_raw is None else full.x_raw[:, :d])
+    sided = full.x[:, d:].reshape(len(full.x), len(groups), 2, 2)          # (F, G, axis, +/-)
+    return animation, sided[..., 0] - sided[..., 1]
+
