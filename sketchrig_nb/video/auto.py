@@ -221,7 +221,9 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
             raise InputError("no face found in frame 0; draw the curves by hand instead")
         frame0, stable = automatic_curves(video, 0, landmarks=landmarks[0])
     lap("detect")
-    tracks = track_curves(video, frame0, n_points=n_points, stable=stable, progress=progress)
+    # With the detector holding the drift, the flow's own drift control (re-tracking every point from
+    # frame 0) does the same job at the cost of a second optical flow per frame: it is skipped.
+    tracks = track_curves(video, frame0, n_points=n_points, stable=stable, anchor=drift is None, progress=progress)
     if drift is not None:
         detected = curves_from_landmarks(landmarks, n_points=n_points, fps=video.fps, names=tracks.names)
         tracks = (blend_landmarks(tracks, detected, detector_gain) if drift == "blend"
