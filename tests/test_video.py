@@ -528,7 +528,8 @@ def test_blend_landmarks_bounds_the_flows_drift_and_keeps_its_steps(rng):
     high = filters.detector_gain(noisy_flow.points, sharp.points)
     low = filters.detector_gain(noisy_flow.points, blurred.points)
     assert high > 0.9 and 0.1 < low < 0.4, (high, low)
-    assert filters.blend_landmarks(noisy_flow, sharp).info["fused"]["detector_gain"] == pytest.approx(high)
+    per_curve = filters.blend_landmarks(noisy_flow, sharp).info["fused"]["detector_gain"]
+    assert len(per_curve) == len(truth.names) and min(per_curve) > 0.9
 
 
 @pytest.mark.data

@@ -246,14 +246,15 @@ def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain=
         stable points) are predicted from the flow alone.
     gain : float or "auto"
         g in [0, 1]: 0 is the flow alone, 1 the detector alone; ``"auto"``
-        (default) estimates it from the clip (:func:`detector_gain`, pooled
-        over the curves and, separately, the stable points).
+        (default) estimates it from the clip for each curve and for the
+        stable points (:func:`detector_gain`): the flow's errors differ by
+        feature (a lid in a blink, where the flow drags the lower lid along).
 
     Returns
     -------
     TrackedCurves
         Fused ``points`` (and ``stable`` when both carry the same stable
-        points); ``valid`` unchanged; ``info["fused"]`` records the gain.
+        points); ``valid`` unchanged; ``info["fused"]`` records the gains (one per curve with "auto").
     """
     if not isinstance(tracks, TrackedCurves) or not isinstance(landmark_tracks, TrackedCurves):
         raise InputTypeError("tracks and landmark_tracks must be TrackedCurves")
@@ -267,9 +268,12 @@ def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain=
     if other.shape != tracks.points.shape:
         raise InputError(f"landmark_tracks must match the tracks' (F, C, P, 2) = {tracks.points.shape}, "
                          f"got {other.shape}")
-    g = detector_gain(tracks.points, other, seen) if gain == "auto" else float(gain)
-    points = _blend(tracks.points, other, seen[..., None], g)
-    stable, info = tracks.stable, {"detector_gain": g}
+    if gain == "auto":                       # per curve: the flow errs most on lids in a blink
+        g = np.array([detector_gain(tracks.points[:, c], other[:, c], seen[:, c]) for c in range(len(order))])
+    else:
+        g = np.full(len(order), float(gain))
+    points = _blend(tracks.points, other, seen[..., None], g[:, None, None])
+    stable, info = tracks.stable, {"detector_gain": g.tolist() if gain == "auto" else float(gain)}
     if stable is not None and landmark_tracks.stable is not None and landmark_tracks.stable.shape == stable.shape:
         ok = np.isfinite(landmark_tracks.stable).all(axis=-1)
         g_stable = detector_gain(stable, landmark_tracks.stable, ok) if gain == "auto" else float(gain)
