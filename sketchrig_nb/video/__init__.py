@@ -7,7 +7,9 @@ and pose every frame (:mod:`.sequence`), giving an :class:`Animation`
 (:mod:`.animation`). :mod:`.synthetic` renders test clips from known poses.
 :mod:`.detect` places the curves with an offline landmark detector (the
 ``video`` extra), :mod:`.head_motion` removes the head's motion before eq. 8,
-and :mod:`.auto` chains it all (:func:`animate_video`).
+:mod:`.filters` holds the flow's drift with the detector, :mod:`.offsets`
+poses each feature with a free image shift, and :mod:`.auto` chains it all
+(:func:`animate_video`).
 """
 from .animation import Animation, smooth_poses
 from .auto import (
@@ -20,9 +22,10 @@ from .auto import (
     measurable_shapes,
 )
 from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_landmarks, detector_available
-from .filters import filter_tracks, one_euro
+from .filters import blend_landmarks, filter_tracks, one_euro
 from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
+from .offsets import animate_with_offsets
 from .reading import Video, read_video
 from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
 from .sequence import animate
@@ -35,4 +38,5 @@ __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "draw_tracks"
            "detector_available", "detect_landmarks", "automatic_curves", "STABLE_LANDMARKS_68",
            "HEAD_MODELS", "fit_head_motion", "remove_head_motion",
            "animate_video", "VideoAnimation", "CURVE_SETS", "front_camera", "landmark_references",
-           "measurable_shapes", "ICT_VIDEO_FIFTEEN", "one_euro", "filter_tracks"]
+           "measurable_shapes", "ICT_VIDEO_FIFTEEN", "one_euro", "filter_tracks", "blend_landmarks",
+           "animate_with_offsets"]
