@@ -428,6 +428,12 @@ def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(("brow", "eye"))]
     assert np.abs(result.animation.x[:, untracked]).max() < 0.1, "shapes of untracked features moved"
     assert result.tracks.stable is not None and result.animation.failed.sum() == 0
+    # The defaults: the detector blended in (a gain per curve), a free offset for the mouth, poses of the rig only.
+    gains = result.tracks.info["fused"]["detector_gain"]
+    assert len(gains) == len(result.tracks.names) and all(0 <= g <= 1 for g in gains)
+    assert result.offsets.shape == (video.count, 1, 2) and result.animation.x.shape == (video.count, rig.n_params)
+    plain = animate_video(video, rig, curves="lips", drift=None, offsets=False)
+    assert plain.offsets is None and "fused" not in plain.tracks.info
 
 
 @pytest.mark.data

@@ -143,10 +143,10 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         it causes (:func:`~sketchrig_nb.video.head_motion.stabilise_perspective`);
         the others are :func:`~sketchrig_nb.video.retarget`'s 2-D models
         ("auto": a similarity); None is the paper's raw eq. 8. Measured
-        (benchmarks/bench_grid.py): on a synthetic turning, nodding ICT head
-        the perspective model recovers jawOpen at r = 0.97 against 0.90 for
-        a similarity; on the eleven GRID clips the mean lip-gap correlation
-        is 0.844 against 0.834.
+        (benchmarks/bench_grid.py --synthetic): on a synthetic turning,
+        nodding ICT head the perspective model recovers 15 known weights with
+        a mean error of 0.050 and jawOpen at r = 0.97, against 0.094 and
+        0.49 for a similarity.
     reference_frame : int, optional
         The frame the mesh at rest matches; :func:`neutral_frame` by default.
     n_points : int

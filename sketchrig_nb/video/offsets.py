@@ -9,16 +9,17 @@ eq. 8's scale (3-4 x on GRID) that is 5-10 px of "both lips moved down". A
 rig can only answer it with the one shape that moves the lower lip down, the
 jaw: the mouth stays open while the speaker's is shut.
 
-Here every feature group (the lips; the brow and lids of each eye) gets two
+Here every feature group (the lips; the brow and lids of each eye) gets
 extra parameters while posing: a translation of all its curve vertices
-across the view (x and y, world units). They are nuisance parameters: the
-pose fits the feature's *shape* (the lip gap, the mouth's width), and a
-common shift of the group costs nothing. They are posed with the shapes
+across the view (left, right, up, down, one-sided like blend shapes; world
+units). They are nuisance parameters: the pose fits the feature's *shape*
+(the lip gap, the mouth's width), and a common shift of the group is just
+one more parameter (the artist prior prices it as it prices a shape). They are posed with the shapes
 (one joint eq. 2 solve, so a jaw opening, which moves the lower lip only,
 is still told from a shift, which moves both lips) and dropped from the
 returned poses (:attr:`~sketchrig_nb.video.VideoAnimation.offsets` keeps
-them). Measured (``benchmarks/bench_grid.py``) they raise the worst GRID
-clip's lip-gap correlation most; see the README.
+them). Measured (``benchmarks/bench_grid.py``, detector tracks, outer lips):
+GRID's lwbsza 0.71 -> 0.88 and id2_vcd_swwp2s 0.86 -> 0.97 lip-gap correlation.
 """
 from __future__ import annotations
 
