@@ -12,8 +12,14 @@ through :func:`sketchrig_nb.video.animate_video`:
 - ``corr``: correlation over frames of the posed face's inner-lip gap (mean
   distance between ICT's inner-lip landmark vertices 61-63 and 67-65,
   whatever shapes open the mouth) with the speaker's inner-lip gap measured
-  from the detector's own landmarks on every frame (independent of the
-  optical-flow tracks, which follow the outer lips only);
+  from the detector's landmarks on every frame. What it compares: the
+  pipeline tracks the *outer* lips (12 landmarks), by default the optical
+  flow blended with the detector on every frame (``drift="blend"``); the
+  measure reads the *inner* lips (8 other landmarks) from a separate run of
+  the same detector. dlib is deterministic, so that run returns the same
+  landmarks: the measure is independent of the flow, and of which landmarks
+  are posed, but not of the detector's own errors, which both share
+  (``--drift none`` gives the flow-only figures, independent of it);
 - ``untracked``: the largest value any shape of an untracked feature reaches
   (brows and blinks with "lips"; none with "face");
 - ``px``: mean pixel error of the poses (eq. 2 residual);
@@ -49,10 +55,10 @@ def lip_gap(points):
     return np.linalg.norm(points[:, INNER_UP] - points[:, INNER_DOWN], axis=-1).mean(axis=1)
 
 
-def run_clip(path, rig, curve_set, head_motion, landmarks):
+def run_clip(path, rig, curve_set, head_motion, landmarks, **options):
     video = read_video(path)
     started = time.perf_counter()
-    result = animate_video(video, rig, curves=curve_set, head_motion=head_motion)
+    result = animate_video(video, rig, curves=curve_set, head_motion=head_motion, **options)
     total = time.perf_counter() - started
     x = result.animation.x
     posed = np.stack([rig.deform(p)[rig.landmarks] for p in x])
@@ -62,7 +68,7 @@ def run_clip(path, rig, curve_set, head_motion, landmarks):
     s = result.seconds
     return {"corr": corr, "untracked": peak, "px": float(np.nanmean(result.animation.pixel_error)),
             "frames": video.count, "total": total, "track": s["track"], "animate": s["animate"],
-            "head": s["head_motion"], "reference": result.reference_frame}
+            "head": s["head_motion"], "detect": s["detect"], "reference": result.reference_frame}
 
 
 def main(argv=None):
@@ -71,21 +77,28 @@ def main(argv=None):
     parser.add_argument("--sets", nargs="*", default=["lips", "face"], choices=["lips", "face"])
     parser.add_argument("--head-motion", default="perspective",
                         help="perspective (animate_video's default), auto, similarity, affine, homography or none")
+    parser.add_argument("--drift", default="blend", help="animate_video's drift: blend (default), landmarks, none")
+    parser.add_argument("--detector-gain", type=float, default=None, help="animate_video's detector_gain")
+    parser.add_argument("--no-offsets", action="store_true", help="animate_video(offsets=False)")
     parser.add_argument("--models", nargs="*", default=["none", "similarity", "affine", "perspective",
                                                         "perspective, guessed focal"],
                         help="head-motion models of the synthetic round trip")
+    parser.add_argument("--shapes", nargs="*", type=int, default=[15, 53], help="rig sizes of the synthetic trip")
     parser.add_argument("--synthetic", action="store_true",
                         help="only the synthetic round trip (ICT from known weights, moving head), every head model")
     args = parser.parse_args(argv)
     if args.synthetic:
-        return synthetic_main(args.models)
+        return synthetic_main(args.models, not args.no_offsets, args.shapes)
     folder = datasets.grid_path()
     if folder is None or datasets.ict_facekit_path() is None:
         raise SystemExit("needs SKETCHRIG_DATA with grid/ and the ICT-FaceKit (see /work/shared/data/README)")
     head = None if args.head_motion == "none" else args.head_motion
     clips = sorted(p.stem for p in folder.glob("*.mpg")) if args.clips is None else args.clips
     rig = datasets.load_ict_facekit(datasets.ict_facekit_path(), ICT_FIFTEEN)
-    print(f"head_motion={args.head_motion}")
+    options = {"drift": None if args.drift == "none" else args.drift, "offsets": not args.no_offsets}
+    if args.detector_gain is not None:
+        options["detector_gain"] = args.detector_gain
+    print(f"head_motion={args.head_motion} {options}")
     print(f"{'clip':<16} {'set':<5} {'corr':>6} {'untracked':>9} {'px':>5} {'ref':>4} {'det fps':>8} "
           f"{'track fps':>9} {'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19}")
     for clip in clips:
@@ -94,7 +107,7 @@ def main(argv=None):
         landmarks = detect_landmarks(video)
         detect_fps = video.count / (time.perf_counter() - started)
         for curve_set in args.sets:
-            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks)
+            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks, **options)
             together = r["track"] + r["head"] + r["animate"]
             print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['untracked']:>9.2f} {r['px']:>5.2f} "
                   f"{r['reference']:>4d} {detect_fps:>8.1f} {r['frames'] / r['track']:>9.1f} "
@@ -112,21 +125,27 @@ def _rotation(yaw, pitch, roll):
 
 
 def synthetic_weights(names, frames, rng):
-    """(F, d) smooth weights in [0, 0.8]: each of the 15 video shapes pulses on and off; others stay 0."""
+    """(F, d) smooth weights in [0, 0.8]: each of the 15 video shapes pulses on and off; others stay 0.
+
+    Every shape is at rest on frame 0 (each pulse train starts after a
+    delay of up to half a period): frame 0 is eq. 8's reference frame, the
+    one the mesh at rest matches, as a video's neutral frame does.
+    """
     t = np.arange(frames) / 25.0
     x = np.zeros((frames, len(names)))
     for name in ICT_FIFTEEN:
         k = names.index(name)
         phase, rate = rng.uniform(0, 2 * np.pi), rng.uniform(0.4, 1.2)
-        x[:, k] = rng.uniform(0.3, 0.8) * np.clip(np.sin(2 * np.pi * rate * t + phase), 0, None) ** 2
+        x[:, k] = rng.uniform(0.3, 0.8) * np.clip(np.sin(2 * np.pi * rate * t - phase / 2), 0, None) ** 2
     return x
 
 
-def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False):
+def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False, offsets=True):
     """ICT posed from known weights with a drifting, nodding, turning head; curves and stable points from its
     68 projected landmarks (perfect tracks); recovered by retarget + animate. Returns rows per head model."""
     from sketchrig_nb.video import animate, curves_from_landmarks, front_camera, landmark_references
     from sketchrig_nb.video.auto import CURVE_SETS, measurable_shapes
+    from sketchrig_nb.video.offsets import animate_with_offsets
     from sketchrig_nb.video.retargeting import reference_strokes, retarget
     rng = np.random.default_rng(seed)
     path = datasets.ict_facekit_path()
@@ -159,21 +178,25 @@ def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False):
             targets = retarget(fixed, drawn)
         else:
             targets = retarget(tracks, drawn, head_motion=model)
-        x = animate(rig, camera, references, targets, progress=False, active=active).x
+        if offsets:
+            x = animate_with_offsets(rig, camera, references, targets, active=active)[0].x
+        else:
+            x = animate(rig, camera, references, targets, progress=False, active=active).x
         animated = [k for k in range(rig.n_params) if np.ptp(truth[:, k]) > 0]
         corr = {rig.names[k]: float(np.corrcoef(x[:, k], truth[:, k])[0, 1]) if np.ptp(x[:, k]) > 0 else 0.0
                 for k in animated}
-        rows.append((n_shapes, ("still head, " if still else "") + str(model), float(np.abs(x - truth).mean()), corr))
+        label = ("still head, " if still else "") + str(model) + ("" if offsets else ", no offsets")
+        rows.append((n_shapes, label, float(np.abs(x - truth).mean()), corr))
     return rows
 
 
-def synthetic_main(models):
-    print(f"{'shapes':>6} {'head':<22} {'MAE':>6} {'jawOpen r':>9}  correlation per animated shape")
+def synthetic_main(models, offsets=True, shapes=(15, 53)):
+    print(f"{'shapes':>6} {'head':<34} {'MAE':>6} {'jawOpen r':>9}  correlation per animated shape")
     models = [None if m == "none" else m for m in models]
-    runs = [(n, models, False) for n in (15, 53)] + [(n, [None], True) for n in (15, 53)]
+    runs = [(n, models, False) for n in shapes] + [(n, [None], True) for n in shapes]
     for n, chosen, still in runs:
-        for shapes, model, mae, corr in synthetic_round_trip(n, chosen, still=still):
-            print(f"{shapes:>6} {model:<22} {mae:>6.3f} {corr['jawOpen']:>9.3f}  "
+        for count, model, mae, corr in synthetic_round_trip(n, chosen, still=still, offsets=offsets):
+            print(f"{count:>6} {model:<34} {mae:>6.4f} {corr['jawOpen']:>9.3f}  "
                   + " ".join(f"{k}={v:.2f}" for k, v in corr.items()), flush=True)
 
 
