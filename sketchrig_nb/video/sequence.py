@@ -38,6 +38,7 @@ import numpy as np
 from .._validation import InputError, InputTypeError, as_float_array, as_vector
 from ..camera import as_camera
 from ..posing import PoseProblem, pose
+from ..posing.prior import STAGED_PRIOR
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import SurfaceCurve
@@ -86,6 +87,17 @@ def _pose_frame(job, x_previous, targets, lost):
     result = pose(job.rig, job.camera, references, strokes, x0=x_previous, **common)
     return result.x, result.energy, result.pixel_error, result.message
 
+
+#: The artist prior ``animate`` poses frames with unless ``prior=`` is given: the staged search,
+#: whose price is lowered until the fit matches what the rig reaches (the discrepancy principle).
+#: Each frame's price is centred at the previous frame's pose, so the one-solve default
+#: (:data:`~sketchrig_nb.posing.prior.DEFAULT_PRIOR`), whose price stays while it costs under
+#: half a pixel, lets every frame trail the last and damps small mouth motions; its opposing-pair
+#: charge also weighs a lip shape against the one-sided feature offsets. Measured with the
+#: defaults of ``benchmarks/bench_grid.py`` (outer lips, ICT 15 shapes), staged against the
+#: default: lwbsza lip-gap correlation 0.88 against 0.75, and the synthetic round trip's mean
+#: weight error 0.050 against 0.070.
+VIDEO_PRIOR = STAGED_PRIOR
 
 #: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
 #: signature, so the two never disagree) and ``cleanup``; ``anchor`` is animate's own.
@@ -206,7 +218,8 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     **pose_kwargs
         As for :func:`~sketchrig_nb.posing.pose`: ``cleanup`` and its
         keyword-only options (``tol``, ``correspondence``,
-        ``cleanup_threshold``, ``active``, ``l1``, ``l2``, ...).
+        ``cleanup_threshold``, ``active``, ``l1``, ``l2``, ...). ``prior``
+        is :data:`VIDEO_PRIOR` (the staged artist prior) unless given.
 
     Returns
     -------
@@ -237,7 +250,8 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
         raise InputError("x0 must lie within the rig's bounds")
     frames = len(lost)
     posed_rig, references, constraints = _compact(rig, references, constraints)
-    job = _Job(posed_rig, camera, references, constraints, solver, multi, x_start, dict(pose_kwargs))
+    job = _Job(posed_rig, camera, references, constraints, solver, multi, x_start,
+               {"prior": VIDEO_PRIOR, **pose_kwargs} if solver == "irls" else dict(pose_kwargs))
     chunks = _chunks(frames, chunk_size, executor)
     results = _run(job, strokes, lost, chunks, executor, progress)
     animation = _assemble(results, chunks, rig, lost, fps or target_fps or 25.0)
