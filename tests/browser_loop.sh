@@ -3,11 +3,16 @@
 #
 #   tests/browser_loop.sh [ROUNDS] [extra pytest arguments...]     (20 rounds by default)
 #
-# Each round runs tests/test_browser.py once: the PosingTool in Voila, JupyterLab 4 and
-# Notebook 7, the Player in Voila, and `sketchrig demo`'s kernel cap and culling. Every page
+# Each round runs every browser test once, i.e. both browser modules: tests/test_browser.py
+# (the PosingTool in Voila, JupyterLab 4 and Notebook 7, the Player in Voila, and `sketchrig
+# demo`'s kernel cap and culling) and tests/test_browser_articulation.py (the ArticulationTool
+# in Voila). Extra arguments go to pytest after those two files, e.g. `-k jupyterlab` to loop
+# one test. Every page
 # fails its test on a page or console error not listed in tests/browser_support.py
 # (KNOWN_ERRORS), so a clean round is also a round without unlisted errors. A flaky round
 # is a bug to find (often in the product), never a reason to retry: this script only counts.
+#
+# SKETCHRIG_ROUND_TIMEOUT (seconds, 1500 by default) ends a round that hangs; it counts as failed.
 #
 # Output: one line per round (PASS/FAIL, seconds, failed tests), then the totals and the
 # longest run of consecutive passes. Each round's full pytest log is kept in
@@ -18,6 +23,9 @@
 # editable install of another worktree does not get tested by mistake).
 set -uo pipefail
 rounds=${1:-20}
+# A round that hangs is ended and counted as failed (the tests' own waits are generous, for a
+# loaded machine, but bounded; this bounds what they cannot, e.g. a browser that never returns).
+round_timeout=${SKETCHRIG_ROUND_TIMEOUT:-1500}
 shift || true
 root=$(cd "$(dirname "$0")/.." && pwd)
 logs=${SKETCHRIG_ARTIFACTS:-$root/artifacts}/browser_loop
@@ -29,7 +37,7 @@ passes=0 fails=0 streak=0 best=0
 for ((round = 1; round <= rounds; round++)); do
   log=$(printf '%s/round-%02d.log' "$logs" "$round")
   start=$(date +%s)
-  python -m pytest tests/test_browser.py -q -p no:cacheprovider "$@" >"$log" 2>&1
+  timeout --kill-after=30 "$round_timeout" python -m pytest tests/test_browser.py tests/test_browser_articulation.py -q -p no:cacheprovider "$@" >"$log" 2>&1
   status=$?
   seconds=$(( $(date +%s) - start ))
   if [ $status -eq 0 ]; then
@@ -38,7 +46,8 @@ for ((round = 1; round <= rounds; round++)); do
     printf 'round %2d PASS %4ds  %s\n' "$round" "$seconds" "$(tail -n 1 "$log")"
   else
     fails=$((fails + 1)) streak=0
-    failed=$(grep -E '^(FAILED|ERROR) ' "$log" | sed -E 's/^(FAILED|ERROR) tests\/test_browser.py::([^ ]+).*/\2/' | tr '\n' ' ')
+    failed=$(grep -E '^(FAILED|ERROR) ' "$log" | sed -E 's/^(FAILED|ERROR) tests\/(test_browser[a-z_]*).py::([^ ]+).*/\2::\3/' | tr '\n' ' ')
+    [ $status -eq 124 ] && failed="HUNG (ended after ${round_timeout}s) $failed"
     printf 'round %2d FAIL %4ds  %s (log: %s)\n' "$round" "$seconds" "${failed:-status $status}" "$log"
   fi
 done

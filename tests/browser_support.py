@@ -45,6 +45,49 @@ for (const C of [window.WebGLRenderingContext, window.WebGL2RenderingContext]) {
 """
 
 
+#: Records, in the page, the kernel messages of one widget model (``window.__commId``, set by the
+#: test once the kernel named it) and the idle/busy statuses answering them, in wire order, so a
+#: missing acknowledgement can be traced message by message (``Page.wire_log``). Jupyter's
+#: websocket protocol v1 is binary (offsets, then channel, header, parent header, metadata,
+#: content, buffers); the older JSON text frames are read too.
+WIRE_HOOK = r"""
+window.__wire = []; window.__wireSent = new Set();
+(() => {
+  const text = new TextDecoder();
+  function decode(data) {
+    if (typeof data === 'string') { const m = JSON.parse(data); return m; }
+    const view = new DataView(data), n = Number(view.getBigUint64(0, true));
+    const offsets = [];
+    for (let i = 0; i < n; i++) offsets.push(Number(view.getBigUint64(8 * (i + 1), true)));
+    const part = i => text.decode(new Uint8Array(data, offsets[i], offsets[i + 1] - offsets[i]));
+    return {channel: part(0), header: JSON.parse(part(1)), parent_header: JSON.parse(part(2)),
+            content: JSON.parse(part(4))};
+  }
+  function note(direction, data) {
+    let m;
+    try { m = decode(data); } catch (e) { return; }
+    const content = m.content || {}, id = m.header && m.header.msg_id;
+    const parent = m.parent_header && m.parent_header.msg_id;
+    const type = m.header && m.header.msg_type;
+    if (content.comm_id && content.comm_id === window.__commId) {
+      const d = content.data || {}, state = d.state || {};
+      if (direction === 'out') window.__wireSent.add(id);
+      window.__wire.push([performance.now(), direction, type, d.method, Object.keys(state).join(','),
+                          state.version, id, parent]);
+    } else if (type === 'status' && window.__wireSent.has(parent)) {
+      window.__wire.push([performance.now(), direction, type, content.execution_state, '', null, id, parent]);
+    }
+  }
+  const send = WebSocket.prototype.send;
+  WebSocket.prototype.send = function(data) { note('out', data); return send.call(this, data); };
+  const Original = window.WebSocket;
+  window.WebSocket = class extends Original {
+    constructor(...args) { super(...args); this.addEventListener('message', e => note('in', e.data)); }
+  };
+})();
+"""
+
+
 def missing_requirements() -> str | None:
     """Why the browser cannot run here, or None."""
     if not Path(CHROMIUM).exists():
@@ -239,6 +282,7 @@ def chromium_page(width=1100, height=900, check_errors=True):
             page = browser.new_page(viewport={"width": width, "height": height}, device_scale_factor=1)
             page.errors = PageErrors(page)
             page.add_init_script(UPLOAD_HOOK)
+            page.add_init_script(WIRE_HOOK)
             yield page
             if check_errors:
                 page.errors.check()
@@ -268,15 +312,16 @@ def wait_for(predicate, timeout, what, interval=0.1):
 class Page:
     """The PosingTool page: its viewport's place on the page, strokes, screenshots."""
 
-    def __init__(self, page, url, state_path, load_timeout=120, run_all=False, lenient_acks=False):
+    def __init__(self, page, url, state_path, load_timeout=120, run_all=False):
         self.page, self.state_path = page, state_path
-        self.lenient_acks = lenient_acks  # see settle()
         page.goto(url)
         if run_all:
             self._run_all(load_timeout)
         page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=load_timeout * 1000)
         self.viewport = page.locator(".sketchrig-viewport")
-        wait_for(lambda: read_state(state_path), 60, "the kernel's first state file")
+        first = wait_for(lambda: read_state(state_path), 60, "the kernel's first state file")
+        if first.get("position_model"):  # see WIRE_HOOK
+            page.evaluate("id => { window.__commId = id; }", first["position_model"])
         self.viewport.scroll_into_view_if_needed()
         self.box = wait_for(lambda: self.viewport.bounding_box(), 30, "the viewport's layout")
         wait_for(lambda: self.rendered(), 60, "the face to be rendered")
@@ -342,19 +387,24 @@ class Page:
         uploads = self.page.evaluate("window.__uploads")
         return [u for u in uploads if u[0] >= since and (nbytes is None or u[1] == nbytes)]
 
-    def settle(self, timeout=30, ack_wait=10):
+    def wire_log(self) -> list:
+        """The kernel messages of the position attribute and their statuses, as the page saw them (WIRE_HOOK)."""
+        return self.page.evaluate("window.__wire || []")
+
+    def settle(self, timeout=30, ack_wait=30):
         """Wait until the kernel is idle and the page acknowledged every geometry push, then two frames.
 
         The acknowledgement is pythreejs syncing the position attribute's
         version back (see ``Viewport._on_geometry_ack``). Every mesh sent
-        must be acknowledged: one that never is caps live updates at the
-        viewport's 0.5 s timeout. Under Voila that fails the test. Under
-        JupyterLab and Notebook 7 (``lenient_acks``), about one run in three
-        loses the acknowledgement of the mesh sent at the end of a stroke for
-        good (seen with 90 s of waiting: the page reports every mesh before it,
-        so it is not a counting error on our side; cause not found yet, see
-        the README's browser test notes); there this prints a note with the
-        viewport's accounting and goes on after one second, as before.
+        must be acknowledged, in every front end: one that never is caps live
+        updates at the viewport's 0.5 s timeout. ``ack_wait`` is generous for
+        a loaded machine (an acknowledgement takes well under a second); a
+        lost one fails with the viewport's accounting and the position
+        model's messages as the page saw them (:data:`WIRE_HOOK`).
+        (JupyterLab 4 and Notebook 7 used to lose the count of one in about
+        three runs: their reports were handled on a kernel subshell's thread
+        while a push was under way on the main one; see
+        ``sketchrig_nb/widgets/_backpressure.py``.)
         """
         wait_for(lambda: (s := read_state(self.state_path)) and not s["busy"], timeout, "the kernel to finish posing")
         try:
@@ -364,11 +414,14 @@ class Page:
             keys = ("pushes", "sent", "applied", "acks", "page_version", "version_base", "in_flight")
             state = read_state(self.state_path) or {}
             message = f"{error}: {({k: state.get(k) for k in keys})}"
-            if not self.lenient_acks:
-                raise TimeoutError(message) from None
-            print(f"NOTE (known, JupyterLab/Notebook 7): {message}; going on after one more second")
-            self.page.wait_for_timeout(1000)
+            nbytes = state.get("n_vertices", 0) * 12
+            message += f"; position-sized uploads in the page: {len(self.uploads(nbytes=nbytes))}"
+            message += "; the position model's messages (ms, direction, type, method, keys, version, id, parent):\n"
+            message += "\n".join(str(entry) for entry in self.wire_log())
+            raise TimeoutError(message) from None
         self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+        if os.environ.get("SKETCHRIG_BROWSER_TRACE"):  # debugging: the page's side of the trace
+            Path(os.environ["SKETCHRIG_BROWSER_TRACE"] + ".page").write_text(json.dumps(self.wire_log()))
 
 
 def marker_centres(image, colors, tolerance=60):

@@ -9,6 +9,8 @@ the next update goes out at once instead of after ``ack_timeout``.
 """
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 from browser_app.app import sheet_face
@@ -135,4 +137,57 @@ def test_a_lost_report_costs_at_most_the_timeout(setup):
     viewport.set_vertices(pose(rig, 0.3))
     assert len(page.inbox) == 1
     page.apply()  # the next report covers both: nothing is left in flight
+    assert viewport.in_flight == 0
+
+
+class OtherThreadPage(FakePage):
+    """A page whose reports are handled on another kernel thread, as under JupyterLab 4 and Notebook 7.
+
+    Their comm messages go over a kernel subshell, and ipykernel 7 runs a
+    subshell on its own thread. The page answers a push at once, and its
+    report gets the CPU while the pushing thread is still inside the push
+    (after the message went, before the rest of the push has run): the
+    report thread is given ``head_start`` seconds before the push goes on.
+    """
+
+    head_start = 0.2
+
+    def __init__(self, viewport):
+        self.threads = []
+        super().__init__(viewport)
+
+    def _receive(self, msg, buffers=None):
+        super()._receive(msg, buffers)
+        if self.inbox:
+            self.version += len(self.inbox)
+            self.inbox.clear()
+            version = self.version
+            # ipywidgets hands the page's update to set_state, on the subshell's thread.
+            thread = threading.Thread(target=self.position.set_state, args=({"version": version},))
+            thread.start()
+            self.threads.append(thread)
+            thread.join(self.head_start)
+
+    def settle(self):
+        for thread in self.threads:
+            thread.join(10)
+        assert not any(thread.is_alive() for thread in self.threads), "a report never got handled"
+
+
+def test_a_report_handled_on_another_thread_during_the_push_is_not_lost(setup):
+    rig, viewport, _, clock = setup
+    page = OtherThreadPage(viewport)
+    assert viewport.in_flight == 0
+    for step in range(1, 5):
+        viewport.set_vertices(pose(rig, step / 10))
+        page.settle()
+        # Handled before the push was counted, the report looked like one beyond what was
+        # sent: the versions were re-based one push too high, and this stayed 1 for good.
+        assert viewport.sent == step and viewport.applied == step, (viewport.sent, viewport.applied)
+        assert viewport.in_flight == 0 and viewport.geometry_wait() < 1e-6
+        clock.now += 0.01
+    before = viewport.pushes
+    viewport.set_vertices(pose(rig, 0.9))
+    assert viewport.pushes == before + 1, "the next mesh waited for an acknowledgement already received"
+    page.settle()
     assert viewport.in_flight == 0

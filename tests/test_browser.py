@@ -143,14 +143,14 @@ def test_sketch_pose_and_orbit_in_voila(tmp_path, browser_artifacts):
 def test_sketch_pose_and_orbit_in_jupyterlab(tmp_path, browser_artifacts):
     state_path = tmp_path / "state.json"
     with lab_server(state_path, tmp_path / "lab") as url, chromium_page(1300, 1150) as browser_page:
-        page = Page(browser_page, url, state_path, run_all=True, lenient_acks=True)
+        page = Page(browser_page, url, state_path, run_all=True)
         sketch_pose_and_orbit(page, browser_page, browser_artifacts, "jupyterlab")
 
 
 def test_sketch_pose_and_orbit_in_notebook7(tmp_path, browser_artifacts):
     state_path = tmp_path / "state.json"
     with notebook_server(state_path, tmp_path / "nb") as url, chromium_page(1300, 1150) as browser_page:
-        page = Page(browser_page, url, state_path, run_all=True, lenient_acks=True)
+        page = Page(browser_page, url, state_path, run_all=True)
         sketch_pose_and_orbit(page, browser_page, browser_artifacts, "notebook7")
 
 

@@ -5,6 +5,18 @@ pythreejs reports each array the page applied by syncing the attribute's
 the next mesh only once the page has the last one (or after
 ``ack_timeout``), so a slow browser (software GL, big meshes) gets fewer,
 never stale, updates instead of a growing queue.
+
+The bookkeeping is shared by two threads under JupyterLab 4 and Notebook 7:
+they send comm messages over a kernel subshell (their "commsOverSubshells"
+setting, one subshell per comm target by default) and ipykernel 7 handles
+a subshell on its own thread, while timers and other replies run on the
+main one. A page's report could then be handled between a push's message
+and its count: taken for a report beyond what was sent, it re-based the
+versions one push too high, and the viewport waited ever after for an
+acknowledgement already received (every push then went on the 0.5 s
+timeout). Two pushes could also write the position trait at once and both
+messages carry the second mesh. Every push (the throttle) and every report
+are therefore handled under one lock, ``_geometry_lock``.
 """
 from __future__ import annotations
 
@@ -15,8 +27,9 @@ class GeometryBackPressure:
     """Mixin of :class:`~sketchrig_nb.widgets.viewport.Viewport`: counting pushes sent and applied.
 
     The viewport sets ``sent``, ``applied``, ``acks``, ``ack_timeout``,
-    ``_version_base``, ``_last_version``, ``_sent_at`` and its throttled
-    ``_push`` before observing the position attribute.
+    ``_version_base``, ``_last_version``, ``_sent_at``, ``_geometry_lock``
+    (a ``threading.RLock``) and its throttled ``_push`` (holding that lock)
+    before observing the position attribute.
     """
 
     def _on_position_sent(self, change):
@@ -57,16 +70,18 @@ class GeometryBackPressure:
         # push waiting for the timeout), and for one beyond what was sent
         # (the page's start-up bumps, which are not pushes). Each of these
         # errs towards sending the next mesh at once, never towards a stall.
-        version = int(change["new"])
-        restarted = self._last_version is not None and version < self._last_version
-        self._last_version = version
-        if self._version_base is None or restarted or version - self._version_base > self.sent:
-            self._version_base = version - self.sent
-        self.applied = max(self.applied, version - self._version_base)
-        self.acks += 1
-        if self.in_flight <= 0:
-            self._sent_at = None
-            self._push.release()
+        with self._geometry_lock:  # never between a push's message and its count (see the module)
+            version = int(change["new"])
+            restarted = self._last_version is not None and version < self._last_version
+            self._last_version = version
+            if self._version_base is None or restarted or version - self._version_base > self.sent:
+                self._version_base = version - self.sent
+            self.applied = max(self.applied, version - self._version_base)
+            self.acks += 1
+            if self.in_flight <= 0:
+                self._sent_at = None
+                self._push.release()
+        # Outside the lock: a listener may push (and take other locks) from this thread.
         self._dispatch("ready")
 
     def geometry_wait(self) -> float:

@@ -8,6 +8,7 @@ keeps the widget modules to layout and drawing.
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 
 import numpy as np
@@ -126,13 +127,23 @@ class Throttle:
         (0 when it may run now), e.g. while the browser has not yet
         acknowledged the previous geometry. Call :meth:`release` when the
         gate opens.
+    lock : threading.RLock, optional
+        Held around every entry point (call, release, flush, cancel and the
+        timer), and so around ``function``. Widget callbacks may run on two
+        threads: JupyterLab 4 and Notebook 7 send comm messages over a kernel
+        subshell ("commsOverSubshells", one per comm target by default), and
+        ipykernel 7 handles each subshell on its own thread, besides the main
+        one. Pass the lock that also guards what ``function`` shares with
+        other callbacks (the viewport passes its geometry lock); a private
+        one by default.
     """
 
-    def __init__(self, function, interval: float, clock=time.perf_counter, gate=None):
+    def __init__(self, function, interval: float, clock=time.perf_counter, gate=None, lock=None):
         self.function = function
         self.interval = float(interval)
         self.clock = clock
         self.gate = gate
+        self.lock = threading.RLock() if lock is None else lock
         self._last = -np.inf
         self._pending = None
         self._scheduled = None
@@ -150,41 +161,56 @@ class Throttle:
 
     def __call__(self, *args, **kwargs) -> bool:
         """Run now if allowed (returns True) or keep as pending (returns False)."""
-        wait = self._wait()
-        if wait <= 0:
-            self._pending = None
-            self._run(args, kwargs)
-            return True
-        self._pending = (args, kwargs)
-        self._schedule(wait)
-        return False
+        with self.lock:
+            wait = self._wait()
+            if wait <= 0:
+                self._pending = None
+                self._run(args, kwargs)
+                return True
+            self._pending = (args, kwargs)
+            self._schedule(wait)
+            return False
 
     def release(self) -> None:
         """The gate opened: run the pending call if the interval allows, else schedule it."""
-        if self._pending is None:
-            return
-        wait = self._wait()
-        if wait <= 0:
-            self.flush()
-        else:
-            self._schedule(wait)
+        with self.lock:
+            if self._pending is None:
+                return
+            wait = self._wait()
+            if wait <= 0:
+                self.flush()
+            else:
+                self._schedule(wait)
 
     def flush(self) -> None:
         """Run the pending call now, if there is one."""
-        if self._scheduled is not None:
-            self._scheduled.cancel()
-            self._scheduled = None
-        if self._pending is not None:
-            args, kwargs = self._pending
-            self._pending = None
-            self._run(args, kwargs)
+        with self.lock:
+            self._unschedule()
+            if self._pending is not None:
+                args, kwargs = self._pending
+                self._pending = None
+                self._run(args, kwargs)
 
     def cancel(self) -> None:
         """Drop the pending call."""
-        self._pending = None
+        with self.lock:
+            self._pending = None
+            self._unschedule()
+
+    def _unschedule(self):
         if self._scheduled is not None:
-            self._scheduled.cancel()
+            handle, loop = self._scheduled
             self._scheduled = None
+            # A timer set from another thread's loop is cancelled on that loop: asyncio's
+            # handles are not thread-safe.
+            try:
+                running = asyncio.get_running_loop()
+            except RuntimeError:
+                running = None
+            if running is loop:
+                handle.cancel()
+            elif not loop.is_closed():
+                loop.call_soon_threadsafe(handle.cancel)
 
     def _run(self, args, kwargs):
         self.calls += 1
@@ -203,9 +229,10 @@ class Throttle:
             loop = asyncio.get_running_loop()
         except RuntimeError:
             return  # no loop (a script or a test): flush() delivers it
-        self._scheduled = loop.call_later(wait, self._fire)
+        self._scheduled = (loop.call_later(wait, self._fire), loop)
 
     def _fire(self):
-        self._scheduled = None
-        if self._pending is not None:
-            self.release()
+        with self.lock:
+            self._scheduled = None
+            if self._pending is not None:
+                self.release()

@@ -14,6 +14,8 @@ This module is the only place that casts arrays for the browser
 """
 from __future__ import annotations
 
+import threading
+
 import ipywidgets as widgets
 import numpy as np
 import pythreejs as three
@@ -129,7 +131,10 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         self._last_version = None
         self._sent_at = None
         fps = as_number(fps, "fps (updates per second)", low=0, low_open=True)
-        self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate)
+        # Pushes and acknowledgements may come from two threads (see GeometryBackPressure):
+        # one lock orders a push's message, its count and any report of it.
+        self._geometry_lock = threading.RLock()
+        self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate, lock=self._geometry_lock)
         self._antialias = bool(antialias)
         self._build_scene(camera)
         # pythreejs reports each array it applied by syncing the attribute's
@@ -314,7 +319,9 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         # Positions and normals are two messages; without the hold the page
         # may draw between them, which costs a whole extra frame in software GL.
         # Whether the positions go out at all is decided by the trait (see
-        # _on_position_sent), not here.
+        # _on_position_sent), not here. The throttle holds the geometry lock
+        # around this call, so no acknowledgement is handled between the
+        # message and its count, and no other push writes the trait meanwhile.
         with self.renderer.hold():
             attributes["position"].array = to_browser(vertices)
             if live:

@@ -9,7 +9,9 @@ what the kernel received without reaching into the page.
 """
 from __future__ import annotations
 
+import json
 import os
+import threading
 import time
 
 import numpy as np
@@ -100,7 +102,8 @@ def load_face(width=WIDTH, height=HEIGHT, face=None):
 def geometry_accounting(viewport) -> dict:
     """The viewport's back-pressure bookkeeping, for a test to say why a mesh was not acknowledged."""
     return {"sent": viewport.sent, "applied": viewport.applied, "page_version": viewport._last_version,
-            "version_base": viewport._version_base}
+            "version_base": viewport._version_base,
+            "position_model": viewport.geometry.attributes["position"].model_id}
 
 
 class StateRecorder:
@@ -145,6 +148,8 @@ def build(width=WIDTH, height=HEIGHT, state_path=None, face=None):
         "mouth_box": [float(low[0]), float(low[1]), float(high[0]), float(high[1])],
     }
     tool.recorder = StateRecorder(tool, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
+    if os.environ.get("SKETCHRIG_BROWSER_TRACE"):
+        trace_geometry(tool.viewport, os.environ["SKETCHRIG_BROWSER_TRACE"])
     return tool
 
 
@@ -222,3 +227,37 @@ def build_player(width=PLAYER_SIZE[0], height=PLAYER_SIZE[1], state_path=None):
               "mouth_box": [float(low[0]), float(low[1]), float(high[0]), float(high[1])]}
     player.recorder = PlayerRecorder(player, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
     return player
+
+
+def trace_geometry(viewport, path):
+    """Append to ``path`` one JSON line per position message sent and per version report (debugging).
+
+    Set ``SKETCHRIG_BROWSER_TRACE`` to a file to get it for the PosingTool page
+    (``Page.settle`` then writes the page's side next to it, ``<file>.page``).
+    Each line has the time, the thread (under JupyterLab 4 and Notebook 7 the
+    reports come on a kernel subshell's thread as well as the main one) and
+    the viewport's counts.
+    """
+    position = viewport.geometry.attributes["position"]
+    send = position._send
+    start = time.time()
+
+    def log(**record):
+        with open(path, "a") as handle:
+            handle.write(json.dumps(dict(t=round(time.time() - start, 4), th=threading.current_thread().name,
+                                          sent=viewport.sent,
+                                          applied=viewport.applied, **record)) + "\n")
+
+    def traced_send(msg, buffers=None):
+        log(out=msg.get("method"), keys=sorted(msg.get("state", {})), nbuf=len(buffers or []))
+        return send(msg, buffers)
+
+    position._send = traced_send
+    position.observe(lambda change: log(version=change["new"]), names="version")
+    original = position.set_state
+
+    def traced_set_state(state):
+        log(received=sorted(state), state={k: v for k, v in state.items() if k != "array"})
+        return original(state)
+
+    position.set_state = traced_set_state
