@@ -225,7 +225,7 @@ def _demo_server(port, cull_after, max_kernels):
 
 
 def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
-    """Page loads closed without a goodbye, and bare GETs, never leave more than --max-kernels kernels."""
+    """Closed pages end their kernels, bare GETs are culled, and never more than --max-kernels kernels run."""
     port, cull_after, cap = free_port(), 12, 2
     server = _demo_server(port, cull_after, cap)
     url = f"http://127.0.0.1:{port}/"
@@ -237,39 +237,58 @@ def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
         threading.Thread(target=lambda: log.extend(server.stdout), daemon=True).start()
         wait_for(lambda: _answers(url + "static/no-such-file"), 60, "the demo server")
         counts, watched = [], []
+
+        def kernel_ids():
+            return {pid for pid, _ in kernel_processes(server.pid)}
+
         with chromium_page() as browser_page:
             browser = browser_page.context.browser
 
             def load():
+                before = kernel_ids()
                 page = browser.new_page(viewport={"width": 1100, "height": 900})
                 watched.append(PageErrors(page))  # the demo's own page must be clean too
                 page.goto(url)
                 page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=120000)
-                return page
+                return page, kernel_ids() - before
 
-            for _ in range(2):
-                # Playwright's close skips beforeunload, as a crashed or killed tab would: Voila's page
-                # then never sends its shutdown beacon and the kernel stays behind.
-                load().close()
+            def closed_ends_its_kernel(run_before_unload):
+                # Voila's own beforeunload beacon is refused (voila#1458: no _xsrf cookie), and
+                # Playwright's plain close skips beforeunload, as a crashed or killed tab would:
+                # either way the page's websocket closes, and DemoKernelManager ends the kernel
+                # orphan_grace (5) s later.
+                page, mine = load()
                 counts.append(len(kernel_processes(server.pid)))
+                assert len(mine) == 1, f"a page load should start one kernel, started {mine}"
+                page.close(run_before_unload=run_before_unload)
+                closed_at = time.perf_counter()
+                try:
+                    wait_for(lambda: not (mine & kernel_ids()), 30, "the closed page's kernel to end")
+                except TimeoutError as error:
+                    raise AssertionError(f"{error}\n{''.join(log)}") from None
+                return time.perf_counter() - closed_at
+
+            ended = [closed_ends_its_kernel(False), closed_ends_its_kernel(True)]
             with urllib.request.urlopen(url, timeout=120) as response:  # a bare GET runs the notebook too
                 assert response.status == 200 and b"application/vnd.jupyter.widget-view+json" in response.read()
             counts.append(len(kernel_processes(server.pid)))
-            # A page closed the normal way ends its kernel at once (Voila's beforeunload beacon).
-            page = load()
-            with_page = len(kernel_processes(server.pid))
-            page.close(run_before_unload=True)
-            after_beacon = wait_for(lambda: (n := len(kernel_processes(server.pid))) < with_page and [n], 10,
-                                    "the closed page's kernel to end")[0]
-            counts += [with_page, after_beacon]
+            for _ in range(2):    # over the cap: the GET's kernel, connected to nothing, goes first
+                page, _mine = load()
+                counts.append(len(kernel_processes(server.pid)))
         for errors in watched:
             errors.check()
-        print(f"demo: kernels after each load {counts} (cap {cap})")
+        print(f"demo: kernels after each load {counts} (cap {cap}); closed pages' kernels ended after "
+              f"{', '.join(f'{t:.1f}' for t in ended)} s")
         assert max(counts) <= cap, f"kernels went over --max-kernels {cap}: {counts}\n{''.join(log)}"
-        # Nothing connected is left: the culler ends the rest after cull_after idle seconds.
-        wait_for(lambda: not kernel_processes(server.pid), cull_after + 30, "the idle kernels to be culled")
+        # Nothing connected is left (the browser closed): the pages' kernels end after the grace.
+        wait_for(lambda: not kernel_processes(server.pid), 30, "the closed pages' kernels to end")
+        # A bare GET's kernel never has a page: the idle culler ends it after cull_after seconds.
+        with urllib.request.urlopen(url, timeout=120) as response:
+            assert response.status == 200
+        wait_for(lambda: kernel_processes(server.pid), 30, "the bare GET's kernel")
+        wait_for(lambda: not kernel_processes(server.pid), cull_after + 30, "the idle kernel to be culled")
         text = "".join(log)
-        assert "most this demo keeps" in text and "Culling" in text
+        assert "most this demo keeps" in text and "no page has been connected to it" in text and "Culling" in text
         assert "is not trusted" not in text and "without encryption" not in text  # issue 16: expected noise
     finally:
         stop(server, 30)

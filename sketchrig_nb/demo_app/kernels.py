@@ -1,19 +1,26 @@
 """The kernel manager ``sketchrig demo`` gives Voila: at most ``max_kernels`` kernels.
 
 Voila starts one kernel per page load (about 400 MB with the demo face).
-Closing a page normally ends its kernel (Voila's page sends a shutdown
-beacon on ``beforeunload``), but a page that never sends it (a crashed or
-killed tab, a browser that skips the handler) or a bare HTTP GET, which runs
-the notebook without ever connecting, leaves one behind until the idle
-culler (``--MappingKernelManager.cull_idle_timeout``) gets to it. Between
-culls, reloading one tab again and again could still fill the memory; the
-cap makes that impossible.
+Voila 0.5's page sends a shutdown beacon on ``beforeunload``, but the server
+refuses it: the notebook page never sets the ``_xsrf`` cookie the POST must
+carry ("403 POST /voila/api/shutdown/...: '_xsrf' argument missing",
+voila-dashboards/voila#1458, open). So this manager ends a kernel itself
+``orphan_grace`` seconds after the last page connected to it has gone
+(its websocket closed: a closed, reloaded, crashed or killed tab alike),
+unless a page has reconnected meanwhile. A bare HTTP GET, which runs the
+notebook without ever connecting, leaves a kernel that the idle culler
+(``--MappingKernelManager.cull_idle_timeout``) ends; between culls, loading
+the page again and again could still fill the memory, and the cap
+``max_kernels`` makes that impossible.
 """
 from __future__ import annotations
 
+import asyncio
+
 from jupyter_core.utils import ensure_async
 from jupyter_server.services.kernels.kernelmanager import AsyncMappingKernelManager
-from traitlets import Integer
+from tornado import web
+from traitlets import Float, Integer
 
 __all__ = ["DemoKernelManager"]
 
@@ -28,6 +35,26 @@ class DemoKernelManager(AsyncMappingKernelManager):
     """
 
     max_kernels = Integer(4, config=True, help="Most kernels kept at once (0: no limit).")
+    orphan_grace = Float(5.0, config=True, help="Seconds after its last page disconnected that a kernel is shut "
+                                               "down, unless a page reconnected (0: leave it to the culler).")
+
+    def notify_disconnect(self, kernel_id):
+        """A page's websocket closed: once no page is left, end the kernel after ``orphan_grace`` seconds."""
+        super().notify_disconnect(kernel_id)
+        if self.orphan_grace > 0 and self._kernel_connections.get(kernel_id) == 0:
+            # On the server's event loop (the websocket's close runs there); the wait lets a
+            # page whose connection dropped for a moment reconnect and keep its kernel.
+            asyncio.get_running_loop().call_later(
+                self.orphan_grace, lambda: asyncio.ensure_future(self._end_if_orphaned(kernel_id)))
+
+    async def _end_if_orphaned(self, kernel_id):
+        if kernel_id in self and self._kernel_connections.get(kernel_id, 0) == 0:
+            self.log.info("Shutting down kernel %s: no page has been connected to it for %g s", kernel_id,
+                          self.orphan_grace)
+            try:
+                await ensure_async(self.shutdown_kernel(kernel_id))
+            except (KeyError, web.HTTPError):
+                pass                      # the culler or the cap ended it first
 
     async def start_kernel(self, *args, **kwargs):
         kernel_id = kwargs.get("kernel_id")
