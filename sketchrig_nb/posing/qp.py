@@ -45,8 +45,8 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None, factor
     Given the Hessian's factor H = C C^T + diag(D), with C (d, m) and
     m much less than d (an IRLS step: m weighted residual rows; D the ridge,
     damping and regularisation), a free block of k > 2 m + 16 variables is
-    solved through its m x m dual by the Woodbury identity, with one step
-    of iterative refinement, in O(m^2 k) instead of O(k^3): on the
+    solved through its m x m dual by the Woodbury identity, refined against
+    the explicit H to round-off, in O(m^2 k) instead of O(k^3): on the
     500-parameter benchmark rigs late IRLS steps free 300 to 450 variables
     seen through 78 rows.
 
