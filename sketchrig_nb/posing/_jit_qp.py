@@ -50,9 +50,9 @@ def _solve_block(hessian, gradient, x, free, columns, diagonal, full_dual):
         x[ids[a]] = solution[a]
 
 
-#: The dual solve pays from free blocks this many times the factor's rows on (its
-#: O(m^2 k) against the block Cholesky's O(k^3 / 6); 2 was fastest of 1, 2 and 4 on
-#: the 500-parameter benchmark rigs).
+#: The dual solve is used from free blocks of this many times the factor's rows (plus 16)
+#: on: its O(m^2 k) against the block Cholesky's O(k^3 / 6) pays from about k = 2.4 m on.
+#: Chosen from that count, not tuned by measurement.
 FACTOR_MIN_RATIO = 2
 
 
