@@ -162,6 +162,12 @@ def kill_rounds(kind, folder, tests_dir, seed):
             progress = folder.parent / f"progress_{kind}_{round_}"
             saver.stdin.write(f"fork {progress} {next_generation}\n")
             pid = int(saver.stdout.readline())
+            # The child creates its progress file before its first save: time the kill from there, not
+            # from the fork, whose start-up on a busy machine can outlast several saves (a kill then
+            # lands before any save began, and too few kills cut a save short).
+            started = time.perf_counter()
+            while not progress.exists() and time.perf_counter() - started < 10:
+                time.sleep(1e-4)
             time.sleep(rng.uniform(0.0, 3 * figures["save_seconds"]))   # anywhere in the first ~3 saves
             os.kill(pid, signal.SIGKILL)
             saver.stdin.write(f"reap {pid}\n")
