@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import _mediapipe_reference
 import numpy as np
 
 from sketchrig_nb import datasets
@@ -55,7 +56,7 @@ def lip_gap(points):
     return np.linalg.norm(points[:, INNER_UP] - points[:, INNER_DOWN], axis=-1).mean(axis=1)
 
 
-def run_clip(path, rig, curve_set, head_motion, landmarks, **options):
+def run_clip(path, rig, curve_set, head_motion, landmarks, second_gap=None, **options):
     video = read_video(path)
     started = time.perf_counter()
     result = animate_video(video, rig, curves=curve_set, head_motion=head_motion, **options)
@@ -63,12 +64,22 @@ def run_clip(path, rig, curve_set, head_motion, landmarks, **options):
     x = result.animation.x
     posed = np.stack([rig.deform(p)[rig.landmarks] for p in x])
     corr = float(np.corrcoef(lip_gap(posed), lip_gap(landmarks))[0, 1])
+    corr_second = _correlation(lip_gap(posed), second_gap)
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(UNTRACKED[curve_set])]
     peak = float(x[:, untracked].max()) if untracked else float("nan")
     s = result.seconds
-    return {"corr": corr, "untracked": peak, "px": float(np.nanmean(result.animation.pixel_error)),
+    return {"corr": corr, "corr_second": corr_second, "untracked": peak,
+            "px": float(np.nanmean(result.animation.pixel_error)),
             "frames": video.count, "total": total, "track": s["track"], "animate": s["animate"],
             "head": s["head_motion"], "detect": s["detect"], "reference": result.reference_frame}
+
+
+def _correlation(a, b):
+    """Correlation of two (F,) series over the frames where both are known; NaN without b."""
+    if b is None:
+        return float("nan")
+    known = np.isfinite(a) & np.isfinite(b)
+    return float(np.corrcoef(a[known], b[known])[0, 1])
 
 
 def main(argv=None):
@@ -84,6 +95,8 @@ def main(argv=None):
                                                         "perspective, guessed focal"],
                         help="head-motion models of the synthetic round trip")
     parser.add_argument("--shapes", nargs="*", type=int, default=[15, 53], help="rig sizes of the synthetic trip")
+    parser.add_argument("--sheet", default=None, metavar="PNG",
+                        help="with MediaPipe: write the frames where dlib and MediaPipe disagree most (first clip)")
     parser.add_argument("--synthetic", action="store_true",
                         help="only the synthetic round trip (ICT from known weights, moving head), every head model")
     args = parser.parse_args(argv)
@@ -99,17 +112,27 @@ def main(argv=None):
     if args.detector_gain is not None:
         options["detector_gain"] = args.detector_gain
     print(f"head_motion={args.head_motion} {options}")
-    print(f"{'clip':<16} {'set':<5} {'corr':>6} {'untracked':>9} {'px':>5} {'ref':>4} {'det fps':>8} "
-          f"{'track fps':>9} {'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19}")
+    second = _mediapipe_reference.available()
+    if not second:
+        print("MediaPipe not importable: no second-detector columns (see benchmarks/_mediapipe_reference.py)")
+    print(f"{'clip':<16} {'set':<5} {'corr':>6} {'corr mp':>7} {'dlib~mp':>7} {'untracked':>9} {'px':>5} "
+          f"{'ref':>4} {'det fps':>8} {'track fps':>9} "
+          f"{'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19}")
     for clip in clips:
         video = read_video(folder / f"{clip}.mpg")
         started = time.perf_counter()
         landmarks = detect_landmarks(video)
         detect_fps = video.count / (time.perf_counter() - started)
+        second_gap = _mediapipe_reference.inner_lip_gap(video) if second else None
+        agreement = _correlation(lip_gap(landmarks), second_gap)
+        if second and args.sheet and clip == clips[0]:
+            dlib_lips = np.stack([landmarks[:, INNER_UP], landmarks[:, INNER_DOWN]], axis=1)
+            _mediapipe_reference.disagreement_sheet(video, dlib_lips, args.sheet)
         for curve_set in args.sets:
-            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks, **options)
+            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks, second_gap, **options)
             together = r["track"] + r["head"] + r["animate"]
-            print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['untracked']:>9.2f} {r['px']:>5.2f} "
+            print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['corr_second']:>7.3f} {agreement:>7.3f} "
+                  f"{r['untracked']:>9.2f} {r['px']:>5.2f} "
                   f"{r['reference']:>4d} {detect_fps:>8.1f} {r['frames'] / r['track']:>9.1f} "
                   f"{r['frames'] / r['head']:>12.1f} {r['frames'] / r['animate']:>8.1f} "
                   f"{r['frames'] / together:>19.1f}", flush=True)
