@@ -145,9 +145,10 @@ def test_half_a_pixel_changes_the_pose_a_little_mostly(face):
     assert np.median(_jitter(face, range(20, 23))) <= 0.2
 
 
-@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the convex default makes no discrete choice, but "
-                          "weak shapes follow the stroke (demo mouthClose/mouthSmile move the lower lip 2-4 px at "
-                          "full, so half a pixel moves them 0.1): measured max 0.12 here", strict=False)
+@pytest.mark.xfail(reason="issue 12 asks <= 0.05 always; the convex default makes no discrete choice, but a "
+                          "free shape follows the stroke at its own px a unit (demo mouthClose/mouthSmile move the "
+                          "lower lip 2-4 px at full): measured max 0.12 here. ArtistPrior(damping=0.1) meets it "
+                          "at a cost in fit (posing.prior's docstring)", strict=False)
 def test_half_a_pixel_never_changes_the_explanation(face):
     assert _jitter(face, range(20, 23)).max() <= 0.05
 
@@ -245,3 +246,34 @@ def test_ict_brow_leak_is_not_kept_for_lip_strokes(ict15, ict_landmarks):
     for prior in (None, "artist"):
         result = pose(rig, camera, curves, targets, x0=x0, anchor=rig.rest, prior=prior)
         assert result.x[brow] == 0.0
+
+
+# --- the damped-SVD ridge (ArtistPrior.damping, off by default) ----------------------------------
+
+def test_damping_ridge_raises_only_directions_that_barely_move_the_curves(face):
+    from sketchrig_nb.posing.stages import damping_ridge, world_per_pixel
+    rig, camera, lines = face
+    jaw = rig.deltas[rig.names.index("jawOpen")]
+    # a and b move the lip alike (b is 0.9 a), c is a weak copy (1 % of jawOpen).
+    toy = BlendShapeRig(rig.rest_vertices, np.stack([jaw, 0.9 * jaw, 0.01 * jaw]), rig.faces, ["a", "b", "c"])
+    curve = _reference(toy, camera, lines["lower_lip"])
+    problem = PoseProblem(toy, camera, curve, camera.project(curve.points(toy.rest_vertices))[0], (), toy.rest)
+    prior = ArtistPrior(damping=0.1, damping_pixels=10.0)
+    ridge = damping_ridge(problem, prior, toy.rest, world_per_pixel(problem))
+    assert np.allclose(ridge, ridge.T) and np.linalg.eigvalsh(ridge).min() >= -1e-12 * np.abs(ridge).max()
+    along = np.array([1.0, 0.9, 0.01]) / np.linalg.norm([1.0, 0.9, 0.01])
+    assert along @ ridge @ along < 1e-9 * np.abs(ridge).max()     # jawOpen's ~25 px a unit: beyond the floor
+    swap = np.array([0.9, -1.0, 0.0]) / np.linalg.norm([0.9, -1.0])
+    scale = 0.5 * prior.damping * problem.n_reference * world_per_pixel(problem)
+    assert swap @ ridge @ swap == pytest.approx(scale * prior.damping_pixels ** 2, rel=1e-6)   # moves nothing
+
+
+def test_damping_keeps_half_a_pixel_from_swinging_a_weak_shape(face):
+    damped = _jitter(face, range(20, 23), prior=ArtistPrior(damping=0.1))
+    assert damped.max() < _jitter(face, range(20, 23)).max()
+    assert damped.max() <= 0.05
+
+
+def test_damping_refuses_a_negative_weight():
+    with pytest.raises(ValueError, match="damping"):
+        ArtistPrior(damping=-0.1)

@@ -67,7 +67,9 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
         hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor, lo, hi)
         diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
         # What the regularisation added to the diagonal (exactly 0 where it added nothing).
-        factor = _low_rank_factor(jac, row_weights, diagonal - unregularised)
+        # A dense ridge (the damped-SVD prior's) breaks the H = C C^T + diagonal form.
+        factor = None if regularisation.ridge_matrix is not None else _low_rank_factor(
+            jac, row_weights, diagonal - unregularised)
         step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)

@@ -68,6 +68,33 @@ convex solve with the price relaxed by how far the first moved each shape
 doubled the largest jitter (0.14 to 0.37 on the demo face). A convex
 penalty cannot keep two opposing shapes apart by itself (one that is zero
 with either alone is zero between), hence the second, re-priced solve.
+
+**Half a pixel, and why 0.05 is not the default's.** The solution's
+sensitivity to the stroke on the free set is (J^T W J + R)^-1 J^T W:
+the L1 price only decides which shapes are free, so a free shape follows
+the stroke at its own pixels per unit. A rigid 0.5 px shift of a stroke
+cannot be followed with every |dx| <= 0.05 where no shape moves the curve
+10 px a unit that way: the demo face's upper lip moves sideways only with
+mouthLeft/Right (7.1 px a unit, 0.07 for half a pixel; with jawLeft,
+mouthSmile_L and mouthFrown_L too, 0.05 each buys 0.47 px) and up by at
+most 3.6 px a unit (mouthFunnel). Any pose map within 0.05 per half pixel
+therefore leaves a third of such a stroke's motion unfollowed, and, since
+eq. 2's gradient is bounded (a sum of norms), every quadratic damping
+strong enough for that also caps how far the shapes it damps can go
+(a 30x ridge: jitter max 0.12 to 0.11 for 2.8 px of fit at the 90th
+percentile). The best trade measured is ``damping`` (off by default,
+:func:`.stages.damping_ridge`): a damped-SVD ridge that raises only the
+directions moving the curves less than ``damping_pixels`` (10) px a unit,
+the weak shapes and the near-collinear trades (ICT's eyeWide_R/eyeLookUp_R,
+jawOpen/mouthLowerDown) behind the largest jitter, leaving strong shapes'
+reach alone. Measured (``benchmarks/bench_jitter_tradeoff.py``, jitter max,
+fit median / 90th percentile px): demo 0.12, 0.86/1.24 at 0 -> 0.075,
+1.16/2.93 at 0.03 -> 0.048, 1.26/3.65 at 0.1; ICT-15 0.24, 0.74/1.15 ->
+0.11, 0.82/1.40 -> 0.068, 1.05/2.38; ICT-53 0.27, 0.68/1.10 -> 0.072,
+0.73/1.29 -> 0.072, 0.93/2.00, where it also slows the pose 10x (39 ms)
+and, at 0.1, lets the fit weight fall to eq. 2 alone on one stroke (22
+shapes, far features 8.9 px). A stabler pose costs fit, and on ICT-53
+speed and simplicity; the default keeps the fit.
 """
 from __future__ import annotations
 
@@ -110,6 +137,14 @@ class ArtistPrior:
     ridge : float
         A ridge towards the start, ``ridge`` x eq. 2's curvature at 1 px of
         residual: strongly convex, so the minimiser is unique.
+    damping, damping_pixels : float
+        A damped-SVD ridge (off at 0, :func:`.stages.damping_ridge`): every
+        direction of parameter space that moves the drawn curves less than
+        ``damping_pixels`` px (RMS over the points) a unit, a weak shape or
+        a near-collinear pair's trade, pays ``damping`` x the curvature eq. 2
+        has at 1 px of residual for the shortfall, so half a pixel of stroke
+        cannot swing it. Stabler, at a cost in fit (measured in the module
+        docstring); not the default.
     fit_loss, reach : (float, float)
         Mean px a point (:func:`.stages.prior_weight`): the prior is whole
         while its pose misses the strokes by at most ``fit_loss[0]`` more
@@ -134,6 +169,8 @@ class ArtistPrior:
     hold_pixels: float = 1.0
     price_pixels: float = 6.0
     ridge: float = 0.001
+    damping: float = 0.0
+    damping_pixels: float = 10.0
     fit_loss: tuple = (0.5, 1.5)
     reach: tuple = (0.1, 0.3)
     opposing: float = 4.0
@@ -142,7 +179,8 @@ class ArtistPrior:
     def __post_init__(self):
         if self.search not in ("continuous", "staged"):
             raise InputError(f"ArtistPrior.search must be 'continuous' or 'staged', got {self.search!r}")
-        for name in ("price", "hold", "radius", "hold_pixels", "price_pixels", "ridge", "opposing"):
+        for name in ("price", "hold", "radius", "hold_pixels", "price_pixels", "ridge", "damping", "damping_pixels",
+                     "opposing"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")

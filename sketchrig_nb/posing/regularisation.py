@@ -16,12 +16,14 @@ __all__ = ["Regularisation"]
 
 @dataclass
 class Regularisation:
-    """``l2 ||x - rest||^2 + l1 ||x - rest||_1 + sum_k (price_k |z_k| + ridge_k z_k^2)``, ``z = x - centre``.
+    """``l2 ||x - rest||^2 + l1 ||x - rest||_1 + sum_k (price_k |z_k| + ridge_k z_k^2) + z^T R z``, ``z = x - centre``.
 
     ``l2``, ``l1`` are world units per unit of x; ``price`` (d,, optional)
     world units per unit of each parameter, zero at ``centre`` (d,);
     ``ridge`` (d,, optional) world units per unit of x squared (the artist
-    prior's, :func:`.stages.ridge_weights`).
+    prior's, :func:`.stages.ridge_weights`); ``ridge_matrix`` (d, d,
+    optional, symmetric positive semi-definite) adds ``z^T R z`` (the
+    damped-SVD ridge, :func:`.stages.damping_ridge`).
     """
 
     l2: float = 0.0
@@ -30,10 +32,12 @@ class Regularisation:
     price: np.ndarray = None
     centre: np.ndarray = None
     ridge: np.ndarray = None
+    ridge_matrix: np.ndarray = None
 
     @property
     def active(self) -> bool:
-        return self.l2 != 0 or self.l1 != 0 or self.price is not None or self.ridge is not None
+        return (self.l2 != 0 or self.l1 != 0 or self.price is not None or self.ridge is not None
+                or self.ridge_matrix is not None)
 
     def penalty(self, x):
         if not self.active:
@@ -48,6 +52,9 @@ class Regularisation:
         if self.ridge is not None:
             z = x - self.centre
             value += float(self.ridge @ (z * z))
+        if self.ridge_matrix is not None:
+            z = x - self.centre
+            value += float(z @ self.ridge_matrix @ z)
         return value
 
     def add_to(self, hessian, gradient, x, active, floor, lo=None, hi=None):
@@ -81,4 +88,8 @@ class Regularisation:
             ridge = self.ridge[active]
             diagonal += 2 * ridge
             linear += 2 * ridge * (x[active] - self.centre[active])
-        return hessian + np.diag(diagonal), gradient + linear
+        hessian = hessian + np.diag(diagonal)
+        if self.ridge_matrix is not None:
+            hessian = hessian + 2 * self.ridge_matrix[np.ix_(active, active)]
+            linear += 2 * (self.ridge_matrix[active] @ (x - self.centre))
+        return hessian, gradient + linear

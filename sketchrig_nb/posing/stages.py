@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 
 import numpy as np
+import scipy.linalg
 
 from .cleanup import cleanup as _cleanup
 from .irls import run_irls
@@ -52,6 +53,8 @@ def apply_prior(problem, regularisation, prior, hold, factors, start):
         regularisation.price = prior.price * n * np.maximum(motion, floor)
     if prior.search == "continuous" and prior.ridge > 0:
         regularisation.ridge = ridge_weights(problem, prior, motion, pixel)
+    if prior.search == "continuous" and prior.damping > 0:
+        regularisation.ridge_matrix = damping_ridge(problem, prior, start, pixel)
 
 
 def ridge_weights(problem, prior, motion, pixel):
@@ -68,6 +71,31 @@ def ridge_weights(problem, prior, motion, pixel):
     """
     pixels = motion / max(pixel, 1e-300)
     return 0.5 * prior.ridge * problem.n_reference * pixel * pixels ** 2
+
+
+def damping_ridge(problem, prior, start, pixel):
+    """(d, d) the damped-SVD ridge R (``z^T R z``, z = x - start): no direction of x is cheap to swing.
+
+    G = J^T J / n is the mean squared image motion (px^2) of the n reference
+    points per unit of x (J their Jacobian at ``start``, in px), G = V diag(g) V^T.
+    ``R = damping * n * w / 2 * V diag(max(F^2 - g, 0)) V^T`` with F =
+    ``damping_pixels`` and w the world size of a pixel: along a direction
+    that moves the curves by F px a unit or more nothing is added (strong
+    shapes keep their reach), along one that moves them less (a weak shape;
+    the difference of two shapes that move a curve alike, eyeWide and
+    eyeLookUp on ICT's upper lid) the curvature is raised as if it moved
+    them F px, at ``damping`` x eq. 2's curvature at 1 px of residual. Half
+    a pixel of stroke then moves such a direction by at most about
+    0.5 / (F sqrt(damping)) of a unit (the sensitivity (J^T J + R)^-1 J^T
+    of the free set is bounded); it also pulls weak shapes and such trades
+    back towards the start, which costs fit.
+    """
+    n = problem.n_reference
+    jacobian = problem.curve_jacobian(start)[:n].reshape(3 * n, -1) / max(pixel, 1e-300)
+    # scipy's divide-and-conquer driver: numpy's eigh took 70 ms for 53 shapes on a busy machine (0.2 here).
+    motion, basis = scipy.linalg.eigh(jacobian.T @ jacobian / n, driver="evd")
+    shortfall = np.maximum(prior.damping_pixels ** 2 - motion, 0.0)
+    return 0.5 * prior.damping * n * pixel * (basis * shortfall) @ basis.T
 
 
 #: The artist prior's price is lowered by these factors, in turn, while the pose misses the
@@ -220,16 +248,16 @@ def without_prior(problem, regularisation, hold, active=True):
         yield
         return
     weights, floors = problem.weights, getattr(problem, "floors", None)
-    price, ridge = regularisation.price, regularisation.ridge
+    price, ridge, matrix = regularisation.price, regularisation.ridge, regularisation.ridge_matrix
     if hold is not None:
         problem.weights = weights.copy()
         problem.weights[-len(hold):] = 0.0
-    problem.floors, regularisation.price, regularisation.ridge = None, None, None
+    problem.floors, regularisation.price, regularisation.ridge, regularisation.ridge_matrix = None, None, None, None
     try:
         yield
     finally:
         problem.weights, problem.floors = weights, floors
-        regularisation.price, regularisation.ridge = price, ridge
+        regularisation.price, regularisation.ridge, regularisation.ridge_matrix = price, ridge, matrix
 
 
 def fit_on_support(problem, x, anchor, lo, hi, tol, regularisation, hold):
@@ -292,9 +320,11 @@ def prior_weight(problem, prior, plain, priced):
 
 
 def weigh_prior(problem, regularisation, hold, weight):
-    """Scale the prior's price and far-field hold rows by ``weight`` (in place)."""
+    """Scale the prior's price, damping ridge and far-field hold rows by ``weight`` (in place)."""
     if regularisation.price is not None:
         regularisation.price = regularisation.price * weight
+    if regularisation.ridge_matrix is not None:
+        regularisation.ridge_matrix = regularisation.ridge_matrix * weight
     if hold is not None:
         problem.weights[-len(hold):] *= weight
 
