@@ -91,10 +91,10 @@ reach alone. Measured (``benchmarks/bench_jitter_tradeoff.py``, jitter max,
 fit median / 90th percentile px): demo 0.12, 0.86/1.24 at 0 -> 0.075,
 1.16/2.93 at 0.03 -> 0.048, 1.26/3.65 at 0.1; ICT-15 0.24, 0.74/1.15 ->
 0.11, 0.82/1.40 -> 0.068, 1.05/2.38; ICT-53 0.27, 0.68/1.10 -> 0.072,
-0.73/1.29 -> 0.072, 0.93/2.00, where it also slows the pose 10x (39 ms)
-and, at 0.1, lets the fit weight fall to eq. 2 alone on one stroke (22
+0.73/1.29 -> 0.072, 0.93/2.00, where the pose takes 4.6-5.6 ms against
+3.3 and, at 0.1, the fit weight falls to eq. 2 alone on one stroke (22
 shapes, far features 8.9 px). A stabler pose costs fit, and on ICT-53
-speed and simplicity; the default keeps the fit.
+simplicity; the default keeps the fit.
 """
 from __future__ import annotations
 
