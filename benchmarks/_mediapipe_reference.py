@@ -65,19 +65,12 @@ def inner_lips(video) -> np.ndarray:
 
 
 def inner_lip_gap(video) -> np.ndarray:
-    """(F,) mean inner-lip gap (px) of each frame, from MediaPipe's face mesh.
+    """(F,) mean inner-lip gap (px) of each frame of ``video``: :func:`inner_lips`, upper to lower; NaN without a face."""
+    return _gap(inner_lips(video))
 
-    Parameters
-    ----------
-    video : sketchrig_nb.video.Video
-        The clip; frames are read as RGB.
 
-    Returns
-    -------
-    numpy.ndarray
-        (F,) gap in pixels; NaN on a frame where no face was found.
-    """
-    lips = inner_lips(video)
+def _gap(lips):
+    """(F,) mean distance of (F, 2, 3, 2) inner-lip points, upper to lower."""
     return np.linalg.norm(lips[:, 0] - lips[:, 1], axis=-1).mean(axis=1)
 
 
@@ -100,7 +93,7 @@ def disagreement_sheet(video, dlib_lips, path, count=6):
     import cv2
 
     mp_lips = inner_lips(video)
-    gaps = [np.linalg.norm(lips[:, 0] - lips[:, 1], axis=-1).mean(axis=1) for lips in (dlib_lips, mp_lips)]
+    gaps = [_gap(dlib_lips), _gap(mp_lips)]
     # Correlation ignores each detector's offset and scale, so compare standardised gaps.
     z = [(g - np.nanmean(g)) / np.nanstd(g) for g in gaps]
     frames = np.sort(np.argsort(np.nan_to_num(np.abs(z[0] - z[1])))[-count:])
