@@ -65,7 +65,7 @@ def inner_lips(video) -> np.ndarray:
 
 
 def inner_lip_gap(video) -> np.ndarray:
-    """(F,) mean inner-lip gap (px) of each frame of ``video``: :func:`inner_lips`, upper to lower; NaN without a face."""
+    """(F,) mean inner-lip gap (px) of each frame: :func:`inner_lips`, upper to lower; NaN without a face."""
     return _gap(inner_lips(video))
 
 
