@@ -161,6 +161,42 @@ def test_process_pool_equals_the_serial_run_with_the_same_chunks(small_job):
     assert np.abs(whole.x - serial.x).max() < 0.02
 
 
+def test_shared_layouts_give_the_poses_of_posing_frame_by_frame(small_job, monkeypatch):
+    """animate builds each chunk's problem layout once (reuse_layouts); the poses are those of the plain path."""
+    import contextlib
+
+    from sketchrig_nb.posing import pose
+    from sketchrig_nb.posing.problem import PoseProblem, reuse_layouts
+    rig, camera, refs, targets = small_job
+    fast = animate(rig, camera, refs, targets, progress=False)
+    monkeypatch.setattr(animation_module, "reuse_layouts", contextlib.nullcontext)
+    plain = animate(rig, camera, refs, targets, progress=False)
+    assert np.array_equal(fast.x, plain.x) and np.array_equal(fast.energy, plain.energy)
+    assert fast.messages == plain.messages
+    # ... and those of calling pose frame by frame, warm-started, anchored at rest, as animate documents
+    # (on the rig over the curves' vertices, which animate poses).
+    names = list(refs)
+    compact, curves, _ = animation_module._compact(rig, [refs[n] for n in names], ())
+    x = rig.rest.copy()
+    for f in range(len(fast.x)):
+        x = pose(compact, camera, curves, [targets[n][f] for n in names], x0=x, anchor=rig.rest,
+                 prior=animation_module.VIDEO_PRIOR).x
+        assert np.abs(x - fast.x[f]).max() <= 1e-9, f"frame {f}"
+    # Inside the block one layout serves every problem of the same objects and start; targets stay per problem.
+    curves = [refs[n] for n in names]
+    with reuse_layouts():
+        first = PoseProblem(rig, camera, curves, [targets[n][0] for n in names], (), rig.rest)
+        second = PoseProblem(rig, camera, curves, [targets[n][5] for n in names], (), rig.rest)
+        moved = PoseProblem(rig, camera, curves, [targets[n][5] for n in names], (), rig.rest + 0.1)
+    outside = PoseProblem(rig, camera, curves, [targets[n][5] for n in names], (), rig.rest)
+    assert first._layout is second._layout and moved._layout is not first._layout
+    assert outside._layout is not second._layout
+    assert not np.array_equal(first.target_curves[0].pixels, second.target_curves[0].pixels)
+    assert second.constraint_targets is not first.constraint_targets       # the prior's hold writes its own
+    probe = rig.rest + 0.05
+    assert np.array_equal(second.residuals(probe)[0], outside.residuals(probe)[0])
+
+
 def test_a_failing_frame_is_marked_and_carries_the_previous_pose(small_job, monkeypatch):
     rig, camera, refs, targets = small_job
     original = animation_module.pose

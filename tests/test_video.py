@@ -352,6 +352,17 @@ def test_stable_points_are_tracked_with_the_curves(rng):
             track_curves(video, two_curves(), stable=bad)
 
 
+def test_curves_are_tracked_alike_with_or_without_stable_points(rng):
+    """Stable points share the curves' LK calls (one per frame and direction): the curves' tracks do not change."""
+    shifts = np.cumsum(np.r_[[[0.0, 0.0]], rng.uniform(-1.5, 1.5, (7, 2))], axis=0)
+    video = read_video(shifted_video(rng, shifts), channel_order="rgb")
+    stable = np.array([[30.0, 30.0], [130.0, 30.0], [80.0, 100.0]])
+    for anchor in (False, True):
+        alone = track_curves(video, two_curves(), n_points=8, anchor=anchor)
+        shared = track_curves(video, two_curves(), n_points=8, stable=stable, anchor=anchor)
+        assert np.array_equal(alone.points, shared.points) and np.array_equal(alone.valid, shared.valid)
+
+
 def test_stable_points_save_load_and_come_from_landmarks(tmp_path):
     tracks = curves_from_landmarks(fake_68(4))
     assert tracks.stable.shape == (4, 13, 2) and tracks.stable_valid.all()

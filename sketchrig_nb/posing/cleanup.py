@@ -24,9 +24,7 @@ CLEANUP_PIXELS = 0.1
 def _pixel_budgets(problem, pixels):
     """Per reference: ``pixels`` px a point, in world units at the curve's image scale (K,)."""
     budgets = []
-    for part, length in zip(problem._slices, problem.reference_lengths):
-        image = problem.model.project(problem.reference_start[part])[0]
-        image_length = float(np.linalg.norm(np.diff(image, axis=0), axis=1).sum())
+    for part, length, image_length in zip(problem._slices, problem.reference_lengths, problem.image_lengths):
         world_per_pixel = length / max(image_length, 1e-12)
         budgets.append(pixels * world_per_pixel * (part.stop - part.start))
     return np.array(budgets)

@@ -9,6 +9,9 @@ and energies; the inner loops run compiled (:mod:`sketchrig_nb.posing._kernels`)
 """
 from __future__ import annotations
 
+import contextlib
+import contextvars
+
 import numpy as np
 
 from .._validation import InputError
@@ -17,7 +20,7 @@ from ..surface import SurfaceCurve
 from . import _kernels
 from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
 
-__all__ = ["PoseProblem"]
+__all__ = ["PoseProblem", "reuse_layouts"]
 
 
 class PoseProblem:
@@ -47,30 +50,17 @@ class PoseProblem:
         self.rig, self.camera = rig, camera
         self.references, self.constraints = tuple(references), tuple(constraints)
         self.correspondence = correspondence
-        curves = (*self.references, *self.constraints)
-        self.vertex_ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
-        self._stacked = np.vstack([_curve_matrix(c, self.vertex_ids) for c in curves])  # (N, k)
-        self._sizes = [len(c) for c in curves]
-        bounds = np.cumsum([0] + self._sizes[: len(self.references)])
-        self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
-        self.n_reference = int(bounds[-1])
-        self.linear = bool(rig.is_linear)
+        layout = _Layout.of(rig, camera, self.references, self.constraints, x_start)
+        self._layout = layout
+        self.vertex_ids, self._stacked, self._sizes = layout.vertex_ids, layout.stacked, layout.sizes
+        self._slices, self.n_reference, self.linear = layout.slices, layout.n_reference, layout.linear
         if self.linear:
-            base, basis = rig.subset_basis(self.vertex_ids)
-            # Each point blends three vertices: gather them rather than multiply by the (N, k)
-            # matrix, whose BLAS call costs milliseconds on a busy machine once N and k pass ~100.
-            local = np.vstack([np.searchsorted(self.vertex_ids, c.corners) for c in curves])      # (N, 3)
-            weights = np.vstack([c.barycentric for c in curves])                                    # (N, 3)
-            self._base = np.einsum("nj,njc->nc", weights, base[local])                              # (N, 3)
-            self._basis = np.einsum("nj,njcd->ncd", weights, basis[local])                          # (N, 3, d)
-            self._flat_basis = self._basis.reshape(-1, rig.n_params)
-        self.model = CameraModel(camera)
-        start_points = self.curve_points(x_start)
-        self.reference_start = start_points[: self.n_reference]
-        self.constraint_targets = start_points[self.n_reference:]
-        pixels, _, depth = self.model.project(self.reference_start)
-        if (depth <= 0).any():
-            raise InputError("the reference curve is behind the camera: pose with the camera that drew it")
+            self._base, self._basis, self._flat_basis = layout.base, layout.basis, layout.flat_basis
+        self.model = layout.model
+        self.reference_start = layout.reference_start
+        # A copy: the artist prior's hold rewrites its rows in place (stages.apply_prior).
+        self.constraint_targets = layout.constraint_targets.copy()
+        pixels = layout.pixels
         self.target_curves = [TargetCurve(orient_like(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
         self._pairing_args = (*self.model.kernel_args, *_pack_targets(self.target_curves, self._slices),
@@ -79,21 +69,23 @@ class PoseProblem:
             self.fixed = np.vstack([fixed_targets(self.model, target, self.reference_start[part])
                                     for target, part in zip(self.target_curves, self._slices)])
         #: Length of each reference curve at the start pose (world units).
-        self.reference_lengths = np.array([_norms(np.diff(self.reference_start[part], axis=0)).sum()
-                                           for part in self._slices])
-        self.scale = max(float(self.reference_lengths.sum()), 1e-12)
-        self.weights = np.concatenate(
-            [np.ones(self.n_reference), np.full(len(start_points) - self.n_reference, float(constraint_weight))])
+        self.reference_lengths = layout.reference_lengths
+        #: Length of each reference curve's image at the start pose (pixels).
+        self.image_lengths = layout.image_lengths
+        self.scale = layout.scale
+        self.weights = np.concatenate([np.ones(self.n_reference),
+                                       np.full(len(self.constraint_targets), float(constraint_weight))])
         #: True when the residual is affine in x, so one quadratic model is exact.
         self.affine = self.linear and correspondence == "fixed"
-        self._reach = None
 
     @property
     def reach(self) -> np.ndarray:
         """(d,) how far each parameter can move any curve vertex over its range (rig.influence)."""
-        if self._reach is None:
-            self._reach = self.rig.influence(self.vertex_ids)
-        return self._reach
+        return self._layout.reach()
+
+    def reference_reach(self) -> np.ndarray:
+        """(K, d) how far each parameter can move each reference curve's vertices (rig.influence)."""
+        return self._layout.reference_reach()
 
     def curve_points(self, x) -> np.ndarray:
         """Reference then constraint points (N, 3) at pose x."""
@@ -165,10 +157,7 @@ class PoseProblem:
         """Per-reference energy budgets (K,) and which parameters move each reference (K, d)."""
         counts = np.array([part.stop - part.start for part in self._slices])
         budgets = threshold * np.maximum(self.reference_lengths, 1e-12) * counts
-        if len(self.references) == 1 and not self.constraints:
-            reach = self.reach[None]                  # the only curve: its vertices are all there are
-        else:
-            reach = np.stack([self.rig.influence(c.vertex_ids) for c in self.references])
+        reach = self.reference_reach()
         return budgets, reach > 1e-12 * self.scale
 
     def _pixel_distance(self, posed, targets):
@@ -182,6 +171,104 @@ class PoseProblem:
         posed = points[: self.n_reference]
         targets = posed - residual[: self.n_reference]
         return energy, targets, self._pixel_distance(posed, targets)
+
+
+#: The layouts :func:`reuse_layouts` keeps, or None outside it (per thread and task).
+_REUSED = contextvars.ContextVar("sketchrig_nb_pose_layouts", default=None)
+
+
+@contextlib.contextmanager
+def reuse_layouts():
+    """Within the block, problems of the same rig, camera, curves and start pose share one :class:`_Layout`.
+
+    Video animation poses every frame of a chunk with the same rig, camera,
+    curves and anchor; only the target strokes change. Building the
+    layout (vertex subset, curve basis, projected start) is then done once
+    per chunk rather than once per frame. The layout is made of the same
+    numbers either way, so results are identical. Opt-in, because a rig may
+    be edited between poses (the articulation tool adds deformers): the
+    cache lives only inside the block, and holds its rig, camera and curves
+    so that their ids cannot be reused while it does.
+    """
+    token = _REUSED.set({})
+    try:
+        yield
+    finally:
+        _REUSED.reset(token)
+
+
+class _Layout:
+    """What a :class:`PoseProblem` needs that does not depend on the target strokes.
+
+    The vertices under the curves, their barycentric matrix and (linear
+    rigs) the curve points' basis, the camera model, where the curves are
+    at the start pose and their lengths in the world and in the image, and,
+    asked for lazily, how far each parameter reaches the curves.
+    """
+
+    def __init__(self, rig, camera, references, constraints, x_start):
+        curves = (*references, *constraints)
+        self.vertex_ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
+        self.stacked = np.vstack([_curve_matrix(c, self.vertex_ids) for c in curves])  # (N, k)
+        self.sizes = [len(c) for c in curves]
+        bounds = np.cumsum([0] + self.sizes[: len(references)])
+        self.slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.n_reference = int(bounds[-1])
+        self.linear = bool(rig.is_linear)
+        self.rig, self.references = rig, references
+        if self.linear:
+            base, basis = rig.subset_basis(self.vertex_ids)
+            # Each point blends three vertices: gather them rather than multiply by the (N, k)
+            # matrix, whose BLAS call costs milliseconds on a busy machine once N and k pass ~100.
+            local = np.vstack([np.searchsorted(self.vertex_ids, c.corners) for c in curves])      # (N, 3)
+            weights = np.vstack([c.barycentric for c in curves])                                    # (N, 3)
+            self.base = np.einsum("nj,njc->nc", weights, base[local])                               # (N, 3)
+            self.basis = np.einsum("nj,njcd->ncd", weights, basis[local])                           # (N, 3, d)
+            self.flat_basis = self.basis.reshape(-1, rig.n_params)
+            start_points = self.base + (self.flat_basis @ x_start).reshape(-1, 3)
+        else:
+            start_points = self.stacked @ rig._deform(np.asarray(x_start, dtype=np.float64), self.vertex_ids)
+        self.model = CameraModel(camera)
+        self.reference_start = start_points[: self.n_reference]
+        self.constraint_targets = start_points[self.n_reference:]
+        self.pixels, _, depth = self.model.project(self.reference_start)
+        if (depth <= 0).any():
+            raise InputError("the reference curve is behind the camera: pose with the camera that drew it")
+        self.reference_lengths = np.array([_norms(np.diff(self.reference_start[part], axis=0)).sum()
+                                           for part in self.slices])
+        self.image_lengths = [float(np.linalg.norm(np.diff(self.model.project(self.reference_start[part])[0],
+                                                           axis=0), axis=1).sum()) for part in self.slices]
+        self.scale = max(float(self.reference_lengths.sum()), 1e-12)
+        self._reach = self._reference_reach = None
+
+    @classmethod
+    def of(cls, rig, camera, references, constraints, x_start):
+        """The layout, from :func:`reuse_layouts`' cache when inside it (same objects, same start)."""
+        cache = _REUSED.get()
+        if cache is None:
+            return cls(rig, camera, references, constraints, x_start)
+        start = np.asarray(x_start, dtype=np.float64)
+        objects = (rig, camera, *references, None, *constraints)
+        key = (tuple(id(o) for o in objects), start.tobytes())
+        found = cache.get(key)
+        if found is None or not all(a is b for a, b in zip(found[0], objects)):
+            found = cache[key] = (objects, cls(rig, camera, references, constraints, start))
+        return found[1]
+
+    def reach(self):
+        """(d,) rig.influence of every curve vertex."""
+        if self._reach is None:
+            self._reach = self.rig.influence(self.vertex_ids)
+        return self._reach
+
+    def reference_reach(self):
+        """(K, d) rig.influence of each reference curve's vertices."""
+        if self._reference_reach is None:
+            if len(self.references) == 1 and len(self.sizes) == 1:
+                self._reference_reach = self.reach()[None]     # the only curve: its vertices are all there are
+            else:
+                self._reference_reach = np.stack([self.rig.influence(c.vertex_ids) for c in self.references])
+        return self._reference_reach
 
 
 def _pack_targets(target_curves, slices):

@@ -253,9 +253,7 @@ def fit_on_support(problem, x, anchor, lo, hi, tol, regularisation, hold):
 
 def world_per_pixel(problem):
     """World units per pixel at the reference curves' depth (their length over their image length)."""
-    image = sum(float(np.linalg.norm(np.diff(problem.model.project(problem.reference_start[part])[0], axis=0),
-                                     axis=1).sum()) for part in problem._slices)
-    return float(problem.reference_lengths.sum()) / max(image, 1e-12)
+    return float(problem.reference_lengths.sum()) / max(sum(problem.image_lengths), 1e-12)
 
 
 

@@ -39,6 +39,7 @@ from .._validation import InputError, InputTypeError, as_float_array, as_vector
 from ..camera import as_camera
 from ..posing import PoseProblem, pose
 from ..posing.prior import STAGED_PRIOR
+from ..posing.problem import reuse_layouts
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import SurfaceCurve
@@ -117,17 +118,20 @@ def _pose_chunk(job, targets, lost, tick=None):
     x = job.x_start.copy()
     f = 0
     try:
-        for f in range(frames):
-            started = time.perf_counter()
-            try:
-                x, out["energy"][f], out["pixel_error"][f], out["messages"][f] = _pose_frame(
-                    job, x, [t[f] for t in targets], lost[f])
-            except Exception as error:  # noqa: BLE001 - any solver failure is kept per frame, the run goes on
-                out["failed"][f], out["messages"][f] = True, f"{type(error).__name__}: {error}"
-            out["x"][f] = x
-            out["time"][f] = time.perf_counter() - started
-            if tick is not None:
-                tick()
+        # Every frame poses the same rig, camera, curves and anchor; only the targets change, so
+        # what does not depend on them is built once per chunk (the same numbers: same results).
+        with reuse_layouts():
+            for f in range(frames):
+                started = time.perf_counter()
+                try:
+                    x, out["energy"][f], out["pixel_error"][f], out["messages"][f] = _pose_frame(
+                        job, x, [t[f] for t in targets], lost[f])
+                except Exception as error:  # noqa: BLE001 - any solver failure is kept per frame, the run goes on
+                    out["failed"][f], out["messages"][f] = True, f"{type(error).__name__}: {error}"
+                out["x"][f] = x
+                out["time"][f] = time.perf_counter() - started
+                if tick is not None:
+                    tick()
     except KeyboardInterrupt:
         # Keep what is posed; the interrupted frame and the rest are marked.
         out["x"][f:], out["failed"][f:] = x, True

@@ -8,6 +8,7 @@ sit half a pixel off, and the tracker converts at its boundary.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -181,9 +182,7 @@ def _smooth_displacement(start, measured, ok, width, outlier):
     start, measured : (P, 2); ok : (P,) bool. Returns (positions (P, 2),
     inliers (P,) bool), or (None, all-False) when no point survived.
     """
-    index = np.arange(len(start), dtype=np.float64)
-    offset = index[None, :] - index[:, None]                      # (P out, P in)
-    kernel = np.exp(-0.5 * (offset / width) ** 2)
+    index, offset, kernel = _smoother(len(start), width)
     displacement = measured - start
     keep = ok.copy()
     for _ in range(2):
@@ -203,6 +202,20 @@ def _smooth_displacement(start, measured, ok, width, outlier):
         fitted = start + local
         keep = ok & (np.linalg.norm(measured - fitted, axis=1) <= outlier)
     return fitted, keep
+
+
+@functools.lru_cache(maxsize=16)
+def _smoother(count, width):
+    """Point indices (P,), their offsets (P out, P in) and the Gaussian kernel of :func:`_smooth_displacement`.
+
+    The same for every curve of P points and every frame, so made once (read-only: shared).
+    """
+    index = np.arange(count, dtype=np.float64)
+    offset = index[None, :] - index[:, None]
+    kernel = np.exp(-0.5 * (offset / width) ** 2)
+    for array in (index, offset, kernel):
+        array.flags.writeable = False
+    return index, offset, kernel
 
 
 def _reform(start, previous, measured, ok, width, outlier):
@@ -367,10 +380,16 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     if progress:
         from tqdm.auto import tqdm
         steps = tqdm(steps, desc="tracking", unit="frame")
+    curve_count = int(np.prod(shape[:2]))
     for f in steps:
         gray = video.gray(f)
         previous = points[f - 1]
-        moved, ok = _track(gray_prev, gray, previous.reshape(-1, 2), None, *settings)
+        # One LK call for the curves and the stable points: each point is tracked on its own, so
+        # the results are the same as two calls, and the frames' pyramids are built once, not twice.
+        together = previous.reshape(-1, 2) if stable_start is None else \
+            np.concatenate([previous.reshape(-1, 2), stable_points[f - 1]])
+        moved_all, ok_all = _track(gray_prev, gray, together, None, *settings)
+        moved, ok = moved_all[:curve_count], ok_all[:curve_count]
         # Only a point measured in the previous frame stays measured: a
         # re-formed estimate that happens to track follows whatever texture
         # is there (an occluder's edge), so it waits for the frame-0 anchor.
@@ -387,8 +406,9 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
         estimate[..., 1] = np.clip(estimate[..., 1], 0, height - 1)
         points[f], valid[f] = estimate, ok
         if stable_start is not None:
-            stable_points[f], stable_ok[f] = _track_stable(gray_first, gray_prev, gray, stable_points[f - 1],
-                                                           stable_start, settings, anchor_tolerance)
+            stable_points[f], stable_ok[f] = _track_stable(gray_first, gray, stable_points[f - 1], stable_start,
+                                                           settings, anchor_tolerance,
+                                                           (moved_all[curve_count:], ok_all[curve_count:]))
         gray_prev = gray
     info = {"method": "pyramidal Lucas-Kanade, forward-backward check", "win_size": win_size,
             "max_level": max_level, "fb_threshold": fb_threshold, "anchor": anchor,
@@ -397,14 +417,16 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
                          None if stable_points is None else stable_points + _HALF, stable_ok)
 
 
-def _track_stable(gray_first, gray_prev, gray, previous, start, settings, anchor_tolerance):
+def _track_stable(gray_first, gray, previous, start, settings, anchor_tolerance, tracked):
     """One frame of stable points: frame-to-frame LK, corrected from frame 0; lost ones move with the rest.
 
-    Returns (positions (k, 2), measured (k,) bool). A lost point takes the
-    median displacement of the measured ones (the head moves them alike), so
-    it stays near its place until it is measured again.
+    ``tracked`` is the frame-to-frame LK of ``previous`` ((k, 2) positions,
+    (k,) ok), done with the curves' (:func:`track_curves`). Returns
+    (positions (k, 2), measured (k,) bool). A lost point takes the median
+    displacement of the measured ones (the head moves them alike), so it
+    stays near its place until it is measured again.
     """
-    moved, ok = _track(gray_prev, gray, previous, None, *settings)
+    moved, ok = tracked
     guess = np.where(ok[:, None], moved, previous)
     again, ok_again = _track(gray_first, gray, start, guess, *settings)
     use = ok_again & (np.linalg.norm(again - guess, axis=1) <= anchor_tolerance)
