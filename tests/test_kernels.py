@@ -58,6 +58,21 @@ def test_reference_residuals_match_the_compiled_kernel_and_the_readable_pairing(
                                atol=1e-12)
 
 
+def test_the_jacobian_from_a_pass_without_it_is_the_jacobian_of_a_pass_with_it(compiled, two_curves):
+    """curve_jacobian differentiates later, from the workspace, what curve_residuals paired: the same bits."""
+    _, _, points, basis, args = two_curves
+    for residuals, jacobian in ((compiled["curve_residuals"], compiled["curve_jacobian"]),
+                                (_reference.curve_residuals, _reference.curve_jacobian)):
+        residual, d_residual = np.empty((len(points), 3)), np.empty_like(basis)
+        residuals(points, basis, *args, residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
+        alone, none = np.empty((len(points), 3)), np.empty((len(points), 3, 0))
+        work = np.full((len(points), _kernels.WORK_COLUMNS), np.nan)
+        residuals(points, none, *args, alone, none, work)
+        later = np.full_like(basis, np.nan)
+        jacobian(points, basis, *args, work, later)
+        assert np.array_equal(alone, residual) and np.array_equal(later, d_residual)
+
+
 def test_reference_normal_equations_match(compiled):
     rng = np.random.default_rng(2)
     residual, jacobian, weights = rng.normal(size=(20, 3)), rng.normal(size=(20, 3, 7)), rng.uniform(0.1, 2, 20)

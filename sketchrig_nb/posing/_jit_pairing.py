@@ -27,9 +27,12 @@ def _segment(knots, s):
 
 # Columns of the (n, WORK_COLUMNS) workspace that :func:`pairing` keeps per point:
 # camera-space point, depth, pixel, arc-length fraction s, ray direction
-# (world), unit ray m/|m| (camera), |m|, distance from the eye, target segment.
-_LOCAL, _DEPTH, _PIXEL, _S, _DIRECTION, _UNIT, _RAY_NORM, _DISTANCE, _SEGMENT = 0, 3, 4, 6, 7, 10, 13, 14, 15
-WORK_COLUMNS = 16
+# (world), unit ray m/|m| (camera), |m|, distance from the eye, target segment,
+# and (first row only) the curve's image length, so that :func:`_curve_jacobian`
+# can differentiate later what one pass without a Jacobian paired.
+_LOCAL, _DEPTH, _PIXEL, _S, _DIRECTION, _UNIT, _RAY_NORM, _DISTANCE, _SEGMENT, _TOTAL = (
+    0, 3, 4, 6, 7, 10, 13, 14, 15, 16)
+WORK_COLUMNS = 17
 
 
 @_jit
@@ -71,6 +74,7 @@ def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_sca
         dx, dy = work[e + 1, _PIXEL] - work[e, _PIXEL], work[e + 1, _PIXEL + 1] - work[e, _PIXEL + 1]
         work[e + 1, _S] = work[e, _S] + np.sqrt(dx * dx + dy * dy)
     total = work[n - 1, _S] if work[n - 1, _S] > 0 else 1.0
+    work[0, _TOTAL] = total
     for i in range(n):
         work[i, _S] /= total
     # Target t_i = eye + r_i * ray(T(s_i)): the ray through the target pixel, at the point's distance.
@@ -171,6 +175,32 @@ def _curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset,
     for i in range(start, points.shape[0]):
         for c in range(3):
             residual[i, c] = points[i, c] - constraint_targets[i - start, c]
+            for p in range(d):
+                d_residual[i, c, p] = jacobian[i, c, p]
+
+
+@_jit
+def _curve_jacobian(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
+                    work, d_residual):
+    """The Jacobian (N, 3, d) :func:`curve_residuals` would have given at ``points``, from the ``work`` it left.
+
+    ``work`` is what a call of :func:`curve_residuals` without a Jacobian
+    (d = 0) wrote at these points; the arithmetic is that call's with a
+    Jacobian, so the result is the same to the last bit. IRLS evaluates a
+    candidate step without its Jacobian and differentiates only a step it
+    takes and goes on from: the last step of a solve is never differentiated.
+    Same arguments as :func:`curve_residuals`, ``residual`` left out.
+    """
+    for k in range(len(curve_bounds) - 1):
+        a, b = curve_bounds[k], curve_bounds[k + 1]
+        ka, kb = knot_bounds[k], knot_bounds[k + 1]
+        _pairing_jacobian(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, ray_scale, knot_tangents[ka:kb - 1],
+                          work[a, _TOTAL], work[a:b], d_residual[a:b])
+    start = curve_bounds[len(curve_bounds) - 1]
+    d = d_residual.shape[2]
+    for i in range(start, points.shape[0]):
+        for c in range(3):
             for p in range(d):
                 d_residual[i, c, p] = jacobian[i, c, p]
 

@@ -10,8 +10,9 @@ kernels do the same arithmetic in one compiled pass each:
   closed-form Jacobian;
 - :func:`curve_residuals`: eq. 2 + eq. 3 residuals of a whole posing
   problem (every reference curve and the constraint points) and their
-  Jacobian, and :func:`curve_distances`, their norms for many poses (the
-  cleanup stage);
+  Jacobian, :func:`curve_jacobian`, that Jacobian later from the workspace
+  a pass without it left (IRLS differentiates only the steps it takes), and
+  :func:`curve_distances`, their norms for many poses (the cleanup stage);
 - :func:`normal_equations`: the weighted normal equations of an IRLS step;
 - :func:`box_qp`: the box-constrained QP of every IRLS step (:mod:`._jit_qp`)
   (:func:`sketchrig_nb.posing.qp.solve_box_qp`), and :func:`box_qp_factored`,
@@ -42,10 +43,18 @@ import numpy as np
 
 from .._validation import InputError
 from . import _reference
-from ._jit_pairing import WORK_COLUMNS, _curve_distances, _curve_residuals, _normal_equations, _pairing
+from ._jit_pairing import (
+    WORK_COLUMNS,
+    _curve_distances,
+    _curve_jacobian,
+    _curve_residuals,
+    _normal_equations,
+    _pairing,
+)
 from ._jit_qp import _box_qp, _box_qp_factored
 
-__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations", "box_qp", "box_qp_factored", "warm_up",
+__all__ = ["pairing", "curve_residuals", "curve_jacobian", "curve_distances", "normal_equations", "box_qp",
+           "box_qp_factored", "warm_up",
            "warm_up_in_background", "ready", "use"]
 
 def _exercise() -> None:
@@ -62,6 +71,8 @@ def _exercise() -> None:
                      residual, d_residual, work)
     _curve_residuals(points, np.empty((n, 3, 0)), *camera, *bounds, knots, knot_pixels, tangents,
                      np.empty((0, 3)), residual, np.empty((n, 3, 0)), work)
+    _curve_jacobian(points, jacobian, *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)), work,
+                    d_residual)
     _curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
     _pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
     hessian, gradient = _normal_equations(residual, d_residual, np.ones(n), 1e-10)
@@ -72,7 +83,8 @@ def _exercise() -> None:
 
 # ------------------------------------------------------- choosing a backend
 #: The compiled kernels, by public name.
-COMPILED = {"pairing": _pairing, "curve_residuals": _curve_residuals, "curve_distances": _curve_distances,
+COMPILED = {"pairing": _pairing, "curve_residuals": _curve_residuals, "curve_jacobian": _curve_jacobian,
+            "curve_distances": _curve_distances,
             "normal_equations": _normal_equations, "box_qp": _box_qp, "box_qp_factored": _box_qp_factored}
 _lock = threading.Lock()
 _warming = None
@@ -193,8 +205,9 @@ def warm_up_in_background() -> threading.Thread:
 
 if os.environ.get("SKETCHRIG_KERNELS", "auto") == "compiled":
     # Compiled on first use, in the calling thread (the behaviour before the numpy stand-ins).
-    pairing, curve_residuals, curve_distances, normal_equations, box_qp, box_qp_factored = COMPILED.values()
+    pairing, curve_residuals, curve_jacobian, curve_distances, normal_equations, box_qp, box_qp_factored = (
+        COMPILED.values())
     state = "compiled"
 else:
-    pairing, curve_residuals, curve_distances, normal_equations, box_qp, box_qp_factored = (
+    pairing, curve_residuals, curve_jacobian, curve_distances, normal_equations, box_qp, box_qp_factored = (
         _starting(name) for name in COMPILED)

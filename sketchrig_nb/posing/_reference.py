@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pairing", "curve_residuals", "curve_distances", "normal_equations", "box_qp", "box_qp_factored"]
+__all__ = ["pairing", "curve_residuals", "curve_jacobian", "curve_distances", "normal_equations", "box_qp",
+           "box_qp_factored"]
 
 
 def _rows(vectors):
@@ -79,6 +80,17 @@ def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, 
     residual[start:] = points[start:] - constraint_targets
     if d_residual.shape[2]:
         d_residual[start:] = jacobian[start:]
+
+
+def curve_jacobian(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                   curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets, work, d_residual):
+    """The Jacobian (N, 3, d) of :func:`curve_residuals` at ``points``: see :func:`._kernels.curve_jacobian`.
+
+    The numpy stand-in keeps no workspace, so it pairs the points again (the same numbers).
+    """
+    curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
+                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
+                    np.empty((len(points), 3)), d_residual, work)
 
 
 def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,

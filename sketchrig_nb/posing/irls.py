@@ -57,7 +57,10 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     norms = _norms(residual)
     objective = total(norms) + regularisation.penalty(x)
     nfev, damping, iterations = 1, 0.0, 0
+    state = None                       # what jacobian_from needs at x, once a step is taken
     for iterations in range(1, max_iterations + 1):
+        if jac is None:                # the step taken is differentiated only now that another follows
+            jac = problem.jacobian_from(state, active)
         # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
         # H singular. It must stay tiny: at 1e-6 of the mean diagonal it halved every
         # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
@@ -75,7 +78,7 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
             step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor)
             candidate = x.copy()
             candidate[active] = np.minimum(np.maximum(x[active] + step, lo[active]), hi[active])  # round-off
-            new_residual, new_jac = problem.residuals(candidate, active)
+            new_residual, new_state = problem.evaluate(candidate)
             new_norms = _norms(new_residual)
             value = total(new_norms) + regularisation.penalty(candidate)
             nfev += 1
@@ -86,7 +89,7 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
             damping = max(damping * 8, 1e-3)
         improvement = objective - value
         if value <= objective:
-            x, objective, residual, jac, norms = candidate, value, new_residual, new_jac, new_norms
+            x, objective, residual, jac, norms, state = candidate, value, new_residual, None, new_norms, new_state
         if stop is not None and stop(x, objective):
             return x, objective, iterations, nfev, "stopped by the callback"
         if objective <= done or improvement <= max(tol * objective, negligible):

@@ -127,6 +127,32 @@ class PoseProblem:
                                  residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
         return residual, (None if jac is None else d_residual)
 
+    def evaluate(self, x):
+        """Per-point residuals (N, 3) at x without their Jacobian, and what :meth:`jacobian_from` needs for it.
+
+        ``residuals(x, active)`` in two halves: an IRLS step is evaluated,
+        and only a step that is taken and gone on from is differentiated.
+        The residuals are those of :meth:`residuals`, and :meth:`jacobian_from`
+        gives its Jacobian, to the last bit.
+        """
+        points = self.curve_points(x)
+        if self.correspondence == "fixed":
+            return self._residuals_at(points, None)[0], (x, None)
+        residual, none = np.empty_like(points), np.empty((len(points), 3, 0))
+        work = np.empty((len(points), _kernels.WORK_COLUMNS))
+        _kernels.curve_residuals(points, none, *self._pairing_args, residual, none, work)
+        return residual, (x, (points, work))
+
+    def jacobian_from(self, state, active) -> np.ndarray:
+        """(N, 3, a) the Jacobian over ``active`` parameters of the residuals :meth:`evaluate` gave with ``state``."""
+        x, pairing = state
+        jac = self._active_jacobian(x, active)
+        if pairing is None:
+            return jac
+        d_residual = np.empty_like(jac)
+        _kernels.curve_jacobian(pairing[0], jac, *self._pairing_args, pairing[1], d_residual)
+        return d_residual
+
     def energy(self, x) -> float:
         """Eq. 2 + eq. 3 (world units), with this problem's correspondence."""
         residual, _ = self.residuals(x)
