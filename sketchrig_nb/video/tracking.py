@@ -164,7 +164,7 @@ def _track(image_from, image_to, points, guess, win, levels, fb_threshold, size)
 
 
 def _smooth_displacement(start, measured, ok, width, outlier):
-    """Re-form one curve from its measured points by local linear regression.
+    """Re-form curves from their measured points by local linear regression, all curves at once.
 
     The displacement of every point from frame 0 is estimated from the
     measured points' displacements by a line fitted locally along the
@@ -179,29 +179,39 @@ def _smooth_displacement(start, measured, ok, width, outlier):
     mean keeps the ends' motion (mouth corners, inner brow ends move most),
     which a mean pulls towards the interior's.
 
-    start, measured : (P, 2); ok : (P,) bool. Returns (positions (P, 2),
-    inliers (P,) bool), or (None, all-False) when no point survived.
+    start, measured : (C, P, 2); ok : (C, P) bool. Returns (positions
+    (C, P, 2), inliers (C, P) bool, fitted (C,) bool): a curve whose points
+    all fail (in either pass) is not fitted, and has no inliers. Each curve's
+    arithmetic is the one it would have alone (the same batched numpy
+    reductions and products, curve by curve), so tracks do not depend on
+    which curves are tracked with them.
     """
-    index, offset, kernel = _smoother(len(start), width)
+    index, offset, kernel = _smoother(start.shape[1], width)
     displacement = measured - start
     keep = ok.copy()
+    fitted_curves = np.ones(len(start), dtype=bool)
+    fitted = start
     for _ in range(2):
-        if not keep.any():
-            return None, keep
-        w = kernel * keep[None, :]
-        s0, s1, s2 = w.sum(1), (w * offset).sum(1), (w * offset ** 2).sum(1)
+        fitted_curves &= keep.any(axis=1)
+        w = kernel[None] * keep[:, None, :]                                   # (C, P out, P in)
+        s0, s1, s2 = w.sum(2), (w * offset).sum(2), (w * offset ** 2).sum(2)
         t0, t1 = w @ displacement, (w * offset) @ displacement
         det = s0 * s2 - s1 ** 2
         # Where the survivors cannot fix a slope (one of them, or all far
         # to one side), and beyond the outermost survivors, fall back to the
         # local mean: extrapolating a slope runs away along the curve.
-        inside = (index >= index[keep].min()) & (index <= index[keep].max())
+        first = np.argmax(keep, axis=1)[:, None]
+        last = keep.shape[1] - 1 - np.argmax(keep[:, ::-1], axis=1)[:, None]
+        inside = (index >= first) & (index <= last)
         steady = (det > 1e-3 * s0 ** 2) & inside
-        safe = np.where(steady, det, 1.0)[:, None]
-        local = np.where(steady[:, None], (s2[:, None] * t0 - s1[:, None] * t1) / safe, t0 / s0[:, None])
+        safe = np.where(steady, det, 1.0)[..., None]
+        with np.errstate(invalid="ignore", divide="ignore"):            # curves with no survivor: not fitted
+            local = np.where(steady[..., None], (s2[..., None] * t0 - s1[..., None] * t1) / safe,
+                             t0 / s0[..., None])
         fitted = start + local
-        keep = ok & (np.linalg.norm(measured - fitted, axis=1) <= outlier)
-    return fitted, keep
+        with np.errstate(invalid="ignore"):
+            keep = ok & (np.linalg.norm(measured - fitted, axis=2) <= outlier) & fitted_curves[:, None]
+    return fitted, keep, fitted_curves
 
 
 @functools.lru_cache(maxsize=16)
@@ -229,13 +239,16 @@ def _reform(start, previous, measured, ok, width, outlier):
     """
     positions = previous.copy()
     inliers = np.zeros(ok.shape, dtype=bool)
-    for c in range(len(start)):
-        if width == 0:
-            fitted, keep = _interpolate(previous[c], measured[c], ok[c]), ok[c]
-        else:
-            fitted, keep = _smooth_displacement(start[c], measured[c], ok[c], width, outlier)
-        if fitted is not None:
-            positions[c], inliers[c] = _along_from_fit(measured[c], fitted, keep), keep
+    if width == 0:
+        for c in range(len(start)):
+            fitted = _interpolate(previous[c], measured[c], ok[c])
+            if fitted is not None:
+                positions[c], inliers[c] = fitted, ok[c]
+        return positions, inliers
+    fitted, keep, done = _smooth_displacement(start, measured, ok, width, outlier)
+    if done.any():
+        positions[done] = _along_from_fit(measured[done], fitted[done], keep[done])
+        inliers[done] = keep[done]
     return positions, inliers
 
 
@@ -248,12 +261,12 @@ def _along_from_fit(measured, fitted, keep):
     smoother's bias across the curve (it rounds off the peak of an opening
     lip) to every later frame, where it accumulates. So only the component
     along the curve (the fit's local tangent) is taken from the fit. Lost
-    and outlying points take the fit whole. (P, 2) arrays, (P,) mask.
+    and outlying points take the fit whole. (C, P, 2) arrays, (C, P) mask.
     """
-    tangent = np.gradient(fitted, axis=0)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
-    along = np.einsum("ij,ij->i", fitted - measured, tangent)[:, None] * tangent
-    return np.where(keep[:, None], measured + along, fitted)
+    tangent = np.gradient(fitted, axis=1)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=2, keepdims=True), 1e-12)
+    along = np.einsum("cij,cij->ci", fitted - measured, tangent)[..., None] * tangent
+    return np.where(keep[..., None], measured + along, fitted)
 
 
 def _interpolate(previous, measured, ok):
