@@ -14,8 +14,8 @@ import contextvars
 
 import numpy as np
 
-from .._validation import InputError
-from ..curves import orient_like
+from .._validation import InputError, as_stroke
+from ..curves import _reversed_rule
 from ..surface import SurfaceCurve
 from . import _kernels
 from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
@@ -61,7 +61,7 @@ class PoseProblem:
         # A copy: the artist prior's hold rewrites its rows in place (stages.apply_prior).
         self.constraint_targets = layout.constraint_targets.copy()
         pixels = layout.pixels
-        self.target_curves = [TargetCurve(orient_like(stroke, pixels[part]))
+        self.target_curves = [TargetCurve(_oriented(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
         self._pairing_args = (*self.model.kernel_args, *_pack_targets(self.target_curves, self._slices),
                               np.ascontiguousarray(self.constraint_targets))
@@ -86,6 +86,21 @@ class PoseProblem:
     def reference_reach(self) -> np.ndarray:
         """(K, d) how far each parameter can move each reference curve's vertices (rig.influence)."""
         return self._layout.reference_reach()
+
+    def constant(self, key, compute):
+        """``compute()``, made once per layout when the rig is linear (its curve Jacobian is the same at any x).
+
+        For what depends only on the curves and that Jacobian, such as which
+        parameters oppose each other (:func:`.prior.opposing_pairs`): a video's
+        frames then find it once (:func:`reuse_layouts`). ``key`` names it
+        and everything else it depends on; the value must not be modified.
+        """
+        if not self.linear:
+            return compute()
+        memo = self._layout.memo
+        if key not in memo:
+            memo[key] = compute()
+        return memo[key]
 
     def curve_points(self, x) -> np.ndarray:
         """Reference then constraint points (N, 3) at pose x."""
@@ -266,6 +281,8 @@ class _Layout:
                                                            axis=0), axis=1).sum()) for part in self.slices]
         self.scale = max(float(self.reference_lengths.sum()), 1e-12)
         self._reach = self._reference_reach = None
+        #: What callers computed once from this layout (:meth:`PoseProblem.constant`).
+        self.memo = {}
 
     @classmethod
     def of(cls, rig, camera, references, constraints, x_start):
@@ -295,6 +312,16 @@ class _Layout:
             else:
                 self._reference_reach = np.stack([self.rig.influence(c.vertex_ids) for c in self.references])
         return self._reference_reach
+
+
+def _oriented(stroke, reference_pixels):
+    """The target stroke validated (a float64 copy), reversed when §3.1's rule says so.
+
+    As :func:`~sketchrig_nb.curves.orient_like`, but the reference's pixels are the layout's own
+    projection, so only the stroke needs checking.
+    """
+    target = as_stroke(stroke, "target")
+    return target[::-1].copy() if _reversed_rule(target, reference_pixels) else target
 
 
 def _pack_targets(target_curves, slices):

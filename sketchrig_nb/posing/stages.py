@@ -120,7 +120,7 @@ def discrepancy(problem, stage, first, x_start, objective_start):
     fitting = [c for c in candidates if c[2] <= reachable + gain] or candidates[-1:]
     # The simplest that fits: no opposing shapes on together, fewest shapes moved, then the closer fit.
     anchor = problem.anchor
-    pairs = opposing_pairs(problem.curve_jacobian(anchor)[: problem.n_reference])
+    pairs = problem.constant("opposing", lambda: opposing_pairs(problem.curve_jacobian(anchor)[: problem.n_reference]))
 
     def simplicity(candidate):
         moved = np.abs(candidate[0] - anchor)
@@ -190,9 +190,13 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
 
     Returns (x, iterations, evaluations, objective, searched parameter ids).
     """
-    jacobian = problem.curve_jacobian(anchor)[: problem.n_reference]
     nit = nfev = 0
-    pairs = [(int(active[i]), int(active[j])) for i, j in opposing_pairs(jacobian[:, :, active])]
+
+    def among_active():
+        jacobian = problem.curve_jacobian(anchor)[: problem.n_reference]
+        return [(int(active[i]), int(active[j])) for i, j in opposing_pairs(jacobian[:, :, active])]
+
+    pairs = problem.constant(("opposing among", active.tobytes()), among_active)
     for i, j in pairs:
         if min(abs(x[i] - anchor[i]), abs(x[j] - anchor[j])) <= OPPOSING_TOGETHER:
             continue
