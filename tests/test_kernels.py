@@ -114,6 +114,28 @@ def test_a_pose_with_the_reference_kernels_is_the_compiled_pose(compiled, demo15
     assert results["reference"].energy == pytest.approx(results["compiled"].energy, rel=1e-8, abs=1e-12)
 
 
+def test_a_backend_switch_between_evaluating_and_differentiating_keeps_the_jacobian(compiled, demo15):
+    """IRLS evaluates a step, then differentiates it; the warm-up may switch kernels in between."""
+    from sketchrig_nb import datasets
+    from sketchrig_nb.posing.problem import PoseProblem
+    from sketchrig_nb.surface import Surface, project_stroke
+    camera = datasets.demo_camera(640, 480)
+    ids = datasets.demo_face_features()["lower_lip"]
+    curve = project_stroke(Surface(demo15.rest_vertices, demo15.faces), camera,
+                           camera.project(demo15.rest_vertices[ids])[0])
+    target = camera.project(curve.points_from_subset(demo15.deform(np.full(demo15.n_params, 0.3),
+                                                                   curve.vertex_ids)))[0]
+    problem = PoseProblem(demo15, camera, [curve], [target], (), demo15.rest)
+    x, active = np.full(demo15.n_params, 0.2), np.arange(demo15.n_params)
+    expected = problem.residuals(x, active)[1]
+    for first, then in (("reference", "compiled"), ("compiled", "reference")):
+        _kernels.use(first)
+        residual, state = problem.evaluate(x)
+        _kernels.use(then)
+        np.testing.assert_allclose(problem.jacobian_from(state, active), expected, atol=1e-10)
+    _kernels.use("compiled")
+
+
 def test_unknown_backend_is_refused():
     with pytest.raises(ValueError, match="'compiled' or 'reference'"):
         _kernels.use("gpu")

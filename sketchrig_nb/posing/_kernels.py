@@ -54,7 +54,7 @@ from ._jit_pairing import (
 from ._jit_qp import _box_qp, _box_qp_factored
 
 __all__ = ["pairing", "curve_residuals", "curve_jacobian", "curve_distances", "normal_equations", "box_qp",
-           "box_qp_factored", "warm_up",
+           "box_qp_factored", "jacobian_after", "warm_up",
            "warm_up_in_background", "ready", "use"]
 
 def _exercise() -> None:
@@ -79,6 +79,17 @@ def _exercise() -> None:
     _box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
     _box_qp_factored(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10, np.eye(d),
                      np.ones(d))
+
+
+def jacobian_after(residuals_kernel):
+    """The ``curve_jacobian`` that can read the workspace ``residuals_kernel`` (a ``curve_residuals``) filled.
+
+    The compiled Jacobian reads what the compiled pairing left in its
+    workspace; the numpy one pairs again. The backend may switch between
+    the two calls (the background warm-up), so a caller takes the Jacobian
+    kernel that matches the residual kernel it used, not the current one.
+    """
+    return _curve_jacobian if residuals_kernel is _curve_residuals else _reference.curve_jacobian
 
 
 # ------------------------------------------------------- choosing a backend

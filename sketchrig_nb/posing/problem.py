@@ -155,8 +155,9 @@ class PoseProblem:
             return self._residuals_at(points, None)[0], (x, None)
         residual, none = np.empty_like(points), np.empty((len(points), 3, 0))
         work = np.empty((len(points), _kernels.WORK_COLUMNS))
-        _kernels.curve_residuals(points, none, *self._pairing_args, residual, none, work)
-        return residual, (x, (points, work))
+        kernel = _kernels.curve_residuals
+        kernel(points, none, *self._pairing_args, residual, none, work)
+        return residual, (x, (points, work, _kernels.jacobian_after(kernel)))
 
     def jacobian_from(self, state, active) -> np.ndarray:
         """(N, 3, a) the Jacobian over ``active`` parameters of the residuals :meth:`evaluate` gave with ``state``."""
@@ -164,8 +165,9 @@ class PoseProblem:
         jac = self._active_jacobian(x, active)
         if pairing is None:
             return jac
+        points, work, kernel = pairing
         d_residual = np.empty_like(jac)
-        _kernels.curve_jacobian(pairing[0], jac, *self._pairing_args, pairing[1], d_residual)
+        kernel(points, jac, *self._pairing_args, work, d_residual)
         return d_residual
 
     def energy(self, x) -> float:
