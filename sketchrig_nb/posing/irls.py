@@ -53,9 +53,6 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     # the best fit is not exact, IRLS converges linearly and its tail is invisible.
     negligible = 1e-4 * tol * problem.scale * len(weights)
     x = x.copy()
-    # What does not change between the steps of this solve, gathered once.
-    terms = regularisation.over(active, lo, hi)
-    lo_active, hi_active = lo[active], hi[active]
     residual, jac = problem.residuals(x, active)
     norms = _norms(residual)
     objective = total(norms) + regularisation.penalty(x)
@@ -70,17 +67,17 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
         row_weights = weights / np.maximum(norms, floor)
         hessian, gradient = _kernels.normal_equations(residual, jac, row_weights, RIDGE)
         unregularised = hessian.diagonal().copy()
-        hessian, gradient = terms.add_to(hessian, gradient, x)
+        hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor, lo, hi)
         diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
         # What the regularisation added to the diagonal (exactly 0 where it added nothing).
         factor = _low_rank_factor(jac, row_weights, diagonal - unregularised)
-        step_lo, step_hi = lo_active - x[active], hi_active - x[active]
+        step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
         while True:
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
             damped_factor = factor if factor is None or damping == 0 else (factor[0], factor[1] + damping * diagonal)
             step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor)
             candidate = x.copy()
-            candidate[active] = np.minimum(np.maximum(x[active] + step, lo_active), hi_active)  # round-off
+            candidate[active] = np.minimum(np.maximum(x[active] + step, lo[active]), hi[active])  # round-off
             new_residual, new_state = problem.evaluate(candidate)
             new_norms = _norms(new_residual)
             value = total(new_norms) + regularisation.penalty(candidate)
