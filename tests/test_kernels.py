@@ -58,6 +58,21 @@ def test_reference_residuals_match_the_compiled_kernel_and_the_readable_pairing(
                                atol=1e-12)
 
 
+def test_the_jacobian_from_a_pass_without_it_is_the_jacobian_of_a_pass_with_it(compiled, two_curves):
+    """curve_jacobian differentiates later, from the workspace, what curve_residuals paired: the same bits."""
+    _, _, points, basis, args = two_curves
+    for residuals, jacobian in ((compiled["curve_residuals"], compiled["curve_jacobian"]),
+                                (_reference.curve_residuals, _reference.curve_jacobian)):
+        residual, d_residual = np.empty((len(points), 3)), np.empty_like(basis)
+        residuals(points, basis, *args, residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
+        alone, none = np.empty((len(points), 3)), np.empty((len(points), 3, 0))
+        work = np.full((len(points), _kernels.WORK_COLUMNS), np.nan)
+        residuals(points, none, *args, alone, none, work)
+        later = np.full_like(basis, np.nan)
+        jacobian(points, basis, *args, work, later)
+        assert np.array_equal(alone, residual) and np.array_equal(later, d_residual)
+
+
 def test_reference_normal_equations_match(compiled):
     rng = np.random.default_rng(2)
     residual, jacobian, weights = rng.normal(size=(20, 3)), rng.normal(size=(20, 3, 7)), rng.uniform(0.1, 2, 20)
@@ -97,6 +112,28 @@ def test_a_pose_with_the_reference_kernels_is_the_compiled_pose(compiled, demo15
     assert _kernels.ready()
     np.testing.assert_allclose(results["reference"].x, results["compiled"].x, atol=1e-8)
     assert results["reference"].energy == pytest.approx(results["compiled"].energy, rel=1e-8, abs=1e-12)
+
+
+def test_a_backend_switch_between_evaluating_and_differentiating_keeps_the_jacobian(compiled, demo15):
+    """IRLS evaluates a step, then differentiates it; the warm-up may switch kernels in between."""
+    from sketchrig_nb import datasets
+    from sketchrig_nb.posing.problem import PoseProblem
+    from sketchrig_nb.surface import Surface, project_stroke
+    camera = datasets.demo_camera(640, 480)
+    ids = datasets.demo_face_features()["lower_lip"]
+    curve = project_stroke(Surface(demo15.rest_vertices, demo15.faces), camera,
+                           camera.project(demo15.rest_vertices[ids])[0])
+    target = camera.project(curve.points_from_subset(demo15.deform(np.full(demo15.n_params, 0.3),
+                                                                   curve.vertex_ids)))[0]
+    problem = PoseProblem(demo15, camera, [curve], [target], (), demo15.rest)
+    x, active = np.full(demo15.n_params, 0.2), np.arange(demo15.n_params)
+    expected = problem.residuals(x, active)[1]
+    for first, then in (("reference", "compiled"), ("compiled", "reference")):
+        _kernels.use(first)
+        residual, state = problem.evaluate(x)
+        _kernels.use(then)
+        np.testing.assert_allclose(problem.jacobian_from(state, active), expected, atol=1e-10)
+    _kernels.use("compiled")
 
 
 def test_unknown_backend_is_refused():
