@@ -44,6 +44,7 @@ import _mediapipe_reference
 import numpy as np
 
 from sketchrig_nb import datasets
+from sketchrig_nb.posing import _kernels
 from sketchrig_nb.video import animate_video, detect_landmarks, read_video
 from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN as ICT_FIFTEEN
 
@@ -103,6 +104,8 @@ def main(argv=None):
     if args.synthetic:
         return synthetic_main(args.models, not args.no_offsets, args.shapes)
     folder = datasets.grid_path()
+    # Rates are of the compiled kernels: load them first, or the first clip runs partly on numpy's.
+    _kernels.warm_up()
     if folder is None or datasets.ict_facekit_path() is None:
         raise SystemExit("needs SKETCHRIG_DATA with grid/ and the ICT-FaceKit (see /work/shared/data/README)")
     head = None if args.head_motion == "none" else args.head_motion
