@@ -277,3 +277,22 @@ def test_damping_keeps_half_a_pixel_from_swinging_a_weak_shape(face):
 def test_damping_refuses_a_negative_weight():
     with pytest.raises(ValueError, match="damping"):
         ArtistPrior(damping=-0.1)
+
+
+def test_damping_outlasts_the_fit_weight():
+    """The damping ridge is for stability: dropping the prior (eq. 2 alone, or a weight of 0) keeps it whole."""
+    from types import SimpleNamespace
+
+    from sketchrig_nb.posing.regularisation import Regularisation
+    from sketchrig_nb.posing.stages import weigh_prior, without_prior
+    ridge = np.diag([2.0, 0.5])
+    regularisation = Regularisation(price=np.ones(2), centre=np.zeros(2), ridge=np.ones(2), ridge_matrix=ridge)
+    problem = SimpleNamespace(weights=np.ones(3), floors=None)
+    with without_prior(problem, regularisation, hold=np.zeros(1)):
+        assert regularisation.price is None and regularisation.ridge is None
+        assert regularisation.ridge_matrix is ridge
+        assert problem.weights[-1] == 0.0
+    assert regularisation.price is not None and problem.weights[-1] == 1.0
+    weigh_prior(problem, regularisation, np.zeros(1), 0.25)
+    assert np.array_equal(regularisation.price, np.full(2, 0.25)) and regularisation.ridge_matrix is ridge
+    assert problem.weights[-1] == 0.25

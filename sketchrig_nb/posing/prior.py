@@ -87,14 +87,26 @@ percentile). The best trade measured is ``damping`` (off by default,
 directions moving the curves less than ``damping_pixels`` (10) px a unit,
 the weak shapes and the near-collinear trades (ICT's eyeWide_R/eyeLookUp_R,
 jawOpen/mouthLowerDown) behind the largest jitter, leaving strong shapes'
-reach alone. Measured (``benchmarks/bench_jitter_tradeoff.py``, jitter max,
-fit median / 90th percentile px): demo 0.12, 0.86/1.24 at 0 -> 0.075,
-1.16/2.93 at 0.03 -> 0.048, 1.26/3.65 at 0.1; ICT-15 0.24, 0.74/1.15 ->
-0.11, 0.82/1.40 -> 0.068, 1.05/2.38; ICT-53 0.27, 0.68/1.10 -> 0.072,
-0.73/1.29 -> 0.072, 0.93/2.00, where the pose takes 4.6-5.6 ms against
-3.3 and, at 0.1, the fit weight falls to eq. 2 alone on one stroke (22
-shapes, far features 8.9 px). A stabler pose costs fit, and on ICT-53
-simplicity; the default keeps the fit.
+reach alone. It is asked for stability, not simplicity, so it stays whole
+when the fit weight lowers the price (:func:`.stages.without_prior`
+keeps it): a stroke that drops the prior stays damped. Measured
+(``benchmarks/bench_jitter_tradeoff.py``, 35 person-like strokes a rig;
+jitter max, fit median / 90th percentile px, far features max px):
+
+======  ======================  ======================  ======================
+rig     damping 0 (default)     damping 0.1             damping 0.2
+======  ======================  ======================  ======================
+demo    0.12, 0.86 / 1.24, 0    0.048, 1.26 / 3.65, 0   0.044, 2.02 / 4.13, 0
+ICT-15  0.24, 0.74 / 1.15, 0.7  0.068, 1.15 / 2.38, 0.7 0.067, 1.61 / 2.96, 0.7
+ICT-53  0.27, 0.68 / 1.10, 1.2  0.044, 1.12 / 2.39, 2.0 0.030, 1.48 / 2.93, 1.7
+======  ======================  ======================  ======================
+
+Shapes (median 1-3), opposing pairs (none) and time (2-3.4 ms) hardly
+change. Every figure issue 12 sets (median fit <= 1.5 px, far <= 2 px,
+jitter <= 0.05) holds on the demo face and ICT-53 together only near
+damping 0.11 (demo fit 1.46, ICT-53 far 1.97 there), at about three
+times today's 90th-percentile fit: a stabler pose stops short of
+the stroke, so the default keeps the fit.
 """
 from __future__ import annotations
 
@@ -144,7 +156,7 @@ class ArtistPrior:
         a near-collinear pair's trade, pays ``damping`` x the curvature eq. 2
         has at 1 px of residual for the shortfall, so half a pixel of stroke
         cannot swing it. Stabler, at a cost in fit (measured in the module
-        docstring); not the default.
+        docstring); not the default. Not lowered by the fit weight.
     fit_loss, reach : (float, float)
         Mean px a point (:func:`.stages.prior_weight`): the prior is whole
         while its pose misses the strokes by at most ``fit_loss[0]`` more

@@ -247,21 +247,26 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
 
 @contextlib.contextmanager
 def without_prior(problem, regularisation, hold, active=True):
-    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price, no ridge (when ``active``)."""
+    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price, no ridge (when ``active``).
+
+    The damping ridge (``ArtistPrior.damping``) stays: it is asked for
+    stability, not simplicity, so what the rig can reach is measured with it
+    and a stroke that falls back to eq. 2 stays damped.
+    """
     if not active:
         yield
         return
     weights, floors = problem.weights, getattr(problem, "floors", None)
-    price, ridge, matrix = regularisation.price, regularisation.ridge, regularisation.ridge_matrix
+    price, ridge = regularisation.price, regularisation.ridge
     if hold is not None:
         problem.weights = weights.copy()
         problem.weights[-len(hold):] = 0.0
-    problem.floors, regularisation.price, regularisation.ridge, regularisation.ridge_matrix = None, None, None, None
+    problem.floors, regularisation.price, regularisation.ridge = None, None, None
     try:
         yield
     finally:
         problem.weights, problem.floors = weights, floors
-        regularisation.price, regularisation.ridge, regularisation.ridge_matrix = price, ridge, matrix
+        regularisation.price, regularisation.ridge = price, ridge
 
 
 def fit_on_support(problem, x, anchor, lo, hi, tol, regularisation, hold):
@@ -322,11 +327,9 @@ def prior_weight(problem, prior, plain, priced):
 
 
 def weigh_prior(problem, regularisation, hold, weight):
-    """Scale the prior's price, damping ridge and far-field hold rows by ``weight`` (in place)."""
+    """Scale the prior's price and far-field hold rows by ``weight`` (in place); the damping ridge stays whole."""
     if regularisation.price is not None:
         regularisation.price = regularisation.price * weight
-    if regularisation.ridge_matrix is not None:
-        regularisation.ridge_matrix = regularisation.ridge_matrix * weight
     if hold is not None:
         problem.weights[-len(hold):] *= weight
 
