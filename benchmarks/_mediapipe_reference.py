@@ -31,7 +31,7 @@ def available() -> bool:
     try:
         import mediapipe  # noqa: F401
         return hasattr(mediapipe, "solutions")
-    except ImportError:
+    except Exception:      # a --no-deps install can fail on import with protobuf's errors, not only ImportError
         return False
 
 
@@ -96,12 +96,15 @@ def disagreement_sheet(video, dlib_lips, path, count=6):
     gaps = [_gap(dlib_lips), _gap(mp_lips)]
     # Correlation ignores each detector's offset and scale, so compare standardised gaps.
     z = [(g - np.nanmean(g)) / np.nanstd(g) for g in gaps]
-    frames = np.sort(np.argsort(np.nan_to_num(np.abs(z[0] - z[1])))[-count:])
+    seen = np.isfinite(z[0]) & np.isfinite(z[1])
+    order = np.argsort(np.where(seen, np.abs(z[0] - z[1]), -np.inf))
+    frames = np.sort(order[seen[order]][-2 * (count // 2):])     # whole rows of two tiles
     tiles = []
     for index in frames:
         image = cv2.cvtColor(np.ascontiguousarray(video.rgb(index)), cv2.COLOR_RGB2BGR)
+        # An 80 x 50 px window on the mouth, kept inside the frame.
         centre = np.round(np.nanmean(dlib_lips[index].reshape(-1, 2), axis=0)).astype(int)
-        corner = centre - (40, 25)
+        corner = np.clip(centre - (40, 25), 0, np.array(video.size) - (80, 50))
         bare = cv2.resize(image[corner[1]:corner[1] + 50, corner[0]:corner[0] + 80], None, fx=3, fy=3,
                           interpolation=cv2.INTER_CUBIC)
         marked = bare.copy()
@@ -112,5 +115,5 @@ def disagreement_sheet(video, dlib_lips, path, count=6):
         cv2.putText(bare, f"frame {index}: dlib {gaps[0][index]:.1f} px, mediapipe {gaps[1][index]:.1f} px",
                     (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.36, (255, 255, 255), 1, cv2.LINE_AA)
         tiles.append(np.hstack([bare, marked]))
-    rows = [np.hstack(tiles[k:k + 2]) for k in range(0, len(tiles) - 1, 2)]
+    rows = [np.hstack(tiles[k:k + 2]) for k in range(0, len(tiles), 2)]
     cv2.imwrite(str(path), np.vstack(rows), [cv2.IMWRITE_PNG_COMPRESSION, 9])

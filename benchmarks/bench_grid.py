@@ -101,11 +101,11 @@ def main(argv=None):
     parser.add_argument("--synthetic", action="store_true",
                         help="only the synthetic round trip (ICT from known weights, moving head), every head model")
     args = parser.parse_args(argv)
+    # Rates are of the compiled kernels: load them first, or the first clip runs partly on numpy's.
+    _kernels.warm_up()
     if args.synthetic:
         return synthetic_main(args.models, not args.no_offsets, args.shapes)
     folder = datasets.grid_path()
-    # Rates are of the compiled kernels: load them first, or the first clip runs partly on numpy's.
-    _kernels.warm_up()
     if folder is None or datasets.ict_facekit_path() is None:
         raise SystemExit("needs SKETCHRIG_DATA with grid/ and the ICT-FaceKit (see /work/shared/data/README)")
     head = None if args.head_motion == "none" else args.head_motion

@@ -28,6 +28,8 @@ SETTINGS = {
     "default (damping 0)": {},
     "damping 0.03": {"damping": 0.03},
     "damping 0.1": {"damping": 0.1},
+    "damping 0.11": {"damping": 0.11},
+    "damping 0.2": {"damping": 0.2},
     "damping 0.3": {"damping": 0.3},
 }
 
@@ -35,13 +37,14 @@ SETTINGS = {
 def report(name, rig, camera, lines, cases):
     print(f"\n### {name}: {rig.n_params} shapes, {len(cases)} poses\n")
     print("| prior | jitter median / max | poses > 0.05 | fit px median / p90 | shapes median / max | "
-          "far px median / max | time ms median |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+          "opposing | far px median / max | time ms median |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for label, options in SETTINGS.items():
         r = person.measure(rig, camera, lines, cases, {"prior": ArtistPrior(**options)})
         print(f"| {label} | {np.median(r['jitter']):.3f} / {r['jitter'].max():.3f} | "
               f"{int((r['jitter'] > 0.05).sum())} | {np.median(r['fit']):.2f} / {np.percentile(r['fit'], 90):.2f} | "
-              f"{np.median(r['shapes']):.0f} / {r['shapes'].max()} | {np.median(r['far']):.2f} / "
+              f"{np.median(r['shapes']):.0f} / {r['shapes'].max()} | {int(r['opposing'].sum())} | "
+              f"{np.median(r['far']):.2f} / "
               f"{r['far'].max():.2f} | {np.median(r['time']) * 1e3:.1f} |", flush=True)
 
 

@@ -128,12 +128,14 @@ def test_a_backend_switch_between_evaluating_and_differentiating_keeps_the_jacob
     problem = PoseProblem(demo15, camera, [curve], [target], (), demo15.rest)
     x, active = np.full(demo15.n_params, 0.2), np.arange(demo15.n_params)
     expected = problem.residuals(x, active)[1]
-    for first, then in (("reference", "compiled"), ("compiled", "reference")):
-        _kernels.use(first)
-        residual, state = problem.evaluate(x)
-        _kernels.use(then)
-        np.testing.assert_allclose(problem.jacobian_from(state, active), expected, atol=1e-10)
-    _kernels.use("compiled")
+    try:
+        for first, then in (("reference", "compiled"), ("compiled", "reference")):
+            _kernels.use(first)
+            residual, state = problem.evaluate(x)
+            _kernels.use(then)
+            np.testing.assert_allclose(problem.jacobian_from(state, active), expected, atol=1e-10)
+    finally:                     # a failure must not leave the rest of the session on numpy's kernels
+        _kernels.use("compiled")
 
 
 def test_unknown_backend_is_refused():

@@ -274,9 +274,11 @@ def test_damping_keeps_half_a_pixel_from_swinging_a_weak_shape(face):
     assert damped.max() <= 0.05
 
 
-def test_damping_refuses_a_negative_weight():
+def test_damping_refuses_a_negative_weight_and_the_staged_search():
     with pytest.raises(ValueError, match="damping"):
         ArtistPrior(damping=-0.1)
+    with pytest.raises(ValueError, match="continuous"):
+        ArtistPrior(damping=0.1, search="staged")
 
 
 def test_damping_outlasts_the_fit_weight():

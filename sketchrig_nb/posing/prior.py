@@ -77,10 +77,11 @@ cannot be followed with every |dx| <= 0.05 where no shape moves the curve
 10 px a unit that way: the demo face's upper lip moves sideways only with
 mouthLeft/Right (7.1 px a unit, 0.07 for half a pixel; with jawLeft,
 mouthSmile_L and mouthFrown_L too, 0.05 each buys 0.47 px) and up by at
-most 3.6 px a unit (mouthFunnel). Any pose map within 0.05 per half pixel
-therefore leaves a third of such a stroke's motion unfollowed, and, since
-eq. 2's gradient is bounded (a sum of norms), every quadratic damping
-strong enough for that also caps how far the shapes it damps can go
+most 3.6 px a unit (mouthFunnel, 0.18 px for 0.05). A pose that moves no
+slider more than 0.05 for half a pixel must therefore leave part of such a
+shift unfollowed, or spread it over shapes the stroke did not ask for; and,
+since eq. 2's gradient is bounded (a sum of norms), every quadratic
+damping strong enough for that also caps how far the shapes it damps can go
 (a 30x ridge: jitter max 0.12 to 0.11 for 2.8 px of fit at the 90th
 percentile). The best trade measured is ``damping`` (off by default,
 :func:`.stages.damping_ridge`): a damped-SVD ridge that raises only the
@@ -93,13 +94,13 @@ keeps it): a stroke that drops the prior stays damped. Measured
 (``benchmarks/bench_jitter_tradeoff.py``, 35 person-like strokes a rig;
 jitter max, fit median / 90th percentile px, far features max px):
 
-======  ======================  ======================  ======================
-rig     damping 0 (default)     damping 0.1             damping 0.2
-======  ======================  ======================  ======================
-demo    0.12, 0.86 / 1.24, 0    0.048, 1.26 / 3.65, 0   0.044, 2.02 / 4.13, 0
-ICT-15  0.24, 0.74 / 1.15, 0.7  0.068, 1.15 / 2.38, 0.7 0.067, 1.61 / 2.96, 0.7
-ICT-53  0.27, 0.68 / 1.10, 1.2  0.044, 1.12 / 2.39, 2.0 0.030, 1.48 / 2.93, 1.7
-======  ======================  ======================  ======================
+======  =======================  ========================  ========================  ========================
+rig     damping 0 (default)      damping 0.1               damping 0.11              damping 0.2
+======  =======================  ========================  ========================  ========================
+demo    0.12, 0.86 / 1.24, 0     0.048, 1.26 / 3.65, 0     0.046, 1.46 / 3.69, 0     0.044, 2.02 / 4.13, 0
+ICT-15  0.24, 0.74 / 1.15, 0.68  0.068, 1.15 / 2.38, 0.66  0.067, 1.21 / 2.44, 0.66  0.067, 1.61 / 2.96, 0.65
+ICT-53  0.27, 0.68 / 1.10, 1.18  0.044, 1.12 / 2.39, 2.03  0.042, 1.20 / 2.46, 1.97  0.030, 1.48 / 2.93, 1.65
+======  =======================  ========================  ========================  ========================
 
 Shapes (median 1-3), opposing pairs (none) and time (2-3.4 ms) hardly
 change. Every figure issue 12 sets (median fit <= 1.5 px, far <= 2 px,
@@ -149,14 +150,6 @@ class ArtistPrior:
     ridge : float
         A ridge towards the start, ``ridge`` x eq. 2's curvature at 1 px of
         residual: strongly convex, so the minimiser is unique.
-    damping, damping_pixels : float
-        A damped-SVD ridge (off at 0, :func:`.stages.damping_ridge`): every
-        direction of parameter space that moves the drawn curves less than
-        ``damping_pixels`` px (RMS over the points) a unit, a weak shape or
-        a near-collinear pair's trade, pays ``damping`` x the curvature eq. 2
-        has at 1 px of residual for the shortfall, so half a pixel of stroke
-        cannot swing it. Stabler, at a cost in fit (measured in the module
-        docstring); not the default. Not lowered by the fit weight.
     fit_loss, reach : (float, float)
         Mean px a point (:func:`.stages.prior_weight`): the prior is whole
         while its pose misses the strokes by at most ``fit_loss[0]`` more
@@ -172,6 +165,17 @@ class ArtistPrior:
         ``"staged"``: the earlier search over prices with opposing shapes
         separated and a refit on the support, each a discrete choice
         (:data:`STAGED_PRIOR`).
+    damping, damping_pixels : float
+        A damped-SVD ridge (off at 0, :func:`.stages.damping_ridge`): every
+        direction of parameter space that moves the drawn curves less than
+        ``damping_pixels`` px (RMS over the points) a unit, a weak shape or
+        a near-collinear pair's trade, pays ``damping`` x the curvature eq. 2
+        has at 1 px of residual for the shortfall, so half a pixel of stroke
+        cannot swing it. Stabler, at a cost in fit (measured in the module
+        docstring): a known pose of a weak shape is no longer recovered
+        (the demo's mouthClose 0.8 drawn on the lower lip comes back as
+        0.21, 1.6 px off, at 0.1; jawOpen 0.4 is still found); not the
+        default. Not lowered by the fit weight; ``search="continuous"`` only.
     """
 
     price: float = 0.1
@@ -181,16 +185,19 @@ class ArtistPrior:
     hold_pixels: float = 1.0
     price_pixels: float = 6.0
     ridge: float = 0.001
-    damping: float = 0.0
-    damping_pixels: float = 10.0
     fit_loss: tuple = (0.5, 1.5)
     reach: tuple = (0.1, 0.3)
     opposing: float = 4.0
     search: str = "continuous"
+    damping: float = 0.0
+    damping_pixels: float = 10.0
 
     def __post_init__(self):
         if self.search not in ("continuous", "staged"):
             raise InputError(f"ArtistPrior.search must be 'continuous' or 'staged', got {self.search!r}")
+        if self.search == "staged" and self.damping != 0:
+            raise InputError(f"ArtistPrior.damping works with search='continuous' only (the staged search has no "
+                             f"ridge), got damping={self.damping!r} with search='staged'")
         for name in ("price", "hold", "radius", "hold_pixels", "price_pixels", "ridge", "damping", "damping_pixels",
                      "opposing"):
             value = getattr(self, name)

@@ -76,19 +76,23 @@ def ridge_weights(problem, prior, motion, pixel):
 def damping_ridge(problem, prior, start, pixel):
     """(d, d) the damped-SVD ridge R (``z^T R z``, z = x - start): no direction of x is cheap to swing.
 
-    G = J^T J / n is the mean squared image motion (px^2) of the n reference
-    points per unit of x (J their Jacobian at ``start``, in px), G = V diag(g) V^T.
+    G = J^T J / n is the mean squared motion of the n reference points per
+    unit of x, in pixels: J is their 3D Jacobian at ``start`` over w, the
+    world size of a pixel at the curves (eq. 2's own metric, so motion
+    towards the camera counts too), G = V diag(g) V^T.
     ``R = damping * n * w / 2 * V diag(max(F^2 - g, 0)) V^T`` with F =
-    ``damping_pixels`` and w the world size of a pixel: along a direction
-    that moves the curves by F px a unit or more nothing is added (strong
-    shapes keep their reach), along one that moves them less (a weak shape;
-    the difference of two shapes that move a curve alike, eyeWide and
-    eyeLookUp on ICT's upper lid) the curvature is raised as if it moved
-    them F px, at ``damping`` x eq. 2's curvature at 1 px of residual. Half
-    a pixel of stroke then moves such a direction by at most about
-    0.5 / (F sqrt(damping)) of a unit (the sensitivity (J^T J + R)^-1 J^T
-    of the free set is bounded); it also pulls weak shapes and such trades
-    back towards the start, which costs fit.
+    ``damping_pixels``: along a direction that moves the curves by F px a
+    unit or more nothing is added (strong shapes keep their reach), along
+    one that moves them s < F px (a weak shape; the difference of two shapes
+    that move a curve alike, eyeWide and eyeLookUp on ICT's upper lid) the
+    curvature is raised as if it moved them F px, at ``damping`` (d) x
+    eq. 2's curvature at 1 px of residual. Such a direction's sensitivity
+    to the stroke is then s / ((1 - d) s^2 + d F^2) units a pixel, at most
+    1 / (2 F sqrt(d (1 - d))): half a pixel moves it 0.083 at most for
+    d = 0.1 and F = 10 while eq. 2's weights are those of 1 px residuals
+    (IRLS reweights by each residual, so this is a guide; measured max
+    0.044-0.068). It also pulls weak shapes and such trades back towards
+    the start, which costs fit.
     """
     n = problem.n_reference
     jacobian = problem.curve_jacobian(start)[:n].reshape(3 * n, -1) / max(pixel, 1e-300)
@@ -247,7 +251,7 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
 
 @contextlib.contextmanager
 def without_prior(problem, regularisation, hold, active=True):
-    """Within the block, the problem is eq. 2 + eq. 3 alone: no hold rows, no price, no ridge (when ``active``).
+    """Within the block, the problem is eq. 2 + eq. 3 alone (when ``active``): no hold rows, price or ridge.
 
     The damping ridge (``ArtistPrior.damping``) stays: it is asked for
     stability, not simplicity, so what the rig can reach is measured with it
@@ -295,7 +299,8 @@ def world_per_pixel(problem):
 
 
 def plain_solve(problem, regularisation, hold, x, lo, hi, active, tol):
-    """Eq. 2 + eq. 3 alone from x: (x, objective, iterations, evaluations, message); what the rig can reach."""
+    """Eq. 2 + eq. 3 alone from x (and the damping ridge, when asked for): (x, objective, iterations, evaluations,
+    message); what the rig can reach."""
     with without_prior(problem, regularisation, hold):
         return run_irls(problem, x, lo, hi, active, tol, regularisation, None)
 
@@ -304,7 +309,8 @@ def prior_weight(problem, prior, plain, priced):
     """How strongly the continuous prior speaks: 1 unless it costs more fit than a hand's error (a discrepancy).
 
     ``plain`` and ``priced`` are the poses of eq. 2 + eq. 3 alone (what the
-    rig can reach) and with the full prior. If the prior's pose misses the
+    rig can reach; with the damping ridge, when asked for) and with the full
+    prior. If the prior's pose misses the
     strokes by at most ``fit_loss[0]`` (mean px a point) more than eq. 2's,
     the weight is 1: the prior's simpler pose stands. From ``fit_loss[1]``
     on it is 0: the drawing asks for the shapes eq. 2 uses (a known pose, a
