@@ -599,3 +599,34 @@ def test_feature_groups_pair_each_brow_with_its_lids():
     assert groups["eye_R"] == ("brow_R", "upper_lid_R", "lower_lid_R")
     assert groups["eye_L"] == ("brow_L", "upper_lid_L", "lower_lid_L")
     assert len(groups["mouth"]) == 4 and feature_groups(["nose"]) == {"nose": ("nose",)}
+
+
+def test_reforming_a_curve_does_not_depend_on_the_curves_reformed_with_it(rng):
+    """The batched local-linear fit gives each curve the arithmetic it would have alone."""
+    from sketchrig_nb.video.tracking import _smooth_displacement
+    start = rng.uniform(0, 200, (4, 16, 2))
+    measured = start + rng.normal(0, 1.0, start.shape) + rng.normal(0, 3.0, (4, 1, 2))
+    measured[1, 5] += 15.0                                      # an outlier
+    ok = rng.random((4, 16)) > 0.3
+    ok[2] = False                                               # a curve with no survivor
+    together = _smooth_displacement(start, measured, ok, 3.0, 2.0)
+    for c in range(4):
+        alone = _smooth_displacement(start[c:c + 1], measured[c:c + 1], ok[c:c + 1], 3.0, 2.0)
+        for batched, single in zip(together, alone):
+            np.testing.assert_array_equal(batched[c:c + 1], single)
+    assert not together[2][2] and together[2][1] and not together[1][1, 5]
+
+
+def test_a_narrow_fit_moves_a_point_with_its_nearest_survivor(rng):
+    """A kernel too narrow to reach any survivor underflows to no weight: the point takes the nearest one's motion."""
+    from sketchrig_nb.video.tracking import _smooth_displacement
+    start = rng.uniform(0, 100, (1, 16, 2))
+    measured = start.copy()
+    measured[0, :8] += (2.0, 0.0)
+    measured[0, 8:] += (0.0, -3.0)
+    ok = np.zeros((1, 16), dtype=bool)
+    ok[0, [0, 15]] = True
+    fitted, _, done = _smooth_displacement(start, measured, ok, 1e-3, 2.0)
+    assert done[0] and np.isfinite(fitted).all()
+    np.testing.assert_allclose(fitted[0, :8] - start[0, :8], np.tile([2.0, 0.0], (8, 1)), atol=1e-12)
+    np.testing.assert_allclose(fitted[0, 8:] - start[0, 8:], np.tile([0.0, -3.0], (8, 1)), atol=1e-12)

@@ -208,6 +208,13 @@ def _smooth_displacement(start, measured, ok, width, outlier):
         with np.errstate(invalid="ignore", divide="ignore"):            # curves with no survivor: not fitted
             local = np.where(steady[..., None], (s2[..., None] * t0 - s1[..., None] * t1) / safe,
                              t0 / s0[..., None])
+        # A narrow kernel can underflow to no weight at all for a point whose
+        # survivors are all far along the curve: it takes its nearest survivor's motion.
+        empty = (s0 == 0) & fitted_curves[:, None]
+        if empty.any():
+            nearest = np.argmin(np.where(keep[:, None, :], np.abs(offset)[None], np.inf), axis=2)  # (C, P out)
+            moved = np.take_along_axis(displacement, nearest[..., None], axis=1)
+            local = np.where(empty[..., None], moved, local)
         fitted = start + local
         with np.errstate(invalid="ignore"):
             keep = ok & (np.linalg.norm(measured - fitted, axis=2) <= outlier) & fitted_curves[:, None]
