@@ -264,20 +264,24 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     if continuous:
         use_prior = False            # one convex problem, no stages: cleanup follows
 
-    def stage(x, objective, factor):
+    def stage(x, objective, factor, settle=True, solved=False):
         """One price: (re-solve,) separate opposing shapes, cleanup, fit on the support.
 
         At price 0 the hold is off too: eq. 2 + eq. 3 alone, all the rig can reach.
+        ``settle=False`` stops after the solve and returns (x, objective, counts);
+        ``solved=True`` takes x and objective as that solve's and runs the rest.
         """
         counts = [0, 0]
         plain = factor == 0
         with without_prior(problem, regularisation, hold, plain):
-            if factor is not None:
+            if factor is not None and not solved:
                 if not plain:
                     regularisation.price = base_price * factor
                 x, objective, n_it, n_fev, _ = run_irls(problem, x, lo, hi, active_ids, tol, regularisation, None,
                                                         max_iterations)
                 counts = [n_it, n_fev]
+                if not settle:
+                    return x, objective, counts
             searched = active_ids
             if use_prior and not plain:
                 x, n_it, n_fev, objective, searched = separate_opposing(

@@ -125,13 +125,24 @@ def discrepancy(problem, stage, first, x_start, objective_start):
     to their bounds for fractions of a pixel. Among the poses that fit, the
     one moving fewest shapes (by more than SHAPE_ON) wins.
 
+    ``stage(x, objective, factor)`` poses at ``factor`` x the price and
+    returns (x, reset ids, (iterations, evaluations)); at factor 0 it also
+    takes ``settle=False`` (stop after the solve, return (x, objective,
+    counts)) and ``solved=True`` (x is that solve's: run the rest), so the
+    cleanup of eq. 2's own pose is skipped when it cannot change the verdict
+    (:func:`_verdict_stands`).
+
     Returns (x, reset ids, iterations, evaluations).
     """
     nit = nfev = 0
     error = problem.summary(first[0])[2]
     if error <= FIT_PIXELS:
         return (*first, nit, nfev)
-    plain, plain_reset, counts = stage(x_start, objective_start, 0.0)
+    solved, solved_objective, counts = stage(x_start, objective_start, 0.0, settle=False)
+    nit, nfev = nit + counts[0], nfev + counts[1]
+    if _verdict_stands(problem.summary(solved)[2], error):
+        return (*first, nit, nfev)
+    plain, plain_reset, counts = stage(solved, solved_objective, 0.0, solved=True)
     nit, nfev = nit + counts[0], nfev + counts[1]
     reachable = problem.summary(plain)[2]
     exact = reachable <= FIT_EXACT
@@ -161,6 +172,27 @@ def discrepancy(problem, stage, first, x_start, objective_start):
         calmer = [c for c in candidates if not simplicity(c)[0] and c[2] <= reachable + SEPARATION_PIXELS]
         chosen = min(calmer, key=simplicity) if calmer else chosen
     return chosen[0], chosen[1], nit, nfev
+
+
+#: How much cleanup may lower the miss of eq. 2's own pose (mean px a point) and still be assumed not to.
+#: Cleanup returns parameters and re-solves the rest from there (at most 5 steps): it raises the
+#: miss, or lowers it only by what the solve before it left (a step gaining under tol of itself).
+CLEANUP_SLACK = 0.05
+
+
+def _verdict_stands(solved_error, error):
+    """Whether the price's pose stands whatever cleanup does to eq. 2's own pose (which misses by ``solved_error``).
+
+    :func:`discrepancy` keeps the priced pose when it misses the strokes by
+    at most the gain more than eq. 2's pose after cleanup. When eq. 2's pose
+    before cleanup is a hand's (beyond FIT_EXACT + CLEANUP_SLACK) and the
+    priced pose is within HAND_GAIN_PIXELS - CLEANUP_SLACK of it, cleanup
+    (which raises that miss, or lowers it by under CLEANUP_SLACK) leaves
+    the stroke a hand's and the priced pose within the gain: the same
+    verdict without it. On the 11 GRID clips (face and lips) every frame's
+    parameters are bit-for-bit those of the full test.
+    """
+    return solved_error > FIT_EXACT + CLEANUP_SLACK and error <= solved_error + HAND_GAIN_PIXELS - CLEANUP_SLACK
 
 
 def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold, searched, solver, lo, hi, tol,
