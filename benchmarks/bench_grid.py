@@ -25,7 +25,8 @@ through :func:`sketchrig_nb.video.animate_video`:
 - ``px``: mean pixel error of the poses (eq. 2 residual);
 - fps of detection (dlib on every frame, for the measure above), tracking
   (optical flow, 10 curves x 16 points + 13 stable points), head motion with
-  eq. 8, animating, and the last three together. The machine is shared:
+  eq. 8, animating, and the last three together, wall clock, then the last
+  three in CPU time (``time.process_time``: OpenCV's flow runs on every core). The machine is shared:
   compare rows of one run, not runs.
 
 ``--synthetic``: a round trip with known answers. ICT (15 shapes, then all 53)
@@ -68,11 +69,12 @@ def run_clip(path, rig, curve_set, head_motion, landmarks, second_gap=None, **op
     corr_second = _correlation(lip_gap(posed), second_gap)
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(UNTRACKED[curve_set])]
     peak = float(x[:, untracked].max()) if untracked else float("nan")
-    s = result.seconds
+    s, cpu = result.seconds, getattr(result, "cpu_seconds", {})     # an older package has no cpu_seconds
     return {"corr": corr, "corr_second": corr_second, "untracked": peak,
             "px": float(np.nanmean(result.animation.pixel_error)),
             "frames": video.count, "total": total, "track": s["track"], "animate": s["animate"],
-            "head": s["head_motion"], "detect": s["detect"], "reference": result.reference_frame}
+            "head": s["head_motion"], "detect": s["detect"], "reference": result.reference_frame,
+            "cpu": sum(cpu.get(k, np.nan) for k in ("track", "head_motion", "animate"))}
 
 
 def _correlation(a, b):
@@ -120,7 +122,7 @@ def main(argv=None):
         print("MediaPipe not importable: no second-detector columns (see benchmarks/_mediapipe_reference.py)")
     print(f"{'clip':<16} {'set':<5} {'corr':>6} {'corr mp':>7} {'dlib~mp':>7} {'untracked':>9} {'px':>5} "
           f"{'ref':>4} {'det fps':>8} {'track fps':>9} "
-          f"{'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19}")
+          f"{'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19} {'(cpu)':>6}")
     for clip in clips:
         video = read_video(folder / f"{clip}.mpg")
         started = time.perf_counter()
@@ -138,7 +140,7 @@ def main(argv=None):
                   f"{r['untracked']:>9.2f} {r['px']:>5.2f} "
                   f"{r['reference']:>4d} {detect_fps:>8.1f} {r['frames'] / r['track']:>9.1f} "
                   f"{r['frames'] / r['head']:>12.1f} {r['frames'] / r['animate']:>8.1f} "
-                  f"{r['frames'] / together:>19.1f}", flush=True)
+                  f"{r['frames'] / together:>19.1f} {r['frames'] / r['cpu']:>6.1f}", flush=True)
 
 
 # ------------------------------------------------------------------ synthetic round trip with head motion

@@ -72,6 +72,9 @@ class VideoAnimation:
     #: (F, G, 2) world units: each feature group's free translation (``offsets=True``; None otherwise),
     #: groups in :func:`~sketchrig_nb.video.offsets.feature_groups` order, along the camera's right and up.
     offsets: np.ndarray | None = None
+    #: CPU seconds per stage, as ``seconds`` (``time.process_time``: every thread of the process,
+    #: so OpenCV's multi-threaded optical flow counts once per core it used).
+    cpu_seconds: dict = field(default_factory=dict)
 
 
 def front_camera(rig, landmark_vertices, width: int = 640, height: int = 480, distance: float = 60.0,
@@ -204,12 +207,14 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         raise InputError("the rig has no landmark vertices: pass landmark_vertices= (68 vertex ids in the "
                          "Multi-PIE markup), or draw reference curves and use retarget/animate directly")
     video = read_video(video)
-    clock = [time.perf_counter()]
-    seconds = {}
+    clock, cpu_clock = [time.perf_counter()], [time.process_time()]
+    seconds, cpu_seconds = {}, {}
 
     def lap(name):
         clock.append(time.perf_counter())
+        cpu_clock.append(time.process_time())
         seconds[name] = clock[-1] - clock[-2]
+        cpu_seconds[name] = cpu_clock[-1] - cpu_clock[-2]
 
     if drift not in (None, "blend", "landmarks"):
         raise InputError(f"drift must be 'blend', 'landmarks' or None, got {drift!r}")
@@ -250,5 +255,6 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     else:
         animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
     lap("animate")
-    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), seconds, shifts)
+    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), seconds, shifts,
+                          cpu_seconds)
 
