@@ -197,6 +197,22 @@ def test_shared_layouts_give_the_poses_of_posing_frame_by_frame(small_job, monke
     assert np.array_equal(second.residuals(probe)[0], outside.residuals(probe)[0])
 
 
+def test_skipping_the_cleanup_that_cannot_change_the_verdict_leaves_every_frame_as_it_was(small_job, monkeypatch):
+    """Hand-like strokes (1 px noise): the staged search's lazy cleanup of eq. 2's pose changes no bit."""
+    from sketchrig_nb.posing import stages
+    rig, camera, refs, targets = small_job
+    rng = np.random.default_rng(3)
+    noisy = {name: t + rng.normal(0, 1.0, t.shape) for name, t in targets.items()}
+    verdicts = []
+    lazy_test = stages._verdict_stands
+    monkeypatch.setattr(stages, "_verdict_stands", lambda *a: verdicts.append(lazy_test(*a)) or verdicts[-1])
+    lazy = animate(rig, camera, refs, noisy, progress=False)
+    assert sum(verdicts) >= 5, "the lazy path is taken on most frames of this job"
+    monkeypatch.setattr(stages, "_verdict_stands", lambda *a: False)
+    full = animate(rig, camera, refs, noisy, progress=False)
+    assert np.array_equal(lazy.x, full.x) and np.array_equal(lazy.energy, full.energy)
+
+
 def test_a_failing_frame_is_marked_and_carries_the_previous_pose(small_job, monkeypatch):
     rig, camera, refs, targets = small_job
     original = animation_module.pose

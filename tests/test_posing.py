@@ -347,3 +347,82 @@ def test_auto_prior_is_the_artist_prior_up_to_its_searched_limit(demo15, camera,
     assert not np.allclose(plain.x, artist.x, atol=1e-3)       # the two are told apart
     assert np.array_equal(pose(demo15, camera, lower_lip, target).x, plain.x)
     assert np.array_equal(pose(demo15, camera, lower_lip, target, prior="artist").x, artist.x)
+
+
+# ------------------------------------------------ the staged search's discrepancy: lazy cleanup, remembered prices
+class _LadderProblem:
+    """A stand-in PoseProblem for :func:`stages.discrepancy`: a pose (moved, miss) reports its own miss (px)."""
+
+    def __init__(self):
+        self._layout = object()
+        self.anchor = np.zeros(2)
+
+    def summary(self, x):
+        return 0.0, None, float(x[1])
+
+    def constant(self, key, compute):
+        return []                                  # no opposing pairs
+
+
+def _ladder_stage(misses, calls):
+    """A stage(x, objective, factor, settle, solved) whose pose at each price misses by ``misses[factor]``.
+
+    At price 0 the solve alone misses by ``misses["solved"]``, cleanup then by ``misses[0.0]``.
+    """
+    def stage(x, objective, factor, settle=True, solved=False):
+        calls.append((factor, "settle" if solved else "solve" if not settle else "stage"))
+        if factor == 0 and not settle:
+            return np.array([1.0, misses["solved"]]), 1.0, [1, 1]
+        return np.array([factor, misses[factor]]), (), [1, 1]
+    return stage
+
+
+def test_the_cleanup_of_eq2s_own_pose_is_skipped_only_when_it_cannot_change_the_verdict():
+    from sketchrig_nb.posing import stages
+    first = (np.array([1.0, 1.5]), ())
+    # A hand's stroke (eq. 2 misses it by 1 px): the full price, 0.5 px further, stands without cleanup.
+    calls = []
+    x, *_ = stages.discrepancy(_LadderProblem(), _ladder_stage({"solved": 1.0, 0.0: 1.0}, calls), first,
+                               np.zeros(2), 0.0)
+    assert calls == [(0.0, "solve")] and x is first[0]
+    # Close to the gain (or to an exact fit) the cleanup runs, as before.
+    assert not stages._verdict_stands(1.0, 1.0 + stages.HAND_GAIN_PIXELS - stages.CLEANUP_SLACK / 2)
+    assert not stages._verdict_stands(stages.FIT_EXACT + stages.CLEANUP_SLACK / 2, 0.5)
+    assert stages._verdict_stands(1.0, 1.0 + stages.HAND_GAIN_PIXELS - 2 * stages.CLEANUP_SLACK)
+    calls = []
+    stages.discrepancy(_LadderProblem(), _ladder_stage({"solved": 0.32, 0.0: 0.33, 0.25: 0.5, 0.06: 0.4}, calls),
+                       first, np.zeros(2), 0.0)
+    assert calls[:2] == [(0.0, "solve"), (0.0, "settle")]
+
+
+def test_a_video_frame_skips_the_price_the_frames_before_rejected_until_one_fits_at_full_price():
+    from sketchrig_nb.posing import stages
+    misses = {"solved": 0.9, 0.0: 1.0, 0.25: 1.9, 0.06: 1.8}      # neither lower price fits (gain 0.75)
+    missing, fitting = (np.array([1.0, 2.0]), ()), (np.array([1.0, 0.3]), ())
+    problem = _LadderProblem()
+
+    def tried(first):
+        calls = []
+        x, *_ = stages.discrepancy(problem, _ladder_stage(misses, calls), first, np.zeros(2), 0.0)
+        return [factor for factor, kind in calls if kind == "stage"], x
+
+    # Outside the block (one pose) every price is tried, every time; none fits: the lowest is kept.
+    assert tried(missing)[0] == [0.25, 0.06] and tried(missing)[0] == [0.25, 0.06]
+    assert tried(missing)[1][0] == 0.06
+    with stages.remember_rejected_prices():
+        assert tried(missing)[0] == [0.25, 0.06]
+        assert tried(missing)[0] == [0.06]          # 0.25 missed on the frame before: not tried
+        assert tried(missing)[0] == [0.06]          # ... nor while the frames keep asking for a lower price
+        assert tried(fitting)[0] == []              # fits at full price: forgets
+        assert tried(missing)[0] == [0.25, 0.06]
+        misses[0.25] = 1.6                          # now it would fit (within 0.75 of eq. 2's 1.0) ...
+        assert tried(missing)[0] == [0.06]          # ... but stays skipped until a frame fits at full price
+        assert tried(fitting)[0] == []
+        assert tried(missing)[0] == [0.25, 0.06]    # a price that fits is not remembered
+        x = tried(missing)
+        assert x[0] == [0.25, 0.06] and x[1][0] == 0.25
+        other = _LadderProblem()                    # another layout (another pair of a sequential frame)
+        calls = []
+        stages.discrepancy(other, _ladder_stage(misses, calls), missing, np.zeros(2), 0.0)
+        assert [f for f, kind in calls if kind == "stage"] == [0.25, 0.06]
+    assert tried(missing)[0] == [0.25, 0.06]
