@@ -445,6 +445,10 @@ def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
     assert result.offsets.shape == (video.count, 1, 2) and result.animation.x.shape == (video.count, rig.n_params)
     plain = animate_video(video, rig, curves="lips", drift=None, offsets=False)
     assert plain.offsets is None and "fused" not in plain.tracks.info
+    # Every stage's time on both clocks; posing is single-threaded, so its CPU time is about its wall time.
+    assert set(result.cpu_seconds) == set(result.seconds) >= {"detect", "track", "head_motion", "animate"}
+    assert all(v >= 0 for v in result.cpu_seconds.values())
+    assert result.cpu_seconds["animate"] <= 1.5 * result.seconds["animate"] + 0.05
 
 
 @pytest.mark.data
