@@ -15,6 +15,7 @@ what was drawn (a discrepancy principle).
 from __future__ import annotations
 
 import contextlib
+import contextvars
 
 import numpy as np
 import scipy.linalg
@@ -24,7 +25,8 @@ from .irls import run_irls
 from .prior import curve_motion, opposing_pairs
 from .regularisation import Regularisation
 
-__all__ = ["apply_prior", "discrepancy", "cleanup_and_resolve", "separate_opposing", "without_prior", "fit_on_support"]
+__all__ = ["apply_prior", "discrepancy", "remember_rejected_prices", "cleanup_and_resolve", "separate_opposing",
+           "without_prior", "fit_on_support"]
 
 
 def apply_prior(problem, regularisation, prior, hold, factors, start):
@@ -129,13 +131,29 @@ def discrepancy(problem, stage, first, x_start, objective_start):
     to their bounds for fractions of a pixel. Among the poses that fit, the
     one moving fewest shapes (by more than SHAPE_ON) wins.
 
+    ``stage(x, objective, factor)`` poses at ``factor`` x the price and
+    returns (x, reset ids, (iterations, evaluations)); at factor 0 it also
+    takes ``settle=False`` (stop after the solve, return (x, objective,
+    counts)) and ``solved=True`` (x is that solve's: run the rest), so the
+    cleanup of eq. 2's own pose is skipped when it cannot change the verdict
+    (:func:`_verdict_stands`). Inside :func:`remember_rejected_prices` (a
+    video's frames) a price the searches before rejected is not tried.
+
     Returns (x, reset ids, iterations, evaluations).
     """
     nit = nfev = 0
+    memory, layout = _REJECTED.get(), getattr(problem, "_layout", None)
+    # The prices this layout's searches have rejected since the last one that did not lower the price
+    # (inside remember_rejected_prices); a search that fits without lowering it forgets them.
+    rejected = () if memory is None else memory.pop(layout, ())
     error = problem.summary(first[0])[2]
     if error <= FIT_PIXELS:
         return (*first, nit, nfev)
-    plain, plain_reset, counts = stage(x_start, objective_start, 0.0)
+    solved, solved_objective, counts = stage(x_start, objective_start, 0.0, settle=False)
+    nit, nfev = nit + counts[0], nfev + counts[1]
+    if _verdict_stands(problem.summary(solved)[2], error):
+        return (*first, nit, nfev)
+    plain, plain_reset, counts = stage(solved, solved_objective, 0.0, solved=True)
     nit, nfev = nit + counts[0], nfev + counts[1]
     reachable = problem.summary(plain)[2]
     exact = reachable <= FIT_EXACT
@@ -143,10 +161,19 @@ def discrepancy(problem, stage, first, x_start, objective_start):
     if error <= reachable + gain:
         return (*first, nit, nfev)
     candidates = [(first[0], first[1], error)]
+    skipped = []
     for factor in PRICE_STEPS[1:-1]:
+        # The lowest of these prices, the pose kept when none fits, is always tried.
+        if factor in rejected and factor != PRICE_STEPS[-2]:
+            skipped.append(factor)
+            continue
         x, reset, counts = stage(x_start, objective_start, factor)
         nit, nfev = nit + counts[0], nfev + counts[1]
         candidates.append((x, reset, problem.summary(x)[2]))
+        if memory is not None and factor != PRICE_STEPS[-2] and candidates[-1][2] > reachable + gain:
+            skipped.append(factor)
+    if memory is not None:
+        memory[layout] = tuple(skipped)
     if exact:
         candidates.append((plain, plain_reset, reachable))
     fitting = [c for c in candidates if c[2] <= reachable + gain] or candidates[-1:]
@@ -165,6 +192,52 @@ def discrepancy(problem, stage, first, x_start, objective_start):
         calmer = [c for c in candidates if not simplicity(c)[0] and c[2] <= reachable + SEPARATION_PIXELS]
         chosen = min(calmer, key=simplicity) if calmer else chosen
     return chosen[0], chosen[1], nit, nfev
+
+
+#: The prices the staged searches rejected, per problem layout, inside remember_rejected_prices.
+_REJECTED = contextvars.ContextVar("sketchrig_nb_rejected_prices", default=None)
+
+
+@contextlib.contextmanager
+def remember_rejected_prices():
+    """Within the block, a staged search skips the prices that the searches before it on the same layout rejected.
+
+    For consecutive frames of a video (:func:`~sketchrig_nb.video.animate`,
+    each chunk: its frames share one layout, :func:`.problem.reuse_layouts`).
+    :func:`discrepancy` lowers the price through PRICE_STEPS when the full
+    price misses the strokes; a price between the full one and the lowest
+    whose pose missed by more than the gain allows is, while the following
+    frames keep asking for a lower price, not tried again; the first frame
+    that fits without lowering it forgets it. The lowest, the pose kept when
+    none fits, is always tried. Outside the block every search tries every
+    price (a single :func:`.solve.pose`).
+    """
+    token = _REJECTED.set({})
+    try:
+        yield
+    finally:
+        _REJECTED.reset(token)
+
+
+#: How much cleanup may lower the miss of eq. 2's own pose (mean px a point) and still be assumed not to.
+#: Cleanup returns parameters and re-solves the rest from there (at most 5 steps): it raises the
+#: miss, or lowers it only by what the solve before it left (a step gaining under tol of itself).
+CLEANUP_SLACK = 0.05
+
+
+def _verdict_stands(solved_error, error):
+    """Whether the price's pose stands whatever cleanup does to eq. 2's own pose (which misses by ``solved_error``).
+
+    :func:`discrepancy` keeps the priced pose when it misses the strokes by
+    at most the gain more than eq. 2's pose after cleanup. When eq. 2's pose
+    before cleanup is a hand's (beyond FIT_EXACT + CLEANUP_SLACK) and the
+    priced pose is within HAND_GAIN_PIXELS - CLEANUP_SLACK of it, cleanup
+    (which raises that miss, or lowers it by under CLEANUP_SLACK) leaves
+    the stroke a hand's and the priced pose within the gain: the same
+    verdict without it. On the 11 GRID clips (face and lips) every frame's
+    parameters are bit-for-bit those of the full test.
+    """
+    return solved_error > FIT_EXACT + CLEANUP_SLACK and error <= solved_error + HAND_GAIN_PIXELS - CLEANUP_SLACK
 
 
 def cleanup_and_resolve(problem, x, objective, anchor, regularisation, threshold, searched, solver, lo, hi, tol,
