@@ -7,6 +7,9 @@ curve follows the surface through any deformation of the same mesh.
 """
 from __future__ import annotations
 
+import collections
+import hashlib
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,6 +80,33 @@ class Surface:
         self._mesh = trimesh.Trimesh(self.vertices, self.faces, process=False, validate=False)
         self._intersector = self._mesh.ray
 
+    @classmethod
+    def shared(cls, vertices, faces) -> Surface:
+        """A Surface over this mesh, the same object as earlier calls on an equal mesh got.
+
+        Its ray-casting structure is built on the first :meth:`pick` (27 ms
+        for ICT-FaceKit's 26,719 vertices) and kept, so code that places
+        curves on one rest mesh again and again (a video's reference curves,
+        clip after clip) pays for it once. Meshes are matched by content
+        (a hash of the vertices and faces, ~1 ms), so a rig edited in place
+        gets a new Surface. The :data:`SHARED_SURFACES` most recent are kept.
+        """
+        vertices = as_points(vertices, "vertices", min_count=3)
+        faces = as_faces(faces, len(vertices))
+        digest = hashlib.blake2b(digest_size=16)
+        for array in (vertices, faces):
+            digest.update(str(array.shape).encode())
+            digest.update(np.ascontiguousarray(array).tobytes())
+        key = digest.digest()
+        with _SHARED_LOCK:
+            surface = _SHARED.pop(key, None)
+            if surface is None:
+                surface = cls(vertices, faces)
+            _SHARED[key] = surface
+            while len(_SHARED) > SHARED_SURFACES:
+                _SHARED.popitem(last=False)
+        return surface
+
     def updated(self, vertices) -> Surface:
         """A surface over the same faces with new (posed) vertex positions."""
         return Surface(vertices, self.faces)
@@ -142,6 +172,12 @@ def _ray_triangle_barycentric(origins, directions, triangles):
     bary /= bary.sum(axis=1, keepdims=True)
     points = np.einsum("ij,ijk->ik", bary, triangles)
     return bary, points
+
+
+#: How many meshes :meth:`Surface.shared` keeps (each holds its ray-casting structure, a few MB).
+SHARED_SURFACES = 4
+_SHARED: collections.OrderedDict = collections.OrderedDict()
+_SHARED_LOCK = threading.Lock()
 
 
 class SurfaceCurve:

@@ -100,3 +100,19 @@ def test_bad_curves_are_refused():
         SurfaceCurve(np.zeros((1, 3), int), np.ones((1, 3)) / 3)
     with pytest.raises(ValueError, match="sum to 1"):
         SurfaceCurve(np.zeros((2, 3), int), np.ones((2, 3)))
+
+
+def test_a_shared_surface_is_one_object_per_mesh_content():
+    from sketchrig_nb import surface as surface_module
+    vertices = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    first = Surface.shared(vertices, faces)
+    assert Surface.shared(vertices.copy(), faces.copy()) is first            # equal content, same object
+    moved = vertices.copy()
+    moved[3, 2] = 0.5                                                        # a mesh edited: a new one
+    assert Surface.shared(moved, faces) is not first
+    for k in range(surface_module.SHARED_SURFACES + 1):                      # only the most recent are kept
+        Surface.shared(vertices + k + 1, faces)
+    assert Surface.shared(vertices, faces) is not first
+    with pytest.raises(ValueError):
+        Surface.shared(vertices[:, :2], faces)

@@ -95,7 +95,7 @@ def landmark_references(rig, camera, landmark_vertices, names) -> dict:
     if ids.shape != (68,):
         raise InputError(f"landmark_vertices must be 68 vertex ids (Multi-PIE markup), got shape {ids.shape}")
     vertices = rig.deform(rig.rest)
-    surface = Surface(vertices, rig.faces)
+    surface = Surface.shared(vertices, rig.faces)        # clip after clip on one rig: one ray-casting structure
     spec = LANDMARK_LAYOUTS["68"]["curves"]
     return {n: project_stroke(surface, camera, camera.project(vertices[ids[spec[n]]])[0]) for n in names}
 
