@@ -25,6 +25,19 @@ import numpy as np
 #: dlib's 61-67, 62-66, 63-65 (the pairs ``bench_grid.lip_gap`` measures).
 INNER_UP, INNER_DOWN = [82, 13, 312], [87, 14, 317]
 
+#: The face-mesh vertex at each of the 68 Multi-PIE landmarks (jaw 0-16, brows 17-26, nose 27-35,
+#: eyes 36-47, outer lips 48-59, inner lips 60-67), image left to right as dlib numbers them.
+#: Checked on the eleven GRID clips: mean distance to dlib's points 1.2-3.0 px for the nose, eyes
+#: and lips, 2.6-6.2 for the brows (the two models draw the brow at different heights) and 4-9 for
+#: the jaw line; 5 px on swiz3n's lips, where dlib is wrong (docs/grid_detectors_swiz3n.png).
+MESH_TO_68 = (
+    [127, 234, 93, 132, 58, 136, 150, 176, 152, 400, 379, 365, 288, 361, 323, 454, 356]
+    + [70, 63, 105, 66, 107, 336, 296, 334, 293, 300]
+    + [168, 197, 5, 4, 75, 97, 2, 326, 305]
+    + [33, 160, 158, 133, 153, 144, 362, 385, 387, 263, 373, 380]
+    + [61, 40, 37, 0, 267, 270, 291, 321, 314, 17, 84, 91]
+    + [78, 81, 13, 311, 308, 402, 14, 178])
+
 
 def available() -> bool:
     """True when MediaPipe's legacy face mesh can be imported."""
@@ -35,23 +48,20 @@ def available() -> bool:
         return False
 
 
-def inner_lips(video) -> np.ndarray:
-    """(F, 2, 3, 2) MediaPipe's inner-lip points (upper, lower; left to right), pixels.
+def mesh_points(video, ids) -> np.ndarray:
+    """(F, len(ids), 2) MediaPipe face-mesh vertices ``ids`` on every frame, pixels; NaN where no face was found.
 
     Parameters
     ----------
     video : sketchrig_nb.video.Video
         The clip; frames are read as RGB.
-
-    Returns
-    -------
-    numpy.ndarray
-        (F, 2, 3, 2) x, y in pixels; NaN on a frame where no face was found.
+    ids : sequence of int
+        Face-mesh vertex indices (0-467).
     """
     import mediapipe as mp
 
     width, height = video.size
-    lips = np.full((video.count, 2, 3, 2), np.nan)
+    points = np.full((video.count, len(ids), 2), np.nan)
     # Video mode (static_image_mode=False) tracks the face from frame to frame,
     # as a person watching would; refine_landmarks adds the irises, not needed here.
     with mp.solutions.face_mesh.FaceMesh(static_image_mode=False, max_num_faces=1,
@@ -59,9 +69,19 @@ def inner_lips(video) -> np.ndarray:
         for index in range(video.count):
             found = mesh.process(np.ascontiguousarray(video.rgb(index))).multi_face_landmarks
             if found:
-                points = np.array([(p.x * width, p.y * height) for p in found[0].landmark])
-                lips[index] = points[INNER_UP], points[INNER_DOWN]
-    return lips
+                every = np.array([(p.x * width, p.y * height) for p in found[0].landmark])
+                points[index] = every[list(ids)]
+    return points
+
+
+def landmarks_68(video) -> np.ndarray:
+    """(F, 68, 2) MediaPipe's face mesh read as the 68 Multi-PIE landmarks (:data:`MESH_TO_68`), pixels."""
+    return mesh_points(video, MESH_TO_68)
+
+
+def inner_lips(video) -> np.ndarray:
+    """(F, 2, 3, 2) MediaPipe's inner-lip points (upper, lower; left to right), pixels; NaN without a face."""
+    return mesh_points(video, INNER_UP + INNER_DOWN).reshape(video.count, 2, 3, 2)
 
 
 def inner_lip_gap(video) -> np.ndarray:

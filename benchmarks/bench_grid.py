@@ -58,14 +58,14 @@ def lip_gap(points):
     return np.linalg.norm(points[:, INNER_UP] - points[:, INNER_DOWN], axis=-1).mean(axis=1)
 
 
-def run_clip(path, rig, curve_set, head_motion, landmarks, second_gap=None, **options):
+def run_clip(path, rig, curve_set, head_motion, measured, second_gap=None, **options):
     video = read_video(path)
     started = time.perf_counter()
     result = animate_video(video, rig, curves=curve_set, head_motion=head_motion, **options)
     total = time.perf_counter() - started
     x = result.animation.x
     posed = np.stack([rig.deform(p)[rig.landmarks] for p in x])
-    corr = float(np.corrcoef(lip_gap(posed), lip_gap(landmarks))[0, 1])
+    corr = float(np.corrcoef(lip_gap(posed), lip_gap(measured))[0, 1])
     corr_second = _correlation(lip_gap(posed), second_gap)
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(UNTRACKED[curve_set])]
     peak = float(x[:, untracked].max()) if untracked else float("nan")
@@ -85,6 +85,14 @@ def _correlation(a, b):
     return float(np.corrcoef(a[known], b[known])[0, 1])
 
 
+def _tracked_landmarks(detector, video, dlib_landmarks):
+    """animate_video's ``landmarks=`` for ``--detector``: {} for its own (dlib), else MediaPipe's or the mean."""
+    if detector == "dlib":
+        return {}
+    mesh = _mediapipe_reference.landmarks_68(video)
+    return {"landmarks": mesh if detector == "mediapipe" else 0.5 * (mesh + dlib_landmarks)}
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clips", nargs="*", default=None, help="clip names without .mpg; all by default")
@@ -98,6 +106,9 @@ def main(argv=None):
                                                         "perspective, guessed focal"],
                         help="head-motion models of the synthetic round trip")
     parser.add_argument("--shapes", nargs="*", type=int, default=[15, 53], help="rig sizes of the synthetic trip")
+    parser.add_argument("--detector", default="dlib", choices=["dlib", "mediapipe", "mean"],
+                        help="landmarks the pipeline tracks with: dlib (animate_video's own), MediaPipe's face "
+                             "mesh read as the 68 points, or the mean of the two (MediaPipe must be importable)")
     parser.add_argument("--sheet", default=None, metavar="PNG",
                         help="with MediaPipe: write the frames where dlib and MediaPipe disagree most (first clip)")
     parser.add_argument("--synthetic", action="store_true",
@@ -120,6 +131,9 @@ def main(argv=None):
     second = _mediapipe_reference.available()
     if not second:
         print("MediaPipe not importable: no second-detector columns (see benchmarks/_mediapipe_reference.py)")
+        if args.detector != "dlib":
+            raise SystemExit(f"--detector {args.detector} needs MediaPipe")
+    print(f"the pipeline tracks {args.detector}'s landmarks")
     print(f"{'clip':<16} {'set':<5} {'corr':>6} {'corr mp':>7} {'dlib~mp':>7} {'untracked':>9} {'px':>5} "
           f"{'ref':>4} {'det fps':>8} {'track fps':>9} "
           f"{'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19} {'(cpu)':>6}")
@@ -133,8 +147,10 @@ def main(argv=None):
         if second and args.sheet and clip == clips[0]:
             dlib_lips = np.stack([landmarks[:, INNER_UP], landmarks[:, INNER_DOWN]], axis=1)
             _mediapipe_reference.disagreement_sheet(video, dlib_lips, args.sheet)
+        tracked = _tracked_landmarks(args.detector, video, landmarks)
         for curve_set in args.sets:
-            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks, second_gap, **options)
+            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks, second_gap, **options,
+                         **tracked)
             together = r["track"] + r["head"] + r["animate"]
             print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['corr_second']:>7.3f} {agreement:>7.3f} "
                   f"{r['untracked']:>9.2f} {r['px']:>5.2f} "

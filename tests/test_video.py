@@ -449,6 +449,18 @@ def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
     assert set(result.cpu_seconds) == set(result.seconds) >= {"detect", "track", "head_motion", "animate"}
     assert all(v >= 0 for v in result.cpu_seconds.values())
     assert result.cpu_seconds["animate"] <= 1.5 * result.seconds["animate"] + 0.05
+    # Landmarks from elsewhere take the detector's place: the same ones give the same animation (to
+    # round-off: numba's kernels may replace numpy's between the runs), a shifted set moves the tracked
+    # curves, and a wrong shape is refused.
+    landmarks = detect_landmarks(video)
+    given = animate_video(video, rig, curves="lips", head_motion="auto", landmarks=landmarks)
+    np.testing.assert_allclose(given.animation.x, result.animation.x, atol=1e-6)
+    shifted = animate_video(video, rig, curves="lips", head_motion="auto", landmarks=landmarks + (3.0, 0.0))
+    assert np.allclose(shifted.tracks.points[0], given.tracks.points[0] + (3.0, 0.0), atol=1e-6)
+    with pytest.raises(ValueError, match=r"\(F, 68, 2\)"):
+        animate_video(video, rig, curves="lips", landmarks=landmarks[:-1])
+    with pytest.raises(ValueError, match="inf"):
+        animate_video(video, rig, curves="lips", landmarks=np.where(landmarks > 100, np.inf, landmarks))
 
 
 @pytest.mark.data

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import InputError
+from .._validation import InputError, as_float_array
 from ..camera import Camera
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import Surface, project_stroke
@@ -125,7 +125,7 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
                   head_motion: str | None = "perspective", reference_frame: int | None = None, n_points: int = 16,
                   temporal_filter: dict | None = None, drift: str | None = "blend",
                   detector_gain=DETECTOR_GAIN, offsets: bool = True, progress: bool = False,
-                  **animate_options) -> VideoAnimation:
+                  landmarks=None, **animate_options) -> VideoAnimation:
     """Animate a rig from a talking-face video with no hand-placed coordinates.
 
     Parameters
@@ -178,6 +178,11 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         One-Euro filter options (:func:`~sketchrig_nb.video.filters.filter_tracks`)
         applied to the tracks before eq. 8; off by default.
     progress : bool
+    landmarks : (F, 68, 2) float, optional
+        Every frame's 68 landmarks (Multi-PIE markup, package pixels; NaN
+        where the face was not found) from a detector of your own, used in
+        place of :func:`~sketchrig_nb.video.detect_landmarks` (which then
+        need not be installed). Frame 0's must all be finite.
     **animate_options
         Passed to :func:`~sketchrig_nb.video.animate` (``solver``,
         ``smoothing``, pose options). ``active`` defaults, for a blend-shape
@@ -218,10 +223,17 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
 
     if drift not in (None, "blend", "landmarks"):
         raise InputError(f"drift must be 'blend', 'landmarks' or None, got {drift!r}")
-    if drift is None:
+    if landmarks is not None:
+        landmarks = as_float_array(landmarks, "landmarks")
+        if landmarks.shape != (video.count, 68, 2):
+            raise InputError(f"landmarks must be (F, 68, 2) = ({video.count}, 68, 2) pixels, got shape "
+                             f"{landmarks.shape}")
+        if np.isinf(landmarks).any():
+            raise InputError("landmarks must be finite pixels, or NaN where no face was found; got inf")
+    if drift is None and landmarks is None:
         frame0, stable = automatic_curves(video, 0)
     else:
-        landmarks = detect_landmarks(video, progress=progress)
+        landmarks = detect_landmarks(video, progress=progress) if landmarks is None else landmarks
         if not np.isfinite(landmarks[0]).all():
             raise InputError("no face found in frame 0; draw the curves by hand instead")
         frame0, stable = automatic_curves(video, 0, landmarks=landmarks[0])
