@@ -48,20 +48,21 @@ def available() -> bool:
         return False
 
 
-def mesh_points(video, ids) -> np.ndarray:
-    """(F, len(ids), 2) MediaPipe face-mesh vertices ``ids`` on every frame, pixels; NaN where no face was found.
+def face_mesh(video) -> np.ndarray:
+    """(F, 468, 2) MediaPipe's face-mesh vertices on every frame, pixels; NaN where no face was found.
+
+    One pass over the clip; :func:`inner_lips` and :func:`landmarks_68` read
+    their points from it.
 
     Parameters
     ----------
     video : sketchrig_nb.video.Video
         The clip; frames are read as RGB.
-    ids : sequence of int
-        Face-mesh vertex indices (0-467).
     """
     import mediapipe as mp
 
     width, height = video.size
-    points = np.full((video.count, len(ids), 2), np.nan)
+    points = np.full((video.count, 468, 2), np.nan)
     # Video mode (static_image_mode=False) tracks the face from frame to frame,
     # as a person watching would; refine_landmarks adds the irises, not needed here.
     with mp.solutions.face_mesh.FaceMesh(static_image_mode=False, max_num_faces=1,
@@ -69,24 +70,23 @@ def mesh_points(video, ids) -> np.ndarray:
         for index in range(video.count):
             found = mesh.process(np.ascontiguousarray(video.rgb(index))).multi_face_landmarks
             if found:
-                every = np.array([(p.x * width, p.y * height) for p in found[0].landmark])
-                points[index] = every[list(ids)]
+                points[index] = [(p.x * width, p.y * height) for p in found[0].landmark]
     return points
 
 
-def landmarks_68(video) -> np.ndarray:
-    """(F, 68, 2) MediaPipe's face mesh read as the 68 Multi-PIE landmarks (:data:`MESH_TO_68`), pixels."""
-    return mesh_points(video, MESH_TO_68)
+def landmarks_68(mesh) -> np.ndarray:
+    """(F, 68, 2) a :func:`face_mesh` read as the 68 Multi-PIE landmarks (:data:`MESH_TO_68`), pixels."""
+    return mesh[:, MESH_TO_68]
 
 
-def inner_lips(video) -> np.ndarray:
-    """(F, 2, 3, 2) MediaPipe's inner-lip points (upper, lower; left to right), pixels; NaN without a face."""
-    return mesh_points(video, INNER_UP + INNER_DOWN).reshape(video.count, 2, 3, 2)
+def inner_lips(mesh) -> np.ndarray:
+    """(F, 2, 3, 2) a :func:`face_mesh`'s inner-lip points (upper, lower; left to right), pixels."""
+    return mesh[:, INNER_UP + INNER_DOWN].reshape(len(mesh), 2, 3, 2)
 
 
-def inner_lip_gap(video) -> np.ndarray:
-    """(F,) mean inner-lip gap (px) of each frame: :func:`inner_lips`, upper to lower; NaN without a face."""
-    return _gap(inner_lips(video))
+def inner_lip_gap(mesh) -> np.ndarray:
+    """(F,) mean inner-lip gap (px) of each frame of a :func:`face_mesh`; NaN without a face."""
+    return _gap(inner_lips(mesh))
 
 
 def _gap(lips):
@@ -94,7 +94,7 @@ def _gap(lips):
     return np.linalg.norm(lips[:, 0] - lips[:, 1], axis=-1).mean(axis=1)
 
 
-def disagreement_sheet(video, dlib_lips, path, count=6):
+def disagreement_sheet(video, dlib_lips, mp_lips, path, count=6):
     """A PNG of the frames where the two detectors' inner-lip gaps disagree most.
 
     Each tile is the mouth twice, bare and marked: dlib's inner-lip points in
@@ -103,8 +103,9 @@ def disagreement_sheet(video, dlib_lips, path, count=6):
     Parameters
     ----------
     video : sketchrig_nb.video.Video
-    dlib_lips : (F, 2, 3, 2) float
-        dlib's inner-lip points (landmarks 61-63 above, 67-65 below), pixels.
+    dlib_lips, mp_lips : (F, 2, 3, 2) float
+        dlib's inner-lip points (landmarks 61-63 above, 67-65 below) and
+        MediaPipe's (:func:`inner_lips`), pixels.
     path : str or pathlib.Path
         Where the PNG is written.
     count : int
@@ -112,7 +113,6 @@ def disagreement_sheet(video, dlib_lips, path, count=6):
     """
     import cv2
 
-    mp_lips = inner_lips(video)
     gaps = [_gap(dlib_lips), _gap(mp_lips)]
     # Correlation ignores each detector's offset and scale, so compare standardised gaps.
     z = [(g - np.nanmean(g)) / np.nanstd(g) for g in gaps]

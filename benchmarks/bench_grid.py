@@ -58,8 +58,7 @@ def lip_gap(points):
     return np.linalg.norm(points[:, INNER_UP] - points[:, INNER_DOWN], axis=-1).mean(axis=1)
 
 
-def run_clip(path, rig, curve_set, head_motion, measured, second_gap=None, **options):
-    video = read_video(path)
+def run_clip(video, rig, curve_set, head_motion, measured, second_gap=None, **options):
     started = time.perf_counter()
     result = animate_video(video, rig, curves=curve_set, head_motion=head_motion, **options)
     total = time.perf_counter() - started
@@ -85,12 +84,12 @@ def _correlation(a, b):
     return float(np.corrcoef(a[known], b[known])[0, 1])
 
 
-def _tracked_landmarks(detector, video, dlib_landmarks):
+def _tracked_landmarks(detector, mesh, dlib_landmarks):
     """animate_video's ``landmarks=`` for ``--detector``: {} for its own (dlib), else MediaPipe's or the mean."""
     if detector == "dlib":
         return {}
-    mesh = _mediapipe_reference.landmarks_68(video)
-    return {"landmarks": mesh if detector == "mediapipe" else 0.5 * (mesh + dlib_landmarks)}
+    mapped = _mediapipe_reference.landmarks_68(mesh)
+    return {"landmarks": mapped if detector == "mediapipe" else 0.5 * (mapped + dlib_landmarks)}
 
 
 def main(argv=None):
@@ -142,14 +141,16 @@ def main(argv=None):
         started = time.perf_counter()
         landmarks = detect_landmarks(video)
         detect_fps = video.count / (time.perf_counter() - started)
-        second_gap = _mediapipe_reference.inner_lip_gap(video) if second else None
+        mesh = _mediapipe_reference.face_mesh(video) if second else None      # one pass serves all three uses
+        second_gap = None if mesh is None else _mediapipe_reference.inner_lip_gap(mesh)
         agreement = _correlation(lip_gap(landmarks), second_gap)
         if second and args.sheet and clip == clips[0]:
             dlib_lips = np.stack([landmarks[:, INNER_UP], landmarks[:, INNER_DOWN]], axis=1)
-            _mediapipe_reference.disagreement_sheet(video, dlib_lips, args.sheet)
-        tracked = _tracked_landmarks(args.detector, video, landmarks)
+            _mediapipe_reference.disagreement_sheet(video, dlib_lips, _mediapipe_reference.inner_lips(mesh),
+                                                    args.sheet)
+        tracked = _tracked_landmarks(args.detector, mesh, landmarks)
         for curve_set in args.sets:
-            r = run_clip(folder / f"{clip}.mpg", rig, curve_set, head, landmarks, second_gap, **options,
+            r = run_clip(video, rig, curve_set, head, landmarks, second_gap, **options,
                          **tracked)
             together = r["track"] + r["head"] + r["animate"]
             print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['corr_second']:>7.3f} {agreement:>7.3f} "
