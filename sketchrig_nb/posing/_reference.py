@@ -84,7 +84,7 @@ def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, 
 
 def curve_jacobian(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets, work, d_residual):
-    """The Jacobian (N, 3, d) of :func:`curve_residuals` at ``points``: see :func:`._kernels.curve_jacobian`.
+    """The Jacobian (N, 3, d) of :func:`curve_residuals` at ``points``: see :func:`._jit_pairing._curve_jacobian`.
 
     The numpy stand-in keeps no workspace, so it pairs the points again (the same numbers).
     """

@@ -279,8 +279,8 @@ class _Layout:
             raise InputError("the reference curve is behind the camera: pose with the camera that drew it")
         self.reference_lengths = np.array([_norms(np.diff(self.reference_start[part], axis=0)).sum()
                                            for part in self.slices])
-        self.image_lengths = [float(np.linalg.norm(np.diff(self.model.project(self.reference_start[part])[0],
-                                                           axis=0), axis=1).sum()) for part in self.slices]
+        self.image_lengths = [float(np.linalg.norm(np.diff(self.pixels[part], axis=0), axis=1).sum())
+                              for part in self.slices]
         self.scale = max(float(self.reference_lengths.sum()), 1e-12)
         self._reach = self._reference_reach = None
         #: What callers computed once from this layout (:meth:`PoseProblem.constant`).
