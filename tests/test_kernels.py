@@ -81,6 +81,24 @@ def test_reference_normal_equations_match(compiled):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
+def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):
+    """_dot4 forms _dot's sums; the face's size (193 points, 27 parameters) and a strided Jacobian agree too."""
+    from sketchrig_nb.posing._jit_pairing import _dot, _dot4
+    rng = np.random.default_rng(5)
+    a, *b = rng.normal(size=(5, 579))
+    assert _dot4(a, *b) == tuple(_dot(a, column) for column in b)
+    residual, weights = rng.normal(size=(193, 3)), rng.uniform(0.1, 2, 193)
+    strided = rng.normal(size=(193, 3, 54))[:, :, ::2]
+    hessian, gradient = compiled["normal_equations"](residual, strided, weights, 1e-10)
+    rows = (strided * np.sqrt(weights)[:, None, None]).reshape(-1, 27)
+    expected = rows.T @ rows
+    expected[np.diag_indices(27)] += 1e-10 * np.trace(expected) / 27
+    np.testing.assert_allclose(hessian, expected, rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(gradient, rows.T @ (residual * np.sqrt(weights)[:, None]).ravel(), rtol=1e-12,
+                               atol=1e-10)
+    assert np.array_equal(hessian, hessian.T)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_reference_box_qp_is_optimal_and_agrees(compiled, seed):
     rng = np.random.default_rng(seed)

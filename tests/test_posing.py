@@ -426,3 +426,42 @@ def test_a_video_frame_skips_the_price_the_frames_before_rejected_until_one_fits
         stages.discrepancy(other, _ladder_stage(misses, calls), missing, np.zeros(2), 0.0)
         assert [f for f, kind in calls if kind == "stage"] == [0.25, 0.06]
     assert tried(missing)[0] == [0.25, 0.06]
+
+
+@pytest.mark.parametrize("terms", [{}, {"price": True}, {"price": True, "l1": 0.2}, {"price": True, "ridge": True},
+                                   {"l2": 0.3}])
+def test_a_solves_step_model_adds_what_add_to_adds_to_the_last_bit(terms, rng):
+    """IRLS gathers the regularisation once a solve (step_model); every step's model is add_to's, bit for bit."""
+    d, active = 9, np.array([0, 2, 3, 5, 6, 8])
+    lo, hi = np.zeros(d), np.ones(d)
+    centre = rng.uniform(0, 1, d)
+    centre[[0, 5]], centre[3] = 0.0, 1.0                  # centres at a bound: the price enters as a gradient term
+    regularisation = _Regularisation(l2=terms.get("l2", 0.0), l1=terms.get("l1", 0.0), rest=np.zeros(d),
+                                     centre=centre, price=rng.uniform(0.1, 2, d) if terms.get("price") else None,
+                                     ridge=rng.uniform(0, 1, d) if terms.get("ridge") else None)
+    add = regularisation.step_model(active, lo, hi)
+    for _ in range(3):
+        x = rng.uniform(0, 1, d)
+        x[2] = centre[2] + 1e-3                             # |z| under the majoriser's 1e-2 floor
+        root = rng.normal(size=(len(active), len(active)))
+        hessian, gradient = root @ root.T, rng.normal(size=len(active))
+        expected = regularisation.add_to(hessian.copy(), gradient.copy(), x, active, 0.0, lo, hi)
+        found = add(hessian.copy(), gradient.copy(), x)
+        assert np.array_equal(found[0], expected[0]) and np.array_equal(found[1], expected[1])
+
+
+def test_a_solves_start_is_evaluated_once_per_start_and_constraint_targets(demo15, camera, lower_lip, rng):
+    """start_residuals: the residuals at a solve's start, remembered for the same x, active set and constraints."""
+    x_true = random_pose(rng, demo15)
+    upper = feature_curve(demo15, camera, "upper_lip")
+    problem = PoseProblem(demo15, camera, lower_lip, target_from_pose(demo15, camera, lower_lip, x_true), (upper,),
+                          demo15.rest.copy())
+    x, active = random_pose(rng, demo15), np.arange(demo15.n_params)
+    first = problem.start_residuals(x, active)
+    expected = problem.residuals(x, active)
+    assert np.array_equal(first[0], expected[0]) and np.array_equal(first[1], expected[1])
+    assert problem.start_residuals(x.copy(), active.copy()) is first
+    assert problem.start_residuals(x, active[:5]) is not first
+    problem.constraint_targets[:] += 0.1                   # the artist prior's hold rewrites them in place
+    moved = problem.start_residuals(x, active)
+    assert moved is not first and not np.array_equal(moved[0], first[0])

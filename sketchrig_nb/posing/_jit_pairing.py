@@ -104,50 +104,76 @@ def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_sca
 @_jit
 def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
                       d_residual):
-    """df/dx (n, 3, d) of :func:`pairing`, from the quantities it left in ``work``."""
+    """df/dx (n, 3, d) of :func:`pairing`, from the quantities it left in ``work``.
+
+    Loops over the d columns read what does not depend on the column from
+    locals and touch few arrays each: the compiler cannot tell that the
+    arrays written do not overlap those read, and left a loop over many of
+    them scalar. Each value is computed by the same operations in the same
+    order as before, so every bit of the result is unchanged (checked on
+    the 11 GRID clips' animations, lips and face).
+    """
     n, d = points.shape[0], jacobian.shape[2]
+    r00, r01, r02 = rotation[0, 0], rotation[0, 1], rotation[0, 2]
+    r10, r11, r12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
+    r20, r21, r22 = rotation[2, 0], rotation[2, 1], rotation[2, 2]
+    scale0, scale1 = pixel_scale[0], pixel_scale[1]
     # d(pixels)/dx through the perspective divide: (n, 2, d)
     d_pixels = np.empty((n, 2, d))
     for i in range(n):
         inv = 1.0 / work[i, _DEPTH]
+        t0, t1 = work[i, _LOCAL] * inv, work[i, _LOCAL + 1] * inv
+        jac, out = jacobian[i], d_pixels[i]
         for c in range(d):
-            dl0 = (rotation[0, 0] * jacobian[i, 0, c] + rotation[1, 0] * jacobian[i, 1, c]
-                   + rotation[2, 0] * jacobian[i, 2, c])
-            dl1 = (rotation[0, 1] * jacobian[i, 0, c] + rotation[1, 1] * jacobian[i, 1, c]
-                   + rotation[2, 1] * jacobian[i, 2, c])
-            dl2 = (rotation[0, 2] * jacobian[i, 0, c] + rotation[1, 2] * jacobian[i, 1, c]
-                   + rotation[2, 2] * jacobian[i, 2, c])
-            d_pixels[i, 0, c] = (dl0 + work[i, _LOCAL] * inv * dl2) * inv * pixel_scale[0]
-            d_pixels[i, 1, c] = (dl1 + work[i, _LOCAL + 1] * inv * dl2) * inv * pixel_scale[1]
+            j0, j1, j2 = jac[0, c], jac[1, c], jac[2, c]
+            dl0 = r00 * j0 + r10 * j1 + r20 * j2
+            dl1 = r01 * j0 + r11 * j1 + r21 * j2
+            dl2 = r02 * j0 + r12 * j1 + r22 * j2
+            out[0, c] = (dl0 + t0 * dl2) * inv * scale0
+            out[1, c] = (dl1 + t1 * dl2) * inv * scale1
     # d(cumulative arc length)/dx, then d s_i = (d cum_i - s_i d cum_last) / total
     d_cumulative = np.zeros((n, d))
     for e in range(n - 1):
         dx, dy = work[e + 1, _PIXEL] - work[e, _PIXEL], work[e + 1, _PIXEL + 1] - work[e, _PIXEL + 1]
         length = max(np.sqrt(dx * dx + dy * dy), 1e-300)
         ux, uy = dx / length, dy / length
+        before, after, here, there = d_cumulative[e], d_cumulative[e + 1], d_pixels[e], d_pixels[e + 1]
         for c in range(d):
-            d_cumulative[e + 1, c] = d_cumulative[e, c] + ux * (d_pixels[e + 1, 0, c] - d_pixels[e, 0, c]) \
-                + uy * (d_pixels[e + 1, 1, c] - d_pixels[e, 1, c])
+            after[c] = before[c] + ux * (there[0, c] - here[0, c]) + uy * (there[1, c] - here[1, c])
+    last = d_cumulative[n - 1]
+    # Per point, the column loop is split in three, each touching few arrays: one loop over all of
+    # them was not vectorised (2.4x slower on the face's 193 points x 27 parameters).
+    scratch = np.empty((4, d))
+    du0s, du1s, du2s, d_distances = scratch[0], scratch[1], scratch[2], scratch[3]
+    ray0, ray1 = ray_scale[0], ray_scale[1]
     for i in range(n):
         k = int(work[i, _SEGMENT])
         inv_norm = 1.0 / work[i, _RAY_NORM]
         inv_distance = 1.0 / max(work[i, _DISTANCE], 1e-300)
-        u0, u1, u2 = work[i, _UNIT], work[i, _UNIT + 1], work[i, _UNIT + 2]
+        u0, u1, minus_u2 = work[i, _UNIT], work[i, _UNIT + 1], -work[i, _UNIT + 2]
+        s_i, distance = work[i, _S], work[i, _DISTANCE]
+        tangent0, tangent1 = knot_tangents[k, 0], knot_tangents[k, 1]
+        cumulative = d_cumulative[i]
         for c in range(d):
-            d_s = (d_cumulative[i, c] - work[i, _S] * d_cumulative[n - 1, c]) / total
+            d_s = (cumulative[c] - s_i * last[c]) / total
             # d(unit ray) from dm = (dT/ds * ds) * ray_scale, dm_z = 0
-            dm0 = knot_tangents[k, 0] * d_s * ray_scale[0]
-            dm1 = knot_tangents[k, 1] * d_s * ray_scale[1]
+            dm0 = tangent0 * d_s * ray0
+            dm1 = tangent1 * d_s * ray1
             along = u0 * dm0 + u1 * dm1
-            du0 = (dm0 - u0 * along) * inv_norm
-            du1 = (dm1 - u1 * along) * inv_norm
-            du2 = -u2 * along * inv_norm
-            d_distance = ((points[i, 0] - eye[0]) * jacobian[i, 0, c] + (points[i, 1] - eye[1]) * jacobian[i, 1, c]
-                          + (points[i, 2] - eye[2]) * jacobian[i, 2, c]) * inv_distance
-            for r in range(3):
-                d_direction = rotation[r, 0] * du0 + rotation[r, 1] * du1 + rotation[r, 2] * du2
-                d_residual[i, r, c] = (jacobian[i, r, c] - work[i, _DIRECTION + r] * d_distance
-                                       - work[i, _DISTANCE] * d_direction)
+            du0s[c] = (dm0 - u0 * along) * inv_norm
+            du1s[c] = (dm1 - u1 * along) * inv_norm
+            du2s[c] = minus_u2 * along * inv_norm
+        o0, o1, o2 = points[i, 0] - eye[0], points[i, 1] - eye[1], points[i, 2] - eye[2]
+        j0, j1, j2 = jacobian[i, 0], jacobian[i, 1], jacobian[i, 2]
+        for c in range(d):
+            d_distances[c] = (o0 * j0[c] + o1 * j1[c] + o2 * j2[c]) * inv_distance
+        for r in range(3):
+            # df = dp - direction * d(distance) - distance * d(direction), d(direction) = R d(unit ray)
+            direction, rot0, rot1, rot2 = work[i, _DIRECTION + r], rotation[r, 0], rotation[r, 1], rotation[r, 2]
+            moved, out = jacobian[i, r], d_residual[i, r]
+            for c in range(d):
+                out[c] = (moved[c] - direction * d_distances[c]
+                          - distance * (rot0 * du0s[c] + rot1 * du1s[c] + rot2 * du2s[c]))
 
 
 @_jit
@@ -232,6 +258,23 @@ def _dot(a, b):
     return total
 
 
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _dot4(a, b0, b1, b2, b3):
+    """(a.b0, a.b1, a.b2, a.b3): four :func:`_dot` products in one pass over ``a``.
+
+    Each sum is the one :func:`_dot` would form (one reduction per
+    accumulator, vectorised alike), so the values are :func:`_dot`'s to the
+    last bit (checked on the 11 GRID clips' animations, lips and face).
+    """
+    s0 = s1 = s2 = s3 = 0.0
+    for r in range(len(a)):
+        s0 += a[r] * b0[r]
+        s1 += a[r] * b1[r]
+        s2 += a[r] * b2[r]
+        s3 += a[r] * b3[r]
+    return s0, s1, s2, s3
+
+
 @_jit
 def _normal_equations(residual, jacobian, weights, ridge):
     """IRLS normal equations H = sum_i w_i J_i^T J_i + ridge (d, d) and g = sum_i w_i J_i^T f_i (d,).
@@ -243,24 +286,37 @@ def _normal_equations(residual, jacobian, weights, ridge):
     Written as d (d + 1) / 2 contiguous dot products over the 3N rows
     rather than a BLAS product: on a loaded 2-core machine multi-threaded
     BLAS took 40-60 ms for d = 200-400 (3 ms single-threaded); this takes
-    0.4 ms at d = 200 and never starts a thread.
+    0.4 ms at d = 200 and never starts a thread. The rows of (sqrt(w) J)^T
+    are written one parameter at a time (contiguous stores) and four
+    products share each pass over a row (:func:`_dot4`): 40 to 30 us for
+    the face's 193 points and 27 parameters.
     """
     count, d = residual.shape[0], jacobian.shape[2]
     rows = 3 * count
     columns = np.empty((d, rows))                 # (sqrt(w) J)^T, one contiguous row per parameter
     scaled_residual = np.empty(rows)
+    roots = np.empty(count)
     for i in range(count):
-        root = np.sqrt(weights[i])
+        roots[i] = np.sqrt(weights[i])
         for c in range(3):
-            scaled_residual[3 * i + c] = root * residual[i, c]
-            for p in range(d):
-                columns[p, 3 * i + c] = root * jacobian[i, c, p]
+            scaled_residual[3 * i + c] = roots[i] * residual[i, c]
+    for p in range(d):
+        column = columns[p]
+        for i in range(count):
+            for c in range(3):
+                column[3 * i + c] = roots[i] * jacobian[i, c, p]
     hessian = np.empty((d, d))
     gradient = np.empty(d)
     mean = 0.0
     for p in range(d):
         gradient[p] = _dot(columns[p], scaled_residual)
-        for q in range(p, d):
+        tail = p + (d - p) // 4 * 4               # columns p..tail-1 in fours, the rest one by one
+        for q in range(p, tail, 4):
+            values = _dot4(columns[p], columns[q], columns[q + 1], columns[q + 2], columns[q + 3])
+            for k in range(4):
+                hessian[p, q + k] = values[k]
+                hessian[q + k, p] = values[k]
+        for q in range(tail, d):
             value = _dot(columns[p], columns[q])
             hessian[p, q] = value
             hessian[q, p] = value

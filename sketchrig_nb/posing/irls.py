@@ -53,11 +53,14 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     # the best fit is not exact, IRLS converges linearly and its tail is invisible.
     negligible = 1e-4 * tol * problem.scale * len(weights)
     x = x.copy()
-    residual, jac = problem.residuals(x, active)
+    residual, jac = problem.start_residuals(x, active)
     norms = _norms(residual)
     objective = total(norms) + regularisation.penalty(x)
     nfev, damping, iterations = 1, 0.0, 0
     state = None                       # what jacobian_from needs at x, once a step is taken
+    # The regularisation's step model and the box, gathered once for all the steps.
+    add_regularisation = regularisation.step_model(active, lo, hi)
+    active_lo, active_hi = lo[active], hi[active]
     for iterations in range(1, max_iterations + 1):
         if jac is None:                # the step taken is differentiated only now that another follows
             jac = problem.jacobian_from(state, active)
@@ -66,20 +69,25 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
         # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
         row_weights = weights / np.maximum(norms, floor)
         hessian, gradient = _kernels.normal_equations(residual, jac, row_weights, RIDGE)
-        unregularised = hessian.diagonal().copy()
-        hessian, gradient = regularisation.add_to(hessian, gradient, x, active, floor, lo, hi)
+        # A dense ridge (the damped-SVD prior's) breaks the H = C C^T + diagonal form.
+        low_rank = regularisation.ridge_matrix is None and _low_rank_pays(jac)
+        unregularised = hessian.diagonal().copy() if low_rank else None
+        hessian, gradient = add_regularisation(hessian, gradient, x)
         diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
         # What the regularisation added to the diagonal (exactly 0 where it added nothing).
-        # A dense ridge (the damped-SVD prior's) breaks the H = C C^T + diagonal form.
-        factor = None if regularisation.ridge_matrix is not None else _low_rank_factor(
-            jac, row_weights, diagonal - unregularised)
-        step_lo, step_hi = lo[active] - x[active], hi[active] - x[active]
+        factor = _low_rank_factor(jac, row_weights, diagonal - unregularised) if low_rank else None
+        x_active = x[active]
+        step_lo, step_hi = active_lo - x_active, active_hi - x_active
         while True:
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
-            damped_factor = factor if factor is None or damping == 0 else (factor[0], factor[1] + damping * diagonal)
-            step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor)
+            if factor is None:
+                # solve_box_qp's checks hold by construction here (C-contiguous float64 of matching sizes).
+                step = _kernels.box_qp(damped, gradient, step_lo, step_hi, _NO_START, 3 * len(gradient) + 10)
+            else:
+                damped_factor = factor if damping == 0 else (factor[0], factor[1] + damping * diagonal)
+                step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor)
             candidate = x.copy()
-            candidate[active] = np.minimum(np.maximum(x[active] + step, lo[active]), hi[active])  # round-off
+            candidate[active] = np.minimum(np.maximum(x_active + step, active_lo), active_hi)  # round-off
             new_residual, new_state = problem.evaluate(candidate)
             new_norms = _norms(new_residual)
             value = total(new_norms) + regularisation.penalty(candidate)
@@ -105,6 +113,16 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
 RIDGE = 1e-10
 
 
+#: No start for the QP's active-set phase (:func:`.qp.solve_box_qp`'s ``x0=None``).
+_NO_START = np.empty(0)
+
+
+def _low_rank_pays(jacobian):
+    """Whether a step's parameters (d) outnumber its 3N residual rows enough for :func:`_low_rank_factor`."""
+    count, _, d = jacobian.shape
+    return d > 2 * 3 * count + 16
+
+
 def _low_rank_factor(jacobian, row_weights, added_diagonal):
     """H = C C^T + diag(D) of a step whose parameters outnumber its residual rows enough to pay, else None.
 
@@ -116,7 +134,7 @@ def _low_rank_factor(jacobian, row_weights, added_diagonal):
     through the 3N x 3N dual (:func:`.qp.solve_box_qp`).
     """
     count, _, d = jacobian.shape
-    if d <= 2 * 3 * count + 16:
+    if not _low_rank_pays(jacobian):
         return None
     columns = np.ascontiguousarray((jacobian * np.sqrt(row_weights)[:, None, None]).reshape(3 * count, d).T)
     ridge = RIDGE * float(np.einsum("ij,ij->", columns, columns)) / d + 1e-300

@@ -133,6 +133,24 @@ class PoseProblem:
         jac = None if active is None else self._active_jacobian(x, active)
         return self._residuals_at(self.curve_points(x), jac)
 
+    def start_residuals(self, x, active):
+        """:meth:`residuals` ``(x, active)``, remembered: where a solve starts (the arrays must not be modified).
+
+        The stages of one pose start several solves from the same x (the
+        staged artist prior solves at each price from the search's start),
+        and the residuals do not depend on the prices or weights, only on x,
+        the active parameters and the constraint targets (the key), so they
+        are evaluated once. The last few starts are kept.
+        """
+        key = (np.asarray(x).tobytes(), np.asarray(active).tobytes(), self.constraint_targets.tobytes())
+        starts = self.__dict__.setdefault("_starts", {})
+        found = starts.get(key)
+        if found is None:
+            if len(starts) >= _STARTS_KEPT:
+                starts.clear()
+            found = starts[key] = self.residuals(x, active)
+        return found
+
     def _residuals_at(self, points, jac):
         if self.correspondence == "fixed":
             return points - np.vstack([self.fixed, self.constraint_targets]), jac
@@ -215,6 +233,9 @@ class PoseProblem:
         targets = posed - residual[: self.n_reference]
         return energy, targets, self._pixel_distance(posed, targets)
 
+
+#: How many solve starts :meth:`PoseProblem.start_residuals` keeps.
+_STARTS_KEPT = 8
 
 #: The layouts :func:`reuse_layouts` keeps, or None outside it (per thread and task).
 _REUSED = contextvars.ContextVar("sketchrig_nb_pose_layouts", default=None)

@@ -93,3 +93,41 @@ class Regularisation:
             hessian = hessian + 2 * self.ridge_matrix[np.ix_(active, active)]
             linear += 2 * (self.ridge_matrix[active] @ (x - self.centre))
         return hessian, gradient + linear
+
+    def step_model(self, active, lo=None, hi=None):
+        """``add_to`` for the steps of one solve: what does not change between its steps, gathered once.
+
+        A solve's regularisation, active set and box stay fixed over its
+        steps, so the price's gathered weights and which centres sit at a
+        bound are the same at every step. Returns ``add(hessian, gradient,
+        x)``, which adds the terms to the step's model (the hessian in
+        place) with the arithmetic of :meth:`add_to`, to the last bit
+        (checked on the 11 GRID clips' animations, lips and face). Only the
+        price alone (the staged artist prior, eq. 2 alone) has its own
+        path; any other combination is :meth:`add_to`.
+        """
+        if not self.active:
+            return _unchanged
+        if self.l2 != 0 or self.l1 != 0 or self.ridge is not None or self.ridge_matrix is not None:
+            def add(hessian, gradient, x):
+                return self.add_to(hessian, gradient, x, active, 0.0, lo, hi)
+            return add
+        price, centre = self.price[active], self.centre[active]
+        at_lo = np.zeros(len(active), bool) if lo is None else centre <= lo[active]
+        at_hi = np.zeros(len(active), bool) if hi is None else centre >= hi[active]
+        # add_to's linear term starts at 0 and gains this first: 0 + v is v.
+        bound = np.where(at_lo, price, 0.0) - np.where(at_hi, price, 0.0)
+        inside = ~(at_lo | at_hi)
+
+        def add(hessian, gradient, x):
+            z = x[active] - centre
+            weight = np.where(inside, price / np.maximum(np.abs(z), 1e-2), 0.0)
+            # add_to adds diag(weight) to the whole matrix: off the diagonal that adds zeros.
+            hessian.reshape(-1)[:: len(hessian) + 1] += weight
+            return hessian, gradient + (bound + weight * z)
+        return add
+
+
+def _unchanged(hessian, gradient, x):
+    """The step model of a regularisation that adds nothing."""
+    return hessian, gradient
