@@ -465,3 +465,25 @@ def test_a_solves_start_is_evaluated_once_per_start_and_constraint_targets(demo1
     problem.constraint_targets[:] += 0.1                   # the artist prior's hold rewrites them in place
     moved = problem.start_residuals(x, active)
     assert moved is not first and not np.array_equal(moved[0], first[0])
+
+
+@pytest.mark.parametrize("terms", [{}, {"price": True}, {"price": True, "l1": 0.2}, {"ridge": True}])
+def test_a_batchs_penalties_are_penalty_value_for_value(terms, rng):
+    """The cleanup stage's batched penalties are penalty()'s, bit for bit."""
+    d = 7
+    regularisation = _Regularisation(l1=terms.get("l1", 0.0), rest=np.zeros(d), centre=rng.uniform(0, 1, d),
+                                     price=rng.uniform(0.1, 2, d) if terms.get("price") else None,
+                                     ridge=rng.uniform(0, 1, d) if terms.get("ridge") else None)
+    poses = rng.uniform(0, 1, (5, d))
+    assert np.array_equal(regularisation.penalties(poses), [regularisation.penalty(p) for p in poses])
+
+
+def test_a_summary_is_remembered_only_while_what_it_depends_on_stays(demo15, camera, lower_lip, rng):
+    problem = PoseProblem(demo15, camera, lower_lip, target_from_pose(demo15, camera, lower_lip,
+                                                                      random_pose(rng, demo15)), (), demo15.rest.copy())
+    x = random_pose(rng, demo15)
+    first = problem.summary(x)
+    assert problem.summary(x.copy()) is first
+    problem.weights = problem.weights * 2                     # the prior's stages swap and scale the weights
+    doubled = problem.summary(x)
+    assert doubled is not first and doubled[0] == pytest.approx(2 * first[0]) and doubled[2] == first[2]

@@ -51,7 +51,7 @@ def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLE
     budgets = np.maximum(budgets, _pixel_budgets(problem, pixels))
 
     def objectives(poses):
-        return problem.energies(poses) + np.array([regularisation.penalty(p) for p in poses])
+        return problem.energies(poses) + regularisation.penalties(poses)
 
     solved = float(objective)
     changed = np.flatnonzero((x != anchor) if only is None else (x != anchor) & only)

@@ -212,7 +212,7 @@ class PoseProblem:
 
     def _group(self, per_point):
         """Sum (m, N) per-point energies into (m, K + C) per-curve energies."""
-        return np.add.reduceat(per_point, np.cumsum([0] + self._sizes[:-1]), axis=1)
+        return np.add.reduceat(per_point, self._layout.starts, axis=1)
 
     def cleanup_budgets(self, threshold) -> tuple[np.ndarray, np.ndarray]:
         """Per-reference energy budgets (K,) and which parameters move each reference (K, d)."""
@@ -225,7 +225,22 @@ class PoseProblem:
         return float(_norms(self.model.project(posed)[0] - self.model.project(targets)[0]).mean())
 
     def summary(self, x) -> tuple[float, np.ndarray, float]:
-        """Energy, target points (n, 3) and pixel error at x, from one evaluation."""
+        """Energy, target points (n, 3) and pixel error at x, from one evaluation (remembered; do not modify).
+
+        The staged prior asks again about poses it has summarised (a
+        separation's pose, a candidate's): the last few are kept, by x, the
+        weights and the constraint targets, everything the answer depends on.
+        """
+        key = (np.asarray(x).tobytes(), self.weights.tobytes(), self.constraint_targets.tobytes())
+        kept = self.__dict__.setdefault("_summaries", {})
+        found = kept.get(key)
+        if found is None:
+            if len(kept) >= _STARTS_KEPT:
+                kept.clear()
+            found = kept[key] = self._summary(x)
+        return found
+
+    def _summary(self, x):
         points = self.curve_points(x)
         residual, _ = self._residuals_at(points, None)
         energy = float(self.weights @ _norms(residual))
@@ -234,7 +249,7 @@ class PoseProblem:
         return energy, targets, self._pixel_distance(posed, targets)
 
 
-#: How many solve starts :meth:`PoseProblem.start_residuals` keeps.
+#: How many solve starts :meth:`PoseProblem.start_residuals` (and summaries, :meth:`PoseProblem.summary`) keeps.
 _STARTS_KEPT = 8
 
 #: The layouts :func:`reuse_layouts` keeps, or None outside it (per thread and task).
@@ -275,6 +290,8 @@ class _Layout:
         self.vertex_ids = np.unique(np.concatenate([c.vertex_ids for c in curves]))
         self.stacked = np.vstack([_curve_matrix(c, self.vertex_ids) for c in curves])  # (N, k)
         self.sizes = [len(c) for c in curves]
+        #: Where each curve's points start (K + C,), for per-curve sums.
+        self.starts = np.cumsum([0] + self.sizes[:-1])
         bounds = np.cumsum([0] + self.sizes[: len(references)])
         self.slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         self.n_reference = int(bounds[-1])

@@ -57,6 +57,20 @@ class Regularisation:
             value += float(z @ self.ridge_matrix @ z)
         return value
 
+    def penalties(self, poses):
+        """(m,) :meth:`penalty` of each of ``poses`` (m, d), value for value (the cleanup stage's batches).
+
+        With the price alone (the staged artist prior) each value is
+        :meth:`penalty`'s product ``price @ |x - centre|``, one row at a time as
+        there, without its per-call checks; otherwise :meth:`penalty` itself.
+        """
+        if not self.active:
+            return np.zeros(len(poses))
+        if self.l2 != 0 or self.l1 != 0 or self.ridge is not None or self.ridge_matrix is not None:
+            return np.array([self.penalty(p) for p in poses])
+        price, away = self.price, np.abs(poses - self.centre)
+        return np.array([float(price @ row) for row in away])
+
     def add_to(self, hessian, gradient, x, active, floor, lo=None, hi=None):
         """Add the regularisation terms to a step's quadratic model (in the step).
 

@@ -241,7 +241,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     problem = PoseProblem(rig, camera, references, targets, held, x_anchor, correspondence, constraint_weight)
     # Only what can move the drawn curves is searched: a parameter that moves only held
     # vertices could only raise the energy.
-    active_ids = _active_parameters(problem, active, None if hold is None else drawn_reach())
+    active_ids = _active_parameters(problem, active, None if hold is None else drawn_reach)
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
     if prior is not None:
         apply_prior(problem, regularisation, prior, hold, factors, x_start)
@@ -394,13 +394,18 @@ def _as_pairs(reference, target, vertex_count):
 
 
 def _active_parameters(problem, active, reach=None):
+    """The searched parameter ids for ``pose(active=)``; ``reach()`` (optional) gives the reach "auto" judges by.
+
+    ``reach`` is asked for only by "auto": an explicit list (a video's
+    measurable shapes) needs no rig.influence of the drawn curves.
+    """
     rig = problem.rig
     if active is None:
         return np.arange(rig.n_params)
     if isinstance(active, str):
         if active != "auto":
             raise InputError(f"active must be 'auto', None or parameter indices, got {active!r}")
-        ids = _reaching(problem.reach if reach is None else reach, 1e-12 * problem.scale)
+        ids = _reaching(problem.reach if reach is None else reach(), 1e-12 * problem.scale)
         if ids.size == 0:
             raise InputError(
                 "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"
