@@ -60,14 +60,25 @@ def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_sca
         Scratch space, so that batches allocate nothing per pose.
     """
     n, d = points.shape[0], d_residual.shape[2]
+    # The camera in locals: the loops below write ``work``, which the compiler cannot tell apart from
+    # the arrays they read, so it reloaded each entry on every point (same arithmetic, same bits).
+    e0, e1, e2 = eye[0], eye[1], eye[2]
+    r00, r01, r02 = rotation[0, 0], rotation[0, 1], rotation[0, 2]
+    r10, r11, r12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
+    r20, r21, r22 = rotation[2, 0], rotation[2, 1], rotation[2, 2]
+    scale0, scale1, shift0, shift1 = pixel_scale[0], pixel_scale[1], pixel_offset[0], pixel_offset[1]
+    ray0, ray1, ray_shift0, ray_shift1 = ray_scale[0], ray_scale[1], ray_offset[0], ray_offset[1]
     # Project: local = R^T (p - eye), depth = -local_z, pixel = local_xy / depth * scale + offset.
     for i in range(n):
-        for j in range(3):
-            work[i, _LOCAL + j] = ((points[i, 0] - eye[0]) * rotation[0, j] + (points[i, 1] - eye[1]) * rotation[1, j]
-                                   + (points[i, 2] - eye[2]) * rotation[2, j])
-        work[i, _DEPTH] = -work[i, _LOCAL + 2]
-        for a in range(2):
-            work[i, _PIXEL + a] = work[i, _LOCAL + a] / work[i, _DEPTH] * pixel_scale[a] + pixel_offset[a]
+        o0, o1, o2 = points[i, 0] - e0, points[i, 1] - e1, points[i, 2] - e2
+        local0 = o0 * r00 + o1 * r10 + o2 * r20
+        local1 = o0 * r01 + o1 * r11 + o2 * r21
+        local2 = o0 * r02 + o1 * r12 + o2 * r22
+        depth = -local2
+        row = work[i]
+        row[_LOCAL], row[_LOCAL + 1], row[_LOCAL + 2], row[_DEPTH] = local0, local1, local2, depth
+        row[_PIXEL] = local0 / depth * scale0 + shift0
+        row[_PIXEL + 1] = local1 / depth * scale1 + shift1
     # Arc-length fraction s_i of each point along the posed curve's image.
     work[0, _S] = 0.0
     for e in range(n - 1):
@@ -78,24 +89,36 @@ def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_sca
     for i in range(n):
         work[i, _S] /= total
     # Target t_i = eye + r_i * ray(T(s_i)): the ray through the target pixel, at the point's distance.
+    # s_i never decreases along the curve, so each point's target segment is found by walking on
+    # from the last one's: the segment _segment's bisection finds, without its mispredicted branches.
+    count, after = len(knots), 0                 # after: how many knots are <= s (bisect_right)
     for i in range(n):
-        si = min(max(work[i, _S], 0.0), 1.0)
-        k = _segment(knots, si)
-        work[i, _SEGMENT] = k
+        row = work[i]
+        si = min(max(row[_S], 0.0), 1.0)
+        while after < count and knots[after] <= si:
+            after += 1
+        k = min(max(after - 1, 0), count - 2)
+        row[_SEGMENT] = k
         u = si - knots[k]
-        m0 = (knot_pixels[k, 0] + u * knot_tangents[k, 0]) * ray_scale[0] + ray_offset[0]
-        m1 = (knot_pixels[k, 1] + u * knot_tangents[k, 1]) * ray_scale[1] + ray_offset[1]
+        m0 = (knot_pixels[k, 0] + u * knot_tangents[k, 0]) * ray0 + ray_shift0
+        m1 = (knot_pixels[k, 1] + u * knot_tangents[k, 1]) * ray1 + ray_shift1
         norm = np.sqrt(m0 * m0 + m1 * m1 + 1.0)
-        work[i, _RAY_NORM] = norm
-        work[i, _UNIT], work[i, _UNIT + 1], work[i, _UNIT + 2] = m0 / norm, m1 / norm, -1.0 / norm
+        unit0, unit1, unit2 = m0 / norm, m1 / norm, -1.0 / norm
+        row[_RAY_NORM], row[_UNIT], row[_UNIT + 1], row[_UNIT + 2] = norm, unit0, unit1, unit2
+        direction0 = r00 * unit0 + r01 * unit1 + r02 * unit2
+        direction1 = r10 * unit0 + r11 * unit1 + r12 * unit2
+        direction2 = r20 * unit0 + r21 * unit1 + r22 * unit2
+        row[_DIRECTION], row[_DIRECTION + 1], row[_DIRECTION + 2] = direction0, direction1, direction2
+        p0, p1, p2 = points[i, 0], points[i, 1], points[i, 2]
         offset2 = 0.0
-        for c in range(3):
-            work[i, _DIRECTION + c] = (rotation[c, 0] * work[i, _UNIT] + rotation[c, 1] * work[i, _UNIT + 1]
-                                       + rotation[c, 2] * work[i, _UNIT + 2])
-            offset2 += (points[i, c] - eye[c]) ** 2
-        work[i, _DISTANCE] = np.sqrt(offset2)
-        for c in range(3):
-            residual[i, c] = points[i, c] - eye[c] - work[i, _DIRECTION + c] * work[i, _DISTANCE]
+        offset2 += (p0 - e0) ** 2
+        offset2 += (p1 - e1) ** 2
+        offset2 += (p2 - e2) ** 2
+        distance = np.sqrt(offset2)
+        row[_DISTANCE] = distance
+        residual[i, 0] = p0 - e0 - direction0 * distance
+        residual[i, 1] = p1 - e1 - direction1 * distance
+        residual[i, 2] = p2 - e2 - direction2 * distance
     if d > 0:
         _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
                           d_residual)
