@@ -194,3 +194,23 @@ def test_growing_active_set_solves_large_rank_deficient_steps(compiled, seed):
     assert done
     assert_optimal(hessian, gradient, lo, hi, x)
     assert_optimal(hessian, gradient, lo, hi, _kernels.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10))
+
+
+def test_each_points_target_segment_is_the_bisections(compiled):
+    """The pairing walks on from the last point's segment: the segment bisection (bisect_right - 1, clamped) finds,
+    also for arc-length fractions exactly on knots, repeated, and at the ends."""
+    from sketchrig_nb.posing._jit_pairing import _S, _SEGMENT, _segment
+    camera = Camera.look_at([0.0, 0.0, 30.0], [0, 0, 0], fov=30, width=640, height=480)
+    model = CameraModel(camera)
+    # Points evenly spaced on a line through the image: fractions 0, 1/8, ..., 1; two of them coincide.
+    t = np.array([0, 1, 2, 2, 3, 4, 5, 6, 7, 8]) / 8.0
+    points = np.column_stack([-4 + 8 * t, 0.5 * t, np.zeros_like(t)])
+    for stroke in (np.column_stack([np.linspace(100, 500, 5), np.full(5, 200.0)]),         # knots 0, 1/4, ... 1
+                   np.column_stack([np.linspace(100, 500, 17), np.linspace(200, 260, 17)])):
+        target = TargetCurve(stroke)
+        residual, work = np.empty((len(points), 3)), np.empty((len(points), _kernels.WORK_COLUMNS))
+        none = np.empty((len(points), 3, 0))
+        compiled["pairing"](points, none, *model.kernel_args, *target.kernel_args, residual, none, work)
+        s = np.clip(work[:, _S], 0, 1)
+        assert s[0] == 0 and s[-1] == 1 and s[2] == s[3]
+        assert [int(k) for k in work[:, _SEGMENT]] == [_segment(target.s, v) for v in s]
