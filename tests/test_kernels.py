@@ -81,6 +81,24 @@ def test_reference_normal_equations_match(compiled):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
+def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):
+    """_dot4 forms _dot's sums; the face's size (193 points, 27 parameters) and a strided Jacobian agree too."""
+    from sketchrig_nb.posing._jit_pairing import _dot, _dot4
+    rng = np.random.default_rng(5)
+    a, *b = rng.normal(size=(5, 579))
+    assert _dot4(a, *b) == tuple(_dot(a, column) for column in b)
+    residual, weights = rng.normal(size=(193, 3)), rng.uniform(0.1, 2, 193)
+    strided = rng.normal(size=(193, 3, 54))[:, :, ::2]
+    hessian, gradient = compiled["normal_equations"](residual, strided, weights, 1e-10)
+    rows = (strided * np.sqrt(weights)[:, None, None]).reshape(-1, 27)
+    expected = rows.T @ rows
+    expected[np.diag_indices(27)] += 1e-10 * np.trace(expected) / 27
+    np.testing.assert_allclose(hessian, expected, rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(gradient, rows.T @ (residual * np.sqrt(weights)[:, None]).ravel(), rtol=1e-12,
+                               atol=1e-10)
+    assert np.array_equal(hessian, hessian.T)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_reference_box_qp_is_optimal_and_agrees(compiled, seed):
     rng = np.random.default_rng(seed)
@@ -176,3 +194,23 @@ def test_growing_active_set_solves_large_rank_deficient_steps(compiled, seed):
     assert done
     assert_optimal(hessian, gradient, lo, hi, x)
     assert_optimal(hessian, gradient, lo, hi, _kernels.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10))
+
+
+def test_each_points_target_segment_is_the_bisections(compiled):
+    """The pairing walks on from the last point's segment: the segment bisection (bisect_right - 1, clamped) finds,
+    also for arc-length fractions exactly on knots, repeated, and at the ends."""
+    from sketchrig_nb.posing._jit_pairing import _S, _SEGMENT, _segment
+    camera = Camera.look_at([0.0, 0.0, 30.0], [0, 0, 0], fov=30, width=640, height=480)
+    model = CameraModel(camera)
+    # Points evenly spaced on a line through the image: fractions 0, 1/8, ..., 1; two of them coincide.
+    t = np.array([0, 1, 2, 2, 3, 4, 5, 6, 7, 8]) / 8.0
+    points = np.column_stack([-4 + 8 * t, 0.5 * t, np.zeros_like(t)])
+    for stroke in (np.column_stack([np.linspace(100, 500, 5), np.full(5, 200.0)]),         # knots 0, 1/4, ... 1
+                   np.column_stack([np.linspace(100, 500, 17), np.linspace(200, 260, 17)])):
+        target = TargetCurve(stroke)
+        residual, work = np.empty((len(points), 3)), np.empty((len(points), _kernels.WORK_COLUMNS))
+        none = np.empty((len(points), 3, 0))
+        compiled["pairing"](points, none, *model.kernel_args, *target.kernel_args, residual, none, work)
+        s = np.clip(work[:, _S], 0, 1)
+        assert s[0] == 0 and s[-1] == 1 and s[2] == s[3]
+        assert [int(k) for k in work[:, _SEGMENT]] == [_segment(target.s, v) for v in s]
