@@ -39,8 +39,8 @@ from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, ret
 from .sequence import animate
 from .tracking import TrackedCurves, track_curves
 
-__all__ = ["ICT_VIDEO_FIFTEEN", "measurable_shapes", "CURVE_SETS", "VideoAnimation", "animate_video", "front_camera",
-           "landmark_references"]
+__all__ = ["ICT_VIDEO_FIFTEEN", "measurable_shapes", "CURVE_SETS", "TRACKED_CURVES", "REFERENCE_ANCHORS",
+           "VideoAnimation", "animate_video", "front_camera", "landmark_references"]
 
 #: ICT-FaceKit's shapes for video: the mouth's seven, brows' six, two blinks
 #: (the issue's "ICT with 15 shapes"; ``sketchrig animate --rig ict``).
@@ -48,11 +48,19 @@ ICT_VIDEO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFunnel", "
                      "mouthStretch_R", "browInnerUp_L", "browInnerUp_R", "browDown_L", "browDown_R", "browOuterUp_L",
                      "browOuterUp_R", "eyeBlink_L", "eyeBlink_R")
 
-#: Named groups of curves for ``curves=``.
+#: The curves :func:`animate_video` always tracks (the lids and lips choose the neutral frame); a
+#: curve posed that is not among them (the chin) is tracked as well.
+TRACKED_CURVES = FEATURE_NAMES[:10]
+
+#: Named groups of curves for ``curves=``. The face's include the chin: the lips alone cannot tell
+#: the jaw from the lips' own motion (a 53-shape face opens the mouth with mouthLowerDown_L/R and
+#: mouthFunnel as well), the chin can (at the same lower-lip motion jawOpen moves it 0.64 as far,
+#: mouthLowerDown 0.35, mouthFunnel 0.17). It is posed with an offset of its own
+#: (:func:`~sketchrig_nb.video.offsets.feature_groups`).
 CURVE_SETS = {
     "lips": ("outer_upper_lip", "outer_lower_lip"),
     "face": ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
-             "outer_upper_lip", "outer_lower_lip"),
+             "outer_upper_lip", "outer_lower_lip", "chin"),
 }
 
 
@@ -97,7 +105,17 @@ def landmark_references(rig, camera, landmark_vertices, names) -> dict:
     vertices = rig.deform(rig.rest)
     surface = Surface.shared(vertices, rig.faces)        # clip after clip on one rig: one ray-casting structure
     spec = LANDMARK_LAYOUTS["68"]["curves"]
-    return {n: project_stroke(surface, camera, camera.project(vertices[ids[spec[n]]])[0]) for n in names}
+    return {n: project_stroke(surface, camera, camera.project(vertices[ids[spec[n]]])[0], REFERENCE_ANCHORS.get(n))
+            for n in names}
+
+
+#: Anchors of a reference curve that :func:`landmark_references` does not place one per ~4 px. The chin
+#: (~250 px on ICT's front view) would get 53, as many as both lips together, so its misfit would weigh
+#: like theirs, yet dlib's jaw line is its least sure landmarks (4-9 px from MediaPipe's on GRID, against
+#: 1.2-3 px for the lips) and the chin is only asked to tell the jaw from the lips' own motion. Measured
+#: (``benchmarks/bench_grid.py``, face set): 53 anchors drop lwbsza's lip-gap correlation to 0.80; 8
+#: take swiz3n to 0.85 and recover ICT-53's jawOpen at r = 0.98 where 16 give 0.99.
+REFERENCE_ANCHORS = {"chin": 16}
 
 
 #: A shape is posed from the tracked curves only when it moves their vertices
@@ -134,9 +152,11 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     rig : Rig
         With 68 landmark vertex ids in ``rig.landmarks`` or ``landmark_vertices``.
     curves : {"face", "lips"} or sequence of str
-        The curves to pose from: ``"face"`` brows, lids and outer lips;
-        ``"lips"`` the outer lips only; or names of :data:`FEATURE_NAMES`.
-        All ten are tracked (the lids choose the neutral frame).
+        The curves to pose from: ``"face"`` brows, lids, outer lips and
+        the chin (:data:`CURVE_SETS`); ``"lips"`` the outer lips only; or
+        names of :data:`FEATURE_NAMES`. The ten of :data:`TRACKED_CURVES`
+        are always tracked (the lids choose the neutral frame), the chin
+        only when it is posed.
     camera : Camera, optional
         The mesh view; :func:`front_camera` by default.
     landmark_vertices : (68,) int, optional
@@ -230,13 +250,14 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
                              f"{landmarks.shape}")
         if np.isinf(landmarks).any():
             raise InputError("landmarks must be finite pixels, or NaN where no face was found; got inf")
+    tracked = TRACKED_CURVES + tuple(n for n in names if n not in TRACKED_CURVES)
     if drift is None and landmarks is None:
-        frame0, stable = automatic_curves(video, 0)
+        frame0, stable = automatic_curves(video, 0, names=tracked)
     else:
         landmarks = detect_landmarks(video, progress=progress) if landmarks is None else landmarks
         if not np.isfinite(landmarks[0]).all():
             raise InputError("no face found in frame 0; draw the curves by hand instead")
-        frame0, stable = automatic_curves(video, 0, landmarks=landmarks[0])
+        frame0, stable = automatic_curves(video, 0, names=tracked, landmarks=landmarks[0])
     lap("detect")
     # With the detector holding the drift, the flow's own drift control (re-tracking every point from
     # frame 0) does the same job at the cost of a second optical flow per frame: it is skipped.

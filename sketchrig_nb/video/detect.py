@@ -142,7 +142,7 @@ def automatic_curves(video, frame: int = 0, names=None, landmarks=None) -> tuple
     frame : int
         The frame to place them on (the frame tracking starts from).
     names : sequence of str, optional
-        Curves of :data:`~sketchrig_nb.video.FEATURE_NAMES`; all ten by default.
+        Curves of :data:`~sketchrig_nb.video.FEATURE_NAMES`; all of them by default.
     landmarks : (68, 2) float, optional
         Landmarks of that frame already detected (skips the detector).
 

@@ -18,7 +18,7 @@ __all__ = ["FEATURE_NAMES", "LANDMARK_LAYOUTS", "curves_from_landmarks"]
 
 #: The feature curves every landmark layout provides, in this order.
 FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
-                 "outer_upper_lip", "outer_lower_lip", "inner_upper_lip", "inner_lower_lip")
+                 "outer_upper_lip", "outer_lower_lip", "inner_upper_lip", "inner_lower_lip", "chin")
 
 #: Landmark index lists per layout; each curve runs image-left to image-right.
 #:
@@ -29,7 +29,10 @@ FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L"
 #: 39 inner corner, 40-41 lower lid), left eye 42-47 (42 inner corner, 43-44
 #: upper, 45 outer corner, 46-47 lower), outer lips 48-59 (48 and 54 the
 #: corners, 49-53 upper, 55-59 lower), inner lips 60-67 (60 and 64 the
-#: corners, 61-63 upper, 65-67 lower).
+#: corners, 61-63 upper, 65-67 lower). ``"chin"`` is the jaw line's lower
+#: part, 5-11 (8 the chin's tip): it follows the jaw's rotation, which the
+#: lips alone cannot tell from the lips' own motion (a lower lip pulled
+#: down moves the chin a third as much for the same lip motion).
 #:
 #: ``"mediapipe"``: MediaPipe Face Mesh (468 points, 478 with irises), from
 #: the edge lists ``FACEMESH_LIPS``, ``FACEMESH_LEFT_EYE``,
@@ -37,7 +40,8 @@ FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L"
 #: ``FACEMESH_RIGHT_EYEBROW`` of ``mediapipe/python/solutions/
 #: face_mesh_connections.py``, chained into polylines. MediaPipe's LEFT is the
 #: subject's left, as here. Brows use the upper edge of each brow's two rows
-#: (70-63-105-66-107 and 336-296-334-293-300).
+#: (70-63-105-66-107 and 336-296-334-293-300); the chin is the stretch of
+#: ``FACEMESH_FACE_OVAL`` between 136 and 365 (the 68-point 5 and 11).
 LANDMARK_LAYOUTS = {
     "68": {
         "count": (68,),
@@ -54,6 +58,7 @@ LANDMARK_LAYOUTS = {
             "outer_lower_lip": [48, 59, 58, 57, 56, 55, 54],
             "inner_upper_lip": [60, 61, 62, 63, 64],
             "inner_lower_lip": [60, 67, 66, 65, 64],
+            "chin": [5, 6, 7, 8, 9, 10, 11],
         },
     },
     "mediapipe": {
@@ -70,6 +75,7 @@ LANDMARK_LAYOUTS = {
             "outer_lower_lip": [61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291],
             "inner_upper_lip": [78, 191, 80, 81, 82, 13, 312, 311, 310, 415, 308],
             "inner_lower_lip": [78, 95, 88, 178, 87, 14, 317, 402, 318, 324, 308],
+            "chin": [136, 150, 149, 176, 148, 152, 377, 400, 378, 379, 365],
         },
     },
 }

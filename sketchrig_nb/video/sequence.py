@@ -31,7 +31,7 @@ from __future__ import annotations
 import inspect
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -98,8 +98,11 @@ def _pose_frame(job, x_previous, targets, lost):
 #: charge also weighs a lip shape against the one-sided feature offsets. Measured with the
 #: defaults of ``benchmarks/bench_grid.py`` (outer lips, ICT 15 shapes), staged against the
 #: default: lwbsza lip-gap correlation 0.88 against 0.75, and the synthetic round trip's mean
-#: weight error 0.050 against 0.070.
-VIDEO_PRIOR = STAGED_PRIOR
+#: weight error 0.050 against 0.070. At half STAGED_PRIOR's price (0.05), shapes that buy less
+#: curve motion a unit enter too (a smile and a funnel on at once, a blink with a brow): that error
+#: 0.046 (ICT-15) and 0.027 (ICT-53, with the chin) against 0.051 and 0.031 at 0.1, and the outer
+#: lips' correlation on GRID 0.87-0.97 against 0.87-0.97 (swiz3n 0.89 against 0.87).
+VIDEO_PRIOR = replace(STAGED_PRIOR, price=0.05)
 
 #: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
 #: signature, so the two never disagree) and ``cleanup``; ``anchor`` is animate's own.
