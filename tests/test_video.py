@@ -203,12 +203,16 @@ def test_landmark_layouts_are_well_formed():
     assert spec["brow_R"] == list(range(17, 22)) and spec["brow_L"] == list(range(22, 27))
     assert sorted(spec["outer_upper_lip"] + spec["outer_lower_lip"][1:-1]) == list(range(48, 60))
     assert sorted(spec["inner_upper_lip"] + spec["inner_lower_lip"][1:-1]) == list(range(60, 68))
+    # The chin: the jaw line's lower part around its tip (8), image left (the subject's right) to right.
+    assert spec["chin"] == list(range(5, 12))
+    mesh = LANDMARK_LAYOUTS["mediapipe"]["curves"]["chin"]
+    assert mesh[0] == 136 and mesh[len(mesh) // 2] == 152 and mesh[-1] == 365
 
 
 def test_curves_from_68_landmarks_follow_the_landmarks():
     landmarks = fake_68()
     tracks = curves_from_landmarks(landmarks, "68", n_points=9, fps=30)
-    assert tracks.names == FEATURE_NAMES and tracks.points.shape == (3, 10, 9, 2)
+    assert tracks.names == FEATURE_NAMES and tracks.points.shape == (3, 11, 9, 2)
     assert tracks.valid.all() and tracks.fps == 30
     brow = tracks["brow_R"]
     # End points are the end landmarks; a translation of the landmarks translates every point.
@@ -230,7 +234,7 @@ def test_curves_from_mediapipe_landmarks_scaled_and_with_gaps():
     assert np.allclose(tracks["brow_L"][0, 0], landmarks[0, 336, :2] * [640, 480])
     assert tracks.lost[2, 0] and not tracks.lost[2, 1]
     assert np.array_equal(tracks["outer_upper_lip"][2], tracks["outer_upper_lip"][1])
-    assert curves_from_landmarks(landmarks[:, :468], "mediapipe").points.shape[1] == 10
+    assert curves_from_landmarks(landmarks[:, :468], "mediapipe").points.shape[1] == len(FEATURE_NAMES) == 11
 
 
 def test_landmarks_of_the_wrong_shape():
@@ -417,7 +421,7 @@ def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
     needs_detector()
     from sketchrig_nb.datasets import ict_facekit_path, load_ict_facekit
     from sketchrig_nb.video import animate_video, detect_landmarks
-    from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN
+    from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN, TRACKED_CURVES
     if ict_facekit_path() is None:
         pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit")
     rig = load_ict_facekit(ict_facekit_path(), ICT_VIDEO_FIFTEEN)
@@ -439,6 +443,7 @@ def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(("brow", "eye"))]
     assert np.abs(result.animation.x[:, untracked]).max() < 0.1, "shapes of untracked features moved"
     assert result.tracks.stable is not None and result.animation.failed.sum() == 0
+    assert result.tracks.names == TRACKED_CURVES, "the chin is tracked only when posed"
     # The defaults: the detector blended in (a gain per curve), a free offset for the mouth, poses of the rig only.
     gains = result.tracks.info["fused"]["detector_gain"]
     assert len(gains) == len(result.tracks.names) and all(0 <= g <= 1 for g in gains)
@@ -529,7 +534,9 @@ def test_fuse_landmarks_removes_slow_drift_and_keeps_fast_motion(rng):
 def test_blend_landmarks_bounds_the_flows_drift_and_keeps_its_steps(rng):
     from sketchrig_nb.video import filters
     frames = 80
-    truth = curves_from_landmarks(fake_68(frames))
+    # The ten curves this test was written with: its low-gain estimate (q = 0.25 px^2 a step under
+    # r = 9) is within the pooled estimate's noise, so another set of random draws can land at 0.
+    truth = curves_from_landmarks(fake_68(frames), names=FEATURE_NAMES[:10])
     motion = 4 * np.sin(np.arange(frames) / 2.0)[:, None, None, None] * [0.0, 1.0]
     drift = np.linspace(0, 6, frames)[:, None, None, None] * [1.0, 0.5]                # 6 px over the clip
     moving = truth.points + motion
@@ -608,6 +615,38 @@ def test_offsets_take_a_shift_of_both_lips_and_leave_the_jaw_shut():
         with_offsets(object(), references, groups)
 
 
+@pytest.mark.data
+def test_the_chin_tells_the_jaw_from_the_lower_lip():
+    """ICT-53 opens its jaw while smiling: from the lips alone the opening is read as mouthLowerDown
+    (with cheekSquint), exactly as well; with the chin it is jawOpen, frame by frame."""
+    from sketchrig_nb.video import front_camera, landmark_references, reference_strokes
+    from sketchrig_nb.video.auto import CURVE_SETS, REFERENCE_ANCHORS, measurable_shapes
+    from sketchrig_nb.video.offsets import animate_with_offsets
+    if datasets.ict_facekit_path() is None:
+        pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit")
+    face = datasets.load_ict_facekit(datasets.ict_facekit_path())
+    camera = front_camera(face, face.landmarks)
+    names = list(face.names)
+    jaw, lowered = names.index("jawOpen"), [names.index("mouthLowerDown_L"), names.index("mouthLowerDown_R")]
+    truth = np.zeros((8, face.n_params))
+    truth[:, jaw] = np.linspace(0, 0.35, 8)
+    truth[:, [names.index("mouthSmile_L"), names.index("mouthSmile_R")]] = np.linspace(0, 0.5, 8)[:, None]
+    posed = {}
+    for label, curves in (("lips", CURVE_SETS["lips"]), ("chin", CURVE_SETS["lips"] + ("chin",))):
+        references = landmark_references(face, camera, face.landmarks, curves)
+        targets = {n: np.stack([reference_strokes(face, camera, references, x)[n] for x in truth]) for n in curves}
+        posed[label] = animate_with_offsets(face, camera, references, targets,
+                                            active=measurable_shapes(face, references.values()))[0]
+    assert "chin" in CURVE_SETS["face"] and "chin" not in CURVE_SETS["lips"]
+    assert len(landmark_references(face, camera, face.landmarks, ["chin"])["chin"].corners) == REFERENCE_ANCHORS["chin"]
+    lips, chin = posed["lips"], posed["chin"]
+    # Both fit the strokes (they are the rig's own); only the chin's pose is the one drawn.
+    assert lips.pixel_error.max() < 0.2 and chin.pixel_error.max() < 0.2
+    assert np.abs(chin.x[:, jaw] - truth[:, jaw]).max() < 0.03
+    assert np.abs(chin.x[:, lowered]).max() < 0.05
+    assert lips.x[3, jaw] < 0.5 * truth[3, jaw] and lips.x[3, lowered].min() > 0.3
+
+
 def test_feature_groups_pair_each_brow_with_its_lids():
     from sketchrig_nb.video import FEATURE_NAMES
     from sketchrig_nb.video.offsets import feature_groups
@@ -615,6 +654,8 @@ def test_feature_groups_pair_each_brow_with_its_lids():
     assert groups["eye_R"] == ("brow_R", "upper_lid_R", "lower_lid_R")
     assert groups["eye_L"] == ("brow_L", "upper_lid_L", "lower_lid_L")
     assert len(groups["mouth"]) == 4 and feature_groups(["nose"]) == {"nose": ("nose",)}
+    # The chin shifts on its own: in the mouth's group a shift with the upper lip raised passes for a jaw.
+    assert groups["chin"] == ("chin",)
 
 
 def test_reforming_a_curve_does_not_depend_on_the_curves_reformed_with_it(rng):

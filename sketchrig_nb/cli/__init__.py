@@ -90,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                       "shapes, from SKETCHRIG_DATA)")
     animate.add_argument("--curves", default=None, help="curves JSON (see above); placed automatically if omitted")
     animate.add_argument("--curve-set", choices=("face", "lips"), default="face",
-                         help="without --curves: brows, lids and outer lips, or outer lips only")
+                         help="without --curves: brows, lids, outer lips and the chin, or outer lips only")
     animate.add_argument("--head-motion", choices=("perspective", "auto", "similarity", "affine", "homography", "none"),
                          default=None, help="head motion removed before eq. 8: 'perspective' (a rigid 3-D head; the "
                                             "default without --curves), 'auto' (a similarity when stable points "
