@@ -6,7 +6,7 @@ Run from the repository root (needs SKETCHRIG_DATA and the ``video`` extra)::
     python benchmarks/bench_grid.py --clips bbaf2n --head-motion none
     python benchmarks/bench_grid.py --synthetic            # the round trip with known weights
 
-Per clip and curve set ("lips": outer lips; "face": brows, lids, outer lips),
+Per clip and curve set ("lips": outer lips; "face": brows, lids, outer lips, chin),
 through :func:`sketchrig_nb.video.animate_video`:
 
 - ``corr``: correlation over frames of the posed face's inner-lip gap (mean
@@ -24,7 +24,7 @@ through :func:`sketchrig_nb.video.animate_video`:
   (brows and blinks with "lips"; none with "face");
 - ``px``: mean pixel error of the poses (eq. 2 residual);
 - fps of detection (dlib on every frame, for the measure above), tracking
-  (optical flow, 10 curves x 16 points + 13 stable points), head motion with
+  (optical flow, 10 curves x 16 points + 13 stable points, and the chin with "face"), head motion with
   eq. 8, animating, and the last three together, wall clock, then the last
   three in CPU time (``time.process_time``: OpenCV's flow runs on every core). The machine is shared:
   compare rows of one run, not runs.
@@ -34,7 +34,8 @@ is posed from known smooth weights while its head drifts 2 cm towards the
 camera and across, nods +-5 deg, turns +-6 deg and rolls +-3 deg; the curves
 and stable points are its 68 landmarks projected (perfect tracks). Recovered
 weights against true ones: mean absolute error over every shape and frame, and
-the correlation per animated shape, for each head-motion model.
+the correlation per animated shape, for each head-motion model (``--seed`` draws
+other weights; 0 is the issue's figure).
 """
 from __future__ import annotations
 
@@ -105,6 +106,7 @@ def main(argv=None):
                                                         "perspective, guessed focal"],
                         help="head-motion models of the synthetic round trip")
     parser.add_argument("--shapes", nargs="*", type=int, default=[15, 53], help="rig sizes of the synthetic trip")
+    parser.add_argument("--seed", type=int, default=0, help="the synthetic trip's random weights")
     parser.add_argument("--detector", default="dlib", choices=["dlib", "mediapipe", "mean"],
                         help="landmarks the pipeline tracks with: dlib (animate_video's own), MediaPipe's face "
                              "mesh read as the 68 points, or the mean of the two (MediaPipe must be importable)")
@@ -116,7 +118,7 @@ def main(argv=None):
     # Rates are of the compiled kernels: load them first, or the first clip runs partly on numpy's.
     _kernels.warm_up()
     if args.synthetic:
-        return synthetic_main(args.models, not args.no_offsets, args.shapes)
+        return synthetic_main(args.models, not args.no_offsets, args.shapes, args.seed)
     folder = datasets.grid_path()
     if folder is None or datasets.ict_facekit_path() is None:
         raise SystemExit("needs SKETCHRIG_DATA with grid/ and the ICT-FaceKit (see /work/shared/data/README)")
@@ -235,12 +237,12 @@ def synthetic_round_trip(n_shapes, head_models, frames=75, seed=0, still=False, 
     return rows
 
 
-def synthetic_main(models, offsets=True, shapes=(15, 53)):
+def synthetic_main(models, offsets=True, shapes=(15, 53), seed=0):
     print(f"{'shapes':>6} {'head':<34} {'MAE':>6} {'jawOpen r':>9}  correlation per animated shape")
     models = [None if m == "none" else m for m in models]
     runs = [(n, models, False) for n in shapes] + [(n, [None], True) for n in shapes]
     for n, chosen, still in runs:
-        for count, model, mae, corr in synthetic_round_trip(n, chosen, still=still, offsets=offsets):
+        for count, model, mae, corr in synthetic_round_trip(n, chosen, seed=seed, still=still, offsets=offsets):
             print(f"{count:>6} {model:<34} {mae:>6.4f} {corr['jawOpen']:>9.3f}  "
                   + " ".join(f"{k}={v:.2f}" for k, v in corr.items()), flush=True)
 

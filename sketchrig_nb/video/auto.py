@@ -112,10 +112,11 @@ def landmark_references(rig, camera, landmark_vertices, names) -> dict:
 #: Anchors of a reference curve that :func:`landmark_references` does not place one per ~4 px. The chin
 #: (~250 px on ICT's front view) would get 53, as many as both lips together, so its misfit would weigh
 #: like theirs, yet dlib's jaw line is its least sure landmarks (4-9 px from MediaPipe's on GRID, against
-#: 1.2-3 px for the lips) and the chin is only asked to tell the jaw from the lips' own motion. Measured
-#: (``benchmarks/bench_grid.py``, face set): 53 anchors drop lwbsza's lip-gap correlation to 0.80; 8
-#: take swiz3n to 0.85 and recover ICT-53's jawOpen at r = 0.98 where 16 give 0.99.
-REFERENCE_ANCHORS = {"chin": 16}
+#: 1.2-3 px for the lips) and the chin is only asked to tell the jaw from the lips' own motion; and
+#: every anchor is posed in every frame. Measured (``benchmarks/bench_grid.py``, face set): 53 anchors
+#: took lwbsza's lip-gap correlation to 0.80; 16 recover ICT-53's jawOpen at r = 0.98 (8: 0.97) but
+#: cost 16 % of the face's frame rate (8: 9 %).
+REFERENCE_ANCHORS = {"chin": 8}
 
 
 #: A shape is posed from the tracked curves only when it moves their vertices

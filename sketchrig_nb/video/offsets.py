@@ -44,11 +44,12 @@ def feature_groups(names) -> dict:
     ``"mouth"``: every curve with ``lip`` in its name; ``"eye_R"`` and
     ``"eye_L"``: the brow and lids of that side. A curve that fits none is a
     group of its own: the chin. (Measured with ``benchmarks/bench_grid.py``:
-    with no offset the chin takes the residual head motion into the jaw,
-    lwbsza's lip-gap correlation 0.47; in the mouth's group a shift of all
-    three with the upper lip raised passes for a jaw, and ICT-53's jawOpen
-    is recovered at r = 0.81 against 0.99 on its own.) Returns dict
-    group -> tuple of curve names, in order.
+    with no offset the chin carries residual head motion into the jaw,
+    lwbsza's lip-gap correlation 0.85 against 0.89 on its own; in the
+    mouth's group a shift of all three with the upper lip raised passes
+    for a jaw, ICT-53's jawOpen is recovered at r = 0.86 against 0.97 and
+    swiz3n's lip gap at 0.84 against 0.86.) Returns dict group -> tuple of
+    curve names, in order.
     """
     groups = {}
     for name in names:
