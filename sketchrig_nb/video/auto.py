@@ -112,11 +112,12 @@ def landmark_references(rig, camera, landmark_vertices, names) -> dict:
 #: Anchors of a reference curve that :func:`landmark_references` does not place one per ~4 px. The chin
 #: (~250 px on ICT's front view) would get 53, as many as both lips together, so its misfit would weigh
 #: like theirs, yet dlib's jaw line is its least sure landmarks (4-9 px from MediaPipe's on GRID, against
-#: 1.2-3 px for the lips) and the chin is only asked to tell the jaw from the lips' own motion; and
-#: every anchor is posed in every frame. Measured (``benchmarks/bench_grid.py``, face set): 53 anchors
-#: took lwbsza's lip-gap correlation to 0.80; 16 recover ICT-53's jawOpen at r = 0.98 (8: 0.97) but
-#: cost 16 % of the face's frame rate (8: 9 %).
-REFERENCE_ANCHORS = {"chin": 8}
+#: 1.2-3 px for the lips) and the chin is only asked to tell the jaw from the lips' own motion. Measured
+#: (``benchmarks/bench_grid.py``, face set): 53 anchors took lwbsza's lip-gap correlation to 0.80; 16
+#: recover ICT-53's jawOpen at r = 0.98 on the synthetic trip, 8 at 0.97 and, with the mean misfit
+#: then under the staged prior's tolerance, read a jaw opening under a smile as mouthLowerDown up
+#: to 0.2 (tests/test_video.py); either costs about 12 % of the face's frame rate.
+REFERENCE_ANCHORS = {"chin": 16}
 
 
 #: A shape is posed from the tracked curves only when it moves their vertices
@@ -169,8 +170,8 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         ("auto": a similarity); None is the paper's raw eq. 8. Measured
         (benchmarks/bench_grid.py --synthetic): on a synthetic turning,
         nodding ICT head the perspective model recovers 15 known weights with
-        a mean error of 0.050 and jawOpen at r = 0.97, against 0.094 and
-        0.49 for a similarity.
+        a mean error of 0.046 and jawOpen at r = 0.99, against 0.103 and
+        0.59 for a similarity (53 weights: 0.027 and 0.98, with the chin).
     reference_frame : int, optional
         The frame the mesh at rest matches; :func:`neutral_frame` by default.
     n_points : int

@@ -98,10 +98,10 @@ def _pose_frame(job, x_previous, targets, lost):
 #: charge also weighs a lip shape against the one-sided feature offsets. Measured with the
 #: defaults of ``benchmarks/bench_grid.py`` (outer lips, ICT 15 shapes), staged against the
 #: default: lwbsza lip-gap correlation 0.88 against 0.75, and the synthetic round trip's mean
-#: weight error 0.050 against 0.070. At half STAGED_PRIOR's price (0.05), shapes that buy less
-#: curve motion a unit enter too (a smile and a funnel on at once, a blink with a brow): that error
-#: 0.046 (ICT-15) and 0.027 (ICT-53, with the chin) against 0.051 and 0.031 at 0.1, and the outer
-#: lips' correlation on GRID 0.87-0.97 against 0.87-0.97 (swiz3n 0.89 against 0.87).
+#: weight error 0.050 against 0.070. At half STAGED_PRIOR's price (0.05) shapes that buy less
+#: curve motion a unit enter as well (a shape beside a stronger one that moves the same curve): with the chin,
+#: that error 0.046 (ICT-15) and 0.027 (ICT-53) against 0.051 and 0.031 at 0.1, and every GRID clip's
+#: outer-lip correlation as high or within 0.01 (swiz3n 0.89 against 0.87, sbia1a 0.95 against 0.92).
 VIDEO_PRIOR = replace(STAGED_PRIOR, price=0.05)
 
 #: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
