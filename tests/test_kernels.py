@@ -81,6 +81,39 @@ def test_reference_normal_equations_match(compiled):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
+def test_linear_points_are_the_basis_product_and_skip_nothing_but_zeros(compiled):
+    """P0 + A x for a batch: the reference's BLAS product, and a pose of zeros gives P0 exactly."""
+    rng = np.random.default_rng(8)
+    base, by_parameter = rng.normal(size=579), rng.normal(size=(27, 579))
+    poses = rng.uniform(-1, 1, size=(5, 27))
+    poses[1, ::3] = 0.0                                  # skipped parameters must not change the rest
+    poses[2] = 0.0
+    found = compiled["linear_points"](base, by_parameter, poses)
+    assert found.shape == (5, 579)
+    np.testing.assert_allclose(found, _reference.linear_points(base, by_parameter, poses), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(found[1], base + poses[1] @ by_parameter, rtol=1e-12, atol=1e-12)
+    assert np.array_equal(found[2], base)
+
+
+def test_a_linear_problems_points_are_its_rigs_deformed_curve_points(compiled, demo15):
+    """PoseProblem reads the layout's A^T (by parameter) as the rig deforms: one pose and a batch."""
+    from sketchrig_nb import datasets
+    from sketchrig_nb.posing.problem import PoseProblem
+    from sketchrig_nb.surface import Surface, project_stroke
+    camera = datasets.demo_camera(640, 480)
+    ids = datasets.demo_face_features()["lower_lip"]
+    curve = project_stroke(Surface(demo15.rest_vertices, demo15.faces), camera,
+                           camera.project(demo15.rest_vertices[ids])[0])
+    target = camera.project(curve.points_from_subset(demo15.deform(demo15.rest, curve.vertex_ids)))[0]
+    problem = PoseProblem(demo15, camera, [curve], [target + [0.0, 3.0]], (), demo15.rest)
+    poses = np.random.default_rng(3).uniform(0, 1, size=(3, demo15.n_params))
+    for x in poses:
+        np.testing.assert_allclose(problem.curve_points(x), curve.points_from_subset(demo15.deform(x, curve.vertex_ids)),
+                                   atol=1e-12)
+    energies = problem.curve_energies(poses)
+    np.testing.assert_allclose(energies[:, 0], [problem.energy(x) for x in poses], rtol=1e-12)
+
+
 def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):
     """_dot4 forms _dot's sums; the face's size (193 points, 27 parameters) and a strided Jacobian agree too."""
     from sketchrig_nb.posing._jit_pairing import _dot, _dot4

@@ -14,6 +14,8 @@ kernels do the same arithmetic in one compiled pass each:
   a pass without it left (IRLS differentiates only the steps it takes), and
   :func:`curve_distances`, their norms for many poses (the cleanup stage);
 - :func:`normal_equations`: the weighted normal equations of an IRLS step;
+- :func:`linear_points`: a linear rig's curve points P0 + A x for many poses
+  (:mod:`._jit_linear`), single-threaded where BLAS would spin threads;
 - :func:`box_qp`: the box-constrained QP of every IRLS step (:mod:`._jit_qp`)
   (:func:`sketchrig_nb.posing.qp.solve_box_qp`), and :func:`box_qp_factored`,
   the same given the Hessian's low-rank factor, for large rigs.
@@ -43,6 +45,7 @@ import numpy as np
 
 from .._validation import InputError
 from . import _reference
+from ._jit_linear import _linear_points
 from ._jit_pairing import (
     WORK_COLUMNS,
     _curve_distances,
@@ -54,7 +57,7 @@ from ._jit_pairing import (
 from ._jit_qp import _box_qp, _box_qp_factored
 
 __all__ = ["pairing", "curve_residuals", "curve_jacobian", "curve_distances", "normal_equations", "box_qp",
-           "box_qp_factored", "jacobian_after", "warm_up",
+           "box_qp_factored", "linear_points", "jacobian_after", "warm_up",
            "warm_up_in_background", "ready", "use"]
 
 def _exercise() -> None:
@@ -76,6 +79,7 @@ def _exercise() -> None:
     _curve_distances(points[None].copy(), *camera, *bounds, knots, knot_pixels, tangents, np.empty((0, 3)))
     _pairing(points, jacobian, *camera, knots, knot_pixels, tangents, residual, d_residual, work)
     hessian, gradient = _normal_equations(residual, d_residual, np.ones(n), 1e-10)
+    _linear_points(points.ravel(), np.ones((d, 3 * n)), np.array([[0.0, 1.0]]))
     _box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
     _box_qp_factored(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10, np.eye(d),
                      np.ones(d))
@@ -96,7 +100,8 @@ def jacobian_after(residuals_kernel):
 #: The compiled kernels, by public name.
 COMPILED = {"pairing": _pairing, "curve_residuals": _curve_residuals, "curve_jacobian": _curve_jacobian,
             "curve_distances": _curve_distances,
-            "normal_equations": _normal_equations, "box_qp": _box_qp, "box_qp_factored": _box_qp_factored}
+            "normal_equations": _normal_equations, "linear_points": _linear_points, "box_qp": _box_qp,
+            "box_qp_factored": _box_qp_factored}
 _lock = threading.Lock()
 _warming = None
 #: "reference" (numpy, until the compiled kernels are loaded), "compiled", "pinned" (numpy by
@@ -216,9 +221,9 @@ def warm_up_in_background() -> threading.Thread:
 
 if os.environ.get("SKETCHRIG_KERNELS", "auto") == "compiled":
     # Compiled on first use, in the calling thread (the behaviour before the numpy stand-ins).
-    pairing, curve_residuals, curve_jacobian, curve_distances, normal_equations, box_qp, box_qp_factored = (
-        COMPILED.values())
+    (pairing, curve_residuals, curve_jacobian, curve_distances, normal_equations, linear_points, box_qp,
+     box_qp_factored) = COMPILED.values()
     state = "compiled"
 else:
-    pairing, curve_residuals, curve_jacobian, curve_distances, normal_equations, box_qp, box_qp_factored = (
-        _starting(name) for name in COMPILED)
+    (pairing, curve_residuals, curve_jacobian, curve_distances, normal_equations, linear_points, box_qp,
+     box_qp_factored) = (_starting(name) for name in COMPILED)

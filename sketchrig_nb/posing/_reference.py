@@ -108,6 +108,11 @@ def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale,
     return out
 
 
+def linear_points(base, by_parameter, poses):
+    """P0 + A x for each pose: (m, 3N) from base (3N,), A^T (d, 3N) and poses (m, d)."""
+    return base[None] + poses @ by_parameter
+
+
 def normal_equations(residual, jacobian, weights, ridge):
     """H (d, d) and g (d,) of an IRLS step: see :func:`._kernels.normal_equations`."""
     root = np.sqrt(weights)

@@ -56,6 +56,7 @@ class PoseProblem:
         self._slices, self.n_reference, self.linear = layout.slices, layout.n_reference, layout.linear
         if self.linear:
             self._base, self._basis, self._flat_basis = layout.base, layout.basis, layout.flat_basis
+            self._flat_base, self._by_parameter = layout.flat_base, layout.by_parameter
         self.model = layout.model
         self.reference_start = layout.reference_start
         # A copy: the artist prior's hold rewrites its rows in place (stages.apply_prior).
@@ -105,7 +106,8 @@ class PoseProblem:
     def curve_points(self, x) -> np.ndarray:
         """Reference then constraint points (N, 3) at pose x."""
         if self.linear:
-            return self._base + (self._flat_basis @ x).reshape(-1, 3)
+            x = np.asarray(x, dtype=np.float64)
+            return _kernels.linear_points(self._flat_base, self._by_parameter, x[None]).reshape(-1, 3)
         return self._stacked @ self.rig._deform(np.asarray(x, dtype=np.float64), self.vertex_ids)
 
     def curve_jacobian(self, x) -> np.ndarray:
@@ -203,7 +205,8 @@ class PoseProblem:
         if not self.linear:
             distances = np.array([_norms(self.residuals(x)[0]) for x in poses])
             return self._group(distances * self.weights)
-        points = self._base[None] + (poses @ self._flat_basis.T).reshape(len(poses), -1, 3)   # (m, N, 3)
+        points = _kernels.linear_points(self._flat_base, self._by_parameter,
+                                        np.ascontiguousarray(poses, dtype=np.float64)).reshape(len(poses), -1, 3)
         if self.correspondence == "fixed":
             distances = _norms(points - np.vstack([self.fixed, self.constraint_targets]))
         else:
@@ -306,6 +309,8 @@ class _Layout:
             self.base = np.einsum("nj,njc->nc", weights, base[local])                               # (N, 3)
             self.basis = np.einsum("nj,njcd->ncd", weights, basis[local])                           # (N, 3, d)
             self.flat_basis = self.basis.reshape(-1, rig.n_params)
+            # The same numbers laid out for _kernels.linear_points: P0 flat, A^T by parameter.
+            self.flat_base, self.by_parameter = self.base.ravel(), np.ascontiguousarray(self.flat_basis.T)
             start_points = self.base + (self.flat_basis @ x_start).reshape(-1, 3)
         else:
             start_points = self.stacked @ rig._deform(np.asarray(x_start, dtype=np.float64), self.vertex_ids)
