@@ -108,8 +108,8 @@ def test_a_linear_problems_points_are_its_rigs_deformed_curve_points(compiled, d
     problem = PoseProblem(demo15, camera, [curve], [target + [0.0, 3.0]], (), demo15.rest)
     poses = np.random.default_rng(3).uniform(0, 1, size=(3, demo15.n_params))
     for x in poses:
-        np.testing.assert_allclose(problem.curve_points(x), curve.points_from_subset(demo15.deform(x, curve.vertex_ids)),
-                                   atol=1e-12)
+        deformed = curve.points_from_subset(demo15.deform(x, curve.vertex_ids))
+        np.testing.assert_allclose(problem.curve_points(x), deformed, atol=1e-12)
     energies = problem.curve_energies(poses)
     np.testing.assert_allclose(energies[:, 0], [problem.energy(x) for x in poses], rtol=1e-12)
 
