@@ -15,6 +15,8 @@ from sketchrig_nb.posing.correspondence import CameraModel, TargetCurve, _reproj
 def compiled():
     _kernels.warm_up_in_background().join(timeout=600)
     assert _kernels.COMPILED["pairing"].signatures
+    _kernels.use("compiled")                  # an earlier test may have pinned the numpy backend
+    assert _kernels.ready()
     return _kernels.COMPILED
 
 
@@ -112,6 +114,14 @@ def test_a_linear_problems_points_are_its_rigs_deformed_curve_points(compiled, d
         np.testing.assert_allclose(problem.curve_points(x), deformed, atol=1e-12)
     energies = problem.curve_energies(poses)
     np.testing.assert_allclose(energies[:, 0], [problem.energy(x) for x in poses], rtol=1e-12)
+    # The kernel does not check bounds: a pose of the wrong length is refused before it.
+    for bad in (np.zeros(demo15.n_params + 3), np.zeros(demo15.n_params - 1)):
+        with pytest.raises(ValueError, match="parameters"):
+            problem.curve_points(bad)
+    with pytest.raises(ValueError, match="parameters"):
+        problem.curve_energies(np.zeros((2, demo15.n_params + 1)))
+    with pytest.raises(ValueError, match="x_start"):
+        PoseProblem(demo15, camera, [curve], [target + [0.0, 3.0]], (), np.zeros(demo15.n_params + 2))
 
 
 def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):

@@ -109,8 +109,12 @@ def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale,
 
 
 def linear_points(base, by_parameter, poses):
-    """P0 + A x for each pose: (m, 3N) from base (3N,), A^T (d, 3N) and poses (m, d)."""
-    return base[None] + poses @ by_parameter
+    """P0 + A x for each pose: (m, 3N) from base (3N,), A^T (d, 3N) and poses (m, d).
+
+    einsum's own loop, not BLAS: single-threaded like the compiled kernel
+    (:mod:`._jit_linear` says why).
+    """
+    return base[None] + np.einsum("md,dn->mn", poses, by_parameter)
 
 
 def normal_equations(residual, jacobian, weights, ridge):

@@ -106,9 +106,18 @@ class PoseProblem:
     def curve_points(self, x) -> np.ndarray:
         """Reference then constraint points (N, 3) at pose x."""
         if self.linear:
-            x = np.asarray(x, dtype=np.float64)
-            return _kernels.linear_points(self._flat_base, self._by_parameter, x[None]).reshape(-1, 3)
+            return self._linear_points(np.asarray(x, dtype=np.float64)[None]).reshape(-1, 3)
         return self._stacked @ self.rig._deform(np.asarray(x, dtype=np.float64), self.vertex_ids)
+
+    def _linear_points(self, poses):
+        """A linear rig's curve points P0 + A x, flat (m, 3N), for poses (m, d); the shape checked first.
+
+        The compiled kernel indexes without bounds checks, so a pose of the
+        wrong length would read past its arrays rather than fail.
+        """
+        if poses.ndim != 2 or poses.shape[1] != self.rig.n_params:
+            raise InputError(f"poses must be (m, {self.rig.n_params}) parameters, got shape {poses.shape}")
+        return _kernels.linear_points(self._flat_base, self._by_parameter, np.ascontiguousarray(poses))
 
     def curve_jacobian(self, x) -> np.ndarray:
         """d(curve points)/dx: (N, 3, d)."""
@@ -205,8 +214,7 @@ class PoseProblem:
         if not self.linear:
             distances = np.array([_norms(self.residuals(x)[0]) for x in poses])
             return self._group(distances * self.weights)
-        points = _kernels.linear_points(self._flat_base, self._by_parameter,
-                                        np.ascontiguousarray(poses, dtype=np.float64)).reshape(len(poses), -1, 3)
+        points = self._linear_points(np.asarray(poses, dtype=np.float64)).reshape(len(poses), -1, 3)
         if self.correspondence == "fixed":
             distances = _norms(points - np.vstack([self.fixed, self.constraint_targets]))
         else:
@@ -311,7 +319,11 @@ class _Layout:
             self.flat_basis = self.basis.reshape(-1, rig.n_params)
             # The same numbers laid out for _kernels.linear_points: P0 flat, A^T by parameter.
             self.flat_base, self.by_parameter = self.base.ravel(), np.ascontiguousarray(self.flat_basis.T)
-            start_points = self.base + (self.flat_basis @ x_start).reshape(-1, 3)
+            # The kernel posing evaluates with, so the start's residuals are those of curve_points(x_start).
+            start = np.asarray(x_start, dtype=np.float64)[None]
+            if start.shape != (1, rig.n_params):
+                raise InputError(f"x_start must be ({rig.n_params},) parameters, got shape {start.shape[1:]}")
+            start_points = _kernels.linear_points(self.flat_base, self.by_parameter, start).reshape(-1, 3)
         else:
             start_points = self.stacked @ rig._deform(np.asarray(x_start, dtype=np.float64), self.vertex_ids)
         self.model = CameraModel(camera)

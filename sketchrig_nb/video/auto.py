@@ -50,7 +50,8 @@ ICT_VIDEO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFunnel", "
 
 #: The curves :func:`animate_video` always tracks (the lids and lips choose the neutral frame); a
 #: curve posed that is not among them (the chin) is tracked as well.
-TRACKED_CURVES = FEATURE_NAMES[:10]
+TRACKED_CURVES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
+                  "outer_upper_lip", "outer_lower_lip", "inner_upper_lip", "inner_lower_lip")
 
 #: Named groups of curves for ``curves=``. The face's include the chin: the lips alone cannot tell
 #: the jaw from the lips' own motion (a 53-shape face opens the mouth with mouthLowerDown_L/R and

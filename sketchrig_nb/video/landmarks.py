@@ -31,8 +31,9 @@ FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L"
 #: corners, 49-53 upper, 55-59 lower), inner lips 60-67 (60 and 64 the
 #: corners, 61-63 upper, 65-67 lower). ``"chin"`` is the jaw line's lower
 #: part, 5-11 (8 the chin's tip): it follows the jaw's rotation, which the
-#: lips alone cannot tell from the lips' own motion (a lower lip pulled
-#: down moves the chin a third as much for the same lip motion).
+#: lips alone cannot tell from the lips' own motion (on ICT, for the same
+#: lower-lip motion, jawOpen moves the chin 0.64 as far, mouthLowerDown
+#: 0.35).
 #:
 #: ``"mediapipe"``: MediaPipe Face Mesh (468 points, 478 with irises), from
 #: the edge lists ``FACEMESH_LIPS``, ``FACEMESH_LEFT_EYE``,

@@ -43,7 +43,7 @@ def feature_groups(names) -> dict:
 
     ``"mouth"``: every curve with ``lip`` in its name; ``"eye_R"`` and
     ``"eye_L"``: the brow and lids of that side. A curve that fits none is a
-    group of its own: the chin. (Measured with ``benchmarks/bench_grid.py``:
+    group of its own: the chin. (Measured with ``benchmarks/bench_grid.py``, the chin at 8 anchors:
     with no offset the chin carries residual head motion into the jaw,
     lwbsza's lip-gap correlation 0.85 against 0.89 on its own; in the
     mouth's group a shift of all three with the upper lip raised passes

@@ -228,7 +228,7 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
         As for :func:`~sketchrig_nb.posing.pose`: ``cleanup`` and its
         keyword-only options (``tol``, ``correspondence``,
         ``cleanup_threshold``, ``active``, ``l1``, ``l2``, ...). ``prior``
-        is :data:`VIDEO_PRIOR` (the staged artist prior) unless given.
+        is :data:`VIDEO_PRIOR` (the staged artist prior at half its price) unless given.
 
     Returns
     -------
