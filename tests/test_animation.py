@@ -374,3 +374,45 @@ def test_ict_face_opens_its_jaw_with_the_grid_speaker():
     faces = np.hstack([snapshot(result.frame_vertices(rig, f), rig.faces, camera)[80:400, 140:500] for f in frames])
     clips = np.hstack([np.array(Image.fromarray(video.rgb(f)[100:260, 90:270]).resize((360, 320))) for f in frames])
     Image.fromarray(np.vstack([faces, clips])).save(artifacts_dir() / "ict_from_grid.png")
+
+
+@pytest.mark.data
+@pytest.mark.parametrize("pair", [("browOuterUp_L", 0.7, "browDown_L", 0.4),    # brow raised and knitted
+                                  ("browInnerUp_L", 0.5, "browDown_L", 0.5),    # AU1 + AU4
+                                  ("mouthPucker", 0.45, "mouthStretch_R", 0.5)])
+def test_the_video_prior_keeps_an_opposing_pair_the_drawing_asks_for(pair):
+    """VIDEO_PRIOR.pair_pixels: a pair the rig says undo each other stays when separating it misses its own points.
+
+    Over the face's nine curves the mean miss of a separated pair is diluted below the 1 px the whole
+    drawing may lose (stages.SEPARATION_PIXELS), so without pair_pixels one shape goes; the points the
+    two move are missed by more, so with it both stay, as set.
+    """
+    from conftest import _ict_rig
+
+    from sketchrig_nb.posing.prior import opposing_pairs
+    from sketchrig_nb.posing.problem import PoseProblem
+    from sketchrig_nb.posing.regularisation import Regularisation
+    from sketchrig_nb.posing.stages import separate_opposing
+    from sketchrig_nb.video import front_camera, landmark_references
+    from sketchrig_nb.video.auto import CURVE_SETS, ICT_VIDEO_FIFTEEN
+
+    rig = _ict_rig(tuple(ICT_VIDEO_FIFTEEN))
+    if rig is None:
+        pytest.skip("SKETCHRIG_DATA does not point at a folder holding ict-facekit/ (see README: Data)")
+    camera = front_camera(rig, rig.landmarks)
+    references = list(landmark_references(rig, camera, rig.landmarks, CURVE_SETS["face"]).values())
+    first, second = rig.names.index(pair[0]), rig.names.index(pair[2])
+    truth = rig.rest.copy()
+    truth[[first, second]] = pair[1], pair[3]
+    targets = [camera.project(curve.points(rig.deform(truth)))[0] for curve in references]
+    lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
+    kept = {}
+    for pair_pixels in (animation_module.VIDEO_PRIOR.pair_pixels, None):
+        problem = PoseProblem(rig, camera, references, targets, (), rig.rest)
+        pairs = opposing_pairs(problem.curve_jacobian(rig.rest)[: problem.n_reference])
+        assert (min(first, second), max(first, second)) in pairs
+        x = separate_opposing(problem, truth.copy(), problem.energy(truth), rig.rest, lo, hi,
+                              np.arange(rig.n_params), None, Regularisation(rest=rig.rest), pair_pixels)[0]
+        kept[pair_pixels] = x[[first, second]]
+    np.testing.assert_allclose(kept[animation_module.VIDEO_PRIOR.pair_pixels], [pair[1], pair[3]], atol=1e-6)
+    assert min(kept[None]) == 0.0

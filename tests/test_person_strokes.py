@@ -172,6 +172,9 @@ def test_artist_prior_refuses_an_unknown_search():
         ArtistPrior(search="ladder")
     with pytest.raises(ValueError, match="fit_loss"):
         ArtistPrior(fit_loss=(1.0, 0.5))
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="pair_pixels"):
+            ArtistPrior(search="staged", pair_pixels=bad)
 
 
 def test_known_poses_are_still_recovered_under_a_pixel(face):

@@ -165,6 +165,11 @@ class ArtistPrior:
         ``"staged"``: the earlier search over prices with opposing shapes
         separated and a refit on the support, each a discrete choice
         (:data:`STAGED_PRIOR`).
+    pair_pixels : float or None
+        ``search="staged"`` only: two opposing shapes on together stay on
+        when returning either misses the points they move by more than this
+        (mean px) more (:func:`.stages.separate_opposing`); None (default):
+        only the mean over every curve is asked about.
     damping, damping_pixels : float
         A damped-SVD ridge (off at 0, :func:`.stages.damping_ridge`): every
         direction of parameter space that moves the drawn curves less than
@@ -191,6 +196,7 @@ class ArtistPrior:
     search: str = "continuous"
     damping: float = 0.0
     damping_pixels: float = 10.0
+    pair_pixels: float | None = None
 
     def __post_init__(self):
         if self.search not in ("continuous", "staged"):
@@ -203,6 +209,8 @@ class ArtistPrior:
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
+        if self.pair_pixels is not None and (not np.isfinite(self.pair_pixels) or self.pair_pixels < 0):
+            raise InputError(f"ArtistPrior.pair_pixels must be None or a finite number >= 0, got {self.pair_pixels!r}")
         for name in ("fit_loss", "reach"):
             low, high = getattr(self, name)
             if not 0 <= low < high:

@@ -285,7 +285,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
             searched = active_ids
             if use_prior and not plain:
                 x, n_it, n_fev, objective, searched = separate_opposing(
-                    problem, x, objective, x_anchor, lo, hi, active_ids, tol, regularisation)
+                    problem, x, objective, x_anchor, lo, hi, active_ids, tol, regularisation, prior.pair_pixels)
                 counts = [counts[0] + n_it, counts[1] + n_fev]
             reset = ()
             if cleanup and not stopped:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 
 import numpy as np
 import scipy.linalg
@@ -281,7 +282,7 @@ OPPOSING_TOGETHER = 0.15
 SEPARATION_PIXELS = 1.0
 
 
-def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regularisation):
+def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regularisation, pair_pixels=None):
     """Never two opposing shapes on together: for each such pair, keep the one whose pose is cheaper.
 
     The price already makes exact cancellation pointless, but shapes that
@@ -292,6 +293,13 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
     that pose misses the strokes by SEPARATION_PIXELS more (mean px a point)
     than the pair did: then the drawing asks for both. The one returned leaves the searched parameters (so
     cleanup's re-solve does not bring it back).
+
+    ``pair_pixels`` (``ArtistPrior.pair_pixels``, None: not asked) also keeps
+    both when the separated pose misses the points the pair moves (those
+    either moves by over a quarter of the most: :func:`_pair_points`) by
+    more than that many px (mean) more than the pair did: a local test, as a
+    pair that fits one feature clearly better together (a brow raised and
+    knitted, AU1 + AU4) is diluted in the mean over every curve.
 
     Returns (x, iterations, evaluations, objective, searched parameter ids).
     """
@@ -317,9 +325,28 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
             nit, nfev = nit + more_nit, nfev + more_nfev
             if best is None or value < best[1]:
                 best = (trial, value, kept)
-        if problem.summary(best[0])[2] <= problem.summary(x)[2] + SEPARATION_PIXELS:
-            x, objective, active = best
+        if problem.summary(best[0])[2] > problem.summary(x)[2] + SEPARATION_PIXELS:
+            continue
+        if pair_pixels is not None:
+            near = problem.constant(("pair points", i, j), functools.partial(_pair_points, problem, anchor, i, j))
+            if point_misses(problem, best[0])[near].mean() > point_misses(problem, x)[near].mean() + pair_pixels:
+                continue
+        x, objective, active = best
     return x, nit, nfev, objective, active
+
+
+def _pair_points(problem, anchor, i, j):
+    """(n,) bool: the reference points parameters i and j move (at the anchor) by over a quarter of the most."""
+    jacobian = problem.curve_jacobian(anchor)[: problem.n_reference]
+    motion = np.linalg.norm(jacobian[:, :, i], axis=1) + np.linalg.norm(jacobian[:, :, j], axis=1)
+    return motion > 0.25 * motion.max(initial=0.0)
+
+
+def point_misses(problem, x):
+    """(n,) px: each reference point's image distance from its target at x (eq. 2's residual, projected)."""
+    _, targets, _ = problem.summary(x)
+    posed = problem.curve_points(x)[: problem.n_reference]
+    return np.linalg.norm(problem.model.project(posed)[0] - problem.model.project(targets)[0], axis=1)
 
 
 @contextlib.contextmanager

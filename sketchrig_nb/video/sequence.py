@@ -102,7 +102,14 @@ def _pose_frame(job, x_previous, targets, lost):
 #: curve motion a unit enter as well (a shape beside a stronger one that moves the same curve): with the chin,
 #: that error 0.046 (ICT-15) and 0.027 (ICT-53) against 0.051 and 0.031 at 0.1, and every GRID clip's
 #: outer-lip correlation as high or within 0.01 (swiz3n 0.89 against 0.87, sbia1a 0.95 against 0.92).
-VIDEO_PRIOR = replace(STAGED_PRIOR, price=0.05)
+#: Two opposing shapes on together stay when separating them misses the points they move by over
+#: 1 px (``pair_pixels``): the rig's browDown opposes browInnerUp/browOuterUp on the brow, yet a brow
+#: raised and knitted (AU1 + AU4) asks for both. ICT synthetic round trip with head motion, seeds 0-3,
+#: mean weight error 15 shapes 0.046-0.062 -> 0.035-0.048, 53 shapes 0.027-0.040 -> 0.028-0.037, jawOpen
+#: r within 0.007 (bench_grid --synthetic); every GRID clip's lip-gap correlation as high or higher
+#: (lbax4n with the face's curves 0.941 -> 0.946, lrwp9a 0.960 -> 0.961, the other 20 unchanged).
+#: 0.5 px was measured too: jawOpen r fell to 0.961 (ICT-15, seed 0) and 0.920 (ICT-53, seed 1).
+VIDEO_PRIOR = replace(STAGED_PRIOR, price=0.05, pair_pixels=1.0)
 
 #: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
 #: signature, so the two never disagree) and ``cleanup``; ``anchor`` is animate's own.
