@@ -407,7 +407,9 @@ def test_the_video_prior_keeps_an_opposing_pair_the_drawing_asks_for(pair):
     targets = [camera.project(curve.points(rig.deform(truth)))[0] for curve in references]
     lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
     kept = {}
-    for pair_pixels in (animation_module.VIDEO_PRIOR.pair_pixels, None):
+    # 1 px keeps the pair; None asks only about the whole drawing and 5 px more than the separated pose
+    # misses the pair's points by (1.8-2.7 px here): both separate.
+    for pair_pixels in (animation_module.VIDEO_PRIOR.pair_pixels, None, 5.0):
         problem = PoseProblem(rig, camera, references, targets, (), rig.rest)
         pairs = opposing_pairs(problem.curve_jacobian(rig.rest)[: problem.n_reference])
         assert (min(first, second), max(first, second)) in pairs
@@ -415,4 +417,32 @@ def test_the_video_prior_keeps_an_opposing_pair_the_drawing_asks_for(pair):
                               np.arange(rig.n_params), None, Regularisation(rest=rig.rest), pair_pixels)[0]
         kept[pair_pixels] = x[[first, second]]
     np.testing.assert_allclose(kept[animation_module.VIDEO_PRIOR.pair_pixels], [pair[1], pair[3]], atol=1e-6)
-    assert min(kept[None]) == 0.0
+    assert min(kept[None]) == 0.0 and min(kept[5.0]) == 0.0
+
+
+@pytest.mark.data
+def test_pose_passes_the_video_priors_pair_pixels_to_the_staged_search():
+    """Through pose(): a brow raised and knitted fits closer with VIDEO_PRIOR than without its pair_pixels."""
+    from dataclasses import replace
+
+    from conftest import _ict_rig
+
+    from sketchrig_nb.posing import pose
+    from sketchrig_nb.video import front_camera, landmark_references
+    from sketchrig_nb.video.auto import CURVE_SETS, ICT_VIDEO_FIFTEEN
+
+    rig = _ict_rig(tuple(ICT_VIDEO_FIFTEEN))
+    if rig is None:
+        pytest.skip("SKETCHRIG_DATA does not point at a folder holding ict-facekit/ (see README: Data)")
+    camera = front_camera(rig, rig.landmarks)
+    references = list(landmark_references(rig, camera, rig.landmarks, CURVE_SETS["face"]).values())
+    truth = rig.rest.copy()
+    truth[[rig.names.index("browOuterUp_L"), rig.names.index("browDown_L")]] = 0.7, 0.4
+    targets = [camera.project(curve.points(rig.deform(truth)))[0] for curve in references]
+    video_prior = animation_module.VIDEO_PRIOR
+    kept = pose(rig, camera, references, targets, prior=video_prior)
+    separated = pose(rig, camera, references, targets, prior=replace(video_prior, pair_pixels=None))
+    # Measured: 0.31 px against 0.79 (browOuterUp_L 0.49 kept, against both returned to rest).
+    assert kept.pixel_error < separated.pixel_error - 0.2
+    outer = rig.names.index("browOuterUp_L")
+    assert kept.x[outer] > 0.2 > separated.x[outer]

@@ -172,9 +172,12 @@ def test_artist_prior_refuses_an_unknown_search():
         ArtistPrior(search="ladder")
     with pytest.raises(ValueError, match="fit_loss"):
         ArtistPrior(fit_loss=(1.0, 0.5))
-    for bad in (-1.0, float("nan"), float("inf")):
+    for bad in (-1.0, float("nan"), float("inf"), "1", True):
         with pytest.raises(ValueError, match="pair_pixels"):
             ArtistPrior(search="staged", pair_pixels=bad)
+    with pytest.raises(ValueError, match="pair_pixels works with search='staged' only"):
+        ArtistPrior(pair_pixels=1.0)
+    assert ArtistPrior(search="staged", pair_pixels=np.int64(2)).pair_pixels == 2.0
 
 
 def test_known_poses_are_still_recovered_under_a_pixel(face):

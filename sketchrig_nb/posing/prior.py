@@ -116,7 +116,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import InputError
+from .._validation import InputError, as_number
 from ..surface import SurfaceCurve
 
 __all__ = ["ArtistPrior", "DEFAULT_PRIOR", "STAGED_PRIOR", "CONTINUOUS_PRIOR", "opposing_pairs", "far_field_hold",
@@ -167,9 +167,10 @@ class ArtistPrior:
         (:data:`STAGED_PRIOR`).
     pair_pixels : float or None
         ``search="staged"`` only: two opposing shapes on together stay on
-        when returning either misses the points they move by more than this
-        (mean px) more (:func:`.stages.separate_opposing`); None (default):
-        only the mean over every curve is asked about.
+        when returning either to the anchor misses the reference points the
+        two move by more than this (mean px a point) more than the pair did
+        (:func:`.stages.separate_opposing`); None (default): only the mean
+        over every curve is asked about. ``VIDEO_PRIOR`` sets 1.0.
     damping, damping_pixels : float
         A damped-SVD ridge (off at 0, :func:`.stages.damping_ridge`): every
         direction of parameter space that moves the drawn curves less than
@@ -209,8 +210,12 @@ class ArtistPrior:
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
-        if self.pair_pixels is not None and (not np.isfinite(self.pair_pixels) or self.pair_pixels < 0):
-            raise InputError(f"ArtistPrior.pair_pixels must be None or a finite number >= 0, got {self.pair_pixels!r}")
+        if self.pair_pixels is not None:
+            if self.search != "staged":
+                raise InputError(f"ArtistPrior.pair_pixels works with search='staged' only (the continuous search "
+                                 f"separates no pair), got pair_pixels={self.pair_pixels!r} with "
+                                 f"search={self.search!r}")
+            object.__setattr__(self, "pair_pixels", as_number(self.pair_pixels, "ArtistPrior.pair_pixels", low=0))
         for name in ("fit_loss", "reach"):
             low, high = getattr(self, name)
             if not 0 <= low < high:

@@ -233,7 +233,15 @@ class PoseProblem:
         return budgets, reach > 1e-12 * self.scale
 
     def _pixel_distance(self, posed, targets):
-        return float(_norms(self.model.project(posed)[0] - self.model.project(targets)[0]).mean())
+        return float(self._point_pixels(posed, targets).mean())
+
+    def _point_pixels(self, posed, targets):
+        return _norms(self.model.project(posed)[0] - self.model.project(targets)[0])
+
+    def point_misses(self, x) -> np.ndarray:
+        """(n,) px: each reference point's image distance from its target at x; their mean is the pixel error."""
+        _, targets, _ = self.summary(x)
+        return self._point_pixels(self.curve_points(x)[: self.n_reference], targets)
 
     def summary(self, x) -> tuple[float, np.ndarray, float]:
         """Energy, target points (n, 3) and pixel error at x, from one evaluation (remembered; do not modify).

@@ -295,11 +295,13 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
     cleanup's re-solve does not bring it back).
 
     ``pair_pixels`` (``ArtistPrior.pair_pixels``, None: not asked) also keeps
-    both when the separated pose misses the points the pair moves (those
-    either moves by over a quarter of the most: :func:`_pair_points`) by
-    more than that many px (mean) more than the pair did: a local test, as a
-    pair that fits one feature clearly better together (a brow raised and
-    knitted, AU1 + AU4) is diluted in the mean over every curve.
+    both when the separated pose misses the points the pair moves
+    (:func:`_pair_points`) by more than that many px (mean a point) more
+    than the pair did: a local test, as a pair that fits one feature
+    clearly better together (a brow raised and knitted, AU1 + AU4) is
+    diluted in the mean over every curve (on ICT's nine video curves,
+    separating a brow raised and knitted, or a pucker with a stretch, misses
+    the pair's points by 1.8-2.7 px and the whole drawing by 0.3-0.7 px).
 
     Returns (x, iterations, evaluations, objective, searched parameter ids).
     """
@@ -329,24 +331,23 @@ def separate_opposing(problem, x, objective, anchor, lo, hi, active, tol, regula
             continue
         if pair_pixels is not None:
             near = problem.constant(("pair points", i, j), functools.partial(_pair_points, problem, anchor, i, j))
-            if point_misses(problem, best[0])[near].mean() > point_misses(problem, x)[near].mean() + pair_pixels:
+            if problem.point_misses(best[0])[near].mean() > problem.point_misses(x)[near].mean() + pair_pixels:
                 continue
         x, objective, active = best
     return x, nit, nfev, objective, active
 
 
 def _pair_points(problem, anchor, i, j):
-    """(n,) bool: the reference points parameters i and j move (at the anchor) by over a quarter of the most."""
+    """(n,) bool: the reference points parameters i and j move most.
+
+    Those whose summed motion (world units a unit of each, at the anchor;
+    depth included) is over a quarter of the largest: a point either shape
+    moves well counts, one both barely touch does not. Never empty for a
+    pair :func:`.prior.opposing_pairs` found (it needs motion of both).
+    """
     jacobian = problem.curve_jacobian(anchor)[: problem.n_reference]
     motion = np.linalg.norm(jacobian[:, :, i], axis=1) + np.linalg.norm(jacobian[:, :, j], axis=1)
     return motion > 0.25 * motion.max(initial=0.0)
-
-
-def point_misses(problem, x):
-    """(n,) px: each reference point's image distance from its target at x (eq. 2's residual, projected)."""
-    _, targets, _ = problem.summary(x)
-    posed = problem.curve_points(x)[: problem.n_reference]
-    return np.linalg.norm(problem.model.project(posed)[0] - problem.model.project(targets)[0], axis=1)
 
 
 @contextlib.contextmanager
