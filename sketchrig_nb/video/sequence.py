@@ -104,7 +104,8 @@ def _pose_frame(job, x_previous, targets, lost):
 #: outer-lip correlation as high or within 0.01 (swiz3n 0.89 against 0.87, sbia1a 0.95 against 0.92).
 #: Two opposing shapes on together stay when separating them misses the points they move by over
 #: 1 px (mean a point) more than the pair did (``pair_pixels``): the rig's browDown opposes
-#: browInnerUp/browOuterUp on the brow, yet a brow raised and knitted (AU1 + AU4) asks for both. ICT synthetic round trip with head motion, seeds 0-3,
+#: browInnerUp/browOuterUp on the brow, yet a brow raised and knitted (AU1 + AU4) asks for both.
+#: ICT synthetic round trip with head motion, seeds 0-3,
 #: mean weight error 15 shapes 0.046-0.062 -> 0.035-0.048, 53 shapes 0.027-0.040 -> 0.028-0.037, jawOpen
 #: r within 0.007 (bench_grid --synthetic); every GRID clip's lip-gap correlation as high or higher
 #: (lbax4n with the face's curves 0.941 -> 0.946, lrwp9a 0.960 -> 0.961, the other 20 unchanged).
