@@ -124,7 +124,7 @@ def _low_rank_pays(jacobian):
 
 
 def _low_rank_factor(jacobian, row_weights, added_diagonal):
-    """H = C C^T + diag(D) of a step whose parameters outnumber its residual rows enough to pay, else None.
+    """H = C C^T + diag(D) of a step whose parameters outnumber its rows enough to pay (:func:`_low_rank_pays`).
 
     ``jacobian`` (N, 3, d), ``row_weights`` (N,) the majoriser weights;
     C (d, 3N) = (sqrt(w) J)^T and D (d,) the ridge that
@@ -134,8 +134,6 @@ def _low_rank_factor(jacobian, row_weights, added_diagonal):
     through the 3N x 3N dual (:func:`.qp.solve_box_qp`).
     """
     count, _, d = jacobian.shape
-    if not _low_rank_pays(jacobian):
-        return None
     columns = np.ascontiguousarray((jacobian * np.sqrt(row_weights)[:, None, None]).reshape(3 * count, d).T)
     ridge = RIDGE * float(np.einsum("ij,ij->", columns, columns)) / d + 1e-300
     return columns, ridge + added_diagonal

@@ -154,12 +154,16 @@ class PoseProblem:
         are evaluated once. The last few starts are kept.
         """
         key = (np.asarray(x).tobytes(), np.asarray(active).tobytes(), self.constraint_targets.tobytes())
-        starts = self.__dict__.setdefault("_starts", {})
-        found = starts.get(key)
+        return self._remembered("_starts", key, lambda: self.residuals(x, active))
+
+    def _remembered(self, store, key, compute):
+        """``compute()``, kept under ``key`` in this problem's ``store``: the last few (_STARTS_KEPT) stay."""
+        kept = self.__dict__.setdefault(store, {})
+        found = kept.get(key)
         if found is None:
-            if len(starts) >= _STARTS_KEPT:
-                starts.clear()
-            found = starts[key] = self.residuals(x, active)
+            if len(kept) >= _STARTS_KEPT:
+                kept.clear()
+            found = kept[key] = compute()
         return found
 
     def _residuals_at(self, points, jac):
@@ -232,16 +236,12 @@ class PoseProblem:
         reach = self.reference_reach()
         return budgets, reach > 1e-12 * self.scale
 
-    def _pixel_distance(self, posed, targets):
-        return float(self._point_pixels(posed, targets).mean())
-
-    def _point_pixels(self, posed, targets):
-        return _norms(self.model.project(posed)[0] - self.model.project(targets)[0])
-
     def point_misses(self, x) -> np.ndarray:
-        """(n,) px: each reference point's image distance from its target at x; their mean is the pixel error."""
-        _, targets, _ = self.summary(x)
-        return self._point_pixels(self.curve_points(x)[: self.n_reference], targets)
+        """(n,) px: each reference point's image distance from its target at x; their mean is the pixel error.
+
+        From the same evaluation as :meth:`summary` (remembered with it; do not modify).
+        """
+        return self._summarised(x)[1]
 
     def summary(self, x) -> tuple[float, np.ndarray, float]:
         """Energy, target points (n, 3) and pixel error at x, from one evaluation (remembered; do not modify).
@@ -250,22 +250,21 @@ class PoseProblem:
         separation's pose, a candidate's): the last few are kept, by x, the
         weights and the constraint targets, everything the answer depends on.
         """
+        return self._summarised(x)[0]
+
+    def _summarised(self, x):
         key = (np.asarray(x).tobytes(), self.weights.tobytes(), self.constraint_targets.tobytes())
-        kept = self.__dict__.setdefault("_summaries", {})
-        found = kept.get(key)
-        if found is None:
-            if len(kept) >= _STARTS_KEPT:
-                kept.clear()
-            found = kept[key] = self._summary(x)
-        return found
+        return self._remembered("_summaries", key, lambda: self._summary(x))
 
     def _summary(self, x):
+        """((energy, targets (n, 3), pixel error), per-point misses (n,) px) at x."""
         points = self.curve_points(x)
         residual, _ = self._residuals_at(points, None)
         energy = float(self.weights @ _norms(residual))
         posed = points[: self.n_reference]
         targets = posed - residual[: self.n_reference]
-        return energy, targets, self._pixel_distance(posed, targets)
+        misses = _norms(self.model.project(posed)[0] - self.model.project(targets)[0])
+        return (energy, targets, float(misses.mean())), misses
 
 
 #: How many solve starts :meth:`PoseProblem.start_residuals` (and summaries, :meth:`PoseProblem.summary`) keeps.
