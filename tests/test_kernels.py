@@ -79,7 +79,7 @@ def test_reference_normal_equations_match(compiled):
     rng = np.random.default_rng(2)
     residual, jacobian, weights = rng.normal(size=(20, 3)), rng.normal(size=(20, 3, 7)), rng.uniform(0.1, 2, 20)
     for a, b in zip(_reference.normal_equations(residual, jacobian, weights, 1e-6),
-                    compiled["normal_equations"](residual, jacobian, weights, 1e-6)):
+                    compiled["normal_equations"](residual, jacobian, weights, 1e-6, np.arange(7), np.ones(7))):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
@@ -124,6 +124,54 @@ def test_a_linear_problems_points_are_its_rigs_deformed_curve_points(compiled, d
         PoseProblem(demo15, camera, [curve], [target + [0.0, 3.0]], (), np.zeros(demo15.n_params + 2))
 
 
+def test_normal_equations_take_a_negated_column_from_its_pair_to_the_bit(compiled):
+    """A column exactly minus another (an offset's -x after +x) given as that one's, with a sign, is not multiplied
+    out, yet every bit of H and g is that of multiplying it out (irls._columns passes such pairs)."""
+    rng = np.random.default_rng(11)
+    residual, weights = rng.normal(size=(193, 3)), rng.uniform(0.1, 2, 193)
+    jacobian = rng.normal(size=(193, 3, 12))
+    jacobian[:40, :, 8] = 0.0                           # zeros on the rows a feature's offset does not move
+    jacobian[:, :, 5], jacobian[:, :, 9] = -jacobian[:, :, 4], -jacobian[:, :, 8]
+    own = np.array([0, 1, 2, 3, 4, 6, 7, 8, 10, 11])
+    source = np.array([0, 1, 2, 3, 4, 4, 5, 6, 7, 7, 8, 9])
+    sign = np.where(np.isin(np.arange(12), own), 1.0, -1.0)
+    found = compiled["normal_equations"](residual, np.ascontiguousarray(jacobian[:, :, own]), weights, 1e-10,
+                                         source, sign)
+    multiplied = compiled["normal_equations"](residual, jacobian, weights, 1e-10, np.arange(12), np.ones(12))
+    assert all(np.array_equal(a, b) for a, b in zip(found, multiplied))
+    reference = _reference.normal_equations(residual, jacobian, weights, 1e-10)
+    for a, b in zip(found, reference):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-10)
+
+
+def test_a_problem_finds_the_offsets_negated_columns(demo15):
+    """with_offsets' one-sided +x/-x and +y/-y shifts are found as pairs; the rig's own shapes are not."""
+    from sketchrig_nb import datasets
+    from sketchrig_nb.posing.problem import PoseProblem
+    from sketchrig_nb.surface import Surface, project_stroke
+    from sketchrig_nb.video.offsets import with_offsets
+    camera = datasets.demo_camera(640, 480)
+    surface = Surface(demo15.rest_vertices, demo15.faces)
+    features = datasets.demo_face_features()
+    references = {name: project_stroke(surface, camera, camera.project(demo15.rest_vertices[features[name]])[0])
+                  for name in ("upper_lip", "lower_lip")}
+    rig, moved = with_offsets(demo15, references, {"mouth": ("upper_lip", "lower_lip")}, camera)
+    targets = [camera.project(c.points_from_subset(rig.deform(rig.rest, c.vertex_ids)))[0] for c in moved.values()]
+    problem = PoseProblem(rig, camera, list(moved.values()), targets, (), rig.rest)
+    d = demo15.n_params
+    everything = np.arange(rig.n_params)
+    found = problem.negated_columns(everything)
+    assert found[d + 1] == d and found[d + 3] == d + 2 and found[d] == d and found[d + 2] == d + 2
+    # Every pair found is exact (the demo face's left and right jaw shapes are too, on the lips), no other is.
+    basis = problem.curve_jacobian(rig.rest)
+    for p in range(1, rig.n_params):
+        exact = np.array_equal(basis[:, :, p], -basis[:, :, p - 1]) and found[p - 1] == p - 1
+        assert (found[p] == p - 1) == exact and found[p] in (p, p - 1)
+    # Without the +x, its -x has no partner before it; the +y/-y pair stays.
+    without = problem.negated_columns(np.delete(everything, d))
+    assert without[d] == d and without[d + 2] == d + 1
+
+
 def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):
     """_dot4 forms _dot's sums; the face's size (193 points, 27 parameters) and a strided Jacobian agree too."""
     from sketchrig_nb.posing._jit_pairing import _dot, _dot4
@@ -132,7 +180,7 @@ def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):
     assert _dot4(a, *b) == tuple(_dot(a, column) for column in b)
     residual, weights = rng.normal(size=(193, 3)), rng.uniform(0.1, 2, 193)
     strided = rng.normal(size=(193, 3, 54))[:, :, ::2]
-    hessian, gradient = compiled["normal_equations"](residual, strided, weights, 1e-10)
+    hessian, gradient = compiled["normal_equations"](residual, strided, weights, 1e-10, np.arange(27), np.ones(27))
     rows = (strided * np.sqrt(weights)[:, None, None]).reshape(-1, 27)
     expected = rows.T @ rows
     expected[np.diag_indices(27)] += 1e-10 * np.trace(expected) / 27

@@ -299,50 +299,69 @@ def _dot4(a, b0, b1, b2, b3):
 
 
 @_jit
-def _normal_equations(residual, jacobian, weights, ridge):
+def _normal_equations(residual, jacobian, weights, ridge, source, sign):
     """IRLS normal equations H = sum_i w_i J_i^T J_i + ridge (d, d) and g = sum_i w_i J_i^T f_i (d,).
 
-    ``residual`` (N, 3), ``jacobian`` (N, 3, d), ``weights`` (N,): the
-    majoriser weights w_i / ||f_i|| of the current step. ``ridge`` times
-    the mean of H's diagonal is added to the diagonal.
+    ``residual`` (N, 3), ``jacobian`` (N, 3, u), ``weights`` (N,): the
+    majoriser weights w_i / ||f_i|| of the current step; ``source`` (d,)
+    int64 and ``sign`` (d,) of +-1: parameter p's column of J is
+    ``sign[p]`` x column ``source[p]`` of ``jacobian`` (the identity and
+    ones when u = d). ``ridge`` times the mean of H's diagonal is added to
+    the diagonal.
 
-    Written as d (d + 1) / 2 contiguous dot products over the 3N rows
+    Written as u (u + 1) / 2 contiguous dot products over the 3N rows
     rather than a BLAS product: on a loaded 2-core machine multi-threaded
     BLAS took 40-60 ms for d = 200-400 (3 ms single-threaded); this takes
     0.4 ms at d = 200 and never starts a thread. The rows of (sqrt(w) J)^T
     are written one parameter at a time (contiguous stores) and four
     products share each pass over a row (:func:`_dot4`): 40 to 30 us for
     the face's 193 points and 27 parameters.
+
+    The parameters given by another's column (the one-sided feature
+    offsets of :func:`sketchrig_nb.video.offsets.with_offsets` come in
+    +x/-x, +y/-y pairs, :func:`.irls._columns`) are not multiplied out:
+    their products are the other's with the sign flipped, which is what
+    multiplying them out gives, to the bit (every product and partial sum
+    changes sign exactly). The face's 31 parameters have 23 columns: 496
+    products become 276.
     """
-    count, d = residual.shape[0], jacobian.shape[2]
+    count, d, computed = residual.shape[0], source.shape[0], jacobian.shape[2]
     rows = 3 * count
-    columns = np.empty((d, rows))                 # (sqrt(w) J)^T, one contiguous row per parameter
+    columns = np.empty((computed, rows))             # (sqrt(w) J)^T, one contiguous row per parameter
     scaled_residual = np.empty(rows)
     roots = np.empty(count)
     for i in range(count):
         roots[i] = np.sqrt(weights[i])
         for c in range(3):
             scaled_residual[3 * i + c] = roots[i] * residual[i, c]
-    for p in range(d):
-        column = columns[p]
+    for a in range(computed):
+        column = columns[a]
         for i in range(count):
             for c in range(3):
-                column[3 * i + c] = roots[i] * jacobian[i, c, p]
+                column[3 * i + c] = roots[i] * jacobian[i, c, a]
+    products = np.empty((computed, computed))
+    dots = np.empty(computed)
+    for a in range(computed):
+        dots[a] = _dot(columns[a], scaled_residual)
+        tail = a + (computed - a) // 4 * 4          # columns a..tail-1 in fours, the rest one by one
+        for b in range(a, tail, 4):
+            values = _dot4(columns[a], columns[b], columns[b + 1], columns[b + 2], columns[b + 3])
+            for j in range(4):
+                products[a, b + j] = values[j]
+                products[b + j, a] = values[j]
+        for b in range(tail, computed):
+            value = _dot(columns[a], columns[b])
+            products[a, b] = value
+            products[b, a] = value
     hessian = np.empty((d, d))
     gradient = np.empty(d)
+    for p in range(d):
+        a = source[p]
+        gradient[p] = sign[p] * dots[a]
+        for q in range(d):
+            hessian[p, q] = sign[p] * sign[q] * products[a, source[q]]
     mean = 0.0
     for p in range(d):
-        gradient[p] = _dot(columns[p], scaled_residual)
-        tail = p + (d - p) // 4 * 4               # columns p..tail-1 in fours, the rest one by one
-        for q in range(p, tail, 4):
-            values = _dot4(columns[p], columns[q], columns[q + 1], columns[q + 2], columns[q + 3])
-            for k in range(4):
-                hessian[p, q + k] = values[k]
-                hessian[q + k, p] = values[k]
-        for q in range(tail, d):
-            value = _dot(columns[p], columns[q])
-            hessian[p, q] = value
-            hessian[q, p] = value
         mean += hessian[p, p] / d
     for p in range(d):
         hessian[p, p] += ridge * mean + 1e-300

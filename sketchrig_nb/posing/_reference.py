@@ -117,8 +117,10 @@ def linear_points(base, by_parameter, poses):
     return base[None] + np.einsum("md,dn->mn", poses, by_parameter)
 
 
-def normal_equations(residual, jacobian, weights, ridge):
+def normal_equations(residual, jacobian, weights, ridge, source=None, sign=None):
     """H (d, d) and g (d,) of an IRLS step: see :func:`._kernels.normal_equations`."""
+    if source is not None:
+        jacobian = jacobian[:, :, source] * sign
     root = np.sqrt(weights)
     scaled = (jacobian * root[:, None, None]).reshape(-1, jacobian.shape[2])
     hessian = scaled.T @ scaled

@@ -53,7 +53,9 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     # the best fit is not exact, IRLS converges linearly and its tail is invisible.
     negligible = 1e-4 * tol * problem.scale * len(weights)
     x = x.copy()
-    residual, jac = problem.start_residuals(x, active)
+    # Parameters whose columns are minus another's are differentiated through that one (see _columns).
+    differentiated, source, sign = _columns(problem, active)
+    residual, jac = problem.start_residuals(x, differentiated)
     norms = _norms(residual)
     objective = total(norms) + regularisation.penalty(x)
     nfev, damping, iterations = 1, 0.0, 0
@@ -63,12 +65,12 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     active_lo, active_hi = lo[active], hi[active]
     for iterations in range(1, max_iterations + 1):
         if jac is None:                # the step taken is differentiated only now that another follows
-            jac = problem.jacobian_from(state, active)
+            jac = problem.jacobian_from(state, differentiated)
         # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
         # H singular. It must stay tiny: at 1e-6 of the mean diagonal it halved every
         # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
         row_weights = weights / np.maximum(norms, floor)
-        hessian, gradient = _kernels.normal_equations(residual, jac, row_weights, RIDGE)
+        hessian, gradient = _kernels.normal_equations(residual, jac, row_weights, RIDGE, source, sign)
         # A dense ridge (the damped-SVD prior's) breaks the H = C C^T + diagonal form.
         low_rank = regularisation.ridge_matrix is None and _low_rank_pays(jac)
         unregularised = hessian.diagonal().copy() if low_rank else None
@@ -113,6 +115,28 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
 RIDGE = 1e-10
 
 
+def _columns(problem, active):
+    """The parameters a solve differentiates, and how the active ones' Jacobian columns follow from theirs.
+
+    Returns (ids (u,), source (a,) int64, sign (a,) float): active
+    parameter p's residual Jacobian column is ``sign[p]`` x column
+    ``source[p]`` of the Jacobian over ``ids``. A parameter whose column
+    is exactly minus another's (:meth:`.problem.PoseProblem.negated_columns`:
+    the one-sided offsets' -x and -y) is neither differentiated nor
+    multiplied out (:func:`._kernels.normal_equations`), to the bit the
+    same steps. Every parameter is its own where the low-rank path
+    (:func:`_low_rank_factor`) needs the whole Jacobian.
+    """
+    active = np.asarray(active)
+    own = np.arange(len(active))
+    negated = problem.negated_columns(active)
+    if np.array_equal(negated, own) or _low_rank_pays_at(len(problem.weights), len(active)):
+        return active, own, np.ones(len(active))
+    kept = negated == own
+    slot = np.cumsum(kept) - 1
+    return active[kept], slot[negated], np.where(kept, 1.0, -1.0)
+
+
 #: No start for the QP's active-set phase (:func:`.qp.solve_box_qp`'s ``x0=None``).
 _NO_START = np.empty(0)
 
@@ -120,6 +144,11 @@ _NO_START = np.empty(0)
 def _low_rank_pays(jacobian):
     """Whether a step's parameters (d) outnumber its 3N residual rows enough for :func:`_low_rank_factor`."""
     count, _, d = jacobian.shape
+    return _low_rank_pays_at(count, d)
+
+
+def _low_rank_pays_at(count, d):
+    """:func:`_low_rank_pays` for N = ``count`` points and d parameters."""
     return d > 2 * 3 * count + 16
 
 

@@ -134,6 +134,31 @@ class PoseProblem:
             self._jacobian_key, self._jacobian = key, np.ascontiguousarray(self._basis[:, :, active])
         return self._jacobian
 
+    def negated_columns(self, active) -> np.ndarray:
+        """(a,) int64: for each active parameter p, itself, or the earlier one whose Jacobian column it is minus.
+
+        For the normal equations (:func:`._kernels.normal_equations`): a
+        linear rig's parameter that moves every curve point exactly opposite
+        to the parameter before it (a one-sided offset's -x after its +x,
+        :func:`sketchrig_nb.video.offsets.with_offsets`) has a residual
+        Jacobian column exactly minus that one's, at every x and with either
+        correspondence (the pairing's derivative is linear in the column, in
+        IEEE arithmetic, which negates exactly). Other rigs: every parameter itself.
+        """
+        active = np.asarray(active)
+        if not self.linear:
+            return np.arange(len(active), dtype=np.int64)
+
+        def find():
+            columns = self._basis[:, :, active]
+            found = np.arange(len(active), dtype=np.int64)
+            for p in range(1, len(active)):
+                if found[p - 1] == p - 1 and np.array_equal(columns[:, :, p], -columns[:, :, p - 1]):
+                    found[p] = p - 1
+            return found
+
+        return self.constant(("negated columns", active.tobytes()), find)
+
     def residuals(self, x, active=None):
         """Per-point residuals (N, 3) and, for ``active`` parameters, their Jacobian (N, 3, a).
 
