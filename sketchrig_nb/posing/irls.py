@@ -128,6 +128,12 @@ def _columns(problem, active):
     (:func:`_low_rank_factor`) needs the whole Jacobian.
     """
     active = np.asarray(active)
+    # The same few active sets recur frame after frame (a video's layout is shared): found once each.
+    return problem.constant(("irls columns", active.tobytes()), lambda: _columns_of(problem, active))
+
+
+def _columns_of(problem, active):
+    """:func:`_columns`, computed."""
     own = np.arange(len(active))
     negated = problem.negated_columns(active)
     if np.array_equal(negated, own) or _low_rank_pays_at(len(problem.weights), len(active)):

@@ -135,7 +135,7 @@ class PoseProblem:
         return self._jacobian
 
     def negated_columns(self, active) -> np.ndarray:
-        """(a,) int64: for each active parameter p, itself, or the earlier one whose Jacobian column it is minus.
+        """(a,) int64: for each active parameter, its own place, or the place of the one whose column it is minus.
 
         For the normal equations (:func:`._kernels.normal_equations`): a
         linear rig's parameter that moves every curve point exactly opposite
@@ -143,21 +143,28 @@ class PoseProblem:
         :func:`sketchrig_nb.video.offsets.with_offsets`) has a residual
         Jacobian column exactly minus that one's, at every x and with either
         correspondence (the pairing's derivative is linear in the column, in
-        IEEE arithmetic, which negates exactly). Other rigs: every parameter itself.
+        IEEE arithmetic, which negates exactly). It is given the place of
+        that parameter among ``active`` when that one is active too. Other
+        rigs: every parameter its own place.
         """
         active = np.asarray(active)
+        own = np.arange(len(active), dtype=np.int64)
         if not self.linear:
-            return np.arange(len(active), dtype=np.int64)
+            return own
+        partner = self.constant("negated columns", self._negated_parameters)[active]
+        place = np.full(self.rig.n_params, -1, dtype=np.int64)
+        place[active] = own
+        paired = (partner != active) & (place[partner] >= 0)
+        return np.where(paired, place[partner], own)
 
-        def find():
-            columns = self._basis[:, :, active]
-            found = np.arange(len(active), dtype=np.int64)
-            for p in range(1, len(active)):
-                if found[p - 1] == p - 1 and np.array_equal(columns[:, :, p], -columns[:, :, p - 1]):
-                    found[p] = p - 1
-            return found
-
-        return self.constant(("negated columns", active.tobytes()), find)
+    def _negated_parameters(self):
+        """(d,) int64: each parameter, or the one just before it when its curve motion is exactly minus that one's."""
+        basis = self._basis
+        found = np.arange(basis.shape[2], dtype=np.int64)
+        for p in range(1, len(found)):
+            if found[p - 1] == p - 1 and np.array_equal(basis[:, :, p], -basis[:, :, p - 1]):
+                found[p] = p - 1
+        return found
 
     def residuals(self, x, active=None):
         """Per-point residuals (N, 3) and, for ``active`` parameters, their Jacobian (N, 3, a).
