@@ -444,6 +444,7 @@ def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
     assert np.abs(result.animation.x[:, untracked]).max() < 0.1, "shapes of untracked features moved"
     assert result.tracks.stable is not None and result.animation.failed.sum() == 0
     assert result.tracks.names == TRACKED_CURVES, "the chin is tracked only when posed"
+    assert result.tracks.info["max_level"] == 2, "a GRID face (about 100 px wide) needs two pyramid levels"
     # The defaults: the detector blended in (a gain per curve), a free offset for the mouth, poses of the rig only.
     gains = result.tracks.info["fused"]["detector_gain"]
     assert len(gains) == len(result.tracks.names) and all(0 <= g <= 1 for g in gains)
@@ -687,3 +688,18 @@ def test_a_narrow_fit_moves_a_point_with_its_nearest_survivor(rng):
     assert done[0] and np.isfinite(fitted).all()
     np.testing.assert_allclose(fitted[0, :8] - start[0, :8], np.tile([2.0, 0.0], (8, 1)), atol=1e-12)
     np.testing.assert_allclose(fitted[0, 8:] - start[0, 8:], np.tile([0.0, -3.0], (8, 1)), atol=1e-12)
+
+
+def test_the_flows_pyramid_follows_a_fifth_of_the_face_a_frame():
+    """pyramid_levels: the fewest levels (at least 2) whose top level, in half a 15 px window, follows 0.18 of the
+    face's width; a face twice as wide needs one level more."""
+    from sketchrig_nb.video.auto import FLOW_REACH, pyramid_levels
+
+    def face(width):
+        return {"brow_R": np.array([[10.0, 50.0], [10.0 + width / 2, 40.0]]),
+                "brow_L": np.array([[10.0 + width / 2, 40.0], [10.0 + width, 50.0]])}
+
+    assert [pyramid_levels(face(w)) for w in (20, 90, 155, 300, 320, 600, 650)] == [2, 2, 2, 3, 4, 4, 5]
+    for width in (90.0, 300.0, 650.0):
+        levels = pyramid_levels(face(width))
+        assert 7 * 2 ** levels >= FLOW_REACH * width and (levels == 2 or 7 * 2 ** (levels - 1) < FLOW_REACH * width)

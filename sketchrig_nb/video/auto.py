@@ -39,8 +39,8 @@ from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, ret
 from .sequence import animate
 from .tracking import TrackedCurves, track_curves
 
-__all__ = ["ICT_VIDEO_FIFTEEN", "measurable_shapes", "CURVE_SETS", "TRACKED_CURVES", "REFERENCE_ANCHORS",
-           "VideoAnimation", "animate_video", "front_camera", "landmark_references"]
+__all__ = ["ICT_VIDEO_FIFTEEN", "measurable_shapes", "pyramid_levels", "CURVE_SETS", "TRACKED_CURVES",
+           "REFERENCE_ANCHORS", "VideoAnimation", "animate_video", "front_camera", "landmark_references"]
 
 #: ICT-FaceKit's shapes for video: the mouth's seven, brows' six, two blinks
 #: (the issue's "ICT with 15 shapes"; ``sketchrig animate --rig ict``).
@@ -119,6 +119,33 @@ def landmark_references(rig, camera, landmark_vertices, names) -> dict:
 #: then under the staged prior's tolerance, read a jaw opening under a smile as mouthLowerDown up
 #: to 0.2 (tests/test_video.py); either costs about 12 % of the face's frame rate.
 REFERENCE_ANCHORS = {"chin": 16}
+
+
+#: The largest motion a frame, as a fraction of the face's width (the frame-0 curves' horizontal extent),
+#: that the optical flow's pyramid is chosen to follow: twice the most any landmark of the eleven GRID
+#: speakers moves between frames (0.087 of the width, swiz3n: 8.2 px of 95; 0.042-0.072 on the others).
+FLOW_REACH = 0.18
+
+
+def pyramid_levels(curves, win_size: int = 15, reach: float = FLOW_REACH) -> int:
+    """Pyramid levels for :func:`~sketchrig_nb.video.track_curves` on a face drawn by ``curves`` (name -> (k, 2) px).
+
+    Lucas-Kanade follows a motion at the top level of its pyramid, 2^L
+    times smaller, within half its window: the fewest levels (at least 2)
+    with ``(win_size // 2) * 2**L >= reach * width`` follow ``reach`` of
+    the face's width a frame. A level more costs time and follows nothing
+    a talking face does: GRID's faces (86-102 px wide) get 2 (28 px a
+    frame), a face 300 px wide 3, one 600 px wide 4. Measured on the
+    eleven GRID clips (``benchmarks/bench_grid.py``, both curve sets): every
+    lip-gap correlation that of 3 levels, or up to 0.003 higher, and the
+    tracking about 1.2x faster.
+    """
+    points = np.concatenate([np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in curves.values()])
+    width = float(np.ptp(points[:, 0]))
+    levels = 2
+    while (win_size // 2) * 2 ** levels < reach * width and levels < 8:
+        levels += 1
+    return levels
 
 
 #: A shape is posed from the tracked curves only when it moves their vertices
@@ -264,7 +291,8 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     lap("detect")
     # With the detector holding the drift, the flow's own drift control (re-tracking every point from
     # frame 0) does the same job at the cost of a second optical flow per frame: it is skipped.
-    tracks = track_curves(video, frame0, n_points=n_points, stable=stable, anchor=drift is None, progress=progress)
+    tracks = track_curves(video, frame0, n_points=n_points, stable=stable, anchor=drift is None, progress=progress,
+                          max_level=pyramid_levels(frame0))
     if drift is not None:
         detected = curves_from_landmarks(landmarks, n_points=n_points, fps=video.fps, names=tracks.names)
         tracks = (blend_landmarks(tracks, detected, detector_gain) if drift == "blend"
