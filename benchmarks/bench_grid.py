@@ -27,7 +27,7 @@ through :func:`sketchrig_nb.video.animate_video`:
   (optical flow, 10 curves x 16 points + 13 stable points, and the chin with "face"), head motion with
   eq. 8, animating, and the last three together, wall clock, then the last
   three in CPU time (``time.process_time``: OpenCV's flow runs on every core). The machine is shared:
-  compare rows of one run, not runs.
+  compare rows of one run, not runs; ``--repeat 3`` reports each stage's least time of three runs.
 
 ``--synthetic``: a round trip with known answers. ICT (15 shapes, then all 53)
 is posed from known smooth weights while its head drifts 2 cm towards the
@@ -59,17 +59,23 @@ def lip_gap(points):
     return np.linalg.norm(points[:, INNER_UP] - points[:, INNER_DOWN], axis=-1).mean(axis=1)
 
 
-def run_clip(video, rig, curve_set, head_motion, measured, second_gap=None, **options):
-    started = time.perf_counter()
-    result = animate_video(video, rig, curves=curve_set, head_motion=head_motion, **options)
-    total = time.perf_counter() - started
+def run_clip(video, rig, curve_set, head_motion, measured, second_gap=None, repeat=1, **options):
+    """One clip and curve set through animate_video, ``repeat`` times: the poses of the last run (every run
+    poses the same), each stage's time the least of the runs (what the machine can do when nothing else runs)."""
+    runs = []
+    for _ in range(repeat):
+        started = time.perf_counter()
+        result = animate_video(video, rig, curves=curve_set, head_motion=head_motion, **options)
+        runs.append((time.perf_counter() - started, dict(result.seconds), dict(getattr(result, "cpu_seconds", {}))))
+    total = min(r[0] for r in runs)
+    s = {k: min(r[1][k] for r in runs) for k in runs[0][1]}
+    cpu = {k: min(r[2][k] for r in runs) for k in runs[0][2]}         # an older package has no cpu_seconds
     x = result.animation.x
     posed = np.stack([rig.deform(p)[rig.landmarks] for p in x])
     corr = float(np.corrcoef(lip_gap(posed), lip_gap(measured))[0, 1])
     corr_second = _correlation(lip_gap(posed), second_gap)
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(UNTRACKED[curve_set])]
     peak = float(x[:, untracked].max()) if untracked else float("nan")
-    s, cpu = result.seconds, getattr(result, "cpu_seconds", {})     # an older package has no cpu_seconds
     return {"corr": corr, "corr_second": corr_second, "untracked": peak,
             "px": float(np.nanmean(result.animation.pixel_error)),
             "frames": video.count, "total": total, "track": s["track"], "animate": s["animate"],
@@ -112,6 +118,8 @@ def main(argv=None):
                              "mesh read as the 68 points, or the mean of the two (MediaPipe must be importable)")
     parser.add_argument("--sheet", default=None, metavar="PNG",
                         help="with MediaPipe: write the frames where dlib and MediaPipe disagree most (first clip)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="run each clip and set this many times and report each stage's least time")
     parser.add_argument("--synthetic", action="store_true",
                         help="only the synthetic round trip (ICT from known weights, moving head), every head model")
     args = parser.parse_args(argv)
@@ -152,8 +160,7 @@ def main(argv=None):
                                                     args.sheet)
         tracked = _tracked_landmarks(args.detector, mesh, landmarks)
         for curve_set in args.sets:
-            r = run_clip(video, rig, curve_set, head, landmarks, second_gap, **options,
-                         **tracked)
+            r = run_clip(video, rig, curve_set, head, landmarks, second_gap, args.repeat, **options, **tracked)
             together = r["track"] + r["head"] + r["animate"]
             print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['corr_second']:>7.3f} {agreement:>7.3f} "
                   f"{r['untracked']:>9.2f} {r['px']:>5.2f} "
