@@ -191,3 +191,115 @@ def test_a_report_handled_on_another_thread_during_the_push_is_not_lost(setup):
     assert viewport.pushes == before + 1, "the next mesh waited for an acknowledgement already received"
     page.settle()
     assert viewport.in_flight == 0
+
+
+class ReportDuringPush:
+    """A page's report applied on thread "report" while thread "push" pushes a mesh, in a forced order.
+
+    ipywidgets applies the report in ``set_state`` inside traitlets'
+    ``hold_trait_notifications``, which replaces the attribute's
+    ``notify_change`` with a cache until it ends. ``when`` picks where the
+    push's change of ``array`` meets that cache:
+
+    - ``"inside"``: the whole push runs while the report is being applied
+      (paused in ``from_json``, which set_state calls inside the hold);
+    - ``"at_the_end"``: the push has fetched ``notify_change`` (the cache)
+      when the report is applied to its end, and delivers its change after
+      (paused while the change's Bunch is built, between the two).
+
+    Each pause waits for the other thread at most ``patience`` seconds: a
+    viewport that serialises the two never lets the other thread get there.
+    """
+
+    patience = 0.5
+
+    def __init__(self, viewport, monkeypatch, when):
+        self.viewport = viewport
+        self.position = position = viewport.geometry.attributes["position"]
+        self.messages, self.errors = [], []
+        position._send = self._send
+        self.in_report, self.pushed, self.fetched, self.reported = (threading.Event() for _ in range(4))
+
+        def from_json(value, widget):  # set_state's conversion of each value, inside the hold
+            self.in_report.set()
+            (self.pushed if when == "inside" else self.fetched).wait(self.patience)
+            return value
+
+        monkeypatch.setattr(position, "_trait_from_json", from_json)
+        if when == "at_the_end":
+            import traitlets.traitlets as trait_module
+
+            reported, fetched = self.reported, self.fetched
+
+            class Change(trait_module.Bunch):
+                # HasTraits._notify_trait runs ``self.notify_change(Bunch(...))``: the method is
+                # fetched before the change is built.
+                def __init__(self, *args, **kwargs):
+                    if threading.current_thread().name == "push" and kwargs.get("owner") is position \
+                            and kwargs.get("name") == "array":
+                        fetched.set()
+                        reported.wait(ReportDuringPush.patience)
+                    super().__init__(*args, **kwargs)
+
+            monkeypatch.setattr(trait_module, "Bunch", Change)
+
+    def _send(self, msg, buffers=None):
+        if msg.get("method") == "update" and "array" in msg.get("state", {}):
+            self.messages.append(threading.current_thread().name)
+
+    def _guarded(self, function):
+        def run():
+            try:
+                function()
+            except Exception as error:  # noqa: BLE001 - the test reports it
+                self.errors.append(repr(error))
+        return run
+
+    def run(self, version, push):
+        def report():
+            self.position.set_state({"version": version})  # as ipykernel's comm handler does
+            self.reported.set()
+
+        def pushing():
+            self.in_report.wait(10)
+            push()
+            self.pushed.set()
+
+        threads = [threading.Thread(target=self._guarded(report), name="report"),
+                   threading.Thread(target=self._guarded(pushing), name="push")]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(20)
+        assert not any(thread.is_alive() for thread in threads), "the report and the push deadlocked"
+
+
+@pytest.mark.parametrize("when", ["inside", "at_the_end"])
+def test_a_push_while_a_report_is_applied_sends_its_own_message(setup, monkeypatch, when):
+    rig, viewport, page, clock = setup
+    viewport.set_vertices(pose(rig, 0.1))
+    assert viewport.sent == 1
+    race = ReportDuringPush(viewport, monkeypatch, when)
+    # The page applied that mesh (version 2 -> 3) and reports it on the subshell's thread while
+    # the main thread pushes the final pose with flush=True (as a committed pose does).
+    race.run(3, lambda: viewport.set_vertices(pose(rig, 0.2), flush=True))
+    assert race.errors == []  # "at_the_end" raised "dictionary changed size during iteration"
+    # "inside": the push's change was caught in the report's cache and sent from the report's
+    # thread after the push returned; "at_the_end": it went into the cache after it was emitted,
+    # and the page never got the mesh.
+    assert race.messages == ["push"], race.messages
+    assert viewport.sent == 2 and viewport.applied == 1 and viewport.in_flight == 1
+    assert viewport._last_version == 3
+
+
+def test_ready_listeners_of_a_report_run_after_the_geometry_lock_is_released(setup):
+    rig, viewport, page, clock = setup
+    held = []
+    # A listener may take a lock whose holder pushes (a tool's live throttle): it must not run
+    # under the geometry lock, or the two threads would each wait for the other's lock.
+    viewport.on_stroke(lambda: held.append(viewport._geometry_lock._is_owned()), "ready")
+    viewport.set_vertices(pose(rig, 0.1))
+    page.inbox.clear()
+    viewport.geometry.attributes["position"].set_state({"version": 3})  # the page's report, as the comm applies it
+    assert held == [False] and viewport.in_flight == 0
+

@@ -17,6 +17,25 @@ acknowledgement already received (every push then went on the 0.5 s
 timeout). Two pushes could also write the position trait at once and both
 messages carry the second mesh. Every push (the throttle) and every report
 are therefore handled under one lock, ``_geometry_lock``.
+
+Holding it in the acknowledgement's observer was not enough: the report
+itself must be applied under it. ipywidgets applies a page's update in
+``Widget.set_state`` inside traitlets' ``hold_trait_notifications()``
+(traitlets 5.15), which sets ``self.notify_change = hold`` on the attribute
+*object* (a function caching each change) and emits the cache only when it
+ends. A push on the other thread at that moment looks ``notify_change`` up on
+the same object and gets the report's cache: the change of ``array`` is
+cached instead of sent, so the push returns having sent nothing and counted
+nothing; the report's thread then sends that message and counts it, outside
+the lock, after the push has let go of it. When the push fetched the cache
+just before the report emitted it, the change is added after the emission
+(the page never gets that mesh: it keeps showing an older one) or during it
+(``RuntimeError: dictionary changed size during iteration`` out of the
+report's ``set_state``). So the viewport's attributes apply the page's
+reports through :meth:`GeometryBackPressure._apply_page_state`, under the
+lock (``viewport._GeometryAttribute``), and every write of their arrays holds
+it; the "ready" listeners, which may take other locks (a tool's throttle
+whose call pushes), still run after it is released.
 """
 from __future__ import annotations
 
@@ -28,9 +47,31 @@ class GeometryBackPressure:
 
     The viewport sets ``sent``, ``applied``, ``acks``, ``ack_timeout``,
     ``_version_base``, ``_last_version``, ``_sent_at``, ``_geometry_lock``
-    (a ``threading.RLock``) and its throttled ``_push`` (holding that lock)
-    before observing the position attribute.
+    (a ``threading.RLock``), ``_page_update`` (a ``threading.local``) and
+    its throttled ``_push`` (holding that lock) before observing the
+    position attribute, whose page updates go through
+    :meth:`_apply_page_state`.
     """
+
+    def _apply_page_state(self, set_state, sync_data):
+        """Apply a page's update of a geometry attribute (``set_state(sync_data)``, ipywidgets') under the lock.
+
+        Never while a push writes the arrays (see the module): the update's
+        ``hold_trait_notifications`` would catch the push's change. A
+        "ready" the update raised is dispatched once the lock is released.
+        """
+        local = self._page_update  # per thread: a report on one thread defers only its own "ready"
+        with self._geometry_lock:
+            local.depth = getattr(local, "depth", 0) + 1
+            try:
+                set_state(sync_data)
+            finally:
+                local.depth -= 1
+                ready = local.depth == 0 and getattr(local, "ready", False)
+                if ready:
+                    local.ready = False
+        if ready:
+            self._dispatch("ready")
 
     def _on_position_sent(self, change):
         # The array trait compares values (np.array_equal): positions equal
@@ -82,6 +123,10 @@ class GeometryBackPressure:
                 self._sent_at = None
                 self._push.release()
         # Outside the lock: a listener may push (and take other locks) from this thread.
+        # A report applied by _apply_page_state holds the lock here: it dispatches after.
+        if getattr(self._page_update, "depth", 0):
+            self._page_update.ready = True
+            return
         self._dispatch("ready")
 
     def geometry_wait(self) -> float:

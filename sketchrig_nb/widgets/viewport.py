@@ -62,6 +62,30 @@ def default_camera(vertices, width: int, height: int, fov: float = 30.0) -> Came
                           near=distance / 100, far=distance * 100)
 
 
+class _GeometryAttribute(three.BufferAttribute):
+    """pythreejs' BufferAttribute whose updates from the page go through the viewport (under its geometry lock).
+
+    The class keeps pythreejs' model names, so the page builds a plain
+    three.js BufferAttribute from it. Only the kernel side differs: the page's
+    reports (the ``version`` three.js bumps on every array applied) are
+    handed to ``apply_page_state(set_state, sync_data)``, which applies them
+    under the lock every write of the arrays holds. ipywidgets' ``set_state``
+    runs inside traitlets' ``hold_trait_notifications``, which swaps this
+    *object's* ``notify_change`` for a cache until it ends: an array written
+    meanwhile on another thread had its change caught in that cache, so its
+    message went later from the report's thread or never (see
+    :mod:`sketchrig_nb.widgets._backpressure`).
+    """
+
+    def __init__(self, array, apply_page_state):
+        # Set before the widget exists: nothing may call set_state without it.
+        self._apply_page_state = apply_page_state
+        super().__init__(array, normalized=False)
+
+    def set_state(self, sync_data):
+        self._apply_page_state(super().set_state, sync_data)
+
+
 class Viewport(GeometryBackPressure, widgets.GridBox):
     """A mesh in pythreejs under a transparent ipycanvas layer for sketching.
 
@@ -134,6 +158,7 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         # Pushes and acknowledgements may come from two threads (see GeometryBackPressure):
         # one lock orders a push's message, its count and any report of it.
         self._geometry_lock = threading.RLock()
+        self._page_update = threading.local()  # see GeometryBackPressure._apply_page_state
         self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate, lock=self._geometry_lock)
         self._antialias = bool(antialias)
         self._build_scene(camera)
@@ -159,12 +184,17 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
     # ------------------------------------------------------------ building
     def _build_scene(self, camera: Camera):
         width, height = self._size
+        # Every attribute the kernel rewrites takes the page's reports under the geometry lock
+        # (_GeometryAttribute); the index is written once, here.
+        def attribute(array):
+            return _GeometryAttribute(array, self._apply_page_state)
+
         self.geometry = three.BufferGeometry(
             index=three.BufferAttribute(to_browser(self._faces.ravel(), np.uint32), normalized=False),
             attributes={
-                "position": three.BufferAttribute(to_browser(self._vertices), normalized=False),
-                "normal": three.BufferAttribute(to_browser(self._normals(self._vertices)), normalized=False),
-                "color": three.BufferAttribute(to_browser(self._colors / 255.0), normalized=False),
+                "position": attribute(to_browser(self._vertices)),
+                "normal": attribute(to_browser(self._normals(self._vertices))),
+                "color": attribute(to_browser(self._colors / 255.0)),
             },
         )
         material = three.MeshPhongMaterial(vertexColors="VertexColors", side="DoubleSide", shininess=12,
@@ -187,8 +217,8 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
                                             rotateSpeed=ROTATE_SPEED)
         self.markers = three.Points(
             three.BufferGeometry(attributes={
-                "position": three.BufferAttribute(to_browser(np.zeros((1, 3))), normalized=False),
-                "color": three.BufferAttribute(to_browser(np.zeros((1, 3))), normalized=False),
+                "position": attribute(to_browser(np.zeros((1, 3)))),
+                "color": attribute(to_browser(np.zeros((1, 3)))),
             }),
             three.PointsMaterial(size=7, sizeAttenuation=False, vertexColors="VertexColors",
                                  depthTest=False),
@@ -320,8 +350,10 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         # may draw between them, which costs a whole extra frame in software GL.
         # Whether the positions go out at all is decided by the trait (see
         # _on_position_sent), not here. The throttle holds the geometry lock
-        # around this call, so no acknowledgement is handled between the
-        # message and its count, and no other push writes the trait meanwhile.
+        # around this call, so no page report of these attributes is applied
+        # meanwhile (no acknowledgement between the message and its count, and
+        # no hold_trait_notifications to catch the change, see
+        # _GeometryAttribute), and no other push writes the trait.
         with self.renderer.hold():
             attributes["position"].array = to_browser(vertices)
             if live:
@@ -339,7 +371,8 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         if colors.shape != self._vertices.shape:
             raise InputError(f"colors must be {self._vertices.shape} RGB, got shape {colors.shape}")
         self._colors = colors.astype(np.uint8)
-        self.geometry.attributes["color"].array = to_browser(self._colors / 255.0)
+        with self._geometry_lock:  # never while the page's report of this attribute is applied (_GeometryAttribute)
+            self.geometry.attributes["color"].array = to_browser(self._colors / 255.0)
 
     def set_markers(self, points=None, colors=None, size: float = 7.0) -> None:
         """Draw world points (n, 3) as squares of ``size`` pixels, never hidden by the mesh.
@@ -353,8 +386,9 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         colors = np.tile([255, 0, 0], (len(points), 1)) if colors is None else np.asarray(colors)
         geometry = self.markers.geometry
-        geometry.attributes["position"].array = to_browser(points)
-        geometry.attributes["color"].array = to_browser(np.asarray(colors, float).reshape(-1, 3) / 255.0)
+        with self._geometry_lock:  # never while the page's report of these attributes is applied (_GeometryAttribute)
+            geometry.attributes["position"].array = to_browser(points)
+            geometry.attributes["color"].array = to_browser(np.asarray(colors, float).reshape(-1, 3) / 255.0)
         self.markers.material.size = float(size)
         self.markers.visible = True
 
