@@ -404,7 +404,11 @@ class Page:
         (JupyterLab 4 and Notebook 7 used to lose the count of one in about
         three runs: their reports were handled on a kernel subshell's thread
         while a push was under way on the main one; see
-        ``sketchrig_nb/widgets/_backpressure.py``.)
+        ``sketchrig_nb/widgets/_backpressure.py``. Later, Notebook 7 once
+        timed out here with the kernel's count right: the state file held a
+        state taken before the last acknowledgement and written after it, by
+        the other thread; the recorders now take and write a state under one
+        lock, see ``browser_app.app.StateRecorder``.)
         """
         wait_for(lambda: (s := read_state(self.state_path)) and not s["busy"], timeout, "the kernel to finish posing")
         try:

@@ -107,11 +107,24 @@ def geometry_accounting(viewport) -> dict:
 
 
 class StateRecorder:
-    """Writes the tool's state to a JSON file after every change (atomically)."""
+    """Writes the tool's state to a JSON file after every change (atomically).
+
+    Changes come on two kernel threads under JupyterLab 4 and Notebook 7
+    (the page's reports on a subshell's, a stroke's end on the main one): a
+    state is taken and written under one lock, so the file always ends with
+    the latest. Taken outside it, a state read on one thread before the
+    other wrote a newer one could be written last: the file then said, for
+    good, that the last mesh was still in flight (or the kernel busy), and a
+    test waiting for it timed out (seen as "timed out waiting for the page to
+    acknowledge the last mesh sent" with acks, page_version and in_flight of
+    the write before the last acknowledgement).
+    """
 
     def __init__(self, tool, path, extras):
         self.tool, self.path, self.extras = tool, path, extras
         self.writes = 0
+        self.trace = None  # trace_geometry's log(**record), when tracing
+        self._lock = threading.RLock()  # re-entrant: reading the state must not deadlock on a change it causes
         tool.observe(self.write, names=["revision", "message", "error", "busy"])
         tool.viewport.on_stroke(self.write, "ready")  # the page applied a mesh: tests wait for that
         self.write()
@@ -119,13 +132,17 @@ class StateRecorder:
     def write(self, change=None):
         if not self.path:
             return
-        self.writes += 1
-        state = self.tool.state()
-        state.update(self.extras, revision=self.tool.revision, writes=self.writes, time=time.time(),
-                     busy=self.tool.busy, live_solves=[list(s) for s in self.tool.live_solves],
-                     pushes=self.tool.viewport.pushes, acks=self.tool.viewport.acks,
-                     in_flight=self.tool.viewport.in_flight, **geometry_accounting(self.tool.viewport))
-        write_json(self.path, state)
+        with self._lock:
+            self.writes += 1
+            state = self.tool.state()
+            state.update(self.extras, revision=self.tool.revision, writes=self.writes, time=time.time(),
+                         busy=self.tool.busy, live_solves=[list(s) for s in self.tool.live_solves],
+                         pushes=self.tool.viewport.pushes, acks=self.tool.viewport.acks,
+                         in_flight=self.tool.viewport.in_flight, **geometry_accounting(self.tool.viewport))
+            write_json(self.path, state)
+            if self.trace is not None:
+                self.trace(wrote=state["writes"], acks=state["acks"], in_flight=state["in_flight"],
+                           page_version=state["page_version"], busy=state["busy"])
 
 
 def build(width=WIDTH, height=HEIGHT, state_path=None, face=None):
@@ -149,7 +166,7 @@ def build(width=WIDTH, height=HEIGHT, state_path=None, face=None):
     }
     tool.recorder = StateRecorder(tool, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
     if os.environ.get("SKETCHRIG_BROWSER_TRACE"):
-        trace_geometry(tool.viewport, os.environ["SKETCHRIG_BROWSER_TRACE"])
+        tool.recorder.trace = trace_geometry(tool.viewport, os.environ["SKETCHRIG_BROWSER_TRACE"])
     return tool
 
 
@@ -185,6 +202,7 @@ class PlayerRecorder:
         self.player, self.path, self.extras = player, path, extras
         self.writes = 0
         self.frames_shown = set()
+        self._lock = threading.RLock()  # a state is taken and written at once: see StateRecorder
         player.observe(self.write, names=["frame"])
         player.viewport.on_stroke(self.write, "ready")
         self.write()
@@ -192,18 +210,19 @@ class PlayerRecorder:
     def write(self, change=None):
         if not self.path:
             return
-        self.writes += 1
-        player, viewport = self.player, self.player.viewport
-        self.frames_shown.add(int(player.frame))
-        jaw = player.rig.names.index("jawOpen")
-        # What the kernel last put on the face, read back from the mesh: its jaw opening.
-        shown = float(viewport.vertices[self.extras["probe"], 1].mean())
-        state = dict(self.extras, writes=self.writes, time=time.time(), busy=False, frame=int(player.frame),
-                     playing=bool(player.play.playing), jaw=float(player.animation.x[player.frame, jaw]),
-                     probe_y=shown, frames_seen=sorted(self.frames_shown), pushes=viewport.pushes, acks=viewport.acks,
-                     in_flight=viewport.in_flight, **geometry_accounting(viewport),
-                     error=getattr(player, "error", ""), camera=viewport.camera.to_dict())
-        write_json(self.path, state)
+        with self._lock:
+            self.writes += 1
+            player, viewport = self.player, self.player.viewport
+            self.frames_shown.add(int(player.frame))
+            jaw = player.rig.names.index("jawOpen")
+            # What the kernel last put on the face, read back from the mesh: its jaw opening.
+            shown = float(viewport.vertices[self.extras["probe"], 1].mean())
+            state = dict(self.extras, writes=self.writes, time=time.time(), busy=False, frame=int(player.frame),
+                         playing=bool(player.play.playing), jaw=float(player.animation.x[player.frame, jaw]),
+                         probe_y=shown, frames_seen=sorted(self.frames_shown), pushes=viewport.pushes,
+                         acks=viewport.acks, in_flight=viewport.in_flight, **geometry_accounting(viewport),
+                         error=getattr(player, "error", ""), camera=viewport.camera.to_dict())
+            write_json(self.path, state)
 
 
 def build_player(width=PLAYER_SIZE[0], height=PLAYER_SIZE[1], state_path=None):
@@ -261,3 +280,4 @@ def trace_geometry(viewport, path):
         return original(state)
 
     position.set_state = traced_set_state
+    return log

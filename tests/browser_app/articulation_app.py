@@ -9,6 +9,7 @@ deformers' reference curves) to the JSON file named by
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 import numpy as np
@@ -56,6 +57,8 @@ class StateRecorder:
     def __init__(self, tool, path, extras):
         self.tool, self.path, self.extras = tool, path, extras
         self.writes = 0
+        # A state is taken and written at once: changes come on two kernel threads (see app.StateRecorder).
+        self._lock = threading.RLock()
         tool.observe(self.write, names=["revision", "message", "error", "mode"])
         tool.viewport.on_stroke(self.write, "ready")
         self.write()
@@ -63,16 +66,17 @@ class StateRecorder:
     def write(self, change=None):
         if not self.path:
             return
-        self.writes += 1
-        tool = self.tool
-        listed = lambda a: None if a is None else np.asarray(a).tolist()  # noqa: E731
-        state = tool.state()
-        state.update(self.extras, writes=self.writes, time=time.time(), busy=tool.busy,
-                     in_flight=tool.viewport.in_flight,
-                     preview_reference=listed(None if tool.preview is None else tool.preview.reference),
-                     deformer_references=[listed(d.reference) for d in tool.rig.deformers],
-                     next_stroke=tool.next_stroke.value)
-        write_json(self.path, state)
+        with self._lock:
+            self.writes += 1
+            tool = self.tool
+            listed = lambda a: None if a is None else np.asarray(a).tolist()  # noqa: E731
+            state = tool.state()
+            state.update(self.extras, writes=self.writes, time=time.time(), busy=tool.busy,
+                         in_flight=tool.viewport.in_flight,
+                         preview_reference=listed(None if tool.preview is None else tool.preview.reference),
+                         deformer_references=[listed(d.reference) for d in tool.rig.deformers],
+                         next_stroke=tool.next_stroke.value)
+            write_json(self.path, state)
 
 
 def build(width=WIDTH, height=HEIGHT, state_path=None):
