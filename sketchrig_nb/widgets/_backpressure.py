@@ -57,8 +57,9 @@ class GeometryBackPressure:
         """Apply a page's update of a geometry attribute (``set_state(sync_data)``, ipywidgets') under the lock.
 
         Never while a push writes the arrays (see the module): the update's
-        ``hold_trait_notifications`` would catch the push's change. A
-        "ready" the update raised is dispatched once the lock is released.
+        ``hold_trait_notifications`` would catch the push's change. The
+        "ready" its acknowledgement calls for (:meth:`_on_geometry_ack`) is
+        dispatched once the lock is released.
         """
         local = self._page_update  # per thread: a report on one thread defers only its own "ready"
         with self._geometry_lock:
