@@ -7,6 +7,7 @@ so a restore knows whether a kill fell between the files of one save.
 """
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 from ..camera import Camera
@@ -29,12 +30,19 @@ class AutosaveFolder:
         parts = {name: file_sha256(folder / name) for name in self.PARTS}
         write_json(folder / "session.json", {**self.state(), "parts": parts})
 
+    #: One autosave at a time. Changes come from two kernel threads under JupyterLab 4 and Notebook 7
+    #: (a page's report on a subshell's, a stroke on the main one): a save that took its state first
+    #: could write it after a newer save and leave the folder one change behind. Each save takes the
+    #: state and writes it under this lock, so the last written holds the last change.
+    _autosave_lock = threading.RLock()
+
     def _autosave(self, rig: bool = False):
         """Save into the autosave folder (the rig too when it changed or is not there yet)."""
         if self.autosave is None or not getattr(self, "_ready", False):
             return
         try:
-            self.save(self.autosave, rig=rig or not (Path(self.autosave) / "rig.json").exists())
+            with self._autosave_lock:
+                self.save(self.autosave, rig=rig or not (Path(self.autosave) / "rig.json").exists())
         except OSError as error:
             self.error = f"autosave to {self.autosave} failed: {error}"
 
