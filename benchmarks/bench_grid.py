@@ -123,6 +123,8 @@ def main(argv=None):
     parser.add_argument("--synthetic", action="store_true",
                         help="only the synthetic round trip (ICT from known weights, moving head), every head model")
     args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error(f"--repeat must be at least 1, got {args.repeat}")
     # Rates are of the compiled kernels: load them first, or the first clip runs partly on numpy's.
     _kernels.warm_up()
     if args.synthetic:

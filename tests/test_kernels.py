@@ -126,7 +126,7 @@ def test_a_linear_problems_points_are_its_rigs_deformed_curve_points(compiled, d
 
 def test_normal_equations_take_a_negated_column_from_its_pair_to_the_bit(compiled):
     """A column exactly minus another (an offset's -x after +x) given as that one's, with a sign, is not multiplied
-    out, yet every bit of H and g is that of multiplying it out (irls._columns passes such pairs)."""
+    out, yet H and g equal those of multiplying it out value for value (irls._columns passes such pairs)."""
     rng = np.random.default_rng(11)
     residual, weights = rng.normal(size=(193, 3)), rng.uniform(0.1, 2, 193)
     jacobian = rng.normal(size=(193, 3, 12))
@@ -170,6 +170,49 @@ def test_a_problem_finds_the_offsets_negated_columns(demo15):
     # Without the +x, its -x has no partner before it; the +y/-y pair stays.
     without = problem.negated_columns(np.delete(everything, d))
     assert without[d] == d and without[d + 2] == d + 1
+    # The premise, through the re-projected pairing: the residual Jacobian's -x column is exactly minus the +x's.
+    x = rig.rest.copy()
+    x[:d] = np.random.default_rng(4).uniform(0, 0.3, d)
+    x[d] = 0.2
+    _, d_residual = problem.residuals(x, everything)
+    assert np.array_equal(d_residual[:, :, d + 1], -d_residual[:, :, d])
+    assert np.array_equal(d_residual[:, :, d + 3], -d_residual[:, :, d + 2])
+
+
+def test_poses_with_the_negated_pairs_taken_as_their_partners_are_the_poses_multiplied_out(demo15, monkeypatch):
+    """pose() on a rig with offsets (the staged video prior): IRLS with irls._columns and with every column its own
+    give the same poses to the bit."""
+    from sketchrig_nb import datasets
+    from sketchrig_nb.posing import irls, pose
+    from sketchrig_nb.surface import Surface, project_stroke
+    from sketchrig_nb.video.offsets import with_offsets
+    from sketchrig_nb.video.sequence import VIDEO_PRIOR
+    camera = datasets.demo_camera(640, 480)
+    surface = Surface(demo15.rest_vertices, demo15.faces)
+    features = datasets.demo_face_features()
+    names = ("upper_lip", "lower_lip", "brow_L")
+    references = {n: project_stroke(surface, camera, camera.project(demo15.rest_vertices[features[n]])[0])
+                  for n in names}
+    rig, moved = with_offsets(demo15, references, {"mouth": names[:2], "brow": names[2:]}, camera)
+    rng = np.random.default_rng(9)
+    curves = list(moved.values())
+
+    def poses():
+        found = []
+        for _ in range(4):
+            truth = rig.rest.copy()
+            truth[:demo15.n_params] = rng.uniform(0, 0.4, demo15.n_params) * (rng.random(demo15.n_params) < 0.3)
+            targets = [camera.project(c.points_from_subset(rig.deform(truth, c.vertex_ids)))[0]
+                       + rng.normal(0, 0.8, (len(c), 2)) + [1.5, -1.0] for c in curves]
+            found.append(pose(rig, camera, curves, targets, prior=VIDEO_PRIOR).x)
+        return np.array(found)
+
+    state = rng.bit_generator.state
+    paired = poses()
+    rng.bit_generator.state = state
+    monkeypatch.setattr(irls, "_columns", lambda problem, active: (np.asarray(active), np.arange(len(active)),
+                                                                    np.ones(len(active))))
+    assert np.array_equal(poses(), paired)
 
 
 def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):

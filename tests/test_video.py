@@ -703,3 +703,13 @@ def test_the_flows_pyramid_follows_a_fifth_of_the_face_a_frame():
     for width in (90.0, 300.0, 650.0):
         levels = pyramid_levels(face(width))
         assert 7 * 2 ** levels >= FLOW_REACH * width and (levels == 2 or 7 * 2 ** (levels - 1) < FLOW_REACH * width)
+
+
+def test_pyramid_levels_checks_its_curves():
+    from sketchrig_nb.video.auto import pyramid_levels
+    assert pyramid_levels([np.array([[0.0, 0.0], [300.0, 5.0]])]) == 3      # a list of curves, as track_curves takes
+    for bad in ({}, [], {"brow_R": np.array([[0.0, np.nan], [10.0, 0.0]])}):
+        with pytest.raises(ValueError, match="finite"):
+            pyramid_levels(bad)
+    with pytest.raises(ValueError, match="win_size"):
+        pyramid_levels({"a": np.array([[0.0, 0.0], [90.0, 0.0]])}, win_size=1)

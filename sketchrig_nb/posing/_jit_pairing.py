@@ -124,6 +124,8 @@ def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_sca
                           d_residual)
 
 
+# No fastmath here: IRLS takes a column that is exactly minus another's as that one's result negated
+# (.irls._columns), which holds because every operation below negates exactly in IEEE arithmetic.
 @_jit
 def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
                       d_residual):
@@ -321,9 +323,10 @@ def _normal_equations(residual, jacobian, weights, ridge, source, sign):
     offsets of :func:`sketchrig_nb.video.offsets.with_offsets` come in
     +x/-x, +y/-y pairs, :func:`.irls._columns`) are not multiplied out:
     their products are the other's with the sign flipped, which is what
-    multiplying them out gives, to the bit (every product and partial sum
-    changes sign exactly). The face's 31 parameters have 23 columns: 496
-    products become 276.
+    multiplying them out gives, value for value (every product and partial
+    sum changes sign exactly; only an exact zero may come out -0.0 where
+    multiplying out gives +0.0, which no comparison or sum downstream tells
+    apart). The face's 31 parameters have 23 columns: 496 products become 276.
     """
     count, d, computed = residual.shape[0], source.shape[0], jacobian.shape[2]
     rows = 3 * count

@@ -62,17 +62,22 @@ class GeometryBackPressure:
         dispatched once the lock is released.
         """
         local = self._page_update  # per thread: a report on one thread defers only its own "ready"
-        with self._geometry_lock:
-            local.depth = getattr(local, "depth", 0) + 1
-            try:
-                set_state(sync_data)
-            finally:
-                local.depth -= 1
-                ready = local.depth == 0 and getattr(local, "ready", False)
-                if ready:
-                    local.ready = False
-        if ready:
-            self._dispatch("ready")
+        ready = False
+        try:
+            with self._geometry_lock:
+                local.depth = getattr(local, "depth", 0) + 1
+                try:
+                    set_state(sync_data)
+                finally:
+                    local.depth -= 1
+                    ready = local.depth == 0 and getattr(local, "ready", False)
+                    if ready:
+                        local.ready = False
+        finally:
+            # Even when set_state raised after the acknowledgement was counted (another observer
+            # failing): the viewport is ready for the next mesh, and its listeners are told.
+            if ready:
+                self._dispatch("ready")
 
     def _on_position_sent(self, change):
         # The array trait compares values (np.array_equal): positions equal
