@@ -336,3 +336,41 @@ def test_the_state_file_ends_with_the_latest_state_when_two_threads_write_it(tmp
     for thread in threads:
         thread.join(20)
     assert json.loads(path.read_text())["taken_by"] == "newer", "an older state was written last"
+
+
+def test_an_orbit_reported_while_the_kernel_sets_the_camera_is_not_dropped(monkeypatch):
+    # The page's orbit reports may be applied on a subshell's thread while set_camera writes the camera on
+    # the main one; set_camera tells its own writes from the page's by a flag, so a report applied meanwhile
+    # was dropped and the kernel kept a camera the page no longer showed.
+    from sketchrig_nb import datasets
+    rig = sheet_face()
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=160, height=120)
+    reported = (0.3, 0.2, 4.0)
+    writing, reported_done = threading.Event(), threading.Event()
+    hold_sync = viewport.three_camera.hold_sync
+
+    class Paused:
+        def __enter__(self):
+            self.inner = hold_sync()
+            self.inner.__enter__()
+            writing.set()
+            reported_done.wait(0.5)      # the page reports meanwhile, unless its report waits for set_camera
+
+        def __exit__(self, *exc):
+            return self.inner.__exit__(*exc)
+
+    monkeypatch.setattr(viewport.three_camera, "hold_sync", Paused)
+
+    def page():
+        writing.wait(10)
+        viewport.three_camera.set_state({"position": list(reported)})
+        reported_done.set()
+
+    threads = [threading.Thread(target=viewport.set_camera, args=(datasets.demo_camera(160, 120),)),
+               threading.Thread(target=page)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(20)
+    assert np.allclose(viewport.camera.position, reported), "the page's orbit was dropped"
+    assert np.allclose(viewport.three_camera.position, reported)

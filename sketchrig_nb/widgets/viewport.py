@@ -86,6 +86,39 @@ class _GeometryAttribute(three.BufferAttribute):
         self._apply_page_state(super().set_state, sync_data)
 
 
+class _CameraReports:
+    """Mixin of the viewport's camera and orbit controls: the page's reports applied under the camera lock.
+
+    The page reports every orbit (the camera's position and quaternion, the
+    controls' target); under JupyterLab 4 and Notebook 7 those reports may be
+    applied on a kernel subshell's thread while :meth:`Viewport.set_camera`
+    writes the same traits on the main one. ipywidgets' ``set_state`` runs in
+    traitlets' ``hold_trait_notifications``, which swaps the object's
+    ``notify_change`` for a cache (see :class:`_GeometryAttribute`), and
+    ``set_camera`` tells its own writes from the page's by a flag: a report
+    applied meanwhile was taken for the kernel's own and dropped, and the
+    kernel then projected strokes through a camera the page no longer
+    showed. With the lock the report waits for ``set_camera`` and then
+    applies, so the kernel's camera is the page's last word.
+    """
+
+    def __init__(self, *args, page_lock, **kwargs):
+        self._page_lock = page_lock              # set before the widget exists: set_state may need it at once
+        super().__init__(*args, **kwargs)
+
+    def set_state(self, sync_data):
+        with self._page_lock:
+            super().set_state(sync_data)
+
+
+class _Camera(_CameraReports, three.PerspectiveCamera):
+    """pythreejs' PerspectiveCamera (same model names) whose page reports wait for :meth:`Viewport.set_camera`."""
+
+
+class _OrbitControls(_CameraReports, three.OrbitControls):
+    """pythreejs' OrbitControls (same model names) whose page reports wait for :meth:`Viewport.set_camera`."""
+
+
 class Viewport(GeometryBackPressure, widgets.GridBox):
     """A mesh in pythreejs under a transparent ipycanvas layer for sketching.
 
@@ -159,6 +192,8 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         # one lock orders a push's message, its count and any report of it.
         self._geometry_lock = threading.RLock()
         self._page_update = threading.local()  # see GeometryBackPressure._apply_page_state
+        # The page's orbit reports and set_camera's writes, one at a time (see _CameraReports).
+        self._camera_lock = threading.RLock()
         self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate, lock=self._geometry_lock)
         self._antialias = bool(antialias)
         self._build_scene(camera)
@@ -200,8 +235,9 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         material = three.MeshPhongMaterial(vertexColors="VertexColors", side="DoubleSide", shininess=12,
                                            specular="#111111")
         self.mesh = three.Mesh(self.geometry, material, frustumCulled=False)
-        self.three_camera = three.PerspectiveCamera(
-            fov=camera.fov, aspect=width / height, near=camera.near, far=camera.far, zoom=camera.zoom,
+        self.three_camera = _Camera(
+            page_lock=self._camera_lock, fov=camera.fov, aspect=width / height, near=camera.near, far=camera.far,
+            zoom=camera.zoom,
             position=tuple(camera.position), quaternion=tuple(camera.quaternion),
             # A light that moves with the camera: the face stays lit from the front as you orbit.
             # Its shadow model comes from here, never cast: left 'uninitialized', pythreejs builds
@@ -213,8 +249,8 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         )
         # three.js turns 2π·rotateSpeed per view height dragged: at its default 1.0 a 130 px drag
         # in a 480 px view turned the face almost to profile (97°); at ROTATE_SPEED it turns 34°.
-        self.controls = three.OrbitControls(controlling=self.three_camera, target=tuple(camera.target),
-                                            rotateSpeed=ROTATE_SPEED)
+        self.controls = _OrbitControls(page_lock=self._camera_lock, controlling=self.three_camera,
+                                       target=tuple(camera.target), rotateSpeed=ROTATE_SPEED)
         self.markers = three.Points(
             three.BufferGeometry(attributes={
                 "position": attribute(to_browser(np.zeros((1, 3)))),
@@ -285,19 +321,21 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         """Show the view of ``camera`` (its size is replaced by the viewport's)."""
         camera = as_camera(camera)
         camera = camera.with_size(*self._size)
-        self._syncing = True
-        try:
-            with self.three_camera.hold_sync():
-                self.three_camera.position = tuple(camera.position)
-                self.three_camera.quaternion = tuple(camera.quaternion)
-                self.three_camera.fov = camera.fov
-                self.three_camera.near = camera.near
-                self.three_camera.far = camera.far
-                self.three_camera.zoom = camera.zoom
-            self.controls.target = tuple(camera.target)
-        finally:
-            self._syncing = False
-        self.camera = camera
+        # No report of the page's orbit is applied while _syncing tells these writes from the page's.
+        with self._camera_lock:
+            self._syncing = True
+            try:
+                with self.three_camera.hold_sync():
+                    self.three_camera.position = tuple(camera.position)
+                    self.three_camera.quaternion = tuple(camera.quaternion)
+                    self.three_camera.fov = camera.fov
+                    self.three_camera.near = camera.near
+                    self.three_camera.far = camera.far
+                    self.three_camera.zoom = camera.zoom
+                self.controls.target = tuple(camera.target)
+            finally:
+                self._syncing = False
+            self.camera = camera
 
     def _camera_from_three(self) -> Camera:
         c = self.three_camera
