@@ -124,8 +124,9 @@ def _columns(problem, active):
     is exactly minus another's (:meth:`.problem.PoseProblem.negated_columns`:
     the one-sided offsets' -x and -y) is neither differentiated nor
     multiplied out (:func:`._kernels.normal_equations`): the same steps to
-    the bit (tests/test_kernels.py poses with and without it). Every parameter is its own where the low-rank path
-    (:func:`_low_rank_factor`) needs the whole Jacobian.
+    the bit (tests/test_kernels.py poses with and without it). Every
+    parameter is its own where the low-rank path (:func:`_low_rank_factor`)
+    needs the whole Jacobian.
     """
     active = np.asarray(active)
     # The same few active sets recur frame after frame (a video's layout is shared): found once each.

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import InputError, as_float_array, as_whole
+from .._validation import InputError, as_float_array, as_number, as_whole
 from ..camera import Camera
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import Surface, project_stroke
@@ -130,15 +130,6 @@ FLOW_REACH = 0.18
 def pyramid_levels(curves, win_size: int = 15, reach: float = FLOW_REACH) -> int:
     """Pyramid levels (OpenCV's ``maxLevel``) for :func:`~sketchrig_nb.video.track_curves` on a face.
 
-    Parameters
-    ----------
-    curves : dict name -> (k, 2) float, or sequence of (k, 2) float
-        The frame-0 curves in pixels; the face's width is their horizontal extent.
-    win_size : int
-        The flow's window (pixels), as ``track_curves``'.
-    reach : float
-        The motion a frame to follow, as a fraction of that width.
-
     Lucas-Kanade follows a motion at the top level of its pyramid, 2^L
     times smaller, within half its window: the fewest levels (at least 2,
     at most 8) with ``(win_size // 2) * 2**L >= reach * width`` follow
@@ -149,10 +140,23 @@ def pyramid_levels(curves, win_size: int = 15, reach: float = FLOW_REACH) -> int
     curve sets): every lip-gap correlation that of 3 levels, or up to
     0.003 higher, and the tracking about 1.2x faster.
 
+    Parameters
+    ----------
+    curves : dict name -> (k, 2) float, or sequence of (k, 2) float
+        The frame-0 curves in pixels; the face's width is their horizontal extent.
+    win_size : int
+        The flow's window (pixels), as ``track_curves``'.
+    reach : float
+        The motion a frame to follow, as a fraction of that width (> 0).
+
+    Returns
+    -------
+    int
+
     Raises
     ------
     ValueError
-        For no points, non-finite pixels, or a window under 3 px.
+        For no points, non-finite pixels, a window under 3 px or a reach <= 0.
     """
     arrays = list(curves.values()) if hasattr(curves, "values") else list(curves)
     points = [as_float_array(c, "curves").reshape(-1, 2) for c in arrays]
@@ -161,6 +165,7 @@ def pyramid_levels(curves, win_size: int = 15, reach: float = FLOW_REACH) -> int
         raise InputError(f"curves must hold finite (k, 2) pixels, got {len(points)} point(s)"
                          + ("" if len(points) == 0 else " with NaN or infinite values"))
     win_size = as_whole(win_size, "win_size (pixels)", 3, 1000)
+    reach = as_number(reach, "reach (fraction of the face's width)", low=0, low_open=True)
     width = float(np.ptp(points[:, 0]))
     levels = 2
     while (win_size // 2) * 2 ** levels < reach * width and levels < 8:
