@@ -342,6 +342,10 @@ def _normal_equations(residual, jacobian, weights, ridge, source, sign):
         for i in range(count):
             for c in range(3):
                 column[3 * i + c] = roots[i] * jacobian[i, c, a]
+    # Every parameter its own column (no pairs, the usual case): the products are H and g themselves.
+    own = computed == d
+    for p in range(d):
+        own = own and source[p] == p and sign[p] == 1.0
     products = np.empty((computed, computed))
     dots = np.empty(computed)
     for a in range(computed):
@@ -356,13 +360,16 @@ def _normal_equations(residual, jacobian, weights, ridge, source, sign):
             value = _dot(columns[a], columns[b])
             products[a, b] = value
             products[b, a] = value
-    hessian = np.empty((d, d))
-    gradient = np.empty(d)
-    for p in range(d):
-        a = source[p]
-        gradient[p] = sign[p] * dots[a]
-        for q in range(d):
-            hessian[p, q] = sign[p] * sign[q] * products[a, source[q]]
+    if own:
+        hessian, gradient = products, dots
+    else:
+        hessian = np.empty((d, d))
+        gradient = np.empty(d)
+        for p in range(d):
+            a = source[p]
+            gradient[p] = sign[p] * dots[a]
+            for q in range(d):
+                hessian[p, q] = sign[p] * sign[q] * products[a, source[q]]
     mean = 0.0
     for p in range(d):
         mean += hessian[p, p] / d
