@@ -1,6 +1,7 @@
 """Shared fixtures: the generated demo face always, the real ICT face when SKETCHRIG_DATA has it."""
 import functools
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -64,3 +65,40 @@ def ict_landmarks():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20061)
+
+
+@pytest.fixture
+def older_then_newer(monkeypatch):
+    """Run ``write()`` on two threads, the older taking ``tool.state()`` first and the newer writing meanwhile.
+
+    The thread named "older" takes its state (marked ``taken_by``) and then
+    waits (0.5 s at most) for the "newer" one, which writes as soon as the
+    older has its state: a writer that takes and writes a state under one lock
+    makes the newer wait, so the last state written is the newer's. Call
+    ``older_then_newer(tool, write)``; the test reads what was written.
+    """
+    def run(tool, write):
+        taken, newer_written = threading.Event(), threading.Event()
+        state = tool.state
+
+        def slow_state():
+            snapshot = dict(state(), taken_by=threading.current_thread().name)
+            if snapshot["taken_by"] == "older":
+                taken.set()
+                newer_written.wait(0.5)  # the other thread writes meanwhile, unless the writer keeps it out
+            return snapshot
+
+        monkeypatch.setattr(tool, "state", slow_state)
+
+        def newer():
+            taken.wait(10)
+            write()
+            newer_written.set()
+
+        threads = [threading.Thread(target=write, name="older"), threading.Thread(target=newer, name="newer")]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(20)
+
+    return run

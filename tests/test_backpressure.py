@@ -305,36 +305,14 @@ def test_ready_listeners_of_a_report_run_after_the_geometry_lock_is_released(set
     assert held == [False] and viewport.in_flight == 0
 
 
-def test_the_state_file_ends_with_the_latest_state_when_two_threads_write_it(tmp_path, monkeypatch):
+def test_the_state_file_ends_with_the_latest_state_when_two_threads_write_it(tmp_path, older_then_newer):
     # The browser tests read the kernel through this file. A state taken on one thread
     # (a stroke's end: busy off, the last mesh in flight) and written after the other thread
     # wrote a newer one (the page's acknowledgement: nothing in flight) left the older one in
     # the file for good, and the test waited for an acknowledgement the kernel had counted.
     path = tmp_path / "state.json"
     tool = build(width=160, height=120, state_path=path, face="sheet")
-    recorder = tool.recorder
-    taken, newer_written = threading.Event(), threading.Event()
-    state = tool.state
-
-    def slow_state():
-        snapshot = dict(state(), taken_by=threading.current_thread().name)
-        if snapshot["taken_by"] == "older":
-            taken.set()
-            newer_written.wait(0.5)  # the other thread writes meanwhile, unless the recorder keeps it out
-        return snapshot
-
-    monkeypatch.setattr(tool, "state", slow_state)
-
-    def newer():
-        taken.wait(10)
-        recorder.write()
-        newer_written.set()
-
-    threads = [threading.Thread(target=recorder.write, name="older"), threading.Thread(target=newer, name="newer")]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join(20)
+    older_then_newer(tool, tool.recorder.write)
     assert json.loads(path.read_text())["taken_by"] == "newer", "an older state was written last"
 
 

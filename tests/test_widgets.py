@@ -500,33 +500,11 @@ def test_autosave_writes_loadable_files_atomically(rig, tmp_path):
     assert np.allclose(restored.x, rig.rest)
 
 
-def test_autosave_from_two_threads_ends_with_the_latest_state(rig, tmp_path, monkeypatch):
+def test_autosave_from_two_threads_ends_with_the_latest_state(rig, tmp_path, older_then_newer):
     """A save that took its state first is written before a newer one, never after (two kernel threads)."""
-    import threading
     folder = tmp_path / "session"
     tool = PosingTool(rig, width=400, height=300, autosave=folder, live=False)
-    taken, newer_written = threading.Event(), threading.Event()
-    state = tool.state
-
-    def slow_state():
-        snapshot = dict(state(), taken_by=threading.current_thread().name)
-        if snapshot["taken_by"] == "older":
-            taken.set()
-            newer_written.wait(0.5)  # the other thread saves meanwhile, unless autosave keeps it out
-        return snapshot
-
-    monkeypatch.setattr(tool, "state", slow_state)
-
-    def newer():
-        taken.wait(10)
-        tool._autosave()
-        newer_written.set()
-
-    threads = [threading.Thread(target=tool._autosave, name="older"), threading.Thread(target=newer, name="newer")]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join(20)
+    older_then_newer(tool, tool._autosave)
     assert json.loads((folder / "session.json").read_text())["taken_by"] == "newer", "an older save was written last"
 
 
