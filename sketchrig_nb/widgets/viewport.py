@@ -62,61 +62,45 @@ def default_camera(vertices, width: int, height: int, fov: float = 30.0) -> Came
                           near=distance / 100, far=distance * 100)
 
 
-class _GeometryAttribute(three.BufferAttribute):
-    """pythreejs' BufferAttribute whose updates from the page go through the viewport (under its geometry lock).
+class _PageReports:
+    """Mixin of pythreejs widgets whose updates from the page go through the viewport (under one of its locks).
 
-    The class keeps pythreejs' model names, so the page builds a plain
-    three.js BufferAttribute from it. Only the kernel side differs: the page's
-    reports (the ``version`` three.js bumps on every array applied) are
+    The classes keep pythreejs' model names, so the page builds plain three.js
+    objects from them. Only the kernel side differs: the page's reports are
     handed to ``apply_page_state(set_state, sync_data)``, which applies them
-    under the lock every write of the arrays holds. ipywidgets' ``set_state``
-    runs inside traitlets' ``hold_trait_notifications``, which swaps this
-    *object's* ``notify_change`` for a cache until it ends: an array written
-    meanwhile on another thread had its change caught in that cache, so its
-    message went later from the report's thread or never (see
-    :mod:`sketchrig_nb.widgets._backpressure`).
+    under the lock the kernel's own writes of those traits hold. Under
+    JupyterLab 4 and Notebook 7 a report may be applied on a kernel
+    subshell's thread while the main one writes, and ipywidgets' ``set_state``
+    runs inside traitlets' ``hold_trait_notifications``, which swaps the
+    *object's* ``notify_change`` for a cache until it ends.
     """
 
-    def __init__(self, array, apply_page_state):
+    def __init__(self, *args, apply_page_state, **kwargs):
         # Set before the widget exists: nothing may call set_state without it.
         self._apply_page_state = apply_page_state
-        super().__init__(array, normalized=False)
+        super().__init__(*args, **kwargs)
 
     def set_state(self, sync_data):
         self._apply_page_state(super().set_state, sync_data)
 
 
-class _CameraReports:
-    """Mixin of the viewport's camera and orbit controls: the page's reports applied under the camera lock.
+class _GeometryAttribute(_PageReports, three.BufferAttribute):
+    """A BufferAttribute whose page reports (the ``version`` three.js bumps on every array applied) are applied
+    under the geometry lock every write of the arrays holds.
 
-    The page reports every orbit (the camera's position and quaternion, the
-    controls' target); under JupyterLab 4 and Notebook 7 those reports may be
-    applied on a kernel subshell's thread while :meth:`Viewport.set_camera`
-    writes the same traits on the main one. ipywidgets' ``set_state`` runs in
-    traitlets' ``hold_trait_notifications``, which swaps the object's
-    ``notify_change`` for a cache (see :class:`_GeometryAttribute`), and
-    ``set_camera`` tells its own writes from the page's by a flag: a report
-    applied meanwhile was taken for the kernel's own and dropped, and the
-    kernel then projected strokes through a camera the page no longer
-    showed. With the lock the report waits for ``set_camera`` and then
-    applies, so the kernel's camera is the page's last word.
+    Without it an array written meanwhile on another thread had its change
+    caught in the report's cache, so its message went later from the
+    report's thread or never (see :mod:`sketchrig_nb.widgets._backpressure`).
     """
 
-    def __init__(self, *args, page_lock, **kwargs):
-        self._page_lock = page_lock              # set before the widget exists: set_state may need it at once
-        super().__init__(*args, **kwargs)
 
-    def set_state(self, sync_data):
-        with self._page_lock:
-            super().set_state(sync_data)
+class _Camera(_PageReports, three.PerspectiveCamera):
+    """A PerspectiveCamera whose page reports (an orbit) wait for :meth:`Viewport.set_camera` (see
+    :meth:`Viewport._apply_camera_report`)."""
 
 
-class _Camera(_CameraReports, three.PerspectiveCamera):
-    """pythreejs' PerspectiveCamera (same model names) whose page reports wait for :meth:`Viewport.set_camera`."""
-
-
-class _OrbitControls(_CameraReports, three.OrbitControls):
-    """pythreejs' OrbitControls (same model names) whose page reports wait for :meth:`Viewport.set_camera`."""
+class _OrbitControls(_PageReports, three.OrbitControls):
+    """OrbitControls whose page reports (the orbit's target) wait for :meth:`Viewport.set_camera`."""
 
 
 class Viewport(GeometryBackPressure, widgets.GridBox):
@@ -192,7 +176,7 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         # one lock orders a push's message, its count and any report of it.
         self._geometry_lock = threading.RLock()
         self._page_update = threading.local()  # see GeometryBackPressure._apply_page_state
-        # The page's orbit reports and set_camera's writes, one at a time (see _CameraReports).
+        # The page's orbit reports and set_camera's writes, one at a time (see _apply_camera_report).
         self._camera_lock = threading.RLock()
         self._push = Throttle(self._push_vertices, 1.0 / fps, gate=self._geometry_gate, lock=self._geometry_lock)
         self._antialias = bool(antialias)
@@ -222,7 +206,7 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         # Every attribute the kernel rewrites takes the page's reports under the geometry lock
         # (_GeometryAttribute); the index is written once, here.
         def attribute(array):
-            return _GeometryAttribute(array, self._apply_page_state)
+            return _GeometryAttribute(array, normalized=False, apply_page_state=self._apply_page_state)
 
         self.geometry = three.BufferGeometry(
             index=three.BufferAttribute(to_browser(self._faces.ravel(), np.uint32), normalized=False),
@@ -236,8 +220,8 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
                                            specular="#111111")
         self.mesh = three.Mesh(self.geometry, material, frustumCulled=False)
         self.three_camera = _Camera(
-            page_lock=self._camera_lock, fov=camera.fov, aspect=width / height, near=camera.near, far=camera.far,
-            zoom=camera.zoom,
+            apply_page_state=self._apply_camera_report, fov=camera.fov, aspect=width / height, near=camera.near,
+            far=camera.far, zoom=camera.zoom,
             position=tuple(camera.position), quaternion=tuple(camera.quaternion),
             # A light that moves with the camera: the face stays lit from the front as you orbit.
             # Its shadow model comes from here, never cast: left 'uninitialized', pythreejs builds
@@ -249,7 +233,7 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         )
         # three.js turns 2π·rotateSpeed per view height dragged: at its default 1.0 a 130 px drag
         # in a 480 px view turned the face almost to profile (97°); at ROTATE_SPEED it turns 34°.
-        self.controls = _OrbitControls(page_lock=self._camera_lock, controlling=self.three_camera,
+        self.controls = _OrbitControls(apply_page_state=self._apply_camera_report, controlling=self.three_camera,
                                        target=tuple(camera.target), rotateSpeed=ROTATE_SPEED)
         self.markers = three.Points(
             three.BufferGeometry(attributes={
@@ -336,6 +320,20 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
             finally:
                 self._syncing = False
             self.camera = camera
+
+    def _apply_camera_report(self, set_state, sync_data):
+        """Apply a page's report of the camera or orbit controls (``set_state(sync_data)``) under the camera lock.
+
+        The page reports every orbit (the camera's position and quaternion,
+        the controls' target), maybe on another kernel thread than
+        :meth:`set_camera`'s, which tells its own writes from the page's by a
+        flag: a report applied meanwhile was taken for the kernel's own and
+        dropped, and strokes were then projected through a camera the page no
+        longer showed. Under the lock the report waits for ``set_camera`` and
+        then applies, so the kernel's camera is the page's last word.
+        """
+        with self._camera_lock:
+            set_state(sync_data)
 
     def _camera_from_three(self) -> Camera:
         c = self.three_camera
