@@ -378,8 +378,10 @@ class PosingTool(PosingSession, ToolBase):
             self.say("Posing with the numpy solver while the compiled one loads in the background…")
         self.busy = True
         try:
-            # Warm-started from the last live preview, which is usually a step away.
-            result = self._solve(stroke, self.x, warm=self._live_x)
+            # Solved from the pose the stroke started at, never from the last live preview: the pose is
+            # a function of the stroke and that anchor, not of the path the pen took (a preview is a
+            # preview; the problem need not be unimodal, so a warm start could land elsewhere).
+            result = self._solve(stroke, self.x)
         finally:
             self.busy = False
             self._live_x = None
