@@ -395,37 +395,24 @@ def test_the_cleanup_of_eq2s_own_pose_is_skipped_only_when_it_cannot_change_the_
     assert calls[:2] == [(0.0, "solve"), (0.0, "settle")]
 
 
-def test_a_video_frame_skips_the_price_the_frames_before_rejected_until_one_fits_at_full_price():
+def test_a_staged_search_tries_every_price_whatever_the_searches_before_it_found():
+    """No memory from one search to the next: a video frame's pose is that of its strokes, not of the frames before."""
     from sketchrig_nb.posing import stages
     misses = {"solved": 0.9, 0.0: 1.0, 0.25: 1.9, 0.06: 1.8}      # neither lower price fits (gain 0.75)
     missing, fitting = (np.array([1.0, 2.0]), ()), (np.array([1.0, 0.3]), ())
-    problem = _LadderProblem()
 
     def tried(first):
         calls = []
-        x, *_ = stages.discrepancy(problem, _ladder_stage(misses, calls), first, np.zeros(2), 0.0)
+        x, *_ = stages.discrepancy(_LadderProblem(), _ladder_stage(misses, calls), first, np.zeros(2), 0.0)
         return [factor for factor, kind in calls if kind == "stage"], x
 
-    # Outside the block (one pose) every price is tried, every time; none fits: the lowest is kept.
-    assert tried(missing)[0] == [0.25, 0.06] and tried(missing)[0] == [0.25, 0.06]
-    assert tried(missing)[1][0] == 0.06
-    with stages.remember_rejected_prices():
-        assert tried(missing)[0] == [0.25, 0.06]
-        assert tried(missing)[0] == [0.06]          # 0.25 missed on the frame before: not tried
-        assert tried(missing)[0] == [0.06]          # ... nor while the frames keep asking for a lower price
-        assert tried(fitting)[0] == []              # fits at full price: forgets
-        assert tried(missing)[0] == [0.25, 0.06]
-        misses[0.25] = 1.6                          # now it would fit (within 0.75 of eq. 2's 1.0) ...
-        assert tried(missing)[0] == [0.06]          # ... but stays skipped until a frame fits at full price
-        assert tried(fitting)[0] == []
-        assert tried(missing)[0] == [0.25, 0.06]    # a price that fits is not remembered
-        x = tried(missing)
-        assert x[0] == [0.25, 0.06] and x[1][0] == 0.25
-        other = _LadderProblem()                    # another layout (another pair of a sequential frame)
-        calls = []
-        stages.discrepancy(other, _ladder_stage(misses, calls), missing, np.zeros(2), 0.0)
-        assert [f for f, kind in calls if kind == "stage"] == [0.25, 0.06]
-    assert tried(missing)[0] == [0.25, 0.06]
+    assert [tried(missing)[0] for _ in range(3)] == [[0.25, 0.06]] * 3
+    assert tried(missing)[1][0] == 0.06                             # none fits: the lowest is kept
+    assert tried(fitting)[0] == []                                  # fits at the full price
+    misses[0.25] = 1.6                                              # now 0.25 fits (within 0.75 of eq. 2's 1.0)
+    found = tried(missing)
+    assert found[0] == [0.25, 0.06] and found[1][0] == 0.25
+    assert not hasattr(stages, "remember_rejected_prices")
 
 
 @pytest.mark.parametrize("terms", [{}, {"price": True}, {"price": True, "l1": 0.2}, {"price": True, "ridge": True},

@@ -55,8 +55,6 @@ import numpy as np
 from .._validation import (
     InputError,
     InputTypeError,
-    as_index_array,
-    as_int_array,
     as_number,
     as_stroke,
     as_vector,
@@ -71,6 +69,7 @@ from .prior import DEFAULT_PRIOR, ArtistPrior, far_field_hold
 from .problem import PoseProblem
 from .regularisation import Regularisation
 from .result import PoseResult
+from .selection import AUTO_ACTIVE_FRACTION, searched_count, searched_parameters
 from .simplex import run_simplex
 from .stages import (
     apply_prior,
@@ -88,10 +87,6 @@ from .stages import (
 __all__ = ["pose", "SOLVERS", "AUTO_ACTIVE_FRACTION", "AUTO_PRIOR_MAX_SEARCHED"]
 
 SOLVERS = ("irls", "simplex")
-
-#: ``active="auto"`` searches the parameters that can move the curves by at
-#: least this fraction of the strongest parameter's reach (paper §6).
-AUTO_ACTIVE_FRACTION = 1e-3
 
 #: ``prior="auto"`` is the artist prior only for problems that search at most this many
 #: parameters (see ``pose``'s ``prior``): beyond it, it costs 2-3x eq. 2 alone and, on the
@@ -169,7 +164,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     active : "auto", None or sequence of int
         Parameters to search. ``"auto"`` keeps those that can move the
         curves by at least ``AUTO_ACTIVE_FRACTION`` (1e-3) of what the
-        strongest parameter can (paper §6's remedy for large rigs); ``None``
+        strongest parameter can (paper §6's remedy for large rigs) and move
+        them visibly, 0.5 px at half a unit (:mod:`.selection`); ``None``
         searches all.
     l2, l1 : float
         Optional regularisation towards the rest pose, added to the energy
@@ -232,7 +228,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*references, *constraints)]))
     # (d,) each parameter's reach of the drawn curves; computed once, only if asked for.
     drawn_reach = functools.cache(lambda: rig.influence(drawn_ids))
-    prior = _as_prior(prior, solver, lambda: _searched_count(rig, drawn_reach, active))
+    prior = _as_prior(prior, solver, lambda: searched_count(rig, drawn_reach, active))
     hold = factors = None
     if prior is not None:
         found = far_field_hold(rig, (*references, *constraints), x_anchor, prior)
@@ -241,10 +237,10 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     problem = PoseProblem(rig, camera, references, targets, held, x_anchor, correspondence, constraint_weight)
     # Only what can move the drawn curves is searched: a parameter that moves only held
     # vertices could only raise the energy.
-    active_ids = _active_parameters(problem, active, None if hold is None else drawn_reach)
+    active_ids = searched_parameters(problem, active, x_anchor, None if hold is None else drawn_reach)
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
     if prior is not None:
-        apply_prior(problem, regularisation, prior, hold, factors, x_start)
+        apply_prior(problem, regularisation, prior, hold, factors, x_anchor)
         problem.anchor = x_anchor
         base_price = regularisation.price
 
@@ -334,7 +330,8 @@ def _weighted(problem, regularisation, prior, hold, x_start, priced, lo, hi, act
         priced, _, nit, nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
     if problem.summary(priced)[2] <= prior.fit_loss[0]:
         return priced, nit, nfev              # within fit_loss[0] of the stroke: the weight is 1 whatever eq. 2 reaches
-    plain, _, more_nit, more_nfev, _ = plain_solve(problem, regularisation, hold, x_start, lo, hi, active, tol)
+    # From the anchor, not the warm start: what the rig can reach is then a function of the strokes alone.
+    plain, _, more_nit, more_nfev, _ = plain_solve(problem, regularisation, hold, problem.anchor, lo, hi, active, tol)
     nit, nfev = nit + more_nit, nfev + more_nfev
     weight = prior_weight(problem, prior, plain, priced)
     if weight == 1:
@@ -346,36 +343,17 @@ def _weighted(problem, regularisation, prior, hold, x_start, priced, lo, hi, act
     return x, nit + more_nit, nfev + more_nfev
 
 
-def _as_prior(prior, solver, searched_count):
-    """The ArtistPrior to use, or None for eq. 2 + eq. 3 alone; ``searched_count()`` is asked only for "auto"."""
+def _as_prior(prior, solver, count_searched):
+    """The ArtistPrior to use, or None for eq. 2 + eq. 3 alone; ``count_searched()`` is asked only for "auto"."""
     if isinstance(prior, ArtistPrior):
         return prior
     if prior is None:
         return None
     if prior == "auto":
-        return DEFAULT_PRIOR if solver == "irls" and searched_count() <= AUTO_PRIOR_MAX_SEARCHED else None
+        return DEFAULT_PRIOR if solver == "irls" and count_searched() <= AUTO_PRIOR_MAX_SEARCHED else None
     if prior == "artist":
         return DEFAULT_PRIOR
     raise InputError(f"prior must be 'auto', 'artist', None or an ArtistPrior, got {prior!r}")
-
-
-def _searched_count(rig, drawn_reach, active):
-    """How many parameters ``active`` would search: all, an explicit list's length, or those that reach the curves."""
-    if active is None:
-        return rig.n_params
-    if not isinstance(active, str):
-        return len(np.unique(np.atleast_1d(as_int_array(active, "active (parameter indices)"))))
-    return len(_reaching(drawn_reach()))
-
-
-def _reaching(reach, floor=0.0):
-    """Ids of the parameters whose reach (d,) of the curves is above ``floor`` and at least
-    :data:`AUTO_ACTIVE_FRACTION` of the strongest parameter's: what ``active="auto"`` searches.
-
-    The fraction keeps ICT's brow and blink shapes, which reach the lips at 1e-4 of what the
-    mouth shapes do, out of a lip pose.
-    """
-    return np.flatnonzero((reach > floor) & (reach >= AUTO_ACTIVE_FRACTION * reach.max(initial=0.0)))
 
 
 def _as_pairs(reference, target, vertex_count):
@@ -391,28 +369,3 @@ def _as_pairs(reference, target, vertex_count):
     references = tuple(_check_curve(c, f"reference[{i}]", vertex_count) for i, c in enumerate(reference))
     targets = tuple(as_stroke(t, f"target[{i}]") for i, t in enumerate(target))
     return references, targets
-
-
-def _active_parameters(problem, active, reach=None):
-    """The searched parameter ids for ``pose(active=)``; ``reach()`` (optional) gives the reach "auto" judges by.
-
-    ``reach`` is asked for only by "auto": an explicit list (a video's
-    measurable shapes) needs no rig.influence of the drawn curves.
-    """
-    rig = problem.rig
-    if active is None:
-        return np.arange(rig.n_params)
-    if isinstance(active, str):
-        if active != "auto":
-            raise InputError(f"active must be 'auto', None or parameter indices, got {active!r}")
-        ids = _reaching(problem.reach if reach is None else reach(), 1e-12 * problem.scale)
-        if ids.size == 0:
-            raise InputError(
-                "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"
-            )
-        return ids
-    name = "active (parameter indices)"
-    ids = np.unique(as_index_array(np.atleast_1d(as_int_array(active, name)), rig.n_params, name))
-    if ids.size == 0:
-        raise InputError(f"active must index at least one parameter of 0..{rig.n_params - 1}, got none")
-    return ids

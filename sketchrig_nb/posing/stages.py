@@ -15,7 +15,6 @@ what was drawn (a discrepancy principle).
 from __future__ import annotations
 
 import contextlib
-import contextvars
 import functools
 
 import numpy as np
@@ -26,30 +25,29 @@ from .irls import run_irls
 from .prior import curve_motion, opposing_pairs
 from .regularisation import Regularisation
 
-__all__ = ["apply_prior", "discrepancy", "remember_rejected_prices", "cleanup_and_resolve", "separate_opposing",
+__all__ = ["apply_prior", "discrepancy", "cleanup_and_resolve", "separate_opposing",
            "without_prior", "fit_on_support"]
 
 
-def apply_prior(problem, regularisation, prior, hold, factors, start):
+def apply_prior(problem, regularisation, prior, hold, factors, anchor):
     """Weight the far-field hold's eq. 3 rows and price each parameter's curve motion (:mod:`.prior`).
 
-    The price is zero, and the hold holds, at the search's start (a live
-    drag's current pose, the previous pass of a sequential video frame): a
-    minimum change from there.
+    Everything is centred at the anchor, never at where the search starts:
+    the price is zero and the hold holds at ``anchor``, so a warm start (a
+    live drag's last preview, the previous video frame) changes where the
+    search begins, not the problem it solves.
     """
     n = problem.n_reference
     pixel = world_per_pixel(problem)
     if hold is not None:
-        # Held where they are at the start, not the anchor: a second pass of a sequential video
-        # frame must not undo the first (in place: the packed kernel arguments share this array).
-        problem.constraint_targets[-len(hold):] = problem.curve_points(start)[-len(hold):]
+        # The hold's constraint targets are the layout's: the curves at the anchor.
         problem.weights[-len(hold):] = prior.hold * n * factors / factors.sum()
         # Huber below a pixel: at rest the hold's residuals are 0, and a plain norm's IRLS
         # weight 1/||r|| would freeze everything it touches (see irls).
         problem.floors = np.zeros(len(problem.weights))
         problem.floors[-len(hold):] = prior.hold_pixels * pixel
-    motion = curve_motion(problem.curve_jacobian(start), n)
-    regularisation.centre = np.asarray(start, dtype=np.float64).copy()
+    motion = curve_motion(problem.curve_jacobian(anchor), n)
+    regularisation.centre = np.asarray(anchor, dtype=np.float64).copy()
     if prior.price > 0:
         # A floor of price_pixels (px a unit): a shape that barely moves the curves is not cheap to set.
         floor = prior.price_pixels * pixel
@@ -57,7 +55,7 @@ def apply_prior(problem, regularisation, prior, hold, factors, start):
     if prior.search == "continuous" and prior.ridge > 0:
         regularisation.ridge = ridge_weights(problem, prior, motion, pixel)
     if prior.search == "continuous" and prior.damping > 0:
-        regularisation.ridge_matrix = damping_ridge(problem, prior, start, pixel)
+        regularisation.ridge_matrix = damping_ridge(problem, prior, anchor, pixel)
 
 
 def ridge_weights(problem, prior, motion, pixel):
@@ -137,16 +135,12 @@ def discrepancy(problem, stage, first, x_start, objective_start):
     takes ``settle=False`` (stop after the solve, return (x, objective,
     counts)) and ``solved=True`` (x is that solve's: run the rest), so the
     cleanup of eq. 2's own pose is skipped when it cannot change the verdict
-    (:func:`_verdict_stands`). Inside :func:`remember_rejected_prices` (a
-    video's frames) a price the searches before rejected is not tried.
+    (:func:`_verdict_stands`). Every price is tried on every call: nothing
+    carries from one search to the next.
 
     Returns (x, reset ids, iterations, evaluations).
     """
     nit = nfev = 0
-    memory, layout = _REJECTED.get(), getattr(problem, "_layout", None)
-    # The prices this layout's searches have rejected since the last one that did not lower the price
-    # (inside remember_rejected_prices); a search that fits without lowering it forgets them.
-    rejected = () if memory is None else memory.pop(layout, ())
     error = problem.summary(first[0])[2]
     if error <= FIT_PIXELS:
         return (*first, nit, nfev)
@@ -162,19 +156,10 @@ def discrepancy(problem, stage, first, x_start, objective_start):
     if error <= reachable + gain:
         return (*first, nit, nfev)
     candidates = [(first[0], first[1], error)]
-    skipped = []
     for factor in PRICE_STEPS[1:-1]:
-        # The lowest of these prices, the pose kept when none fits, is always tried.
-        if factor in rejected and factor != PRICE_STEPS[-2]:
-            skipped.append(factor)
-            continue
         x, reset, counts = stage(x_start, objective_start, factor)
         nit, nfev = nit + counts[0], nfev + counts[1]
         candidates.append((x, reset, problem.summary(x)[2]))
-        if memory is not None and factor != PRICE_STEPS[-2] and candidates[-1][2] > reachable + gain:
-            skipped.append(factor)
-    if memory is not None:
-        memory[layout] = tuple(skipped)
     if exact:
         candidates.append((plain, plain_reset, reachable))
     fitting = [c for c in candidates if c[2] <= reachable + gain] or candidates[-1:]
@@ -193,31 +178,6 @@ def discrepancy(problem, stage, first, x_start, objective_start):
         calmer = [c for c in candidates if not simplicity(c)[0] and c[2] <= reachable + SEPARATION_PIXELS]
         chosen = min(calmer, key=simplicity) if calmer else chosen
     return chosen[0], chosen[1], nit, nfev
-
-
-#: The prices the staged searches rejected, per problem layout, inside remember_rejected_prices.
-_REJECTED = contextvars.ContextVar("sketchrig_nb_rejected_prices", default=None)
-
-
-@contextlib.contextmanager
-def remember_rejected_prices():
-    """Within the block, a staged search skips the prices that the searches before it on the same layout rejected.
-
-    For consecutive frames of a video (:func:`~sketchrig_nb.video.animate`,
-    each chunk: its frames share one layout, :func:`.problem.reuse_layouts`).
-    :func:`discrepancy` lowers the price through PRICE_STEPS when the full
-    price misses the strokes; a price between the full one and the lowest
-    whose pose missed by more than the gain allows is, while the following
-    frames keep asking for a lower price, not tried again; the first frame
-    that fits without lowering it forgets it. The lowest, the pose kept when
-    none fits, is always tried. Outside the block every search tries every
-    price (a single :func:`.solve.pose`).
-    """
-    token = _REJECTED.set({})
-    try:
-        yield
-    finally:
-        _REJECTED.reset(token)
 
 
 #: How much cleanup may lower the miss of eq. 2's own pose (mean px a point) and still be assumed not to.

@@ -143,8 +143,9 @@ def animate_with_offsets(rig: BlendShapeRig, camera, references: dict, targets, 
         :func:`feature_groups` of the references' names by default.
     progress : bool
     **options
-        For :func:`~sketchrig_nb.video.animate`; ``active`` and ``x0``
-        index the rig's own parameters (the offsets are added to them).
+        For :func:`~sketchrig_nb.video.animate`; ``active`` (unless
+        ``"auto"``) and ``x0`` index the rig's own parameters (the offsets
+        are added to them).
 
     Returns
     -------
@@ -159,7 +160,7 @@ def animate_with_offsets(rig: BlendShapeRig, camera, references: dict, targets, 
     groups = feature_groups(references) if groups is None else groups
     posed, moved = with_offsets(rig, references, groups, camera)
     added = np.arange(rig.n_params, posed.n_params)
-    if options.get("active") is not None:
+    if options.get("active") is not None and not isinstance(options["active"], str):      # "auto" finds them
         options["active"] = np.concatenate([np.asarray(options["active"], np.int64).ravel(), added])
     if options.get("x0") is not None:
         options["x0"] = np.r_[np.asarray(options["x0"], np.float64), np.zeros(len(added))]

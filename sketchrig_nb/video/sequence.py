@@ -40,7 +40,6 @@ from ..camera import as_camera
 from ..posing import PoseProblem, _kernels, pose
 from ..posing.prior import STAGED_PRIOR
 from ..posing.problem import reuse_layouts
-from ..posing.stages import remember_rejected_prices
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import SurfaceCurve
@@ -151,8 +150,7 @@ def _pose_chunk(job, targets, lost, tick=None):
     try:
         # Every frame poses the same rig, camera, curves and anchor; only the targets change, so
         # what does not depend on them is built once per chunk (the same numbers: same results).
-        # A staged search skips the prices the frames before it rejected (stages.remember_rejected_prices).
-        with reuse_layouts(), remember_rejected_prices():
+        with reuse_layouts():
             for f in range(frames):
                 started = time.perf_counter()
                 try:
