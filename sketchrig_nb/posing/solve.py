@@ -127,6 +127,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         Curves to keep where they are at the start pose (eq. 3).
     x0 : (d,) float, optional
         Where the search starts (warm start); the rig's rest pose by default.
+        With an ``anchor``, only a start: the problem is the anchor's (the
+        prior is centred there, parameters not searched stay there).
     anchor : (d,) float, optional
         The pose whose constraint curve positions eq. 3 keeps and to which
         cleanup returns parameters; ``x0`` by default. Video animation
@@ -238,6 +240,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     # Only what can move the drawn curves is searched: a parameter that moves only held
     # vertices could only raise the energy.
     active_ids = searched_parameters(problem, active, x_anchor, None if hold is None else drawn_reach)
+    # What is not searched is at the anchor, whatever x0 held: x0 only says where the search starts.
+    x_start = np.where(np.isin(np.arange(rig.n_params), active_ids), x_start, x_anchor)
     regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
     if prior is not None:
         apply_prior(problem, regularisation, prior, hold, factors, x_anchor)

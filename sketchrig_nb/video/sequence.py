@@ -97,7 +97,10 @@ def _pose_frame(job, x_previous, targets, lost):
     if job.multi == "sequential":
         x = x_previous
         for reference, stroke in zip(references, strokes):
-            x = pose(job.rig, job.camera, reference, stroke, x0=x, **common).x
+            # Each pair sets the parameters it searched; the others keep the pairs' before it.
+            result = pose(job.rig, job.camera, reference, stroke, x0=x, **common)
+            x = x.copy()
+            x[result.active] = result.x[result.active]
         # Report the frame's joint eq. 2 + eq. 3 at the sequential answer.
         problem = PoseProblem(job.rig, job.camera, references, strokes, job.constraints, job.x_start,
                               job.options.get("correspondence", "reproject"))
