@@ -10,6 +10,25 @@ from sketchrig_nb.camera import Camera
 from sketchrig_nb.posing import _jit_qp, _kernels, _reference
 from sketchrig_nb.posing.correspondence import CameraModel, TargetCurve, _reprojected
 
+EPS = np.finfo(float).eps
+
+
+def assert_within_ulps(found, expected, scale, ulps):
+    """|found - expected| <= ulps * eps * scale, element by element.
+
+    For values from code paths the compiler may vectorise differently (_dot's
+    and _dot4's fastmath sums are reassociated to the CPU's vector width, so
+    their last bits differ between, say, AVX2 and AVX-512). ``scale`` is the
+    magnitude the rounding follows: for a sum, the sum of its terms'
+    magnitudes, since terms cancel and an entry near zero has ulps far below
+    its rounding error (numpy's per-element assert_array_max_ulp would not do).
+    """
+    found, expected = np.asarray(found, dtype=float), np.asarray(expected, dtype=float)
+    bound = ulps * EPS * np.broadcast_to(scale, found.shape)
+    gap = np.abs(found - expected)
+    assert found.shape == expected.shape and np.all(gap <= bound), \
+        f"off by up to {np.max(gap / (EPS * np.broadcast_to(scale, found.shape))):.3g} eps x scale (allowed {ulps})"
+
 
 @pytest.fixture(scope="module")
 def compiled():
@@ -124,9 +143,10 @@ def test_a_linear_problems_points_are_its_rigs_deformed_curve_points(compiled, d
         PoseProblem(demo15, camera, [curve], [target + [0.0, 3.0]], (), np.zeros(demo15.n_params + 2))
 
 
-def test_normal_equations_take_a_negated_column_from_its_pair_to_the_bit(compiled):
+def test_normal_equations_take_a_negated_column_from_its_pair(compiled):
     """A column exactly minus another (an offset's -x after +x) given as that one's, with a sign, is not multiplied
-    out, yet H and g equal those of multiplying it out value for value (irls._columns passes such pairs)."""
+    out: its row of H and entry of g are its partner's negated, to the bit, and H and g are those of multiplying
+    it out to a few ulps (irls._columns passes such pairs)."""
     rng = np.random.default_rng(11)
     residual, weights = rng.normal(size=(193, 3)), rng.uniform(0.1, 2, 193)
     jacobian = rng.normal(size=(193, 3, 12))
@@ -138,7 +158,19 @@ def test_normal_equations_take_a_negated_column_from_its_pair_to_the_bit(compile
     found = compiled["normal_equations"](residual, np.ascontiguousarray(jacobian[:, :, own]), weights, 1e-10,
                                          source, sign)
     multiplied = compiled["normal_equations"](residual, jacobian, weights, 1e-10, np.arange(12), np.ones(12))
-    assert all(np.array_equal(a, b) for a, b in zip(found, multiplied))
+    # Taken from the pair: the same product times -1, an exact IEEE negation, so to the bit.
+    hessian, gradient = found
+    for p, partner in ((5, 4), (9, 8)):
+        others = np.setdiff1d(np.arange(12), [p, partner])
+        assert np.array_equal(hessian[p, others], -hessian[partner, others]) and gradient[p] == -gradient[partner]
+        assert hessian[p, p] == hessian[partner, partner]
+    # Multiplied out, the products fall to _dot4 and _dot in other groupings, which reassociate their sums by
+    # the CPU's vector width (under 1 eps x scale apart on AVX2, 1.9 at most over 300 seeds): 4 ulps of each
+    # sum's terms' magnitudes, sum_r |a_r b_r|, an explicit atol, as the off-diagonal terms cancel.
+    rows = np.abs(jacobian * np.sqrt(weights)[:, None, None]).reshape(-1, 12)
+    magnitudes = rows.T @ rows, rows.T @ np.abs(residual * np.sqrt(weights)[:, None]).ravel()
+    for a, b, scale in zip(found, multiplied, magnitudes):
+        assert_within_ulps(a, b, scale, ulps=4)
     reference = _reference.normal_equations(residual, jacobian, weights, 1e-10)
     for a, b in zip(found, reference):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-10)
@@ -181,7 +213,7 @@ def test_a_problem_finds_the_offsets_negated_columns(demo15):
 
 def test_poses_with_the_negated_pairs_taken_as_their_partners_are_the_poses_multiplied_out(demo15, monkeypatch):
     """pose() on a rig with offsets (the staged video prior): IRLS with irls._columns and with every column its own
-    give the same poses to the bit."""
+    give the same poses, to rounding (the normal equations agree to a few ulps, not to the bit, on AVX2)."""
     from sketchrig_nb import datasets
     from sketchrig_nb.posing import irls, pose
     from sketchrig_nb.surface import Surface, project_stroke
@@ -212,7 +244,10 @@ def test_poses_with_the_negated_pairs_taken_as_their_partners_are_the_poses_mult
     rng.bit_generator.state = state
     monkeypatch.setattr(irls, "_columns", lambda problem, active: (np.asarray(active), np.arange(len(active)),
                                                                     np.ones(len(active))))
-    assert np.array_equal(poses(), paired)
+    # The normal equations' few-ulp differences (see above) pass through each IRLS step's solve, amplified by its
+    # conditioning: 26 eps here on AVX2, 132 at most over 12 seeds. An explicit atol on the
+    # parameters' unit range (per-element ulps mean nothing for weights near 0): 256 eps, about 6e-14.
+    assert_within_ulps(poses(), paired, scale=1.0, ulps=256)
 
 
 def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):
@@ -220,7 +255,10 @@ def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):
     from sketchrig_nb.posing._jit_pairing import _dot, _dot4
     rng = np.random.default_rng(5)
     a, *b = rng.normal(size=(5, 579))
-    assert _dot4(a, *b) == tuple(_dot(a, column) for column in b)
+    # The two loops reassociate by the CPU's vector width (2 ulps of the value, 0.18 eps x scale, apart on AVX2;
+    # 0.5 at most over 200 seeds): 4 ulps of sum_r |a_r b_r|, an explicit atol, as the terms cancel (the sums
+    # are ~30, their terms' magnitudes ~460).
+    assert_within_ulps(_dot4(a, *b), [_dot(a, column) for column in b], np.abs(a) @ np.abs(np.array(b)).T, ulps=4)
     residual, weights = rng.normal(size=(193, 3)), rng.uniform(0.1, 2, 193)
     strided = rng.normal(size=(193, 3, 54))[:, :, ::2]
     hessian, gradient = compiled["normal_equations"](residual, strided, weights, 1e-10, np.arange(27), np.ones(27))
