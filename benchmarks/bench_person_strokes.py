@@ -13,9 +13,8 @@ a bump of up to 1.5 px, ends up to 8 % long or short, slow (2 px) or fast
 1.5 x beyond what the rig can reach. Curves: upper and lower lip, brow,
 upper lid alone, and lips, brows and upper lids two at once.
 
-Four methods side by side: ``eq. 2 alone`` (IRLS, ``prior=None``),
-``staged prior`` (the artist prior's earlier search over prices,
-``prior=STAGED_PRIOR``), ``artist (default)`` (one convex problem,
+Three methods side by side: ``eq. 2 alone`` (IRLS, ``prior=None``),
+``artist (default)`` (one convex problem,
 ``prior="artist"``, see :mod:`sketchrig_nb.posing.prior`) and ``simplex``
 (the paper's downhill simplex, ``solver="simplex"``). Per method:
 
@@ -50,7 +49,6 @@ from sketchrig_nb import datasets
 from sketchrig_nb.camera import Camera
 from sketchrig_nb.datasets.demo_rig import FaceFeatures
 from sketchrig_nb.posing import pose
-from sketchrig_nb.posing.prior import STAGED_PRIOR
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
 
@@ -65,7 +63,6 @@ CURVE_SETS = (
 )
 METHODS = {
     "eq. 2 alone": {"prior": None},
-    "staged prior": {"prior": STAGED_PRIOR},
     "artist (default)": {},
     "simplex": {"solver": "simplex"},
 }

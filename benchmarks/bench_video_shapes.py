@@ -22,13 +22,13 @@ every frame:
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 import numpy as np
 from bench_grid import lip_gap
 
 from sketchrig_nb import datasets
 from sketchrig_nb.posing.backend import warm_up
-from sketchrig_nb.posing.prior import DEFAULT_PRIOR
 from sketchrig_nb.video import animate_video, detect_landmarks, read_video
 from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN
 from sketchrig_nb.video.sequence import VIDEO_PRIOR
@@ -66,8 +66,8 @@ def main(argv=None):
     parser.add_argument("--clips", nargs="*", default=None, help="clip names without .mpg; all by default")
     parser.add_argument("--active", default="auto", choices=["auto", "measurable"],
                         help="the engine's rule (auto) or animate_video's measurable_shapes")
-    parser.add_argument("--prior", default=None, choices=["continuous", "staged"],
-                        help="the artist prior's search (animate's own default when not given)")
+    parser.add_argument("--price", type=float, default=None,
+                        help="the artist prior's price (animate's VIDEO_PRIOR when not given)")
     args = parser.parse_args(argv)
     warm_up()
     folder, ict = datasets.grid_path(), datasets.ict_facekit_path()
@@ -77,9 +77,9 @@ def main(argv=None):
     rigs = {"ICT-15": datasets.load_ict_facekit(ict, ICT_VIDEO_FIFTEEN), "ICT-53": full}
     clips = sorted(p.stem for p in folder.glob("*.mpg")) if args.clips is None else args.clips
     options = {} if args.active == "measurable" else {"active": "auto"}
-    if args.prior is not None:
-        options["prior"] = {"continuous": DEFAULT_PRIOR, "staged": VIDEO_PRIOR}[args.prior]
-    print(f"active={args.active} prior={args.prior or 'default'}")
+    if args.price is not None:
+        options["prior"] = replace(VIDEO_PRIOR, price=args.price)
+    print(f"active={args.active} price={args.price or VIDEO_PRIOR.price}")
     print(f"{'clip':<16} {'rig':<7} {'brow/eye':>8} {'futile':>6} {'corr':>6} {'anim fps':>8}  worst futile")
     for clip in clips:
         video = read_video(folder / f"{clip}.mpg")

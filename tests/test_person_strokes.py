@@ -7,7 +7,7 @@ import pytest
 from sketchrig_nb import datasets
 from sketchrig_nb.datasets.demo_rig import FaceFeatures
 from sketchrig_nb.posing import PoseProblem, pose
-from sketchrig_nb.posing.prior import STAGED_PRIOR, ArtistPrior, opposing_pairs
+from sketchrig_nb.posing.prior import ArtistPrior, opposing_pairs
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.strokes import distance_to_polyline, intended_pose, person_stroke, resample_polyline
 from sketchrig_nb.surface import Surface, project_stroke
@@ -156,28 +156,12 @@ def test_half_a_pixel_never_changes_the_explanation(face):
 def test_half_a_pixel_never_swings_a_slider(face):
     # No discrete choice is left: half a pixel may make a weak shape follow the stroke (demo
     # mouthSmile/mouthFrown/mouthClose move the lower lip 2-4 px at full), never swing across its range.
-    # The staged search measured 1.0 here.
     assert _jitter(face, range(20, 23)).max() <= 0.2
 
 
-def test_the_staged_search_is_one_switch_away(face):
-    rig, camera, lines = face
-    curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", 4)
-    staged = pose(rig, camera, curve, stroke, prior=STAGED_PRIOR)
-    assert not np.array_equal(staged.x, pose(rig, camera, curve, stroke).x)
-
-
-def test_artist_prior_refuses_an_unknown_search():
-    with pytest.raises(ValueError, match="search"):
-        ArtistPrior(search="ladder")
+def test_artist_prior_refuses_a_backwards_fit_loss():
     with pytest.raises(ValueError, match="fit_loss"):
         ArtistPrior(fit_loss=(1.0, 0.5))
-    for bad in (-1.0, float("nan"), float("inf"), "1", True):
-        with pytest.raises(ValueError, match="pair_pixels"):
-            ArtistPrior(search="staged", pair_pixels=bad)
-    with pytest.raises(ValueError, match="pair_pixels works with search='staged' only"):
-        ArtistPrior(pair_pixels=1.0)
-    assert ArtistPrior(search="staged", pair_pixels=np.int64(2)).pair_pixels == 2.0
 
 
 def test_known_poses_are_still_recovered_under_a_pixel(face):
@@ -257,7 +241,7 @@ def test_ict_brow_leak_is_not_kept_for_lip_strokes(ict15, ict_landmarks):
 # --- the damped-SVD ridge (ArtistPrior.damping, off by default) ----------------------------------
 
 def test_damping_ridge_raises_only_directions_that_barely_move_the_curves(face):
-    from sketchrig_nb.posing.stages import damping_ridge, world_per_pixel
+    from sketchrig_nb.posing.pricing import damping_ridge, world_per_pixel
     rig, camera, lines = face
     jaw = rig.deltas[rig.names.index("jawOpen")]
     # a and b move the lip alike (b is 0.9 a), c is a weak copy (1 % of jawOpen).
@@ -280,27 +264,26 @@ def test_damping_keeps_half_a_pixel_from_swinging_a_weak_shape(face):
     assert damped.max() <= 0.05
 
 
-def test_damping_refuses_a_negative_weight_and_the_staged_search():
+def test_damping_refuses_a_negative_weight():
     with pytest.raises(ValueError, match="damping"):
         ArtistPrior(damping=-0.1)
-    with pytest.raises(ValueError, match="continuous"):
-        ArtistPrior(damping=0.1, search="staged")
 
 
 def test_damping_outlasts_the_fit_weight():
-    """The damping ridge is for stability: dropping the prior (eq. 2 alone, or a weight of 0) keeps it whole."""
-    from types import SimpleNamespace
+    """The damping ridge is for stability: dropping the prior (eq. 2 alone, or a weight of 0) keeps it whole.
 
+    And a pricing is a value: its variants are new pricings, the original unchanged.
+    """
+    from sketchrig_nb.posing.pricing import Pricing
     from sketchrig_nb.posing.regularisation import Regularisation
-    from sketchrig_nb.posing.stages import weigh_prior, without_prior
     ridge = np.diag([2.0, 0.5])
     regularisation = Regularisation(price=np.ones(2), centre=np.zeros(2), ridge=np.ones(2), ridge_matrix=ridge)
-    problem = SimpleNamespace(weights=np.ones(3), floors=None)
-    with without_prior(problem, regularisation, hold=np.zeros(1)):
-        assert regularisation.price is None and regularisation.ridge is None
-        assert regularisation.ridge_matrix is ridge
-        assert problem.weights[-1] == 0.0
-    assert regularisation.price is not None and problem.weights[-1] == 1.0
-    weigh_prior(problem, regularisation, np.zeros(1), 0.25)
-    assert np.array_equal(regularisation.price, np.full(2, 0.25)) and regularisation.ridge_matrix is ridge
-    assert problem.weights[-1] == 0.25
+    pricing = Pricing(np.ones(3), np.array([0.0, 0.0, 0.5]), regularisation, hold=1)
+    plain = pricing.plain()
+    assert plain.regularisation.price is None and plain.regularisation.ridge is None and plain.floors is None
+    assert plain.regularisation.ridge_matrix is ridge and plain.weights[-1] == 0.0
+    weighed = pricing.scaled(0.25)
+    assert np.array_equal(weighed.regularisation.price, np.full(2, 0.25))
+    assert weighed.regularisation.ridge_matrix is ridge
+    assert weighed.weights[-1] == 0.25 and np.array_equal(weighed.weights[:2], [1.0, 1.0])
+    assert np.array_equal(pricing.weights, np.ones(3)) and np.array_equal(pricing.regularisation.price, np.ones(2))

@@ -5,6 +5,7 @@ import pytest
 from sketchrig_nb.datasets import demo_camera, demo_face_features
 from sketchrig_nb.posing import DEFAULT_CLEANUP_THRESHOLD, PoseProblem, pose
 from sketchrig_nb.posing.cleanup import cleanup as _cleanup
+from sketchrig_nb.posing.pricing import plain_pricing
 from sketchrig_nb.posing.regularisation import Regularisation as _Regularisation
 from sketchrig_nb.rigs import BlendShapeRig, Rig
 from sketchrig_nb.surface import Surface, project_stroke
@@ -144,8 +145,8 @@ def test_cleanup_resets_a_parameter_that_does_not_move_the_curve(demo15, camera,
     found = pose(rig, camera, lower_lip, target, cleanup=False).x
     dirty = found.copy()
     dirty[-1] = 0.7          # what a solver may leave behind: a blink or brow raise in a lip pose
-    cleaned, reset, _ = _cleanup(problem, dirty, problem.energy(dirty), rig.rest.copy(),
-                                 _Regularisation(rest=rig.rest), DEFAULT_CLEANUP_THRESHOLD)
+    cleaned, reset, _ = _cleanup(problem, plain_pricing(problem), dirty, problem.energy(dirty), rig.rest.copy(),
+                                 threshold=DEFAULT_CLEANUP_THRESHOLD)
     assert rig.n_params - 1 in reset and cleaned[-1] == 0.0
     # Parameters that matter for the curve are kept.
     assert cleaned[rig.names.index("jawOpen")] == pytest.approx(dirty[rig.names.index("jawOpen")])
@@ -349,72 +350,6 @@ def test_auto_prior_is_the_artist_prior_up_to_its_searched_limit(demo15, camera,
     assert np.array_equal(pose(demo15, camera, lower_lip, target, prior="artist").x, artist.x)
 
 
-# ------------------------------------------------ the staged search's discrepancy: lazy cleanup, remembered prices
-class _LadderProblem:
-    """A stand-in PoseProblem for :func:`stages.discrepancy`: a pose (moved, miss) reports its own miss (px)."""
-
-    def __init__(self):
-        self._layout = object()
-        self.anchor = np.zeros(2)
-
-    def summary(self, x):
-        return 0.0, None, float(x[1])
-
-    def constant(self, key, compute):
-        return []                                  # no opposing pairs
-
-
-def _ladder_stage(misses, calls):
-    """A stage(x, objective, factor, settle, solved) whose pose at each price misses by ``misses[factor]``.
-
-    At price 0 the solve alone misses by ``misses["solved"]``, cleanup then by ``misses[0.0]``.
-    """
-    def stage(x, objective, factor, settle=True, solved=False):
-        calls.append((factor, "settle" if solved else "solve" if not settle else "stage"))
-        if factor == 0 and not settle:
-            return np.array([1.0, misses["solved"]]), 1.0, [1, 1]
-        return np.array([factor, misses[factor]]), (), [1, 1]
-    return stage
-
-
-def test_the_cleanup_of_eq2s_own_pose_is_skipped_only_when_it_cannot_change_the_verdict():
-    from sketchrig_nb.posing import stages
-    first = (np.array([1.0, 1.5]), ())
-    # A hand's stroke (eq. 2 misses it by 1 px): the full price, 0.5 px further, stands without cleanup.
-    calls = []
-    x, *_ = stages.discrepancy(_LadderProblem(), _ladder_stage({"solved": 1.0, 0.0: 1.0}, calls), first,
-                               np.zeros(2), 0.0)
-    assert calls == [(0.0, "solve")] and x is first[0]
-    # Close to the gain (or to an exact fit) the cleanup runs, as before.
-    assert not stages._verdict_stands(1.0, 1.0 + stages.HAND_GAIN_PIXELS - stages.CLEANUP_SLACK / 2)
-    assert not stages._verdict_stands(stages.FIT_EXACT + stages.CLEANUP_SLACK / 2, 0.5)
-    assert stages._verdict_stands(1.0, 1.0 + stages.HAND_GAIN_PIXELS - 2 * stages.CLEANUP_SLACK)
-    calls = []
-    stages.discrepancy(_LadderProblem(), _ladder_stage({"solved": 0.32, 0.0: 0.33, 0.25: 0.5, 0.06: 0.4}, calls),
-                       first, np.zeros(2), 0.0)
-    assert calls[:2] == [(0.0, "solve"), (0.0, "settle")]
-
-
-def test_a_staged_search_tries_every_price_whatever_the_searches_before_it_found():
-    """No memory from one search to the next: a video frame's pose is that of its strokes, not of the frames before."""
-    from sketchrig_nb.posing import stages
-    misses = {"solved": 0.9, 0.0: 1.0, 0.25: 1.9, 0.06: 1.8}      # neither lower price fits (gain 0.75)
-    missing, fitting = (np.array([1.0, 2.0]), ()), (np.array([1.0, 0.3]), ())
-
-    def tried(first):
-        calls = []
-        x, *_ = stages.discrepancy(_LadderProblem(), _ladder_stage(misses, calls), first, np.zeros(2), 0.0)
-        return [factor for factor, kind in calls if kind == "stage"], x
-
-    assert [tried(missing)[0] for _ in range(3)] == [[0.25, 0.06]] * 3
-    assert tried(missing)[1][0] == 0.06                             # none fits: the lowest is kept
-    assert tried(fitting)[0] == []                                  # fits at the full price
-    misses[0.25] = 1.6                                              # now 0.25 fits (within 0.75 of eq. 2's 1.0)
-    found = tried(missing)
-    assert found[0] == [0.25, 0.06] and found[1][0] == 0.25
-    assert not hasattr(stages, "remember_rejected_prices")
-
-
 @pytest.mark.parametrize("terms", [{}, {"price": True}, {"price": True, "l1": 0.2}, {"price": True, "ridge": True},
                                    {"l2": 0.3}])
 def test_a_solves_step_model_adds_what_add_to_adds_to_the_last_bit(terms, rng):
@@ -437,7 +372,7 @@ def test_a_solves_step_model_adds_what_add_to_adds_to_the_last_bit(terms, rng):
         assert np.array_equal(found[0], expected[0]) and np.array_equal(found[1], expected[1])
 
 
-def test_a_solves_start_is_evaluated_once_per_start_and_constraint_targets(demo15, camera, lower_lip, rng):
+def test_a_solves_start_is_evaluated_once_per_start(demo15, camera, lower_lip, rng):
     """start_residuals: the residuals at a solve's start, remembered for the same x, active set and constraints."""
     x_true = random_pose(rng, demo15)
     upper = feature_curve(demo15, camera, "upper_lip")
@@ -449,9 +384,6 @@ def test_a_solves_start_is_evaluated_once_per_start_and_constraint_targets(demo1
     assert np.array_equal(first[0], expected[0]) and np.array_equal(first[1], expected[1])
     assert problem.start_residuals(x.copy(), active.copy()) is first
     assert problem.start_residuals(x, active[:5]) is not first
-    problem.constraint_targets[:] += 0.1                   # the artist prior's hold rewrites them in place
-    moved = problem.start_residuals(x, active)
-    assert moved is not first and not np.array_equal(moved[0], first[0])
 
 
 @pytest.mark.parametrize("terms", [{}, {"price": True}, {"price": True, "l1": 0.2}, {"ridge": True}])
@@ -471,6 +403,5 @@ def test_a_summary_is_remembered_only_while_what_it_depends_on_stays(demo15, cam
     x = random_pose(rng, demo15)
     first = problem.summary(x)
     assert problem.summary(x.copy()) is first
-    problem.weights = problem.weights * 2                     # the prior's stages swap and scale the weights
-    doubled = problem.summary(x)
+    doubled = problem.summary(x, problem.weights * 2)          # a pricing's weights (the prior's hold)
     assert doubled is not first and doubled[0] == pytest.approx(2 * first[0]) and doubled[2] == first[2]

@@ -30,7 +30,8 @@ def _pixel_budgets(problem, pixels):
     return np.array(budgets)
 
 
-def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLEANUP_PIXELS, only=None):
+def cleanup(problem, pricing, x, objective, anchor, *, threshold=DEFAULT_CLEANUP_THRESHOLD, pixels=CLEANUP_PIXELS,
+            only=None):
     """The cleanup stage of §3.1: return to the anchor every parameter that barely matters.
 
     Each reference curve has a budget of ``threshold`` x its length x its
@@ -42,8 +43,9 @@ def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLE
     *together* stay within the run's budget goes back, so many tiny changes
     cannot add up to a visible one. All trials are evaluated in two batches.
 
-    ``objective`` is the energy (plus any regularisation) at x; ``only``
-    ((d,) bool, optional) limits the candidates to those parameters.
+    ``pricing`` (:class:`.pricing.Pricing`) weighs the energy and adds its
+    regularisation; ``objective`` is that at x; ``only`` ((d,) bool,
+    optional) limits the candidates to those parameters.
 
     Returns (x, returned parameter ids, evaluations).
     """
@@ -51,7 +53,7 @@ def cleanup(problem, x, objective, anchor, regularisation, threshold, pixels=CLE
     budgets = np.maximum(budgets, _pixel_budgets(problem, pixels))
 
     def objectives(poses):
-        return problem.energies(poses) + regularisation.penalties(poses)
+        return problem.energies(poses, pricing.weights) + pricing.regularisation.penalties(poses)
 
     solved = float(objective)
     changed = np.flatnonzero((x != anchor) if only is None else (x != anchor) & only)

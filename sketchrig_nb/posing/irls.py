@@ -14,13 +14,13 @@ from . import _kernels
 from .correspondence import _norms
 from .problem import PoseProblem
 from .qp import solve_box_qp
-from .result import callback_stop
+from .result import Solved
 
-__all__ = ["irls", "run_irls"]
+__all__ = ["irls", "DEFAULT_MAX_ITERATIONS"]
 
 
-def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularisation, stop, max_evaluations=None):
-    """Minimise eq. 2 + eq. 3 (+ optional regularisation) over the active parameters.
+def irls(problem: PoseProblem, pricing, x, active, settings) -> Solved:
+    """Minimise eq. 2 + eq. 3 as ``pricing`` weighs them, over the ``active`` parameters, within the rig's bounds.
 
     Each iteration majorises every norm ||f_i|| at the current residual by
     ||f_i||^2 / (2 ||f_i0||) + const and linearises f (exact for blend
@@ -28,59 +28,105 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
     Levenberg-Marquardt damping keeps steps that do not lower the energy
     from being taken.
 
-    ``max_iterations`` caps the IRLS steps, ``max_evaluations`` (optional)
-    the residual evaluations (a step evaluates once, or more when damped).
-
-    Returns (x, objective, iterations, evaluations, message).
+    Parameters
+    ----------
+    problem : PoseProblem
+    pricing : Pricing
+        Row weights, Huber floors (rows with a floor above the solver's own
+        are Huber terms: the floored weight 1 / max(||r||, floor) is
+        exactly Huber's IRLS weight) and regularisation.
+    x : (d,) float
+        Where the search starts.
+    active : (a,) int
+    settings : SolveSettings
+        ``tol`` (1e-3 by default), ``max_iterations`` (100 by default),
+        ``max_evaluations`` (residual evaluations; a step evaluates once,
+        or more when damped) and ``stop``.
     """
-    weights = problem.weights
-    floor = 1e-9 * problem.scale
-    # Rows with a larger floor (the artist prior's far-field hold) are Huber terms: the floored
-    # weight 1 / max(||r||, floor) is exactly Huber's IRLS weight, and the objective counts them so.
-    floors = getattr(problem, "floors", None)
-    if floors is not None:
-        floor = np.maximum(floors, floor)
-
-    def total(norms):
-        if floors is None:
-            return float(weights @ norms)
-        return float(weights @ np.where(norms < floor, 0.5 * (norms * norms / floor + floor), norms))
-
+    tol = 1e-3 if settings.tol is None else float(settings.tol)
+    max_iterations = DEFAULT_MAX_ITERATIONS if settings.max_iterations is None else settings.max_iterations
+    objective_of = _objective(problem, pricing)
     # Done at an exact fit: the mean point within 1e-13 of the curve's length of its target
     # (Gauss-Newton gets there in one more step, and no converged simplex is then lower).
-    done = 1e-13 * problem.scale * len(weights)
+    done = 1e-13 * problem.scale * len(pricing.weights)
     # Or when a step gains less than tol / 1e4 of the curve's length per point: where
     # the best fit is not exact, IRLS converges linearly and its tail is invisible.
-    negligible = 1e-4 * tol * problem.scale * len(weights)
+    negligible = 1e-4 * tol * problem.scale * len(pricing.weights)
+    step = _Stepper(problem, pricing, active)
     x = x.copy()
-    # Parameters whose columns are minus another's are differentiated through that one (see _columns).
-    differentiated, source, sign = _columns(problem, active)
-    residual, jac = problem.start_residuals(x, differentiated)
+    residual, jac = problem.start_residuals(x, step.differentiated)
     norms = _norms(residual)
-    objective = total(norms) + regularisation.penalty(x)
-    nfev, damping, iterations = 1, 0.0, 0
-    state = None                       # what jacobian_from needs at x, once a step is taken
-    # The regularisation's step model and the box, gathered once for all the steps.
-    add_regularisation = regularisation.step_model(active, lo, hi)
-    active_lo, active_hi = lo[active], hi[active]
+    objective = objective_of(norms, x)
+    nfev, state = 1, None              # state: what jacobian_from needs at x, once a step is taken
     for iterations in range(1, max_iterations + 1):
         if jac is None:                # the step taken is differentiated only now that another follows
-            jac = problem.jacobian_from(state, differentiated)
+            jac = problem.jacobian_from(state, step.differentiated)
+        candidate, value, evaluated, trials = step(x, residual, jac, norms, objective, objective_of)
+        nfev += trials
+        improvement = objective - value
+        if value <= objective:
+            x, objective, jac, state = candidate, value, None, evaluated[2]
+            residual, norms = evaluated[0], evaluated[1]
+        if settings.stop is not None and settings.stop(x, objective):
+            return Solved(x, objective, iterations, nfev, "stopped by the callback")
+        if objective <= done or improvement <= max(tol * objective, negligible):
+            return Solved(x, objective, iterations, nfev, "converged")
+        if settings.max_evaluations is not None and nfev >= settings.max_evaluations:
+            return Solved(x, objective, iterations, nfev,
+                          f"maximum number of evaluations ({settings.max_evaluations}) reached")
+    return Solved(x, objective, max_iterations, nfev, f"maximum number of iterations ({max_iterations}) reached")
+
+
+def _objective(problem, pricing):
+    """``objective(norms (N,), x)``: the pricing's weighted (Huber where floored) norms plus its regularisation."""
+    weights, regularisation = pricing.weights, pricing.regularisation
+    floor = 1e-9 * problem.scale if pricing.floors is None else np.maximum(pricing.floors, 1e-9 * problem.scale)
+
+    def objective(norms, x):
+        if pricing.floors is None:
+            value = float(weights @ norms)
+        else:
+            value = float(weights @ np.where(norms < floor, 0.5 * (norms * norms / floor + floor), norms))
+        return value + regularisation.penalty(x)
+    objective.floor = floor
+    return objective
+
+
+class _Stepper:
+    """One IRLS step from x: the majorised, linearised QP solved, damped until it descends (Levenberg-Marquardt).
+
+    Holds what stays fixed over a solve's steps: the differentiated
+    columns (:func:`_columns`), the regularisation's step model, the box.
+    """
+
+    def __init__(self, problem, pricing, active):
+        self.problem, self.pricing, self.active = problem, pricing, active
+        self.differentiated, self.source, self.sign = _columns(problem, active)
+        lo, hi = problem.rig.bounds[:, 0], problem.rig.bounds[:, 1]
+        self.add_regularisation = pricing.regularisation.step_model(active, lo, hi)
+        self.lo, self.hi = lo[active], hi[active]
+        self.damping = 0.0
+
+    def __call__(self, x, residual, jac, norms, objective, objective_of):
+        """(candidate x, its objective, (residual, norms, state), evaluations): the step, damped until it descends."""
+        problem, active = self.problem, self.active
         # A tiny ridge on the step (Levenberg): shapes that move the curve alike make
         # H singular. It must stay tiny: at 1e-6 of the mean diagonal it halved every
         # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
-        row_weights = weights / np.maximum(norms, floor)
-        hessian, gradient = _kernels.normal_equations(residual, jac, row_weights, RIDGE, source, sign)
+        row_weights = self.pricing.weights / np.maximum(norms, objective_of.floor)
+        hessian, gradient = _kernels.normal_equations(residual, jac, row_weights, RIDGE, self.source, self.sign)
         # A dense ridge (the damped-SVD prior's) breaks the H = C C^T + diagonal form.
-        low_rank = regularisation.ridge_matrix is None and _low_rank_pays(jac)
+        low_rank = self.pricing.regularisation.ridge_matrix is None and _low_rank_pays(jac)
         unregularised = hessian.diagonal().copy() if low_rank else None
-        hessian, gradient = add_regularisation(hessian, gradient, x)
+        hessian, gradient = self.add_regularisation(hessian, gradient, x)
         diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
         # What the regularisation added to the diagonal (exactly 0 where it added nothing).
         factor = _low_rank_factor(jac, row_weights, diagonal - unregularised) if low_rank else None
         x_active = x[active]
-        step_lo, step_hi = active_lo - x_active, active_hi - x_active
+        step_lo, step_hi = self.lo - x_active, self.hi - x_active
+        trials = 0
         while True:
+            damping = self.damping
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
             if factor is None:
                 # solve_box_qp's checks hold by construction here (C-contiguous float64 of matching sizes).
@@ -89,26 +135,16 @@ def irls(problem: PoseProblem, x, lo, hi, active, tol, max_iterations, regularis
                 damped_factor = factor if damping == 0 else (factor[0], factor[1] + damping * diagonal)
                 step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor)
             candidate = x.copy()
-            candidate[active] = np.minimum(np.maximum(x_active + step, active_lo), active_hi)  # round-off
+            candidate[active] = np.minimum(np.maximum(x_active + step, self.lo), self.hi)  # round-off
             new_residual, new_state = problem.evaluate(candidate)
             new_norms = _norms(new_residual)
-            value = total(new_norms) + regularisation.penalty(candidate)
-            nfev += 1
+            value = objective_of(new_norms, candidate)
+            trials += 1
             # The majoriser guarantees descent when the residual is affine.
             if problem.affine or value <= objective or damping > 1e6:
-                damping = damping / 4 if damping > 1e-6 else 0.0
-                break
-            damping = max(damping * 8, 1e-3)
-        improvement = objective - value
-        if value <= objective:
-            x, objective, residual, jac, norms, state = candidate, value, new_residual, None, new_norms, new_state
-        if stop is not None and stop(x, objective):
-            return x, objective, iterations, nfev, "stopped by the callback"
-        if objective <= done or improvement <= max(tol * objective, negligible):
-            return x, objective, iterations, nfev, "converged"
-        if max_evaluations is not None and nfev >= max_evaluations:
-            return x, objective, iterations, nfev, f"maximum number of evaluations ({max_evaluations}) reached"
-    return x, objective, iterations, nfev, f"maximum number of iterations ({max_iterations}) reached"
+                self.damping = damping / 4 if damping > 1e-6 else 0.0
+                return candidate, value, (new_residual, new_norms, new_state), trials
+            self.damping = max(damping * 8, 1e-3)
 
 
 #: The ridge on each step's Hessian, relative to the mean of its diagonal (see :func:`irls`).
@@ -137,7 +173,7 @@ def _columns_of(problem, active):
     """:func:`_columns`, computed."""
     own = np.arange(len(active))
     negated = problem.negated_columns(active)
-    if np.array_equal(negated, own) or _low_rank_pays_at(len(problem.weights), len(active)):
+    if np.array_equal(negated, own) or _low_rank_pays_at(problem.n_points, len(active)):
         return active, own, np.ones(len(active))
     kept = negated == own
     slot = np.cumsum(kept) - 1
@@ -177,13 +213,3 @@ def _low_rank_factor(jacobian, row_weights, added_diagonal):
 
 #: IRLS steps allowed when ``pose(max_iterations=None)``; posing converges in 2 to 20.
 DEFAULT_MAX_ITERATIONS = 100
-
-
-def run_irls(problem, x_start, lo, hi, active, tol, regularisation, callback, max_iterations=None,
-             max_evaluations=None):
-    """:func:`irls` with ``pose``'s defaults; returns (x, objective, nit, nfev, message)."""
-    tol = 1e-3 if tol is None else float(tol)
-    max_iterations = DEFAULT_MAX_ITERATIONS if max_iterations is None else max(1, int(max_iterations))
-    max_evaluations = None if max_evaluations is None else max(1, int(max_evaluations))
-    return irls(problem, x_start, lo, hi, active, tol, max_iterations, regularisation, callback_stop(callback),
-                max_evaluations)

@@ -33,41 +33,23 @@ reweighting is not frozen at the anchor, where every held residual is 0.
 What the rig ties to the curves (the chin with the jaw) still moves, at a
 price. Evaluated on a sample, it stays fast.
 
-**How the pose is found: one convex problem** (``search="continuous"``).
-Eq. 2 + eq. 3 are sums of norms; with the price (linear on the box when
-the start sits at a bound, as blend shapes at rest do), a small ridge
-towards the start (:func:`.stages.ridge_weights`) and the hold, the problem
-at a fixed correspondence is strongly convex, so its minimiser is unique
-and moves continuously with the stroke; IRLS solves it (each step the box
-QP of :mod:`.qp`). A shape enters only where it buys curve motion at an
-efficiency above ``price``, and one that moves the curves less than
-``price_pixels`` a unit pays as if it moved them that far, so weak shapes
-(the demo face's mouthSmile and mouthFrown move a lip ~2 px at full) are
-not a cheap way to buy fractions of a pixel; opposing shapes pay twice for
-motion they cancel, and two the rig says undo each other
-(:func:`opposing_pairs`) that the solve still moves together are solved
-once more with each priced up by its partner's share of their motion
-(:func:`.stages.charge_opposing`, a Lipschitz function of the pose: no
-choice of which one goes). How strongly the prior speaks is set once per
-stroke, continuously, by what it costs in fit (:func:`.stages.prior_weight`):
-whole while its pose misses the strokes by at most 0.5 px more than eq. 2 +
-eq. 3 alone or eq. 2 itself misses them by 0.3 px (a hand's stroke), none
-from 1.5 px more for a stroke eq. 2 reaches within 0.1 px (a known pose is
-then eq. 2's), linear in between (a ramp to 1 px instead was measured to
-double ICT-53's largest jitter, 0.27 to 0.61). Cleanup (§3.1) then
-returns only the parameters the search started away from the anchor (a
-drag's, a video frame's), judged by eq. 2 + eq. 3 alone: the price has already returned,
-continuously, every other one that buys less than it costs.
-
-Why not search: the ``search="staged"`` stages (a ladder of prices, opposing
-shapes settled by trial, a refit on the chosen shapes, up to twenty
-solves) each make a discrete choice, and half a pixel of stroke could
-switch the pose to another explanation (a slider from 0 to 1.0). A second
-convex solve with the price relaxed by how far the first moved each shape
-(an adaptive lasso) was tried and measured: it fit 0.05 px closer and
-doubled the largest jitter (0.14 to 0.37 on the demo face). A convex
-penalty cannot keep two opposing shapes apart by itself (one that is zero
-with either alone is zero between), hence the second, re-priced solve.
+**How the pose is found: one convex problem** (:mod:`.artist`). Eq. 2 +
+eq. 3 are sums of norms; with the price (linear on the box when the anchor
+sits at a bound, as blend shapes at rest do), a small ridge towards the
+anchor (:func:`.pricing.ridge_weights`) and the hold, the problem at a
+fixed correspondence is strongly convex, so its minimiser is unique and
+moves continuously with the stroke. Opposing shapes pay twice for motion
+they cancel, and two the rig says undo each other (:func:`opposing_pairs`)
+that the solve still moves together are solved once more with each priced
+up by its partner's share of their motion. How strongly the prior speaks
+is set once per stroke, continuously, by what it costs in fit
+(:func:`.artist.prior_weight`): whole while its pose misses the strokes by
+at most 0.5 px more than eq. 2 + eq. 3 alone or eq. 2 itself misses them by
+0.3 px (a hand's stroke), none from 1.5 px more for a stroke eq. 2 reaches
+within 0.1 px (a known pose is then eq. 2's), linear in between. Every term
+is centred at the anchor, never at where the search starts, so a warm
+start (a live drag, the previous video frame) changes the path of the
+search, not the problem.
 
 **Half a pixel, and why 0.05 is not the default's.** The solution's
 sensitivity to the stroke on the free set is (J^T W J + R)^-1 J^T W:
@@ -84,12 +66,12 @@ since eq. 2's gradient is bounded (a sum of norms), every quadratic
 damping strong enough for that also caps how far the shapes it damps can go
 (a 30x ridge: jitter max 0.12 to 0.11 for 2.8 px of fit at the 90th
 percentile). The best trade measured is ``damping`` (off by default,
-:func:`.stages.damping_ridge`): a damped-SVD ridge that raises only the
+:func:`.pricing.damping_ridge`): a damped-SVD ridge that raises only the
 directions moving the curves less than ``damping_pixels`` (10) px a unit,
 the weak shapes and the near-collinear trades (ICT's eyeWide_R/eyeLookUp_R,
 jawOpen/mouthLowerDown) behind the largest jitter, leaving strong shapes'
 reach alone. It is asked for stability, not simplicity, so it stays whole
-when the fit weight lowers the price (:func:`.stages.without_prior`
+when the fit weight lowers the price (:meth:`.pricing.Pricing.plain`
 keeps it): a stroke that drops the prior stays damped. Measured
 (``benchmarks/bench_jitter_tradeoff.py``, 35 person-like strokes a rig;
 jitter max, fit median / 90th percentile px, far features max px):
@@ -116,11 +98,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import InputError, as_number
+from .._validation import InputError
 from ..surface import SurfaceCurve
 
-__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "STAGED_PRIOR", "CONTINUOUS_PRIOR", "opposing_pairs", "far_field_hold",
-           "curve_motion"]
+__all__ = ["ArtistPrior", "DEFAULT_PRIOR", "opposing_pairs", "far_field_hold", "curve_motion"]
 
 
 @dataclass(frozen=True)
@@ -151,7 +132,7 @@ class ArtistPrior:
         A ridge towards the start, ``ridge`` x eq. 2's curvature at 1 px of
         residual: strongly convex, so the minimiser is unique.
     fit_loss, reach : (float, float)
-        Mean px a point (:func:`.stages.prior_weight`): the prior is whole
+        Mean px a point (:func:`.artist.prior_weight`): the prior is whole
         while its pose misses the strokes by at most ``fit_loss[0]`` more
         than eq. 2 + eq. 3 alone, or eq. 2 itself misses them by
         ``reach[1]``; it is off from ``fit_loss[1]`` more for strokes eq. 2
@@ -159,20 +140,8 @@ class ArtistPrior:
     opposing : float
         Two opposing shapes moved together: each one's price is multiplied
         by ``1 + opposing`` x its partner's share of their curve motion.
-    search : {"continuous", "staged"}
-        ``"continuous"`` (default): one convex problem, weighted by what it
-        costs in fit, then cleanup (the module docstring).
-        ``"staged"``: the earlier search over prices with opposing shapes
-        separated and a refit on the support, each a discrete choice
-        (:data:`STAGED_PRIOR`).
-    pair_pixels : float or None
-        ``search="staged"`` only: two opposing shapes on together stay on
-        when returning either to the anchor misses the reference points the
-        two move by more than this (mean px a point) more than the pair did
-        (:func:`.stages.separate_opposing`); None (default): only the mean
-        over every curve is asked about. ``VIDEO_PRIOR`` sets 1.0.
     damping, damping_pixels : float
-        A damped-SVD ridge (off at 0, :func:`.stages.damping_ridge`): every
+        A damped-SVD ridge (off at 0, :func:`.pricing.damping_ridge`): every
         direction of parameter space that moves the drawn curves less than
         ``damping_pixels`` px (RMS over the points) a unit, a weak shape or
         a near-collinear pair's trade, pays ``damping`` x the curvature eq. 2
@@ -181,7 +150,7 @@ class ArtistPrior:
         docstring): a known pose of a weak shape is no longer recovered
         (the demo's mouthClose 0.8 drawn on the lower lip comes back as
         0.21, 1.6 px off, at 0.1; jawOpen 0.4 is still found); not the
-        default. Not lowered by the fit weight; ``search="continuous"`` only.
+        default. Not lowered by the fit weight.
     """
 
     price: float = 0.1
@@ -194,28 +163,15 @@ class ArtistPrior:
     fit_loss: tuple = (0.5, 1.5)
     reach: tuple = (0.1, 0.3)
     opposing: float = 4.0
-    search: str = "continuous"
     damping: float = 0.0
     damping_pixels: float = 10.0
-    pair_pixels: float | None = None
 
     def __post_init__(self):
-        if self.search not in ("continuous", "staged"):
-            raise InputError(f"ArtistPrior.search must be 'continuous' or 'staged', got {self.search!r}")
-        if self.search == "staged" and self.damping != 0:
-            raise InputError(f"ArtistPrior.damping works with search='continuous' only (the staged search has no "
-                             f"ridge), got damping={self.damping!r} with search='staged'")
         for name in ("price", "hold", "radius", "hold_pixels", "price_pixels", "ridge", "damping", "damping_pixels",
                      "opposing"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError(f"ArtistPrior.{name} must be a finite number >= 0, got {value!r}")
-        if self.pair_pixels is not None:
-            if self.search != "staged":
-                raise InputError(f"ArtistPrior.pair_pixels works with search='staged' only (the continuous search "
-                                 f"separates no pair), got pair_pixels={self.pair_pixels!r} with "
-                                 f"search={self.search!r}")
-            object.__setattr__(self, "pair_pixels", as_number(self.pair_pixels, "ArtistPrior.pair_pixels", low=0))
         for name in ("fit_loss", "reach"):
             low, high = getattr(self, name)
             if not 0 <= low < high:
@@ -226,10 +182,6 @@ class ArtistPrior:
 
 
 DEFAULT_PRIOR = ArtistPrior()
-#: One convex problem, no discrete choice (the module docstring): the default.
-CONTINUOUS_PRIOR = DEFAULT_PRIOR
-#: The staged search over prices, the default before: a price of 0.1 with no floor.
-STAGED_PRIOR = ArtistPrior(price_pixels=0.0, search="staged")
 
 # Per rig, the vertices it moves (build once, query often): a weak cache, so rigs are not kept alive.
 _POOLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

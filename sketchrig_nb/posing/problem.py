@@ -59,8 +59,7 @@ class PoseProblem:
             self._flat_base, self._by_parameter = layout.flat_base, layout.by_parameter
         self.model = layout.model
         self.reference_start = layout.reference_start
-        # A copy: the artist prior's hold rewrites its rows in place (stages.apply_prior).
-        self.constraint_targets = layout.constraint_targets.copy()
+        self.constraint_targets = layout.constraint_targets
         pixels = layout.pixels
         self.target_curves = [TargetCurve(_oriented(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
@@ -185,7 +184,7 @@ class PoseProblem:
         the active parameters and the constraint targets (the key), so they
         are evaluated once. The last few starts are kept.
         """
-        key = (np.asarray(x).tobytes(), np.asarray(active).tobytes(), self.constraint_targets.tobytes())
+        key = (np.asarray(x).tobytes(), np.asarray(active).tobytes())
         return self._remembered("_starts", key, lambda: self.residuals(x, active))
 
     def _remembered(self, store, key, compute):
@@ -235,27 +234,33 @@ class PoseProblem:
         kernel(points, jac, *self._pairing_args, work, d_residual)
         return d_residual
 
-    def energy(self, x) -> float:
-        """Eq. 2 + eq. 3 (world units), with this problem's correspondence."""
+    @property
+    def n_points(self) -> int:
+        """N: reference then constraint points, the rows of every residual."""
+        return len(self.weights)
+
+    def energy(self, x, weights=None) -> float:
+        """Eq. 2 + eq. 3 (world units) with this problem's correspondence; ``weights`` (N,): its own by default."""
         residual, _ = self.residuals(x)
-        return float(self.weights @ _norms(residual))
+        return float((self.weights if weights is None else weights) @ _norms(residual))
 
-    def energies(self, poses) -> np.ndarray:
+    def energies(self, poses, weights=None) -> np.ndarray:
         """Eq. 2 + eq. 3 for a batch of poses (m, d) -> (m,), vectorised for linear rigs."""
-        return self.curve_energies(poses).sum(axis=1)
+        return self.curve_energies(poses, weights).sum(axis=1)
 
-    def curve_energies(self, poses) -> np.ndarray:
+    def curve_energies(self, poses, weights=None) -> np.ndarray:
         """Energy per curve for a batch of poses: (m, K + C), references then constraints."""
+        weights = self.weights if weights is None else weights
         poses = np.atleast_2d(poses)
         if not self.linear:
             distances = np.array([_norms(self.residuals(x)[0]) for x in poses])
-            return self._group(distances * self.weights)
+            return self._group(distances * weights)
         points = self._linear_points(np.asarray(poses, dtype=np.float64)).reshape(len(poses), -1, 3)
         if self.correspondence == "fixed":
             distances = _norms(points - np.vstack([self.fixed, self.constraint_targets]))
         else:
             distances = _kernels.curve_distances(points, *self._pairing_args)
-        return self._group(distances * self.weights)
+        return self._group(distances * weights)
 
     def _group(self, per_point):
         """Sum (m, N) per-point energies into (m, K + C) per-curve energies."""
@@ -268,35 +273,26 @@ class PoseProblem:
         reach = self.reference_reach()
         return budgets, reach > 1e-12 * self.scale
 
-    def point_misses(self, x) -> np.ndarray:
-        """(n,) px: each reference point's image distance from its target at x; their mean is the pixel error.
+    def summary(self, x, weights=None) -> tuple[float, np.ndarray, float]:
+        """Energy (with ``weights``, the problem's by default), target points (n, 3) and pixel error at x.
 
-        From the same evaluation as :meth:`summary` (remembered with it; do not modify).
+        From one evaluation, remembered (do not modify): the prior asks
+        again about poses it has summarised; the last few are kept, by x
+        and the weights, everything the answer depends on.
         """
-        return self._summarised(x)[1]
+        weights = self.weights if weights is None else weights
+        key = (np.asarray(x).tobytes(), weights.tobytes())
+        return self._remembered("_summaries", key, lambda: self._summary(x, weights))
 
-    def summary(self, x) -> tuple[float, np.ndarray, float]:
-        """Energy, target points (n, 3) and pixel error at x, from one evaluation (remembered; do not modify).
-
-        The staged prior asks again about poses it has summarised (a
-        separation's pose, a candidate's): the last few are kept, by x, the
-        weights and the constraint targets, everything the answer depends on.
-        """
-        return self._summarised(x)[0]
-
-    def _summarised(self, x):
-        key = (np.asarray(x).tobytes(), self.weights.tobytes(), self.constraint_targets.tobytes())
-        return self._remembered("_summaries", key, lambda: self._summary(x))
-
-    def _summary(self, x):
-        """((energy, targets (n, 3), pixel error), per-point misses (n,) px) at x."""
+    def _summary(self, x, weights):
+        """(energy, targets (n, 3), pixel error) at x."""
         points = self.curve_points(x)
         residual, _ = self._residuals_at(points, None)
-        energy = float(self.weights @ _norms(residual))
+        energy = float(weights @ _norms(residual))
         posed = points[: self.n_reference]
         targets = posed - residual[: self.n_reference]
         misses = _norms(self.model.project(posed)[0] - self.model.project(targets)[0])
-        return (energy, targets, float(misses.mean())), misses
+        return energy, targets, float(misses.mean())
 
 
 #: How many solve starts :meth:`PoseProblem.start_residuals` (and summaries, :meth:`PoseProblem.summary`) keeps.

@@ -1,7 +1,42 @@
 """What :func:`~sketchrig_nb.posing.pose` returns, and the scipy-style callback protocol."""
 from __future__ import annotations
 
-__all__ = ["PoseResult", "callback_stop"]
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["PoseResult", "Solved", "SolveSettings", "callback_stop"]
+
+
+class Solved(NamedTuple):
+    """One solve's outcome, with its own counts: the pose, its objective, iterations, evaluations, message."""
+
+    x: np.ndarray
+    objective: float
+    nit: int
+    nfev: int
+    message: str
+
+    def after(self, earlier: Solved) -> Solved:
+        """This solve's outcome with ``earlier``'s iterations and evaluations counted in too."""
+        return self._replace(nit=self.nit + earlier.nit, nfev=self.nfev + earlier.nfev)
+
+
+@dataclass(frozen=True)
+class SolveSettings:
+    """When a solve stops: ``tol`` (the solver's own reading), the caps, and a ``stop(x, objective)`` test."""
+
+    tol: float | None = None
+    max_iterations: int | None = None
+    max_evaluations: int | None = None
+    stop: Callable | None = None
+
+    @property
+    def capped(self) -> bool:
+        """Whether the caller capped the solve or watches it (the prior's later solves then do not run)."""
+        return self.max_iterations is not None or self.max_evaluations is not None or self.stop is not None
 
 
 class PoseResult(dict):

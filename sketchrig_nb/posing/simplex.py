@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .result import callback_stop
+from .result import Solved
 
 __all__ = ["downhill_simplex", "initial_simplex", "run_simplex"]
 
@@ -129,11 +129,10 @@ def _fold_into(point, lo, hi):
     return np.clip(point, lo, hi)
 
 
-def run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback, max_iterations=None,
-                max_evaluations=None):
-    """:func:`downhill_simplex` over the active parameters of a posing problem: (x, objective, nit, nfev, message)."""
-    tol = 0.05 if tol is None else float(tol)
-    stop = callback_stop(callback)
+def run_simplex(problem, pricing, x_start, active, settings) -> Solved:
+    """:func:`downhill_simplex` over the active parameters of a posing problem (``settings.tol`` 0.05 by default)."""
+    lo, hi = problem.rig.bounds[:, 0], problem.rig.bounds[:, 1]
+    tol = 0.05 if settings.tol is None else float(settings.tol)
 
     def full(sub_x):
         values = x_start.copy()
@@ -142,12 +141,13 @@ def run_simplex(problem, x_start, lo, hi, active, tol, regularisation, callback,
 
     def objective(sub_x):
         values = full(sub_x)
-        return problem.energy(values) + regularisation.penalty(values)
+        return problem.energy(values, pricing.weights) + pricing.regularisation.penalty(values)
 
     def wrapped(sub_x, value):
-        if stop is not None and stop(full(sub_x), value):
+        if settings.stop is not None and settings.stop(full(sub_x), value):
             raise StopIteration
 
     sub, value, nit, nfev, message = downhill_simplex(objective, x_start[active], lo[active], hi[active], tol,
-                                                      max_evaluations, wrapped, max_iterations=max_iterations)
-    return full(sub), value, nit, nfev, message
+                                                      settings.max_evaluations, wrapped,
+                                                      max_iterations=settings.max_iterations)
+    return Solved(full(sub), value, nit, nfev, message)

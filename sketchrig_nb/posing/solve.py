@@ -33,56 +33,46 @@ still eq. 2 + eq. 3; its zero set is "the posed curve lies on the drawn one".
 Large rigs (paper §6): ``active="auto"`` searches only the parameters that
 can move the curves; ``l2``/``l1`` add optional regularisation towards rest.
 
-Which pose among those that fit (:mod:`sketchrig_nb.posing.prior`). A
+Which pose among those that fit (:mod:`.prior`, :mod:`.artist`). A
 person's stroke is never exactly reachable, and eq. 2 alone then buys
 fractions of a pixel with opposing shapes and far-away motion. The IRLS
-default, ``prior="artist"``, prices curve motion (L1 towards the start),
+default, ``prior="artist"``, prices curve motion (L1 towards the anchor),
 holds the mesh far from the curves (implicit eq. 3) and adds a small
 ridge: one strongly convex problem, re-priced once for opposing shapes
-moved together and weighted by what it costs in fit against eq. 2 alone,
-so half a pixel of stroke changes the pose continuously, never by a choice
-between explanations (``search="staged"`` is the earlier search over
-prices). ``prior=None`` is eq. 2 + eq. 3 alone;
+moved together and weighted by what it costs in fit against eq. 2 alone.
+``prior=None`` is eq. 2 + eq. 3 alone, then §3.1's cleanup;
 ``solver="simplex"`` is never changed by the prior.
+
+The order: :func:`pose` validates its input once (:class:`_Request`),
+builds the problem (:class:`.problem.PoseProblem`), chooses the searched
+parameters (:mod:`.selection`) and the pricing (:mod:`.pricing`), runs one
+strategy (:func:`.artist.artist_pose`, or :func:`_paper_pose`: a solve and
+cleanup) and reports the result. Every value is passed on, none patched:
+the pose is a function of the strokes, the anchor and the options, and a
+warm start (``x0``) only says where the search begins.
 """
 from __future__ import annotations
 
 import functools
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import (
-    InputError,
-    InputTypeError,
-    as_number,
-    as_stroke,
-    as_vector,
-    as_whole,
-)
+from .._validation import InputError, InputTypeError, as_number, as_stroke, as_vector, as_whole
 from ..camera import Camera, as_camera
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve
+from .artist import artist_pose
 from .cleanup import DEFAULT_CLEANUP_THRESHOLD
-from .irls import run_irls
+from .cleanup import cleanup as cleanup_stage
+from .irls import irls
+from .pricing import artist_pricing, plain_pricing
 from .prior import DEFAULT_PRIOR, ArtistPrior, far_field_hold
 from .problem import PoseProblem
-from .regularisation import Regularisation
-from .result import PoseResult
+from .result import PoseResult, Solved, SolveSettings, callback_stop
 from .selection import AUTO_ACTIVE_FRACTION, searched_count, searched_parameters
 from .simplex import run_simplex
-from .stages import (
-    apply_prior,
-    charge_opposing,
-    cleanup_and_resolve,
-    discrepancy,
-    fit_on_support,
-    plain_solve,
-    prior_weight,
-    separate_opposing,
-    weigh_prior,
-    without_prior,
-)
 
 __all__ = ["pose", "SOLVERS", "AUTO_ACTIVE_FRACTION", "AUTO_PRIOR_MAX_SEARCHED"]
 
@@ -94,21 +84,13 @@ SOLVERS = ("irls", "simplex")
 AUTO_PRIOR_MAX_SEARCHED = 128
 
 
-def _check_curve(curve, name, vertex_count):
-    if not isinstance(curve, SurfaceCurve):
-        raise InputTypeError(f"{name} must be a SurfaceCurve (see project_stroke), got {type(curve).__name__}")
-    if curve.corners.max() >= vertex_count:
-        raise InputError(f"{name} refers to vertex {curve.corners.max()} but the rig has {vertex_count} vertices")
-    return curve
-
-
 def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=(), x0=None,
          solver: str = "irls", cleanup: bool = True, callback=None, *, tol: float | None = None,
          correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
          max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None,
          prior="auto") -> PoseResult:
-    """Pose a rig so that a reference curve meets a sketched target (paper §3.1).
+    """Pose a rig so that a reference curve meets a sketched target (paper §3.1; the module docstring).
 
     Parameters
     ----------
@@ -117,86 +99,52 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     camera : Camera
         The camera the strokes were drawn through.
     reference : SurfaceCurve or list of SurfaceCurve
-        The curve on the mesh to move (its anchors follow the pose). A list
-        poses several pairs at once (their eq. 2 terms add up).
+        The curve(s) on the mesh to move; a list poses several pairs at once.
     target : (m, 2) float, or a list of them (one per reference)
-        The target stroke in canvas pixels; reversed if its end is nearer
-        the reference's start than its start is (§3.1), and resampled to
-        the reference's point count (eq. 1).
+        Target strokes in canvas pixels; reversed if the end is nearer the
+        reference's start (§3.1), resampled to the reference (eq. 1).
     constraints : sequence of SurfaceCurve
-        Curves to keep where they are at the start pose (eq. 3).
+        Curves kept where they are at the anchor (eq. 3).
     x0 : (d,) float, optional
-        Where the search starts (warm start); the rig's rest pose by default.
-        With an ``anchor``, only a start: the problem is the anchor's (the
-        prior is centred there, parameters not searched stay there).
-    anchor : (d,) float, optional
-        The pose whose constraint curve positions eq. 3 keeps and to which
-        cleanup returns parameters; ``x0`` by default. Video animation
-        starts each frame at the previous frame's pose but anchors at rest.
+        Where the search starts (a warm start); rest by default. Only a
+        start: the problem is the anchor's, and what is not searched stays there.
     solver : {"irls", "simplex"}
         ``"simplex"`` is always the paper's downhill simplex.
     cleanup : bool
-        Run the cleanup stage: parameters whose return to the anchor raises
-        the energy by less than ``cleanup_threshold`` x (reference length)
-        per point of the curves they move go back (see :func:`.cleanup.cleanup`); the
-        others are then re-solved.
+        §3.1's cleanup stage (:func:`.cleanup.cleanup`), for poses without
+        the prior (whose price already returns what buys less than it costs).
     callback : callable, optional
-        ``callback(intermediate_result)`` with ``x`` and ``energy``
-        attributes after each iteration; raise ``StopIteration`` to stop.
+        ``callback(intermediate_result)`` after each iteration; raise
+        ``StopIteration`` to stop. With a callback or a cap, one solve runs.
     tol : float, optional
-        The stopping tolerance, which each solver reads its own way (as in
-        ``scipy.optimize.minimize``). Simplex: the fractional spread of the
-        simplex's energies (0.05, the paper's, by default). IRLS: it stops
-        when a step lowers the energy by less than ``tol`` (1e-3 by
-        default) of itself and by less than ``tol`` / 1e4 of the
-        reference's length per point, or at an exact fit (the mean point
-        within 1e-13 of the reference's length of its target).
-    max_iterations : int, optional
-        Most solver iterations: IRLS steps (100 by default; poses take 2 to
-        20) or simplex moves (no limit by default). Reaching it is said in
-        ``message``.
-    max_evaluations : int, optional
-        Most energy evaluations: the simplex's ``func`` calls (200 x the
-        searched parameters by default) or IRLS's residual evaluations (no
-        limit by default).
+        The solver's stopping tolerance: the simplex's fractional spread
+        (0.05, the paper's), IRLS's relative gain a step (1e-3).
     correspondence : {"reproject", "fixed"}
-        ``"fixed"`` is the paper's one-off arc-length pairing at the
-        reference's depths; ``"reproject"`` re-pairs points from the posed
-        curve at every evaluation (see the module docstring).
+        ``"fixed"`` is the paper's one-off arc-length pairing.
+    cleanup_threshold : float
+        Cleanup's budget, a fraction of the reference's length a point.
     active : "auto", None or sequence of int
-        Parameters to search. ``"auto"`` keeps those that can move the
-        curves by at least ``AUTO_ACTIVE_FRACTION`` (1e-3) of what the
-        strongest parameter can (paper §6's remedy for large rigs) and move
-        them visibly, 0.5 px at half a unit (:mod:`.selection`); ``None``
-        searches all.
+        Parameters searched: ``"auto"`` those that visibly move the curves
+        (:mod:`.selection`), ``None`` all.
     l2, l1 : float
-        Optional regularisation towards the rest pose, added to the energy
-        as ``l2 * ||x - rest||^2 + l1 * ||x - rest||_1`` (world units per
-        unit of x); off by default. Use for sketches that leave the pose
-        under-determined; l1 prefers sparse poses.
+        Optional regularisation towards rest (world units per unit of x).
     constraint_weight : float
-        Weight of eq. 3 relative to eq. 2 (the paper's 1).
+        Weight of eq. 3 against eq. 2 (the paper's 1).
+    max_iterations, max_evaluations : int, optional
+        Caps on the solver's iterations and energy evaluations.
+    anchor : (d,) float, optional
+        The pose eq. 3 holds, the prior is centred at and cleanup returns
+        to; ``x0`` by default (a video anchors every frame at rest).
     prior : "auto", "artist", None or ArtistPrior
-        What to prefer among the poses that fit (:mod:`.prior`). ``"artist"``
-        (with :data:`.prior.DEFAULT_PRIOR`'s weights, or an ``ArtistPrior``
-        of your own) adds a price on curve motion (few shapes, none undoing
-        another) and an implicit eq. 3 hold on the mesh far from every
-        curve (nothing far moves unless the rig ties it to the curves).
-        ``None`` minimises eq. 2 + eq. 3 alone, as the paper does.
-        ``"auto"`` (default) is ``"artist"`` for ``solver="irls"`` when at
-        most :data:`AUTO_PRIOR_MAX_SEARCHED` (128) parameters can move the
-        curves, and ``None`` for ``"simplex"``, which stays the paper's
-        exactly; the paper's whole method is ``solver="simplex",
-        correspondence="fixed"``. Above 128 searched parameters the prior
-        costs 2-3x eq. 2 alone (measured: 36 against 17 ms at 200 dense
-        synthetic shapes, 207 against 63 ms at 500) and moved as many shapes
-        there (a median of 125 and 326), so ``"auto"`` is ``None`` there;
-        ``prior="artist"`` insists.
-        ``result.energy`` is eq. 2 + eq. 3 of the given curves either way.
+        What to prefer among the poses that fit (:mod:`.prior`): ``None``
+        is eq. 2 + eq. 3 alone, as the paper; ``"auto"`` is the artist
+        prior for IRLS up to :data:`AUTO_PRIOR_MAX_SEARCHED` searched
+        parameters and ``None`` otherwise (the simplex stays the paper's).
 
     Returns
     -------
     PoseResult
+        ``energy`` is eq. 2 + eq. 3 of the given curves, whatever the prior.
 
     Raises
     ------
@@ -204,160 +152,142 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         On bad input; nothing is changed.
     """
     started = time.perf_counter()
-    if not isinstance(rig, Rig):
-        raise InputTypeError(f"rig must be a Rig (e.g. BlendShapeRig), got {type(rig).__name__}")
-    camera = as_camera(camera)
-    if rig.n_params == 0:
-        raise InputError(f"the rig has no parameters to pose ({type(rig).__name__} with no shapes or deformers)")
-    if solver not in SOLVERS:
-        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    if correspondence not in ("reproject", "fixed"):
-        raise InputError(f"correspondence must be 'reproject' or 'fixed', got {correspondence!r}")
-    references, targets = _as_pairs(reference, target, rig.n_vertices)
-    constraints = tuple(_check_curve(c, f"constraints[{i}]", rig.n_vertices) for i, c in enumerate(constraints))
-    x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
-    x_anchor = x_start.copy() if anchor is None else as_vector(anchor, rig.n_params, "anchor")
-    lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
-    for name, values in (("x0", x_start), ("anchor", x_anchor)):
-        if not np.all((values >= lo) & (values <= hi)):
-            raise InputError(f"{name} must lie within the rig's bounds")
-    l1, l2 = as_number(l1, "l1 (regularisation weight)", low=0), as_number(l2, "l2 (regularisation weight)", low=0)
-    constraint_weight = as_number(constraint_weight, "constraint_weight", low=0)
-    cleanup_threshold = as_number(cleanup_threshold, "cleanup_threshold", low=0)
-    tol = None if tol is None else as_number(tol, "tol", low=0, low_open=True)
-    max_iterations = None if max_iterations is None else as_whole(max_iterations, "max_iterations", 1)
-    max_evaluations = None if max_evaluations is None else as_whole(max_evaluations, "max_evaluations", 1)
-    drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*references, *constraints)]))
-    # (d,) each parameter's reach of the drawn curves; computed once, only if asked for.
-    drawn_reach = functools.cache(lambda: rig.influence(drawn_ids))
-    prior = _as_prior(prior, solver, lambda: searched_count(rig, drawn_reach, active))
-    hold = factors = None
-    if prior is not None:
-        found = far_field_hold(rig, (*references, *constraints), x_anchor, prior)
-        hold, factors = (None, None) if found is None else found
-    held = constraints if hold is None else (*constraints, hold)
-    problem = PoseProblem(rig, camera, references, targets, held, x_anchor, correspondence, constraint_weight)
-    # Only what can move the drawn curves is searched: a parameter that moves only held
-    # vertices could only raise the energy.
-    active_ids = searched_parameters(problem, active, x_anchor, None if hold is None else drawn_reach)
-    # What is not searched is at the anchor, whatever x0 held: x0 only says where the search starts.
-    x_start = np.where(np.isin(np.arange(rig.n_params), active_ids), x_start, x_anchor)
-    regularisation = Regularisation(l2=float(l2), l1=float(l1), rest=rig.rest)
-    if prior is not None:
-        apply_prior(problem, regularisation, prior, hold, factors, x_anchor)
-        problem.anchor = x_anchor
-        base_price = regularisation.price
-
-    continuous = prior is not None and prior.search == "continuous" and solver == "irls"
-    run = run_simplex if solver == "simplex" else run_irls
-    x, objective, nit, nfev, message = run(problem, x_start, lo, hi, active_ids, tol, regularisation, callback,
-                                           max_iterations, max_evaluations)
-    if continuous and max_iterations is None and max_evaluations is None and callback is None:
-        # Caps and callbacks see one solve, as they would without the prior.
-        x, more_nit, more_nfev = _weighted(problem, regularisation, prior, hold, x_start, x, lo, hi, active_ids, tol)
-        nit, nfev = nit + more_nit, nfev + more_nfev
-    stopped = message.startswith("stopped")
-    # The prior's stages follow the first solve unless a callback stopped it or a cap the caller set
-    # ended it (caps stay caps).
-    capped = message != "converged" and (max_iterations is not None or max_evaluations is not None)
-    use_prior = prior is not None and solver == "irls" and not stopped and not capped
-    if continuous:
-        use_prior = False            # one convex problem, no stages: cleanup follows
-
-    def stage(x, objective, factor, settle=True, solved=False):
-        """One price: (re-solve,) separate opposing shapes, cleanup, fit on the support.
-
-        At price 0 the hold is off too: eq. 2 + eq. 3 alone, all the rig can reach.
-        ``settle=False`` stops after the solve and returns (x, objective, counts);
-        ``solved=True`` takes x and objective as that solve's and runs the rest.
-        """
-        counts = [0, 0]
-        plain = factor == 0
-        with without_prior(problem, regularisation, hold, plain):
-            if factor is not None and not solved:
-                if not plain:
-                    regularisation.price = base_price * factor
-                x, objective, n_it, n_fev, _ = run_irls(problem, x, lo, hi, active_ids, tol, regularisation, None,
-                                                        max_iterations)
-                counts = [n_it, n_fev]
-                if not settle:
-                    return x, objective, counts
-            searched = active_ids
-            if use_prior and not plain:
-                x, n_it, n_fev, objective, searched = separate_opposing(
-                    problem, x, objective, x_anchor, lo, hi, active_ids, tol, regularisation, prior.pair_pixels)
-                counts = [counts[0] + n_it, counts[1] + n_fev]
-            reset = ()
-            if cleanup and not stopped:
-                # The continuous prior's cleanup is judged by eq. 2 + eq. 3 alone (see cleanup_and_resolve).
-                x, reset, extra, n_it, n_fev = cleanup_and_resolve(
-                    problem, x, objective, x_anchor, regularisation, cleanup_threshold, searched, solver, lo, hi, tol,
-                    continuous, hold)
-                counts = [counts[0] + n_it, counts[1] + n_fev + extra]
-        if use_prior and not plain:
-            x, n_it, n_fev = fit_on_support(problem, x, x_anchor, lo, hi, tol, regularisation, hold)
-            counts = [counts[0] + n_it, counts[1] + n_fev]
-        return x, reset, counts
-
-    x_first, objective_first = x, objective
-    x, reset, counts = stage(x, objective, None)
-    nit, nfev = nit + counts[0], nfev + counts[1]
-    if use_prior:
-        x, reset, more_nit, more_nfev = discrepancy(problem, stage, (x, reset), x_first, objective_first)
-        nit, nfev = nit + more_nit, nfev + more_nfev
-    energy, targets, pixel_error = problem.summary(x)
-    if hold is not None:
-        energy -= float(problem.curve_energies(x)[0, -1])        # the hold is the prior's, not eq. 3's
-    result = PoseResult(
-        x=x, energy=energy, nit=nit, nfev=nfev, reset=reset,
-        reset_names=tuple(rig.names[i] for i in reset), message=message,
-        success=not message.startswith("stopped"), pixel_error=pixel_error,
-        active=active_ids, target_points=targets, solver=solver, correspondence=correspondence,
-    )
+    request = _Request.validated(rig, camera, reference, target, constraints, x0, anchor, solver, correspondence)
+    numbers = _numbers(tol, cleanup_threshold, l2, l1, constraint_weight, max_iterations, max_evaluations)
+    settings = SolveSettings(numbers["tol"], numbers["max_iterations"], numbers["max_evaluations"],
+                             callback_stop(callback))
+    result = _pose(request, settings, cleanup, active, prior, numbers)
     result.time = time.perf_counter() - started
     return result
 
 
-def _weighted(problem, regularisation, prior, hold, x_start, priced, lo, hi, active, tol):
-    """The continuous prior's pose: ``priced`` (full prior) unless it costs more fit than a hand's error.
+@dataclass(frozen=True)
+class _Request:
+    """What ``pose`` was asked, validated: from here on every value is trusted."""
 
-    Opposing shapes moved together are re-priced and solved once more
-    (:func:`.stages.charge_opposing`). Unless the pose is then within
-    ``fit_loss[0]`` of the strokes (the weight is 1 whatever eq. 2 reaches),
-    eq. 2 + eq. 3 alone are solved too; :func:`.stages.prior_weight` says
-    how much of the prior to keep, and below 1 the prior is scaled and the
-    problem solved again from ``priced`` (strongly convex: the start does
-    not change the minimiser). Returns (x, iterations, evaluations).
+    rig: Rig
+    camera: Camera
+    references: tuple
+    targets: tuple
+    constraints: tuple
+    start: np.ndarray
+    anchor: np.ndarray
+    solver: str
+    correspondence: str
+
+    @classmethod
+    def validated(cls, rig, camera, reference, target, constraints, x0, anchor, solver, correspondence):
+        if not isinstance(rig, Rig):
+            raise InputTypeError(f"rig must be a Rig (e.g. BlendShapeRig), got {type(rig).__name__}")
+        camera = as_camera(camera)
+        if rig.n_params == 0:
+            raise InputError(f"the rig has no parameters to pose ({type(rig).__name__} with no shapes or deformers)")
+        if solver not in SOLVERS:
+            raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if correspondence not in ("reproject", "fixed"):
+            raise InputError(f"correspondence must be 'reproject' or 'fixed', got {correspondence!r}")
+        references, targets = _as_pairs(reference, target, rig.n_vertices)
+        constraints = tuple(_check_curve(c, f"constraints[{i}]", rig.n_vertices) for i, c in enumerate(constraints))
+        start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
+        anchor = start.copy() if anchor is None else as_vector(anchor, rig.n_params, "anchor")
+        lo, hi = rig.bounds[:, 0], rig.bounds[:, 1]
+        for name, values in (("x0", start), ("anchor", anchor)):
+            if not np.all((values >= lo) & (values <= hi)):
+                raise InputError(f"{name} must lie within the rig's bounds")
+        return cls(rig, camera, references, targets, constraints, start, anchor, solver, correspondence)
+
+
+def _numbers(tol, cleanup_threshold, l2, l1, constraint_weight, max_iterations, max_evaluations):
+    """pose()'s numeric options, validated, by name."""
+    return {
+        "tol": None if tol is None else as_number(tol, "tol", low=0, low_open=True),
+        "cleanup_threshold": as_number(cleanup_threshold, "cleanup_threshold", low=0),
+        "l2": as_number(l2, "l2 (regularisation weight)", low=0),
+        "l1": as_number(l1, "l1 (regularisation weight)", low=0),
+        "constraint_weight": as_number(constraint_weight, "constraint_weight", low=0),
+        "max_iterations": None if max_iterations is None else as_whole(max_iterations, "max_iterations", 1),
+        "max_evaluations": None if max_evaluations is None else as_whole(max_evaluations, "max_evaluations", 1),
+    }
+
+
+def _pose(request, settings, cleanup, active, prior, numbers) -> PoseResult:
+    """The pose of a validated request: the problem, the searched set, one strategy, the result."""
+    rig, anchor = request.rig, request.anchor
+    drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*request.references, *request.constraints)]))
+    # (d,) each parameter's reach of the drawn curves; computed once, only if asked for.
+    drawn_reach = functools.cache(lambda: rig.influence(drawn_ids))
+    prior = _as_prior(prior, request.solver, lambda: searched_count(rig, drawn_reach, active))
+    found = None if prior is None else far_field_hold(rig, (*request.references, *request.constraints), anchor, prior)
+    hold, factors = (None, None) if found is None else found
+    held = request.constraints if hold is None else (*request.constraints, hold)
+    problem = PoseProblem(rig, request.camera, request.references, request.targets, held, anchor,
+                          request.correspondence, numbers["constraint_weight"])
+    # Only what can move the drawn curves is searched: a parameter that moves only held
+    # vertices could only raise the energy.
+    searched = searched_parameters(problem, active, anchor, None if hold is None else drawn_reach)
+    # What is not searched is at the anchor, whatever x0 held: x0 only says where the search starts.
+    start = np.where(np.isin(np.arange(rig.n_params), searched), request.start, anchor)
+    if prior is not None:
+        pricing = artist_pricing(problem, prior, factors, anchor, numbers["l2"], numbers["l1"])
+        solved, reset = artist_pose(problem, pricing, prior, start, searched, settings), ()
+    else:
+        pricing = plain_pricing(problem, numbers["l2"], numbers["l1"])
+        solved, reset = _paper_pose(problem, pricing, start, searched, settings, solver=request.solver,
+                                    anchor=anchor, threshold=numbers["cleanup_threshold"] if cleanup else None)
+    return _result(problem, pricing, request, solved, reset, searched)
+
+
+def _paper_pose(problem, pricing, start, searched, settings, *, solver, anchor, threshold):
+    """Eq. 2 + eq. 3 (and ``l1``/``l2``) minimised, then §3.1's cleanup (``threshold`` None: none).
+
+    Returns (Solved, reset ids). After cleanup the parameters that stay
+    make up for those returned (IRLS only, at most 5 steps).
     """
-    nit = nfev = 0
-    if charge_opposing(problem, regularisation, prior, priced):
-        priced, _, nit, nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
-    if problem.summary(priced)[2] <= prior.fit_loss[0]:
-        return priced, nit, nfev              # within fit_loss[0] of the stroke: the weight is 1 whatever eq. 2 reaches
-    # From the anchor, not the warm start: what the rig can reach is then a function of the strokes alone.
-    plain, _, more_nit, more_nfev, _ = plain_solve(problem, regularisation, hold, problem.anchor, lo, hi, active, tol)
-    nit, nfev = nit + more_nit, nfev + more_nfev
-    weight = prior_weight(problem, prior, plain, priced)
-    if weight == 1:
-        return priced, nit, nfev
-    weigh_prior(problem, regularisation, hold, weight)
-    if weight == 0:
-        return plain, nit, nfev               # the drawing asks for what eq. 2 uses
-    x, _, more_nit, more_nfev, _ = run_irls(problem, priced, lo, hi, active, tol, regularisation, None)
-    return x, nit + more_nit, nfev + more_nfev
+    solved = (run_simplex if solver == "simplex" else irls)(problem, pricing, start, searched, settings)
+    if threshold is None or solved.message.startswith("stopped"):
+        return solved, ()
+    x, reset, evaluations = cleanup_stage(problem, pricing, solved.x, solved.objective, anchor, threshold=threshold)
+    solved = solved._replace(x=x, nfev=solved.nfev + evaluations)
+    returned = np.isin(searched, reset)
+    kept = searched[~returned]
+    # Returning a parameter that was never searched (it moves no curve) needs no re-solve.
+    if solver == "irls" and kept.size and returned.any():
+        again = irls(problem, pricing, x, kept, SolveSettings(settings.tol, max_iterations=5))
+        solved = solved._replace(x=again.x, nit=solved.nit + again.nit, nfev=solved.nfev + again.nfev)
+    return solved, reset
+
+
+def _result(problem, pricing, request, solved: Solved, reset, searched) -> PoseResult:
+    """The PoseResult of a solve: eq. 2 + eq. 3 of the given curves (the hold's rows weigh nothing)."""
+    weights = pricing.plain().weights if pricing.hold else None
+    energy, targets, pixel_error = problem.summary(solved.x, weights)
+    return PoseResult(
+        x=solved.x, energy=energy, nit=solved.nit, nfev=solved.nfev, reset=reset,
+        reset_names=tuple(request.rig.names[i] for i in reset), message=solved.message,
+        success=not solved.message.startswith("stopped"), pixel_error=pixel_error, active=searched,
+        target_points=targets, solver=request.solver, correspondence=request.correspondence,
+    )
 
 
 def _as_prior(prior, solver, count_searched):
     """The ArtistPrior to use, or None for eq. 2 + eq. 3 alone; ``count_searched()`` is asked only for "auto"."""
     if isinstance(prior, ArtistPrior):
-        return prior
+        return None if solver == "simplex" else prior
     if prior is None:
         return None
     if prior == "auto":
         return DEFAULT_PRIOR if solver == "irls" and count_searched() <= AUTO_PRIOR_MAX_SEARCHED else None
     if prior == "artist":
-        return DEFAULT_PRIOR
+        return DEFAULT_PRIOR if solver == "irls" else None
     raise InputError(f"prior must be 'auto', 'artist', None or an ArtistPrior, got {prior!r}")
+
+
+def _check_curve(curve, name, vertex_count):
+    if not isinstance(curve, SurfaceCurve):
+        raise InputTypeError(f"{name} must be a SurfaceCurve (see project_stroke), got {type(curve).__name__}")
+    if curve.corners.max() >= vertex_count:
+        raise InputError(f"{name} refers to vertex {curve.corners.max()} but the rig has {vertex_count} vertices")
+    return curve
 
 
 def _as_pairs(reference, target, vertex_count):
@@ -366,7 +296,7 @@ def _as_pairs(reference, target, vertex_count):
         return (_check_curve(reference, "reference", vertex_count),), (as_stroke(target, "target"),)
     if not isinstance(reference, (list, tuple)) or not reference:
         raise InputTypeError(f"reference must be a SurfaceCurve (see project_stroke) or a list of them, "
-                        f"got {type(reference).__name__}")
+                             f"got {type(reference).__name__}")
     if not isinstance(target, (list, tuple)) or len(target) != len(reference):
         raise InputError(f"give one target stroke per reference curve: {len(reference)} references, "
                          f"got {len(target) if isinstance(target, (list, tuple)) else 'a single stroke'}")

@@ -38,7 +38,7 @@ import numpy as np
 from .._validation import InputError, InputTypeError, as_float_array, as_vector
 from ..camera import as_camera
 from ..posing import PoseProblem, _kernels, pose
-from ..posing.prior import STAGED_PRIOR
+from ..posing.prior import DEFAULT_PRIOR
 from ..posing.problem import reuse_layouts
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig
@@ -110,27 +110,11 @@ def _pose_frame(job, x_previous, targets, lost):
     return result.x, result.energy, result.pixel_error, result.message
 
 
-#: The artist prior ``animate`` poses frames with unless ``prior=`` is given: the staged search,
-#: whose price is lowered until the fit matches what the rig reaches (the discrepancy principle).
-#: Each frame's price is centred at the previous frame's pose, so the one-solve default
-#: (:data:`~sketchrig_nb.posing.prior.DEFAULT_PRIOR`), whose price stays while it costs under
-#: half a pixel, lets every frame trail the last and damps small mouth motions; its opposing-pair
-#: charge also weighs a lip shape against the one-sided feature offsets. Measured with the
-#: defaults of ``benchmarks/bench_grid.py`` (outer lips, ICT 15 shapes), staged against the
-#: default: lwbsza lip-gap correlation 0.88 against 0.75, and the synthetic round trip's mean
-#: weight error 0.050 against 0.070. At half STAGED_PRIOR's price (0.05) shapes that buy less
-#: curve motion a unit enter as well (a shape beside a stronger one that moves the same curve): with the chin,
-#: that error 0.046 (ICT-15) and 0.027 (ICT-53) against 0.051 and 0.031 at 0.1, and every GRID clip's
-#: outer-lip correlation as high or within 0.01 (swiz3n 0.89 against 0.87, sbia1a 0.95 against 0.92).
-#: Two opposing shapes on together stay when separating them misses the points they move by over
-#: 1 px (mean a point) more than the pair did (``pair_pixels``): the rig's browDown opposes
-#: browInnerUp/browOuterUp on the brow, yet a brow raised and knitted (AU1 + AU4) asks for both.
-#: ICT synthetic round trip with head motion, seeds 0-3,
-#: mean weight error 15 shapes 0.046-0.062 -> 0.035-0.048, 53 shapes 0.027-0.040 -> 0.028-0.037, jawOpen
-#: r within 0.007 (bench_grid --synthetic); every GRID clip's lip-gap correlation as high or higher
-#: (lbax4n with the face's curves 0.941 -> 0.946, lrwp9a 0.960 -> 0.961, the other 20 unchanged).
-#: 0.5 px was measured too: jawOpen r fell to 0.961 (ICT-15, seed 0) and 0.920 (ICT-53, seed 1).
-VIDEO_PRIOR = replace(STAGED_PRIOR, price=0.05, pair_pixels=1.0)
+#: The artist prior ``animate`` poses frames with unless ``prior=`` is given: the default's search
+#: (one convex problem, :mod:`sketchrig_nb.posing.artist`) at a quarter of its price. Tracked
+#: targets are measurements, not a hand's strokes: a lower price lets small mouth motions through
+#: (``benchmarks/bench_video_shapes.py``; docs/engine.md gives the figures).
+VIDEO_PRIOR = replace(DEFAULT_PRIOR, price=0.025)
 
 #: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
 #: signature, so the two never disagree) and ``cleanup``; ``anchor`` is animate's own.

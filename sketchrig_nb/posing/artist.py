@@ -1,0 +1,104 @@
+"""The artist prior's search (``pose(prior="artist")``): one convex problem, weighted by what it costs in fit.
+
+:mod:`.prior` says what the prior prefers and why; :mod:`.pricing` builds
+its terms. The search, in order (each a solve of :func:`.irls.irls`):
+
+1. the priced problem from the search's start (eq. 2 + eq. 3, the price,
+   the ridge and the far-field hold, all centred at the anchor);
+2. if two shapes the rig says undo each other both moved, each is priced
+   up by its partner's share of their motion and the problem solved again
+   (:func:`charge_opposing`);
+3. unless that pose is within ``fit_loss[0]`` of the strokes, eq. 2 + eq. 3
+   alone, from the anchor, shows what the rig can reach, and
+   :func:`prior_weight` says how much of the prior to keep; below 1 the
+   price and hold are scaled and the problem solved again.
+
+Every step is a function of the strokes and the anchor: a warm start
+changes where step 1 begins, not the problem, which is strongly convex at
+a fixed correspondence.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .irls import irls
+from .prior import curve_motion, opposing_pairs
+from .result import Solved, SolveSettings
+
+__all__ = ["artist_pose", "charge_opposing", "prior_weight"]
+
+
+def artist_pose(problem, pricing, prior, start, active, settings) -> Solved:
+    """The artist prior's pose of ``problem`` (module docstring), searched from ``start`` over ``active``.
+
+    With caps or a callback in ``settings``, the caller sees one solve: step 1 alone.
+    """
+    priced = irls(problem, pricing, start, active, settings)
+    if settings.capped:
+        return priced
+    more = SolveSettings(settings.tol)
+    charged = charge_opposing(problem, pricing, prior, priced.x)
+    if charged is not None:
+        pricing = charged
+        priced = irls(problem, pricing, priced.x, active, more).after(priced)
+    if problem.summary(priced.x)[2] <= prior.fit_loss[0]:
+        return priced                 # within fit_loss[0] of the stroke: the weight is 1 whatever eq. 2 reaches
+    anchor = pricing.regularisation.centre
+    plain = irls(problem, pricing.plain(), anchor, active, more)
+    weight = prior_weight(problem, prior, plain.x, priced.x)
+    counted = plain.after(priced)
+    if weight == 1:
+        return priced._replace(nit=counted.nit, nfev=counted.nfev)
+    if weight == 0:
+        return counted                # the drawing asks for what eq. 2 uses
+    return irls(problem, pricing.scaled(weight), priced.x, active, more).after(counted)
+
+
+def prior_weight(problem, prior, plain, priced) -> float:
+    """How strongly the prior speaks: 1 unless it costs more fit than a hand's error (a discrepancy).
+
+    ``plain`` and ``priced`` are the poses of eq. 2 + eq. 3 alone (what the
+    rig can reach) and with the full prior. If the prior's pose misses the
+    strokes by at most ``fit_loss[0]`` (mean px a point) more than eq. 2's,
+    the weight is 1; from ``fit_loss[1]`` more it is 0 (a known pose, a
+    stroke the rig draws exactly); linear between. A stroke eq. 2 itself
+    misses by ``reach[1]`` or more (a hand's, beyond what the rig can draw)
+    keeps the whole prior, and one it misses by ``reach[0]`` to ``reach[1]``
+    that share: chasing an unreachable stroke is what flips opposing shapes
+    to their bounds. Both fits are values of minimisations, which move
+    continuously with the strokes, so the weight never jumps.
+    """
+    low, high = prior.fit_loss
+    reached = problem.summary(plain)[2]
+    loss = problem.summary(priced)[2] - reached
+    costly = np.clip((high - loss) / (high - low), 0.0, 1.0)
+    exact, hand = prior.reach
+    unreachable = np.clip((reached - exact) / (hand - exact), 0.0, 1.0)
+    return float(max(costly, unreachable))
+
+
+def charge_opposing(problem, pricing, prior, x):
+    """The pricing with each of two opposing shapes moved together priced by its partner's share; None if none.
+
+    For a pair the rig says undo each other over the curves
+    (:func:`.prior.opposing_pairs`), both moved from the anchor in x, each
+    one's price is multiplied by ``1 + opposing * s``, where s is the share
+    of the pair's curve motion its partner makes: the lesser of the two pays
+    most, and the price is a Lipschitz function of x (no choice of which
+    one goes).
+    """
+    price = pricing.regularisation.price
+    if price is None or prior.opposing <= 0:
+        return None
+    jacobian = problem.curve_jacobian(x)[: problem.n_reference]
+    motion = np.abs(x - pricing.regularisation.centre) * curve_motion(jacobian, problem.n_reference)
+    factor = np.ones(len(x))
+    # A linear rig's Jacobian is the same at every x: its pairs are found once per layout.
+    for i, j in problem.constant("opposing", lambda: opposing_pairs(jacobian)):
+        both = motion[i] + motion[j]
+        if both > 0:
+            factor[i] = max(factor[i], 1 + prior.opposing * motion[j] / both)
+            factor[j] = max(factor[j], 1 + prior.opposing * motion[i] / both)
+    if (factor == 1).all():
+        return None
+    return pricing.with_price(price * factor)
