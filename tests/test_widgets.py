@@ -456,7 +456,7 @@ def test_live_posing_follows_the_pen(rig, monkeypatch):
 
     def recording_pose(*args, **kwargs):
         result = real_pose(*args, **kwargs)
-        calls.append((kwargs["x0"].copy(), kwargs["anchor"].copy(), result.x.copy()))
+        calls.append((kwargs["x0"].copy(), kwargs["anchor"].copy(), result.x.copy(), args, kwargs))
         return result
 
     monkeypatch.setattr(posing_module, "solve_pose", recording_pose)
@@ -471,12 +471,41 @@ def test_live_posing_follows_the_pen(rig, monkeypatch):
     assert len(shown) >= 3 and all(y < rest - 0.01 for y in shown)  # the mouth opened while drawing
     viewport.handle_mouse_up(*target[-1])
     assert tool.pose[0] > 0.3 and len(tool._history) == 2
-    # Warm starts: every solve after the first begins where the previous ended, anchored at rest.
-    assert len(calls) >= 3 and np.allclose(calls[0][0], rig.rest)
-    for (_, _, previous), (x0, anchor, _) in zip(calls[:-1], calls[1:]):
+    # Warm starts: every live solve after the first begins where the previous ended, anchored at rest ...
+    live, final = calls[:-1], calls[-1]
+    assert len(live) >= 3 and np.allclose(live[0][0], rig.rest)
+    for (_, _, previous, *_), (x0, anchor, *_) in zip(live[:-1], live[1:]):
         assert np.allclose(x0, previous) and np.allclose(anchor, rig.rest)
+    # ... but the pose kept is the stroke's from its anchor, whatever the previews found (issue 23):
+    # exactly pose() of the same stroke from the start, the same function on the same inputs.
+    assert np.array_equal(final[0], rig.rest) and np.array_equal(final[1], rig.rest)
+    args, options = final[3], {k: v for k, v in final[4].items() if k not in ("x0", "anchor")}
+    assert np.array_equal(tool.x, real_pose(*args, **options).x)
     final = tool.reference.points(tool.viewport.vertices)[:, 1].mean()
     assert abs(shown[-2] - final) < 0.25 * abs(final - rest)  # the last preview was nearly the pose
+
+
+def test_a_stroke_posed_back_to_where_it_started_takes_the_live_preview_off_the_screen(rig, monkeypatch):
+    """A release whose pose equals the pose before the stroke fires no change of ``pose``: the mesh is put back."""
+    tool = PosingTool(rig, width=400, height=300, live=True, live_rate=1e9)
+    tool.viewport._push.interval = 0.0
+    acknowledge_pushes(tool.viewport)
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    target = feature_pixels(tool, -0.4) + [0, 30]
+    tool._on_stroke_start(*target[0])
+    tool._live_solve(target)
+    assert not np.allclose(tool.viewport.vertices, rig.rest_vertices)      # the preview opened the mouth
+    import sketchrig_nb.widgets.posing_tool as posing_module
+    real_pose = posing_module.solve_pose
+
+    def back_to_rest(*args, **kwargs):
+        result = real_pose(*args, **kwargs)
+        result.x = rig.rest.copy()
+        return result
+
+    monkeypatch.setattr(posing_module, "solve_pose", back_to_rest)
+    tool._on_stroke_end(target)
+    assert np.allclose(tool.x, rig.rest) and np.allclose(tool.viewport.vertices, rig.rest_vertices)
 
 
 def test_autosave_writes_loadable_files_atomically(rig, tmp_path):

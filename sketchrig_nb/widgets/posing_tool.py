@@ -219,18 +219,26 @@ class PosingTool(PosingSession, ToolBase):
         # Assigning tool.pose from a notebook is a change like any other: keep it undoable.
         x = self.x
         self._history.record(x, "assigned")
+        self._show(x)
+        self._changed()
+
+    def _show(self, x):
+        """Show pose ``x``: the mesh, the sliders, the curves."""
         vertices = self.rig.deform(x)
         self._surface_cache = None
         self.viewport.set_vertices(vertices)
         self.slider_panel.show(x)
         self._draw_curves(vertices)
-        self._changed()
 
     def _commit_pose(self, x, kind, flush: bool = True):
         """Make ``x`` the pose, recorded for undo, and show it."""
         x = np.asarray(x, dtype=np.float64)
         self._history.record(x, kind)         # consecutive moves of one slider make one step
-        self.pose = [float(v) for v in x]
+        values = [float(v) for v in x]
+        if values == list(self.pose):
+            # The same pose fires no change, yet a live preview may be on screen: put the pose back.
+            self._show(x)
+        self.pose = values
         if flush:
             self.viewport.flush()
 
