@@ -46,7 +46,7 @@ import _mediapipe_reference
 import numpy as np
 
 from sketchrig_nb import datasets
-from sketchrig_nb.posing import _kernels
+from sketchrig_nb.posing import backend
 from sketchrig_nb.video import animate_video, detect_landmarks, read_video
 from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN as ICT_FIFTEEN
 
@@ -126,7 +126,7 @@ def main(argv=None):
     if args.repeat < 1:
         parser.error(f"--repeat must be at least 1, got {args.repeat}")
     # Rates are of the compiled kernels: load them first, or the first clip runs partly on numpy's.
-    _kernels.warm_up()
+    backend.warm_up()
     if args.synthetic:
         return synthetic_main(args.models, not args.no_offsets, args.shapes, args.seed)
     folder = datasets.grid_path()

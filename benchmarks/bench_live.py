@@ -26,7 +26,7 @@ import argparse
 import numpy as np
 
 from sketchrig_nb import datasets
-from sketchrig_nb.posing import _kernels
+from sketchrig_nb.posing import backend
 from sketchrig_nb.widgets import PosingTool
 
 
@@ -84,7 +84,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--updates", type=int, default=40)
     args = parser.parse_args(argv)
-    _kernels.use("compiled")
+    backend.use("compiled")
     print("| live update (demo face) | updates | total | solve | mesh | push | overlays | bytes sent |")
     print("|---|---|---|---|---|---|---|---|")
     for label, live in (("before: positions + normals", False), ("now: positions only", True)):

@@ -95,7 +95,7 @@ figures
 Then one verdict line per rig: does (b) equal (a) within 0.02 in every
 parameter, over every stroke and view? It also names the stroke and
 parameter of the largest |c - a|. Kernels are the compiled ones
-(``_kernels.use``), as in ``bench_live``; the first run compiles them
+(``backend.use``), as in ``bench_live``; the first run compiles them
 (about 30 s) into numba's cache.
 """
 from __future__ import annotations
@@ -111,7 +111,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import bench_person_strokes as person  # noqa: E402
 
 from sketchrig_nb import datasets  # noqa: E402
-from sketchrig_nb.posing import _kernels, pose  # noqa: E402
+from sketchrig_nb.posing import backend, pose  # noqa: E402
 from sketchrig_nb.strokes import distance_to_polyline, resample_polyline  # noqa: E402
 from sketchrig_nb.widgets import PosingTool  # noqa: E402
 from sketchrig_nb.widgets._events import smooth_stroke  # noqa: E402
@@ -333,7 +333,7 @@ def main():
     args = parser.parse_args()
     count = 4 if args.quick else 12
     only = set(args.only or ("demo", "ict15", "ict53"))
-    _kernels.use("compiled")
+    backend.use("compiled")
     if "demo" in only:
         rig, camera, lines = person.demo_setup()
         report("Demo face", rig, camera, lines, count, args.partials)

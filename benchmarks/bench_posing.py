@@ -23,7 +23,7 @@ from _timing import median_seconds
 
 from sketchrig_nb import datasets
 from sketchrig_nb.camera import Camera
-from sketchrig_nb.posing import _kernels, pose
+from sketchrig_nb.posing import backend, pose
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.surface import Surface, project_stroke
 
@@ -201,7 +201,7 @@ def main(argv=None):
     parser.add_argument("--targets", type=int, default=None, help="targets per rig (default 10, quick 4)")
     parser.add_argument("--scaling-only", action="store_true", help="only the scaling section")
     args = parser.parse_args(argv)
-    _kernels.use("compiled")          # compile or load now: no pose here runs the numpy stand-ins
+    backend.use("compiled")          # compile or load now: no pose here runs the numpy stand-ins
     count = args.targets or (4 if args.quick else 10)
 
     if args.scaling_only:

@@ -38,7 +38,7 @@ import json, time
 started = time.perf_counter()
 import sketchrig_nb as sk
 from sketchrig_nb import datasets
-from sketchrig_nb.posing import _kernels
+from sketchrig_nb.posing import backend
 imported = time.perf_counter() - started
 rig = datasets.demo_face().subset(datasets.DEMO_FIFTEEN)
 camera = datasets.demo_camera(640, 480)
@@ -47,13 +47,13 @@ reference = sk.project_stroke(sk.Surface(rig.rest_vertices, rig.faces), camera, 
 ready_to_pose = time.perf_counter() - started
 result = sk.pose(rig, camera, reference, lip + [0, 12])
 first = time.perf_counter() - started
-backend = _kernels.state
-thread = _kernels.warm_up_in_background()
+first_backend = backend.state()
+thread = backend.warm_up_in_background()
 thread.join(600)
 compiled = time.perf_counter() - started
 again = sk.pose(rig, camera, reference, lip + [0, 12])
 print(json.dumps(dict(imported=imported, ready_to_pose=ready_to_pose, first=first, first_pose=result.time,
-                      first_backend=backend, compiled=compiled, state=_kernels.state, next_pose=again.time,
+                      first_backend=first_backend, compiled=compiled, state=backend.state(), next_pose=again.time,
                       energy=result.energy, next_energy=again.energy)))
 """
 

@@ -168,22 +168,22 @@ def test_workers_pose_with_the_kernels_the_caller_poses_with(small_job):
     agree to rounding, not to the bit: without the job naming the backend, workers forked before the
     switch posed with the numpy kernels and a pooled run missed the serial one in the last bits.
     """
-    from sketchrig_nb.posing import _kernels
+    from sketchrig_nb.posing import backend
     rig, camera, refs, targets = small_job
     try:
         with ProcessPoolExecutor(max_workers=2) as pool:
-            _kernels.use("reference")
+            backend.use("reference")
             list(pool.map(abs, range(4)))                       # the workers fork now, with the numpy kernels
-            _kernels.use("compiled")
+            backend.use("compiled")
             serial = animate(rig, camera, refs, targets, chunk_size=4, progress=False)
             pooled = animate(rig, camera, refs, targets, chunk_size=4, executor=pool, progress=False)
             assert np.array_equal(pooled.x, serial.x) and np.array_equal(pooled.energy, serial.energy)
-            _kernels.use("reference")
+            backend.use("reference")
             serial = animate(rig, camera, refs, targets, chunk_size=4, progress=False)
             pooled = animate(rig, camera, refs, targets, chunk_size=4, executor=pool, progress=False)
             assert np.array_equal(pooled.x, serial.x) and np.array_equal(pooled.energy, serial.energy)
     finally:
-        _kernels.use("compiled")
+        backend.use("compiled")
 
 
 def test_shared_layouts_give_the_poses_of_posing_frame_by_frame(small_job, monkeypatch):

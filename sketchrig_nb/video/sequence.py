@@ -37,7 +37,7 @@ import numpy as np
 
 from .._validation import InputError, InputTypeError, as_float_array, as_vector
 from ..camera import as_camera
-from ..posing import PoseProblem, _kernels, pose
+from ..posing import PoseProblem, backend, pose
 from ..posing.prior import DEFAULT_PRIOR
 from ..posing.problem import reuse_layouts
 from ..rigs.base import Rig
@@ -62,22 +62,22 @@ class _Job:
     multi: str
     x_start: np.ndarray
     options: dict = field(default_factory=dict)
-    #: The posing kernels the caller poses with ("compiled" or "reference", :mod:`sketchrig_nb.posing._kernels`);
+    #: The posing kernels the caller poses with ("compiled" or "reference", :mod:`sketchrig_nb.posing.backend`);
     #: every worker poses with them too (:func:`_use_kernels`).
     kernels: str = "reference"
 
 
-def _use_kernels(backend):
-    """Pose with ``backend`` in this process, if it is not already in use.
+def _use_kernels(kernels):
+    """Pose with ``kernels`` ("compiled" or "reference") in this process, if they are not already in use.
 
     Each process switches from the numpy stand-ins to the compiled kernels
     on its own, and the two agree to rounding, not to the bit, so a worker
     forked before its parent switched would pose slightly differently from
     the parent and from workers forked after it.
     """
-    if (backend == "compiled") != _kernels.ready():
+    if (kernels == "compiled") != backend.ready():
         try:
-            _kernels.use(backend)
+            backend.use(kernels)
         except Exception:  # noqa: BLE001 - a worker where numba cannot compile: numpy poses, to rounding the same
             pass
 
@@ -233,7 +233,7 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
         every frame and worker poses with the caller's kernels, the
         compiled ones once loaded (``animate`` waits for them: 0.4 s from
         numba's disk cache, about 20 s the first time on a machine) or the
-        numpy ones where they cannot compile or ``_kernels.use("reference")``
+        numpy ones where they cannot compile or ``backend.use("reference")``
         pinned them.
     progress : bool
         A tqdm.auto bar (frames serially, chunks on an executor).
@@ -278,10 +278,10 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     posed_rig, references, constraints = _compact(rig, references, constraints)
     # One set of kernels for every frame and worker: wait for the compiled ones (0.4 s from numba's
     # disk cache, about 20 s the first time on a machine) rather than switch to them mid-run.
-    _kernels.warm_up_in_background().join()
+    backend.warm_up_in_background().join()
     job = _Job(posed_rig, camera, references, constraints, solver, multi, x_start,
                {"prior": VIDEO_PRIOR, **pose_kwargs} if solver == "irls" else dict(pose_kwargs),
-               "compiled" if _kernels.ready() else "reference")
+               "compiled" if backend.ready() else "reference")
     chunks = _chunks(frames, chunk_size, executor)
     results = _run(job, strokes, lost, chunks, executor, progress)
     animation = _assemble(results, chunks, rig, lost, fps or target_fps or 25.0)

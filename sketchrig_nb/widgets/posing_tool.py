@@ -25,7 +25,7 @@ import traitlets
 from .._validation import InputError, InputTypeError, as_number
 from ..camera import Camera, as_camera
 from ..curves import polyline_length
-from ..posing import _kernels
+from ..posing import backend
 from ..posing import pose as solve_pose
 from ..posing.live import PoseHistory, partial_reference
 from ..posing.solve import SOLVERS
@@ -104,7 +104,7 @@ class PosingTool(PosingSession, ToolBase):
         if solver not in SOLVERS:
             raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
         # Compile the solver's kernels while the person draws the reference curve.
-        _kernels.warm_up_in_background()
+        backend.warm_up_in_background()
         self.rig = rig
         self.solver = solver
         self.live = bool(live)
@@ -380,7 +380,7 @@ class PosingTool(PosingSession, ToolBase):
     def pose_to(self, stroke) -> None:
         """Pose so that the reference curve meets a target stroke (n, 2) pixels; undoable."""
         stroke = np.asarray(stroke, dtype=np.float64)
-        compiled = _kernels.ready()
+        compiled = backend.ready()
         if not compiled:
             # The numpy kernels take tens of milliseconds (hundreds on big rigs): say so first.
             self.say("Posing with the numpy solver while the compiled one loads in the background…")
