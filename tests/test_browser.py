@@ -97,6 +97,18 @@ def sketch_pose_and_orbit(page, browser_page, browser_artifacts, prefix):
     pose = np.array(state["pose"])
     assert np.abs(pose - rest).max() > 0.05, f"the pose did not change: {state['message']!r}, strokes {state['counts']}"
     assert state["pixel_error"] < 5
+    # The pen was followed (live previews), yet the pose kept is pose() of the stroke from where it
+    # started (x0 = anchor = the pose before it), not a search warm-started from the last preview.
+    [record] = wait_for(lambda: page.state["target_strokes"], 30, "the app's record of the target stroke")
+    assert state["live_solves"], "no live preview while the target stroke was drawn"
+    assert np.array_equal(record["before"], rest) and np.array_equal(record["kept"], pose)
+    difference = np.abs(np.array(record["kept"]) - np.array(record["from_start"])).max()
+    print(f"{prefix}: {len(state['live_solves'])} live previews; pose kept vs pose() from the stroke's start: "
+          f"largest difference {difference:.3g} (same kernels: {record['same_kernels']})")
+    assert difference < 0.02, f"the pose kept is not pose() of the stroke from its start: {record}"
+    # The same function on the same inputs and kernels: identical. (A final solve warm-started from
+    # the last preview lands 6e-5 to 3e-4 away on this stroke, inside 0.02: only identity tells.)
+    assert difference == 0 or not record["same_kernels"], f"the pose kept is {difference:.3g} from pose(): {record}"
     page.settle()
     posed = page.screenshot()
     save(browser_artifacts, f"{prefix}_2_posed.png", posed)

@@ -5,7 +5,9 @@ face (or the ICT face with ``SKETCHRIG_BROWSER_FACE=ict``), marks a few
 landmarks with screen-aligned squares of known colours, and after every
 change writes the tool's state (pose, counts, camera on screen, ...) to the
 JSON file named by ``SKETCHRIG_BROWSER_STATE``, so that a test can check
-what the kernel received without reaching into the page.
+what the kernel received without reaching into the page; each target stroke
+is recorded with the pose the tool kept and ``pose()`` of it from its start
+(:func:`record_target_strokes`).
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ import time
 import numpy as np
 
 from sketchrig_nb import BlendShapeRig
+from sketchrig_nb.posing import _kernels, pose
 from sketchrig_nb.widgets import PosingTool
 from sketchrig_nb.widgets._tool import write_json
 
@@ -145,6 +148,38 @@ class StateRecorder:
                            page_version=state["page_version"], busy=state["busy"])
 
 
+def record_target_strokes(tool, records):
+    """Append to ``records``, after each target stroke, what the tool kept and ``pose()`` of it from its start.
+
+    The pose before the stroke is taken when the pen goes down (after the
+    tool's own handler), and on release, after the tool posed, the public
+    ``pose()`` runs on the stroke the tool received from that pose (x0 =
+    anchor), with the tool's reference, constraints, camera, solver and
+    pose_options: the pose kept must be that, whatever the live previews found.
+    ``same_kernels``: the compiled kernels were in use both when the pen went
+    down and after both solves, or neither time (they replace the numpy ones
+    once, for good), so both solves ran on the same kernels.
+    """
+    started = {}
+
+    def start(x, y):
+        started["x"] = tool.x if tool.mode == "target" and tool.reference is not None else None
+        started["compiled"] = _kernels.ready()
+
+    def end(stroke):
+        before = started.pop("x", None)
+        if before is None:
+            return
+        expected = pose(tool.rig, tool.camera, tool.reference, stroke, tool.constraints, x0=before, anchor=before,
+                        solver=tool.solver, **tool.pose_options).x
+        records.append({"stroke": np.asarray(stroke).tolist(), "before": before.tolist(), "kept": tool.x.tolist(),
+                        "from_start": expected.tolist(), "same_kernels": started["compiled"] == _kernels.ready()})
+        tool.recorder.write()
+
+    tool.viewport.on_stroke(start, "start")
+    tool.viewport.on_stroke(end, "end")
+
+
 def build(width=WIDTH, height=HEIGHT, state_path=None, face=None):
     """The PosingTool the page shows, with landmark markers and a state file."""
     rig, camera, lip, marks, mouth = load_face(width, height, face)
@@ -163,8 +198,10 @@ def build(width=WIDTH, height=HEIGHT, state_path=None, face=None):
         "markers": {"points": vertices[marks].tolist(), "colors": [list(c) for c in colors]},
         "strokes": {"reference": pixels.tolist(), "target": (pixels + [0, 28]).tolist()},
         "mouth_box": [float(low[0]), float(low[1]), float(high[0]), float(high[1])],
+        "target_strokes": [],
     }
     tool.recorder = StateRecorder(tool, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
+    record_target_strokes(tool, extras["target_strokes"])
     if os.environ.get("SKETCHRIG_BROWSER_TRACE"):
         tool.recorder.trace = trace_geometry(tool.viewport, os.environ["SKETCHRIG_BROWSER_TRACE"])
     return tool
