@@ -618,8 +618,8 @@ def test_offsets_take_a_shift_of_both_lips_and_leave_the_jaw_shut():
 
 @pytest.mark.data
 def test_the_chin_tells_the_jaw_from_the_lower_lip():
-    """ICT-53 opens its jaw while smiling: from the lips alone the opening is read as mouthLowerDown
-    (with cheekSquint), exactly as well; with the chin it is jawOpen, frame by frame."""
+    """ICT-53 opens its jaw while smiling: with the chin it is jawOpen, frame by frame; from the lips alone
+    (where mouthLowerDown fits as well) the anchored prior reads it as jawOpen too."""
     from sketchrig_nb.video import front_camera, landmark_references, reference_strokes
     from sketchrig_nb.video.auto import CURVE_SETS, REFERENCE_ANCHORS, measurable_shapes
     from sketchrig_nb.video.offsets import animate_with_offsets
@@ -645,7 +645,9 @@ def test_the_chin_tells_the_jaw_from_the_lower_lip():
     assert lips.pixel_error.max() < 0.2 and chin.pixel_error.max() < 0.2
     assert np.abs(chin.x[:, jaw] - truth[:, jaw]).max() < 0.03
     assert np.abs(chin.x[:, lowered]).max() < 0.05
-    assert lips.x[3, jaw] < 0.5 * truth[3, jaw] and lips.x[3, lowered].min() > 0.3
+    # Before issue 23 (the staged prior centred at the previous frame) the lips alone read mouthLowerDown
+    # > 0.3 here and jawOpen under half the truth.
+    assert abs(lips.x[3, jaw] - truth[3, jaw]) < 0.03 and lips.x[3, lowered].max() < 0.1
 
 
 def test_feature_groups_pair_each_brow_with_its_lids():
