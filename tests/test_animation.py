@@ -384,15 +384,10 @@ def test_ict_face_opens_its_jaw_with_the_grid_speaker():
     Image.fromarray(np.vstack([faces, clips])).save(artifacts_dir() / "ict_from_grid.png")
 
 
-_KNIT = ("the one convex search has no per-pair test (the staged search's pair_pixels): a brow raised and knitted "
-         "comes back as one shape, 0.32-0.45 px off (measured); issue 23's note")
-
-
 @pytest.mark.data
-@pytest.mark.parametrize("pair", [
-    pytest.param(("browOuterUp_L", 0.7, "browDown_L", 0.4), marks=pytest.mark.xfail(reason=_KNIT, strict=True)),
-    pytest.param(("browInnerUp_L", 0.5, "browDown_L", 0.5), marks=pytest.mark.xfail(reason=_KNIT, strict=True)),
-    ("mouthPucker", 0.45, "mouthStretch_R", 0.5)])
+@pytest.mark.parametrize("pair", [("browOuterUp_L", 0.7, "browDown_L", 0.4),    # brow raised and knitted
+                                  ("browInnerUp_L", 0.5, "browDown_L", 0.5),    # AU1 + AU4
+                                  ("mouthPucker", 0.45, "mouthStretch_R", 0.5)])
 def test_the_video_prior_keeps_an_opposing_pair_the_drawing_asks_for(pair):
     """Two shapes the rig says oppose, both in the frame: the video prior's pose keeps both (a known pose)."""
     from conftest import _ict_rig
@@ -411,5 +406,5 @@ def test_the_video_prior_keeps_an_opposing_pair_the_drawing_asks_for(pair):
     truth[[first, second]] = pair[1], pair[3]
     targets = [camera.project(curve.points(rig.deform(truth)))[0] for curve in references]
     found = pose(rig, camera, references, targets, prior=animation_module.VIDEO_PRIOR)
-    assert found.pixel_error < 0.5
-    assert found.x[first] > 0.5 * pair[1] and found.x[second] > 0.5 * pair[3]
+    # Each curve is judged on its own (artist.prior_weight): the brow the prior would flatten asks for both.
+    assert found.pixel_error < 0.05 and np.abs(found.x - truth).max() < 0.05

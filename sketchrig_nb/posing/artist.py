@@ -8,7 +8,7 @@ its terms. The search, in order (each a solve of :func:`.irls.irls`):
 2. if two shapes the rig says undo each other both moved, each is priced
    up by its partner's share of their motion and the problem solved again
    (:func:`charge_opposing`);
-3. unless that pose is within ``fit_loss[0]`` of the strokes, eq. 2 + eq. 3
+3. unless that pose is within ``fit_loss[0]`` of every stroke, eq. 2 + eq. 3
    alone, from the anchor, shows what the rig can reach, and
    :func:`prior_weight` says how much of the prior to keep; below 1 the
    price and hold are scaled and the problem solved again.
@@ -41,8 +41,8 @@ def artist_pose(problem, pricing, prior, start, active, settings) -> Solved:
     if charged is not None:
         pricing = charged
         priced = irls(problem, pricing, priced.x, active, more).after(priced)
-    if problem.summary(priced.x)[2] <= prior.fit_loss[0]:
-        return priced                 # within fit_loss[0] of the stroke: the weight is 1 whatever eq. 2 reaches
+    if problem.curve_misses(priced.x).max() <= prior.fit_loss[0]:
+        return priced                 # every curve within fit_loss[0]: the weight is 1 whatever eq. 2 reaches
     anchor = pricing.regularisation.centre
     plain = irls(problem, pricing.plain(), anchor, active, more)
     weight = prior_weight(problem, prior, plain.x, priced.x)
@@ -58,8 +58,11 @@ def prior_weight(problem, prior, plain, priced) -> float:
     """How strongly the prior speaks: 1 unless it costs more fit than a hand's error (a discrepancy).
 
     ``plain`` and ``priced`` are the poses of eq. 2 + eq. 3 alone (what the
-    rig can reach) and with the full prior. If the prior's pose misses the
-    strokes by at most ``fit_loss[0]`` (mean px a point) more than eq. 2's,
+    rig can reach) and with the full prior. Each reference curve is judged
+    on its own, and the least weight is kept: a brow raised and knitted
+    that the prior flattens is not hidden by the lips it fits. If the
+    prior's pose misses a curve by at most ``fit_loss[0]`` (mean px a point
+    of that curve) more than eq. 2's,
     the weight is 1; from ``fit_loss[1]`` more it is 0 (a known pose, a
     stroke the rig draws exactly); linear between. A stroke eq. 2 itself
     misses by ``reach[1]`` or more (a hand's, beyond what the rig can draw)
@@ -69,12 +72,13 @@ def prior_weight(problem, prior, plain, priced) -> float:
     continuously with the strokes, so the weight never jumps.
     """
     low, high = prior.fit_loss
-    reached = problem.summary(plain)[2]
-    loss = problem.summary(priced)[2] - reached
+    reached = problem.curve_misses(plain)
+    loss = problem.curve_misses(priced) - reached
     costly = np.clip((high - loss) / (high - low), 0.0, 1.0)
     exact, hand = prior.reach
     unreachable = np.clip((reached - exact) / (hand - exact), 0.0, 1.0)
-    return float(max(costly, unreachable))
+    # Judged curve by curve, the least weight: a feature the prior misses is not hidden by others it fits.
+    return float(np.maximum(costly, unreachable).min())
 
 
 def charge_opposing(problem, pricing, prior, x):

@@ -280,19 +280,31 @@ class PoseProblem:
         again about poses it has summarised; the last few are kept, by x
         and the weights, everything the answer depends on.
         """
+        return self._summarised(x, weights)[0]
+
+    def curve_misses(self, x) -> np.ndarray:
+        """(K,) px: each reference curve's mean image distance of its points from their targets at x.
+
+        From the same remembered evaluation as :meth:`summary` (whose pixel
+        error is the mean over every point).
+        """
+        return self._summarised(x, None)[1]
+
+    def _summarised(self, x, weights):
         weights = self.weights if weights is None else weights
         key = (np.asarray(x).tobytes(), weights.tobytes())
         return self._remembered("_summaries", key, lambda: self._summary(x, weights))
 
     def _summary(self, x, weights):
-        """(energy, targets (n, 3), pixel error) at x."""
+        """((energy, targets (n, 3), pixel error), per-curve misses (K,) px) at x."""
         points = self.curve_points(x)
         residual, _ = self._residuals_at(points, None)
         energy = float(weights @ _norms(residual))
         posed = points[: self.n_reference]
         targets = posed - residual[: self.n_reference]
         misses = _norms(self.model.project(posed)[0] - self.model.project(targets)[0])
-        return energy, targets, float(misses.mean())
+        per_curve = np.array([misses[part].mean() for part in self._slices])
+        return (energy, targets, float(misses.mean())), per_curve
 
 
 #: How many solve starts :meth:`PoseProblem.start_residuals` (and summaries, :meth:`PoseProblem.summary`) keeps.

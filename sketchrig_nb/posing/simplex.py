@@ -25,7 +25,7 @@ def initial_simplex(x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, scale: float
     return np.clip(simplex, lo, hi)
 
 
-def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=None, scale=0.25,
+def downhill_simplex(func, x0, lo, hi, *, tol=0.05, max_evaluations=None, callback=None, scale=0.25,
                      max_iterations=None):
     """Nelder-Mead downhill simplex as in Numerical Recipes' ``amoeba`` [PFTV92, pp. 408-412].
 
@@ -66,51 +66,16 @@ def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=
     simplex = initial_simplex(x0, lo, hi, scale)
     values = np.array([func(p) for p in simplex])
     nfev, nit = d + 1, 0
-    tiny = 1e-12
-
-    def trial(factor, centroid, worst):
-        point = _fold_into(centroid + factor * (worst - centroid), lo, hi)
-        return point, func(point)
-
     message = "maximum number of evaluations reached"
     while nfev < max_evaluations:
         order = np.argsort(values)
         simplex, values = simplex[order], values[order]
-        spread = 2.0 * abs(values[-1] - values[0]) / (abs(values[-1]) + abs(values[0]) + tiny)
-        if spread < tol:
-            message = f"fractional tolerance {tol} reached"
-            break
-        if np.max(np.abs(simplex[1:] - simplex[0])) < 1e-12:
-            message = "simplex collapsed to a point"
-            break
-        if max_iterations is not None and nit >= max_iterations:
-            message = "maximum number of iterations reached"
+        stop = _stop_reason(simplex, values, tol, nit, max_iterations)
+        if stop is not None:
+            message = stop
             break
         nit += 1
-        centroid = simplex[:-1].mean(axis=0)
-        reflected, f_reflected = trial(-1.0, centroid, simplex[-1])
-        nfev += 1
-        if f_reflected < values[0]:
-            expanded, f_expanded = trial(-2.0, centroid, simplex[-1])
-            nfev += 1
-            if f_expanded < f_reflected:
-                simplex[-1], values[-1] = expanded, f_expanded
-            else:
-                simplex[-1], values[-1] = reflected, f_reflected
-        elif f_reflected < values[-2]:
-            simplex[-1], values[-1] = reflected, f_reflected
-        else:
-            if f_reflected < values[-1]:
-                simplex[-1], values[-1] = reflected, f_reflected
-            contracted, f_contracted = trial(0.5, centroid, simplex[-1])
-            nfev += 1
-            if f_contracted < values[-1]:
-                simplex[-1], values[-1] = contracted, f_contracted
-            else:
-                # Shrink every vertex towards the best one.
-                simplex[1:] = simplex[0] + 0.5 * (simplex[1:] - simplex[0])
-                values[1:] = [func(p) for p in simplex[1:]]
-                nfev += d
+        nfev += _move(func, simplex, values, lo, hi)
         if callback is not None:
             best = int(np.argmin(values))
             try:
@@ -120,6 +85,51 @@ def downhill_simplex(func, x0, lo, hi, tol=0.05, max_evaluations=None, callback=
                 break
     best = int(np.argmin(values))
     return simplex[best].copy(), float(values[best]), nit, nfev, message
+
+
+def _stop_reason(simplex, values, tol, nit, max_iterations):
+    """Why a sorted simplex stops (amoeba's fractional spread, a collapse, the move cap), or None."""
+    spread = 2.0 * abs(values[-1] - values[0]) / (abs(values[-1]) + abs(values[0]) + 1e-12)
+    if spread < tol:
+        return f"fractional tolerance {tol} reached"
+    if np.max(np.abs(simplex[1:] - simplex[0])) < 1e-12:
+        return "simplex collapsed to a point"
+    if max_iterations is not None and nit >= max_iterations:
+        return "maximum number of iterations reached"
+    return None
+
+
+def _move(func, simplex, values, lo, hi):
+    """One amoeba move of a sorted simplex (d + 1, d) and its values, in place; returns the evaluations.
+
+    Reflect the worst vertex through the others' centroid; expand if that
+    beats the best, contract if it is still the worst, shrink towards the
+    best if even the contraction fails.
+    """
+    centroid = simplex[:-1].mean(axis=0)
+
+    def trial(factor):
+        point = _fold_into(centroid + factor * (simplex[-1] - centroid), lo, hi)
+        return point, func(point)
+
+    reflected, f_reflected = trial(-1.0)
+    if f_reflected < values[0]:
+        expanded, f_expanded = trial(-2.0)
+        simplex[-1], values[-1] = (expanded, f_expanded) if f_expanded < f_reflected else (reflected, f_reflected)
+        return 2
+    if f_reflected < values[-2]:
+        simplex[-1], values[-1] = reflected, f_reflected
+        return 1
+    if f_reflected < values[-1]:
+        simplex[-1], values[-1] = reflected, f_reflected
+    contracted, f_contracted = trial(0.5)
+    if f_contracted < values[-1]:
+        simplex[-1], values[-1] = contracted, f_contracted
+        return 2
+    # Shrink every vertex towards the best one.
+    simplex[1:] = simplex[0] + 0.5 * (simplex[1:] - simplex[0])
+    values[1:] = [func(p) for p in simplex[1:]]
+    return 2 + len(simplex) - 1
 
 
 def _fold_into(point, lo, hi):
@@ -147,7 +157,7 @@ def run_simplex(problem, pricing, x_start, active, settings) -> Solved:
         if settings.stop is not None and settings.stop(full(sub_x), value):
             raise StopIteration
 
-    sub, value, nit, nfev, message = downhill_simplex(objective, x_start[active], lo[active], hi[active], tol,
-                                                      settings.max_evaluations, wrapped,
+    sub, value, nit, nfev, message = downhill_simplex(objective, x_start[active], lo[active], hi[active], tol=tol,
+                                                      max_evaluations=settings.max_evaluations, callback=wrapped,
                                                       max_iterations=settings.max_iterations)
     return Solved(full(sub), value, nit, nfev, message)
