@@ -187,14 +187,12 @@ def test_workers_pose_with_the_kernels_the_caller_poses_with(small_job):
 
 
 def test_shared_layouts_give_the_poses_of_posing_frame_by_frame(small_job, monkeypatch):
-    """animate builds each chunk's problem layout once (reuse_layouts); the poses are those of the plain path."""
-    import contextlib
-
-    from sketchrig_nb.posing import pose
-    from sketchrig_nb.posing.problem import PoseProblem, reuse_layouts
+    """animate builds each chunk's problem layout once (its own PoseCache); the poses are those of the plain path."""
+    from sketchrig_nb.posing import PoseCache, pose
+    from sketchrig_nb.posing.problem import PoseProblem
     rig, camera, refs, targets = small_job
     fast = animate(rig, camera, refs, targets, progress=False)
-    monkeypatch.setattr(animation_module, "reuse_layouts", contextlib.nullcontext)
+    monkeypatch.setattr(animation_module, "PoseCache", lambda: None)
     plain = animate(rig, camera, refs, targets, progress=False)
     assert np.array_equal(fast.x, plain.x) and np.array_equal(fast.energy, plain.energy)
     assert fast.messages == plain.messages
@@ -207,12 +205,12 @@ def test_shared_layouts_give_the_poses_of_posing_frame_by_frame(small_job, monke
         x = pose(compact, camera, curves, [targets[n][f] for n in names], x0=x, anchor=rig.rest,
                  prior=animation_module.VIDEO_PRIOR).x
         assert np.abs(x - fast.x[f]).max() <= 1e-9, f"frame {f}"
-    # Inside the block one layout serves every problem of the same objects and start; targets stay per problem.
+    # One cache's layout serves every problem of the same objects and start; targets stay per problem.
     curves = [refs[n] for n in names]
-    with reuse_layouts():
-        first = PoseProblem(rig, camera, curves, [targets[n][0] for n in names], (), rig.rest)
-        second = PoseProblem(rig, camera, curves, [targets[n][5] for n in names], (), rig.rest)
-        moved = PoseProblem(rig, camera, curves, [targets[n][5] for n in names], (), rig.rest + 0.1)
+    cache = PoseCache()
+    first = PoseProblem(rig, camera, curves, [targets[n][0] for n in names], (), rig.rest, cache=cache)
+    second = PoseProblem(rig, camera, curves, [targets[n][5] for n in names], (), rig.rest, cache=cache)
+    moved = PoseProblem(rig, camera, curves, [targets[n][5] for n in names], (), rig.rest + 0.1, cache=cache)
     outside = PoseProblem(rig, camera, curves, [targets[n][5] for n in names], (), rig.rest)
     assert first._layout is second._layout and moved._layout is not first._layout
     assert outside._layout is not second._layout

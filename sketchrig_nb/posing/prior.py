@@ -186,7 +186,6 @@ DEFAULT_PRIOR = ArtistPrior()
 # Per rig, the vertices it moves (build once, query often): a weak cache, so rigs are not kept alive.
 _POOLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _POOL_SIZE = 600
-_HOLDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _moving_pool(rig) -> np.ndarray:
@@ -221,7 +220,7 @@ def _moving_pool(rig) -> np.ndarray:
     return pool
 
 
-def far_field_hold(rig, curves, anchor, prior: ArtistPrior = DEFAULT_PRIOR):
+def far_field_hold(rig, curves, anchor, prior: ArtistPrior = DEFAULT_PRIOR, cache=None):
     """The implicit hold: a :class:`SurfaceCurve` through sampled moving vertices, with their weights.
 
     A vertex of the rig's moving pool is held with a factor that ramps from
@@ -238,6 +237,8 @@ def far_field_hold(rig, curves, anchor, prior: ArtistPrior = DEFAULT_PRIOR):
     anchor : (d,) float
         The pose the vertices are held at.
     prior : ArtistPrior
+    cache : PoseCache, optional
+        Keeps the hold for later poses of the same rig, curves and anchor.
 
     Returns
     -------
@@ -245,27 +246,10 @@ def far_field_hold(rig, curves, anchor, prior: ArtistPrior = DEFAULT_PRIOR):
         Anchors exactly on vertices (barycentric (1, 0, 0)) and each one's
         factor in (0, 1]; None when no moving vertex is far enough.
     """
-    key = (tuple(id(c) for c in curves), np.asarray(anchor, dtype=np.float64).tobytes(), prior)
-    cached = _HOLDS.get(rig, {}).get(key) if _hashable(rig) else None
-    if cached is not None and all(a is b for a, b in zip(cached[0], curves)):
-        return cached[1]
-    found = _far_field_hold(rig, curves, anchor, prior)
-    if _hashable(rig):
-        # A live drag poses the same curves from the same anchor many times: keep the last few.
-        holds = _HOLDS.setdefault(rig, {})
-        if len(holds) >= 8:
-            holds.pop(next(iter(holds)))
-        holds[key] = (tuple(curves), found)
-    return found
-
-
-def _hashable(rig):
-    try:
-        hash(rig)
-        weakref.ref(rig)
-    except TypeError:
-        return False
-    return True
+    anchor = np.asarray(anchor, dtype=np.float64)
+    if cache is None:
+        return _far_field_hold(rig, curves, anchor, prior)
+    return cache.get(("hold", prior), (rig, *curves), (anchor,), lambda: _far_field_hold(rig, curves, anchor, prior))
 
 
 def _far_field_hold(rig, curves, anchor, prior):

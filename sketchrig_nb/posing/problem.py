@@ -9,9 +9,6 @@ and energies; the inner loops run compiled (:mod:`sketchrig_nb.posing._kernels`)
 """
 from __future__ import annotations
 
-import contextlib
-import contextvars
-
 import numpy as np
 
 from .._validation import InputError, as_stroke
@@ -20,7 +17,7 @@ from ..surface import SurfaceCurve
 from . import _kernels
 from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
 
-__all__ = ["PoseProblem", "reuse_layouts"]
+__all__ = ["PoseProblem"]
 
 
 class PoseProblem:
@@ -41,16 +38,19 @@ class PoseProblem:
         The start pose; constraint curves stay where they are in it.
     correspondence : {"reproject", "fixed"}
     constraint_weight : float
+    cache : PoseCache, optional
+        Where the layout (what does not depend on the targets) is kept for
+        problems of the same objects and start (:mod:`.cache`).
     """
 
-    def __init__(self, rig, camera, references, target_strokes, constraints, x_start, correspondence="reproject",
-                 constraint_weight=1.0):
+    def __init__(self, rig, camera, references, target_strokes, constraints, x_start, *, correspondence="reproject",
+                 constraint_weight=1.0, cache=None):
         if isinstance(references, SurfaceCurve):
             references, target_strokes = (references,), (target_strokes,)
         self.rig, self.camera = rig, camera
         self.references, self.constraints = tuple(references), tuple(constraints)
         self.correspondence = correspondence
-        layout = _Layout.of(rig, camera, self.references, self.constraints, x_start)
+        layout = _Layout.of(rig, camera, self.references, self.constraints, x_start, cache)
         self._layout = layout
         self.vertex_ids, self._stacked, self._sizes = layout.vertex_ids, layout.stacked, layout.sizes
         self._slices, self.n_reference, self.linear = layout.slices, layout.n_reference, layout.linear
@@ -92,7 +92,7 @@ class PoseProblem:
 
         For what depends only on the curves and that Jacobian, such as which
         parameters oppose each other (:func:`.prior.opposing_pairs`): a video's
-        frames then find it once (:func:`reuse_layouts`). ``key`` names it
+        frames then find it once (a shared :class:`.cache.PoseCache`). ``key`` names it
         and everything else it depends on; the value must not be modified.
         """
         if not self.linear:
@@ -310,30 +310,6 @@ class PoseProblem:
 #: How many solve starts :meth:`PoseProblem.start_residuals` (and summaries, :meth:`PoseProblem.summary`) keeps.
 _STARTS_KEPT = 8
 
-#: The layouts :func:`reuse_layouts` keeps, or None outside it (per thread and task).
-_REUSED = contextvars.ContextVar("sketchrig_nb_pose_layouts", default=None)
-
-
-@contextlib.contextmanager
-def reuse_layouts():
-    """Within the block, problems of the same rig, camera, curves and start pose share one :class:`_Layout`.
-
-    Video animation poses every frame of a chunk with the same rig, camera,
-    curves and anchor; only the target strokes change. Building the
-    layout (vertex subset, curve basis, projected start) is then done once
-    per chunk rather than once per frame. The layout is made of the same
-    numbers either way, so results are identical. Opt-in, because a rig may
-    be edited between poses (the articulation tool adds deformers): the
-    cache lives only inside the block, and holds its rig, camera and curves
-    so that their ids cannot be reused while it does.
-    """
-    token = _REUSED.set({})
-    try:
-        yield
-    finally:
-        _REUSED.reset(token)
-
-
 class _Layout:
     """What a :class:`PoseProblem` needs that does not depend on the target strokes.
 
@@ -389,18 +365,13 @@ class _Layout:
         self.memo = {}
 
     @classmethod
-    def of(cls, rig, camera, references, constraints, x_start):
-        """The layout, from :func:`reuse_layouts`' cache when inside it (same objects, same start)."""
-        cache = _REUSED.get()
-        if cache is None:
-            return cls(rig, camera, references, constraints, x_start)
+    def of(cls, rig, camera, references, constraints, x_start, cache=None):
+        """The layout, from ``cache`` (a :class:`.cache.PoseCache`) when given and it has one of the same objects."""
         start = np.asarray(x_start, dtype=np.float64)
+        if cache is None:
+            return cls(rig, camera, references, constraints, start)
         objects = (rig, camera, *references, None, *constraints)
-        key = (tuple(id(o) for o in objects), start.tobytes())
-        found = cache.get(key)
-        if found is None or not all(a is b for a, b in zip(found[0], objects)):
-            found = cache[key] = (objects, cls(rig, camera, references, constraints, start))
-        return found[1]
+        return cache.get("layout", objects, (start,), lambda: cls(rig, camera, references, constraints, start))
 
     def reach(self):
         """(d,) rig.influence of every curve vertex."""

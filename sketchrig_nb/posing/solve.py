@@ -64,6 +64,7 @@ from ..camera import Camera, as_camera
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve
 from .artist import artist_pose
+from .cache import PoseCache
 from .cleanup import DEFAULT_CLEANUP_THRESHOLD
 from .cleanup import cleanup as cleanup_stage
 from .irls import irls
@@ -89,7 +90,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
          correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
          max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None,
-         prior="auto") -> PoseResult:
+         prior="auto", cache: PoseCache | None = None) -> PoseResult:
     """Pose a rig so that a reference curve meets a sketched target (paper §3.1; the module docstring).
 
     Parameters
@@ -140,6 +141,10 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         is eq. 2 + eq. 3 alone, as the paper; ``"auto"`` is the artist
         prior for IRLS up to :data:`AUTO_PRIOR_MAX_SEARCHED` searched
         parameters and ``None`` otherwise (the simplex stays the paper's).
+    cache : PoseCache, optional
+        Yours to keep between poses of the same curves (a live drag, a
+        video's frames): what does not depend on the targets is built once
+        (:mod:`.cache`). The same pose with or without it.
 
     Returns
     -------
@@ -153,10 +158,13 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     """
     started = time.perf_counter()
     request = _Request.validated(rig, camera, reference, target, constraints, x0, anchor, solver, correspondence)
+    if cache is not None and not isinstance(cache, PoseCache):
+        raise InputTypeError(f"cache must be a PoseCache (sketchrig_nb.posing.PoseCache) or None, got "
+                             f"{type(cache).__name__}")
     numbers = _numbers(tol, cleanup_threshold, l2, l1, constraint_weight, max_iterations, max_evaluations)
     settings = SolveSettings(numbers["tol"], numbers["max_iterations"], numbers["max_evaluations"],
                              callback_stop(callback))
-    result = _pose(request, settings, cleanup, active, prior, numbers)
+    result = _pose(request, settings, {"cleanup": cleanup, "active": active, "prior": prior}, numbers, cache)
     result.time = time.perf_counter() - started
     return result
 
@@ -210,18 +218,21 @@ def _numbers(tol, cleanup_threshold, l2, l1, constraint_weight, max_iterations, 
     }
 
 
-def _pose(request, settings, cleanup, active, prior, numbers) -> PoseResult:
+def _pose(request, settings, options, numbers, cache) -> PoseResult:
     """The pose of a validated request: the problem, the searched set, one strategy, the result."""
     rig, anchor = request.rig, request.anchor
+    cleanup, active, prior = options["cleanup"], options["active"], options["prior"]
     drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*request.references, *request.constraints)]))
     # (d,) each parameter's reach of the drawn curves; computed once, only if asked for.
     drawn_reach = functools.cache(lambda: rig.influence(drawn_ids))
     prior = _as_prior(prior, request.solver, lambda: searched_count(rig, drawn_reach, active))
-    found = None if prior is None else far_field_hold(rig, (*request.references, *request.constraints), anchor, prior)
+    curves = (*request.references, *request.constraints)
+    found = None if prior is None else far_field_hold(rig, curves, anchor, prior, cache)
     hold, factors = (None, None) if found is None else found
     held = request.constraints if hold is None else (*request.constraints, hold)
     problem = PoseProblem(rig, request.camera, request.references, request.targets, held, anchor,
-                          request.correspondence, numbers["constraint_weight"])
+                          correspondence=request.correspondence, constraint_weight=numbers["constraint_weight"],
+                          cache=cache)
     # Only what can move the drawn curves is searched: a parameter that moves only held
     # vertices could only raise the energy.
     searched = searched_parameters(problem, active, anchor, None if hold is None else drawn_reach)

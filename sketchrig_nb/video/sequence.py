@@ -38,8 +38,8 @@ import numpy as np
 from .._validation import InputError, InputTypeError, as_float_array, as_vector
 from ..camera import as_camera
 from ..posing import PoseProblem, backend, pose
+from ..posing.cache import PoseCache
 from ..posing.prior import DEFAULT_PRIOR
-from ..posing.problem import reuse_layouts
 from ..rigs.base import Rig
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import SurfaceCurve
@@ -82,7 +82,7 @@ def _use_kernels(kernels):
             pass
 
 
-def _pose_frame(job, x_previous, targets, lost):
+def _pose_frame(job, x_previous, targets, lost, cache):
     """Pose one frame from the previous pose: (x, energy, pixel_error, message); raises on failure.
 
     The search starts at ``x_previous``; constraints and cleanup are anchored
@@ -93,7 +93,7 @@ def _pose_frame(job, x_previous, targets, lost):
     if not keep:
         return x_previous.copy(), np.nan, np.nan, "every curve lost in this frame: pose carried"
     references, strokes = [job.references[k] for k in keep], [targets[k] for k in keep]
-    common = dict(constraints=job.constraints, solver=job.solver, anchor=job.x_start, **job.options)
+    common = dict(constraints=job.constraints, solver=job.solver, anchor=job.x_start, cache=cache, **job.options)
     if job.multi == "sequential":
         x = x_previous
         for reference, stroke in zip(references, strokes):
@@ -103,7 +103,7 @@ def _pose_frame(job, x_previous, targets, lost):
             x[result.active] = result.x[result.active]
         # Report the frame's joint eq. 2 + eq. 3 at the sequential answer.
         problem = PoseProblem(job.rig, job.camera, references, strokes, job.constraints, job.x_start,
-                              job.options.get("correspondence", "reproject"))
+                              correspondence=job.options.get("correspondence", "reproject"), cache=cache)
         energy, _, pixel_error = problem.summary(x)
         return x, energy, pixel_error, "posed pair by pair"
     result = pose(job.rig, job.camera, references, strokes, x0=x_previous, **common)
@@ -117,9 +117,9 @@ def _pose_frame(job, x_previous, targets, lost):
 VIDEO_PRIOR = replace(DEFAULT_PRIOR, price=0.025)
 
 #: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
-#: signature, so the two never disagree) and ``cleanup``; ``anchor`` is animate's own.
+#: signature, so the two never disagree) and ``cleanup``; ``anchor`` and ``cache`` are animate's own.
 _OPTIONS = frozenset(name for name, parameter in inspect.signature(pose).parameters.items()
-                     if parameter.kind is parameter.KEYWORD_ONLY and name != "anchor") | {"cleanup"}
+                     if parameter.kind is parameter.KEYWORD_ONLY and name not in ("anchor", "cache")) | {"cleanup"}
 
 
 def _pose_chunk(job, targets, lost, tick=None):
@@ -137,18 +137,18 @@ def _pose_chunk(job, targets, lost, tick=None):
     try:
         # Every frame poses the same rig, camera, curves and anchor; only the targets change, so
         # what does not depend on them is built once per chunk (the same numbers: same results).
-        with reuse_layouts():
-            for f in range(frames):
-                started = time.perf_counter()
-                try:
-                    x, out["energy"][f], out["pixel_error"][f], out["messages"][f] = _pose_frame(
-                        job, x, [t[f] for t in targets], lost[f])
-                except Exception as error:  # noqa: BLE001 - any solver failure is kept per frame, the run goes on
-                    out["failed"][f], out["messages"][f] = True, f"{type(error).__name__}: {error}"
-                out["x"][f] = x
-                out["time"][f] = time.perf_counter() - started
-                if tick is not None:
-                    tick()
+        cache = PoseCache()
+        for f in range(frames):
+            started = time.perf_counter()
+            try:
+                x, out["energy"][f], out["pixel_error"][f], out["messages"][f] = _pose_frame(
+                    job, x, [t[f] for t in targets], lost[f], cache)
+            except Exception as error:  # noqa: BLE001 - any solver failure is kept per frame, the run goes on
+                out["failed"][f], out["messages"][f] = True, f"{type(error).__name__}: {error}"
+            out["x"][f] = x
+            out["time"][f] = time.perf_counter() - started
+            if tick is not None:
+                tick()
     except KeyboardInterrupt:
         # Keep what is posed; the interrupted frame and the rest are marked.
         out["x"][f:], out["failed"][f:] = x, True

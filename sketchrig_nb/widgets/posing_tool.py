@@ -25,7 +25,7 @@ import traitlets
 from .._validation import InputError, InputTypeError, as_number
 from ..camera import Camera, as_camera
 from ..curves import polyline_length
-from ..posing import backend
+from ..posing import PoseCache, backend
 from ..posing import pose as solve_pose
 from ..posing.live import PoseHistory, partial_reference
 from ..posing.solve import SOLVERS
@@ -124,6 +124,9 @@ class PosingTool(PosingSession, ToolBase):
         self._surface_cache = None
         self._stroke_start = None
         self._live_x = None
+        #: What one stroke's solves share (its live previews and the final pose): made anew at each stroke,
+        #: so a rig edited between strokes is never posed from a stale layout.
+        self._pose_cache = None
         vertices = rig.deform(rig.rest)
         camera = as_camera(camera) if camera is not None else default_camera(vertices, width, height)
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
@@ -369,7 +372,7 @@ class PosingTool(PosingSession, ToolBase):
         reference = self.reference if reference is None else reference
         x0 = anchor if warm is None else warm
         return solve_pose(self.rig, self.camera, reference, stroke, self.constraints, x0=x0, anchor=anchor,
-                          **options)
+                          cache=self._pose_cache, **options)
 
     def _live_reference(self, partial):
         """The part of the reference a partial target stroke stands for (see ``posing.live.partial_reference``)."""
@@ -434,6 +437,7 @@ class PosingTool(PosingSession, ToolBase):
     def _on_stroke_start(self, x, y):
         self._stroke_start = self.x
         self._live_x = None
+        self._pose_cache = PoseCache()
         self._live_throttle.cancel()
 
     def _on_stroke_move(self, raw):
