@@ -305,7 +305,8 @@ def test_a_pose_with_the_reference_kernels_is_the_compiled_pose(compiled, demo15
 
 
 def test_a_backend_switch_between_evaluating_and_differentiating_keeps_the_jacobian(compiled, demo15):
-    """IRLS evaluates a step, then differentiates it; the warm-up may switch kernels in between."""
+    """IRLS evaluates a step, then differentiates it; the warm-up may switch kernels in between: a problem keeps
+    the kernels it was built with."""
     from sketchrig_nb import datasets
     from sketchrig_nb.posing.problem import PoseProblem
     from sketchrig_nb.surface import Surface, project_stroke
@@ -315,14 +316,15 @@ def test_a_backend_switch_between_evaluating_and_differentiating_keeps_the_jacob
                            camera.project(demo15.rest_vertices[ids])[0])
     target = camera.project(curve.points_from_subset(demo15.deform(np.full(demo15.n_params, 0.3),
                                                                    curve.vertex_ids)))[0]
-    problem = PoseProblem(demo15, camera, [curve], [target], (), demo15.rest)
     x, active = np.full(demo15.n_params, 0.2), np.arange(demo15.n_params)
-    expected = problem.residuals(x, active)[1]
+    expected = PoseProblem(demo15, camera, [curve], [target], (), demo15.rest).residuals(x, active)[1]
     try:
         for first, then in (("reference", "compiled"), ("compiled", "reference")):
             _kernels.use(first)
+            problem = PoseProblem(demo15, camera, [curve], [target], (), demo15.rest)
             residual, state = problem.evaluate(x)
             _kernels.use(then)
+            assert problem.kernels.name == first and _kernels.current().name == then
             np.testing.assert_allclose(problem.jacobian_from(state, active), expected, atol=1e-10)
     finally:                     # a failure must not leave the rest of the session on numpy's kernels
         _kernels.use("compiled")
@@ -340,11 +342,11 @@ def test_a_new_process_poses_at_once_and_switches_when_compiled(tmp_path):
         "from sketchrig_nb.posing import _kernels, _reference\n"
         "hessian = np.eye(3); gradient = -np.ones(3)\n"
         "start = time.perf_counter()\n"
-        "x = _kernels.box_qp(hessian, gradient, np.zeros(3), np.full(3, 0.5), np.empty(0), 10)\n"
+        "x = _kernels.current().box_qp(hessian, gradient, np.zeros(3), np.full(3, 0.5), np.empty(0), 10)\n"
         "first = time.perf_counter() - start\n"
         "assert _kernels.state == 'reference' and np.allclose(x, 0.5), (_kernels.state, x)\n"
         "_kernels.warm_up_in_background().join(600)\n"
-        "assert _kernels.ready() and _kernels.box_qp is _kernels.COMPILED['box_qp'], _kernels.state\n"
+        "assert _kernels.ready() and _kernels.current() is _kernels.COMPILED_KERNELS, _kernels.state\n"
         "print(first)\n"
     )
     env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
@@ -365,7 +367,8 @@ def test_growing_active_set_solves_large_rank_deficient_steps(compiled, seed):
     x, done = _jit_qp._growing(hessian, gradient, lo, hi, 3 * d + 10, _jit_qp.GROWING_MAX_FREE)
     assert done
     assert_optimal(hessian, gradient, lo, hi, x)
-    assert_optimal(hessian, gradient, lo, hi, _kernels.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10))
+    found = _kernels.COMPILED_KERNELS.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10)
+    assert_optimal(hessian, gradient, lo, hi, found)
 
 
 def test_each_points_target_segment_is_the_bisections(compiled):

@@ -124,4 +124,4 @@ def test_warm_up_compiles_every_kernel():
     assert _kernels.ready(), _kernels.failure
     for name, function in _kernels.COMPILED.items():
         assert function.signatures, f"{name} was not compiled by warm_up"
-        assert getattr(_kernels, name) is function, f"{name} still runs the numpy reference"
+        assert getattr(_kernels.current(), name) is function, f"{name} still runs the numpy reference"

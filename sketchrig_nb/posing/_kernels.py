@@ -25,13 +25,14 @@ names the formula it computes. Kernels are cached on disk (``cache=True``,
 next to this file or in numba's user cache when the package folder is
 read-only). Compiling them takes about 20 s on a 2-core machine, loading
 them from the cache about 0.4 s; neither is ever waited for. Until they
-are loaded, the public names here are the numpy kernels of
-:mod:`._reference` (same results, tens of milliseconds a pose), and the
-first call starts :func:`warm_up_in_background`: a child process compiles
-and fills the cache, this process loads it, and the names are rebound to
-the compiled kernels. :func:`use` picks a backend explicitly (benchmarks
-use ``"compiled"``); ``SKETCHRIG_KERNELS=compiled`` restores compiling on
-first use in the calling thread.
+are loaded, :func:`current` is the numpy kernels of :mod:`._reference`
+(same results to rounding, tens of milliseconds a pose), whose first call
+starts :func:`warm_up_in_background`: a child process compiles and fills
+the cache, this process loads it, and problems built from then on take the
+compiled set (:class:`Kernels`; a problem keeps the set it was built with).
+:func:`use` picks a backend explicitly (benchmarks use ``"compiled"``);
+``SKETCHRIG_KERNELS=compiled`` restores compiling on first use in the
+calling thread.
 """
 from __future__ import annotations
 
@@ -39,6 +40,8 @@ import os
 import subprocess
 import sys
 import threading
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -56,9 +59,8 @@ from ._jit_pairing import (
 )
 from ._jit_qp import _box_qp, _box_qp_factored
 
-__all__ = ["pairing", "curve_residuals", "curve_jacobian", "curve_distances", "normal_equations", "box_qp",
-           "box_qp_factored", "linear_points", "jacobian_after", "warm_up",
-           "warm_up_in_background", "ready", "use"]
+__all__ = ["Kernels", "current", "COMPILED_KERNELS", "REFERENCE_KERNELS", "warm_up", "warm_up_in_background",
+           "ready", "use"]
 
 def _exercise() -> None:
     """Call every compiled kernel once on a tiny problem: compiles it, or loads it from the disk cache."""
@@ -85,17 +87,6 @@ def _exercise() -> None:
                      np.ones(d))
 
 
-def jacobian_after(residuals_kernel):
-    """The ``curve_jacobian`` that can read the workspace ``residuals_kernel`` (a ``curve_residuals``) filled.
-
-    The compiled Jacobian reads what the compiled pairing left in its
-    workspace; the numpy one pairs again. The backend may switch between
-    the two calls (the background warm-up), so a caller takes the Jacobian
-    kernel that matches the residual kernel it used, not the current one.
-    """
-    return _curve_jacobian if residuals_kernel is _curve_residuals else _reference.curve_jacobian
-
-
 # ------------------------------------------------------- choosing a backend
 #: The compiled kernels, by public name.
 COMPILED = {"pairing": _pairing, "curve_residuals": _curve_residuals, "curve_jacobian": _curve_jacobian,
@@ -111,10 +102,25 @@ state = "reference"
 failure = None
 
 
-def _install(functions) -> None:
-    # Callers look kernels up as attributes of this module at each call, so
-    # rebinding the names switches every later call at no per-call cost.
-    globals().update(functions)
+@dataclass(frozen=True)
+class Kernels:
+    """One backend's kernels, by public name: what a :class:`~.problem.PoseProblem` poses with.
+
+    A problem takes the backend in use when it is built (:func:`current`)
+    and keeps it: every residual, Jacobian and QP of its solves comes from
+    the same set, so a switch (the background warm-up) never mixes a
+    compiled pass with a numpy one.
+    """
+
+    name: str
+    pairing: Callable
+    curve_residuals: Callable
+    curve_jacobian: Callable
+    curve_distances: Callable
+    normal_equations: Callable
+    linear_points: Callable
+    box_qp: Callable
+    box_qp_factored: Callable
 
 
 def _starting(name):
@@ -149,11 +155,9 @@ def use(backend: str) -> None:
         _exercise()
         with _lock:
             state = "compiled"
-            _install(COMPILED)
     elif backend == "reference":
         with _lock:
             state = "pinned"
-            _install({name: getattr(_reference, name) for name in COMPILED})
     else:
         raise InputError(f"backend must be 'compiled' or 'reference', got {backend!r}")
 
@@ -165,7 +169,6 @@ def warm_up() -> None:
     with _lock:
         if state != "pinned":
             state = "compiled"
-            _install(COMPILED)
 
 
 def _compile_elsewhere() -> bool:
@@ -219,11 +222,19 @@ def warm_up_in_background() -> threading.Thread:
     return _warming
 
 
+#: The compiled kernels; the numpy ones; the numpy ones that first start the warm-up.
+COMPILED_KERNELS = Kernels("compiled", **COMPILED)
+REFERENCE_KERNELS = Kernels("reference", **{name: getattr(_reference, name) for name in COMPILED})
+_STARTING_KERNELS = Kernels("reference", **{name: _starting(name) for name in COMPILED})
+
+
+def current() -> Kernels:
+    """The kernels a problem built now poses with: compiled once loaded, numpy (starting the warm-up) until then."""
+    if state == "compiled":
+        return COMPILED_KERNELS
+    return REFERENCE_KERNELS if state in ("pinned", "failed") else _STARTING_KERNELS
+
+
 if os.environ.get("SKETCHRIG_KERNELS", "auto") == "compiled":
     # Compiled on first use, in the calling thread (the behaviour before the numpy stand-ins).
-    (pairing, curve_residuals, curve_jacobian, curve_distances, normal_equations, linear_points, box_qp,
-     box_qp_factored) = COMPILED.values()
     state = "compiled"
-else:
-    (pairing, curve_residuals, curve_jacobian, curve_distances, normal_equations, linear_points, box_qp,
-     box_qp_factored) = (_starting(name) for name in COMPILED)

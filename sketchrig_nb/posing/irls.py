@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels
 from .correspondence import _norms
 from .problem import PoseProblem
 from .qp import solve_box_qp
@@ -114,7 +113,8 @@ class _Stepper:
         # H singular. It must stay tiny: at 1e-6 of the mean diagonal it halved every
         # step along the valley of mouthLeft/mouthRight and IRLS crept for 100 steps.
         row_weights = self.pricing.weights / np.maximum(norms, objective_of.floor)
-        hessian, gradient = _kernels.normal_equations(residual, jac, row_weights, RIDGE, self.source, self.sign)
+        kernels = problem.kernels
+        hessian, gradient = kernels.normal_equations(residual, jac, row_weights, RIDGE, self.source, self.sign)
         # A dense ridge (the damped-SVD prior's) breaks the H = C C^T + diagonal form.
         low_rank = self.pricing.regularisation.ridge_matrix is None and _low_rank_pays(jac)
         unregularised = hessian.diagonal().copy() if low_rank else None
@@ -130,10 +130,10 @@ class _Stepper:
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
             if factor is None:
                 # solve_box_qp's checks hold by construction here (C-contiguous float64 of matching sizes).
-                step = _kernels.box_qp(damped, gradient, step_lo, step_hi, _NO_START, 3 * len(gradient) + 10)
+                step = kernels.box_qp(damped, gradient, step_lo, step_hi, _NO_START, 3 * len(gradient) + 10)
             else:
                 damped_factor = factor if damping == 0 else (factor[0], factor[1] + damping * diagonal)
-                step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor)
+                step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor, kernels=kernels)
             candidate = x.copy()
             candidate[active] = np.minimum(np.maximum(x_active + step, self.lo), self.hi)  # round-off
             new_residual, new_state = problem.evaluate(candidate)

@@ -48,6 +48,8 @@ class PoseProblem:
         if isinstance(references, SurfaceCurve):
             references, target_strokes = (references,), (target_strokes,)
         self.rig, self.camera = rig, camera
+        #: The kernels every evaluation of this problem uses, chosen now (:func:`._kernels.current`).
+        self.kernels = _kernels.current()
         self.references, self.constraints = tuple(references), tuple(constraints)
         self.correspondence = correspondence
         layout = _Layout.of(rig, camera, self.references, self.constraints, x_start, cache)
@@ -116,7 +118,7 @@ class PoseProblem:
         """
         if poses.ndim != 2 or poses.shape[1] != self.rig.n_params:
             raise InputError(f"poses must be (m, {self.rig.n_params}) parameters, got shape {poses.shape}")
-        return _kernels.linear_points(self._flat_base, self._by_parameter, np.ascontiguousarray(poses))
+        return self.kernels.linear_points(self._flat_base, self._by_parameter, np.ascontiguousarray(poses))
 
     def curve_jacobian(self, x) -> np.ndarray:
         """d(curve points)/dx: (N, 3, d)."""
@@ -202,8 +204,8 @@ class PoseProblem:
             return points - np.vstack([self.fixed, self.constraint_targets]), jac
         residual = np.empty_like(points)
         d_residual = np.empty((len(points), 3, 0)) if jac is None else np.empty_like(jac)
-        _kernels.curve_residuals(points, d_residual if jac is None else jac, *self._pairing_args,
-                                 residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
+        self.kernels.curve_residuals(points, d_residual if jac is None else jac, *self._pairing_args,
+                                     residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
         return residual, (None if jac is None else d_residual)
 
     def evaluate(self, x):
@@ -219,9 +221,8 @@ class PoseProblem:
             return self._residuals_at(points, None)[0], (x, None)
         residual, none = np.empty_like(points), np.empty((len(points), 3, 0))
         work = np.empty((len(points), _kernels.WORK_COLUMNS))
-        kernel = _kernels.curve_residuals
-        kernel(points, none, *self._pairing_args, residual, none, work)
-        return residual, (x, (points, work, _kernels.jacobian_after(kernel)))
+        self.kernels.curve_residuals(points, none, *self._pairing_args, residual, none, work)
+        return residual, (x, (points, work))
 
     def jacobian_from(self, state, active) -> np.ndarray:
         """(N, 3, a) the Jacobian over ``active`` parameters of the residuals :meth:`evaluate` gave with ``state``."""
@@ -229,9 +230,10 @@ class PoseProblem:
         jac = self._active_jacobian(x, active)
         if pairing is None:
             return jac
-        points, work, kernel = pairing
+        points, work = pairing
         d_residual = np.empty_like(jac)
-        kernel(points, jac, *self._pairing_args, work, d_residual)
+        # The compiled Jacobian reads what the compiled pass left in ``work``; the problem's one set does both.
+        self.kernels.curve_jacobian(points, jac, *self._pairing_args, work, d_residual)
         return d_residual
 
     @property
@@ -259,7 +261,7 @@ class PoseProblem:
         if self.correspondence == "fixed":
             distances = _norms(points - np.vstack([self.fixed, self.constraint_targets]))
         else:
-            distances = _kernels.curve_distances(points, *self._pairing_args)
+            distances = self.kernels.curve_distances(points, *self._pairing_args)
         return self._group(distances * weights)
 
     def _group(self, per_point):
@@ -346,7 +348,7 @@ class _Layout:
             start = np.asarray(x_start, dtype=np.float64)[None]
             if start.shape != (1, rig.n_params):
                 raise InputError(f"x_start must be ({rig.n_params},) parameters, got shape {start.shape[1:]}")
-            start_points = _kernels.linear_points(self.flat_base, self.by_parameter, start).reshape(-1, 3)
+            start_points = _kernels.current().linear_points(self.flat_base, self.by_parameter, start).reshape(-1, 3)
         else:
             start_points = self.stacked @ rig._deform(np.asarray(x_start, dtype=np.float64), self.vertex_ids)
         self.model = CameraModel(camera)

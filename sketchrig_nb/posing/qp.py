@@ -13,7 +13,7 @@ from . import _kernels
 __all__ = ["solve_box_qp"]
 
 
-def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None, factor=None):
+def solve_box_qp(hessian, gradient, lo, hi, *, x0=None, max_iterations=None, factor=None, kernels=None):
     """Minimise ``0.5 x^T H x + g^T x`` subject to ``lo <= x <= hi``.
 
     Block principal pivoting first (Judice & Pires): guess which variables
@@ -66,6 +66,8 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None, factor
         Of the active-set phase; 3 d + 10 by default.
     factor : tuple (C (d, m) float, D (d,) float), optional
         H = C C^T + diag(D), D > 0; only makes large free blocks faster.
+    kernels : Kernels, optional
+        The backend to solve with (a problem's own, :func:`._kernels.current` by default).
 
     Returns
     -------
@@ -78,12 +80,13 @@ def solve_box_qp(hessian, gradient, lo, hi, x0=None, max_iterations=None, factor
     lo, hi = _as_float64(lo, d), _as_float64(hi, d)
     start = np.empty(0) if x0 is None else _as_float64(x0, d)
     iterations = 3 * d + 10 if max_iterations is None else int(max_iterations)
+    kernels = _kernels.current() if kernels is None else kernels
     if factor is None:
-        return _kernels.box_qp(hessian, gradient, lo, hi, start, iterations)
+        return kernels.box_qp(hessian, gradient, lo, hi, start, iterations)
     columns, diagonal = _as_float64(factor[0]), _as_float64(factor[1], d)
     if columns.ndim != 2 or columns.shape[0] != d:
         raise InputError(f"factor's C must be ({d}, m) for a gradient of {d}, got {columns.shape}")
-    return _kernels.box_qp_factored(hessian, gradient, lo, hi, start, iterations, columns, diagonal)
+    return kernels.box_qp_factored(hessian, gradient, lo, hi, start, iterations, columns, diagonal)
 
 
 def _as_float64(value, size=None):
