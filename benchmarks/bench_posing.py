@@ -5,6 +5,7 @@ Run from the repository root::
     python benchmarks/bench_posing.py            # demo face, plus ICT when SKETCHRIG_DATA is set
     python benchmarks/bench_posing.py --quick    # fewer targets, no converged simplex on 53 shapes
     python benchmarks/bench_posing.py --scaling-only   # 15 to 500 parameters, dense and local rigs
+    python benchmarks/bench_posing.py --prior-cost-only   # the artist prior against prior=None
 
 Every figure is a median over repeats measured side by side in one run on
 this machine; ratios matter more than absolute times on a shared machine.
@@ -23,7 +24,7 @@ from _timing import median_seconds
 
 from sketchrig_nb import datasets
 from sketchrig_nb.camera import Camera
-from sketchrig_nb.posing import backend, pose
+from sketchrig_nb.posing import PoseCache, backend, pose
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.surface import Surface, project_stroke
 
@@ -131,6 +132,28 @@ def ratios(name, results):
     print(line)
 
 
+def prior_cost(cases, count, repeats=7):
+    """The default pose (the artist prior) against ``prior=None`` on known poses, warm kernels, side by side.
+
+    Each target is posed both ways in turn, ``repeats`` times; a target's time is the median of its runs.
+    Each target has its own PoseCache, as the posing tool has one per stroke.
+    """
+    print("\n### The artist prior's cost: default against prior=None, same targets, interleaved\n")
+    print("| rig | default median | prior=None median | ratio of medians | median of per-target ratios |")
+    print("|---|---|---|---|---|")
+    for name, rig, camera, curve in cases:
+        default, plain = [], []
+        for _x_true, target in targets_for(rig, camera, curve, count, 11):
+            cache = PoseCache()
+            runs = [(pose(rig, camera, curve, target, cache=cache).time,
+                     pose(rig, camera, curve, target, prior=None, cache=cache).time) for _ in range(repeats)]
+            default.append(np.median([a for a, _ in runs]))
+            plain.append(np.median([b for _, b in runs]))
+        default, plain = np.array(default), np.array(plain)
+        print(f"| {name} | {np.median(default) * 1e3:.2f} ms | {np.median(plain) * 1e3:.2f} ms | "
+              f"{np.median(default) / np.median(plain):.2f}x | {np.median(default / plain):.2f}x |", flush=True)
+
+
 def dense_deltas(base_rig, size, rng):
     """(size, V, 3) random sparse mixtures of the real shapes: every shape moves much of the face."""
     mix = rng.uniform(0, 1, (size, base_rig.n_params)) * (rng.uniform(size=(size, base_rig.n_params)) < 0.1)
@@ -200,6 +223,8 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="fewer targets; skip the slowest simplex runs")
     parser.add_argument("--targets", type=int, default=None, help="targets per rig (default 10, quick 4)")
     parser.add_argument("--scaling-only", action="store_true", help="only the scaling section")
+    parser.add_argument("--prior-cost-only", action="store_true",
+                        help="only the artist prior's cost against prior=None")
     args = parser.parse_args(argv)
     backend.use("compiled")          # compile or load now: no pose here runs the numpy stand-ins
     count = args.targets or (4 if args.quick else 10)
@@ -210,6 +235,8 @@ def main(argv=None):
             scaling(base, camera, curve, (15, 50, 100, 200, 500), kind=kind)
         return
     cases = [("demo face 15 shapes", *demo_case()), ("SketchRig 15 deformers", *sketch_case())] + ict_cases()
+    if args.prior_cost_only:
+        return prior_cost(cases, count)
     if len(cases) == 2:
         print("(SKETCHRIG_DATA is not set: ICT-FaceKit rows skipped)")
 
@@ -236,6 +263,7 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|")
     for name, results in all_results.items():
         ratios(name, results)
+    prior_cost(cases, count)
 
     name, base, camera, curve = cases[-1] if len(cases) > 2 else cases[0]
     sizes = (15, 50, 100) if args.quick else (15, 50, 100, 200, 500)

@@ -112,34 +112,52 @@ class Regularisation:
         """``add_to`` for the steps of one solve: what does not change between its steps, gathered once.
 
         A solve's regularisation, active set and box stay fixed over its
-        steps, so the price's gathered weights and which centres sit at a
-        bound are the same at every step. Returns ``add(hessian, gradient,
-        x)``, which adds the terms to the step's model (the hessian in
-        place) with the arithmetic of :meth:`add_to`, to the last bit
-        (checked on the 11 GRID clips' animations, lips and face). Only the
-        price alone (the staged artist prior, eq. 2 alone) has its own
-        path; any other combination is :meth:`add_to`.
+        steps, so the price's gathered weights, which centres sit at a
+        bound and the ridge's diagonal are the same at every step. Returns
+        ``add(hessian, gradient, x)``, which adds the terms to the step's
+        model (the hessian in place) with the arithmetic of :meth:`add_to`,
+        in the same order (tests/test_posing.py checks it to the bit). The
+        price and ridge (the artist prior's) have their own path; ``l1``,
+        ``l2`` or a ridge matrix take :meth:`add_to` itself.
         """
         if not self.active:
             return _unchanged
-        if self.l2 != 0 or self.l1 != 0 or self.ridge is not None or self.ridge_matrix is not None:
+        if self.l2 != 0 or self.l1 != 0 or self.ridge_matrix is not None:
             def add(hessian, gradient, x):
                 return self.add_to(hessian, gradient, x, active, 0.0, lo, hi)
             return add
-        price, centre = self.price[active], self.centre[active]
-        at_lo = np.zeros(len(active), bool) if lo is None else centre <= lo[active]
-        at_hi = np.zeros(len(active), bool) if hi is None else centre >= hi[active]
+        return _prior_step_model(self.price, self.ridge, self.centre, active, lo, hi)
+
+
+def _prior_step_model(price, ridge, centre, active, lo, hi):
+    """:meth:`Regularisation.step_model` for a price and/or a ridge alone, with :meth:`add_to`'s arithmetic."""
+    centre = centre[active]
+    size = len(active)
+    if price is not None:
+        price = price[active]
+        at_lo = np.zeros(size, bool) if lo is None else centre <= lo[active]
+        at_hi = np.zeros(size, bool) if hi is None else centre >= hi[active]
         # add_to's linear term starts at 0 and gains this first: 0 + v is v.
         bound = np.where(at_lo, price, 0.0) - np.where(at_hi, price, 0.0)
         inside = ~(at_lo | at_hi)
+    doubled = None if ridge is None else 2 * ridge[active]
 
-        def add(hessian, gradient, x):
-            z = x[active] - centre
+    def add(hessian, gradient, x):
+        z = x[active] - centre
+        diagonal = np.zeros(size)
+        linear = np.zeros(size)
+        if price is not None:
+            linear += bound
             weight = np.where(inside, price / np.maximum(np.abs(z), 1e-2), 0.0)
-            # add_to adds diag(weight) to the whole matrix: off the diagonal that adds zeros.
-            hessian.reshape(-1)[:: len(hessian) + 1] += weight
-            return hessian, gradient + (bound + weight * z)
-        return add
+            diagonal += weight
+            linear += weight * z
+        if doubled is not None:
+            diagonal += doubled
+            linear += doubled * z
+        # add_to adds diag(diagonal) to the whole matrix: off the diagonal that adds zeros.
+        hessian.reshape(-1)[:: len(hessian) + 1] += diagonal
+        return hessian, gradient + linear
+    return add
 
 
 def _unchanged(hessian, gradient, x):

@@ -82,7 +82,9 @@ def searched_parameters(problem, active, anchor, reach=None):
             raise InputError(
                 "no rig parameter moves the curves: draw the reference curve over a part of the mesh the rig deforms"
             )
-        visible = ids[visible_motion(problem, anchor)[ids] >= VISIBLE_PIXELS]
+        # The problem is built at the anchor: for a linear rig this is a constant of its layout.
+        motion = problem.constant("visible motion", lambda: visible_motion(problem, anchor))
+        visible = ids[motion[ids] >= VISIBLE_PIXELS]
         if visible.size == 0:
             raise InputError(f"no rig parameter moves the curves by {VISIBLE_PIXELS} px at half its range in this "
                              f"view: zoom in, or draw over a part of the mesh the rig deforms")
