@@ -21,7 +21,6 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import bench_person_strokes as person  # noqa: E402
 
-from sketchrig_nb import datasets  # noqa: E402
 from sketchrig_nb.posing.prior import ArtistPrior  # noqa: E402
 
 SETTINGS = {
@@ -52,20 +51,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--only", choices=("demo", "ict15", "ict53"), action="append")
     args = parser.parse_args()
-    only = set(args.only or ("demo", "ict15", "ict53"))
-    if "demo" in only:
-        rig, camera, lines = person.demo_setup()
-        report("Demo face", rig, camera, lines, person.make_cases(rig, camera, lines, 5, 0))
-    if only & {"ict15", "ict53"}:
-        setup = person.ict_setup()
-        if setup is None:
-            print("\nICT-FaceKit: set SKETCHRIG_DATA to run it")
-            return
-        rig53, camera, lines = setup
-        rigs = {"ict15": ("ICT-15", rig53.subset(datasets.ICT_MOUTH_FIFTEEN)), "ict53": ("ICT-53", rig53)}
-        for key, (name, rig) in rigs.items():
-            if key in only:
-                report(name, rig, camera, lines, person.make_cases(rig, camera, lines, 5, 0))
+    for title, rig, camera, lines in person.selected_rigs(set(args.only or ("demo", "ict15", "ict53"))):
+        report(title, rig, camera, lines, person.make_cases(rig, camera, lines, 5, 0))
 
 
 if __name__ == "__main__":

@@ -110,7 +110,6 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import bench_person_strokes as person  # noqa: E402
 
-from sketchrig_nb import datasets  # noqa: E402
 from sketchrig_nb.posing import backend, pose  # noqa: E402
 from sketchrig_nb.strokes import distance_to_polyline, resample_polyline  # noqa: E402
 from sketchrig_nb.widgets import PosingTool  # noqa: E402
@@ -332,21 +331,9 @@ def main():
     parser.add_argument("--only", choices=("demo", "ict15", "ict53"), action="append")
     args = parser.parse_args()
     count = 4 if args.quick else 12
-    only = set(args.only or ("demo", "ict15", "ict53"))
     backend.use("compiled")
-    if "demo" in only:
-        rig, camera, lines = person.demo_setup()
-        report("Demo face", rig, camera, lines, count, args.partials)
-    if only & {"ict15", "ict53"}:
-        setup = person.ict_setup()
-        if setup is None:
-            print("\nICT-FaceKit: set SKETCHRIG_DATA to run it")
-            return
-        rig53, camera, lines = setup
-        if "ict15" in only:
-            report("ICT-15", rig53.subset(datasets.ICT_MOUTH_FIFTEEN), camera, lines, count, args.partials)
-        if "ict53" in only:
-            report("ICT-53", rig53, camera, lines, count, args.partials)
+    for title, rig, camera, lines in person.selected_rigs(set(args.only or ("demo", "ict15", "ict53"))):
+        report(title, rig, camera, lines, count, args.partials)
 
 
 if __name__ == "__main__":

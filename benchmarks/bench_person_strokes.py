@@ -183,6 +183,26 @@ def ict_setup():
     return rig, ICT_CAMERA, FaceFeatures.ict(path).lines
 
 
+def selected_rigs(only):
+    """(title, rig, camera, feature lines) of the demo face, ICT-15 and ICT-53, those named in ``only``.
+
+    ICT's are skipped with a line saying so when SKETCHRIG_DATA does not hold it.
+    """
+    if "demo" in only:
+        yield ("Demo face", *demo_setup())
+    if not only & {"ict15", "ict53"}:
+        return
+    setup = ict_setup()
+    if setup is None:
+        print("\nICT-FaceKit: set SKETCHRIG_DATA to run it")
+        return
+    rig53, camera, lines = setup
+    if "ict15" in only:
+        yield "ICT-15", rig53.subset(datasets.ICT_MOUTH_FIFTEEN), camera, lines
+    if "ict53" in only:
+        yield "ICT-53", rig53, camera, lines
+
+
 QUICK = False
 
 
@@ -194,21 +214,8 @@ def main():
     args = parser.parse_args()
     QUICK = args.quick
     count = 2 if args.quick else 5
-    only = set(args.only or ("demo", "ict15", "ict53"))
-    if "demo" in only:
-        rig, camera, lines = demo_setup()
-        report("Demo face", rig, camera, lines, make_cases(rig, camera, lines, count, 0))
-    if only & {"ict15", "ict53"}:
-        setup = ict_setup()
-        if setup is None:
-            print("\nICT-FaceKit: set SKETCHRIG_DATA to run it")
-            return
-        rig53, camera, lines = setup
-        if "ict15" in only:
-            rig = rig53.subset(datasets.ICT_MOUTH_FIFTEEN)
-            report("ICT-15", rig, camera, lines, make_cases(rig, camera, lines, count, 0))
-        if "ict53" in only:
-            report("ICT-53", rig53, camera, lines, make_cases(rig53, camera, lines, count, 0))
+    for title, rig, camera, lines in selected_rigs(set(args.only or ("demo", "ict15", "ict53"))):
+        report(title, rig, camera, lines, make_cases(rig, camera, lines, count, 0))
 
 
 if __name__ == "__main__":
