@@ -56,7 +56,7 @@ def two_curves():
     pixels = np.concatenate([c.pixels for c in targets])
     tangents = np.concatenate([c.padded_tangents for c in targets])
     bounds = np.array([0, 9, 18], dtype=np.int64), np.array([0, len(targets[0].s), len(knots)], dtype=np.int64)
-    args = (*model.kernel_args, *bounds, knots, pixels, tangents, constraint + 0.1)
+    args = (model.kernel_args, (*bounds, knots, pixels, tangents), constraint + 0.1)
     return model, targets, points, basis, args
 
 
@@ -65,7 +65,7 @@ def test_reference_residuals_match_the_compiled_kernel_and_the_readable_pairing(
     out = {}
     for name, kernel in (("compiled", compiled["curve_residuals"]), ("reference", _reference.curve_residuals)):
         residual, d_residual = np.empty((len(points), 3)), np.empty_like(basis)
-        kernel(points, basis, *args, residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
+        kernel(points, basis, *args, (residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS))))
         out[name] = residual, d_residual
     np.testing.assert_allclose(out["reference"][0], out["compiled"][0], atol=1e-12)
     np.testing.assert_allclose(out["reference"][1], out["compiled"][1], atol=1e-10)
@@ -85,12 +85,12 @@ def test_the_jacobian_from_a_pass_without_it_is_the_jacobian_of_a_pass_with_it(c
     for residuals, jacobian in ((compiled["curve_residuals"], compiled["curve_jacobian"]),
                                 (_reference.curve_residuals, _reference.curve_jacobian)):
         residual, d_residual = np.empty((len(points), 3)), np.empty_like(basis)
-        residuals(points, basis, *args, residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
+        residuals(points, basis, *args, (residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS))))
         alone, none = np.empty((len(points), 3)), np.empty((len(points), 3, 0))
         work = np.full((len(points), _kernels.WORK_COLUMNS), np.nan)
-        residuals(points, none, *args, alone, none, work)
+        residuals(points, none, *args, (alone, none, work))
         later = np.full_like(basis, np.nan)
-        jacobian(points, basis, *args, work, later)
+        jacobian(points, basis, *args, (work, later))
         assert np.array_equal(alone, residual) and np.array_equal(later, d_residual)
 
 
@@ -385,7 +385,7 @@ def test_each_points_target_segment_is_the_bisections(compiled):
         target = TargetCurve(stroke)
         residual, work = np.empty((len(points), 3)), np.empty((len(points), _kernels.WORK_COLUMNS))
         none = np.empty((len(points), 3, 0))
-        compiled["pairing"](points, none, *model.kernel_args, *target.kernel_args, residual, none, work)
+        compiled["pairing"](points, none, model.kernel_args, target.kernel_args, (residual, none, work))
         s = np.clip(work[:, _S], 0, 1)
         assert s[0] == 0 and s[-1] == 1 and s[2] == s[3]
         assert [int(k) for k in work[:, _SEGMENT]] == [_segment(target.s, v) for v in s]

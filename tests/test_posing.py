@@ -367,7 +367,7 @@ def test_a_solves_step_model_adds_what_add_to_adds_to_the_last_bit(terms, rng):
         x[2] = centre[2] + 1e-3                             # |z| under the majoriser's 1e-2 floor
         root = rng.normal(size=(len(active), len(active)))
         hessian, gradient = root @ root.T, rng.normal(size=len(active))
-        expected = regularisation.add_to(hessian.copy(), gradient.copy(), x, active, 0.0, lo, hi)
+        expected = regularisation.add_to(hessian.copy(), gradient.copy(), x, active, lo=lo, hi=hi)
         found = add(hessian.copy(), gradient.copy(), x)
         assert np.array_equal(found[0], expected[0]) and np.array_equal(found[1], expected[1])
 

@@ -36,8 +36,7 @@ WORK_COLUMNS = 17
 
 
 @_jit
-def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-            knots, knot_pixels, knot_tangents, residual, d_residual, work):
+def _pairing(points, jacobian, camera, target, out):
     """Re-projected pairing of one posed reference curve with its drawn target.
 
     Writes f_i = p_i - t_i(x) into ``residual`` (n, 3) and, when ``d_residual``
@@ -50,15 +49,17 @@ def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_sca
         Posed reference points p_i (world units).
     jacobian : (n, 3, d) float
         dp/dx; d may be 0 when no Jacobian is wanted.
-    eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset
-        The camera (:class:`sketchrig_nb.posing.correspondence.CameraModel`).
-    knots, knot_pixels, knot_tangents : (m,), (m, 2), (m-1, 2) float
+    camera : tuple (eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset)
+        The camera (:attr:`sketchrig_nb.posing.correspondence.CameraModel.kernel_args`).
+    target : tuple (knots (m,), knot_pixels (m, 2), knot_tangents (m-1, 2)) float
         The target: arc-length fractions, pixels and dT/ds per segment.
-    residual : (n, 3) float, out
-    d_residual : (n, 3, d) float, out
-    work : (n, WORK_COLUMNS) float
-        Scratch space, so that batches allocate nothing per pose.
+    out : tuple (residual (n, 3), d_residual (n, 3, d), work (n, WORK_COLUMNS)) float
+        Written: the residual, its Jacobian, and the scratch space (so
+        batches allocate nothing per pose) the Jacobian can later be made from.
     """
+    eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset = camera
+    knots, knot_pixels, knot_tangents = target
+    residual, d_residual, work = out
     n, d = points.shape[0], d_residual.shape[2]
     # The camera in locals: the loops below write ``work``, which the compiler cannot tell apart from
     # the arrays they read, so it reloaded each entry on every point (same arithmetic, same bits).
@@ -120,16 +121,14 @@ def _pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_sca
         residual[i, 1] = p1 - e1 - direction1 * distance
         residual[i, 2] = p2 - e2 - direction2 * distance
     if d > 0:
-        _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
-                          d_residual)
+        _pairing_jacobian(points, jacobian, camera, knot_tangents, total, (work, d_residual))
 
 
 # No fastmath here: IRLS takes a column that is exactly minus another's as that one's result negated
 # (.irls._columns), which holds because every operation below negates exactly in IEEE arithmetic.
 @_jit
-def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, knot_tangents, total, work,
-                      d_residual):
-    """df/dx (n, 3, d) of :func:`pairing`, from the quantities it left in ``work``.
+def _pairing_jacobian(points, jacobian, camera, knot_tangents, total, spaces):
+    """df/dx (n, 3, d) of :func:`pairing` into ``spaces[1]``, from the quantities it left in ``spaces[0]`` (work).
 
     Loops over the d columns read what does not depend on the column from
     locals and touch few arrays each: the compiler cannot tell that the
@@ -138,6 +137,8 @@ def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, k
     order as before, so every bit of the result is unchanged (checked on
     the 11 GRID clips' animations, lips and face).
     """
+    eye, rotation, pixel_scale, _, ray_scale, _ = camera
+    work, d_residual = spaces
     n, d = points.shape[0], jacobian.shape[2]
     r00, r01, r02 = rotation[0, 0], rotation[0, 1], rotation[0, 2]
     r10, r11, r12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
@@ -202,25 +203,25 @@ def _pairing_jacobian(points, jacobian, eye, rotation, pixel_scale, ray_scale, k
 
 
 @_jit
-def _curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
-                    residual, d_residual, work):
+def _curve_residuals(points, jacobian, camera, targets, constraint_targets, out):
     """Eq. 2 + eq. 3 residuals of a whole posing problem, and their Jacobian.
 
-    Points are the K reference curves, one after another (curve k is rows
-    ``curve_bounds[k]:curve_bounds[k+1]``, its target's knots rows
-    ``knot_bounds[k]:knot_bounds[k+1]``), then the constraint points, whose
-    residual is their offset from ``constraint_targets`` (eq. 3). Writes
-    into ``residual`` (N, 3) and, when it has d > 0 columns,
-    ``d_residual`` (N, 3, d); ``jacobian`` (N, 3, d) is dp/dx. ``work`` is
-    (N, WORK_COLUMNS) scratch space.
+    ``targets`` is (curve_bounds, knot_bounds, knots, knot_pixels,
+    knot_tangents): points are the K reference curves, one after another
+    (curve k is rows ``curve_bounds[k]:curve_bounds[k+1]``, its target's
+    knots rows ``knot_bounds[k]:knot_bounds[k+1]``), then the constraint
+    points, whose residual is their offset from ``constraint_targets``
+    (eq. 3). ``out`` is (residual (N, 3), d_residual (N, 3, d), work (N,
+    WORK_COLUMNS)): the residual is written, and the Jacobian when
+    d_residual has d > 0 columns; ``jacobian`` (N, 3, d) is dp/dx.
     """
+    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents = targets
+    residual, d_residual, work = out
     for k in range(len(curve_bounds) - 1):
         a, b = curve_bounds[k], curve_bounds[k + 1]
         ka, kb = knot_bounds[k], knot_bounds[k + 1]
-        _pairing(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                knots[ka:kb], knot_pixels[ka:kb], knot_tangents[ka:kb - 1], residual[a:b], d_residual[a:b],
-                work[a:b])
+        _pairing(points[a:b], jacobian[a:b], camera, (knots[ka:kb], knot_pixels[ka:kb], knot_tangents[ka:kb - 1]),
+                 (residual[a:b], d_residual[a:b], work[a:b]))
     start = curve_bounds[len(curve_bounds) - 1]
     d = d_residual.shape[2]
     for i in range(start, points.shape[0]):
@@ -231,9 +232,7 @@ def _curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset,
 
 
 @_jit
-def _curve_jacobian(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
-                    work, d_residual):
+def _curve_jacobian(points, jacobian, camera, targets, constraint_targets, spaces):
     """The Jacobian (N, 3, d) :func:`curve_residuals` would have given at ``points``, from the ``work`` it left.
 
     ``work`` is what a call of :func:`curve_residuals` without a Jacobian
@@ -241,13 +240,15 @@ def _curve_jacobian(points, jacobian, eye, rotation, pixel_scale, pixel_offset, 
     Jacobian, so the result is the same to the last bit. IRLS evaluates a
     candidate step without its Jacobian and differentiates only a step it
     takes and goes on from: the last step of a solve is never differentiated.
-    Same arguments as :func:`curve_residuals`, ``residual`` left out.
+    Same arguments as :func:`curve_residuals`; ``spaces`` is (work, d_residual).
     """
+    curve_bounds, knot_bounds, _, _, knot_tangents = targets
+    work, d_residual = spaces
     for k in range(len(curve_bounds) - 1):
         a, b = curve_bounds[k], curve_bounds[k + 1]
         ka, kb = knot_bounds[k], knot_bounds[k + 1]
-        _pairing_jacobian(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, ray_scale, knot_tangents[ka:kb - 1],
-                          work[a, _TOTAL], work[a:b], d_residual[a:b])
+        _pairing_jacobian(points[a:b], jacobian[a:b], camera, knot_tangents[ka:kb - 1], work[a, _TOTAL],
+                          (work[a:b], d_residual[a:b]))
     start = curve_bounds[len(curve_bounds) - 1]
     d = d_residual.shape[2]
     for i in range(start, points.shape[0]):
@@ -257,8 +258,7 @@ def _curve_jacobian(points, jacobian, eye, rotation, pixel_scale, pixel_offset, 
 
 
 @_jit
-def _curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets):
+def _curve_distances(points, camera, targets, constraint_targets):
     """Per-point distances ||f_i|| (m, N) of :func:`curve_residuals` for m poses' points (m, N, 3)."""
     m, count = points.shape[0], points.shape[1]
     out = np.empty((m, count))
@@ -266,9 +266,7 @@ def _curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale
     no_jacobian = np.empty((count, 3, 0))
     work = np.empty((count, WORK_COLUMNS))
     for j in range(m):
-        _curve_residuals(points[j], no_jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                        curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
-                        residual, no_jacobian, work)
+        _curve_residuals(points[j], no_jacobian, camera, targets, constraint_targets, (residual, no_jacobian, work))
         for i in range(count):
             out[j, i] = np.sqrt(residual[i, 0] ** 2 + residual[i, 1] ** 2 + residual[i, 2] ** 2)
     return out

@@ -21,12 +21,14 @@ def _rows(vectors):
     return np.sqrt(np.einsum("...k,...k->...", vectors, vectors))
 
 
-def pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-            knots, knot_pixels, knot_tangents, residual, d_residual, work):
+def pairing(points, jacobian, camera, target, out):
     """Re-projected pairing of one curve: f = p - t(x) (n, 3) and df/dx (n, 3, d) into the outputs.
 
-    See :func:`sketchrig_nb.posing._kernels.pairing`; ``work`` is unused.
+    See :func:`sketchrig_nb.posing._jit_pairing._pairing`; ``out``'s work array is unused.
     """
+    eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset = camera
+    knots, knot_pixels, knot_tangents = target
+    residual, d_residual, _ = out
     offset = points - eye
     local = offset @ rotation
     depth = -local[:, 2]
@@ -67,43 +69,39 @@ def pairing(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scal
     d_residual[:] = jacobian - direction[:, :, None] * d_distance[:, None, :] - distance[:, None, None] * d_direction
 
 
-def curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
-                    residual, d_residual, work):
-    """Eq. 2 + eq. 3 residuals (N, 3) and Jacobian (N, 3, d): see :func:`._kernels.curve_residuals`."""
+def curve_residuals(points, jacobian, camera, targets, constraint_targets, out):
+    """Eq. 2 + eq. 3 residuals (N, 3) and Jacobian (N, 3, d): see :func:`._jit_pairing._curve_residuals`."""
+    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents = targets
+    residual, d_residual, _ = out
     for k in range(len(curve_bounds) - 1):
         a, b = curve_bounds[k], curve_bounds[k + 1]
         ka, kb = knot_bounds[k], knot_bounds[k + 1]
-        pairing(points[a:b], jacobian[a:b], eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                knots[ka:kb], knot_pixels[ka:kb], knot_tangents[ka:kb - 1], residual[a:b], d_residual[a:b], None)
+        pairing(points[a:b], jacobian[a:b], camera, (knots[ka:kb], knot_pixels[ka:kb], knot_tangents[ka:kb - 1]),
+                (residual[a:b], d_residual[a:b], None))
     start = curve_bounds[-1]
     residual[start:] = points[start:] - constraint_targets
     if d_residual.shape[2]:
         d_residual[start:] = jacobian[start:]
 
 
-def curve_jacobian(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                   curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets, work, d_residual):
+def curve_jacobian(points, jacobian, camera, targets, constraint_targets, spaces):
     """The Jacobian (N, 3, d) of :func:`curve_residuals` at ``points``: see :func:`._jit_pairing._curve_jacobian`.
 
     The numpy stand-in keeps no workspace, so it pairs the points again (the same numbers).
     """
-    curve_residuals(points, jacobian, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
-                    np.empty((len(points), 3)), d_residual, work)
+    work, d_residual = spaces
+    residual = np.empty((len(points), 3))
+    curve_residuals(points, jacobian, camera, targets, constraint_targets, (residual, d_residual, work))
 
 
-def curve_distances(points, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                    curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets):
+def curve_distances(points, camera, targets, constraint_targets):
     """Per-point distances (m, N) for m poses' points (m, N, 3): see :func:`._kernels.curve_distances`."""
     m, count = points.shape[0], points.shape[1]
     out = np.empty((m, count))
     residual = np.empty((count, 3))
     none = np.empty((count, 3, 0))
     for j in range(m):
-        curve_residuals(points[j], none, eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset,
-                        curve_bounds, knot_bounds, knots, knot_pixels, knot_tangents, constraint_targets,
-                        residual, none, None)
+        curve_residuals(points[j], none, camera, targets, constraint_targets, (residual, none, None))
         out[j] = _rows(residual)
     return out
 

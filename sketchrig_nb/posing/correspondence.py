@@ -128,9 +128,8 @@ def reprojected_distances(model: CameraModel, target: TargetCurve, points):
     points = np.ascontiguousarray(points, dtype=np.float64)
     curve_bounds = np.array([0, points.shape[1]], dtype=np.int64)
     knot_bounds = np.array([0, len(target.s)], dtype=np.int64)
-    kernels = _kernels.current()
-    return kernels.curve_distances(points, *model.kernel_args, curve_bounds, knot_bounds, *target.kernel_args,
-                                   np.empty((0, 3)))
+    targets = (curve_bounds, knot_bounds, *target.kernel_args)
+    return _kernels.current().curve_distances(points, model.kernel_args, targets, np.empty((0, 3)))
 
 
 def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobian=None, out=None):
@@ -148,8 +147,8 @@ def reprojected_residual(model: CameraModel, target: TargetCurve, points, jacobi
     residual, d_residual = (None, None) if out is None else out
     residual = np.empty((n, 3)) if residual is None else residual
     d_residual = np.empty(jacobian.shape) if d_residual is None else d_residual
-    _kernels.current().pairing(points, jacobian, *model.kernel_args, *target.kernel_args, residual, d_residual,
-                     np.empty((n, _kernels.WORK_COLUMNS)))
+    work = np.empty((n, _kernels.WORK_COLUMNS))
+    _kernels.current().pairing(points, jacobian, model.kernel_args, target.kernel_args, (residual, d_residual, work))
     return residual, (d_residual if wanted else None)
 
 

@@ -65,7 +65,8 @@ class PoseProblem:
         pixels = layout.pixels
         self.target_curves = [TargetCurve(_oriented(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
-        self._pairing_args = (*self.model.kernel_args, *_pack_targets(self.target_curves, self._slices),
+        # (camera, targets, constraint targets): what every kernel pass of this problem reads.
+        self._pairing_args = (self.model.kernel_args, _pack_targets(self.target_curves, self._slices),
                               np.ascontiguousarray(self.constraint_targets))
         if correspondence == "fixed":
             self.fixed = np.vstack([fixed_targets(self.model, target, self.reference_start[part])
@@ -204,8 +205,9 @@ class PoseProblem:
             return points - np.vstack([self.fixed, self.constraint_targets]), jac
         residual = np.empty_like(points)
         d_residual = np.empty((len(points), 3, 0)) if jac is None else np.empty_like(jac)
+        work = np.empty((len(points), _kernels.WORK_COLUMNS))
         self.kernels.curve_residuals(points, d_residual if jac is None else jac, *self._pairing_args,
-                                     residual, d_residual, np.empty((len(points), _kernels.WORK_COLUMNS)))
+                                     (residual, d_residual, work))
         return residual, (None if jac is None else d_residual)
 
     def evaluate(self, x):
@@ -221,7 +223,7 @@ class PoseProblem:
             return self._residuals_at(points, None)[0], (x, None)
         residual, none = np.empty_like(points), np.empty((len(points), 3, 0))
         work = np.empty((len(points), _kernels.WORK_COLUMNS))
-        self.kernels.curve_residuals(points, none, *self._pairing_args, residual, none, work)
+        self.kernels.curve_residuals(points, none, *self._pairing_args, (residual, none, work))
         return residual, (x, (points, work))
 
     def jacobian_from(self, state, active) -> np.ndarray:
@@ -233,7 +235,7 @@ class PoseProblem:
         points, work = pairing
         d_residual = np.empty_like(jac)
         # The compiled Jacobian reads what the compiled pass left in ``work``; the problem's one set does both.
-        self.kernels.curve_jacobian(points, jac, *self._pairing_args, work, d_residual)
+        self.kernels.curve_jacobian(points, jac, *self._pairing_args, (work, d_residual))
         return d_residual
 
     @property

@@ -71,7 +71,7 @@ class Regularisation:
         price, away = self.price, np.abs(poses - self.centre)
         return np.array([float(price @ row) for row in away])
 
-    def add_to(self, hessian, gradient, x, active, floor, lo=None, hi=None):
+    def add_to(self, hessian, gradient, x, active, *, lo=None, hi=None):
         """Add the regularisation terms to a step's quadratic model (in the step).
 
         Where the price's centre sits at a bound of the box ``lo``/``hi``,
@@ -124,7 +124,7 @@ class Regularisation:
             return _unchanged
         if self.l2 != 0 or self.l1 != 0 or self.ridge_matrix is not None:
             def add(hessian, gradient, x):
-                return self.add_to(hessian, gradient, x, active, 0.0, lo, hi)
+                return self.add_to(hessian, gradient, x, active, lo=lo, hi=hi)
             return add
         return _prior_step_model(self.price, self.ridge, self.centre, active, lo, hi)
 

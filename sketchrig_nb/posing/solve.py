@@ -157,11 +157,13 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         On bad input; nothing is changed.
     """
     started = time.perf_counter()
-    request = _Request.validated(rig, camera, reference, target, constraints, x0, anchor, solver, correspondence)
+    request = _Request.validated(rig, camera, reference, target, constraints=constraints, x0=x0, anchor=anchor,
+                                 solver=solver, correspondence=correspondence)
     if cache is not None and not isinstance(cache, PoseCache):
         raise InputTypeError(f"cache must be a PoseCache (sketchrig_nb.posing.PoseCache) or None, got "
                              f"{type(cache).__name__}")
-    numbers = _numbers(tol, cleanup_threshold, l2, l1, constraint_weight, max_iterations, max_evaluations)
+    numbers = _numbers(tol=tol, cleanup_threshold=cleanup_threshold, l2=l2, l1=l1, constraint_weight=constraint_weight,
+                       max_iterations=max_iterations, max_evaluations=max_evaluations)
     settings = SolveSettings(numbers["tol"], numbers["max_iterations"], numbers["max_evaluations"],
                              callback_stop(callback))
     result = _pose(request, settings, {"cleanup": cleanup, "active": active, "prior": prior}, numbers, cache)
@@ -184,7 +186,7 @@ class _Request:
     correspondence: str
 
     @classmethod
-    def validated(cls, rig, camera, reference, target, constraints, x0, anchor, solver, correspondence):
+    def validated(cls, rig, camera, reference, target, *, constraints, x0, anchor, solver, correspondence):
         if not isinstance(rig, Rig):
             raise InputTypeError(f"rig must be a Rig (e.g. BlendShapeRig), got {type(rig).__name__}")
         camera = as_camera(camera)
@@ -205,7 +207,7 @@ class _Request:
         return cls(rig, camera, references, targets, constraints, start, anchor, solver, correspondence)
 
 
-def _numbers(tol, cleanup_threshold, l2, l1, constraint_weight, max_iterations, max_evaluations):
+def _numbers(*, tol, cleanup_threshold, l2, l1, constraint_weight, max_iterations, max_evaluations):
     """pose()'s numeric options, validated, by name."""
     return {
         "tol": None if tol is None else as_number(tol, "tol", low=0, low_open=True),
