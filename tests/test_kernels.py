@@ -277,9 +277,9 @@ def test_reference_box_qp_is_optimal_and_agrees(compiled, seed):
     d = 40
     hessian, gradient = posing_step(rng.normal(size=(20, d)), rng)
     lo, hi = -rng.uniform(0, 1, d), rng.uniform(0, 1, d)
-    x = _reference.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10)
+    x = _reference.box_qp(hessian, gradient, (lo, hi), np.empty(0), 3 * d + 10)
     assert_optimal(hessian, gradient, lo, hi, x)
-    y = compiled["box_qp"](hessian, gradient, lo, hi, np.empty(0), 3 * d + 10)
+    y = compiled["box_qp"](hessian, gradient, (lo, hi), np.empty(0), 3 * d + 10)
     value = lambda z: 0.5 * z @ hessian @ z + gradient @ z  # noqa: E731
     assert abs(value(x) - value(y)) <= 1e-9 * abs(value(y))
 
@@ -342,7 +342,7 @@ def test_a_new_process_poses_at_once_and_switches_when_compiled(tmp_path):
         "from sketchrig_nb.posing import _kernels, _reference\n"
         "hessian = np.eye(3); gradient = -np.ones(3)\n"
         "start = time.perf_counter()\n"
-        "x = _kernels.current().box_qp(hessian, gradient, np.zeros(3), np.full(3, 0.5), np.empty(0), 10)\n"
+        "x = _kernels.current().box_qp(hessian, gradient, (np.zeros(3), np.full(3, 0.5)), np.empty(0), 10)\n"
         "first = time.perf_counter() - start\n"
         "assert _kernels.state == 'reference' and np.allclose(x, 0.5), (_kernels.state, x)\n"
         "_kernels.warm_up_in_background().join(600)\n"
@@ -367,7 +367,7 @@ def test_growing_active_set_solves_large_rank_deficient_steps(compiled, seed):
     x, done = _jit_qp._growing(hessian, gradient, lo, hi, 3 * d + 10, _jit_qp.GROWING_MAX_FREE)
     assert done
     assert_optimal(hessian, gradient, lo, hi, x)
-    found = _kernels.COMPILED_KERNELS.box_qp(hessian, gradient, lo, hi, np.empty(0), 3 * d + 10)
+    found = _kernels.COMPILED_KERNELS.box_qp(hessian, gradient, (lo, hi), np.empty(0), 3 * d + 10)
     assert_optimal(hessian, gradient, lo, hi, found)
 
 

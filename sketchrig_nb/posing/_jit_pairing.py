@@ -57,10 +57,22 @@ def _pairing(points, jacobian, camera, target, out):
         Written: the residual, its Jacobian, and the scratch space (so
         batches allocate nothing per pose) the Jacobian can later be made from.
     """
-    eye, rotation, pixel_scale, pixel_offset, ray_scale, ray_offset = camera
-    knots, knot_pixels, knot_tangents = target
+    knot_tangents = target[2]
     residual, d_residual, work = out
-    n, d = points.shape[0], d_residual.shape[2]
+    total = _image_fractions(points, camera, work)
+    _reprojected_residuals(points, camera, target, residual, work)
+    if d_residual.shape[2] > 0:
+        _pairing_jacobian(points, jacobian, camera, knot_tangents, total, (work, d_residual))
+
+
+@_jit
+def _image_fractions(points, camera, work):
+    """Project the posed points and take each one's arc-length fraction s_i of the curve's image, into ``work``.
+
+    Returns the image's length (pixels; 1 for a curve of no length).
+    """
+    eye, rotation, pixel_scale, pixel_offset, _, _ = camera
+    n = points.shape[0]
     # The camera in locals: the loops below write ``work``, which the compiler cannot tell apart from
     # the arrays they read, so it reloaded each entry on every point (same arithmetic, same bits).
     e0, e1, e2 = eye[0], eye[1], eye[2]
@@ -68,7 +80,6 @@ def _pairing(points, jacobian, camera, target, out):
     r10, r11, r12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
     r20, r21, r22 = rotation[2, 0], rotation[2, 1], rotation[2, 2]
     scale0, scale1, shift0, shift1 = pixel_scale[0], pixel_scale[1], pixel_offset[0], pixel_offset[1]
-    ray0, ray1, ray_shift0, ray_shift1 = ray_scale[0], ray_scale[1], ray_offset[0], ray_offset[1]
     # Project: local = R^T (p - eye), depth = -local_z, pixel = local_xy / depth * scale + offset.
     for i in range(n):
         o0, o1, o2 = points[i, 0] - e0, points[i, 1] - e1, points[i, 2] - e2
@@ -89,7 +100,24 @@ def _pairing(points, jacobian, camera, target, out):
     work[0, _TOTAL] = total
     for i in range(n):
         work[i, _S] /= total
-    # Target t_i = eye + r_i * ray(T(s_i)): the ray through the target pixel, at the point's distance.
+    return total
+
+
+@_jit
+def _reprojected_residuals(points, camera, target, residual, work):
+    """Each point's target t_i = eye + r_i * ray(T(s_i)) and residual p_i - t_i, from the fractions in ``work``.
+
+    The ray goes through the target pixel at s_i, the target point sits on
+    it at the posed point's distance from the eye.
+    """
+    eye, rotation, _, _, ray_scale, ray_offset = camera
+    knots, knot_pixels, knot_tangents = target
+    n = points.shape[0]
+    e0, e1, e2 = eye[0], eye[1], eye[2]
+    r00, r01, r02 = rotation[0, 0], rotation[0, 1], rotation[0, 2]
+    r10, r11, r12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
+    r20, r21, r22 = rotation[2, 0], rotation[2, 1], rotation[2, 2]
+    ray0, ray1, ray_shift0, ray_shift1 = ray_scale[0], ray_scale[1], ray_offset[0], ray_offset[1]
     # s_i never decreases along the curve, so each point's target segment is found by walking on
     # from the last one's: the segment _segment's bisection finds, without its mispredicted branches.
     count, after = len(knots), 0                 # after: how many knots are <= s (bisect_right)
@@ -120,8 +148,6 @@ def _pairing(points, jacobian, camera, target, out):
         residual[i, 0] = p0 - e0 - direction0 * distance
         residual[i, 1] = p1 - e1 - direction1 * distance
         residual[i, 2] = p2 - e2 - direction2 * distance
-    if d > 0:
-        _pairing_jacobian(points, jacobian, camera, knot_tangents, total, (work, d_residual))
 
 
 # No fastmath here: IRLS takes a column that is exactly minus another's as that one's result negated

@@ -15,14 +15,16 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
-def _solve_block(hessian, gradient, x, free, columns, diagonal, full_dual):
+def _solve_block(hessian, gradient, x, free, factor):
     """Solve H_ff x_f = -(g_f + H_fb x_b) for the free variables, in place in x.
 
-    With a factor (``columns`` (d, m), m > 0: H = columns columns^T +
-    diag(``diagonal``)) and a free block much larger than m, the block is
-    solved through its m x m dual (:func:`_factored_solve`) in O(m^2 k)
-    rather than by a k x k Cholesky in O(k^3).
+    ``factor`` is (columns, diagonal, full_dual). With a factor (``columns``
+    (d, m), m > 0: H = columns columns^T + diag(``diagonal``)) and a free
+    block much larger than m, the block is solved through its m x m dual
+    (:func:`_factored_solve`; ``full_dual`` is every row's, or (0, 0)) in
+    O(m^2 k) rather than by a k x k Cholesky in O(k^3).
     """
+    columns, diagonal, _ = factor
     d = len(gradient)
     ids = np.empty(d, dtype=np.int64)
     k = 0
@@ -39,7 +41,7 @@ def _solve_block(hessian, gradient, x, free, columns, diagonal, full_dual):
                 total += hessian[row, b] * x[b]
         rhs[a] = -total
     if _use_factor(hessian, columns, diagonal, ids, k):
-        solution = _factored_solve(hessian, columns, diagonal, full_dual, free, ids, k, rhs)
+        solution = _factored_solve(hessian, factor, free, ids, k, rhs)
     else:
         block = np.empty((k, k))
         for a in range(k):
@@ -72,7 +74,7 @@ def _use_factor(hessian, columns, diagonal, ids, k):
 
 
 @_jit
-def _factored_solve(hessian, columns, diagonal, full_dual, free, ids, k, rhs):
+def _factored_solve(hessian, factor, free, ids, k, rhs):
     """z with H_ff z = rhs for H = C C^T + diag(D), through the m x m dual (Woodbury).
 
     With C_f the free rows of ``columns`` (k, m) and D_f their diagonal,
@@ -86,6 +88,7 @@ def _factored_solve(hessian, columns, diagonal, full_dual, free, ids, k, rhs):
     (O(k^2) a step; every other part of the QP reads that H) follows until
     the residual is at round-off.
     """
+    columns, diagonal, full_dual = factor
     d = len(diagonal)
     if 2 * k > d:
         dual = full_dual.copy()
@@ -239,14 +242,19 @@ PIVOTING_ROUNDS = 12
 
 
 @_jit
-def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rounds, columns, diagonal,
-                    full_dual):
+def _block_pivoting(qp, box, sides, x, rounds, factor):
     """Block principal pivoting with Murty's single-pivot safeguard; writes x, False if it stalls.
 
-    See :func:`sketchrig_nb.posing.qp.solve_box_qp`. ``at_lo``/``at_hi`` (d,)
-    bool are the starting guess of which variables sit at which bound, and
-    are updated in place.
+    See :func:`sketchrig_nb.posing.qp.solve_box_qp`. ``qp`` is (hessian,
+    gradient), ``box`` (lo, hi); ``sides`` (at_lo, at_hi), (d,) bool, are
+    the starting guess of which variables sit at which bound, updated in
+    place; ``rounds`` is (backups, max_rounds), Murty's spare rounds and
+    the most rounds; ``factor`` as for :func:`_solve_block`.
     """
+    hessian, gradient = qp
+    lo, hi = box
+    at_lo, at_hi = sides
+    backups, max_rounds = rounds
     d = len(gradient)
     free = np.empty(d, dtype=np.bool_)
     grad = np.empty(d)
@@ -258,7 +266,7 @@ def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rou
             x[i] = lo[i] if at_lo[i] else (hi[i] if at_hi[i] else 0.0)
             if not free[i] and not np.isfinite(x[i]):
                 return False
-        _solve_block(hessian, gradient, x, free, columns, diagonal, full_dual)
+        _solve_block(hessian, gradient, x, free, factor)
         _qp_gradient(hessian, gradient, x, grad)
         count, last = 0, -1
         for i in range(d):
@@ -287,13 +295,14 @@ def _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, backups, x, max_rou
 
 
 @_jit
-def _active_set(hessian, gradient, lo, hi, x, max_iterations, columns, diagonal, full_dual):
+def _active_set(hessian, gradient, box, x, max_iterations, factor):
     """Primal active-set method for the box QP from a feasible x (the stall fallback).
 
     Newton steps on the free variables, a ratio test that fixes the first
     variable to reach a bound, and release of the fixed variable whose
-    multiplier has the wrong sign the most.
+    multiplier has the wrong sign the most. ``box`` is (lo, hi).
     """
+    lo, hi = box
     d = len(gradient)
     x = x.copy()
     grad = np.empty(d)
@@ -306,7 +315,7 @@ def _active_set(hessian, gradient, lo, hi, x, max_iterations, columns, diagonal,
     for _ in range(max_iterations):
         if free.any():
             target[:] = x
-            _solve_block(hessian, gradient, target, free, columns, diagonal, full_dual)
+            _solve_block(hessian, gradient, target, free, factor)
             t = 1.0
             for i in range(d):
                 limit[i] = np.inf
@@ -420,16 +429,9 @@ def _growing(hessian, gradient, lo, hi, max_iterations, max_free):
     k = 0
     y = np.empty(d)
     step = np.empty(d)
+    box = (lo, hi)
     for _ in range(max_iterations):
-        # Free the fixed variable whose gradient points into the box the most.
-        worst, worst_size = -1, tol
-        for i in range(d):
-            if free[i]:
-                continue
-            g = grad[i]
-            size = -g if x[i] <= lo[i] else (g if x[i] >= hi[i] else abs(g))
-            if size > worst_size:
-                worst, worst_size = i, size
+        worst = _most_wanted(grad, x, box, free, tol)
         if worst < 0:
             # The gradient was updated step by step: check with a fresh one before stopping.
             _qp_gradient(hessian, gradient, x, grad)
@@ -444,78 +446,128 @@ def _growing(hessian, gradient, lo, hi, max_iterations, max_free):
         free[worst] = True
         k += 1
         while k > 0:
-            # Newton step on the free variables: L L^T step = -grad_f.
-            for a in range(k):
-                y[a] = (-grad[ids[a]] - _dot(lower[a, :a], y[:a])) / lower[a, a]
-            for a in range(k - 1, -1, -1):
-                value = y[a]
-                for b in range(a + 1, k):
-                    value -= lower[b, a] * step[b]
-                step[a] = value / lower[a, a]
-            t = 1.0
-            for a in range(k):
-                i = ids[a]
-                if step[a] < 0:
-                    t = min(t, (lo[i] - x[i]) / step[a])
-                elif step[a] > 0:
-                    t = min(t, (hi[i] - x[i]) / step[a])
-            t = max(t, 0.0)
-            for a in range(k):
-                i = ids[a]
-                x[i] += t * step[a]
-                moved = t * step[a]
-                for r in range(d):
-                    grad[r] += hessian[i, r] * moved  # row i of the symmetric H: contiguous, unlike its column
+            _newton(grad, (ids, k), lower, y, step)
+            t = _step_length(x, box, (ids, k), step)
+            _take(hessian, grad, x, (ids, k), step, t)
             if t >= 1.0:
                 break
-            # Fix the variables that reached a bound, and refactor the rest.
-            kept = 0
-            for a in range(k):
-                i = ids[a]
-                if step[a] != 0 and (x[i] - lo[i] <= 1e-12 * (hi[i] - lo[i] + 1) if step[a] < 0
-                                     else hi[i] - x[i] <= 1e-12 * (hi[i] - lo[i] + 1)):
-                    _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
-                    free[i] = False
-                else:
-                    ids[kept] = i
-                    kept += 1
-            if kept == k:                   # round-off: the limiting variable did not land
-                a = 0
-                best = np.inf
-                for b in range(k):
-                    i = ids[b]
-                    room = (x[i] - lo[i]) if step[b] < 0 else ((hi[i] - x[i]) if step[b] > 0 else np.inf)
-                    if room < best:
-                        best, a = room, b
-                i = ids[a]
-                _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
-                free[i] = False
-                for b in range(a, k - 1):
-                    ids[b] = ids[b + 1]
-                kept = k - 1
-            k = kept
+            k = _fix_reached(hessian, (x, grad, free), box, (ids, k), step)
             if not _cholesky(hessian, ids, k, lower):
                 return x, False
     return x, False
 
 
 @_jit
-def _box_qp(hessian, gradient, lo, hi, x0, max_iterations):
-    """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi: see :func:`sketchrig_nb.posing.qp.solve_box_qp`.
+def _most_wanted(grad, x, box, free, tol):
+    """The fixed variable whose gradient points into the box the most (by more than ``tol``), or -1."""
+    lo, hi = box
+    worst, worst_size = -1, tol
+    for i in range(len(x)):
+        if free[i]:
+            continue
+        g = grad[i]
+        size = -g if x[i] <= lo[i] else (g if x[i] >= hi[i] else abs(g))
+        if size > worst_size:
+            worst, worst_size = i, size
+    return worst
+
+
+@_jit
+def _newton(grad, chosen, lower, y, step):
+    """The Newton step on the free variables ``chosen`` = (ids, k), into ``step``: L L^T step = -grad_f."""
+    ids, k = chosen
+    for a in range(k):
+        y[a] = (-grad[ids[a]] - _dot(lower[a, :a], y[:a])) / lower[a, a]
+    for a in range(k - 1, -1, -1):
+        value = y[a]
+        for b in range(a + 1, k):
+            value -= lower[b, a] * step[b]
+        step[a] = value / lower[a, a]
+
+
+@_jit
+def _step_length(x, box, chosen, step):
+    """The ratio test: the largest t in [0, 1] that keeps x + t step within ``box`` on the ``chosen`` variables."""
+    lo, hi = box
+    ids, k = chosen
+    t = 1.0
+    for a in range(k):
+        i = ids[a]
+        if step[a] < 0:
+            t = min(t, (lo[i] - x[i]) / step[a])
+        elif step[a] > 0:
+            t = min(t, (hi[i] - x[i]) / step[a])
+    return max(t, 0.0)
+
+
+@_jit
+def _take(hessian, grad, x, chosen, step, t):
+    """x += t step on the ``chosen`` variables, and the gradient with it."""
+    ids, k = chosen
+    d = len(x)
+    for a in range(k):
+        i = ids[a]
+        x[i] += t * step[a]
+        moved = t * step[a]
+        for r in range(d):
+            grad[r] += hessian[i, r] * moved  # row i of the symmetric H: contiguous, unlike its column
+
+
+@_jit
+def _fix_reached(hessian, state, box, chosen, step):
+    """Fix the ``chosen`` variables that reached a bound (at least the limiting one); returns how many stay free.
+
+    ``state`` is (x, grad, free), updated in place; the free ids are compacted to the front of ``chosen``'s ids.
+    """
+    x, grad, free = state
+    lo, hi = box
+    ids, k = chosen
+    kept = 0
+    for a in range(k):
+        i = ids[a]
+        if step[a] != 0 and (x[i] - lo[i] <= 1e-12 * (hi[i] - lo[i] + 1) if step[a] < 0
+                             else hi[i] - x[i] <= 1e-12 * (hi[i] - lo[i] + 1)):
+            _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
+            free[i] = False
+        else:
+            ids[kept] = i
+            kept += 1
+    if kept < k:
+        return kept
+    # Round-off: the limiting variable did not land. Fix the one with the least room.
+    a = 0
+    best = np.inf
+    for b in range(k):
+        i = ids[b]
+        room = (x[i] - lo[i]) if step[b] < 0 else ((hi[i] - x[i]) if step[b] > 0 else np.inf)
+        if room < best:
+            best, a = room, b
+    i = ids[a]
+    _move(hessian, grad, x, i, lo[i] if step[a] < 0 else hi[i])
+    free[i] = False
+    for b in range(a, k - 1):
+        ids[b] = ids[b + 1]
+    return k - 1
+
+
+@_jit
+def _box_qp(hessian, gradient, box, x0, max_iterations):
+    """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi, ``box`` = (lo, hi): see :func:`.qp.solve_box_qp`.
 
     ``x0`` (d,) starts the active-set fallback; an empty array means "from
     the clipped unconstrained minimiser".
     """
-    return _box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, np.empty((len(gradient), 0)),
-                            np.empty(0))
+    return _box_qp_factored(hessian, gradient, box, x0, max_iterations, (np.empty((len(gradient), 0)), np.empty(0)))
 
 
 @_jit
-def _box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, columns, diagonal):
-    """:func:`_box_qp` given also H's factor H = columns columns^T + diag(diagonal), ``columns`` (d, m).
+def _box_qp_factored(hessian, gradient, box, x0, max_iterations, low_rank):
+    """:func:`_box_qp` given also H's factor ``low_rank`` = (columns (d, m), diagonal (d,)), H = C C^T + diag(D).
 
     The factor only changes how large free blocks are solved (:func:`_solve_block`).
     """
+    lo, hi = box
+    columns, diagonal = low_rank
     d = len(gradient)
     x = np.empty(d)
     at_lo = np.empty(d, dtype=np.bool_)
@@ -528,17 +580,17 @@ def _box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, columns, dia
     m = columns.shape[1]
     full_dual = _dual(columns, diagonal, np.arange(d), d) if m > 0 and d > FACTOR_MIN_RATIO * m + 16 \
         else np.empty((0, 0))
+    factor = (columns, diagonal, full_dual)
     if d >= GROWING_MIN:
         # It stopped with a large free set: its bounds so far are the pivoting's first guess.
         for i in range(d):
             at_lo[i] = grown[i] <= lo[i] and lo[i] < hi[i]
             at_hi[i] = grown[i] >= hi[i] and lo[i] < hi[i]
-        if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS, columns, diagonal,
-                           full_dual):
+        if _block_pivoting((hessian, gradient), box, (at_lo, at_hi), x, (3, PIVOTING_ROUNDS), factor):
             return x
     unconstrained = np.zeros(d)
     everything = np.ones(d, dtype=np.bool_)
-    _solve_block(hessian, gradient, unconstrained, everything, columns, diagonal, full_dual)
+    _solve_block(hessian, gradient, unconstrained, everything, factor)
     inside = True
     for i in range(d):
         inside = inside and lo[i] <= unconstrained[i] <= hi[i]
@@ -549,13 +601,12 @@ def _box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, columns, dia
     for i in range(d):
         at_lo[i] = (lo[i] == 0 and gradient[i] > 0) or (lo[i] != 0 and unconstrained[i] < lo[i])
         at_hi[i] = (hi[i] == 0 and gradient[i] < 0) or (hi[i] != 0 and unconstrained[i] > hi[i])
-    if _block_pivoting(hessian, gradient, lo, hi, at_lo, at_hi, 3, x, PIVOTING_ROUNDS, columns, diagonal,
-                       full_dual):
+    if _block_pivoting((hessian, gradient), box, (at_lo, at_hi), x, (3, PIVOTING_ROUNDS), factor):
         return x
     start = unconstrained.copy() if len(x0) == 0 else x0.copy()
     for i in range(d):
         start[i] = min(max(start[i], lo[i]), hi[i])
-    return _active_set(hessian, gradient, lo, hi, start, max_iterations, columns, diagonal, full_dual)
+    return _active_set(hessian, gradient, box, start, max_iterations, factor)
 
 
 @_jit

@@ -79,9 +79,9 @@ def _exercise() -> None:
     _pairing(points, jacobian, camera, (knots, knot_pixels, tangents), (residual, d_residual, work))
     hessian, gradient = _normal_equations(residual, d_residual, np.ones(n), 1e-10, np.arange(d), np.ones(d))
     _linear_points(points.ravel(), np.ones((d, 3 * n)), np.array([[0.0, 1.0]]))
-    _box_qp(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10)
-    _box_qp_factored(hessian + np.eye(d), gradient, np.full(d, -1.0), np.ones(d), np.empty(0), 10, np.eye(d),
-                     np.ones(d))
+    box = (np.full(d, -1.0), np.ones(d))
+    _box_qp(hessian + np.eye(d), gradient, box, np.empty(0), 10)
+    _box_qp_factored(hessian + np.eye(d), gradient, box, np.empty(0), 10, (np.eye(d), np.ones(d)))
 
 
 # ------------------------------------------------------- choosing a backend

@@ -157,12 +157,13 @@ def _solve_free(hessian, gradient, x, free):
     return x
 
 
-def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
-    """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi: see :func:`sketchrig_nb.posing.qp.solve_box_qp`.
+def box_qp(hessian, gradient, box, x0, max_iterations):
+    """Minimise 0.5 x^T H x + g^T x on lo <= x <= hi, ``box`` = (lo, hi): see :func:`.qp.solve_box_qp`.
 
     Block principal pivoting with Murty's safeguard, then the primal
     active-set method, as the compiled kernel.
     """
+    lo, hi = box
     d = len(gradient)
     unconstrained = _solve_free(hessian, gradient, np.zeros(d), np.ones(d, dtype=bool))
     if np.all((lo <= unconstrained) & (unconstrained <= hi)):
@@ -196,9 +197,9 @@ def box_qp(hessian, gradient, lo, hi, x0, max_iterations):
     return _active_set(hessian, gradient, lo, hi, np.clip(start, lo, hi), max_iterations)
 
 
-def box_qp_factored(hessian, gradient, lo, hi, x0, max_iterations, columns, diagonal):
-    """:func:`box_qp`: the factor H = columns columns^T + diag(diagonal) only makes the compiled kernel faster."""
-    return box_qp(hessian, gradient, lo, hi, x0, max_iterations)
+def box_qp_factored(hessian, gradient, box, x0, max_iterations, low_rank):
+    """:func:`box_qp`: the factor ``low_rank`` (H = C C^T + diag(D)) only makes the compiled kernel faster."""
+    return box_qp(hessian, gradient, box, x0, max_iterations)
 
 
 def _active_set(hessian, gradient, lo, hi, x, max_iterations):

@@ -130,7 +130,7 @@ class _Stepper:
             damped = hessian if damping == 0 else hessian + np.diag(damping * diagonal)
             if factor is None:
                 # solve_box_qp's checks hold by construction here (C-contiguous float64 of matching sizes).
-                step = kernels.box_qp(damped, gradient, step_lo, step_hi, _NO_START, 3 * len(gradient) + 10)
+                step = kernels.box_qp(damped, gradient, (step_lo, step_hi), _NO_START, 3 * len(gradient) + 10)
             else:
                 damped_factor = factor if damping == 0 else (factor[0], factor[1] + damping * diagonal)
                 step = solve_box_qp(damped, gradient, step_lo, step_hi, factor=damped_factor, kernels=kernels)

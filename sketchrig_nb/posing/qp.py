@@ -82,11 +82,11 @@ def solve_box_qp(hessian, gradient, lo, hi, *, x0=None, max_iterations=None, fac
     iterations = 3 * d + 10 if max_iterations is None else int(max_iterations)
     kernels = _kernels.current() if kernels is None else kernels
     if factor is None:
-        return kernels.box_qp(hessian, gradient, lo, hi, start, iterations)
+        return kernels.box_qp(hessian, gradient, (lo, hi), start, iterations)
     columns, diagonal = _as_float64(factor[0]), _as_float64(factor[1], d)
     if columns.ndim != 2 or columns.shape[0] != d:
         raise InputError(f"factor's C must be ({d}, m) for a gradient of {d}, got {columns.shape}")
-    return kernels.box_qp_factored(hessian, gradient, lo, hi, start, iterations, columns, diagonal)
+    return kernels.box_qp_factored(hessian, gradient, (lo, hi), start, iterations, (columns, diagonal))
 
 
 def _as_float64(value, size=None):

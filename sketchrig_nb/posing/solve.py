@@ -118,8 +118,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         ``callback(intermediate_result)`` after each iteration; raise
         ``StopIteration`` to stop. With a callback or a cap, one solve runs.
     tol : float, optional
-        The solver's stopping tolerance: the simplex's fractional spread
-        (0.05, the paper's), IRLS's relative gain a step (1e-3).
+        The simplex's fractional spread (0.05, the paper's); IRLS's relative gain a step (1e-3).
     correspondence : {"reproject", "fixed"}
         ``"fixed"`` is the paper's one-off arc-length pairing.
     cleanup_threshold : float
@@ -127,10 +126,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     active : "auto", None or sequence of int
         Parameters searched: ``"auto"`` those that visibly move the curves
         (:mod:`.selection`), ``None`` all.
-    l2, l1 : float
-        Optional regularisation towards rest (world units per unit of x).
-    constraint_weight : float
-        Weight of eq. 3 against eq. 2 (the paper's 1).
+    l2, l1, constraint_weight : float
+        Optional regularisation towards rest (world units per unit of x); eq. 3's weight (the paper's 1).
     max_iterations, max_evaluations : int, optional
         Caps on the solver's iterations and energy evaluations.
     anchor : (d,) float, optional
@@ -142,9 +139,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         prior for IRLS up to :data:`AUTO_PRIOR_MAX_SEARCHED` searched
         parameters and ``None`` otherwise (the simplex stays the paper's).
     cache : PoseCache, optional
-        Yours to keep between poses of the same curves (a live drag, a
-        video's frames): what does not depend on the targets is built once
-        (:mod:`.cache`). The same pose with or without it.
+        Yours to keep between poses of the same curves (a drag, a video):
+        built once (:mod:`.cache`); the same pose with or without it.
 
     Returns
     -------
@@ -154,7 +150,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     Raises
     ------
     ValueError, TypeError
-        On bad input; nothing is changed.
+        On bad input.
     """
     started = time.perf_counter()
     request = _Request.validated(rig, camera, reference, target, constraints=constraints, x0=x0, anchor=anchor,
