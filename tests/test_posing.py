@@ -351,13 +351,18 @@ def test_auto_prior_is_the_artist_prior_up_to_its_searched_limit(demo15, camera,
 
 
 @pytest.mark.parametrize("terms", [{}, {"price": True}, {"price": True, "l1": 0.2}, {"price": True, "ridge": True},
-                                   {"l2": 0.3}])
+                                   {"l2": 0.3}, {"price": True, "ridge": True, "at bounds": True}])
 def test_a_solves_step_model_adds_what_add_to_adds_to_the_last_bit(terms, rng):
-    """IRLS gathers the regularisation once a solve (step_model); every step's model is add_to's, bit for bit."""
+    """IRLS gathers the regularisation once a solve (step_model); every step's model is add_to's, bit for bit.
+
+    Exact operations only (sums with zeros, the same products in the same order): the same on every CPU.
+    """
     d, active = 9, np.array([0, 2, 3, 5, 6, 8])
     lo, hi = np.zeros(d), np.ones(d)
     centre = rng.uniform(0, 1, d)
     centre[[0, 5]], centre[3] = 0.0, 1.0                  # centres at a bound: the price enters as a gradient term
+    if terms.get("at bounds"):
+        centre = np.where(rng.uniform(size=d) < 0.7, 0.0, 1.0)     # every one (blend shapes at rest)
     regularisation = _Regularisation(l2=terms.get("l2", 0.0), l1=terms.get("l1", 0.0), rest=np.zeros(d),
                                      centre=centre, price=rng.uniform(0.1, 2, d) if terms.get("price") else None,
                                      ridge=rng.uniform(0, 1, d) if terms.get("ridge") else None)

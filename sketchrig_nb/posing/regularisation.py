@@ -141,6 +141,13 @@ def _prior_step_model(price, ridge, centre, active, lo, hi):
         bound = np.where(at_lo, price, 0.0) - np.where(at_hi, price, 0.0)
         inside = ~(at_lo | at_hi)
     doubled = None if ridge is None else 2 * ridge[active]
+    if price is not None and doubled is not None and not inside.any():
+        # Every centre at a bound (blend shapes at rest): the price is linear, its weights all 0, and
+        # add_to's sums reduce exactly to these (0 + v is v, v + 0 * z is v).
+        def add_at_bounds(hessian, gradient, x):
+            hessian.reshape(-1)[:: len(hessian) + 1] += doubled
+            return hessian, gradient + (bound + doubled * (x[active] - centre))
+        return add_at_bounds
 
     def add(hessian, gradient, x):
         z = x[active] - centre
