@@ -42,14 +42,10 @@ c  from a nearby warm start
     ``pose(..., x0=x_w, anchor=rest)``, ``x_w`` = rest + a uniform step of up
     to 0.1 of each parameter's range, reflected back when it leaves the
     bounds (so every parameter is within bounds and up to 0.1 off rest).
-    With the artist prior (the default, ``prior="auto"``) ``x0`` is more than
-    where the search starts: ``stages.apply_prior`` centres the prior's
-    price, ridge and far-field hold on it (the pose to change least from,
-    "a live drag's current pose"), so (c) is a neighbouring problem, not only
-    a warm start of (a)'s. The last column of the path table is the same
-    pair of starts with ``prior=None`` (eq. 2 + eq. 3 alone, whose objective
-    does not depend on ``x0``; cleanup still returns to the anchor): a warm
-    start of one problem.
+    The artist prior (the default) is centred at the anchor, so (c) is a warm
+    start of (a)'s problem (docs/engine.md). The last column of the path
+    table is the same pair of starts with ``prior=None`` (eq. 2 + eq. 3
+    alone, which has several minima; cleanup still returns to the anchor).
 
 and, as a check of the whole event path, ``b'`` (column ``viewport``): the
 same drag through the viewport's pointer handlers (``Viewport.drag``'s

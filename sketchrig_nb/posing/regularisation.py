@@ -21,9 +21,9 @@ class Regularisation:
     ``l2``, ``l1`` are world units per unit of x; ``price`` (d,, optional)
     world units per unit of each parameter, zero at ``centre`` (d,);
     ``ridge`` (d,, optional) world units per unit of x squared (the artist
-    prior's, :func:`.stages.ridge_weights`); ``ridge_matrix`` (d, d,
+    prior's, :func:`.pricing.ridge_weights`); ``ridge_matrix`` (d, d,
     optional, symmetric positive semi-definite) adds ``z^T R z`` (the
-    damped-SVD ridge, :func:`.stages.damping_ridge`).
+    damped-SVD ridge, :func:`.pricing.damping_ridge`).
     """
 
     l2: float = 0.0
