@@ -287,3 +287,59 @@ def test_damping_outlasts_the_fit_weight():
     assert weighed.regularisation.ridge_matrix is ridge
     assert weighed.weights[-1] == 0.25 and np.array_equal(weighed.weights[:2], [1.0, 1.0])
     assert np.array_equal(pricing.weights, np.ones(3)) and np.array_equal(pricing.regularisation.price, np.ones(2))
+
+
+def _futile(rig, camera, curve, x, on=0.5, pixels=0.5):
+    """Names of shapes at ``on`` or more from rest whose value moves ``curve``'s image by less than ``pixels``."""
+    posed = _image(rig, camera, curve, x)
+    found = []
+    for k in np.flatnonzero(np.abs(x - rig.rest) >= on):
+        back = x.copy()
+        back[k] = rig.rest[k]
+        if np.linalg.norm(posed - _image(rig, camera, curve, back), axis=1).max() < pixels:
+            found.append(rig.names[k])
+    return found
+
+
+@pytest.mark.parametrize("name", ["lower_lip", "upper_lip", "brow_L", "upper_lid_L"])
+def test_no_shape_sits_at_half_or_more_while_moving_its_curve_less_than_half_a_pixel(face, name):
+    """Selection never keeps a shape that buys nothing (issue 23): in pose, and in a live preview (no cleanup)."""
+    rig, camera, lines = face
+    for seed in range(6):
+        curve, stroke, _ = _person_case(rig, camera, lines, name, seed, overshoot=1.5 if seed % 3 == 2 else 1.0)
+        for options in ({}, {"cleanup": False}, {"prior": None}):
+            x = pose(rig, camera, curve, stroke, **options).x
+            assert _futile(rig, camera, curve, x) == [], (seed, options)
+
+
+def test_the_pose_from_a_warm_start_is_the_pose_from_the_anchor(face):
+    """The artist prior is centred at the anchor: x0 only says where the search starts (issue 23)."""
+    rig, camera, lines = face
+    rng = np.random.default_rng(8)
+    for seed in range(6):
+        curve, stroke, _ = _person_case(rig, camera, lines, "lower_lip", seed)
+        cold = pose(rig, camera, curve, stroke).x
+        warm = np.clip(rig.rest + rng.uniform(0, 0.1, rig.n_params), rig.bounds[:, 0], rig.bounds[:, 1])
+        # Converged to IRLS's relative tolerance from two starts of one strongly convex problem
+        # (at a fixed correspondence): measured at most 0.014 on 108 person strokes (bench_path).
+        assert np.abs(pose(rig, camera, curve, stroke, x0=warm, anchor=rig.rest).x - cold).max() < 0.02
+
+
+@pytest.mark.data
+def test_no_ict_shape_sits_at_half_or_more_while_moving_its_curve_by_less_than_half_a_pixel():
+    """ICT's fifteen mouth shapes move a lid or a brow by hundredths of a pixel; eq. 2 alone set one to 0.5 or
+    more for those hundredths (mouthUpperUp_L for a lid, jawOpen for the brows; a far-feature motion of 71 px
+    measured). The search leaves them out (posing.selection), with the prior and without."""
+    from sketchrig_nb.camera import Camera
+    path = datasets.ict_facekit_path()
+    if path is None:
+        pytest.skip("SKETCHRIG_DATA does not point at a folder holding ict-facekit/ (see README: Data)")
+    rig = datasets.load_ict_facekit(path, skin_only=True).subset(datasets.ICT_MOUTH_FIFTEEN)
+    camera = Camera.look_at([0, -1, 51], [0, -1, 10], fov=30, width=640, height=480)
+    lines = FaceFeatures.ict(path).lines
+    for name in ("upper_lid_L", "upper_lid_R", "brow_L", "lower_lip"):
+        for seed in range(8):
+            curve, stroke, _ = _person_case(rig, camera, lines, name, seed)
+            for options in ({}, {"prior": None}):
+                x = pose(rig, camera, curve, stroke, **options).x
+                assert _futile(rig, camera, curve, x) == [], (name, seed, options)
