@@ -20,6 +20,11 @@ from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
 __all__ = ["PoseProblem"]
 
 
+def _from_layout(name, doc):
+    """A read-only attribute of :class:`PoseProblem` that is its layout's ``name``."""
+    return property(lambda problem: getattr(problem._layout, name), doc=doc)
+
+
 class PoseProblem:
     """Eq. 2 + eq. 3 for reference/target pairs and constraints, prepared once.
 
@@ -52,17 +57,9 @@ class PoseProblem:
         self.kernels = _kernels.current()
         self.references, self.constraints = tuple(references), tuple(constraints)
         self.correspondence = correspondence
-        layout = _Layout.of(rig, camera, self.references, self.constraints, x_start, cache)
-        self._layout = layout
-        self.vertex_ids, self._stacked, self._sizes = layout.vertex_ids, layout.stacked, layout.sizes
-        self._slices, self.n_reference, self.linear = layout.slices, layout.n_reference, layout.linear
-        if self.linear:
-            self._base, self._basis, self._flat_basis = layout.base, layout.basis, layout.flat_basis
-            self._flat_base, self._by_parameter = layout.flat_base, layout.by_parameter
-        self.model = layout.model
-        self.reference_start = layout.reference_start
-        self.constraint_targets = layout.constraint_targets
-        pixels = layout.pixels
+        #: What does not depend on the targets (:class:`_Layout`); the problem reads it through the names below.
+        self._layout = _Layout.of(rig, camera, self.references, self.constraints, x_start, cache)
+        pixels = self._layout.pixels
         self.target_curves = [TargetCurve(_oriented(stroke, pixels[part]))
                               for stroke, part in zip(target_strokes, self._slices)]
         # (camera, targets, constraint targets): what every kernel pass of this problem reads.
@@ -71,15 +68,29 @@ class PoseProblem:
         if correspondence == "fixed":
             self.fixed = np.vstack([fixed_targets(self.model, target, self.reference_start[part])
                                     for target, part in zip(self.target_curves, self._slices)])
-        #: Length of each reference curve at the start pose (world units).
-        self.reference_lengths = layout.reference_lengths
-        #: Length of each reference curve's image at the start pose (pixels).
-        self.image_lengths = layout.image_lengths
-        self.scale = layout.scale
         self.weights = np.concatenate([np.ones(self.n_reference),
                                        np.full(len(self.constraint_targets), float(constraint_weight))])
         #: True when the residual is affine in x, so one quadratic model is exact.
         self.affine = self.linear and correspondence == "fixed"
+
+    # The layout's values, by the names the problem's methods and its callers use (read-only).
+    vertex_ids = _from_layout("vertex_ids", "(k,) the vertices under the curves, sorted.")
+    n_reference = _from_layout("n_reference", "n: how many reference points (the first n rows).")
+    linear = _from_layout("linear", "Whether the rig is linear (blend shapes): points P0 + A x.")
+    model = _from_layout("model", "The camera as the kernels use it (correspondence.CameraModel).")
+    reference_start = _from_layout("reference_start", "(n, 3) the reference points at the start pose.")
+    constraint_targets = _from_layout("constraint_targets", "(N - n, 3) where eq. 3 holds the constraint points.")
+    reference_lengths = _from_layout("reference_lengths", "(K,) each reference curve's length at the start (world).")
+    image_lengths = _from_layout("image_lengths", "Each reference curve's image length at the start (px).")
+    scale = _from_layout("scale", "The curves' summed length (world units), the energy's scale.")
+    _stacked = _from_layout("stacked", "(N, k) barycentric matrix of the curve points on vertex_ids.")
+    _sizes = _from_layout("sizes", "Points per curve, references then constraints.")
+    _slices = _from_layout("slices", "Each reference curve's rows.")
+    _base = _from_layout("base", "(N, 3) a linear rig's curve points at rest.")
+    _basis = _from_layout("basis", "(N, 3, d) a linear rig's curve Jacobian.")
+    _flat_basis = _from_layout("flat_basis", "(3N, d) the same, flat.")
+    _flat_base = _from_layout("flat_base", "(3N,) the rest points, flat (for linear_points).")
+    _by_parameter = _from_layout("by_parameter", "(d, 3N) A^T by parameter (for linear_points).")
 
     @property
     def reach(self) -> np.ndarray:
