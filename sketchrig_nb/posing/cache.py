@@ -5,7 +5,8 @@ video poses every frame of a chunk with the same rig, camera, curves and
 anchor; only the target strokes change. What does not depend on them (the
 problem's layout, the far-field hold) is then built once. The cache is an
 object its caller owns and passes to :func:`~sketchrig_nb.posing.pose`
-(``cache=``): the posing tool one per rig, a video one per chunk. Nothing
+(``cache=``): the posing tool one per stroke (its live previews and the
+final pose), a video one per chunk. Nothing
 is kept between calls otherwise, and an entry holds the very objects it
 was made from, so an id is never mistaken for another object's. The
 values are the same numbers with or without it: results are identical.

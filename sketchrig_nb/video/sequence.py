@@ -113,7 +113,7 @@ def _pose_frame(job, x_previous, targets, lost, cache):
 #: The artist prior ``animate`` poses frames with unless ``prior=`` is given: the default's search
 #: (one convex problem, :mod:`sketchrig_nb.posing.artist`) at a quarter of its price. Tracked
 #: targets are measurements, not a hand's strokes: a lower price lets small mouth motions through
-#: (``benchmarks/bench_video_shapes.py``; docs/engine.md gives the figures).
+#: (``benchmarks/bench_video_shapes.py`` and ``bench_grid.py``; the README gives the figures).
 VIDEO_PRIOR = replace(DEFAULT_PRIOR, price=0.025)
 
 #: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
