@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browser_support import kernel_processes
 
 from sketchrig_nb import cli, datasets, render
 from sketchrig_nb.camera import Camera
@@ -170,33 +171,90 @@ def test_voila_command_binds_to_localhost():
     assert cli.demo_notebook().is_file()
 
 
-def test_demo_serves_the_app_on_localhost():
+def _request(port, path, host, headers=None):
+    """(status, headers, body) of a GET to the demo on 127.0.0.1 with the given Host header."""
+    import http.client
+
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=120)
+    try:
+        connection.request("GET", path, headers={"Host": host, **(headers or {})})
+        response = connection.getresponse()
+        return response.status, response.headers, response.read()
+    finally:
+        connection.close()
+
+
+def _websocket(port, kernel_id, cookie=None):
+    """Open the kernel's websocket as a page would; returns "open" or the HTTP status that refused it."""
+    import asyncio
+
+    from tornado.httpclient import HTTPClientError, HTTPRequest
+    from tornado.websocket import websocket_connect
+
+    async def attempt():
+        request = HTTPRequest(f"ws://127.0.0.1:{port}/api/kernels/{kernel_id}/channels",
+                              headers={"Cookie": cookie} if cookie else {}, follow_redirects=False)
+        try:
+            connection = await websocket_connect(request)
+        except HTTPClientError as error:
+            return error.code
+        connection.close()
+        return "open"
+
+    return asyncio.run(attempt())
+
+
+def test_demo_serves_the_app_only_to_local_hosts_and_with_its_token():
+    """Issue 26: a foreign Host header gets 403 everywhere; without the printed URL's token no kernel starts."""
     pytest.importorskip("voila", reason="Voila is not installed (pip install 'sketchrig_nb[demo]')")
+    import re
+
     port = _free_port()
     process = subprocess.Popen([sys.executable, "-m", "sketchrig_nb.cli", "demo", "--no-browser", "--port", str(port)],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    url = f"http://127.0.0.1:{port}/"
     try:
         first = process.stdout.readline()
-        assert url in first
-        deadline = time.monotonic() + 60
-        status = None
+        match = re.search(rf"http://127\.0\.0\.1:{port}/\?token=([\w-]+)", first)
+        assert match, first
+        url, token = match.group(0), match.group(1)
+        local = f"127.0.0.1:{port}"
+        deadline = time.monotonic() + 90                     # the event: the server answers
         while time.monotonic() < deadline and process.poll() is None:
             try:
-                with urllib.request.urlopen(url, timeout=30) as response:
-                    status = response.status
-                    body = response.read()
+                _request(port, "/voila/static/no-such-file", local)
                 break
-            except (urllib.error.URLError, ConnectionError, TimeoutError):
-                time.sleep(0.5)
-        assert status == 200, f"no answer from {url}; server exit code {process.poll()}"
-        assert b"<html" in body.lower()
+            except (ConnectionError, OSError):
+                time.sleep(0.2)
+        # DNS rebinding: whatever the path, and even with the token, a foreign Host is refused.
+        for host in (f"evil.example:{port}", "evil.example", f"127.0.0.1.evil.example:{port}",
+                     f"localhost.evil.example:{port}", f"0.0.0.0:{port}", f"[::2]:{port}"):
+            for path in ("/", f"/?token={token}", "/api/kernels", "/voila/static/voila.js",
+                         "/api/kernels/00000000-0000-0000-0000-000000000000/channels"):
+                status, _, _ = _request(port, path, host)
+                assert status == 403, f"Host {host} {path}: {status}"
+        # Local names answer, but without the token only with the way to the login page: no kernel.
+        for host in (local, f"localhost:{port}", f"[::1]:{port}", "localhost"):
+            for path in ("/", "/?token=wrong"):
+                status, headers, _ = _request(port, path, host)
+                assert status == 302 and headers["Location"].startswith("/login"), (host, path, status)
+        assert not kernel_processes(process.pid), "a page without the token started a kernel"
+        # The printed URL opens the app; the browser keeps a cookie for the kernel's websocket.
+        with urllib.request.urlopen(url, timeout=120) as response:
+            assert response.status == 200
+            body = response.read().decode()
+            cookie = "; ".join(c.split(";")[0] for c in response.headers.get_all("Set-Cookie") or [])
+        assert "<html" in body.lower() and "application/vnd.jupyter.widget-view+json" in body
+        kernel_id = re.search(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}", body).group(0)
+        assert cookie, "the page set no login cookie"
+        assert _websocket(port, kernel_id) in (302, 403), "the kernel's websocket opened without the token"
+        assert _websocket(port, kernel_id, cookie) == "open"
+        assert len(kernel_processes(process.pid)) == 1
         process.terminate()
         process.wait(timeout=30)
         # Voila went with it: nothing answers on the port any more.
         with pytest.raises((urllib.error.URLError, ConnectionError)):
-            urllib.request.urlopen(url, timeout=5)
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5)
     finally:
         process.terminate()
         try:
@@ -204,6 +262,16 @@ def test_demo_serves_the_app_on_localhost():
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def test_foreign_host_names_are_told_from_local_ones():
+    from sketchrig_nb.demo_app.server import is_local_host
+
+    for host in ("127.0.0.1", "127.0.0.1:8866", "localhost", "LOCALHOST:1", "[::1]", "[::1]:8866"):
+        assert is_local_host(host), host
+    for host in ("", "evil.example", "localhost.evil.example", "127.0.0.1.nip.io", "127.0.0.1:80.evil", "::1",
+                 "[::1]evil", "127.0.0.2", "0.0.0.0:8866", "localhost:", "localhost:123456"):
+        assert not is_local_host(host), host
 
 
 def test_demo_options_cull_cap_and_skip_the_cdn():

@@ -1,6 +1,7 @@
 """Tests of gltf.py: .glb export with morph targets and a weights track, import as a BlendShapeRig."""
 import base64
 import json
+from pathlib import Path
 
 import numpy as np
 import pygltflib
@@ -224,3 +225,51 @@ def test_a_glb_whose_accessor_count_is_absurd_is_refused(tmp_path, rng):
     gltf.save(str(tmp_path / "big.glb"))
     with pytest.raises(ValueError, match="declares 1000000000 elements"):
         load_gltf_rig(tmp_path / "big.glb")
+
+
+# ------------------------------------------------------------------ sketched rigs
+def validate_with_khronos(path):
+    """The Khronos glTF validator's report on ``path`` (dict), or None where it is not installed.
+
+    ``SKETCHRIG_GLTF_VALIDATOR`` names a folder holding ``node_modules/gltf-validator``
+    (``npm install gltf-validator`` there); node must be on PATH.
+    """
+    import json
+    import os
+    import shutil
+    import subprocess
+
+    folder = os.environ.get("SKETCHRIG_GLTF_VALIDATOR")
+    if not folder or shutil.which("node") is None or not (Path(folder) / "node_modules" / "gltf-validator").is_dir():
+        return None
+    script = ("const v = require('gltf-validator'); const fs = require('fs');"
+              "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[1])))"
+              ".then(r => console.log(JSON.stringify(r.issues)));")
+    out = subprocess.run(["node", "-e", script, str(path)], cwd=folder, capture_output=True, text=True,
+                         timeout=120, check=True)
+    return json.loads(out.stdout)
+
+
+def test_a_sketch_rig_exports_its_full_strokes_as_morph_targets(tmp_path):
+    from test_sketch_rig import grid, plane_deformer
+
+    from sketchrig_nb.rigs.sketch import SketchRig
+
+    rig = SketchRig(*grid(), [plane_deformer(-2.0, 25, name="lift", interpolation="linear")[0],
+                              plane_deformer(0.0, 30, name="bend", bend=True, interpolation="rotation")[0]])
+    path = export_glb(tmp_path / "sketch.glb", rig)
+    back = load_gltf_rig(path)
+    assert back.names == rig.names
+    for k in range(rig.n_params):
+        full = np.eye(rig.n_params)[k]
+        np.testing.assert_allclose(back.deform(full), rig.deform(full), atol=1e-5)   # float32 in the file
+    extras = pygltflib.GLTF2().load(str(path)).meshes[0].extras["sketchrig"]
+    gaps = np.array(extras["linear_gap"])
+    assert "linear" in extras["note"] and gaps[0] == 0.0 and gaps[1] > 0.0
+    half = np.array([0.0, 0.5])
+    assert np.abs(back.deform(half) - rig.deform(half)).max() == pytest.approx(gaps[1], rel=0.3)
+    with pytest.raises(ValueError, match="no deformers"):
+        export_glb(tmp_path / "empty.glb", SketchRig(*grid()))
+    report = validate_with_khronos(path)
+    if report is not None:
+        assert report["numErrors"] == 0, report["messages"]

@@ -6,7 +6,9 @@ PosingTool autosave) until the test SIGKILLs it at a random instant (seeded).
 Every generation's content encodes its number, so after a kill the test
 knows which generation each pair holds and compares it, array by array,
 with what that generation saved: a pair whose JSON and arrays come from
-different saves is caught whether or not the loader notices.
+different saves is caught whether or not the loader notices. An autosave
+folder must moreover be one save's as a whole (rig, curves and session of
+the same generation) once settled as a restore settles it.
 """
 import hashlib
 import json
@@ -22,6 +24,7 @@ import pytest
 from sketchrig_nb.animation import Animation
 
 from sketchrig_nb.io import load_curves, load_rig
+from sketchrig_nb.io.folder import settle_folder
 from sketchrig_nb.rigs import BlendShapeRig
 from sketchrig_nb.surface import SurfaceCurve
 
@@ -125,6 +128,9 @@ def loaded_generations(kind, folder) -> dict:
         assert np.array_equal(back.energy, expected.energy), "animation pair is mixed"
         return {"animation": g}
     found = {}
+    if kind == "posing":
+        # What a restore does first (PosingTool.from_autosave): finish a save killed after its commit.
+        settle_folder(folder, ("rig.json", "curves.json"))
     rig = load_rig(folder / "rig")
     g = int(rig.names[0][1:].split("_")[0])
     assert np.array_equal(rig.deltas, make_rig(g).deltas), f"rig pair is mixed: names of {g}, other arrays"
@@ -138,6 +144,8 @@ def loaded_generations(kind, folder) -> dict:
         found["curves"] = g
         session = json.loads((folder / "session.json").read_text())
         found["session"] = int(session["names"][0][1:].split("_")[0])
+        # All or nothing: the rig, the curves and the session are one save's (issue 26).
+        assert len(set(found.values())) == 1, f"autosave folder mixed: {found}"
     return found
 
 

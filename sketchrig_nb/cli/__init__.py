@@ -10,11 +10,15 @@ Bad input exits with status 2 and a sentence on standard error saying what to fi
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 
 from .._validation import InputError
+from ..video.tracking import MAX_TRACKED_POINTS
 from ._common import UsageError, _bounded_int, _non_negative_float
-from .animate import cmd_animate
+from .animate import cmd_animate  # noqa: F401
+from .clips import cmd_animate_videos
 from .demo import (  # noqa: F401
     CULL_AFTER,
     MAX_KERNELS,
@@ -31,8 +35,23 @@ from .posing import cmd_export_demo_rig, cmd_pose
 __all__ = ["main", "build_parser"]
 
 
+class ArgumentsError(UsageError):
+    """A command line argparse refused; ``prog`` is the (sub)command it was given to."""
+
+    def __init__(self, prog, message):
+        super().__init__(message)
+        self.prog = prog
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are exceptions (one sentence from :func:`main`), not usage dumps."""
+
+    def error(self, message):
+        raise ArgumentsError(self.prog, f"{message} (see `{self.prog} --help`)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="sketchrig", description="Sketch-based facial articulation and posing (Chang & Jenkins, SCA 2006).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -43,10 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--port", type=_bounded_int(0, 65535), default=None,
                       help="port to serve on (a free one by default)")
     demo.add_argument("--no-browser", action="store_true", help="do not open a browser")
-    demo.add_argument("--cull-after", type=float, default=CULL_AFTER, metavar="SECONDS",
+    demo.add_argument("--cull-after", type=_non_negative_float, default=CULL_AFTER, metavar="SECONDS",
                       help="end a kernel no page is connected to after this many idle seconds (0: never; "
                            f"default {CULL_AFTER})")
-    demo.add_argument("--max-kernels", type=int, default=MAX_KERNELS, metavar="N",
+    demo.add_argument("--max-kernels", type=_bounded_int(0, 1000), default=MAX_KERNELS, metavar="N",
                       help="most kernels kept at once, one per open page (each ~400 MB); starting one more "
                            f"ends the least recently used (0: no limit; default {MAX_KERNELS})")
     demo.set_defaults(run=cmd_demo)
@@ -84,10 +103,21 @@ def build_parser() -> argparse.ArgumentParser:
                                          "file is a JSON object {name: {\"video\": [[x, y], ...], \"mesh\": "
                                          "[[x, y], ...]}}. Without --curves the face-landmark detector (the "
                                          "'video' extra) places them, and the rig's 68 landmark vertices give the "
-                                         "mesh's (--rig ict). Writes OUT.json/.npz (Animation), OUT.csv and OUT.glb.")
-    animate.add_argument("video", metavar="VIDEO")
-    animate.add_argument("--rig", required=True, help="a rig written by io.save_rig, or 'ict' (ICT-FaceKit, 15 "
-                                                      "shapes, from SKETCHRIG_DATA)")
+                                         "mesh's: its own (--rig ict), or found by the same detector on renders "
+                                         "of its rest face (a glTF face, a demo rig). Writes OUT.json/.npz "
+                                         "(Animation), OUT.csv and OUT.glb. An example: `python -m "
+                                         "sketchrig_nb.datasets.examples` prints the shipped curves file for "
+                                         "GRID's bbaf2n (docs/curves.md). Several clips (or --scheduler) are "
+                                         "written to OUT/<clip>/<clip>.*, one folder a clip; a clip that fails "
+                                         "is reported and the others go on.")
+    animate.add_argument("video", metavar="VIDEO", nargs="+",
+                         help="the clip, or several (detector-placed curves on each)")
+    animate.add_argument("--rig", required=True, help="a rig written by io.save_rig, a glTF face (.glb/.gltf "
+                                                      "with morph targets), or 'ict' (ICT-FaceKit, all 53 shapes, "
+                                                      "from SKETCHRIG_DATA)")
+    animate.add_argument("--shapes", default=None,
+                         help="animate only these shapes: comma-separated names, or 'ict15' (the 15 of "
+                              "video.ICT_VIDEO_FIFTEEN); every shape of the rig by default")
     animate.add_argument("--curves", default=None, help="curves JSON (see above); placed automatically if omitted")
     animate.add_argument("--curve-set", choices=("face", "lips"), default="face",
                          help="without --curves: brows, lids, outer lips and the chin, or outer lips only")
@@ -96,27 +126,67 @@ def build_parser() -> argparse.ArgumentParser:
                                             "default without --curves), 'auto' (a similarity when stable points "
                                             "exist; the default with --curves), ..., 'none': the paper's raw eq. 8")
     animate.add_argument("--camera", default=None, help="camera JSON of the mesh view; demo camera by default")
-    animate.add_argument("--out", default=None, help="output path without extension (default: the video's name)")
+    animate.add_argument("--out", default=None, help="output path without extension (default: the video's name, "
+                                                     "in the current folder); with several clips, the folder for "
+                                                     "their folders (default: the current folder)")
     animate.add_argument("--solver", choices=("irls", "simplex"), default="irls")
-    animate.add_argument("--points", type=_bounded_int(2, 100_000), default=16, help="points tracked per curve")
+    animate.add_argument("--points", type=_bounded_int(2, MAX_TRACKED_POINTS), default=16,
+                         help=f"points tracked per curve (at most {MAX_TRACKED_POINTS:,}: tracking holds "
+                              "points x points matrices)")
+    animate.add_argument("--workers", type=_bounded_int(1, max(64, 4 * (os.cpu_count() or 1))), default=1,
+                         help="processes posing the frames (1: in this one); they end with this command")
     animate.add_argument("--max-frames", type=_bounded_int(2), default=None)
     animate.add_argument("--reference-frame", type=_bounded_int(0), default=None,
                          help="the frame the mesh curves match (0 with --curves; the most neutral frame without)")
     animate.add_argument("--smoothing", type=_non_negative_float, default=0.0, help="Gaussian sigma in frames (0: off)")
-    animate.set_defaults(run=cmd_animate)
+    animate.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                         help="animate the clips on a dask.distributed cluster (the 'dask' extra), one clip a "
+                              "task: the scheduler's address, e.g. tcp://10.0.0.5:8786; the workers must read "
+                              "the clips at the paths given. Without it the clips run one after another here")
+    animate.set_defaults(run=cmd_animate_videos)
     return parser
 
 
+def _say(prog, error) -> None:
+    """One line on standard error: ``prog: error: <sentence>``."""
+    text = " ".join(str(error).split()) or type(error).__name__
+    print(f"{prog}: error: {text}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
+    """Run ``sketchrig``; returns the exit status.
+
+    Input the user can fix (a bad argument or file, a place that cannot be
+    written) exits 2 with one sentence on standard error, never a
+    traceback; an interrupt exits 130. Anything else is a bug: one sentence
+    and status 1 (set ``SKETCHRIG_DEBUG=1`` for the traceback).
+    """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except ArgumentsError as error:
+        _say(error.prog, error)
+        return 2
+    except SystemExit as done:                       # --help
+        return done.code if isinstance(done.code, int) else 0
+    prog = f"sketchrig {args.command}"
     try:
         return int(args.run(args) or 0)
     except (UsageError, InputError) as error:
-        print(f"sketchrig {args.command}: error: {error}", file=sys.stderr)
-        return 2
+        _say(prog, error)
     except OSError as error:
-        # A folder that cannot be made or a file that cannot be written: the user's to fix.
+        # A folder that cannot be made or a file that cannot be read or written: the user's to fix.
         where = f" {error.filename}" if error.filename else ""
-        print(f"sketchrig {args.command}: error: cannot write{where}: {error.strerror or error}", file=sys.stderr)
-        return 2
+        _say(prog, f"cannot use{where}: {error.strerror or error}")
+    except MemoryError:
+        _say(prog, "not enough memory for this input; try fewer --points or --max-frames")
+    except KeyboardInterrupt:
+        _say(prog, "interrupted")
+        return 130
+    except Exception as error:  # noqa: BLE001 - never a traceback for input; a bug says so in a sentence
+        if os.environ.get("SKETCHRIG_DEBUG"):
+            traceback.print_exc()
+        _say(prog, f"internal error ({type(error).__name__}: {error}); please report it with the command "
+                   f"line (SKETCHRIG_DEBUG=1 shows the traceback)")
+        return 1
+    return 2

@@ -1,7 +1,12 @@
-"""``sketchrig demo``: the posing and articulation tools served with Voila on 127.0.0.1, kernels culled and capped."""
+"""``sketchrig demo``: the posing and articulation tools served with Voila on 127.0.0.1, kernels culled and capped.
+
+Only loopback ``Host`` headers are answered and the page needs the token of
+the URL printed (:mod:`sketchrig_nb.demo_app.server`).
+"""
 from __future__ import annotations
 
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -92,8 +97,13 @@ def voila_environment(environ=None) -> dict:
 
 def voila_command(port: int, no_browser: bool = True, cull_after: float = CULL_AFTER,
                   max_kernels: int = MAX_KERNELS) -> list:
-    """The Voila command line ``sketchrig demo`` runs, bound to 127.0.0.1 (see :func:`voila_options`)."""
-    command = [sys.executable, "-m", "voila", str(demo_notebook()), f"--port={int(port)}",
+    """The Voila command line ``sketchrig demo`` runs, bound to 127.0.0.1 (see :func:`voila_options`).
+
+    It runs :class:`sketchrig_nb.demo_app.server.DemoVoila`: Voila that
+    answers only for a loopback ``Host`` and needs the token that
+    :func:`cmd_demo` puts in its environment (:data:`~sketchrig_nb.demo_app.server.TOKEN_VARIABLE`).
+    """
+    command = [sys.executable, "-m", "sketchrig_nb.demo_app.server", str(demo_notebook()), f"--port={int(port)}",
                *voila_options(cull_after, max_kernels)]
     if no_browser:
         command.append("--no-browser")
@@ -109,8 +119,8 @@ def demo_environment() -> dict:
 
     Posing's matrices are tiny (the 29-shape demo face's full-mesh deform is
     a 29 x 76,000 product): multi-threaded BLAS only adds synchronisation,
-    which on a busy 2-core machine made that product 8 ms instead of 0.4 ms
-    and the kernel's side of a live update miss one display frame.
+    which on a busy 2-core machine made the kernel's side of a live update
+    miss a display frame.
     """
     environment = dict(os.environ)
     for name in SINGLE_THREAD_BLAS:
@@ -144,12 +154,21 @@ def cmd_demo(args) -> int:
         raise UsageError("Voila is not installed: pip install 'sketchrig_nb[demo]'") from None
     if args.cull_after < 0 or args.max_kernels < 0:
         raise UsageError("--cull-after and --max-kernels must be 0 (off) or positive")
+    from ..demo_app.page import FOLDER_VARIABLE
+    from ..demo_app.server import TOKEN_VARIABLE
+
     port = args.port or _free_port()
     command = voila_command(port, args.no_browser, args.cull_after, args.max_kernels)
-    url = f"http://127.0.0.1:{port}/"
+    # The page needs this token (once: the browser keeps a cookie); it goes to Voila in its
+    # environment, which other users cannot read, never on its command line, which they can.
+    token = secrets.token_urlsafe(24)
+    url = f"http://127.0.0.1:{port}/?token={token}"
     print(f"sketchrig demo: serving {demo_notebook().name} at {url}  (Ctrl-C to stop)", flush=True)
+    environment = {**voila_environment(demo_environment()), TOKEN_VARIABLE: token}
+    # The Articulation tab saves its rig here: the kernel runs in the package's folder, not the user's.
+    environment.setdefault(FOLDER_VARIABLE, str(Path.cwd() / "sketched_rig"))
     # Voila's output (and its kernels', which inherit it) passes through us, less the expected noise.
-    process = subprocess.Popen(command, env=voila_environment(demo_environment()), stdout=subprocess.PIPE,
+    process = subprocess.Popen(command, env=environment, stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True, errors="replace", bufsize=1)
     copier = threading.Thread(target=_copy_log, args=(process.stdout, sys.stderr), daemon=True)
     copier.start()

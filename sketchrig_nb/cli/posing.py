@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import UsageError, _check_out, _load_rig, _read_camera, _read_stroke, _write_json
+from ._common import UsageError, _check_out, _load_rig, _output_folder, _read_camera, _read_stroke, _write_json
 
 
 def cmd_export_demo_rig(args) -> int:
@@ -16,8 +16,8 @@ def cmd_export_demo_rig(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"OUT {out} is a file; export-demo-rig writes a folder of files: give a folder path")
-    _check_out(out, "OUT")
-    out.mkdir(parents=True, exist_ok=True)
+    _output_folder(out, "OUT")
+    out.mkdir(exist_ok=True)                                 # only the last folder
     rig = demo_face()
     camera = demo_camera(args.width, args.height)
     save_rig(out / "rig", rig)
@@ -36,22 +36,22 @@ def cmd_export_demo_rig(args) -> int:
 
 def cmd_pose(args) -> int:
     from ..posing import pose
-    from ..surface import Surface, project_stroke
+    from ..surface import Surface
 
-    _check_out(args.out)
+    out = _check_out(args.out)
     rig = _load_rig(args.rig)
     camera = _read_camera(args.camera)
     reference_stroke = _read_stroke(args.reference, "reference")
     target_stroke = _read_stroke(args.target, "target")
     constraint_strokes = [_read_stroke(p, "constraint") for p in args.constraint or ()]
     surface = Surface(rig.deform(rig.rest), rig.faces)
+    reference = _on_mesh(surface, camera, reference_stroke, f"reference stroke {args.reference}")
+    constraints = [_on_mesh(surface, camera, c, f"constraint stroke {path}")
+                   for c, path in zip(constraint_strokes, args.constraint or ())]
     try:
-        reference = project_stroke(surface, camera, reference_stroke)
-        constraints = [project_stroke(surface, camera, c) for c in constraint_strokes]
         result = pose(rig, camera, reference, target_stroke, constraints, solver=args.solver, l2=args.l2)
     except ValueError as error:
         raise UsageError(str(error)) from None
-    out = Path(args.out)
     base = out.with_suffix("") if out.suffix in (".json", ".png") else out
     record = {
         "format": "sketchrig.pose_result/1",
@@ -71,6 +71,16 @@ def cmd_pose(args) -> int:
           f"{result.pixel_error:.2f} px; moved {moved}")
     print(f"wrote {params_path} and {png}")
     return 0
+
+
+def _on_mesh(surface, camera, stroke, what):
+    """The stroke's curve on the mesh (project_stroke); a UsageError naming the stroke when it misses."""
+    from ..surface import project_stroke
+
+    try:
+        return project_stroke(surface, camera, stroke)
+    except ValueError as error:
+        raise UsageError(f"the {what}: {error}") from None
 
 
 def _write_pose_picture(path, rig, camera, reference, target_stroke, result, constraints=()):

@@ -1,14 +1,14 @@
 """ICT-FaceKit (USC ICT, MIT licence): its neutral face and 53 expression shapes as a BlendShapeRig."""
 from __future__ import annotations
 
-import json
 import os
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from .._validation import InputError, InputTypeError
+from .._validation import InputError, InputTypeError, as_int_array
+from ..io.reading import FileFormatError, check_budget, inside_folder, read_json_file
 from ..rigs.blendshape import BlendShapeRig
 from .obj import read_obj
 
@@ -46,12 +46,50 @@ def _ict_model_dir(path) -> Path:
 
 
 def _ict_indices(model_dir: Path) -> dict:
-    with open(model_dir / _ICT_INDICES, encoding="utf-8") as handle:
-        indices = json.load(handle)
+    """``vertex_indices.json``, checked: expression names of files in the folder, whole landmark ids."""
+    source = model_dir / _ICT_INDICES
+    indices = read_json_file(source, "ICT-FaceKit's vertex_indices.json")
+    if not isinstance(indices, dict):
+        raise FileFormatError(f"{source} must hold a JSON object, got a {type(indices).__name__}")
     for key in ("expressions", "idx_to_landmark_verts"):
         if key not in indices:
-            raise InputError(f"{model_dir / _ICT_INDICES} must have a {key!r} entry, got keys {sorted(indices)}")
+            raise FileFormatError(f"{source} must have a {key!r} entry, got keys {sorted(indices)[:20]}")
+    names = indices["expressions"]
+    if not isinstance(names, list) or not all(isinstance(name, str) for name in names):
+        raise FileFormatError(f"{source}: 'expressions' must be a list of names, got {names!r:.80}")
+    for k, name in enumerate(names):
+        _expression_file(model_dir, name, f"expression {k}")
+    if len(set(names)) != len(names):
+        twice = sorted({name for name in names if names.count(name) > 1})
+        raise FileFormatError(f"{source}: 'expressions' names {twice[:5]} more than once")
+    try:
+        indices["idx_to_landmark_verts"] = as_int_array(indices["idx_to_landmark_verts"], "idx_to_landmark_verts")
+    except InputError as error:
+        raise FileFormatError(f"{source}: {error}") from None
+    if indices["idx_to_landmark_verts"].ndim != 1:
+        raise FileFormatError(f"{source}: 'idx_to_landmark_verts' must be a list of vertex ids")
     return indices
+
+
+def _expression_file(model_dir: Path, name: str, what: str) -> Path:
+    """``model_dir/<name>.obj``, refused unless it is a plain name of a file in that folder."""
+    source = model_dir / _ICT_INDICES
+    if "/" in name or "\\" in name or name in ("", ".", ".."):
+        raise FileFormatError(f"{source}: {what} is {name!r:.80}, which is not the name of a file in "
+                              f"{model_dir}; only files in that folder are read")
+    return inside_folder(model_dir, f"{name}.obj", source, what)
+
+
+def _checked_landmarks(indices: dict, vertex_count: int, model_dir: Path) -> np.ndarray:
+    """The landmark ids, read-only, refused unless each indexes one of ``vertex_count`` vertices."""
+    landmarks = indices["idx_to_landmark_verts"]
+    if landmarks.size and (landmarks.min() < 0 or landmarks.max() >= vertex_count):
+        raise FileFormatError(f"{model_dir / _ICT_INDICES}: 'idx_to_landmark_verts' holds ids in "
+                              f"{landmarks.min()}..{landmarks.max()}, expected ids of the {vertex_count} vertices "
+                              f"0..{vertex_count - 1}")
+    landmarks = landmarks.copy()
+    landmarks.setflags(write=False)
+    return landmarks
 
 
 def ict_landmarks(path) -> np.ndarray:
@@ -68,8 +106,10 @@ def ict_landmarks(path) -> np.ndarray:
         ``vertex_indices.json["idx_to_landmark_verts"]``, 0-based ids into the
         neutral mesh (and into a ``skin_only`` rig: all lie on the skin).
     """
-    indices = _ict_indices(_ict_model_dir(path))
-    return np.asarray(indices["idx_to_landmark_verts"], dtype=np.int64)
+    model_dir = _ict_model_dir(path)
+    indices = _ict_indices(model_dir)
+    neutral, _ = read_obj(model_dir / _ICT_NEUTRAL, faces=False)
+    return _checked_landmarks(indices, len(neutral), model_dir)
 
 
 def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: int = 1) -> BlendShapeRig:
@@ -90,9 +130,8 @@ def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: i
         the triangles among them), dropping eyes, teeth, mouth socket and
         lashes. Vertex ids (and the landmarks) are unchanged.
     workers : int
-        Threads reading the expression files. numpy's text parsing holds
-        the GIL, so more than one helps only when the files sit on slow
-        storage (measured here: all 53 in about 2 s either way).
+        Threads reading the expression files; numpy's text parsing holds
+        the GIL, so more than one helps only on slow storage.
 
     Returns
     -------
@@ -105,9 +144,13 @@ def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: i
     FileNotFoundError
         The folder, the neutral mesh, the index file or an expression file is
         missing.
-    ValueError
-        An unknown expression name, or a shape whose vertex count differs
-        from the neutral mesh's.
+    InputError
+        An unknown expression name.
+    FileFormatError
+        An InputError: ``vertex_indices.json`` names an expression outside
+        the folder (``../x``) or a landmark id past the vertices; a shape's
+        vertex count differs from the neutral's; the shapes exceed
+        :data:`~sketchrig_nb.io.reading.MAX_READ_BYTES`; :func:`read_obj` refuses a file.
     """
     model_dir = _ict_model_dir(path)
     indices = _ict_indices(model_dir)
@@ -121,17 +164,18 @@ def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: i
         unknown = [name for name in names if name not in available]
         if unknown:
             raise InputError(f"unknown ICT-FaceKit expressions {unknown}; the model has {available}")
-    missing = [name for name in names if not (model_dir / f"{name}.obj").is_file()]
+    missing = [name for name in names if not _expression_file(model_dir, name, repr(name)).is_file()]
     if missing:
         raise FileNotFoundError(
             f"expected one OBJ per expression in {model_dir}; missing {[m + '.obj' for m in missing]}"
         )
     neutral, faces = read_obj(model_dir / _ICT_NEUTRAL)
+    check_budget(len(names) * neutral.size * 8, model_dir, f"{len(names)} shapes of {len(neutral)} vertices")
 
     def read_shape(name):
-        shape, _ = read_obj(model_dir / f"{name}.obj", faces=False)
+        shape, _ = read_obj(_expression_file(model_dir, name, repr(name)), faces=False)
         if shape.shape != neutral.shape:
-            raise InputError(
+            raise FileFormatError(
                 f"{name}.obj must have the neutral mesh's {len(neutral)} vertices, got {len(shape)}"
             )
         return shape
@@ -146,7 +190,5 @@ def load_ict_facekit(path, expressions=None, skin_only: bool = False, workers: i
         neutral, deltas = neutral[:keep], deltas[:, :keep]
         faces = faces[np.all(faces < keep, axis=1)]
     rig = BlendShapeRig(neutral, deltas, faces, names)
-    landmarks = np.asarray(indices["idx_to_landmark_verts"], dtype=np.int64)
-    landmarks.setflags(write=False)
-    rig.landmarks = landmarks
+    rig.landmarks = _checked_landmarks(indices, len(neutral), model_dir)
     return rig

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import InputError, InputTypeError
+from .._validation import InputTypeError
 from ..rigs.registry import RIG_KINDS as _RIG_KINDS
 from .atomic import (
     _fsync_directory,
@@ -22,6 +22,15 @@ from .atomic import (
     _write_temporary,
     file_sha256,
 )
+from .reading import (
+    MAX_JSON_BYTES,
+    FileFormatError,
+    check_budget,
+    describe_bytes,
+    open_regular_file,
+    parse_json,
+    read_regular_file,
+)
 
 FORMAT_VERSION = 2
 _READABLE_FORMATS = (1, 2)
@@ -29,14 +38,6 @@ _READABLE_FORMATS = (1, 2)
 _ARRAY_KINDS = "biuf"
 #: Deflate cannot expand data by more than about 1032:1, so a larger ratio is a lie.
 _MAX_DEFLATE_RATIO = 1032
-
-
-class FileFormatError(InputError):
-    """A file that exists but does not hold what it should (corrupt, truncated, mixed).
-
-    An :class:`~sketchrig_nb.InputError`: the file a person gave is at fault,
-    so the tools show it as a sentence.
-    """
 
 
 def _check_savable(arrays: dict) -> dict:
@@ -129,16 +130,8 @@ def _staged_arrays(npz_path: Path, arrays: dict, document: dict) -> Path:
 
 
 def _read_json(path: Path) -> dict:
-    """A JSON object from ``path``; FileFormatError for anything else."""
-    data = Path(path).read_bytes()
-    try:
-        document = json.loads(data.decode("utf-8"))
-    except UnicodeDecodeError as error:
-        raise FileFormatError(f"{path} is not UTF-8 text, so not a JSON file: {error}") from None
-    except json.JSONDecodeError as error:
-        raise FileFormatError(f"{path} is not valid JSON ({error}); it may be truncated") from None
-    except RecursionError:
-        raise FileFormatError(f"{path} nests JSON too deeply to be one of our files") from None
+    """A JSON object from ``path`` (a regular file of at most MAX_JSON_BYTES); FileFormatError for anything else."""
+    document = parse_json(read_regular_file(path, MAX_JSON_BYTES, "a JSON file"), path)
     if not isinstance(document, dict):
         raise FileFormatError(f"{path} must hold a JSON object {{...}}, got a {type(document).__name__}")
     return document
@@ -157,8 +150,14 @@ def read_json_document(path) -> dict:
     return _read_json(Path(path))
 
 
-def _check_header(archive, info, file_size: int, path: Path) -> None:
-    """Compare an npy member's declared shape and dtype with the bytes the archive holds for it."""
+def _check_header(archive, info, file_size: int, path: Path) -> int:
+    """Compare an npy member's declared shape and dtype with the bytes the archive holds for it.
+
+    Returns
+    -------
+    int
+        The bytes its array takes once decompressed.
+    """
     member = f"{path} member {info.filename!r}"
     if not info.filename.endswith(".npy"):
         raise FileFormatError(f"{member} is not an .npy array")
@@ -183,6 +182,7 @@ def _check_header(archive, info, file_size: int, path: Path) -> None:
     if needed != info.file_size - header_size:
         raise FileFormatError(f"{member} declares shape {shape} of {dtype} ({needed} bytes) but holds "
                               f"{info.file_size - header_size} bytes")
+    return needed
 
 
 def _read_npz(stream, path: Path) -> dict:
@@ -193,8 +193,8 @@ def _read_npz(stream, path: Path) -> dict:
     try:
         with zipfile.ZipFile(stream) as archive:
             infos = archive.infolist()
-            for info in infos:
-                _check_header(archive, info, file_size, path)
+            needed = sum(_check_header(archive, info, file_size, path) for info in infos)
+            check_budget(needed, path, f"{len(infos)} arrays decompressed from {describe_bytes(file_size)}")
             arrays = {}
             for info in infos:
                 with archive.open(info) as member:
@@ -210,14 +210,14 @@ def _read_npz(stream, path: Path) -> dict:
 def _matching_arrays(json_path: Path, npz_path: Path, wanted: str | None) -> dict:
     """The arrays of the ``.npz`` whose sha256 is ``wanted`` (face.npz, else the staged file)."""
     if wanted is None:                                   # format 1: no hash to check
-        with open(npz_path, "rb") as stream:
+        with open_regular_file(npz_path, "an .npz file") as stream:
             return _read_npz(stream, npz_path)
     found = []
     # face.npz, then the staged file of a save killed after its commit, then face.npz again
     # in case a concurrent save finished its step 3 between the first two looks.
     for candidate in (npz_path, _staged(npz_path), npz_path):
         try:
-            stream = open(candidate, "rb")
+            stream = open_regular_file(candidate, "an .npz file")
         except FileNotFoundError:
             continue
         with stream:
@@ -236,7 +236,7 @@ def _matching_arrays(json_path: Path, npz_path: Path, wanted: str | None) -> dic
 
 def _raise_if_corrupt(npz_path: Path) -> None:
     try:
-        with open(npz_path, "rb") as stream:
+        with open_regular_file(npz_path, "an .npz file") as stream:
             _read_npz(stream, npz_path)
     except FileNotFoundError:
         pass
