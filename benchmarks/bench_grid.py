@@ -59,7 +59,7 @@ def lip_gap(points):
     return np.linalg.norm(points[:, INNER_UP] - points[:, INNER_DOWN], axis=-1).mean(axis=1)
 
 
-def run_clip(video, rig, curve_set, head_motion, measured, second_gap=None, repeat=1, **options):
+def run_clip(video, rig, curve_set, head_motion, measured, second_gap=None, repeat=1, measure_ids=None, **options):
     """One clip and curve set through animate_video, ``repeat`` times: the poses of the last run (every run
     poses the same), each stage's time the least of the runs (what the machine can do when nothing else runs)."""
     runs = []
@@ -71,7 +71,9 @@ def run_clip(video, rig, curve_set, head_motion, measured, second_gap=None, repe
     s = {k: min(r[1][k] for r in runs) for k in runs[0][1]}
     cpu = {k: min(r[2][k] for r in runs) for k in runs[0][2]}         # an older package has no cpu_seconds
     x = result.animation.x
-    posed = np.stack([rig.deform(p)[rig.landmarks] for p in x])
+    # The face's lip gap is read at the rig's own landmark vertices (ICT's ids), or at the ones found (the demo).
+    ids = rig.landmarks if measure_ids is None else measure_ids
+    posed = np.stack([rig.deform(p)[ids] for p in x])
     corr = float(np.corrcoef(lip_gap(posed), lip_gap(measured))[0, 1])
     corr_second = _correlation(lip_gap(posed), second_gap)
     untracked = [i for i, n in enumerate(rig.names) if n.startswith(UNTRACKED[curve_set])]
@@ -91,6 +93,27 @@ def _correlation(a, b):
     return float(np.corrcoef(a[known], b[known])[0, 1])
 
 
+#: ``--rigs``: ICT's hand-picked 15 and all 53 shapes with its own landmark ids; "-found" with the ids
+#: the detector finds on renders of the rest face (video.find_landmarks); the demo face has no ids of its own.
+BENCH_RIGS = ("ict15", "ict53", "ict53-found", "demo-found")
+
+
+def _bench_rig(name):
+    """(name, rig, landmark ids or None for the rig's own) of a ``--rigs`` entry."""
+    from sketchrig_nb.video import find_landmarks
+
+    if name == "demo-found":
+        rig = datasets.demo_face()
+    else:
+        rig = datasets.load_ict_facekit(datasets.ict_facekit_path(), ICT_FIFTEEN if name == "ict15" else None)
+    found = find_landmarks(rig.rest_vertices, rig.faces).ids if name.endswith("-found") else None
+    if found is not None and getattr(rig, "landmarks", None) is not None:
+        error = np.linalg.norm(rig.rest_vertices[found] - rig.rest_vertices[rig.landmarks], axis=1)[17:] * 10
+        print(f"{name}: found landmarks {np.median(error):.1f} mm median, {error.max():.1f} mm at most from "
+              f"the rig's own on the 51 inner-face points")
+    return name, rig, found
+
+
 def _tracked_landmarks(detector, mesh, dlib_landmarks):
     """animate_video's ``landmarks=`` for ``--detector``: {} for its own (dlib), else MediaPipe's or the mean."""
     if detector == "dlib":
@@ -101,6 +124,8 @@ def _tracked_landmarks(detector, mesh, dlib_landmarks):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rigs", nargs="*", default=["ict15", "ict53"], choices=BENCH_RIGS,
+                        help="rigs to animate (ict53-found / demo-found: landmarks found on renders)")
     parser.add_argument("--clips", nargs="*", default=None, help="clip names without .mpg; all by default")
     parser.add_argument("--sets", nargs="*", default=["lips", "face"], choices=["lips", "face"])
     parser.add_argument("--head-motion", default="perspective",
@@ -134,7 +159,7 @@ def main(argv=None):
         raise SystemExit("needs SKETCHRIG_DATA with grid/ and the ICT-FaceKit (see /work/shared/data/README)")
     head = None if args.head_motion == "none" else args.head_motion
     clips = sorted(p.stem for p in folder.glob("*.mpg")) if args.clips is None else args.clips
-    rig = datasets.load_ict_facekit(datasets.ict_facekit_path(), ICT_FIFTEEN)
+    rigs = [_bench_rig(name) for name in args.rigs]
     options = {"drift": None if args.drift == "none" else args.drift, "offsets": not args.no_offsets}
     if args.detector_gain is not None:
         options["detector_gain"] = args.detector_gain
@@ -145,7 +170,7 @@ def main(argv=None):
         if args.detector != "dlib":
             raise SystemExit(f"--detector {args.detector} needs MediaPipe")
     print(f"the pipeline tracks {args.detector}'s landmarks")
-    print(f"{'clip':<16} {'set':<5} {'corr':>6} {'corr mp':>7} {'dlib~mp':>7} {'untracked':>9} {'px':>5} "
+    print(f"{'clip':<16} {'rig':<10} {'set':<5} {'corr':>6} {'corr mp':>7} {'dlib~mp':>7} {'untracked':>9} {'px':>5} "
           f"{'ref':>4} {'det fps':>8} {'track fps':>9} "
           f"{'head+eq8 fps':>12} {'anim fps':>8} {'track+head+anim fps':>19} {'(cpu)':>6}")
     for clip in clips:
@@ -161,10 +186,12 @@ def main(argv=None):
             _mediapipe_reference.disagreement_sheet(video, dlib_lips, _mediapipe_reference.inner_lips(mesh),
                                                     args.sheet)
         tracked = _tracked_landmarks(args.detector, mesh, landmarks)
-        for curve_set in args.sets:
-            r = run_clip(video, rig, curve_set, head, landmarks, second_gap, args.repeat, **options, **tracked)
+        for (rig_name, rig, ids), curve_set in ((r, c) for r in rigs for c in args.sets):
+            r = run_clip(video, rig, curve_set, head, landmarks, second_gap, args.repeat, measure_ids=ids,
+                         landmark_vertices=ids, **options, **tracked)
             together = r["track"] + r["head"] + r["animate"]
-            print(f"{clip:<16} {curve_set:<5} {r['corr']:>6.3f} {r['corr_second']:>7.3f} {agreement:>7.3f} "
+            print(f"{clip:<16} {rig_name:<10} {curve_set:<5} {r['corr']:>6.3f} {r['corr_second']:>7.3f} "
+                  f"{agreement:>7.3f} "
                   f"{r['untracked']:>9.2f} {r['px']:>5.2f} "
                   f"{r['reference']:>4d} {detect_fps:>8.1f} {r['frames'] / r['track']:>9.1f} "
                   f"{r['frames'] / r['head']:>12.1f} {r['frames'] / r['animate']:>8.1f} "

@@ -68,6 +68,38 @@ def test_gain_and_reference_frame(rng):
         retarget(tracks, drawn, reference_frame=6)
 
 
+def test_curve_frames_give_named_curves_a_reference_frame_of_their_own(rng):
+    tracks, changes = tracks_with_changes(rng)
+    drawn = [np.array([[0.0, 0.0], [40.0, 0.0]]), np.array([[0.0, 0.0], [30.0, 0.0]])]
+    result = retarget(tracks, drawn, reference_frame=1, curve_frames={"arc": 4}, head_motion=None)
+    plain = retarget(tracks, drawn, reference_frame=1, head_motion=None)
+    assert np.array_equal(result["line"], plain["line"])         # the others keep reference_frame
+    arc = resample(drawn[1], 8)
+    ratio = polyline_length(arc) / polyline_length(tracks.points[4, 1])
+    # At its own frame the arc is C_u itself; elsewhere eq. 8 from that frame.
+    assert np.allclose(result["arc"][4], arc)
+    assert np.allclose(result["arc"], arc[None] + ratio * (changes[:, 1] - changes[4, 1]))
+    with pytest.raises(ValueError, match="not tracked"):
+        retarget(tracks, drawn, curve_frames={"nose": 2})
+    with pytest.raises(ValueError, match=r"curve_frames\['arc'\]"):
+        retarget(tracks, drawn, curve_frames={"arc": 6})
+
+
+def test_closed_mouth_frame_is_the_most_closed_mouth_blink_or_not():
+    from sketchrig_nb.video import closed_mouth_frame, neutral_frame
+    frames, n = 12, 16
+    x = np.linspace(100, 160, n)
+    gap = np.array([6, 5, 4, 5, 6, 7, 6, 5, 1, 2, 4, 6], float)      # most closed on frame 8
+    upper = np.stack([np.c_[x, np.full(n, 200.0)]] * frames)
+    lower = np.stack([np.c_[x, np.full(n, 200.0 + g)] for g in gap])
+    lid = np.stack([np.c_[x, np.full(n, 150.0 + (4.0 if f in (7, 8, 9) else 0.0))] for f in range(frames)])
+    points = np.stack([upper, lower, lid, lid], axis=1)
+    tracks = TrackedCurves(points, np.ones(points.shape[:3], bool),
+                           ("outer_upper_lip", "outer_lower_lip", "upper_lid_L", "upper_lid_R"), 25.0)
+    assert closed_mouth_frame(tracks) == 8
+    assert neutral_frame(tracks) == 2            # the eyes blink on 7-9: the eyes' rest is elsewhere
+
+
 def test_lost_frames_are_passed_on(rng):
     tracks, _ = tracks_with_changes(rng)
     tracks.valid[2, 1] = False

@@ -155,6 +155,26 @@ def test_tracking_bad_input(rng):
         track_curves(video, [np.array([[1.0, np.nan], [3.0, 4.0]])])
 
 
+def test_tracking_caps_points_and_fits_curves_in_groups_that_change_no_number(rng, monkeypatch):
+    """Issue 26: P x P matrices are bounded: P is capped, and curves are re-formed a few at a time."""
+    import time
+
+    from sketchrig_nb.video import tracking
+
+    shifts = np.c_[np.linspace(0, 4, 6), np.linspace(0, -2, 6)]
+    frames = shifted_video(rng, shifts)
+    frames[3, 35:65, 82:115] = 128                           # some points lost: the fit re-forms them
+    video = read_video(frames, channel_order="rgb")
+    together = track_curves(video, two_curves(), n_points=40)
+    monkeypatch.setattr(tracking, "TRACKING_MEMORY", 5 * 8 * 40 * 40)      # one curve at a time
+    apart = track_curves(video, two_curves(), n_points=40)
+    assert np.array_equal(together.points, apart.points) and np.array_equal(together.valid, apart.valid)
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=f"2..{tracking.MAX_TRACKED_POINTS}"):
+        track_curves(video, two_curves(), n_points=100_000)
+    assert time.perf_counter() - start < 2
+
+
 def test_tracked_curves_save_and_load_exactly(tmp_path, rng):
     points = rng.normal(50, 10, (4, 2, 6, 2))
     valid = rng.random((4, 2, 6)) > 0.3
@@ -476,20 +496,29 @@ def test_cli_animate_a_clip_with_no_coordinates(tmp_path, capsys):
     from sketchrig_nb.datasets import grid_path, ict_facekit_path
     if ict_facekit_path() is None or grid_path() is None or not (grid_path() / "lbax4n.mpg").exists():
         pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit or no grid/lbax4n.mpg")
+    clip = str(grid_path() / "lbax4n.mpg")
     out = tmp_path / "lbax4n"
-    assert main(["animate", str(grid_path() / "lbax4n.mpg"), "--rig", "ict", "--max-frames", "30",
-                 "--out", str(out)]) == 0
+    assert main(["animate", clip, "--rig", "ict", "--max-frames", "30", "--out", str(out)]) == 0
     for suffix in (".json", ".npz", ".csv", ".glb"):
         assert out.with_suffix(suffix).is_file(), suffix
     from sketchrig_nb.video import Animation
     animation = Animation.load(out)
-    assert animation.n_frames == 30 and animation.x.shape[1] == 15 and not animation.failed.any()
-    # A rig file that does not know its landmarks needs --curves: said in one line, exit status 2.
+    # --rig ict is the whole face; --shapes asks for a subset.
+    assert animation.n_frames == 30 and animation.x.shape[1] == 53 and not animation.failed.any()
+    assert main(["animate", clip, "--rig", "ict", "--shapes", "ict15", "--max-frames", "8", "--out", str(out)]) == 0
+    assert Animation.load(out).x.shape[1] == 15
+    assert main(["animate", clip, "--rig", "ict", "--shapes", "jawOpen,nosuchShape", "--out", str(out)]) == 2
+    assert "nosuchShape" in capsys.readouterr().err
+    # A rig file and a glTF face with no landmark ids of their own: found on renders of the rest face.
     from sketchrig_nb import datasets
+    from sketchrig_nb.gltf import export_glb
     from sketchrig_nb.io import save_rig
-    save_rig(tmp_path / "demo", datasets.demo_face())
-    assert main(["animate", str(grid_path() / "lbax4n.mpg"), "--rig", str(tmp_path / "demo"), "--out", str(out)]) == 2
-    assert "--curves" in capsys.readouterr().err
+    demo = datasets.demo_face().subset(datasets.DEMO_FIFTEEN)
+    save_rig(tmp_path / "demo", demo)
+    export_glb(tmp_path / "demo.glb", demo)
+    for rig in (str(tmp_path / "demo"), str(tmp_path / "demo.glb")):
+        assert main(["animate", clip, "--rig", rig, "--max-frames", "8", "--out", str(out)]) == 0, rig
+        assert Animation.load(out).x.shape[1] == 15
 
 
 def test_one_euro_removes_jitter_on_a_still_point_and_does_not_lag_a_fast_one(rng):
@@ -715,3 +744,34 @@ def test_pyramid_levels_checks_its_curves():
             pyramid_levels(bad)
     with pytest.raises(ValueError, match="win_size"):
         pyramid_levels({"a": np.array([[0.0, 0.0], [90.0, 0.0]])}, win_size=1)
+
+
+@pytest.mark.data
+def test_every_shape_of_a_rig_follows_the_speakers_lips():
+    """ICT's 53 shapes and the demo face (landmarks found on renders) open the mouth when the speaker does.
+
+    lwbsza's lips close fully only mid-blink, and lbax4n's speaker presses them: the clips where a face
+    searched over every shape pushed its lips through each other (mouthClose alone), or was mapped from
+    a half-open mouth, before the mouth took its own rest frame.
+    """
+    needs_detector()
+    from sketchrig_nb.datasets import grid_path, ict_facekit_path, load_ict_facekit
+    from sketchrig_nb.video import animate_video, detect_landmarks, rig_landmarks
+    if ict_facekit_path() is None or grid_path() is None or not (grid_path() / "lwbsza.mpg").exists():
+        pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit or no grid/lwbsza.mpg")
+    inner = [61, 62, 63], [67, 66, 65]
+
+    def gap(points):
+        return np.linalg.norm(points[:, inner[0]] - points[:, inner[1]], axis=-1).mean(axis=1)
+
+    for clip, rig, least in (("lwbsza", load_ict_facekit(ict_facekit_path()), 0.85),
+                             ("lbax4n", datasets.demo_face(), 0.8)):
+        video = read_video(grid_path() / f"{clip}.mpg")
+        landmarks = detect_landmarks(video)
+        result = animate_video(video, rig, landmarks=landmarks)
+        ids = rig_landmarks(rig)                   # ICT's own ids; the demo face's found ones
+        posed = np.stack([rig.deform(x)[ids] for x in result.animation.x])
+        correlation = np.corrcoef(gap(posed), gap(landmarks))[0, 1]
+        assert correlation >= least, f"{clip}: lip-gap correlation {correlation:.3f} on {rig}"
+        if clip == "lwbsza":                       # its most closed mouth is mid-blink
+            assert result.mouth_frame != result.reference_frame

@@ -8,8 +8,9 @@ and pose every frame (:mod:`.sequence`), giving an :class:`Animation`
 :mod:`.detect` places the curves with an offline landmark detector (the
 ``video`` extra), :mod:`.head_motion` removes the head's motion before eq. 8,
 :mod:`.filters` holds the flow's drift with the detector, :mod:`.offsets`
-poses each feature with a free image shift, and :mod:`.auto` chains it all
-(:func:`animate_video`).
+poses each feature with a free image shift, :mod:`.auto` chains it all
+(:func:`animate_video`), and :mod:`.batch` runs it on many clips, on any
+executor (:func:`animate_clips`).
 """
 from .animation import Animation, smooth_poses
 from .auto import (
@@ -19,24 +20,31 @@ from .auto import (
     animate_video,
     front_camera,
     landmark_references,
+    lip_crossing_shapes,
     measurable_shapes,
+    rig_landmarks,
 )
+from .batch import ClipResult, animate_clips, write_animation
 from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_landmarks, detector_available
 from .filters import blend_landmarks, filter_tracks, one_euro
 from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
+from .mesh_landmarks import MeshLandmarks, find_landmarks
 from .offsets import animate_with_offsets
 from .reading import Video, read_video
-from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
+from .retargeting import RetargetedCurves, closed_mouth_frame, neutral_frame, reference_strokes, retarget
 from .sequence import animate
 from .synthetic import marked_colors, render_video
 from .tracking import TrackedCurves, draw_tracks, track_curves
 
 __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "draw_tracks", "curves_from_landmarks",
            "LANDMARK_LAYOUTS", "FEATURE_NAMES", "RetargetedCurves", "retarget", "reference_strokes",
-           "neutral_frame", "animate", "Animation", "smooth_poses", "render_video", "marked_colors",
+           "neutral_frame", "closed_mouth_frame", "animate", "Animation", "smooth_poses", "render_video",
+           "marked_colors",
            "detector_available", "detect_landmarks", "automatic_curves", "STABLE_LANDMARKS_68",
            "HEAD_MODELS", "fit_head_motion", "remove_head_motion",
            "animate_video", "VideoAnimation", "CURVE_SETS", "front_camera", "landmark_references",
            "measurable_shapes", "ICT_VIDEO_FIFTEEN", "one_euro", "filter_tracks", "blend_landmarks",
-           "animate_with_offsets"]
+           "animate_with_offsets", "rig_landmarks", "lip_crossing_shapes", "find_landmarks", "MeshLandmarks",
+           "animate_clips",
+           "ClipResult", "write_animation"]

@@ -20,12 +20,13 @@ Multi-PIE landmarks sit on its mesh (``rig.landmarks``, as
 """
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import InputError, as_float_array, as_number, as_whole
+from .._validation import InputError, as_float_array, as_landmark_ids, as_number, as_whole
 from ..camera import Camera
 from ..rigs.blendshape import BlendShapeRig
 from ..surface import Surface, project_stroke
@@ -33,13 +34,15 @@ from .detect import automatic_curves, detect_landmarks
 from .filters import DETECTOR_GAIN, blend_landmarks, filter_tracks, fuse_landmarks
 from .head_motion import stabilise_perspective
 from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
+from .mesh_landmarks import find_landmarks
 from .offsets import animate_with_offsets, feature_groups
 from .reading import read_video
-from .retargeting import RetargetedCurves, neutral_frame, reference_strokes, retarget
+from .retargeting import RetargetedCurves, closed_mouth_frame, neutral_frame, reference_strokes, retarget
 from .sequence import animate
 from .tracking import TrackedCurves, track_curves
 
-__all__ = ["ICT_VIDEO_FIFTEEN", "measurable_shapes", "pyramid_levels", "CURVE_SETS", "TRACKED_CURVES",
+__all__ = ["rig_landmarks", "lip_crossing_shapes",
+           "ICT_VIDEO_FIFTEEN", "measurable_shapes", "pyramid_levels", "CURVE_SETS", "TRACKED_CURVES",
            "REFERENCE_ANCHORS", "VideoAnimation", "animate_video", "front_camera", "landmark_references"]
 
 #: ICT-FaceKit's shapes for video: the mouth's seven, brows' six, two blinks
@@ -52,6 +55,9 @@ ICT_VIDEO_FIFTEEN = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFunnel", "
 #: curve posed that is not among them (the chin) is tracked as well.
 TRACKED_CURVES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
                   "outer_upper_lip", "outer_lower_lip", "inner_upper_lip", "inner_lower_lip")
+
+#: The curves that take the mouth's own reference frame (:func:`~sketchrig_nb.video.retargeting.closed_mouth_frame`).
+MOUTH_CURVES = ("outer_upper_lip", "outer_lower_lip", "inner_upper_lip", "inner_lower_lip", "chin")
 
 #: Named groups of curves for ``curves=``. The face's include the chin: the lips alone cannot tell
 #: the jaw from the lips' own motion (a 53-shape face opens the mouth with mouthLowerDown_L/R and
@@ -75,6 +81,8 @@ class VideoAnimation:
     references: dict
     camera: Camera
     reference_frame: int
+    #: The frame the mouth's curves (:data:`MOUTH_CURVES`) take as the mesh's rest (eq. 8).
+    mouth_frame: int
     #: Seconds per stage: "detect" (frame 0, or every frame with ``drift``), "track", "head_motion"
     #: (with eq. 8), "animate".
     seconds: dict = field(default_factory=dict)
@@ -93,6 +101,39 @@ def front_camera(rig, landmark_vertices, width: int = 640, height: int = 480, di
     return Camera.look_at(centre + [0.0, 0.0, distance], centre, fov=fov, width=width, height=height)
 
 
+def rig_landmarks(rig) -> np.ndarray:
+    """(68,) the rig's landmark vertex ids: ``rig.landmarks`` when it ships them, else found on its rest face.
+
+    Found by the detector on renders (:func:`.mesh_landmarks.find_landmarks`,
+    a few seconds), once for each rest mesh in a process: the result is a
+    function of the mesh alone, kept by a digest of its vertices and faces.
+    Set ``rig.landmarks`` to the result and :func:`~sketchrig_nb.io.save_rig`
+    keeps them with the rig.
+
+    Raises
+    ------
+    InputError
+        For a rig with no rest mesh, or one the detector finds no face on.
+    ImportError
+        Without the ``video`` extra, for a rig with no landmarks of its own.
+    """
+    shipped = getattr(rig, "landmarks", None)
+    if shipped is not None:
+        return np.asarray(shipped, dtype=np.int64)
+    if not hasattr(rig, "rest_vertices") or not hasattr(rig, "faces"):
+        raise InputError(f"{type(rig).__name__} has no rest mesh to find landmark vertices on: pass "
+                         "landmark_vertices= (68 vertex ids in the Multi-PIE markup)")
+    vertices, faces = np.ascontiguousarray(rig.rest_vertices), np.ascontiguousarray(rig.faces)
+    key = hashlib.sha256(vertices.tobytes() + faces.tobytes()).hexdigest()
+    if key not in _FOUND_LANDMARKS:
+        _FOUND_LANDMARKS[key] = find_landmarks(vertices, faces).ids
+    return _FOUND_LANDMARKS[key]
+
+
+#: Landmark vertices found on rest meshes this process, by the digest of the mesh (:func:`rig_landmarks`).
+_FOUND_LANDMARKS: dict = {}
+
+
 def landmark_references(rig, camera, landmark_vertices, names) -> dict:
     """Reference curves on the mesh through its 68 landmark vertices, as eq. 8's C_u.
 
@@ -100,9 +141,7 @@ def landmark_references(rig, camera, landmark_vertices, names) -> dict:
     landmarks (:data:`LANDMARK_LAYOUTS` ``"68"``) as the detector's curve of
     that name, so the video's and the mesh's curves match point for point.
     """
-    ids = np.asarray(landmark_vertices, dtype=np.int64)
-    if ids.shape != (68,):
-        raise InputError(f"landmark_vertices must be 68 vertex ids (Multi-PIE markup), got shape {ids.shape}")
+    ids = as_landmark_ids(landmark_vertices, len(rig.rest_vertices))
     vertices = rig.deform(rig.rest)
     surface = Surface.shared(vertices, rig.faces)        # clip after clip on one rig: one ray-casting structure
     spec = LANDMARK_LAYOUTS["68"]["curves"]
@@ -112,18 +151,15 @@ def landmark_references(rig, camera, landmark_vertices, names) -> dict:
 
 #: Anchors of a reference curve that :func:`landmark_references` does not place one per ~4 px. The chin
 #: (~250 px on ICT's front view) would get 53, as many as both lips together, so its misfit would weigh
-#: like theirs, yet dlib's jaw line is its least sure landmarks (4-9 px from MediaPipe's on GRID, against
-#: 1.2-3 px for the lips) and the chin is only asked to tell the jaw from the lips' own motion. Measured
-#: (``benchmarks/bench_grid.py``, face set): 53 anchors took lwbsza's lip-gap correlation to 0.80; 16
-#: recover ICT-53's jawOpen at r = 0.98 on the synthetic trip, 8 at 0.97 and, with the mean misfit
-#: then under the staged prior's tolerance, read a jaw opening under a smile as mouthLowerDown up
-#: to 0.2 (tests/test_video.py); either costs about 12 % of the face's frame rate.
+#: like theirs, yet dlib's jaw line is its least sure landmarks and the chin is only asked to tell the
+#: jaw from the lips' own motion. 16 kept the jaw best of the counts measured (the site's "what we
+#: tried": the chin tells the jaw).
 REFERENCE_ANCHORS = {"chin": 16}
 
 
 #: The largest motion a frame, as a fraction of the face's width (the frame-0 curves' horizontal extent),
-#: that the optical flow's pyramid is chosen to follow: twice the most any landmark of the eleven GRID
-#: speakers moves between frames (0.087 of the width, swiz3n: 8.2 px of 95; 0.042-0.072 on the others).
+#: that the optical flow's pyramid is chosen to follow: twice the most any landmark of the GRID
+#: speakers measured moves between frames (the site's design notes give the figures).
 FLOW_REACH = 0.18
 
 
@@ -134,11 +170,8 @@ def pyramid_levels(curves, win_size: int = 15, reach: float = FLOW_REACH) -> int
     times smaller, within half its window: the fewest levels (at least 2,
     at most 8) with ``(win_size // 2) * 2**L >= reach * width`` follow
     ``reach`` of the face's width a frame. A level more costs time and
-    follows nothing a talking face does: GRID's faces (curves 86-102 px
-    wide) get 2 (28 px a frame), a face 300 px wide 3, one 600 px wide 4.
-    Measured on the eleven GRID clips (``benchmarks/bench_grid.py``, both
-    curve sets): every lip-gap correlation that of 3 levels, or up to
-    0.003 higher, and the tracking about 1.2x faster.
+    follows nothing a talking face does: a face 100 px wide gets 2 levels,
+    one 300 px wide 3, one 600 px wide 4.
 
     Parameters
     ----------
@@ -194,75 +227,74 @@ def measurable_shapes(rig, references, fraction: float = MEASURABLE_FRACTION) ->
     return np.flatnonzero(reach >= fraction * reach.max())
 
 
+#: How far (a fraction of the outer lips' height) the inner lips may pass through each other under one
+#: shape before :func:`lip_crossing_shapes` calls it a corrective: mouthClose crosses by 0.83 on the demo
+#: face and 2.1 on ICT, ICT's mouthShrugLower by 0.36; the next shapes by 0.06 or less.
+LIP_CROSSING = 0.1
+
+
+def lip_crossing_shapes(rig, landmark_vertices, tolerance: float = LIP_CROSSING) -> np.ndarray:
+    """Indices of the blend shapes that, alone at their upper bound, push the lips through each other.
+
+    Such a shape is a corrective, made to be used with another (ARKit's
+    mouthClose closes the lips over an open jaw): alone, the inner upper
+    lip (landmarks 61-63) passes below the inner lower lip (67-65) by more
+    than ``tolerance`` of the outer lips' height at rest (51 to 57), a
+    face no animator keeps. From the lips' outer curves alone, the pose
+    cannot tell such a shape from lips pressed together, so
+    :func:`animate_video` leaves them out of its search. (k,) int64, sorted.
+    """
+    if not hasattr(rig, "deltas"):
+        raise InputError(f"lip_crossing_shapes needs a blend-shape rig, got {type(rig).__name__}")
+    ids = as_landmark_ids(landmark_vertices, len(rig.rest_vertices))
+    rest = rig.rest_vertices
+    across = rest[ids[51]] - rest[ids[57]]
+    height = float(np.linalg.norm(across))
+    if height == 0:
+        return np.zeros(0, dtype=np.int64)
+    upper, lower = ids[[61, 62, 63]], ids[[67, 66, 65]]
+    # A blend shape's motion is linear in its weight: its delta at the upper bound, per inner-lip pair.
+    reach = rig.deltas[:, upper] * rig.bounds[:, 1, None, None] - rig.deltas[:, lower] * rig.bounds[:, 1, None, None]
+    gaps = ((rest[upper] - rest[lower])[None] + reach) @ (across / height)
+    return np.flatnonzero(gaps.min(axis=1) < -tolerance * height).astype(np.int64)
+
+
 def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
                   head_motion: str | None = "perspective", reference_frame: int | None = None, n_points: int = 16,
                   temporal_filter: dict | None = None, drift: str | None = "blend",
                   detector_gain=DETECTOR_GAIN, offsets: bool = True, progress: bool = False,
                   landmarks=None, **animate_options) -> VideoAnimation:
-    """Animate a rig from a talking-face video with no hand-placed coordinates.
+    """Animate a rig from a talking-face video with no hand-placed coordinates (§4).
 
     Parameters
     ----------
     video : Video, path or frames
     rig : Rig
-        With 68 landmark vertex ids in ``rig.landmarks`` or ``landmark_vertices``.
+        A face; its 68 landmark vertices: ``landmark_vertices`` ((68,) int),
+        else ``rig.landmarks``, else found on it (:func:`rig_landmarks`).
     curves : {"face", "lips"} or sequence of str
-        The curves to pose from: ``"face"`` brows, lids, outer lips and
-        the chin (:data:`CURVE_SETS`); ``"lips"`` the outer lips only; or
-        names of :data:`FEATURE_NAMES`. The ten of :data:`TRACKED_CURVES`
-        are always tracked (the lids choose the neutral frame), the chin
-        only when it is posed.
+        :data:`CURVE_SETS` (brows, lids, outer lips, chin; outer lips), or :data:`FEATURE_NAMES`.
     camera : Camera, optional
-        The mesh view; :func:`front_camera` by default.
-    landmark_vertices : (68,) int, optional
-    head_motion : {"auto", "similarity", "affine", "homography", "perspective", None}
-        ``"perspective"`` (default) fits a rigid 3-D head to the stable
-        points (PnP on the rig's own landmarks) and removes the image motion
-        it causes (:func:`~sketchrig_nb.video.head_motion.stabilise_perspective`);
-        the others are :func:`~sketchrig_nb.video.retarget`'s 2-D models
-        ("auto": a similarity); None is the paper's raw eq. 8. Measured
-        (benchmarks/bench_grid.py --synthetic): on a synthetic turning,
-        nodding ICT head the perspective model recovers 15 known weights with
-        a mean error of 0.046 and jawOpen at r = 0.99, against 0.103 and
-        0.59 for a similarity (53 weights: 0.027 and 0.98, with the chin).
+        The mesh view (:func:`front_camera` by default).
+    head_motion : {"perspective", "auto", "similarity", "affine", "homography", None}
+        ``"perspective"``: a rigid 3-D head fitted to the stable points and its
+        motion removed; 2-D models of :func:`~sketchrig_nb.video.retarget`; None: raw eq. 8.
     reference_frame : int, optional
-        The frame the mesh at rest matches; :func:`neutral_frame` by default.
-    n_points : int
-        Points tracked per curve.
+        The frame the rest mesh matches: :func:`neutral_frame`, :func:`closed_mouth_frame`.
     drift : {"blend", "landmarks", None}
-        How the optical flow's drift is held: ``"blend"`` (default) runs the
-        detector on every frame and fuses it with the flow by a constant-gain
-        filter (:func:`~sketchrig_nb.video.filters.blend_landmarks`, gain
-        ``detector_gain``); ``"landmarks"`` removes only the slow part of
-        the difference (:func:`~sketchrig_nb.video.filters.fuse_landmarks`);
-        None is the flow alone (no detection after frame 0, the fastest).
-        Detection costs more than tracking: its time is ``seconds["detect"]``.
-    detector_gain : float or "auto"
-        The detector's share of each frame's estimate with ``drift="blend"``;
-        ``"auto"`` (default) estimates it from the clip
-        (:func:`~sketchrig_nb.video.filters.detector_gain`).
+        ``"blend"``: the detector on every frame fused with the flow at ``detector_gain``
+        (``"auto"``: from the clip); ``"landmarks"``: its slow part; None: the flow alone.
     offsets : bool
-        Pose each feature (the lips; each eye's brow and lids) with a free
-        image translation as well (:mod:`~sketchrig_nb.video.offsets`), so
-        residual head motion and motion no shape can make (both lips moving
-        down) do not open the jaw; the translations are in
-        ``VideoAnimation.offsets``, the poses hold the rig's shapes only.
-        Blend-shape rigs without ``constraints`` only; False poses the
-        eq. 8 targets as they are.
+        A free image translation a feature, so head motion left over does not open the jaw.
     temporal_filter : dict, optional
-        One-Euro filter options (:func:`~sketchrig_nb.video.filters.filter_tracks`)
-        applied to the tracks before eq. 8; off by default.
-    progress : bool
+        One-Euro filter options for the tracks before eq. 8; off by default.
     landmarks : (F, 68, 2) float, optional
-        Every frame's 68 landmarks (Multi-PIE markup, package pixels; NaN
-        where the face was not found) from a detector of your own, used in
-        place of :func:`~sketchrig_nb.video.detect_landmarks` (which then
-        need not be installed). Frame 0's must all be finite.
+        Your own detector's landmarks (pixels, NaN: no face), used in place of dlib's.
+    n_points, progress : int, bool
+        Points tracked a curve; a progress bar.
     **animate_options
-        Passed to :func:`~sketchrig_nb.video.animate` (``solver``,
-        ``smoothing``, pose options). ``active`` defaults, for a blend-shape
-        rig, to :func:`measurable_shapes` of the posed curves, so shapes of
-        features that are not tracked stay at rest.
+        For :func:`~sketchrig_nb.video.animate`; ``active``: :func:`measurable_shapes` but not
+        :func:`lip_crossing_shapes` by default.
 
     Returns
     -------
@@ -270,10 +302,8 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
 
     Raises
     ------
-    ImportError
-        Without the ``video`` extra (the detector).
-    ValueError
-        For a rig without landmarks, unknown curve names, or no face on frame 0.
+    ImportError, ValueError
+        Without the ``video`` extra; no face on the rig or frame 0; unknown curve names.
     """
     names = CURVE_SETS[curves] if isinstance(curves, str) and curves in CURVE_SETS else tuple(curves)
     if isinstance(curves, str) and curves not in CURVE_SETS:
@@ -282,10 +312,7 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     unknown = [n for n in names if n not in FEATURE_NAMES]
     if unknown or not names:
         raise InputError(f"unknown curve names {unknown}; choose from {list(FEATURE_NAMES)}")
-    ids = getattr(rig, "landmarks", None) if landmark_vertices is None else landmark_vertices
-    if ids is None:
-        raise InputError("the rig has no landmark vertices: pass landmark_vertices= (68 vertex ids in the "
-                         "Multi-PIE markup), or draw reference curves and use retarget/animate directly")
+    ids = rig_landmarks(rig) if landmark_vertices is None else landmark_vertices
     video = read_video(video)
     clock, cpu_clock = [time.perf_counter()], [time.process_time()]
     seconds, cpu_seconds = {}, {}
@@ -324,6 +351,9 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
                   else fuse_landmarks(tracks, detected))
     if temporal_filter is not None:
         tracks = filter_tracks(tracks, **temporal_filter)
+    # The eyes' rest is an open-eyed frame, the mouth's its most closed one (closed_mouth_frame);
+    # a reference frame given is both.
+    mouth_frame = closed_mouth_frame(tracks) if reference_frame is None else reference_frame
     if reference_frame is None:
         reference_frame = neutral_frame(tracks)
     lap("track")
@@ -333,10 +363,11 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
         tracks = stabilise_perspective(tracks, rig.rest_vertices[np.asarray(ids)], reference_frame)
         head_motion = None
     targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=reference_frame,
-                       head_motion=head_motion)
+                       head_motion=head_motion, curve_frames={n: mouth_frame for n in MOUTH_CURVES if n in names})
     lap("head_motion")
     if "active" not in animate_options and hasattr(rig, "deltas"):
-        animate_options["active"] = measurable_shapes(rig, references.values())
+        animate_options["active"] = np.setdiff1d(measurable_shapes(rig, references.values()),
+                                                 lip_crossing_shapes(rig, ids))
     shifts = None
     if offsets and isinstance(rig, BlendShapeRig) and not animate_options.get("constraints"):
         animation, shifts = animate_with_offsets(rig, camera, references, targets, feature_groups(names),
@@ -344,6 +375,6 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     else:
         animation = animate(rig, camera, references, targets, progress=progress, **animate_options)
     lap("animate")
-    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), seconds, shifts,
-                          cpu_seconds)
+    return VideoAnimation(animation, tracks, targets, references, camera, int(reference_frame), int(mouth_frame),
+                          seconds, shifts, cpu_seconds)
 

@@ -30,8 +30,8 @@ from .._validation import InputError
 from .landmarks import LANDMARK_LAYOUTS
 from .reading import read_video
 
-__all__ = ["detector_available", "detect_landmarks", "automatic_curves", "STABLE_LANDMARKS_68",
-           "INSTALL_HINT"]
+__all__ = ["detector_available", "detect_landmarks", "detect_image_landmarks", "automatic_curves",
+           "STABLE_LANDMARKS_68", "INSTALL_HINT"]
 
 #: How to get the detector, said by every error that needs it.
 INSTALL_HINT = ('the face-landmark detector needs the "video" extra: pip install -e ".[video]" '
@@ -131,6 +131,23 @@ def detect_landmarks(video, upsample: int = 0, progress: bool = False) -> np.nda
 
 detect_landmarks.last_missed = []
 detect_landmarks.last_seconds = 0.0
+
+
+def detect_image_landmarks(image, upsample: int = 1):
+    """(68, 2) float64 landmarks (package pixels) of the largest face in one RGB picture; None without one.
+
+    ``image`` is (H, W, 3) uint8, such as a render of a mesh
+    (:mod:`.mesh_landmarks`). ``upsample`` as :func:`detect_landmarks`'s.
+    """
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise InputError(f"image must be (H, W, 3) uint8 RGB, got {image.dtype} of shape {image.shape}")
+    finder, predictor, _ = _load()
+    rgb = np.ascontiguousarray(image)
+    box = _largest(finder(rgb, int(upsample)))
+    if box is None:
+        return None
+    return np.array([(p.x + 0.5, p.y + 0.5) for p in predictor(rgb, box).parts()], dtype=np.float64)
 
 
 def automatic_curves(video, frame: int = 0, names=None, landmarks=None) -> tuple[dict, np.ndarray]:

@@ -99,9 +99,8 @@ def fuse_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, sigma:
     A complementary filter: the flow's frame-to-frame detail is kept, and the
     low-frequency part of (landmarks - flow), a Gaussian of ``sigma`` frames
     (zero phase, so it does not lag), is added back. Flow is precise from
-    frame to frame but drifts over seconds (on GRID's swiz3n the tracked lip
-    gap falls 3 px behind in two seconds); the detector does not drift but
-    jitters by a pixel from frame to frame.
+    frame to frame but drifts (a lip gap falls pixels behind within a clip);
+    the detector does not drift but jitters by a pixel from frame to frame.
 
     Parameters
     ----------
@@ -219,8 +218,7 @@ def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain=
     """Optical flow and per-frame detector landmarks fused by a constant-gain (alpha) filter.
 
     Each frame's estimate is predicted from the previous estimate plus the
-    flow's frame-to-frame step (precise, but its errors add up into drift:
-    on GRID's swiz3n the flow's lip gap correlates 0.6 with the detector's)
+    flow's frame-to-frame step (precise, but its errors add up into drift)
     and corrected towards that frame's detection (no drift, but a pixel of
     jitter and its own bias):
 

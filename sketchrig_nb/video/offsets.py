@@ -18,8 +18,8 @@ one more parameter (the artist prior prices it as it prices a shape). They are p
 (one joint eq. 2 solve, so a jaw opening, which moves the lower lip only,
 is still told from a shift, which moves both lips) and dropped from the
 returned poses (:attr:`~sketchrig_nb.video.VideoAnimation.offsets` keeps
-them). Measured (``benchmarks/bench_grid.py``, detector tracks, outer lips):
-GRID's lwbsza 0.71 -> 0.88 and id2_vcd_swwp2s 0.86 -> 0.97 lip-gap correlation.
+them). They raised the lowest GRID lip-gap correlations most (the site's
+"what we tried").
 """
 from __future__ import annotations
 
@@ -43,12 +43,9 @@ def feature_groups(names) -> dict:
 
     ``"mouth"``: every curve with ``lip`` in its name; ``"eye_R"`` and
     ``"eye_L"``: the brow and lids of that side. A curve that fits none is a
-    group of its own: the chin. (Measured with ``benchmarks/bench_grid.py``, the chin at 8 anchors:
-    with no offset the chin carries residual head motion into the jaw,
-    lwbsza's lip-gap correlation 0.85 against 0.89 on its own; in the
-    mouth's group a shift of all three with the upper lip raised passes
-    for a jaw, ICT-53's jawOpen is recovered at r = 0.86 against 0.97 and
-    swiz3n's lip gap at 0.84 against 0.86.) Returns dict group -> tuple of
+    group of its own: the chin (with no offset it carries residual head
+    motion into the jaw; in the mouth's group a shift of all three with the
+    upper lip raised passes for a jaw). Returns dict group -> tuple of
     curve names, in order.
     """
     groups = {}

@@ -137,38 +137,32 @@ def _pair(tracks: TrackedCurves, curves) -> list:
 
 
 def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 1.0,
-             reference_frame: int = 0, head_motion: str | None = "auto") -> RetargetedCurves:
+             reference_frame: int = 0, head_motion: str | None = "auto", curve_frames=None) -> RetargetedCurves:
     """Apply tracked curves' changes from frame 0 to curves drawn on the mesh (eq. 8).
 
     Parameters
     ----------
     tracks : TrackedCurves
         From :func:`~sketchrig_nb.video.track_curves` or
-        :func:`~sketchrig_nb.video.curves_from_landmarks`; ``points``
-        (F, C, n, 2).
+        :func:`~sketchrig_nb.video.curves_from_landmarks`; ``points`` (F, C, n, 2).
     curves : list or dict of (m, 2) float
-        C_u, pixel polylines on the mesh view (see :func:`reference_strokes`):
-        one per tracked curve in order, or a dict matching tracked names
-        (then only those curves are retargeted, in the dict's order).
+        C_u, pixel polylines on the mesh view (:func:`reference_strokes`): one per tracked curve in
+        order, or a dict matching tracked names (then only those, in the dict's order).
     mirror : bool
-        Negate the horizontal component of the changes, for a mirrored
-        video (see the module docstring). Off by default.
+        Negate the changes' horizontal component, for a mirrored video (module docstring).
     gain : float
         Extra factor on every change (1 is eq. 8 as written).
     reference_frame : int
-        The frame whose curves match C_u as drawn (the paper's frame 0):
-        changes c_i and the length |C_v0| are taken from it. Choose a frame
-        in which the subject's face is as neutral as the mesh's (mouth
-        closed, for a mesh at rest), when frame 0 is not.
+        The frame whose curves match C_u as drawn (the paper's frame 0), giving the changes c_i and
+        the length |C_v0|: choose one in which the face is as neutral as the mesh's.
     head_motion : {"auto", "similarity", "affine", "homography", None}
-        Remove the head's motion before eq. 8: a transform per frame is
-        fitted to ``tracks.stable`` (points that do not move with
-        expression) and undone on every curve point, so c_i is motion
-        relative to the head (:mod:`~sketchrig_nb.video.head_motion`).
-        ``"auto"`` (default) fits a similarity when the tracks carry stable
-        points (tracks from :func:`~sketchrig_nb.video.automatic_curves`, or
-        ``track_curves(stable=)``, or 68-point landmarks) and keeps the
-        changes raw when they do not. ``None`` is the paper's raw eq. 8.
+        Remove the head's motion first: a transform a frame fitted to ``tracks.stable`` (points that
+        do not move with expression) is undone on every curve point
+        (:mod:`~sketchrig_nb.video.head_motion`). ``"auto"``: a similarity when the tracks carry
+        stable points, raw changes when not. None is the paper's raw eq. 8.
+    curve_frames : dict name -> int, optional
+        A reference frame of their own for the named curves (a mouth is most closed where the eyes
+        may be mid-blink, :func:`closed_mouth_frame`); head motion stays relative to ``reference_frame``.
 
     Returns
     -------
@@ -187,11 +181,13 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
     gain = as_number(gain, "gain")
     r = as_whole(reference_frame, "reference_frame (a frame index)", 0, tracks.n_frames - 1)
     pairs = _pair(tracks, curves)
+    frames = _curve_frames(tracks, curve_frames, r)
     points = _without_head_motion(tracks, head_motion, r)
     n = tracks.points.shape[2]
     flip = np.array([-1.0, 1.0]) if mirror else np.ones(2)
     strokes, scales, flipped, names = [], [], [], []
     for index, name, drawn in pairs:
+        r = frames.get(name, reference_frame)
         track = points[:, index]                                              # (F, n, 2)
         length = polyline_length(track[r])
         if length <= 0:
@@ -213,6 +209,19 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
                             np.array(flipped))
 
 
+def _curve_frames(tracks, curve_frames, reference) -> dict:
+    """``retarget``'s ``curve_frames`` checked: tracked names to frame indices (empty when None)."""
+    if curve_frames is None:
+        return {}
+    if not isinstance(curve_frames, dict):
+        raise InputTypeError(f"curve_frames must be a dict of curve name -> frame, got {type(curve_frames).__name__}")
+    unknown = [n for n in curve_frames if n not in tracks.names]
+    if unknown:
+        raise InputError(f"curve_frames names {unknown} are not tracked; the tracks hold {list(tracks.names)}")
+    return {n: as_whole(f, f"curve_frames[{n!r}] (a frame index)", 0, tracks.n_frames - 1)
+            for n, f in curve_frames.items()}
+
+
 def _without_head_motion(tracks, head_motion, reference):
     """Tracked points (F, C, n, 2) with the head's motion from the reference frame removed (or as they are)."""
     if head_motion is None or (head_motion == "auto" and tracks.stable is None):
@@ -225,6 +234,24 @@ def _without_head_motion(tracks, head_motion, reference):
                          "(automatic_curves returns them), or pass head_motion=None for the raw eq. 8")
     transforms = fit_head_motion(tracks.stable, tracks.stable_valid, model, reference)
     return remove_head_motion(tracks.points, transforms)
+
+
+def closed_mouth_frame(tracks: TrackedCurves) -> int:
+    """The frame whose mouth is most closed (outer lips, mean gap of their middle points), blinks or not.
+
+    The mouth's own reference for eq. 8 (``retarget(curve_frames=)``): a
+    mesh at rest has its lips together, and a speaker whose most closed
+    mouth comes mid-blink would otherwise be mapped from a half-open one,
+    so closing the lips further than that reads as lips pressing through
+    each other (mouthClose, mouthPress). Needs ``outer_upper_lip`` and
+    ``outer_lower_lip``.
+    """
+    return int(np.argmin(_mouth_gap(tracks)))
+
+
+def _mouth_gap(tracks) -> np.ndarray:
+    """(F,) px: the mean gap between the outer lips' middle points."""
+    return np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
 
 
 def neutral_frame(tracks: TrackedCurves) -> int:
@@ -243,5 +270,4 @@ def neutral_frame(tracks: TrackedCurves) -> int:
         return tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean()
     blink = (drop("upper_lid_L") > 1.0) | (drop("upper_lid_R") > 1.0)
     open_eyes = np.convolve(blink, np.ones(5), mode="same") == 0            # 2 frames clear of a blink
-    mouth = np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
-    return int(np.argmin(np.where(open_eyes, mouth, np.inf)))
+    return int(np.argmin(np.where(open_eyes, _mouth_gap(tracks), np.inf)))

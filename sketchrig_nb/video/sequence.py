@@ -113,7 +113,7 @@ def _pose_frame(job, x_previous, targets, lost, cache):
 #: The artist prior ``animate`` poses frames with unless ``prior=`` is given: the default's search
 #: (one convex problem, :mod:`sketchrig_nb.posing.artist`) at a quarter of its price. Tracked
 #: targets are measurements, not a hand's strokes: a lower price lets small mouth motions through
-#: (``benchmarks/bench_video_shapes.py`` and ``bench_grid.py``; the README gives the figures).
+#: (``benchmarks/bench_video_shapes.py`` and ``bench_grid.py``; the site's benchmarks give the figures).
 VIDEO_PRIOR = replace(DEFAULT_PRIOR, price=0.025)
 
 #: The ``pose`` options ``animate`` passes through: its keyword-only ones (read from its
@@ -205,36 +205,26 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
 
     Parameters
     ----------
-    rig : Rig
-    camera : Camera
-        The view the reference curves and targets are drawn in.
+    rig, camera : Rig, Camera
+        The rig, and the view the reference curves and targets are drawn in.
     references : SurfaceCurve, list or dict of SurfaceCurve
     targets : RetargetedCurves, list of (F, n_k, 2) or dict
         Target strokes per reference per frame (pixels), e.g. from
-        :func:`~sketchrig_nb.video.retarget`; a dict (or
-        RetargetedCurves) is matched by name when ``references`` is a dict.
+        :func:`~sketchrig_nb.video.retarget`; matched by name when ``references`` is a dict.
     constraints : sequence of SurfaceCurve
         Held where they are in ``x0`` (eq. 3), in every frame.
     x0 : (d,) float, optional
-        The pose that matches the retargeting's reference frame: start of
-        every chunk, anchor of constraints and cleanup; the rig's rest pose
-        by default.
+        The pose of the retargeting's reference frame (rest by default): every frame's anchor
+        and every chunk's start, so a frame's pose does not depend on the frames before it.
     solver : {"irls", "simplex"}
     smoothing : None, float or dict
-        Off by default. A number is a Gaussian sigma in frames; a dict holds
-        :func:`smooth_poses` options. Results are clipped to the bounds.
+        Off by default; a Gaussian sigma in frames or :func:`smooth_poses` options; clipped to the bounds.
     executor : concurrent.futures.Executor, optional
-        Pose chunks on it (a process or thread pool, a Dask client's
-        ``get_executor()``); without ``chunk_size`` the frames split into
-        about four chunks per worker.
+        Pose chunks on it (a process or thread pool, a Dask client's ``get_executor()``).
     chunk_size : int, optional
-        Frames per chunk; each chunk warm-starts from ``x0`` at its first
-        frame. Serial and executor runs with the same chunks agree exactly:
-        every frame and worker poses with the caller's kernels, the
-        compiled ones once loaded (``animate`` waits for them: 0.4 s from
-        numba's disk cache, about 20 s the first time on a machine) or the
-        numpy ones where they cannot compile or ``backend.use("reference")``
-        pinned them.
+        Frames per chunk (about four chunks a worker by default). Serial and executor runs with the
+        same chunks agree exactly: every chunk poses with the caller's kernels (``animate`` waits for
+        the compiled ones to load rather than switch mid-run).
     progress : bool
         A tqdm.auto bar (frames serially, chunks on an executor).
     multi : {"joint", "sequential"}
@@ -242,18 +232,14 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     fps : float, optional
         Frame rate; taken from ``targets`` when it is RetargetedCurves, else 25.
     **pose_kwargs
-        As for :func:`~sketchrig_nb.posing.pose`: ``cleanup`` and its
-        keyword-only options (``tol``, ``correspondence``,
-        ``cleanup_threshold``, ``active``, ``l1``, ``l2``, ...). ``prior``
-        is :data:`VIDEO_PRIOR` (the staged artist prior at half its price) unless given.
+        As for :func:`~sketchrig_nb.posing.pose` (``cleanup``, ``tol``, ``active``, ...); ``prior``
+        is :data:`VIDEO_PRIOR` (the default's, at a quarter of its price) unless given.
 
     Returns
     -------
     Animation
-        A failing frame is marked in ``failed`` with its error in
-        ``messages`` and carries the previous pose; an interrupt
-        (KeyboardInterrupt) ends the run early, keeping the frames posed so
-        far and marking the rest as not posed.
+        A failing frame is marked in ``failed``, its error in ``messages``, and carries the previous
+        pose; KeyboardInterrupt ends the run early, keeping the frames posed so far.
     """
     if not isinstance(rig, Rig):
         raise InputTypeError(f"rig must be a Rig, got {type(rig).__name__}")
@@ -276,8 +262,8 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
         raise InputError("x0 must lie within the rig's bounds")
     frames = len(lost)
     posed_rig, references, constraints = _compact(rig, references, constraints)
-    # One set of kernels for every frame and worker: wait for the compiled ones (0.4 s from numba's
-    # disk cache, about 20 s the first time on a machine) rather than switch to them mid-run.
+    # One set of kernels for every frame and worker: wait for the compiled ones (from numba's disk
+    # cache, or compiled the first time on a machine) rather than switch to them mid-run.
     backend.warm_up_in_background().join()
     job = _Job(posed_rig, camera, references, constraints, solver, multi, x_start,
                {"prior": VIDEO_PRIOR, **pose_kwargs} if solver == "irls" else dict(pose_kwargs),

@@ -24,6 +24,16 @@ __all__ = ["TrackedCurves", "track_curves", "draw_tracks"]
 
 _HALF = 0.5   # package pixel coordinates minus OpenCV's
 
+#: Most points per curve :func:`track_curves` takes. Re-forming a curve of P points holds P x P
+#: float64 matrices: two cached per size (at most :data:`_SMOOTHERS` sizes) and about five while
+#: a curve is fitted (curves are fitted a few at a time, :data:`TRACKING_MEMORY`): 7 x 32 MB at
+#: 2,000 points. 30,000 points would ask for two 6.7 GiB matrices, and so are refused.
+MAX_TRACKED_POINTS = 2000
+#: Bytes of P x P working matrices fitted at once: curves are re-formed in groups that fit in it.
+TRACKING_MEMORY = 256 * 2**20
+#: Curve sizes whose smoother matrices are kept (two P x P float64 each).
+_SMOOTHERS = 4
+
 
 @dataclass
 class TrackedCurves:
@@ -221,7 +231,7 @@ def _smooth_displacement(start, measured, ok, width, outlier):
     return fitted, keep, fitted_curves
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=_SMOOTHERS)
 def _smoother(count, width):
     """Point indices (P,), their offsets (P out, P in) and the Gaussian kernel of :func:`_smooth_displacement`.
 
@@ -233,6 +243,21 @@ def _smoother(count, width):
     for array in (index, offset, kernel):
         array.flags.writeable = False
     return index, offset, kernel
+
+
+def _smooth_in_groups(start, measured, ok, width, outlier):
+    """:func:`_smooth_displacement` a few curves at a time, its P x P work within :data:`TRACKING_MEMORY`.
+
+    Each curve's arithmetic is the one it has alone, so the groups change
+    no number, only the peak memory (five (C, P, P) float64 arrays).
+    """
+    curves, points = start.shape[:2]
+    group = max(1, TRACKING_MEMORY // (5 * 8 * points * points))
+    if group >= curves:
+        return _smooth_displacement(start, measured, ok, width, outlier)
+    parts = [_smooth_displacement(start[s:s + group], measured[s:s + group], ok[s:s + group], width, outlier)
+             for s in range(0, curves, group)]
+    return tuple(np.concatenate(arrays) for arrays in zip(*parts))
 
 
 def _reform(start, previous, measured, ok, width, outlier):
@@ -252,7 +277,7 @@ def _reform(start, previous, measured, ok, width, outlier):
             if fitted is not None:
                 positions[c], inliers[c] = fitted, ok[c]
         return positions, inliers
-    fitted, keep, done = _smooth_displacement(start, measured, ok, width, outlier)
+    fitted, keep, done = _smooth_in_groups(start, measured, ok, width, outlier)
     if done.any():
         positions[done] = _along_from_fit(measured[done], fitted[done], keep[done])
         inliers[done] = keep[done]
@@ -294,19 +319,11 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
                  smoothing: float = 3.0, outlier: float = 2.0, stable=None, progress: bool = False) -> TrackedCurves:
     """Track pixel polylines drawn on frame 0 through a video (paper §4).
 
-    Every curve is resampled to ``n_points`` points evenly spaced by arc
-    length (eq. 1), and the points are followed frame to frame by pyramidal
-    Lucas-Kanade on grey levels. A point is kept only when the backward
-    track returns within ``fb_threshold`` px of where it started; otherwise
-    it is marked lost in ``valid`` and re-estimated from its curve's
-    surviving points.
-
-    Drift control: with ``anchor`` each point is also tracked straight from
-    frame 0 (its original template), starting at the frame-to-frame
-    estimate. When that track passes the same forward-backward check and
-    lands within ``anchor_tolerance`` px of the estimate, it replaces it.
-    This removes the slow accumulation of frame-to-frame error, and it
-    re-detects lost points when their feature looks like itself again.
+    Each curve is resampled to ``n_points`` points by arc length (eq. 1) and
+    followed by pyramidal Lucas-Kanade; a point whose backward track misses
+    is lost and re-formed from its curve's other points. With ``anchor``, a
+    track straight from frame 0 replaces the estimate when it passes the same
+    check, so frame-to-frame error does not accumulate and lost points return.
 
     Parameters
     ----------
@@ -317,47 +334,33 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     n_points : int
         Points per curve, P.
     win_size, max_level : int
-        LK window (pixels) and pyramid levels. 15 suits faces 150-200 px
-        wide (GRID's, a 360x288 render): measured against 21 it halves the
-        error at mouth corners, where a wider window mixes both lips.
-    fb_threshold : float
-        Forward-backward error above which a point is lost, pixels.
-    anchor : bool
-        Re-track from frame 0 for drift control (see above).
-    anchor_tolerance : float
-        Largest correction, pixels, the frame-0 track may make.
+        LK window (pixels; 15 keeps both lips apart at a small face's mouth corners) and pyramid levels.
+    fb_threshold, anchor_tolerance, outlier : float
+        Pixels: forward-backward error that loses a point; largest frame-0
+        correction; distance from the curve fit beyond which a point is lost.
+    anchor, progress : bool
+        Re-track from frame 0 for drift control; show a tqdm progress bar.
     smoothing : float
-        Width (points along the curve) of the local-linear fit that
-        re-forms lost points, rejects outliers and removes sliding along
-        the curve (see :func:`_smooth_displacement`); 0 turns it off.
-    outlier : float
-        Distance from that fit, pixels, beyond which a measured point is
-        treated as lost.
+        Width (points) of the local-linear fit that re-forms lost points and
+        removes sliding along the curve; 0 turns it off.
     stable : (k, 2) float, optional
-        Pixels on frame 0 of points that do not move with expression (the
-        nose, the eye corners; :func:`~sketchrig_nb.video.automatic_curves`
-        gives them). They are tracked point by point (same checks, no curve
-        fit) and kept in ``TrackedCurves.stable``, so that
-        :func:`~sketchrig_nb.video.retarget` can remove head motion.
-    progress : bool
-        Show a tqdm progress bar.
+        Frame-0 pixels of points that do not move with expression (nose, eye
+        corners), tracked one by one so that :func:`~sketchrig_nb.video.retarget`
+        can remove head motion.
 
     Returns
     -------
     TrackedCurves
-        ``points`` (F, C, P, 2), ``valid`` (F, C, P); frames where every
-        point of a curve is lost show in ``lost``; ``stable`` (F, k, 2)
-        when stable points were given.
+        ``points`` (F, C, P, 2), ``valid`` (F, C, P), ``lost``, and ``stable`` (F, k, 2) when given.
 
     Raises
     ------
     ValueError
-        For a curve of fewer than 2 points, a curve off frame 0, a video of
-        one frame, or bad settings.
+        A curve of fewer than 2 points or off frame 0, a one-frame video, bad settings.
     """
     video = read_video(video)
     names, polylines = _named_curves(curves)
-    n_points = as_whole(n_points, "n_points", 2, 100_000)
+    n_points = as_whole(n_points, "n_points (points tracked per curve)", 2, MAX_TRACKED_POINTS)
     win_size = as_whole(win_size, "win_size (pixels)", 3, 1000)
     max_level = as_whole(max_level, "max_level", 0, 16)
     fb_threshold = as_number(fb_threshold, "fb_threshold (pixels)", low=0, low_open=True)
