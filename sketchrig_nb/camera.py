@@ -160,6 +160,16 @@ class Camera:
         return Camera.look_at(self.target + new_offset, self.target, (0, 1, 0), self.fov, self.width,
                               self.height, self.near, self.far, self.zoom)
 
+    def translated(self, offset) -> Camera:
+        """The same view of a world moved by ``offset`` (3,): eye and target shifted, orientation and lens kept.
+
+        ``camera.translated(-o)`` is the camera in a frame whose origin is the
+        world point ``o``: it projects ``points - o`` exactly where this camera
+        projects ``points``.
+        """
+        offset = as_vector(offset, 3, "offset")
+        return replace(self, position=self.position + offset, target=self.target + offset)
+
     def dolly(self, factor: float) -> Camera:
         """Move the eye towards (factor < 1) or away from the target, keeping orientation."""
         factor = as_number(factor, "dolly factor", low=0, low_open=True)

@@ -215,6 +215,14 @@ def stop(process, grace: float) -> None:
 #: Everything else a page logs as an error fails the test (see :class:`PageErrors`).
 KNOWN_ERRORS = (
     {
+        "message": "the server responded with a status of 403 (Forbidden)",
+        "where": "/voila/api/shutdown/",
+        "issue": "https://github.com/voila-dashboards/voila/issues/1458",
+        "why": "Voila 0.5's page sends a shutdown beacon when it unloads (a reload), which its server refuses "
+               "without the _xsrf cookie the page never sets; sketchrig_nb.demo_app.kernels ends the kernel "
+               "itself.",
+    },
+    {
         "message": "Cannot read properties of undefined (reading 'schema')",
         "where": "/static/notebook/notebook_core.",
         "issue": "https://github.com/jupyter/notebook/issues/7862",
@@ -269,15 +277,18 @@ class PageErrors:
 
 
 @contextlib.contextmanager
-def chromium_page(width=1100, height=900, check_errors=True):
+def chromium_page(width=1100, height=900, check_errors=True, scrollbars=False):
     """A Chromium page (software WebGL); on a clean exit, fails on page or console errors not listed.
 
-    The collector is ``page.errors`` (a :class:`PageErrors`).
+    The collector is ``page.errors`` (a :class:`PageErrors`). Playwright
+    hides scrollbars (``--hide-scrollbars``); ``scrollbars=True`` shows them,
+    as an ordinary desktop browser does.
     """
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS,
+                                             ignore_default_args=["--hide-scrollbars"] if scrollbars else None)
         try:
             page = browser.new_page(viewport={"width": width, "height": height}, device_scale_factor=1)
             page.errors = PageErrors(page)
@@ -312,13 +323,15 @@ def wait_for(predicate, timeout, what, interval=0.1):
 class Page:
     """The PosingTool page: its viewport's place on the page, strokes, screenshots."""
 
-    def __init__(self, page, url, state_path, load_timeout=120, run_all=False):
+    def __init__(self, page, url, state_path, load_timeout=120, run_all=False, viewport=".sketchrig-viewport"):
+        """``viewport``: the selector of the view strokes go to (``".sketchrig-viewport:visible"`` on a
+        page of several tools in tabs: the one on show)."""
         self.page, self.state_path = page, state_path
         page.goto(url)
         if run_all:
             self._run_all(load_timeout)
         page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=load_timeout * 1000)
-        self.viewport = page.locator(".sketchrig-viewport")
+        self.viewport = page.locator(viewport)
         first = wait_for(lambda: read_state(state_path), 60, "the kernel's first state file")
         if first.get("position_model"):  # see WIRE_HOOK
             page.evaluate("id => { window.__commId = id; }", first["position_model"])
@@ -426,6 +439,23 @@ class Page:
         self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
         if os.environ.get("SKETCHRIG_BROWSER_TRACE"):  # debugging: the page's side of the trace
             Path(os.environ["SKETCHRIG_BROWSER_TRACE"] + ".page").write_text(json.dumps(self.wire_log()))
+
+
+#: Each view's box and content sizes, in the page (scrollbars take room from clientWidth/clientHeight).
+VIEW_SIZES = """() => [...document.querySelectorAll('.sketchrig-viewport')].map(v => ({
+    client: [v.clientWidth, v.clientHeight], scroll: [v.scrollWidth, v.scrollHeight],
+    offset: [v.offsetWidth, v.offsetHeight]}))"""
+
+
+def assert_no_scrollbars(page):
+    """Every 3D view on the page fits its box: its content is no larger than its client area."""
+    sizes = page.evaluate(VIEW_SIZES)
+    assert sizes, "no .sketchrig-viewport on the page"
+    for size in sizes:
+        assert size["scroll"][0] <= size["client"][0] and size["scroll"][1] <= size["client"][1], \
+            f"the view scrolls (content larger than its box, px): {size}"
+        assert size["client"] == size["offset"], f"the view shows scrollbars: {size}"
+    return sizes
 
 
 def marker_centres(image, colors, tolerance=60):

@@ -323,6 +323,7 @@ def test_an_orbit_reported_while_the_kernel_sets_the_camera_is_not_dropped(monke
     from sketchrig_nb import datasets
     rig = sheet_face()
     viewport = Viewport(rig.rest_vertices, rig.faces, width=160, height=120)
+    viewport.mode = "view"                   # the page orbits in view mode (outside it the kernel's camera stays)
     reported = (0.3, 0.2, 4.0)
     writing, reported_done = threading.Event(), threading.Event()
     hold_sync = viewport.three_camera.hold_sync
@@ -350,5 +351,6 @@ def test_an_orbit_reported_while_the_kernel_sets_the_camera_is_not_dropped(monke
         thread.start()
     for thread in threads:
         thread.join(20)
-    assert np.allclose(viewport.camera.position, reported), "the page's orbit was dropped"
+    # The page reports in its frame, the world moved by -viewport.origin (the camera's target).
+    assert np.allclose(viewport.camera.position, np.add(reported, viewport.origin)), "the page's orbit was dropped"
     assert np.allclose(viewport.three_camera.position, reported)

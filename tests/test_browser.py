@@ -34,6 +34,7 @@ import pytest
 from browser_support import (
     Page,
     PageErrors,
+    assert_no_scrollbars,
     chromium_page,
     free_port,
     kernel_processes,
@@ -72,6 +73,23 @@ def assert_changed_at_the_mouth(before, after, mouth_box, share, message):
     assert (outside > 60).mean() < (mouth > 60).mean() / 4
 
 
+def assert_same_camera(camera, expected, when):
+    """Two ``Camera.to_dict()`` of the kernel's agree to 1e-9 (a page's report would differ by float32 round-off)."""
+    for key in ("position", "quaternion", "target"):
+        difference = np.abs(np.subtract(camera[key], expected[key])).max()
+        assert difference < 1e-9, f"the kernel's camera {key} moved by {difference:.2e} {when}: {camera} vs {expected}"
+
+
+def orbit_a_little(page, browser_page, start):
+    """View mode, then a short drag across the middle of the view; returns once the kernel has the camera."""
+    browser_page.get_by_role("button", name="View", exact=True).click()
+    wait_for(lambda: page.state["mode"] == "view", 20, "view mode")
+    centre = (start["size"][0] / 2, start["size"][1] / 2)
+    page.drag([centre, (centre[0] + 25, centre[1] + 8), (centre[0] + 55, centre[1] + 15)], steps=8)
+    wait_for(lambda: page.state["camera"] != start["camera"], 30, "the orbit to reach the kernel")
+    page.settle()
+
+
 def sketch_pose_and_orbit(page, browser_page, browser_artifacts, prefix):
     """The sequence both front ends go through; screenshots are saved as ``prefix``_*.png."""
     start = page.state
@@ -89,6 +107,10 @@ def sketch_pose_and_orbit(page, browser_page, browser_artifacts, prefix):
     assert state["error"] == "", state["error"]
     assert state["mode"] == "target"
 
+    # The strokes were computed through the kernel's first camera: nothing may have turned it since
+    # (the software-WebGL renderer swap makes new orbit controls in the page, whose constructor turns
+    # the page's camera; outside view mode the kernel's camera is the one shown).
+    assert_same_camera(state["camera"], start["camera"], "before the target stroke")
     # Target stroke below it: live previews while drawing, then the pose on release.
     page.drag(start["strokes"]["target"])
     state = wait_for(lambda: (s := page.state)["counts"]["target"] == 1 and not s["busy"] and s, 60,
@@ -117,12 +139,7 @@ def sketch_pose_and_orbit(page, browser_page, browser_artifacts, prefix):
     assert_changed_at_the_mouth(before, posed, start["mouth_box"], 0.05, "the mouth region did not change on screen")
 
     # View mode: the canvas lets the pointer through and OrbitControls turns the camera.
-    browser_page.get_by_role("button", name="View", exact=True).click()
-    wait_for(lambda: page.state["mode"] == "view", 20, "view mode")
-    centre = (start["size"][0] / 2, start["size"][1] / 2)
-    page.drag([centre, (centre[0] + 25, centre[1] + 8), (centre[0] + 55, centre[1] + 15)], steps=8)
-    wait_for(lambda: page.state["camera"] != start["camera"], 30, "the orbit to reach the kernel")
-    page.settle()
+    orbit_a_little(page, browser_page, start)
     browser_page.wait_for_timeout(300)  # OrbitControls' last frame
     orbited = page.state
     after = page.screenshot()
@@ -166,6 +183,150 @@ def test_sketch_pose_and_orbit_in_notebook7(tmp_path, browser_artifacts):
         sketch_pose_and_orbit(page, browser_page, browser_artifacts, "notebook7")
 
 
+def silhouette_rows(image, background=255, tolerance=30):
+    """(H, 2) the first and last column of the face in each row of a picture on white, NaN in empty rows."""
+    mask = np.abs(image.astype(int) - background).sum(axis=2) > tolerance
+    columns = np.arange(mask.shape[1])
+    first = np.where(mask.any(axis=1), np.where(mask, columns, mask.shape[1]).min(axis=1), np.nan)
+    last = np.where(mask.any(axis=1), np.where(mask, columns, -1).max(axis=1), np.nan)
+    return np.column_stack([first, last])
+
+
+def silhouette_shift(image, expected, largest=40):
+    """The vertical shift (px) that best lays ``image``'s silhouette on ``expected``'s, and the mean column gap then."""
+    found, wanted = silhouette_rows(image), silhouette_rows(expected)
+    gaps = {}
+    for shift in range(-largest, largest + 1):
+        moved = np.roll(wanted, shift, axis=0)[largest:-largest]   # rows rolled round the edges left out
+        gap = np.abs(found[largest:-largest] - moved)
+        gaps[shift] = float(np.nanmean(gap))
+    best = min(gaps, key=gaps.get)
+    return best, gaps[best], gaps[0]
+
+
+def test_the_view_before_any_orbit_is_the_kernels_camera_in_voila(tmp_path, browser_artifacts):
+    """Before any orbit the page shows the face where the kernel projects it (it was 21 px lower).
+
+    three.js r97's OrbitControls turn the camera towards (0, 0, 0) when they are made, and
+    pythreejs gives them their target only afterwards: the page looked at the origin, not at
+    the demo camera's target one unit below it, until the first drag. Antialiasing is asked for,
+    as by the tool's default, so under SwiftShader the viewport makes a second renderer and
+    controls, which must start right too.
+    """
+    from sketchrig_nb.render import snapshot
+
+    state_path = tmp_path / "state.json"
+    with voila_server(state_path, antialias=True) as url, chromium_page() as browser_page:
+        page = Page(browser_page, url, state_path)
+        wait_for(lambda: (s := page.state)["renderer"] and not s["antialias"], 30, "the software-WebGL renderer")
+        page.settle()
+        browser_page.wait_for_timeout(500)   # the new renderer's first frames
+        state = page.state
+        image = page.screenshot()
+        save(browser_artifacts, "before_orbit.png", image)
+        camera = Camera.from_dict(state["camera"])
+        # The markers (world points drawn by the page's scene) sit on their projection.
+        points = np.array(state["markers"]["points"])
+        expected = camera.project(points)[0]
+        found = marker_centres(image, state["markers"]["colors"])
+        error = np.linalg.norm(found - expected, axis=1)
+        # The mesh itself: its outline row by row against the kernel's own picture through that camera.
+        from browser_app.app import load_face  # the page's own face
+        rig = load_face(*state["size"], face=state["face"])[0]
+        picture = snapshot(rig.rest_vertices, rig.faces, camera)
+        save(browser_artifacts, "before_orbit_kernel.png", picture)
+        shift, gap, gap_unshifted = silhouette_shift(image, picture)
+        print(f"before any orbit: markers {np.round(error, 2).tolist()} px from their projection; the rendered "
+              f"outline best fits the kernel's {shift} px lower, mean column gap {gap_unshifted:.2f} px")
+        assert error.max() < 1.0, f"markers off by {error.max():.2f} px before any orbit: {found - expected}"
+        assert shift == 0 and gap_unshifted < 1.0, f"the rendered face is {shift} px below the kernel's projection"
+
+
+def _red_pixels(image):
+    """How many pixels of a screenshot are the red of a stroke not followed (COLORS["missed"])."""
+    return int((np.abs(image.astype(int) - [208, 2, 27]).sum(axis=2) < 60).sum())
+
+
+def test_feedback_on_a_slow_machine_in_voila(tmp_path, browser_artifacts):
+    """Software WebGL is noticed, the view has no scrollbar, a stroke beyond reach says so, Reset view works."""
+    state_path = tmp_path / "state.json"
+    # Antialiasing asked for, as the tool's default: under the CI's SwiftShader the viewport turns it off.
+    with voila_server(state_path, antialias=True) as url, chromium_page(scrollbars=True) as browser_page:
+        page = Page(browser_page, url, state_path)
+        start = wait_for(lambda: (s := page.state)["renderer"] and s, 30, "the page's report of its WebGL renderer")
+        print(f"renderer: {start['renderer']!r}; {start['message']!r}")
+        assert start["software_gl"] and not start["antialias"] and "software WebGL (SwiftShader)" in start["message"]
+        print(f"view sizes with scrollbars shown: {assert_no_scrollbars(browser_page)}")
+        page.settle()
+        rest_image = page.screenshot()
+
+        # The lower lip pulled far down: beyond what the jaw can open.
+        page.drag(start["strokes"]["reference"])
+        wait_for(lambda: page.state["mode"] == "target", 30, "the reference curve")
+        lip = np.array(start["strokes"]["reference"])
+        page.drag((lip + [0, 120]).tolist())
+        state = wait_for(lambda: (s := page.state)["counts"]["target"] == 1 and not s["busy"] and s["reach"] and s,
+                         60, "the pose of the far stroke")
+        print(f"beyond reach: {state['message']!r}")
+        assert state["error"] == "" and state["reach"]["beyond"] and "jawOpen" in state["reach"]["at_limits"]
+        assert "beyond what this rig can do" in state["message"]
+        assert all(name in state["message"] for name in state["reach"]["at_limits"])
+        assert max(state["pose"]) == pytest.approx(1.0)               # the pose is kept, at its limits
+        page.settle()
+        posed = page.screenshot()
+        save(browser_artifacts, "feedback_1_beyond_reach.png", posed)
+        assert _red_pixels(posed) > 50 and _red_pixels(rest_image) == 0, "the part not followed is not drawn in red"
+
+        # Orbit, then Reset view: the camera is back, on screen too.
+        orbit_a_little(page, browser_page, start)
+        browser_page.wait_for_timeout(500)  # OrbitControls' last frame and its last report
+        assert _red_pixels(page.screenshot()) == 0       # drawn in the pixels of the view the stroke was drawn in
+        browser_page.get_by_role("button", name="Reset view").click()
+        wait_for(lambda: (s := page.state)["camera"] == start["camera"] and "camera is back" in s["message"], 30,
+                 "the camera at its start")
+        page.settle()
+        browser_page.wait_for_timeout(500)
+        back = page.state
+        assert back["camera"] == start["camera"], "the camera moved again after Reset view"
+        image = page.screenshot()
+        save(browser_artifacts, "feedback_2_view_reset.png", image)
+        # The reference projects where it did, and the markers are on screen where they were.
+        points = np.array(start["markers"]["points"])
+        before = Camera.from_dict(start["camera"]).project(points)[0]
+        after = Camera.from_dict(back["camera"]).project(points)[0]
+        found = marker_centres(image, start["markers"]["colors"])
+        off = np.linalg.norm(found - before, axis=1).max()
+        print(f"reset view: the reference's projection moved {np.abs(after - before).max():.3g} px; markers on screen "
+              f"{off:.2f} px from their projection through the start camera")
+        assert np.abs(after - before).max() < 1.0 and off < 1.0
+
+
+def test_player_keeps_real_time_in_voila(tmp_path, browser_artifacts):
+    """A 3 s clip plays in 3 s of wall time under software WebGL, and the Player says what it dropped."""
+    state_path = tmp_path / "state.json"
+    with voila_server(state_path, notebook="player.ipynb", antialias=True) as url, \
+            chromium_page(scrollbars=True) as browser_page:
+        page = Page(browser_page, url, state_path)
+        start = page.state
+        clip = start["n_frames"] / start["fps"]
+        assert clip == 3.0
+        assert_no_scrollbars(browser_page)
+        page.settle()
+        play_pause = browser_page.locator(".widget-play button").first
+        play_pause.click()
+        clicked = time.perf_counter()
+        state = wait_for(lambda: (s := page.state)["last_pass"] and s, 30, "a pass through the clip", interval=0.02)
+        heard = time.perf_counter() - clicked
+        play_pause.click()
+        last = state["last_pass"]
+        print(f"player: {last['frames']} frames in {last['seconds']:.2f} s of wall time in the kernel "
+              f"({heard:.2f} s from the click to the page's report), {last['dropped']} dropped: {state['message']!r}")
+        assert last["frames"] == start["n_frames"] and abs(last["seconds"] - clip) <= 0.3
+        assert f"Played the {clip:.1f} s clip in" in state["message"] and "in real time" in state["message"]
+        assert (f"{last['dropped']} of {last['frames']} frames were dropped" in state["message"] if last["dropped"]
+                else "dropping no frame" in state["message"])
+
+
 def _icon_width(browser_page, icon):
     """Rendered width (px) of a Font Awesome icon's glyph in the Play widget: 0 when the font is missing."""
     return browser_page.evaluate(
@@ -180,7 +341,11 @@ def _icon_width(browser_page, icon):
 
 def test_player_plays_in_voila(tmp_path, browser_artifacts):
     state_path = tmp_path / "state.json"
-    with voila_server(state_path, notebook="player.ipynb") as url, chromium_page() as browser_page:
+    # The page ticks every frame here (realtime=False): pausing near a frame is then the page's own act.
+    # In real time the kernel keeps the clock, and a pause reaches it late on a loaded machine
+    # (test_player_keeps_real_time_in_voila covers that mode).
+    with voila_server(state_path, notebook="player.ipynb", extra_env={"SKETCHRIG_BROWSER_REALTIME": "0"}) as url, \
+            chromium_page() as browser_page:
         page = Page(browser_page, url, state_path)
         start = page.state
         page.settle()
@@ -243,7 +408,10 @@ def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
     url = f"http://127.0.0.1:{port}/"
     log = []
     try:
-        assert url in server.stdout.readline()
+        first = server.stdout.readline()
+        assert url in first
+        page_url = first.split(" at ", 1)[1].split()[0]      # with the demo's token (issue 26)
+        assert page_url.startswith(url + "?token=")
         import threading
 
         threading.Thread(target=lambda: log.extend(server.stdout), daemon=True).start()
@@ -260,7 +428,7 @@ def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
                 before = kernel_ids()
                 page = browser.new_page(viewport={"width": 1100, "height": 900})
                 watched.append(PageErrors(page))  # the demo's own page must be clean too
-                page.goto(url)
+                page.goto(page_url)
                 page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=120000)
                 return page, kernel_ids() - before
 
@@ -281,7 +449,7 @@ def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
                 return time.perf_counter() - closed_at
 
             ended = [closed_ends_its_kernel(False), closed_ends_its_kernel(True)]
-            with urllib.request.urlopen(url, timeout=120) as response:  # a bare GET runs the notebook too
+            with urllib.request.urlopen(page_url, timeout=120) as response:  # a bare GET runs the notebook too
                 assert response.status == 200 and b"application/vnd.jupyter.widget-view+json" in response.read()
             counts.append(len(kernel_processes(server.pid)))
             for _ in range(2):    # over the cap: the GET's kernel, connected to nothing, goes first
@@ -295,7 +463,7 @@ def test_demo_keeps_few_kernels_and_culls_those_left_behind(tmp_path):
         # Nothing connected is left (the browser closed): the pages' kernels end after the grace.
         wait_for(lambda: not kernel_processes(server.pid), 30, "the closed pages' kernels to end")
         # A bare GET's kernel never has a page: the idle culler ends it after cull_after seconds.
-        with urllib.request.urlopen(url, timeout=120) as response:
+        with urllib.request.urlopen(page_url, timeout=120) as response:
             assert response.status == 200
         wait_for(lambda: kernel_processes(server.pid), 30, "the bare GET's kernel")
         wait_for(lambda: not kernel_processes(server.pid), cull_after + 30, "the idle kernel to be culled")

@@ -42,7 +42,7 @@ def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, browser_artifac
 
     state_path = tmp_path / "state.json"
     with articulation_server(state_path) as url, chromium_page() as browser_page:
-        page = Page(browser_page, url, state_path)
+        page = Page(browser_page, url, state_path, viewport=".sketchrig-viewport:visible")
         start = page.state
         strokes = start["scripted"]
         camera = Camera.from_dict(start["camera"])
@@ -118,3 +118,92 @@ def test_four_steps_with_a_sketched_reference_in_voila(tmp_path, browser_artifac
         angle = np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
         print(f"a 130 px drag turned the camera {angle:.1f} degrees")
         assert 20 < angle < 45, angle
+
+
+def shown(page) -> bool:
+    """Whether the view on show (the page's tabs switch it) is laid out and rendered."""
+    return page.viewport.count() == 1 and page.viewport.bounding_box() is not None and page.rendered()
+
+
+def settle_posing(page, timeout=30):
+    """Wait until the Pose & save page's tool is idle and its view acknowledged every mesh sent."""
+    wait_for(lambda: not (s := page.state["posing"])["busy"] and s["in_flight"] <= 0, timeout, "the posed mesh")
+    page.page.wait_for_timeout(300)
+
+
+def test_from_strokes_to_a_saved_rig_in_the_demos_articulation_tab(tmp_path, browser_artifacts):
+    """Issue 25: the demo's page (the Posing and Articulation tabs of ``sketchrig demo``).
+
+    Four strokes make a deformer, *Add to rig* adds it; on *Pose & save* its
+    slider and then a reference and a target stroke pose it; *Save* writes
+    the folder; after a reload of the page (a new kernel), *Load* brings back
+    the same deformer and the same pose.
+    """
+    from PIL import Image
+
+    state_path, folder = tmp_path / "state.json", tmp_path / "my_rig"
+    with voila_server(state_path, timeout=90, notebook="demo.ipynb",
+                      extra_env={"SKETCHRIG_BROWSER_FOLDER": str(folder)}) as url, chromium_page() as browser_page:
+        page = Page(browser_page, url, state_path, viewport=".sketchrig-viewport:visible")
+        strokes = page.state["scripted"]
+        browser_page.get_by_role("tab", name="Articulation").click()
+        wait_for(lambda: shown(page), 60, "the Articulation tab's view")
+        assert browser_page.get_by_role("button", name="Add to rig").is_disabled()
+        steps = [("general", "specific"), ("specific", "reference"), ("reference", "target")]
+        for stroke, next_mode in steps:
+            page.drag(strokes[stroke])
+            state = wait_for(lambda m=next_mode: ((s := page.state)["mode"] == m or s["error"]) and s, 30, stroke)
+            assert state["error"] == "", state["error"]
+        page.drag(strokes["target"])
+        wait_for(lambda: (s := page.state)["preview_reference"] is not None or s["error"], 30, "the preview")
+        add = browser_page.get_by_role("button", name="Add to rig")
+        wait_for(add.is_enabled, 10, "Add to rig to be enabled")
+        add.click()
+        state = wait_for(lambda: ((s := page.state)["posing"]["names"] or s["error"]) and s, 30, "the deformer")
+        assert state["error"] == "" and state["deformers"] == ["deformer_1"] == state["posing"]["names"]
+
+        # Pose & save: the slider, then strokes (the Posing tab's tool over the rig so far).
+        browser_page.get_by_role("tab", name="Pose & save").click()
+        wait_for(lambda: shown(page), 60, "the Pose & save view")
+        readout = browser_page.locator(".widget-readout:visible")
+        assert readout.count() == 1
+        readout.click()
+        browser_page.keyboard.press("Control+A")
+        browser_page.keyboard.type("0.5")
+        browser_page.keyboard.press("Enter")
+        wait_for(lambda: page.state["posing"]["pose"] == [0.5], 30, "the slider's pose")
+        # At α = 0.5 the lip is about 12 px below its rest place (the deformer's stroke is 25 px):
+        # a reference along it, and a target 8 px lower.
+        lip = np.array(strokes["reference"]) + [0, 12]
+        page.drag(lip.tolist())
+        wait_for(lambda: (s := page.state["posing"])["counts"]["reference"] == 1 or s["error"], 30, "the reference")
+        page.drag((lip + [0, 8]).tolist())
+        # The message comes before the pose is committed: wait for the pose itself.
+        posed = wait_for(lambda: ((s := page.state["posing"])["counts"]["target"] == 1 and s["pose"] != [0.5]
+                                  or s["error"]) and s, 60, "the stroke's pose")
+        assert posed["error"] == "", posed["error"]
+        x = posed["pose"]
+        assert 0.55 < x[0] <= 1.0, x
+        settle_posing(page)
+        Image.fromarray(page.screenshot()).save(browser_artifacts / "articulation_3_posed.png")
+        browser_page.get_by_role("button", name="Save").click()
+        wait_for(lambda: "Saved" in (s := page.state["posing"])["message"] or s["error"], 30, "the save")
+        assert (folder / "rig.json").is_file() and (folder / "session.json").is_file()
+
+        # A new page, a new kernel: Load finds the same deformer and pose.
+        first_kernel = page.state["pid"]
+        state_path.unlink()
+        browser_page.reload()
+        page = Page(browser_page, url, state_path, viewport=".sketchrig-viewport:visible")
+        assert page.state["pid"] != first_kernel and page.state["deformers"] == []
+        browser_page.get_by_role("tab", name="Articulation").click()
+        browser_page.get_by_role("tab", name="Pose & save").click()
+        browser_page.get_by_role("button", name="Load").click()
+        state = wait_for(lambda: ((s := page.state)["posing"]["pose"] == x or s["posing"]["error"]) and s, 60,
+                         "the load")
+        assert state["posing"]["error"] == "", state["posing"]["error"]
+        assert state["deformers"] == ["deformer_1"] == state["posing"]["names"]
+        assert state["posing"]["pose"] == x
+        wait_for(lambda: shown(page), 60, "the loaded rig's view")
+        settle_posing(page)
+        Image.fromarray(page.screenshot()).save(browser_artifacts / "articulation_4_loaded.png")

@@ -87,3 +87,14 @@ def test_bad_points_are_refused(camera):
         camera.project(np.array([[0, np.nan, 0]]))
     with pytest.raises(ValueError, match="same point"):
         Camera.look_at([1, 1, 1], [1, 1, 1])
+
+
+def test_translated_camera_projects_the_moved_world_where_the_camera_projects_the_world():
+    rng = np.random.default_rng(28)
+    camera = Camera.look_at([0.4, -1.0, 40.0], [0.0, -1.0, 3.0], width=640, height=480)
+    points = rng.normal(size=(20, 3)) * 3 + [0.0, -1.0, 3.0]
+    offset = rng.normal(size=3) * 5
+    moved = camera.translated(offset)
+    assert np.allclose(moved.project(points + offset)[0], camera.project(points)[0])
+    assert np.allclose(moved.target, camera.target + offset) and np.array_equal(moved.quaternion, camera.quaternion)
+    assert camera.translated(-camera.target).translated(camera.target) == camera

@@ -85,6 +85,80 @@ def test_stroke_capture_smooths_and_ignores_clicks():
     assert capture.up(1, 1) is None  # no stroke in progress
 
 
+def test_stroke_capture_of_100000_moves_keeps_a_bounded_stroke_along_its_whole_length():
+    """Issue 26: a drag's moves each cost the same; the stroke kept is thinned evenly, ends exact."""
+    capture = StrokeCapture(max_points=256)
+    capture.down(0, 0)
+    moves = 100_000
+    lengths = []
+    for i in range(1, moves + 1):
+        capture.move(i * 0.01, np.sin(i * 1e-3))
+        lengths.append(len(capture))
+    assert max(lengths) <= 256
+    points = capture.points
+    assert np.array_equal(points[0], [0, 0]) and np.allclose(points[-1], [moves * 0.01, np.sin(moves * 1e-3)])
+    gaps = np.diff(points[:, 0])
+    assert (gaps > 0).all() and gaps.max() < 4 * moves * 0.01 / 256   # spread along the whole stroke
+    assert capture.up() is not None
+
+
+def test_thin_points_keeps_the_ends_and_leaves_short_or_malformed_input_alone():
+    from sketchrig_nb.widgets._events import thin_points
+
+    long = np.random.default_rng(3).uniform(0, 100, size=(100_000, 2))
+    thinned = thin_points(long, 1000)
+    assert len(thinned) == 1000 and np.array_equal(thinned[[0, -1]], long[[0, -1]])
+    short = [[1, 2], [3, 4]]
+    assert thin_points(short, 1000) is short
+    ragged = [[1, 2], [3]]
+    assert thin_points(ragged) is ragged
+
+
+def _moves_along(n, centre=(200, 150), radius=(80, 40)):
+    t = np.linspace(0, 2 * np.pi, n)
+    return np.c_[centre[0] + radius[0] * np.cos(t) + 3 * np.sin(997 * t), centre[1] + radius[1] * np.sin(t)]
+
+
+def test_a_100000_move_drag_is_handled_with_bounded_work_per_move(rig):
+    """Issue 26: a 100,000-move live target drag in under 5 s of CPU; what each move hands on is bounded."""
+    import time
+
+    from sketchrig_nb.widgets._events import MAX_STROKE_POINTS
+
+    tool = PosingTool(rig, width=400, height=300, live=True)
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    tool.mode = "target"
+    handed = []
+    tool.viewport.on_stroke(lambda raw: handed.append(len(raw)), "move")
+    lip = feature_pixels(tool, -0.4) + [0, 20]
+    points = np.vstack([np.linspace(lip[0], lip[-1], 50_000), np.linspace(lip[-1], lip[0], 50_000)])
+    start = time.process_time()
+    drag(tool, points)
+    seconds = time.process_time() - start
+    assert tool.error == "" and tool.message.startswith("Posed") and tool.pose[0] > 0.1
+    assert len(handed) == len(points) - 2 and max(handed) <= MAX_STROKE_POINTS
+    assert seconds < 5, f"a 100,000-move drag took {seconds:.1f} s of CPU"
+
+
+def test_a_100000_point_lasso_selects_in_bounded_time(rig):
+    import time
+
+    from sketchrig_nb.widgets import ArticulationTool
+
+    tool = ArticulationTool(rig, width=400, height=300)
+    lasso = _moves_along(100_000)
+    start = time.process_time()
+    drag(tool, lasso)
+    dragged = time.process_time() - start
+    assert tool.error == "" and tool.general is not None and tool.mode == "specific"
+    selected = tool.general.vertex_ids
+    tool.mode = "general"
+    start = time.process_time()
+    tool.set_general_lasso(lasso)                         # the API's lasso is thinned the same way
+    assert time.process_time() - start < 5 and dragged < 5
+    assert abs(len(tool.general.vertex_ids) - len(selected)) <= 0.02 * len(selected)
+
+
 def test_smooth_stroke_keeps_straight_lines_straight():
     line = np.column_stack([np.linspace(0, 100, 51), np.full(51, 20.0)])
     assert np.allclose(smooth_stroke(line)[:, 1], 20.0)
@@ -172,22 +246,48 @@ def test_viewport_camera_follows_orbit_controls_and_overlays_reproject(rig):
     viewport.set_overlays("test", [Overlay(points)])
     before = viewport.overlay_pixels(viewport.overlays("test")[0])
     orbited = camera.orbit(azimuth=25, elevation=10)
-    # What OrbitControls sends back at the end of a drag: position, quaternion, target.
+    # What OrbitControls sends back at the end of a drag in view mode: position, quaternion, target, in
+    # the page's frame (the world moved by -viewport.origin, the camera's target).
+    assert np.allclose(viewport.origin, camera.target) and np.allclose(viewport.controls.target, 0)
+    shown = orbited.translated(-viewport.origin)
+    viewport.mode = "view"
     with viewport.three_camera.hold_trait_notifications():
-        viewport.three_camera.position = tuple(orbited.position)
-        viewport.three_camera.quaternion = tuple(orbited.quaternion)
+        viewport.three_camera.position = tuple(shown.position)
+        viewport.three_camera.quaternion = tuple(shown.quaternion)
     assert viewport.camera == orbited.with_size(320, 240)
     after = viewport.overlay_pixels(viewport.overlays("test")[0])
     assert np.allclose(after, orbited.project(points)[0])
     assert np.abs(after - before).max() > 5
 
 
+def test_outside_view_mode_the_kernels_camera_stays_the_one_shown(rig):
+    """A page report in sketch mode (new orbit controls turning the camera) is undone, not adopted."""
+    viewport = Viewport(rig.rest_vertices, rig.faces, width=320, height=240)
+    camera = viewport.camera
+    assert viewport.mode == "sketch"
+    turned = camera.orbit(elevation=1.3).translated(-viewport.origin)     # about 20 px at this size
+    viewport.three_camera.quaternion = tuple(turned.quaternion)
+    assert viewport.camera == camera                                      # strokes still project through it
+    assert np.allclose(viewport.three_camera.quaternion, camera.quaternion)   # and the page shows it again
+    # The page's float32 round-off is neither adopted nor echoed back.
+    rounded = np.array(camera.quaternion, np.float32).astype(float)
+    viewport.three_camera.quaternion = tuple(rounded)
+    assert viewport.camera == camera and np.allclose(viewport.three_camera.quaternion, rounded)
+
+
 def test_viewport_set_camera_updates_three(rig):
     viewport = Viewport(rig.rest_vertices, rig.faces, width=300, height=200)
     camera = viewport.camera.orbit(azimuth=-30)
     viewport.set_camera(camera)
-    assert np.allclose(viewport.three_camera.position, camera.position)
+    assert np.allclose(viewport.three_camera.position, camera.position - camera.target)
     assert np.allclose(viewport.three_camera.quaternion, camera.quaternion)
+    # The page's origin is the camera's target, whatever it is: OrbitControls' first look is at (0, 0, 0).
+    panned = camera.translated([0.3, -0.2, 0.1])
+    viewport.set_camera(panned)
+    assert np.allclose(viewport.origin, panned.target) and viewport.controls.target == (0.0, 0.0, 0.0)
+    assert np.allclose(viewport.world.position, -panned.target)
+    assert np.allclose(viewport.three_camera.position, camera.position - camera.target)
+    assert viewport._camera_from_three() == panned
     assert viewport.camera.width == 300 and viewport.camera.height == 200
 
 
@@ -300,6 +400,23 @@ def test_target_stroke_poses_and_lowers_the_energy(tool):
     assert [o.points.shape[1] for o in tool.viewport.overlays("curves")] == [3, 3]
 
 
+def test_a_stroke_beyond_reach_is_named_shown_and_kept(tool):
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
+    assert "beyond" not in tool.message and tool.viewport.overlays("reach") == [] and not tool.reach.beyond
+    # Far below what the jaw can open: the pose is kept, the limit named, the part not followed drawn in red.
+    drag(tool, feature_pixels(tool, -0.4) + [0, 140], 3)
+    assert tool.error == "" and tool.counts["target"] == 2 and tool.pose[0] == pytest.approx(1.0)
+    assert "beyond what this rig can do" in tool.message and "jawOpen is at its limit" in tool.message
+    assert tool.reach.beyond and tool.reach.at_limits[0] == "jawOpen"
+    missed = tool.viewport.overlays("reach")
+    assert missed and {o.color for o in missed} == {"#d0021b"}
+    assert tool.viewport.overlays()[-len(missed):] == missed      # drawn over the target
+    assert tool.state()["reach"]["at_limits"][0] == "jawOpen"
+    tool.undo()                      # another pose: the red belongs to the one undone
+    assert tool.viewport.overlays("reach") == []
+
+
 def test_undo_redo_reset(tool):
     drag(tool, feature_pixels(tool, -0.4), 3)
     drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
@@ -321,6 +438,50 @@ def test_undo_redo_reset(tool):
     assert np.allclose(tool.x, tool.rig.rest)
     tool.undo()
     assert np.allclose(tool.x, second)
+
+
+def test_reset_view_brings_the_camera_back_and_keeps_the_pose(tool):
+    start = tool.camera
+    drag(tool, feature_pixels(tool, -0.4), 3)
+    drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
+    posed = tool.x
+    tool.viewport.set_camera(_shifted(start, np.array([0.3, 0.1, 0.0])))
+    tool.reset_button.click()                               # the pose, not the camera
+    assert np.allclose(tool.x, tool.rig.rest) and "camera" in tool.message
+    assert not np.allclose(tool.camera.position, start.position)
+    tool.undo()
+    tool.view_button.click()
+    assert tool.error == "" and np.allclose(tool.x, posed) and "camera is back" in tool.message
+    assert np.allclose(tool.camera.view_matrix, start.view_matrix)
+    assert tool.viewport._camera_from_three() == start
+
+
+SWIFTSHADER = "ANGLE (Google, Vulkan 1.3.0 (SwiftShader Device (Subzero) (0x0000C0DE)), SwiftShader driver)"
+
+
+def test_software_webgl_turns_antialiasing_off_and_slows_live_updates(rig):
+    from sketchrig_nb.widgets._webgl import is_software_renderer
+
+    assert is_software_renderer(SWIFTSHADER) and is_software_renderer("llvmpipe (LLVM 15.0.6, 256 bits)")
+    assert not is_software_renderer("ANGLE (NVIDIA, NVIDIA GeForce RTX 3060 Direct3D11 vs_5_0 ps_5_0, D3D11)")
+    tool = PosingTool(rig, width=200, height=150, live_rate=20)
+    viewport = tool.viewport
+    renderer, push, live = viewport.renderer, viewport._push.interval, tool._live_throttle.interval
+    viewport.probe.report("ANGLE (NVIDIA, NVIDIA GeForce RTX 3060 Direct3D11 vs_5_0 ps_5_0, D3D11)")
+    assert viewport.renderer is renderer and renderer._antialias and not viewport.software_gl   # a GPU: no change
+    assert (viewport._push.interval, tool._live_throttle.interval) == (push, live)
+    assert "software" not in tool.message
+    viewport.probe.report(SWIFTSHADER)
+    assert viewport.software_gl and viewport.renderer is not renderer and not viewport.renderer._antialias
+    assert viewport._renderer_box.children == (viewport.renderer,) and viewport.renderer.controls == [viewport.controls]
+    assert viewport.controls.target == (0.0, 0.0, 0.0)  # the new controls' first look (at the origin) is right
+    assert viewport._push.interval > push and tool._live_throttle.interval > live
+    assert "software WebGL (SwiftShader): antialiasing is off" in tool.message
+    # The new controls report orbits (a pan, in view mode) like the old ones did.
+    orbited = _shifted(tool.camera, np.array([0.2, 0.0, 0.0]))
+    viewport.mode = "view"
+    viewport.controls.target = tuple(orbited.target - viewport.origin)
+    assert np.allclose(tool.camera.target, orbited.target)
 
 
 def test_sliders_and_pose_stay_in_sync_both_ways(tool):
@@ -346,11 +507,16 @@ def test_moved_sliders_are_highlighted_listed_and_shown_first(tool):
     tool.sliders[2].value = 0.6
     assert panel.children[2] is tool.sliders[2] and MOVED_CLASS in tool.sliders[2]._dom_classes
     assert "browUp 0.60" in tool.moved_summary.value and tool.moved() == ["browUp"]
-    # Any other change (a sketched pose, undo, an assignment) brings the moved ones to the top, in rig order.
+    # Any other change (a sketched pose, undo, an assignment) brings the moved ones to the top, largest first.
     tool.pose = [0.0, 0.3, 0.6]
-    assert [s.description for s in panel.children] == ["mouthWide", "browUp", "jawOpen"]
+    assert [s.description for s in panel.children] == ["browUp", "mouthWide", "jawOpen"]
     assert [MOVED_CLASS in s._dom_classes for s in tool.sliders] == [False, True, True]
-    assert "2 moved" in tool.moved_summary.value
+    assert "2 moved" in tool.moved_summary.value and tool.moved() == ["browUp", "mouthWide"]
+    assert tool.moved_summary.value.index("browUp") < tool.moved_summary.value.index("mouthWide")
+    # A shape that would read "0.00" has not visibly moved: not listed, not highlighted.
+    tool.pose = [0.003, 0.3, 0.6]
+    assert "jawOpen" not in tool.moved_summary.value and "2 moved" in tool.moved_summary.value
+    assert MOVED_CLASS not in tool.sliders[0]._dom_classes
     tool.reset()
     assert not any(MOVED_CLASS in s._dom_classes for s in tool.sliders) and tool.moved() == []
     assert "at rest" in tool.moved_summary.value
@@ -542,7 +708,8 @@ def test_autosave_interrupted_between_files_restores_and_says_so(rig, tmp_path):
     tool = PosingTool(rig, width=400, height=300, autosave=folder, live=False)
     drag(tool, feature_pixels(tool, -0.4), 3)
     drag(tool, feature_pixels(tool, -0.4) + [0, 20], 3)
-    # A kill after a save's new curves and before its session.json: the old session beside new curves.
+    # Curves changed outside a save (a kill can no longer do this: saves are all or nothing, test_io_kill):
+    # the old session beside new curves.
     save_curves(folder / "curves", {**tool.curves(), "constraint_0": tool.reference})
     restored = PosingTool.from_autosave(folder, width=400, height=300)
     assert "interrupted between two files" in restored.message
@@ -814,6 +981,60 @@ def test_posing_tool_follows_a_growing_sketch_rig(rig):
     assert posing.pose == [0.5, 0.0] and len(posing.sliders) == 2
 
 
+def test_articulation_poses_saves_loads_and_exports_the_rig_it_builds(rig, tmp_path):
+    """Issue 25: from strokes to a rig in one place (the Pose & save page)."""
+    folder = tmp_path / "my_rig"
+    tool = ArticulationTool(rig, width=400, height=300, folder=folder)
+    panel = tool.rig_panel
+    # Nothing to add, save or export before a deformer exists; Add to rig is not highlighted.
+    assert tool.controls["add"].disabled and tool.controls["add"].button_style == ""
+    assert panel.buttons["save"].disabled and panel.buttons["export"].disabled and panel.buttons["load"].disabled
+    make_one(tool, drop_px=25)
+    assert not tool.controls["add"].disabled and tool.controls["add"].button_style == "primary"
+    tool.controls["add"].click()
+    posing = panel.posing
+    assert posing.rig.names == tool.rig.names and not panel.buttons["save"].disabled
+    # Posed with its slider, then with strokes: the Posing tab's own tool.
+    posing.sliders[0].value = 0.4
+    assert posing.pose == [0.4]
+    lip = feature_pixels(posing, -0.4, (-0.2, 0.2))
+    posing.stroke(lip, mode="reference")
+    posing.stroke(lip + [0, 12], mode="target")
+    assert posing.error == "" and posing.pose[0] != 0.4 and posing.pose[0] > 0.2
+    x = list(posing.pose)
+    panel.buttons["save"].click()
+    assert posing.error == "" and (folder / "rig.json").is_file() and (folder / "session.json").is_file()
+    panel.buttons["export"].click()
+    assert posing.error == "" and (folder / "rig.glb").is_file()
+    # A new tool over the same mesh loads the same deformer and pose.
+    again = ArticulationTool(rig, width=400, height=300, folder=folder)
+    assert not again.rig_panel.buttons["load"].disabled
+    again.rig_panel.buttons["load"].click()
+    assert again.rig_panel.posing.error == "" and again.rig.names == tool.rig.names
+    assert again.rig_panel.posing.pose == x and again.deformer_names == list(tool.rig.names)
+    assert np.allclose(again.rig.deform(np.array(x)), tool.rig.deform(np.array(x)))
+    # Renaming keeps the pose; a rig of another mesh is refused in a sentence.
+    again.rename(again.rig.names[0], "jaw")
+    assert again.rig_panel.posing.rig.names == ("jaw",) and again.rig_panel.posing.pose == x
+    other = ArticulationTool((rig.rest_vertices * 2, rig.faces), width=400, height=300, folder=folder)
+    other.rig_panel.buttons["load"].click()
+    assert "another mesh" in other.rig_panel.posing.error and other.rig.names == ()
+
+
+def test_an_open_lasso_is_closed_with_a_note(articulation):
+    loop = box_lasso(articulation.camera, (0.0, -0.4), (0.45, 0.25))
+    drag(articulation, loop[: len(loop) // 2], 1)
+    assert articulation.error == "" and articulation.mode == "specific"
+    assert "closed with a straight line" in articulation.message
+    drag(articulation, box_lasso(articulation.camera, (0.0, -0.4), (0.25, 0.06)), 1)
+    assert "closed" not in articulation.message
+
+
+def test_every_articulation_option_says_what_it_does(articulation):
+    for name in ("weight_display", "sphere", "interpolation"):
+        assert len(articulation.controls[name].tooltip) > 40
+
+
 # --------------------------------------------------------------------------- player
 from sketchrig_nb.video import (  # noqa: E402
     Animation,  # noqa: E402
@@ -840,7 +1061,7 @@ def clip(rig):
 def test_player_shows_each_frame_on_the_face_and_the_video(rig, clip):
     animation, video, tracks = clip
     player = Player(rig, animation, video, tracks, width=320, height=240)
-    assert player.play.interval == 100 and player.play.max == 11 and player.slider.max == 11
+    assert player.play.max == 11 and player.slider.max == 11
     first = player.image.value
     assert first[:2] == b"\xff\xd8"  # a JPEG
     player.slider.value = 7  # what the Play widget does in the browser
@@ -856,6 +1077,56 @@ def test_player_shows_each_frame_on_the_face_and_the_video(rig, clip):
     assert (picture[29:32, 15:65] != raw[29:32, 15:65]).any(axis=2).mean() > 0.5
     assert np.array_equal(picture[5:20], raw[5:20])
     assert "0.70 s" in player.readout.value
+
+
+def test_player_keeps_real_time_by_dropping_frames_and_says_how_many(rig, clip, monkeypatch):
+    clock = [100.0]
+    monkeypatch.setattr("sketchrig_nb.widgets.player.time.perf_counter", lambda: clock[0])
+    animation, video, tracks = clip                          # 12 frames at 10 fps: 1.2 s
+    player = Player(rig, animation, width=160, height=120)
+    assert player.play.interval > 1e8                         # the kernel keeps the clock, not the page
+    shown = []
+    monkeypatch.setattr(player, "_show", lambda frame, flush=False: shown.append(frame))
+    player.play.playing = True                               # what the page's play button does
+    # The kernel's clock ticks late once (0.15 s, then 0.55 s): frames 2, 3 and 4 are never shown.
+    for t in (0.15, 0.55, 0.65, 0.75, 0.85, 0.95, 1.05, 1.15):
+        clock[0] = 100 + t
+        player.tick()
+    assert shown == [1, 5, 6, 7, 8, 9, 10, 11] and player.frame == 11
+    clock[0] = 101.21
+    player.tick()                                            # the last frame has had its time: the pass is over
+    last = player.last_pass
+    assert last["frames"] == 12 and last["seconds"] == pytest.approx(1.21)
+    assert last["dropped"] == 12          # _show is stubbed: no mesh went to the page
+    assert "Played the 1.2 s clip in 1.2 s, in real time" in player.message
+    assert player.frame == 0 and player.play.playing       # repeat is on: the next pass started
+
+
+def test_player_says_how_many_meshes_never_reached_the_page(rig, clip, monkeypatch):
+    clock = [100.0]
+    monkeypatch.setattr("sketchrig_nb.widgets.player.time.perf_counter", lambda: clock[0])
+    animation, video, tracks = clip
+    player = Player(rig, animation, width=160, height=120)
+    player.play.repeat = False
+    player.play.playing = True
+    for t in (0.15, 0.55, 0.65, 0.75, 0.85, 0.95, 1.05, 1.15, 1.25):
+        clock[0] = 100 + t
+        player.tick()
+    # No page acknowledges a mesh here, so after the first push every push waits: most frames were dropped.
+    assert not player.play.playing and player.last_pass["frames"] == 12
+    assert player.last_pass["dropped"] == 12 - player.last_pass["shown"] and player.last_pass["dropped"] >= 3
+    assert f"{player.last_pass['dropped']} of 12 frames were dropped" in player.message
+
+
+def test_player_frame_by_frame_shows_every_frame(rig, clip):
+    animation, video, tracks = clip
+    player = Player(rig, animation, width=160, height=120, realtime=False)
+    assert player.play.interval == 100
+    player.play.playing = True
+    for frame in range(1, 12):
+        player.slider.value = frame                          # the page's Play widget ticks
+    player.slider.value = 0                                  # and wraps round
+    assert player.last_pass["frames"] == 12 and "frame by frame" in player.message
 
 
 def test_player_refuses_mismatched_inputs(rig, clip):

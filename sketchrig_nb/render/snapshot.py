@@ -45,48 +45,31 @@ def snapshot(vertices, faces, camera, curves=(), path=None, *, vertex_colors=Non
 
     Parameters
     ----------
-    vertices : (V, 3) float
-        World positions.
-    faces : (f, 3) int
-        Triangle vertex indices.
+    vertices, faces : (V, 3) float, (f, 3) int
+        World positions and triangle vertex indices.
     camera : Camera
-        The view; the picture is ``camera.height x camera.width`` pixels and
-        agrees pixel for pixel with ``camera.project``.
-    curves : sequence
-        World polylines drawn over the mesh without depth test (as the paper's
-        figures do). Each item is an ``(n, 3)`` array, a ``(polyline, colour)``
-        pair or a dict ``{"points", "color", "width"}``. Items without a
-        colour cycle through reference green, target blue, constraint orange.
+        The view; the picture is ``camera.height x camera.width`` pixels, pixel for pixel ``camera.project``'s.
+    curves, points, strokes : sequence
+        World polylines (n, 3) drawn over the mesh without depth test (as the paper's figures), world
+        points drawn as dots, and pixel polylines (n, 2) (origin top-left, y down). Each item is an
+        array, an ``(array, colour)`` pair or a dict ``{"points", "color", "width"}``; uncoloured curves
+        and then strokes cycle through reference green, target blue, constraint orange (points: red).
     path : str or Path, optional
         Where to write the picture as PNG.
-    vertex_colors : (V, 3) uint8 in 0..255 or float in [0, 1], optional
-        Per-vertex colours, interpolated across triangles, then shaded.
-    face_colors : (f, 3) uint8 or float in [0, 1], optional
-        Per-triangle colours (give this or ``vertex_colors``, not both).
+    vertex_colors, face_colors : (V, 3) or (f, 3) uint8 in 0..255 or float in [0, 1], optional
+        Per-vertex colours (interpolated, then shaded) or per-triangle ones; not both.
     background, base_color : (3,) RGB in 0..255
         Empty pixels; the surface colour when no colours are given.
     light : (3,) float, optional
-        World direction towards a directional light; default: from the camera
-        (a headlight, ``-camera.forward``).
+        World direction towards a directional light; a headlight (``-camera.forward``) by default.
     curve_width : int
-        Default line width of curves and strokes, pixels.
-    points : sequence
-        World points drawn as dots; items as for ``curves`` (``width`` sets
-        the dot size); default colour red.
-    wireframe : bool
-        Darken the edges between visible triangles.
-    strokes : sequence
-        Pixel polylines ``(n, 2)`` (origin top-left, y down), items as for
-        ``curves``; their default colours continue the curves' cycle, so
-        ``curves=[reference], strokes=[target]`` gives green then blue.
-    smooth : bool
-        Interpolate vertex normals (Phong-style smooth shading); ``False``
-        shades each triangle flat.
+        Default line width of curves and strokes (and dot size), pixels.
+    wireframe, smooth : bool
+        Darken the edges between visible triangles; interpolate vertex normals (False: flat shading).
     ambient : float
         Light that reaches every surface, fraction of full brightness in [0, 1].
     supersample : int
-        Render the surface at this many samples per pixel side and average
-        (anti-aliased silhouettes); overlays are drawn after.
+        Samples per pixel side for the surface, averaged (anti-aliased silhouettes); overlays after.
 
     Returns
     -------

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..camera import Camera
 from ..io import save_rig
+from ._articulation_steps import INTERPOLATIONS, MODES, WEIGHT_DISPLAYS
 from ._session import AutosaveFolder
+from ._session_fields import SessionFields
 
 __all__ = ["ArticulationSession", "SESSION_FORMAT"]
 
@@ -41,12 +42,11 @@ class ArticulationSession(AutosaveFolder):
         }
 
     def save(self, folder, rig: bool = True) -> Path:
-        """Write the rig and the session into ``folder`` (each file atomically)."""
+        """Write the rig and the session into ``folder``, all or nothing (:meth:`_save_folder`)."""
         folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        if rig:
-            save_rig(folder / "rig", self.rig)
-        self._write_session(folder)
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        rig_state = self.rig
+        self._save_folder(folder, {"rig.json": (lambda stem: save_rig(stem, rig_state)) if rig else None})
         return folder
 
     @classmethod
@@ -63,13 +63,33 @@ class ArticulationSession(AutosaveFolder):
                      "the deformer in progress. Check it before going on.")
         return tool
 
+    @classmethod
+    def _checked_session(cls, fields: SessionFields, rig) -> dict:
+        """The deformer in progress (lassos, strokes, the cameras they were drawn in) and options, checked."""
+        fields.format(SESSION_FORMAT)
+        lassos = fields.mapping("lassos", ("general", "specific"))
+        strokes = fields.mapping("strokes", ("reference", "target"))
+        cameras = fields.mapping("step_cameras", ("lassos", "reference", "target"))
+        return {
+            "mode": fields.choice("mode", MODES), "deformers": fields.names("deformers"),
+            "interpolation": fields.choice("interpolation", INTERPOLATIONS), "sphere": fields.text("sphere", False),
+            "alpha": fields.number("alpha", 0.0, 1.0), "weight_display": fields.choice("weight_display",
+                                                                                         WEIGHT_DISPLAYS, "light"),
+            "estimated_reference": fields.points("estimated_reference", (2, 3)),
+            "lassos": {key: fields.points(key, (2,), lassos) for key in ("general", "specific")},
+            "strokes": {key: fields.points(key, (2,), strokes) for key in ("reference", "target")},
+            "reference": fields.points("reference", (2, 3)), "target": fields.points("target", (2, 3)),
+            "step_cameras": {key: fields.camera(f"step_cameras.{key}", value) for key, value in cameras.items()},
+            "message": fields.text("message"), "error": fields.text("error"),
+        }
+
     def _replay(self, session):
         # Each step is replayed in the view it was drawn in: the regions and
         # curves depend on it.
         self.interpolation, self.sphere = session["interpolation"], session["sphere"]
-        self.weight_display = session.get("weight_display", "light")  # sessions before it was saved: the default
+        self.weight_display = session["weight_display"]     # sessions before it was saved: the default
         lassos, strokes = session["lassos"], session["strokes"]
-        cameras = {k: Camera.from_dict(v) for k, v in session.get("step_cameras", {}).items()}
+        cameras = session["step_cameras"]
         final = self.camera
         steps = [(lassos["general"], self.set_general_lasso, "lassos"),
                  (lassos["specific"], self.set_specific_lasso, "lassos"),

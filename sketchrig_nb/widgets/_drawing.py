@@ -9,7 +9,7 @@ import numpy as np
 
 __all__ = ["COLORS", "BASE_COLOR", "Overlay"]
 
-#: The paper's figure colours: reference green, target blue, constraints orange.
+#: The paper's figure colours: reference green, target blue, constraints orange; red, a stroke not followed.
 COLORS = {
     "reference": "#1aa31a",
     "target": "#1f4fe0",
@@ -17,6 +17,7 @@ COLORS = {
     "previous": "#8fbf8f",
     "lasso": "#d01b8a",
     "live": "#1f4fe0",
+    "missed": "#d0021b",
 }
 BASE_COLOR = (205, 190, 180)
 

@@ -15,7 +15,37 @@ import numpy as np
 
 from ..curves import triangle_smooth
 
-__all__ = ["StrokeCapture", "Throttle", "smooth_stroke"]
+__all__ = ["StrokeCapture", "Throttle", "smooth_stroke", "thin_points", "MAX_STROKE_POINTS"]
+
+#: Most positions a stroke or lasso keeps (:class:`StrokeCapture`, :func:`thin_points`).
+MAX_STROKE_POINTS = 2048
+
+
+def thin_points(points, max_points: int = MAX_STROKE_POINTS) -> np.ndarray:
+    """At most ``max_points`` of ``points``, evenly spaced by index; the first and the last always kept.
+
+    Parameters
+    ----------
+    points : (n, 2) float
+        Canvas pixels.
+    max_points : int
+        At least 2.
+
+    Returns
+    -------
+    (m, 2) float64, m <= max_points
+        ``points`` itself when it is short enough or not an (n, 2) array
+        (the core's checks then say what is wrong with it).
+    """
+    try:
+        array = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        return points
+    if array.ndim != 2 or len(array) <= max_points:
+        return points
+    points = array
+    keep = np.unique(np.linspace(0, len(points) - 1, max(2, int(max_points))).round().astype(np.int64))
+    return points[keep]
 
 
 def smooth_stroke(points, spacing: float = 2.0) -> np.ndarray:
@@ -53,38 +83,85 @@ def smooth_stroke(points, spacing: float = 2.0) -> np.ndarray:
 
 
 class StrokeCapture:
-    """Collects the pointer positions between a press and a release.
+    """Collects the pointer positions between a press and a release, in bounded memory and time.
+
+    A drag can send any number of moves (a pen resting on a tablet sends
+    them for as long as it rests). The positions live in a buffer of
+    ``max_points`` rows; when it fills, every other kept position is
+    dropped and from then on only every second (fourth, ...) move is kept,
+    so a stroke keeps at most ``max_points`` positions spread along its
+    whole length, the last one always the pen's latest. Each move costs the
+    same whatever the stroke's length (amortised: a thinning copies half the
+    buffer once per ``max_points / 2`` kept moves), and what the tools get
+    (:attr:`points`) is never longer than ``max_points``.
 
     Parameters
     ----------
     min_length : float
         A stroke shorter than this many pixels (a click) is discarded.
+    max_points : int
+        Most positions kept (at least 16); 2048 is far more than a drawn
+        curve needs (posing resamples to 64) and a 32 KiB copy.
     """
 
-    def __init__(self, min_length: float = 3.0):
+    def __init__(self, min_length: float = 3.0, max_points: int = MAX_STROKE_POINTS):
         self.min_length = float(min_length)
-        self._points: list = []
+        self.max_points = max(16, int(max_points))
+        self._buffer = np.empty((self.max_points, 2), dtype=np.float64)
+        self._count = 0            # rows of _buffer in use; the last is the pen's latest position
+        self._every = 1            # keep one move in this many
+        self._skipped = 0          # moves since the last kept one
+        self._tip_kept = True      # whether the last row is a kept sample (else it is overwritten)
         self.active = False
 
     @property
     def points(self) -> np.ndarray:
-        """The raw positions so far, (n, 2) float64 pixels."""
-        return np.array(self._points, dtype=np.float64).reshape(-1, 2)
+        """The positions so far, (n, 2) float64 pixels, n <= ``max_points`` (a copy)."""
+        return self._buffer[:self._count].copy()
+
+    @property
+    def last(self) -> np.ndarray:
+        """The pen's latest position, (2,) float64 pixels."""
+        return self._buffer[self._count - 1].copy()
+
+    def __len__(self) -> int:
+        return self._count
 
     def down(self, x: float, y: float) -> None:
         """Start a stroke at a press."""
-        self._points = [(float(x), float(y))]
+        self._buffer[0] = (float(x), float(y))
+        self._count, self._every, self._skipped, self._tip_kept = 1, 1, 0, True
         self.active = True
 
     def move(self, x: float, y: float) -> bool:
-        """Add a position while pressed; returns whether a point was added."""
+        """Add a position while pressed; returns whether it changed the stroke (not a repeat)."""
         if not self.active:
             return False
-        point = (float(x), float(y))
-        if point == self._points[-1]:
+        tip = self._buffer[self._count - 1]
+        if tip[0] == float(x) and tip[1] == float(y):
             return False
-        self._points.append(point)
+        if self._tip_kept:
+            if self._count == self.max_points:
+                self._thin()
+            self._count += 1
+        self._buffer[self._count - 1] = (float(x), float(y))
+        self._skipped += 1
+        self._tip_kept = self._skipped >= self._every
+        if self._tip_kept:
+            self._skipped = 0
         return True
+
+    def _thin(self) -> None:
+        """Drop every other kept position (the first and the last stay); keep half as many moves from now."""
+        kept = self._buffer[:self._count:2]
+        last = self._buffer[self._count - 1].copy()
+        n = len(kept)
+        self._buffer[:n] = kept
+        if (self._count - 1) % 2:               # the last was dropped: put it back
+            self._buffer[n] = last
+            n += 1
+        self._count = n
+        self._every *= 2
 
     def up(self, x: float | None = None, y: float | None = None):
         """End the stroke; returns the smoothed stroke (m, 2) or None for a click."""
@@ -94,14 +171,14 @@ class StrokeCapture:
             self.move(x, y)
         self.active = False
         raw = self.points
-        self._points = []
+        self._count = 0
         if len(raw) < 2 or np.linalg.norm(np.diff(raw, axis=0), axis=1).sum() < self.min_length:
             return None
         return smooth_stroke(raw)
 
     def cancel(self) -> None:
         """Forget the stroke in progress."""
-        self._points = []
+        self._count = 0
         self.active = False
 
 

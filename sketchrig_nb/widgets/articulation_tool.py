@@ -19,7 +19,9 @@ A line above the view always says what the next stroke will be.
 
 "Add to rig" appends the deformer to :attr:`ArticulationTool.rig`, a
 :class:`~sketchrig_nb.rigs.SketchRig` that :class:`PosingTool` poses like
-any rig. The widget only routes strokes to :mod:`sketchrig_nb.articulation`.
+any rig. The second page, *Pose & save*, is that PosingTool over the rig
+so far (sliders and strokes), with Save, Load and Export glTF
+(:mod:`._rig_panel`). The widget only routes strokes to :mod:`sketchrig_nb.articulation`.
 """
 from __future__ import annotations
 
@@ -39,16 +41,39 @@ from ..articulation import (
     target_curve,
 )
 from ..camera import Camera, as_camera
+from ..posing import backend
 from ..render import light_weight_colors, region_colors, weight_colors
 from ..rigs.constraints import check_spheres
 from ..rigs.sketch import SketchDeformer, SketchRig
 from ..surface import Surface
 from ._articulation_session import ArticulationSession
-from ._articulation_steps import HELP, INTERPOLATIONS, LIGHT_TINT, MODES, NEXT_STROKE, WEIGHT_DISPLAYS
+from ._articulation_steps import (
+    HELP,
+    INTERPOLATIONS,
+    LIGHT_TINT,
+    MODES,
+    NEXT_STROKE,
+    OPEN_LASSO_PX,
+    OPTION_TIPS,
+    OPTIONS_HELP,
+    WEIGHT_DISPLAYS,
+)
+from ._events import thin_points
+from ._rig_panel import RigPanel
 from ._tool import ToolBase
 from .viewport import BASE_COLOR, COLORS, Overlay, Viewport, default_camera
 
 __all__ = ["ArticulationTool"]
+
+
+def _closed_note(lasso) -> str:
+    """A sentence when a lasso (n, 2) pixels was drawn open: it is closed by the straight line back to its start."""
+    lasso = np.asarray(lasso, dtype=np.float64)
+    gap = float(np.linalg.norm(lasso[-1] - lasso[0]))
+    if gap <= OPEN_LASSO_PX:
+        return ""
+    return (f"Your loop was open ({gap:.0f} px between its ends): it was closed with a straight line from its end "
+            "back to its start (dashed). ")
 
 
 class ArticulationTool(ArticulationSession, ToolBase):
@@ -63,24 +88,27 @@ class ArticulationTool(ArticulationSession, ToolBase):
     width, height : int
         Viewport size in pixels.
     autosave : str or Path, optional
-        A folder; after every change the rig (``rig.json/.npz``) and the
-        session with the strokes drawn (``session.json``) are written there
-        atomically. :meth:`from_autosave` restores them.
+        A folder the rig and the strokes drawn are written to, atomically,
+        after every change (:meth:`from_autosave` restores them).
     spheres : dict of name -> (center (3,), radius), optional
         Surfaces a deformer may follow (the paper's eyeball sphere).
     candidates : (V,) bool or ids, optional
         Vertices a lasso may select (e.g. only the skin).
+    folder : str or Path, optional
+        Where the *Pose & save* page saves, loads and exports (``sketched_rig``
+        in the current folder by default; editable on the page).
 
     Attributes
     ----------
     rig : SketchRig
         The deformers made so far.
+    rig_panel : RigPanel
+        The *Pose & save* page; ``rig_panel.posing`` is its PosingTool.
     mode : {"general", "specific", "reference", "target", "view"}
     alpha : float
         The preview's articulation value.
     interpolation : {"auto", "linear", "rotation"}
-    sphere : str
-        ``"none"`` or a key of ``spheres``.
+    sphere : str (``"none"`` or a key of ``spheres``)
     weight_display : {"light", "paper", "off"}
         How the mesh shows weights and regions: a light blue tint over the
         skin, the paper's colours (Figure 10), or not at all.
@@ -88,7 +116,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
         The curve eq. 5 estimated from the specific region (world units).
     deformer_names : list of str
     revision : int
-        Incremented after every change.
+        Counts the changes.
     """
 
     mode = traitlets.Enum(MODES, default_value="general")
@@ -100,14 +128,16 @@ class ArticulationTool(ArticulationSession, ToolBase):
     revision = traitlets.Int(0)
 
     def __init__(self, mesh, camera: Camera | None = None, width: int = 640, height: int = 480, autosave=None,
-                 spheres: dict | None = None, candidates=None, antialias: bool = True, **kwargs):
+                 spheres: dict | None = None, candidates=None, antialias: bool = True, folder=None, **kwargs):
+        # Compile the posing kernels while the person sketches: the rig's first pose waits for nothing.
+        backend.warm_up_in_background()
         vertices, faces, rig = mesh_to_articulate(mesh)
         self.rig = rig if rig is not None else SketchRig(vertices, faces)
         self.rest_vertices = self.rig.rest_vertices
         self.faces = self.rig.faces
         self.spheres = check_spheres(spheres)
         self.candidates = candidates
-        self.autosave = None if autosave is None else Path(autosave)
+        self._claim_autosave(autosave)
         self.general = self.regions = None
         self.reference = self.target = self.preview = self.estimated_reference = None
         self._weights = None  # (weights (V,), selected (V,) bool) shown while a deformer is made
@@ -123,6 +153,8 @@ class ArticulationTool(ArticulationSession, ToolBase):
         self.viewport.observe(lambda change: self._changed(), names="camera")
         self._build_status()
         self._build_controls()
+        self.rig_panel = RigPanel(self.rig, Path("sketched_rig") if folder is None else folder, self._take_rig,
+                                  camera=camera, width=width, height=height, antialias=antialias)
         super().__init__(children=self._layout(), **kwargs)
         for name in ("alpha", "weight_display"):
             traitlets.link((self.controls[name], "value"), (self, name))
@@ -137,6 +169,8 @@ class ArticulationTool(ArticulationSession, ToolBase):
         self._show_rig()
         self._show_help()
         self.say("Draw the general lasso around the region to articulate.")
+        self.controls["list"].observe(lambda change: self._enable_controls(), names="value")
+        self._enable_controls()
         self._ready = True
         self._autosave(rig=True)
 
@@ -151,20 +185,22 @@ class ArticulationTool(ArticulationSession, ToolBase):
             style={"button_width": "104px"})  # "3 Reference" whole, in JupyterLab's font too
         wide_label = {"description_width": "initial"}
         c["interpolation"] = widgets.Dropdown(options=list(INTERPOLATIONS), description="interpolation",
-                                              style=wide_label, layout=widgets.Layout(width="200px"))
+                                              style=wide_label, layout=widgets.Layout(width="200px"),
+                                              tooltip=OPTION_TIPS["interpolation"])
         c["sphere"] = widgets.Dropdown(options=["none", *self.spheres], description="follow sphere",
-                                       style=wide_label, layout=widgets.Layout(width="220px"))
+                                       style=wide_label, layout=widgets.Layout(width="220px"),
+                                       tooltip=OPTION_TIPS["sphere"])
         c["weight_display"] = widgets.Dropdown(
             options=[("light", "light"), ("paper colours", "paper"), ("off", "off")], description="weights",
-            style=wide_label, layout=widgets.Layout(width="190px"))
+            style=wide_label, layout=widgets.Layout(width="190px"), tooltip=OPTION_TIPS["weight_display"])
         c["estimated"] = widgets.Button(description="Use estimated curve", icon="check", button_style="success",
                                         tooltip="Keep the green curve estimated from the selection and go to step 4",
                                         layout=widgets.Layout(width="auto"), disabled=True)
         c["alpha"] = widgets.FloatSlider(value=1.0, min=0.0, max=1.0, step=0.01, description="preview α",
                                          continuous_update=True, layout=widgets.Layout(width="300px"))
         c["name"] = widgets.Text(value=self._next_name(), description="name", layout=widgets.Layout(width="220px"))
-        c["add"] = widgets.Button(description="Add to rig", icon="plus", button_style="primary",
-                                  tooltip="Append this deformer to the rig")
+        c["add"] = widgets.Button(description="Add to rig", icon="plus", disabled=True,
+                                  tooltip="Append this deformer to the rig (once its target is drawn)")
         c["list"] = widgets.Select(options=list(self.rig.names), rows=6, description="deformers",
                                    layout=widgets.Layout(width="260px"))
         c["delete"] = widgets.Button(description="Delete", icon="trash", tooltip="Remove the selected deformer")
@@ -185,13 +221,19 @@ class ArticulationTool(ArticulationSession, ToolBase):
         toolbar = widgets.HBox([c["mode"], self.busy_indicator], layout=widgets.Layout(flex_flow="row wrap"))
         options = widgets.HBox([c["interpolation"], c["sphere"], c["weight_display"], c["alpha"]],
                                layout=widgets.Layout(flex_flow="row wrap"))
+        options_help = widgets.HTML(f'<div style="color:#666;font-size:90%;line-height:1.3">{OPTIONS_HELP}</div>',
+                                    layout=widgets.Layout(height="2.7em", overflow="hidden"))
         step = widgets.HBox([c["estimated"], self.next_stroke], layout=widgets.Layout(align_items="center"))
         side = widgets.VBox([c["name"], widgets.HBox([c["add"], c["restart"]]), c["list"],
                              widgets.HBox([c["delete"], c["rename_to"], c["rename"]])],
                             layout=widgets.Layout(width="360px"))
         body = widgets.HBox([self.viewport, side],
                             layout=widgets.Layout(align_items="flex-start", flex_flow="row wrap"))
-        return [toolbar, options, self.help, step, body, self.status, self.output]
+        build = widgets.VBox([toolbar, options, options_help, self.help, step, body, self.status, self.output])
+        self.pages = widgets.Tab(children=[build, self.rig_panel])
+        for index, title in enumerate(("Build a deformer", "Pose & save")):
+            self.pages.set_title(index, title)
+        return [self.pages]
 
     def _next_name(self) -> str:
         k = len(self.rig.names) + 1
@@ -246,8 +288,17 @@ class ArticulationTool(ArticulationSession, ToolBase):
             action(*args)
 
     def _changed(self, rig: bool = False):
+        self._enable_controls()
         self._autosave(rig=rig)
         self.revision += 1
+
+    def _enable_controls(self):
+        """Buttons only when they can act; Add to rig highlighted once there is a deformer to add."""
+        c, selected = self.controls, bool(self.controls["list"].value)
+        c["add"].disabled = self.preview is None
+        c["add"].button_style = "" if self.preview is None else "primary"
+        c["restart"].disabled = self.general is None
+        c["delete"].disabled = c["rename"].disabled = not selected
 
     # -------------------------------------------------------------- events
     def _on_stroke(self, stroke):
@@ -265,6 +316,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
     # --------------------------------------------------------------- steps
     def set_general_lasso(self, lasso) -> None:
         """Step 1: select V_g with a lasso (n, 2) pixels; restarts this deformer."""
+        lasso = thin_points(lasso)                     # a selection's cost grows with the lasso's length
         general = select_general((self.rest_vertices, self.faces), self.camera, lasso, candidates=self.candidates)
         self._clear_steps()
         self.general, self.lassos["general"] = general, np.asarray(lasso, dtype=np.float64)
@@ -274,13 +326,14 @@ class ArticulationTool(ArticulationSession, ToolBase):
         # Selected but not yet weighted: the middle of the weight scale.
         self._show_weights(mask * 0.5, mask)
         self._draw()
-        self.say(f"General region: {len(general.vertex_ids)} vertices. Now the specific lasso inside it "
-                 "(the camera stays locked).")
+        self.say(f"{_closed_note(lasso)}General region: {len(general.vertex_ids)} vertices. Now the specific "
+                 "lasso inside it (the camera stays locked).")
         self.mode = "specific"
         self._changed()
 
     def set_specific_lasso(self, lasso) -> None:
         """Step 2: select V_s, colour the weights of eq. 4 and estimate the reference curve (eq. 5)."""
+        lasso = thin_points(lasso)
         if self.general is None:
             raise InputError("draw the general lasso first (step 1)")
         regions = select_specific(self.general, lasso, self.camera)
@@ -294,7 +347,8 @@ class ArticulationTool(ArticulationSession, ToolBase):
         self._show_weights(regions.weights, mask)
         self.viewport.set_vertices(self.rest_vertices, flush=True)
         self._draw()
-        self.say(f"Specific region: {len(regions.specific)} vertices. The green reference curve was estimated: "
+        self.say(f"{_closed_note(lasso)}Specific region: {len(regions.specific)} vertices. The green reference "
+                 "curve was estimated: "
                  "keep it (Use estimated curve), or draw your own reference now.")
         # Step 3 is a choice, not a pass-through: the next stroke is a reference unless the estimate is kept.
         self.mode = "reference"
@@ -416,6 +470,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
             raise InputError("there is no deformer to add yet: draw the lassos and the target first")
         name = self.controls["name"].value.strip() or self._next_name()
         self.rig.add(self.preview, name)
+        self.rig_panel.refresh(self.rig)
         self._clear_steps()
         self.deformer_names = list(self.rig.names)
         self.controls["name"].value = self._next_name()
@@ -429,6 +484,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
         if not name:
             raise InputError("choose a deformer in the list first")
         self.rig.remove(name)
+        self.rig_panel.refresh(self.rig)
         self.deformer_names = list(self.rig.names)
         self._show_rig()
         self.say(f"Deleted {name!r}.")
@@ -441,8 +497,22 @@ class ArticulationTool(ArticulationSession, ToolBase):
         if not str(new_name).strip():
             raise InputError("type the new name first")
         self.rig.rename(name, str(new_name).strip())
+        self.rig_panel.refresh(self.rig, renamed={name: str(new_name).strip()})
         self.deformer_names = list(self.rig.names)
         self.say(f"Renamed {name!r} to {new_name.strip()!r}.")
+        self._changed(rig=True)
+
+    def _take_rig(self, rig: SketchRig) -> None:
+        """Make a loaded rig (of this mesh) the rig being built; the deformer in progress is forgotten."""
+        self.rig = rig
+        self._clear_steps()
+        self.rig_panel.refresh(rig)
+        self.deformer_names = list(rig.names)
+        self.controls["name"].value = self._next_name()
+        self._show_rig()
+        self.say(f"Loaded a rig of {len(rig.names)} deformer(s): pose it on the next page, or draw the next "
+                 "general lasso to add one.")
+        self.mode = "general"
         self._changed(rig=True)
 
     @traitlets.observe("deformer_names")

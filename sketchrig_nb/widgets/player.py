@@ -4,12 +4,22 @@ A ``Play`` widget ticks in the browser at the animation's frame rate and
 moves a frame slider; each frame shows ``rig.deform(animation.x[frame])`` in
 a :class:`Viewport` and the video frame with its tracked curves drawn
 (:func:`sketchrig_nb.video.draw_tracks`). Both pictures are throttled
-(latest frame wins), so a slow page skips frames instead of falling behind.
+(latest frame wins).
+
+A busy page runs its timers late (under software WebGL each frame costs it
+a good part of a second's budget), so by default the Player keeps real time itself: the Play
+widget is then only the play, pause and repeat buttons, and the kernel's
+clock moves the frame slider to the frame the wall clock has reached,
+dropping the frames in between. After each pass it says how many frames
+never reached the page. ``realtime=False`` lets the Play widget tick every
+frame, however long that takes.
 """
 from __future__ import annotations
 
+import asyncio
 import html
 import io
+import time
 
 import ipywidgets as widgets
 import numpy as np
@@ -24,6 +34,9 @@ from ._tool import ToolBase
 from .viewport import Viewport, default_camera
 
 __all__ = ["Player"]
+
+#: The Play widget's interval (ms) when the kernel keeps the clock: it never ticks on its own.
+_NEVER_MS = 10 ** 9
 
 
 def _jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:
@@ -52,21 +65,33 @@ class Player(ToolBase):
         Size of the 3D view in pixels; the video is shown at the same height.
     fps : float, optional
         Playback rate; the animation's by default.
+    realtime : bool
+        Keep to the wall clock, dropping frames the page cannot draw in time.
 
     Attributes
     ----------
     frame : int
         The frame shown; assign to seek.
+    dropped : int
+        Frames skipped to keep real time in the current (or last) pass.
+    last_pass : dict or None
+        The last pass played through: ``frames`` in the clip, ``shown``,
+        ``dropped``, and ``seconds`` of wall time from play to its last frame.
     """
 
     frame = traitlets.Int(0)
+    dropped = traitlets.Int(0)
 
     def __init__(self, rig: Rig, animation: Animation, video: Video | None = None,
                  tracks: TrackedCurves | None = None, camera: Camera | None = None, width: int = 480,
-                 height: int = 360, fps: float | None = None, antialias: bool = True, **kwargs):
+                 height: int = 360, fps: float | None = None, antialias: bool = True, realtime: bool = True,
+                 **kwargs):
         self._check(rig, animation, video, tracks)
         self.rig, self.animation, self.video, self.tracks = rig, animation, video, tracks
         self.fps = animation.fps if fps is None else as_number(fps, "fps (frames per second)", low=0, low_open=True)
+        self.realtime = bool(realtime)
+        self.last_pass = None
+        self._pass = None   # (wall time, frame) the pass started at, and the frames shown since
         vertices = rig.deform(animation.x[0])
         camera = as_camera(camera) if camera is not None else default_camera(rig.rest_vertices, width, height)
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
@@ -102,13 +127,17 @@ class Player(ToolBase):
 
     def _build_controls(self):
         last = self.animation.n_frames - 1
-        self.play = widgets.Play(value=0, min=0, max=last, step=1, interval=max(1, int(round(1000 / self.fps))),
+        # When the kernel keeps the clock, the page's Play widget never steps (step 0, an interval of days):
+        # its first step on play would reach the kernel before the play itself, and start the pass late.
+        interval = _NEVER_MS if self.realtime else max(1, int(round(1000 / self.fps)))
+        self.play = widgets.Play(value=0, min=0, max=last, step=0 if self.realtime else 1, interval=interval,
                                  repeat=True, description="play")
         self.slider = widgets.IntSlider(value=0, min=0, max=last, description="frame",
                                         continuous_update=True, layout=widgets.Layout(width="420px"))
         # The browser ticks the slider itself; the kernel only hears the values.
         widgets.jslink((self.play, "value"), (self.slider, "value"))
         traitlets.link((self.slider, "value"), (self, "frame"))
+        self.play.observe(self._on_playing, names="playing")
         self.readout = widgets.HTML()
 
     @traitlets.validate("frame")
@@ -121,7 +150,84 @@ class Player(ToolBase):
     @traitlets.observe("frame")
     def _on_frame(self, change):
         with self.guarded():
-            self._show(change["new"])
+            frame = change["new"]
+            if self._pass is not None and not self.realtime and frame < change["old"]:
+                self._end_pass(change["old"])          # the Play widget wrapped round: a pass is over
+                self._start_pass(frame)
+            self._show(frame)
+
+    # ------------------------------------------------------------ real time
+    def _on_playing(self, change):
+        with self.guarded():
+            if change["new"]:
+                self._start_pass(0 if self.frame == self.animation.n_frames - 1 else self.frame)
+                if self.realtime:
+                    self.tick()
+            elif self._pass is not None:
+                self._end_pass(self.frame)
+
+    def _start_pass(self, frame):
+        self._pass = {"started": time.perf_counter(), "first": frame, "sent": self.viewport.sent, "timer": None}
+        self.dropped = 0
+
+    def tick(self) -> None:
+        """Show the frame the wall clock has reached and schedule the next (the kernel's clock while playing)."""
+        record = self._pass
+        if record is None or not self.play.playing:
+            return
+        elapsed = time.perf_counter() - record["started"]
+        last = self.animation.n_frames - 1
+        due = record["first"] + int(elapsed * self.fps)
+        if due > last:                                 # the clip's last frame has had its time
+            self._end_pass(last)
+            if self.play.repeat:
+                self._start_pass(0)
+                self.frame = 0
+                self._schedule(1.0 / self.fps)
+            else:
+                self.play.playing = False
+            return
+        if due != self.frame:
+            self.frame = due
+        self._schedule(record["started"] + (due + 1 - record["first"]) / self.fps - time.perf_counter())
+
+    def _schedule(self, wait):
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            return  # no event loop (a script or a test): call tick() yourself
+        self._pass["timer"] = loop.call_later(max(wait, 0.001), lambda: self._run(self.tick))
+
+    def _run(self, action):
+        with self.guarded():
+            action()
+
+    def _end_pass(self, last):
+        """A pass is over (its last frame's time passed, or play stopped): say what reached the page."""
+        record, self._pass = self._pass, None
+        if record["timer"] is not None:
+            record["timer"].cancel()
+        self.viewport.flush()
+        first = record["first"]
+        frames = last - first + 1
+        self.dropped = max(frames - (self.viewport.sent - record["sent"]), 0)
+        seconds = time.perf_counter() - record["started"]
+        self.last_pass = {"frames": frames, "shown": frames - self.dropped, "dropped": self.dropped,
+                          "seconds": seconds}
+        self.say(self._pass_sentence(first, last, seconds))
+
+    def _pass_sentence(self, first, last, seconds) -> str:
+        frames = last - first + 1
+        if first == 0 and last == self.animation.n_frames - 1:
+            what = f"Played the {frames / self.fps:.1f} s clip in {seconds:.1f} s"
+        else:
+            what = f"Played frames {first} to {last} in {seconds:.1f} s"
+        if not self.realtime:
+            return f"{what}, frame by frame."
+        if not self.dropped:
+            return f"{what}, in real time, dropping no frame."
+        return (f"{what}, in real time: {self.dropped} of {frames} frames were dropped "
+                "(the page could not draw them in time).")
 
     def _show(self, frame, flush=False):
         self.viewport.set_vertices(self.rig.deform(self.animation.x[frame]), flush=flush)

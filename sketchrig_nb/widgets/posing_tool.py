@@ -7,8 +7,9 @@ previous one and anchored at the pose the stroke started from) and is posed
 properly when the pen lifts. Constraint curves
 (orange) stay where they are. Every pose goes on an undo stack; one slider
 per rig parameter shows the pose and sets it. Sliders away from the rest
-pose are highlighted, listed above the panel and, after a sketched pose,
-moved to its top, so a moved shape is never out of sight in the scroll box.
+pose are highlighted, listed above the panel (largest first) and, after a
+sketched pose, moved to its top, so a moved shape is never out of sight in
+the scroll box.
 
 The tool holds no maths: strokes go to :func:`sketchrig_nb.surface.project_stroke`
 and :func:`sketchrig_nb.posing.pose`, and the mesh shown is ``rig.deform(x)``.
@@ -16,7 +17,6 @@ and :func:`sketchrig_nb.posing.pose`, and the mesh shown is ``rig.deform(x)``.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import ipywidgets as widgets
 import numpy as np
@@ -28,6 +28,7 @@ from ..curves import polyline_length
 from ..posing import PoseCache, backend
 from ..posing import pose as solve_pose
 from ..posing.live import PoseHistory, partial_reference
+from ..posing.reach import Reach, assess_reach
 from ..posing.solve import SOLVERS
 from ..rigs.base import Rig
 from ..surface import Surface, project_stroke
@@ -35,10 +36,13 @@ from ._events import Throttle, smooth_stroke
 from ._posing_session import PosingSession
 from ._sliders import ParameterSliders
 from ._tool import ToolBase
+from ._webgl import software_name
 from .viewport import COLORS, Overlay, Viewport, default_camera
 
-__all__ = ["PosingTool"]
+__all__ = ["PosingTool", "SOFTWARE_LIVE_RATE"]
 
+#: Most live solves per second under software WebGL: the page then draws each mesh on the CPU the kernel needs.
+SOFTWARE_LIVE_RATE = 4.0
 
 
 MODES = ("reference", "target", "constraint", "view")
@@ -75,11 +79,11 @@ class PosingTool(PosingSession, ToolBase):
     live : bool
         Pose while the target stroke is being drawn.
     live_rate : float
-        Most live solves per second.
+        Most live solves per second (at most :data:`SOFTWARE_LIVE_RATE` under software WebGL).
     pose_options : dict, optional
         Further keyword arguments for ``pose`` (``l2``, ``cleanup``, ...).
     antialias : bool
-        Smooth edges in the 3D view (costly under software GL).
+        Smooth edges in the 3D view; turned off when the page reports software WebGL.
 
     Attributes
     ----------
@@ -109,13 +113,15 @@ class PosingTool(PosingSession, ToolBase):
         self.solver = solver
         self.live = bool(live)
         self.pose_options = dict(pose_options or {})
-        self.autosave = None if autosave is None else Path(autosave)
+        self._claim_autosave(autosave)
         self.reference = None
         self.constraints: list = []
         self.previous_references: list = []
         self.target_stroke = None
         self.target_points = None
         self.result = None
+        #: How the last sketched pose met its stroke (:class:`~sketchrig_nb.posing.reach.Reach`), or None.
+        self.reach: Reach | None = None
         self.counts = {"reference": 0, "target": 0, "constraint": 0}
         #: One (start, total, solve, mesh, push, overlays) tuple of seconds per live update.
         self.live_solves: list = []
@@ -139,6 +145,7 @@ class PosingTool(PosingSession, ToolBase):
         self.viewport.on_stroke(self._on_stroke_move, "move")
         self.viewport.on_stroke(self._on_stroke_end, "end")
         self.viewport.observe(self._on_camera, names="camera")
+        self.viewport.on_stroke(self._on_software_gl, "software")
         self._ready = False
         self._build_status()
         self._build_controls()
@@ -163,13 +170,15 @@ class PosingTool(PosingSession, ToolBase):
                                                         layout=widgets.Layout(width="auto"))
         self.undo_button = button("Undo", "Undo the last pose change", "undo")
         self.redo_button = button("Redo", "Redo the pose change undone", "repeat")
-        self.reset_button = button("Reset", "Return every parameter to the rest pose", "home")
+        self.reset_button = button("Reset pose", "Every shape back to rest; the curves and the camera stay", "refresh")
+        self.view_button = button("Reset view", "The camera back to where it started; the pose stays", "video-camera")
         self.constraint_button = button("Reference → constraint",
                                         "Keep the last reference curve where it is from now on", "lock")
         self.clear_button = button("Clear curves", "Forget the reference, target and constraints", "eraser")
         self.undo_button.on_click(lambda _: self._run(self.undo))
         self.redo_button.on_click(lambda _: self._run(self.redo))
         self.reset_button.on_click(lambda _: self._run(self.reset))
+        self.view_button.on_click(lambda _: self._run(self.reset_view))
         self.constraint_button.on_click(lambda _: self._run(self.reference_to_constraint))
         self.clear_button.on_click(lambda _: self._run(self.clear_curves))
         self._build_sliders()
@@ -182,7 +191,7 @@ class PosingTool(PosingSession, ToolBase):
     def _layout(self):
         toolbar = widgets.HBox([self.mode_buttons, self.busy_indicator],
                                layout=widgets.Layout(align_items="center", flex_flow="row wrap"))
-        actions = widgets.HBox([self.undo_button, self.redo_button, self.reset_button,
+        actions = widgets.HBox([self.undo_button, self.redo_button, self.reset_button, self.view_button,
                                 self.constraint_button, self.clear_button],
                                layout=widgets.Layout(flex_flow="row wrap"))
         body = widgets.HBox([self.viewport, self.slider_panel],
@@ -223,6 +232,7 @@ class PosingTool(PosingSession, ToolBase):
         x = self.x
         self._history.record(x, "assigned")
         self._show(x)
+        self.viewport.set_overlays("reach", [])   # it judged the pose before this one
         self._changed()
 
     def _show(self, x):
@@ -258,8 +268,8 @@ class PosingTool(PosingSession, ToolBase):
 
     # ------------------------------------------------------------ sliders
     def moved(self, x=None) -> list:
-        """Names of the parameters away from the rest pose (by more than half a slider step)."""
-        return [self.rig.names[k] for k in np.flatnonzero(self.slider_panel.moved(self.x if x is None else x))]
+        """Names of the parameters away from the rest pose (beyond the display threshold), largest first."""
+        return [self.rig.names[k] for k in self.slider_panel.moved_order(self.x if x is None else x)]
 
     def _on_slider(self, k, value):
         if abs(value - self.pose[k]) <= self.sliders[k].step / 2 + 1e-12:
@@ -396,14 +406,30 @@ class PosingTool(PosingSession, ToolBase):
         finally:
             self.busy = False
             self._live_x = None
-        reset = f"; reset {', '.join(result.reset_names)}" if result.reset_names else ""
-        solver = "" if compiled else " (numpy solver; the compiled one is still loading)"
-        self.say(f"Posed in {result.time * 1000:.0f} ms{solver}: {result.pixel_error:.1f} px from the stroke{reset}.")
         self.result, self.energy = result, float(result.energy)
         self.target_stroke, self.target_points = stroke, np.asarray(result.target_points)
         self._reference_used = True
         self.counts["target"] += 1
+        self.reach = self._judge_reach(stroke, result.x)
+        self.say(self._posed_sentence(result, compiled))
         self._commit_pose(result.x, "pose")
+        # After the commit, which clears the layer of the pose before.
+        self.viewport.set_overlays("reach", [Overlay(segment, COLORS["missed"], 3.0) for segment in
+                                             self.reach.segments] if self.reach.beyond else [])
+
+    def _judge_reach(self, stroke, x) -> Reach:
+        """How pose ``x`` meets the target ``stroke``: shapes at their limits, samples not followed."""
+        curve = self.reference
+        pixels = self.camera.project(curve.points_from_subset(self.rig.deform(x, curve.vertex_ids)))[0]
+        return assess_reach(stroke, pixels, x, self.rig.bounds, self.rig.rest, self.rig.names)
+
+    def _posed_sentence(self, result, compiled) -> str:
+        reset = f"; reset {', '.join(result.reset_names)}" if result.reset_names else ""
+        solver = "" if compiled else " (numpy solver; the compiled one is still loading)"
+        text = f"Posed in {result.time * 1000:.0f} ms{solver}: {result.pixel_error:.1f} px from the stroke{reset}."
+        if self.reach.beyond:
+            text += f" {self.reach.sentence()} The part of the stroke not followed is drawn in red."
+        return text
 
     def _live_solve(self, raw):
         """Pose to the partial target stroke; the mesh follows the pen, nothing is recorded."""
@@ -465,7 +491,15 @@ class PosingTool(PosingSession, ToolBase):
         elif self.mode == "constraint":
             self.add_constraint(stroke)
 
+    def _on_software_gl(self, renderer):
+        throttle = self._live_throttle
+        throttle.interval = max(throttle.interval, 1.0 / SOFTWARE_LIVE_RATE)
+        self.say(f"This browser draws with software WebGL ({software_name(renderer)}): antialiasing is off and "
+                 f"the face follows the pen {1 / throttle.interval:.0f} times a second, so strokes and orbits "
+                 f"keep up. {self.message}")
+
     def _on_camera(self, change):
+        self.viewport.set_overlays("reach", [])   # drawn in the pixels of the view the stroke was drawn in
         self._changed()
 
     def stroke(self, points, mode: str | None = None) -> None:
@@ -494,9 +528,15 @@ class PosingTool(PosingSession, ToolBase):
         self.viewport.flush()
 
     def reset(self) -> None:
-        """Return every parameter to the rig's rest pose (undoable)."""
-        self.say("Back to the rest pose.")
+        """Return every parameter to the rig's rest pose (undoable); curves and camera stay."""
+        self.say("Every shape is back at rest (undo brings the pose back); the curves and the camera stay. "
+                 "Reset view brings the camera back.")
         self._commit_pose(self.rig.rest, "reset")
+
+    def reset_view(self) -> None:
+        """Bring the camera back to where the tool started; the pose and curves stay."""
+        self.viewport.reset_view()
+        self.say("The camera is back where it started; the pose and the curves stay.")
 
     def set_rig(self, rig: Rig) -> None:
         """Pose another rig over the same mesh (e.g. a SketchRig that gained deformers).

@@ -9,6 +9,16 @@ camera is rebuilt from the position, quaternion and target that
 OrbitControls sends back when a drag ends (``matrixWorld`` stays identity on
 the Python side, so we never read it).
 
+The page's scene is the world moved so that the camera's orbit target is
+three.js's origin (:attr:`Viewport.origin`). three.js r97's OrbitControls
+start with a target of (0, 0, 0) and end their constructor with
+``update()``, which turns the camera to look at it; pythreejs sets the
+model's target only afterwards and never calls ``update()`` again until the
+first drag or wheel. With the target anywhere else, the page showed the
+face turned towards the origin until the first orbit (21 px off on the demo
+face, whose target is 1 unit below the origin) while every stroke was
+projected through the camera the kernel set.
+
 This module is the only place that casts arrays for the browser
 (:func:`to_browser`).
 """
@@ -30,13 +40,30 @@ from ._backpressure import GeometryBackPressure
 from ._drawing import BASE_COLOR, COLORS, Overlay, _png_data, _rgb
 from ._events import StrokeCapture, Throttle
 from ._ipycanvas import forget_current_canvas
+from ._webgl import RendererProbe
 
 __all__ = ["Viewport", "Overlay", "to_browser", "COLORS", "default_camera"]
 
+#: Most geometry pushes per second under software WebGL (each frame then costs the CPU the kernel shares).
+SOFTWARE_FPS = 10.0
 #: OrbitControls' rotateSpeed: a drag over the whole view height turns the camera 0.35 turn (126°).
 ROTATE_SPEED = 0.35
 PASSTHROUGH_CLASS = "sketchrig-passthrough"
-_STYLE = f"<style>.{PASSTHROUGH_CLASS} {{ pointer-events: none !important; }}</style>"
+VIEWPORT_CLASS = "sketchrig-viewport"
+# pythreejs leaves its <canvas> inline, so the line box under it made the view 3 px taller than its
+# box (483 px in 480), and the box showed scrollbars; as a block it is exactly the renderer's size.
+_STYLE = (f"<style>.{PASSTHROUGH_CLASS} {{ pointer-events: none !important; }} "
+          f".{VIEWPORT_CLASS} .jupyter-threejs canvas {{ display: block; }}</style>")
+#: Most times a second the stroke in progress is drawn; the moves between two drawings go as one polyline.
+INK_RATE = 60.0
+
+
+def _camera_moved(shown: Camera, kept: Camera, pixels: float = 0.05) -> bool:
+    """Whether ``shown`` projects the target or a point beside it more than ``pixels`` from where ``kept`` does."""
+    forward = np.asarray(kept.target, float) - np.asarray(kept.position, float)
+    side = np.cross(forward, (0.0, 1.0, 0.0))
+    probes = np.stack([kept.target, np.asarray(kept.target, float) + 0.25 * side])
+    return bool(np.abs(shown.project(probes)[0] - kept.project(probes)[0]).max() > pixels)
 
 
 def to_browser(array, dtype=np.float32) -> np.ndarray:
@@ -122,9 +149,10 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
     fps : float
         Most geometry pushes per second. Besides, a push waits until the page
         acknowledged the previous one (at most ``ack_timeout`` seconds), so a
-        slow page gets fewer updates rather than a growing queue.
+        slow page gets fewer updates rather than a growing queue. At most
+        :data:`SOFTWARE_FPS` under software WebGL.
     antialias : bool
-        Multisampled edges; costly under software GL.
+        Multisampled edges; turned off when the page reports software WebGL.
 
     Attributes
     ----------
@@ -158,7 +186,9 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
             else np.asarray(colors, dtype=np.uint8)
         self._overlays: dict[str, list] = {}
         self._capture = StrokeCapture()
-        self._callbacks = {"start": [], "move": [], "end": [], "camera": [], "ready": []}
+        self._ink = []                         # pen positions not drawn yet (handle_mouse_move)
+        self._ink_throttle = Throttle(self._draw_ink, 1.0 / INK_RATE)
+        self._callbacks = {"start": [], "move": [], "end": [], "camera": [], "ready": [], "software": []}
         self._syncing = False
         self.on_error = None
         #: Longest wait (s) for the browser to acknowledge a geometry push before sending the next.
@@ -194,10 +224,18 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         # maths assumes it), so neighbours wrap below rather than squeezing it.
         layout = widgets.Layout(grid_template_areas='"stack"', grid_template_columns=f"{width}px",
                                 grid_template_rows=f"{height}px", width=f"{width}px", height=f"{height}px",
-                                flex="0 0 auto")
-        super().__init__(children=[style, self.renderer, self.canvas], layout=layout, **kwargs)
-        self.add_class("sketchrig-viewport")  # for pages and browser tests to find the view
+                                flex="0 0 auto", overflow="hidden")
+        # The renderer sits in a box of its own, so that a new view of it (see _on_renderer_name)
+        # leaves the canvas's view alone.
+        self._renderer_box = widgets.Box([self.renderer], layout=widgets.Layout(
+            grid_area="stack", width=f"{width}px", height=f"{height}px"))
+        self.probe = RendererProbe(layout=widgets.Layout(grid_area="stack", width="0px", height="0px"))
+        self.probe.observe(self._on_renderer_name, names="renderer")
+        super().__init__(children=[style, self.probe, self._renderer_box, self.canvas], layout=layout, **kwargs)
+        self.add_class(VIEWPORT_CLASS)  # for pages and browser tests to find the view
         self.camera = camera
+        #: The view the viewport was made with: :meth:`reset_view` returns to it.
+        self.start_camera = camera
         self._apply_mode()
 
     # ------------------------------------------------------------ building
@@ -219,10 +257,14 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         material = three.MeshPhongMaterial(vertexColors="VertexColors", side="DoubleSide", shininess=12,
                                            specular="#111111")
         self.mesh = three.Mesh(self.geometry, material, frustumCulled=False)
+        #: The world point at three.js's origin: the page shows the world moved by -origin (see the module's
+        #: docstring), so that OrbitControls' first look at (0, 0, 0) is a look at the camera's target.
+        self.origin = np.array(camera.target, dtype=np.float64)
+        shown = camera.translated(-self.origin)
         self.three_camera = _Camera(
             apply_page_state=self._apply_camera_report, fov=camera.fov, aspect=width / height, near=camera.near,
             far=camera.far, zoom=camera.zoom,
-            position=tuple(camera.position), quaternion=tuple(camera.quaternion),
+            position=tuple(shown.position), quaternion=tuple(shown.quaternion),
             # A light that moves with the camera: the face stays lit from the front as you orbit.
             # Its shadow model comes from here, never cast: left 'uninitialized', pythreejs builds
             # it in the page from the three.js object, which logs "Error setting state: t.on is
@@ -231,10 +273,6 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
             children=[three.PointLight(color="white", intensity=0.5, position=(0, 0, 0),
                                        shadow=three.LightShadow(camera=three.PerspectiveCamera()))],
         )
-        # three.js turns 2π·rotateSpeed per view height dragged: at its default 1.0 a 130 px drag
-        # in a 480 px view turned the face almost to profile (97°); at ROTATE_SPEED it turns 34°.
-        self.controls = _OrbitControls(apply_page_state=self._apply_camera_report, controlling=self.three_camera,
-                                       target=tuple(camera.target), rotateSpeed=ROTATE_SPEED)
         self.markers = three.Points(
             three.BufferGeometry(attributes={
                 "position": attribute(to_browser(np.zeros((1, 3)))),
@@ -244,15 +282,30 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
                                  depthTest=False),
             visible=False, frustumCulled=False, renderOrder=1,  # drawn after the mesh, over it
         )
-        self.scene = three.Scene(children=[self.mesh, self.markers, self.three_camera,
+        # Everything in world coordinates sits in one group, moved by -origin.
+        self.world = three.Group(children=[self.mesh, self.markers], position=tuple(-self.origin))
+        self.scene = three.Scene(children=[self.world, self.three_camera,
                                            three.AmbientLight(color="white", intensity=0.3)],
                                  background="white")
+        self.three_camera.observe(self._on_three_camera, names=["position", "quaternion"])
+        self._build_renderer(shown.target)
+
+    def _build_renderer(self, target):
+        """The renderer and its orbit controls (about ``target`` in the page's frame), antialiased or not.
+
+        ``target`` is the origin (see :attr:`origin`): the controls' constructor turns the camera
+        towards (0, 0, 0) before pythreejs gives them their target.
+        """
+        width, height = self._size
+        # three.js turns 2π·rotateSpeed per view height dragged: at its default 1.0 a 130 px drag
+        # in a 480 px view turned the face almost to profile (97°); at ROTATE_SPEED it turns 34°.
+        self.controls = _OrbitControls(apply_page_state=self._apply_camera_report, controlling=self.three_camera,
+                                       target=tuple(target), rotateSpeed=ROTATE_SPEED)
         self.renderer = three.Renderer(
             scene=self.scene, camera=self.three_camera, controls=[self.controls], width=width,
             height=height, antialias=self._antialias,
-            layout=widgets.Layout(grid_area="stack", width=f"{width}px", height=f"{height}px"),
+            layout=widgets.Layout(width=f"{width}px", height=f"{height}px"),
         )
-        self.three_camera.observe(self._on_three_camera, names=["position", "quaternion"])
         self.controls.observe(self._on_three_camera, names=["target"])
 
     def _build_canvas(self):
@@ -285,6 +338,44 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
     def faces(self) -> np.ndarray:
         return self._faces
 
+    # ------------------------------------------------------ software WebGL
+    @property
+    def software_gl(self) -> bool:
+        """Whether the page reported a software WebGL renderer (SwiftShader, llvmpipe)."""
+        return self.probe.software
+
+    def _on_renderer_name(self, change):
+        """Under software WebGL, antialiasing off and fewer geometry pushes; with a GPU, nothing changes."""
+        if not self.probe.software:
+            return
+        if self._antialias:
+            self._replace_renderer(antialias=False)
+        self._push.interval = max(self._push.interval, 1.0 / SOFTWARE_FPS)
+        self._dispatch("software", self.probe.renderer)
+
+    def _replace_renderer(self, antialias: bool) -> None:
+        """A new renderer (and orbit controls) in place of the one shown.
+
+        three.js reads ``antialias`` only when it makes a WebGL context
+        (mrdoob/three.js#8265), and pythreejs only when it makes a view of a
+        renderer. The controls are new too: taking the old view down disposes
+        of its controls' three.js objects, which a new view of the same models
+        would share (the orbit then stopped).
+        """
+        # Under both locks: no push holds the old renderer's autorender, no orbit report lands meanwhile.
+        with self._geometry_lock, self._camera_lock:
+            old_renderer, old_controls = self.renderer, self.controls
+            old_controls.unobserve(self._on_three_camera, names=["target"])
+            self._antialias = bool(antialias)
+            # The new controls' constructor will turn the camera towards the page's origin: put the
+            # camera's target there first (a pan may have moved it), then make them.
+            self._show_camera(self.camera)
+            self._build_renderer((0.0, 0.0, 0.0))
+            self._apply_mode()
+            self._renderer_box.children = (self.renderer,)
+            old_renderer.close()
+            old_controls.close()
+
     # --------------------------------------------------------------- modes
     @traitlets.observe("mode")
     def _on_mode(self, change):
@@ -305,21 +396,38 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         """Show the view of ``camera`` (its size is replaced by the viewport's)."""
         camera = as_camera(camera)
         camera = camera.with_size(*self._size)
-        # No report of the page's orbit is applied while _syncing tells these writes from the page's.
         with self._camera_lock:
-            self._syncing = True
-            try:
+            self._show_camera(camera)
+            self.camera = camera
+
+    def _show_camera(self, camera: Camera) -> None:
+        """Write ``camera`` to the page, its target at the page's origin (:attr:`origin` becomes the target).
+
+        The world group, the camera and the controls' target are three messages: the renderer
+        holds its frames until all are out, so no frame mixes the old frame and the new one.
+        No report of the page's orbit is applied meanwhile (the caller holds the camera lock),
+        and ``_syncing`` tells these writes from the page's.
+        """
+        self._syncing = True
+        try:
+            self.origin = np.array(camera.target, dtype=np.float64)
+            shown = camera.translated(-self.origin)
+            with self.renderer.hold():
+                self.world.position = tuple(-self.origin)
                 with self.three_camera.hold_sync():
-                    self.three_camera.position = tuple(camera.position)
-                    self.three_camera.quaternion = tuple(camera.quaternion)
+                    self.three_camera.position = tuple(shown.position)
+                    self.three_camera.quaternion = tuple(shown.quaternion)
                     self.three_camera.fov = camera.fov
                     self.three_camera.near = camera.near
                     self.three_camera.far = camera.far
                     self.three_camera.zoom = camera.zoom
-                self.controls.target = tuple(camera.target)
-            finally:
-                self._syncing = False
-            self.camera = camera
+                self.controls.target = tuple(shown.target)
+        finally:
+            self._syncing = False
+
+    def reset_view(self) -> None:
+        """Bring the camera back to the view the viewport started with."""
+        self.set_camera(self.start_camera)
 
     def _apply_camera_report(self, set_state, sync_data):
         """Apply a page's report of the camera or orbit controls (``set_state(sync_data)``) under the camera lock.
@@ -337,14 +445,23 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
 
     def _camera_from_three(self) -> Camera:
         c = self.three_camera
-        return Camera(np.array(c.position, float), np.array(c.quaternion, float), fov=c.fov,
-                      width=self._size[0], height=self._size[1], near=c.near, far=c.far, zoom=c.zoom,
-                      target=np.array(self.controls.target, float))
+        shown = Camera(np.array(c.position, float), np.array(c.quaternion, float), fov=c.fov,
+                       width=self._size[0], height=self._size[1], near=c.near, far=c.far, zoom=c.zoom,
+                       target=np.array(self.controls.target, float))
+        return shown.translated(self.origin)
 
     def _on_three_camera(self, change):
         if self._syncing:
             return
-        self.camera = self._camera_from_three()
+        if self.mode == "view":
+            self.camera = self._camera_from_three()
+            return
+        # Outside view mode nobody orbits: a report is the page's own doing (new orbit controls turn
+        # the camera as they are made, as after the software-WebGL renderer swap), and strokes are
+        # projected through the kernel's camera. So the kernel's camera is shown again, unless the
+        # report only differs by the page's float32 round-off (which would echo back and forth).
+        if _camera_moved(self._camera_from_three(), self.camera):
+            self._show_camera(self.camera)
 
     @traitlets.observe("camera")
     def _on_camera(self, change):
@@ -490,7 +607,9 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         (n, 2) pixels so far)) or ``"end"`` (callback(smoothed (m, 2)
         pixels)); ``"camera"`` gives callback(Camera) after a view change;
         ``"ready"`` gives callback() when the browser acknowledged the last
-        geometry, so producers of frames can wait for it.
+        geometry, so producers of frames can wait for it; ``"software"`` gives
+        callback(renderer name) when the page turned out to draw with software
+        WebGL (antialiasing is then off and pushes are fewer).
         """
         if event not in self._callbacks:
             raise InputError(f"event must be one of {sorted(self._callbacks)}, got {event!r}")
@@ -513,28 +632,48 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         if self.mode != "sketch":
             return
         self._capture.down(x, y)
+        self._ink_throttle.cancel()
+        self._ink = [(float(x), float(y))]
         self._dispatch("start", float(x), float(y))
 
     def handle_mouse_move(self, x, y):
-        """Canvas pixels of a pointer move: extends and draws the stroke in progress."""
+        """Canvas pixels of a pointer move: extends the stroke in progress and draws it (throttled).
+
+        The cost is the same for every move of a drag, however long: the
+        capture is bounded (:class:`StrokeCapture`), and the ink since the
+        last drawing goes to the canvas as one polyline at most
+        :data:`INK_RATE` times a second.
+        """
         if not self._capture.active:
             return
-        previous = self._capture.points[-1]
         if not self._capture.move(x, y):
             return
+        with self._ink_throttle.lock:
+            self._ink.append((float(x), float(y)))
+        self._ink_throttle()
+        if self._callbacks["move"]:
+            self._dispatch("move", self._capture.points)
+
+    def _draw_ink(self):
+        """Draw the pen's path since the last call as one polyline (the stroke in progress)."""
+        if len(self._ink) < 2:
+            return
+        ink, self._ink = self._ink, self._ink[-1:]
         with self._hold():
             self.canvas.stroke_style = self.stroke_color
             self.canvas.line_width = 2.5
             self.canvas.line_cap = "round"
+            self.canvas.line_join = "round"
             self.canvas.set_line_dash([])
-            self.canvas.stroke_line(float(previous[0]), float(previous[1]), float(x), float(y))
-        self._dispatch("move", self._capture.points)
+            self.canvas.stroke_lines(np.array(ink))
 
     def handle_mouse_up(self, x, y):
         """Canvas pixels of a release: ends the stroke and hands it to the tool."""
         if not self._capture.active:
             return
         stroke = self._capture.up(x, y)
+        self._ink_throttle.cancel()
+        self._ink = []
         self.redraw()
         if stroke is not None:
             self._dispatch("end", stroke)

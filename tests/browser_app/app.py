@@ -103,10 +103,12 @@ def load_face(width=WIDTH, height=HEIGHT, face=None):
 
 
 def geometry_accounting(viewport) -> dict:
-    """The viewport's back-pressure bookkeeping, for a test to say why a mesh was not acknowledged."""
+    """The viewport's back-pressure bookkeeping (and what the page reported of its WebGL), for the tests."""
     return {"sent": viewport.sent, "applied": viewport.applied, "page_version": viewport._last_version,
             "version_base": viewport._version_base,
-            "position_model": viewport.geometry.attributes["position"].model_id}
+            "position_model": viewport.geometry.attributes["position"].model_id,
+            "renderer": viewport.probe.renderer, "software_gl": viewport.software_gl,
+            "antialias": bool(viewport.renderer._antialias), "push_interval": viewport._push.interval}
 
 
 class StateRecorder:
@@ -240,7 +242,7 @@ class PlayerRecorder:
         self.writes = 0
         self.frames_shown = set()
         self._lock = threading.RLock()  # a state is taken and written at once: see StateRecorder
-        player.observe(self.write, names=["frame"])
+        player.observe(self.write, names=["frame", "message"])
         player.viewport.on_stroke(self.write, "ready")
         self.write()
 
@@ -258,7 +260,8 @@ class PlayerRecorder:
                          playing=bool(player.play.playing), jaw=float(player.animation.x[player.frame, jaw]),
                          probe_y=shown, frames_seen=sorted(self.frames_shown), pushes=viewport.pushes,
                          acks=viewport.acks, in_flight=viewport.in_flight, **geometry_accounting(viewport),
-                         error=getattr(player, "error", ""), camera=viewport.camera.to_dict())
+                         error=getattr(player, "error", ""), camera=viewport.camera.to_dict(),
+                         message=player.message, last_pass=player.last_pass, dropped=player.dropped)
             write_json(self.path, state)
 
 
@@ -269,7 +272,8 @@ def build_player(width=PLAYER_SIZE[0], height=PLAYER_SIZE[1], state_path=None):
     rig, camera, lip, marks, mouth = load_face(width, height)
     animation, video, tracks = player_clip(rig)
     player = Player(rig, animation, video, tracks, camera=camera, width=width, height=height,
-                    antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1")
+                    antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1",
+                    realtime=os.environ.get("SKETCHRIG_BROWSER_REALTIME", "1") == "1")
     jaw = rig.names.index("jawOpen")
     widest = int(np.argmax(animation.x[:, jaw]))
     moved = np.linalg.norm(rig.deform(animation.x[widest]) - rig.rest_vertices, axis=1)

@@ -61,6 +61,9 @@ class StateRecorder:
         self._lock = threading.RLock()
         tool.observe(self.write, names=["revision", "message", "error", "mode"])
         tool.viewport.on_stroke(self.write, "ready")
+        posing = tool.rig_panel.posing
+        posing.observe(self.write, names=["revision", "message", "error", "busy"])
+        posing.viewport.on_stroke(self.write, "ready")
         self.write()
 
     def write(self, change=None):
@@ -75,7 +78,12 @@ class StateRecorder:
                          in_flight=tool.viewport.in_flight,
                          preview_reference=listed(None if tool.preview is None else tool.preview.reference),
                          deformer_references=[listed(d.reference) for d in tool.rig.deformers],
-                         next_stroke=tool.next_stroke.value)
+                         next_stroke=tool.next_stroke.value, pid=os.getpid(),
+                         posing={"names": list(tool.rig_panel.posing.rig.names),
+                                 "pose": list(tool.rig_panel.posing.pose), "error": tool.rig_panel.posing.error,
+                                 "message": tool.rig_panel.posing.message, "busy": tool.rig_panel.posing.busy,
+                                 "in_flight": tool.rig_panel.posing.viewport.in_flight,
+                                 "counts": dict(tool.rig_panel.posing.counts)})
             write_json(self.path, state)
 
 
@@ -88,3 +96,17 @@ def build(width=WIDTH, height=HEIGHT, state_path=None):
     extras = {"size": [width, height], "scripted": strokes(tool.camera)}
     tool.recorder = StateRecorder(tool, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
     return tool
+
+
+def build_demo_page(width=WIDTH, height=HEIGHT, state_path=None):
+    """The page ``sketchrig demo`` serves (:func:`sketchrig_nb.demo_app.page.build_demo`), with a state file.
+
+    The Articulation tab saves into ``$SKETCHRIG_BROWSER_FOLDER``.
+    """
+    from sketchrig_nb.demo_app.page import build_demo
+
+    tabs, _, tool = build_demo(width, height, folder=os.environ.get("SKETCHRIG_BROWSER_FOLDER"),
+                               antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1")
+    extras = {"size": [width, height], "scripted": strokes(tool.camera)}
+    tool.recorder = StateRecorder(tool, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"), extras)
+    return tabs
