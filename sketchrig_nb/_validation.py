@@ -17,6 +17,7 @@ import numbers
 import numpy as np
 
 __all__ = ["InputError", "InputTypeError", "as_points", "as_stroke", "as_faces", "as_vector", "as_bounds",
+           "as_landmark_ids",
            "as_index_array", "as_float_array", "as_pixels", "as_int_array", "as_number", "as_whole"]
 
 
@@ -224,3 +225,14 @@ def as_index_array(value, upper: int, name: str = "vertex_ids") -> np.ndarray:
     if array.size and (array.min() < 0 or array.max() >= upper):
         raise InputError(f"{name} must lie in 0..{upper - 1}, got {array.min()}..{array.max()}")
     return array
+
+
+def as_landmark_ids(value, vertex_count: int, name: str = "landmark_vertices") -> np.ndarray:
+    """Validate 68 face-landmark vertex ids (the Multi-PIE markup), each a vertex in ``[0, vertex_count)``."""
+    try:
+        ids = as_index_array(value, vertex_count, name)
+    except InputError as error:
+        raise type(error)(f"{name} must be 68 vertex ids in 0..{vertex_count - 1}: {error}") from None
+    if ids.shape != (68,):
+        raise InputError(f"{name} must be 68 vertex ids in 0..{vertex_count - 1}, got shape {ids.shape}")
+    return ids

@@ -116,18 +116,21 @@ def _triangle_kernel(size: int) -> np.ndarray:
 
 
 def triangle_smooth(points: ArrayLike, kernel_size: int, iterations: int = 1) -> NDArray[np.float64]:
-    """Convolve a polyline with a triangle filter (eq. 5).
+    """Convolve a polyline with a triangle filter (eq. 5's filter shape), endpoints pinned.
 
-    Near the ends the window is truncated and its weights renormalised, so
-    the endpoints stay put and a straight, evenly spaced line stays exactly
-    straight (every output is a convex combination of collinear points).
+    Near the ends the window is truncated symmetrically and its weights
+    renormalised, so the endpoints stay put and a straight, evenly spaced
+    line stays exactly straight (every output is a convex combination of
+    collinear points): right for a drawn stroke. Eq. 5's own step, the
+    v = |C_r|/3 filter over an estimated reference curve's ordered region,
+    is :func:`sketchrig_nb.articulation._triangle_filter`, whose ends are not
+    pinned; this function only smooths that curve lightly afterwards.
 
     Parameters
     ----------
     points : (n, k) float
     kernel_size : int
-        Filter width v; the paper uses v = |C_r| / 3 for estimated reference
-        curves. Sizes below 3 return the input unchanged.
+        Filter width v, in points. Sizes below 3 return the input unchanged.
     iterations : int
         How many times to apply the filter.
 

@@ -5,8 +5,7 @@ edges (their length is twice the triangle's area, so summing them weights
 each face by its area), vertex normals as the normalised sum over the faces
 around each vertex. The face-to-vertex sum is a sparse (V, f) incidence
 matrix prepared once per triangulation, because the browser view recomputes
-normals for every pose it shows: about 2.5 ms for the 50,000 triangles of
-the demo face, against 6 ms before (and 14 ms for ``np.add.at``).
+normals for every pose it shows (the site's design notes have the figures).
 """
 from __future__ import annotations
 
@@ -31,7 +30,7 @@ def face_normals(vertices: ArrayLike, faces: ArrayLike) -> Points:
 
 def _face_normals(vertices, corners) -> np.ndarray:
     # ``corners`` is faces transposed, (3, f) contiguous: np.take on a contiguous
-    # index array gathers 4x faster than fancy indexing with a column of faces.
+    # index array gathers faster than fancy indexing with a column of faces.
     a, b, c = (np.take(vertices, corners[k], axis=0) for k in range(3))
     e, g = b - a, c - a
     normals = np.empty((corners.shape[1], 3))

@@ -84,11 +84,11 @@ class Surface:
     def shared(cls, vertices, faces) -> Surface:
         """A Surface over this mesh, the same object as earlier calls on an equal mesh got.
 
-        Its ray-casting structure is built on the first :meth:`pick` (27 ms
-        for ICT-FaceKit's 26,719 vertices) and kept, so code that places
+        Its ray-casting structure is built on the first :meth:`pick` and
+        kept, so code that places
         curves on one rest mesh again and again (a video's reference curves,
         clip after clip) pays for it once. Meshes are matched by content
-        (a hash of the vertices and faces, ~1 ms), so a rig edited in place
+        (a hash of the vertices and faces), so a rig edited in place
         gets a new Surface. The :data:`SHARED_SURFACES` most recent are kept.
         """
         vertices = as_points(vertices, "vertices", min_count=3)

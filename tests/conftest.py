@@ -102,3 +102,14 @@ def older_then_newer(monkeypatch):
             thread.join(20)
 
     return run
+
+
+def pytest_report_header(config):
+    """One line at the start of the run: whether the real data is there, and what skips without it."""
+    from sketchrig_nb.datasets import grid_path, ict_facekit_path
+
+    missing = [name for name, path in (("ict-facekit/", ict_facekit_path()), ("grid/", grid_path())) if path is None]
+    if not missing:
+        return f"real data: SKETCHRIG_DATA={os.environ.get('SKETCHRIG_DATA')} (ICT-FaceKit and GRID tests run)"
+    return (f"real data: {' and '.join(missing)} not found, so the ICT-FaceKit/GRID tests skip; export "
+            "SKETCHRIG_DATA=/path/to/data (a folder holding ict-facekit/ and grid/; .ci/run sets ../shared/data)")

@@ -389,3 +389,29 @@ def test_each_points_target_segment_is_the_bisections(compiled):
         s = np.clip(work[:, _S], 0, 1)
         assert s[0] == 0 and s[-1] == 1 and s[2] == s[3]
         assert [int(k) for k in work[:, _SEGMENT]] == [_segment(target.s, v) for v in s]
+
+
+def test_a_non_linear_rigs_pose_compiles_nothing_after_the_warm_up(compiled):
+    """A sketched rig's first pose waits for no compiler (issue 25: it took 8 s).
+
+    Its Jacobian comes from central differences, and picking the active
+    columns of it gave a strided array: to numba another signature than the
+    warm-up's, compiled on the spot. Every kernel call must reuse a warmed-up one.
+    """
+    from test_sketch_rig import CAMERA, grid, plane_deformer, px
+
+    from sketchrig_nb.posing import pose
+    from sketchrig_nb.rigs.sketch import SketchRig
+    from sketchrig_nb.surface import Surface, project_stroke
+
+    bend = plane_deformer(0.0, 30, name="bend", bend=True, interpolation="rotation")[0]
+    rig = SketchRig(*grid(), [bend, plane_deformer(2.0, -20, name="right")[0]])
+    assert not rig.is_linear
+    before = {name: len(kernel.signatures) for name, kernel in compiled.items()}
+    # Along both deformers: two active columns, the case that picked a strided array.
+    stroke = px(np.column_stack([np.linspace(-0.6, 2.6, 30), np.zeros(30), np.zeros(30)]))
+    reference = project_stroke(Surface(rig.rest_vertices, rig.faces), CAMERA, stroke)
+    pose(rig, CAMERA, reference, stroke + [0.0, 12.0])
+    after = {name: len(kernel.signatures) for name, kernel in compiled.items()}
+    assert after == before, {name: compiled[name].signatures[before[name]:] for name in after
+                             if after[name] != before[name]}

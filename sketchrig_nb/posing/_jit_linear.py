@@ -6,8 +6,7 @@ matrix-vector product, ``A @ x`` is 3N x d, about 770 x 23 for video's face
 set (209 curve anchors and up to 48 hold samples; 15 shapes and 4 feature
 offsets of 2): large enough that OpenBLAS splits it over threads, small
 enough that the split costs more than it saves and leaves the threads
-spinning between calls (animating GRID clips' faces: 1.3 ms of CPU a frame
-on lbax4n, 2.8 ms on brbk7n, spent on the second core for no gain in wall
+spinning between calls (CPU spent on the second core for no gain in wall
 time). This loop is single-threaded, reads A by parameter (A^T, d x 3N) so
 its inner loop is contiguous, and skips parameters at 0 (most of a rig's,
 in a pose).

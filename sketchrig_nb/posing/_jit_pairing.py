@@ -194,7 +194,7 @@ def _pairing_jacobian(points, jacobian, camera, knot_tangents, total, spaces):
             after[c] = before[c] + ux * (there[0, c] - here[0, c]) + uy * (there[1, c] - here[1, c])
     last = d_cumulative[n - 1]
     # Per point, the column loop is split in three, each touching few arrays: one loop over all of
-    # them was not vectorised (2.4x slower on the face's 193 points x 27 parameters).
+    # them was not vectorised (much slower on a face's curves).
     scratch = np.empty((4, d))
     du0s, du1s, du2s, d_distances = scratch[0], scratch[1], scratch[2], scratch[3]
     ray0, ray1 = ray_scale[0], ray_scale[1]
@@ -336,12 +336,10 @@ def _normal_equations(residual, jacobian, weights, ridge, source, sign):
     the diagonal.
 
     Written as u (u + 1) / 2 contiguous dot products over the 3N rows
-    rather than a BLAS product: on a loaded 2-core machine multi-threaded
-    BLAS took 40-60 ms for d = 200-400 (3 ms single-threaded); this takes
-    0.4 ms at d = 200 and never starts a thread. The rows of (sqrt(w) J)^T
+    rather than a BLAS product, whose threads cost more than the product on
+    a loaded machine; it never starts a thread. The rows of (sqrt(w) J)^T
     are written one parameter at a time (contiguous stores) and four
-    products share each pass over a row (:func:`_dot4`): 40 to 30 us for
-    the face's 193 points and 27 parameters.
+    products share each pass over a row (:func:`_dot4`).
 
     The parameters given by another's column (the one-sided feature
     offsets of :func:`sketchrig_nb.video.offsets.with_offsets` come in

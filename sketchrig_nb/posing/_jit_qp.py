@@ -237,7 +237,7 @@ def _qp_gradient(hessian, gradient, x, out):
 #: Block pivoting rounds before the active-set method takes over. Pivoting settles in
 #: 2 to 4 rounds on most posing steps; on the badly conditioned Hessians of 50
 #: shapes under one curve it can flip variables for 2 d + 10 rounds and fail, and
-#: the active-set method then needs 40 to 70 solves anyway (measured on ICT-FaceKit).
+#: the active-set method then needs tens of solves anyway (ICT-FaceKit).
 PIVOTING_ROUNDS = 12
 
 

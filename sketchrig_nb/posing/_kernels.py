@@ -1,7 +1,7 @@
 """Compiled inner loops of posing (numba).
 
 Posing problems are tiny (a few dozen curve points, 15 to a few hundred
-parameters), so in numpy their cost is the ~1 us overhead of each of the
+parameters), so in numpy their cost is the per-call overhead of each of the
 hundred-odd array operations an IRLS step needs, not arithmetic. These
 kernels do the same arithmetic in one compiled pass each:
 
@@ -23,8 +23,8 @@ kernels do the same arithmetic in one compiled pass each:
 The maths is documented where the Python callers are; here every loop
 names the formula it computes. Kernels are cached on disk (``cache=True``,
 next to this file or in numba's user cache when the package folder is
-read-only). Compiling them takes about 20 s on a 2-core machine, loading
-them from the cache about 0.4 s; neither is ever waited for. Until they
+read-only). Compiling them takes tens of seconds, loading them from the
+cache a fraction of a second; neither is ever waited for. Until they
 are loaded, :func:`current` is the numpy kernels of :mod:`._reference`
 (same results to rounding, tens of milliseconds a pose), whose first call
 starts :func:`warm_up_in_background`: a child process compiles and fills
@@ -173,7 +173,7 @@ def _compile_elsewhere() -> bool:
 
     A child compiles on another core without taking this process's GIL, so
     the numpy kernels keep posing at full speed meanwhile; this process then
-    only loads the cache (about 0.4 s).
+    only loads the cache.
     """
     package_parent = str(Path(__file__).resolve().parents[2])
     environment = dict(os.environ)

@@ -2,10 +2,10 @@
 
 Same signatures and results as the numba kernels of :mod:`._kernels` (the
 tests compare them), written with array operations instead of scalar loops.
-A first pose after installing would otherwise wait about 20 s for numba
-to compile; with these it takes tens of milliseconds more than a compiled
-one, and :mod:`._kernels` switches to the compiled kernels once they are
-loaded. The maths is documented with the compiled versions and in
+A first pose after installing would otherwise wait for numba to compile;
+with these it takes tens of milliseconds more than a compiled one, and
+:mod:`._kernels` switches to the compiled kernels once they are loaded.
+The maths is documented with the compiled versions and in
 :mod:`.correspondence` (whose ``_reprojected`` is a third, independent
 transcription of the pairing).
 """

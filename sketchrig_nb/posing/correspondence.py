@@ -40,7 +40,7 @@ class CameraModel:
     """The parts of a :class:`Camera` the pairing needs, unpacked once."""
 
     def __init__(self, camera: Camera):
-        # A writable copy: Camera's arrays are read-only, and numba compiles (20 s) a
+        # A writable copy: Camera's arrays are read-only, and numba compiles (slowly) a
         # second version of every kernel for a read-only argument.
         self.eye = np.array(camera.position, dtype=np.float64)
         self.rotation = np.array(camera.rotation, dtype=np.float64, order="C")

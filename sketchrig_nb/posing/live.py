@@ -65,11 +65,16 @@ def partial_reference(curve: SurfaceCurve, pixels, partial) -> SurfaceCurve:
     return SurfaceCurve(curve.corners[:count], curve.barycentric[:count])
 
 
+#: Most poses a history keeps: past it, the oldest is forgotten (a session file holds at most this many).
+MAX_HISTORY = 10_000
+
+
 class PoseHistory:
     """Undo and redo over poses, each with the kind of change that made it.
 
     Consecutive changes of one kind that is a tuple (``("slider", k)``)
-    merge into one step, so dragging a slider is undone at once.
+    merge into one step, so dragging a slider is undone at once. At most
+    :data:`MAX_HISTORY` poses are kept; past it the oldest is forgotten.
 
     Parameters
     ----------
@@ -120,6 +125,9 @@ class PoseHistory:
         else:
             self._entries.append((x, kind))
             self.position += 1
+            if len(self._entries) > MAX_HISTORY:
+                del self._entries[0]
+                self.position -= 1
         return True
 
     def undo(self) -> np.ndarray:

@@ -33,63 +33,10 @@ reweighting is not frozen at the anchor, where every held residual is 0.
 What the rig ties to the curves (the chin with the jaw) still moves, at a
 price. Evaluated on a sample, it stays fast.
 
-**How the pose is found: one convex problem** (:mod:`.artist`). Eq. 2 +
-eq. 3 are sums of norms; with the price (linear on the box when the anchor
-sits at a bound, as blend shapes at rest do), a small ridge towards the
-anchor (:func:`.pricing.ridge_weights`) and the hold, the problem at a
-fixed correspondence is strongly convex, so its minimiser is unique and
-moves continuously with the stroke. Opposing shapes pay twice for motion
-they cancel, and two the rig says undo each other (:func:`opposing_pairs`)
-that the solve still moves together are solved once more with each priced
-up by its partner's share of their motion. How strongly the prior speaks
-is set once per stroke, continuously, by what it costs in fit
-(:func:`.artist.prior_weight`): whole while its pose misses the strokes by
-at most 0.5 px more than eq. 2 + eq. 3 alone or eq. 2 itself misses them by
-0.3 px (a hand's stroke), none from 1.5 px more for a stroke eq. 2 reaches
-within 0.1 px (a known pose is then eq. 2's), linear in between. Every term
-is centred at the anchor, never at where the search starts, so a warm
-start (a live drag, the previous video frame) changes the path of the
-search, not the problem.
-
-**Half a pixel, and why 0.05 is not the default's.** The solution's
-sensitivity to the stroke on the free set is (J^T W J + R)^-1 J^T W:
-the L1 price only decides which shapes are free, so a free shape follows
-the stroke at its own pixels per unit. A rigid 0.5 px shift of a stroke
-cannot be followed with every |dx| <= 0.05 where no shape moves the curve
-10 px a unit that way: the demo face's upper lip moves sideways only with
-mouthLeft/Right (7.1 px a unit, 0.07 for half a pixel; with jawLeft,
-mouthSmile_L and mouthFrown_L too, 0.05 each buys 0.47 px) and up by at
-most 3.6 px a unit (mouthFunnel, 0.18 px for 0.05). A pose that moves no
-slider more than 0.05 for half a pixel must therefore leave part of such a
-shift unfollowed, or spread it over shapes the stroke did not ask for; and,
-since eq. 2's gradient is bounded (a sum of norms), every quadratic
-damping strong enough for that also caps how far the shapes it damps can go
-(a 30x ridge: jitter max 0.12 to 0.11 for 2.8 px of fit at the 90th
-percentile). The best trade measured is ``damping`` (off by default,
-:func:`.pricing.damping_ridge`): a damped-SVD ridge that raises only the
-directions moving the curves less than ``damping_pixels`` (10) px a unit,
-the weak shapes and the near-collinear trades (ICT's eyeWide_R/eyeLookUp_R,
-jawOpen/mouthLowerDown) behind the largest jitter, leaving strong shapes'
-reach alone. It is asked for stability, not simplicity, so it stays whole
-when the fit weight lowers the price (:meth:`.pricing.Pricing.plain`
-keeps it): a stroke that drops the prior stays damped. Measured
-(``benchmarks/bench_jitter_tradeoff.py``, 35 person-like strokes a rig;
-jitter max, fit median / 90th percentile px, far features max px):
-
-======  =======================  ========================  ========================  ========================
-rig     damping 0 (default)      damping 0.1               damping 0.11              damping 0.2
-======  =======================  ========================  ========================  ========================
-demo    0.12, 0.86 / 1.24, 0     0.048, 1.26 / 3.65, 0     0.046, 1.46 / 3.69, 0     0.044, 2.02 / 4.13, 0
-ICT-15  0.24, 0.74 / 1.15, 0.68  0.068, 1.15 / 2.38, 0.66  0.067, 1.21 / 2.44, 0.66  0.067, 1.61 / 2.96, 0.65
-ICT-53  0.27, 0.68 / 1.10, 1.18  0.044, 1.12 / 2.39, 2.03  0.042, 1.20 / 2.46, 1.97  0.030, 1.48 / 2.93, 1.65
-======  =======================  ========================  ========================  ========================
-
-Shapes (median 1-3), opposing pairs (none) and time (2-3.4 ms) hardly
-change. Every figure issue 12 sets (median fit <= 1.5 px, far <= 2 px,
-jitter <= 0.05) holds on the demo face and ICT-53 together only near
-damping 0.11 (demo fit 1.46, ICT-53 far 1.97 there), at about three
-times today's 90th-percentile fit: a stabler pose stops short of
-the stroke, so the default keeps the fit.
+How the pose is found (one strongly convex problem, solved by
+:mod:`.artist`), and why the default does not damp half a pixel of stroke
+to 0.05 (the ``damping`` ridge's trade, measured): the site's page *The
+artist prior* (``docs/prior.md``).
 """
 from __future__ import annotations
 
@@ -106,7 +53,7 @@ __all__ = ["ArtistPrior", "DEFAULT_PRIOR", "opposing_pairs", "far_field_hold", "
 
 @dataclass(frozen=True)
 class ArtistPrior:
-    """Weights of the artist's prior (see the module docstring).
+    """Weights of the artist's prior (see the module docstring and the site's *The artist prior*).
 
     Attributes
     ----------
@@ -115,9 +62,8 @@ class ArtistPrior:
     hold : float
         Weight of the far-field hold relative to eq. 2's point count.
     radius : float
-        Vertices this fraction of the longest drawn curve (world length)
-        from every curve vertex are held fully, those nearer than a fifth
-        of it not at all.
+        Vertices this fraction of the longest drawn curve's length from every
+        curve vertex are held fully, those nearer than a fifth of it not at all.
     samples : int
         Most held vertices.
     hold_pixels : float
@@ -126,8 +72,7 @@ class ArtistPrior:
     price_pixels : float
         Floor (px) of the curve motion a unit of a parameter is priced at:
         a shape that moves the curves less than this per unit pays as if it
-        moved them this far, so it is not a cheap way to buy a fraction of
-        a pixel (the demo face's mouthSmile/mouthFrown move a lip ~2 px).
+        moved them this far, so it is not a cheap way to buy a fraction of a pixel.
     ridge : float
         A ridge towards the start, ``ridge`` x eq. 2's curvature at 1 px of
         residual: strongly convex, so the minimiser is unique.
@@ -143,14 +88,11 @@ class ArtistPrior:
     damping, damping_pixels : float
         A damped-SVD ridge (off at 0, :func:`.pricing.damping_ridge`): every
         direction of parameter space that moves the drawn curves less than
-        ``damping_pixels`` px (RMS over the points) a unit, a weak shape or
-        a near-collinear pair's trade, pays ``damping`` x the curvature eq. 2
-        has at 1 px of residual for the shortfall, so half a pixel of stroke
-        cannot swing it. Stabler, at a cost in fit (measured in the module
-        docstring): a known pose of a weak shape is no longer recovered
-        (the demo's mouthClose 0.8 drawn on the lower lip comes back as
-        0.21, 1.6 px off, at 0.1; jawOpen 0.4 is still found); not the
-        default. Not lowered by the fit weight.
+        ``damping_pixels`` px (RMS over the points) a unit pays ``damping`` x
+        eq. 2's curvature at 1 px for the shortfall, so half a pixel of
+        stroke cannot swing it. Stabler, at a cost in fit: a known pose of a
+        weak shape is no longer recovered, so not the default. Not lowered
+        by the fit weight.
     """
 
     price: float = 0.1
@@ -196,7 +138,7 @@ def _moving_pool(rig) -> np.ndarray:
         pass
     if rig.is_linear and hasattr(rig, "_by_vertex"):
         # (V,) per unit of any parameter. einsum rather than linalg.norm over the middle axis, whose
-        # strided reduction took 0.5 s on a 100-shape rig of 27k vertices (this takes 40 ms).
+        # strided reduction is over ten times slower on a rig of a hundred shapes.
         by_vertex = rig._by_vertex
         motion = np.sqrt(np.einsum("vcd,vcd->vd", by_vertex, by_vertex).max(axis=1, initial=0.0))
         motion = motion * float(np.abs(rig.bounds).max(initial=1.0))

@@ -141,7 +141,10 @@ class PoseProblem:
     def _active_jacobian(self, x, active):
         """d(curve points)/dx over the active parameters (N, 3, a); cached for linear rigs."""
         if not self.linear:
-            return self.curve_jacobian(x)[:, :, active]
+            # C order, as the compiled kernels were warmed up with: a column pick of a
+            # non-linear rig's Jacobian is strided, and a strided array is another
+            # signature, which numba would compile on the spot (8 s) at its first pose.
+            return np.ascontiguousarray(self.curve_jacobian(x)[:, :, active])
         key = active.tobytes()
         if getattr(self, "_jacobian_key", None) != key:
             self._jacobian_key, self._jacobian = key, np.ascontiguousarray(self._basis[:, :, active])

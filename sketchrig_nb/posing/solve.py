@@ -2,46 +2,25 @@
 reference curve on the mesh onto a sketched target curve.
 
 The energy is the paper's: eq. 2, the summed distance between corresponding
-reference and target points, plus eq. 3 for every constraint curve, the
-summed distance its points move from where they were. Two solvers minimise
-it:
+reference and target points, plus eq. 3 for every constraint curve. Two
+solvers minimise it:
 
 ``"simplex"``
     The paper's downhill simplex (Numerical Recipes' amoeba) with its
     fractional tolerance of 0.05, and no knowledge of the rig.
 ``"irls"`` (default)
-    Iteratively reweighted least squares on the same sum of norms: each
-    norm ||r|| is majorised by ||r||^2 / (2 ||r0||) + ||r0|| / 2, so every
-    step is a box-constrained quadratic programme in d unknowns, solved
-    exactly by block principal pivoting (:mod:`sketchrig_nb.posing.qp`).
-    For blend shapes the curve points and their Jacobian are exact; other
-    rigs are re-linearised each step (Levenberg-Marquardt damped) over only
-    the vertices under the curves. The residuals, their Jacobian, the
-    normal equations and the QP are compiled (:mod:`sketchrig_nb.posing._kernels`):
-    a 15-shape pose takes about 2 ms, the paper's took seconds.
+    Iteratively reweighted least squares on the same sum of norms: every
+    step is a box-constrained QP in d unknowns, solved exactly
+    (:mod:`sketchrig_nb.posing.qp`); exact Jacobians for blend shapes, other
+    rigs re-linearised over the vertices under the curves; the inner loops
+    compiled (:mod:`sketchrig_nb.posing._kernels`).
 
-Correspondence. The paper pairs the points once, by arc length, and puts the
-target at the reference's depths (``correspondence="fixed"``). When a pose
-stretches the curve unevenly or moves it in depth, even the exact optimum of
-that problem leaves the posed curve off what was drawn. The default,
-``"reproject"``, pairs every posed reference point with the target point at
-its own arc-length fraction of the posed curve's image, at its own posed
-distance from the camera, at every evaluation, and differentiates that
-pairing in closed form (:mod:`sketchrig_nb.posing.correspondence`). The energy is
-still eq. 2 + eq. 3; its zero set is "the posed curve lies on the drawn one".
-
-Large rigs (paper §6): ``active="auto"`` searches only the parameters that
-can move the curves; ``l2``/``l1`` add optional regularisation towards rest.
-
-Which pose among those that fit (:mod:`.prior`, :mod:`.artist`). A
-person's stroke is never exactly reachable, and eq. 2 alone then buys
-fractions of a pixel with opposing shapes and far-away motion. The IRLS
-default, ``prior="artist"``, prices curve motion (L1 towards the anchor),
-holds the mesh far from the curves (implicit eq. 3) and adds a small
-ridge: one strongly convex problem, re-priced once for opposing shapes
-moved together and weighted by what it costs in fit against eq. 2 alone.
-``prior=None`` is eq. 2 + eq. 3 alone, then §3.1's cleanup;
-``solver="simplex"`` is never changed by the prior.
+``correspondence="reproject"`` (default) pairs every posed reference point
+with the target at its own arc-length fraction of the posed curve's image,
+because the paper's one-off pairing (``"fixed"``) leaves even the exact
+optimum off the drawn curve when a pose stretches it unevenly. Among the
+poses that fit, ``prior="artist"`` (:mod:`.prior`) prefers the one an
+animator would set. The site's *How it works* page says more.
 
 The order: :func:`pose` validates its input once (:class:`_Request`),
 builds the problem (:class:`.problem.PoseProblem`), chooses the searched
@@ -85,8 +64,8 @@ SOLVERS = ("irls", "simplex")
 AUTO_PRIOR_MAX_SEARCHED = 128
 
 
-def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=(), x0=None,
-         solver: str = "irls", cleanup: bool = True, callback=None, *, tol: float | None = None,
+def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=(), x0=None, *,
+         solver: str = "irls", cleanup: bool = True, callback=None, tol: float | None = None,
          correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
          max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None,
@@ -95,52 +74,32 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
 
     Parameters
     ----------
-    rig : Rig
-        Any articulation space (blend shapes, sketch deformers, ...).
-    camera : Camera
-        The camera the strokes were drawn through.
+    rig, camera : Rig, Camera
     reference : SurfaceCurve or list of SurfaceCurve
         The curve(s) on the mesh to move; a list poses several pairs at once.
     target : (m, 2) float, or a list of them (one per reference)
-        Target strokes in canvas pixels; reversed if the end is nearer the
-        reference's start (§3.1), resampled to the reference (eq. 1).
+        Strokes in pixels of ``camera``, reversed if drawn the other way (§3.1), resampled (eq. 1).
     constraints : sequence of SurfaceCurve
-        Curves kept where they are at the anchor (eq. 3).
-    x0 : (d,) float, optional
-        Where the search starts (a warm start); rest by default. Only a
-        start: the problem is the anchor's, and what is not searched stays there.
-    solver : {"irls", "simplex"}
-        ``"simplex"`` is always the paper's downhill simplex.
-    cleanup : bool
-        §3.1's cleanup stage (:func:`.cleanup.cleanup`), for poses without
-        the prior (whose price already returns what buys less than it costs).
+        Curves kept where they are at the anchor (eq. 3), weighted ``constraint_weight`` (1).
+    x0, anchor : (d,) float, optional
+        Where the search starts (rest), only a start; the pose eq. 3 holds and the prior centres on.
+    solver, correspondence : str
+        ``"irls"`` or the paper's ``"simplex"``; ``"reproject"`` or the paper's ``"fixed"`` pairing.
+    cleanup, cleanup_threshold : bool, float
+        §3.1's cleanup (poses without the prior), its budget a fraction of the reference's length a point.
     callback : callable, optional
-        ``callback(intermediate_result)`` after each iteration; raise
-        ``StopIteration`` to stop. With a callback or a cap, one solve runs.
-    tol : float, optional
-        The simplex's fractional spread (0.05, the paper's); IRLS's relative gain a step (1e-3).
-    correspondence : {"reproject", "fixed"}
-        ``"fixed"`` is the paper's one-off arc-length pairing.
-    cleanup_threshold : float
-        Cleanup's budget, a fraction of the reference's length a point.
+        ``callback(intermediate_result)`` after each iteration; raise ``StopIteration`` to stop.
+    tol, max_iterations, max_evaluations : optional
+        The simplex's fractional spread (0.05) or IRLS's relative gain a step (1e-3); caps.
     active : "auto", None or sequence of int
-        Parameters searched: ``"auto"`` those that visibly move the curves
-        (:mod:`.selection`), ``None`` all.
-    l2, l1, constraint_weight : float
-        Optional regularisation towards rest (world units per unit of x); eq. 3's weight (the paper's 1).
-    max_iterations, max_evaluations : int, optional
-        Caps on the solver's iterations and energy evaluations.
-    anchor : (d,) float, optional
-        The pose eq. 3 holds, the prior is centred at and cleanup returns
-        to; ``x0`` by default (a video anchors every frame at rest).
+        Parameters searched: ``"auto"`` those that visibly move the curves (:mod:`.selection`), None all.
+    l2, l1 : float
+        Optional regularisation towards rest (world units per unit of x).
     prior : "auto", "artist", None or ArtistPrior
-        What to prefer among the poses that fit (:mod:`.prior`): ``None``
-        is eq. 2 + eq. 3 alone, as the paper; ``"auto"`` is the artist
-        prior for IRLS up to :data:`AUTO_PRIOR_MAX_SEARCHED` searched
-        parameters and ``None`` otherwise (the simplex stays the paper's).
+        None: eq. 2 + eq. 3 alone; ``"auto"``: the artist prior (:mod:`.prior`) for IRLS up to
+        :data:`AUTO_PRIOR_MAX_SEARCHED` parameters.
     cache : PoseCache, optional
-        Yours to keep between poses of the same curves (a drag, a video):
-        built once (:mod:`.cache`); the same pose with or without it.
+        Yours to keep between poses of the same curves (a drag, a video); the same pose either way.
 
     Returns
     -------
@@ -150,7 +109,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     Raises
     ------
     ValueError, TypeError
-        On bad input.
+        On bad input (:class:`~sketchrig_nb.InputError`), naming what was expected.
     """
     started = time.perf_counter()
     request = _Request.validated(rig, camera, reference, target, constraints=constraints, x0=x0, anchor=anchor,

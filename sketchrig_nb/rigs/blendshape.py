@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import InputError, as_bounds, as_faces, as_float_array, as_points
+from .._validation import InputError, as_bounds, as_faces, as_float_array, as_landmark_ids, as_points
 from .base import Rig
 from .registry import register_rig
 
@@ -102,11 +102,17 @@ class BlendShapeRig(Rig):
         """(meta, arrays) for :func:`sketchrig_nb.io.save_rig`."""
         meta = {"names": list(self.names)}
         arrays = {"neutral": self.rest_vertices, "deltas": self.deltas, "faces": self.faces, "bounds": self.bounds}
+        landmarks = getattr(self, "landmarks", None)
+        if landmarks is not None:           # the 68 landmark vertices, shipped or found (video.rig_landmarks)
+            arrays["landmarks"] = np.asarray(landmarks, dtype=np.int64)
         return meta, arrays
 
     @classmethod
     def from_state(cls, meta, arrays):
-        return cls(arrays["neutral"], arrays["deltas"], arrays["faces"], meta["names"], arrays["bounds"])
+        rig = cls(arrays["neutral"], arrays["deltas"], arrays["faces"], meta["names"], arrays["bounds"])
+        if "landmarks" in arrays:
+            rig.landmarks = _checked_landmarks(arrays["landmarks"], rig.n_vertices)
+        return rig
 
     def subset(self, names) -> BlendShapeRig:
         """A rig of only the named shapes, in the given order."""
@@ -114,8 +120,18 @@ class BlendShapeRig(Rig):
         if missing:
             raise InputError(f"unknown shape names {missing}; this rig has {list(self.names)}")
         index = [self.names.index(name) for name in names]
-        return BlendShapeRig(self.rest_vertices, self.deltas[index], self.faces, names, self.bounds[index])
+        rig = BlendShapeRig(self.rest_vertices, self.deltas[index], self.faces, names, self.bounds[index])
+        if getattr(self, "landmarks", None) is not None:      # the same mesh: the same landmark vertices
+            rig.landmarks = self.landmarks
+        return rig
 
     def __repr__(self):
         return (f"BlendShapeRig({len(self.names)} shapes, {self.n_vertices} vertices, "
                 f"{len(self.faces)} faces)")
+
+
+def _checked_landmarks(ids, n_vertices) -> np.ndarray:
+    """(68,) read-only int64 landmark vertex ids, each a vertex of the mesh; InputError otherwise."""
+    ids = as_landmark_ids(ids, n_vertices, "landmarks")
+    ids.setflags(write=False)
+    return ids

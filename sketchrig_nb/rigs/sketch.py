@@ -140,6 +140,34 @@ class SketchRig(Rig):
             raise InputError(f"a deformer named {name!r} already exists: choose another name")
         self._deformers[index] = self._deformers[index].renamed(name)
 
+    def morph_targets(self) -> np.ndarray:
+        """Each deformer's full stroke as a blend-shape delta (d, V, 3), world units: D_k(α = 1).
+
+        A morph target moves each vertex along the straight line from rest to
+        this place; :meth:`linear_gap` says how far that is from the deformer
+        at the α in between.
+        """
+        deltas = np.zeros((self.n_params, self.n_vertices, 3))
+        for k, deformer in enumerate(self._deformers):
+            deltas[k, deformer.vertex_ids] = deformer.displacement(1.0)
+        return deltas
+
+    def linear_gap(self, samples: int = 9) -> np.ndarray:
+        """Per deformer, the largest distance (d,) world units between D_k(α) and α·D_k(1) over α in [0, 1].
+
+        Zero for a linear deformer; a rotating one (or one following a
+        sphere) moves its vertices on arcs, which a morph target cuts as chords.
+        """
+        alphas = np.linspace(0.0, 1.0, samples)[1:-1]
+        gaps = np.zeros(self.n_params)
+        for k, deformer in enumerate(self._deformers):
+            if deformer.is_linear:
+                continue
+            full = deformer.displacement(1.0)
+            gaps[k] = max(float(np.linalg.norm(deformer.displacement(a) - a * full, axis=1).max(initial=0.0))
+                          for a in alphas)
+        return gaps
+
     def weights(self) -> list:
         """Each deformer's (V,) weights, for :func:`sketchrig_nb.render.region_colors`."""
         return [d.full_weights() for d in self._deformers]
