@@ -10,7 +10,9 @@ and pose every frame (:mod:`.sequence`), giving an :class:`Animation`
 :mod:`.filters` holds the flow's drift with the detector, :mod:`.offsets`
 poses each feature with a free image shift, :mod:`.auto` chains it all
 (:func:`animate_video`), and :mod:`.batch` runs it on many clips, on any
-executor (:func:`animate_clips`).
+executor (:func:`animate_clips`). :mod:`.clip_source` plays a clip to live
+callbacks as a camera would (:class:`ClipSource`), decoding what pages send
+with :mod:`.frames`.
 """
 from .animation import Animation, smooth_poses
 from .auto import (
@@ -25,6 +27,7 @@ from .auto import (
     rig_landmarks,
 )
 from .batch import ClipResult, animate_clips, write_animation
+from .clip_source import ClipSource
 from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_landmarks, detector_available
 from .filters import blend_landmarks, filter_tracks, one_euro
 from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
@@ -47,4 +50,4 @@ __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "draw_tracks"
            "measurable_shapes", "ICT_VIDEO_FIFTEEN", "one_euro", "filter_tracks", "blend_landmarks",
            "animate_with_offsets", "rig_landmarks", "lip_crossing_shapes", "find_landmarks", "MeshLandmarks",
            "animate_clips",
-           "ClipResult", "write_animation"]
+           "ClipResult", "write_animation", "ClipSource"]
