@@ -2,12 +2,13 @@
 
 ``PosingTool`` and ``ArticulationTool`` are displayed like any widget; a
 ``Viewport`` is the pythreejs view with its ipycanvas sketch layer, and a
-``Player`` plays an ``Animation`` beside its video. Constructors never call
-``display()``.
+``Player`` plays an ``Animation`` beside its video, and a ``Webcam`` sends the
+browser's camera frames to the kernel. Constructors never call ``display()``.
 """
 from .articulation_tool import ArticulationTool
 from .player import Player
 from .posing_tool import PosingTool
 from .viewport import Overlay, Viewport
+from .webcam import Webcam
 
-__all__ = ["PosingTool", "ArticulationTool", "Player", "Viewport", "Overlay"]
+__all__ = ["PosingTool", "ArticulationTool", "Player", "Viewport", "Overlay", "Webcam"]

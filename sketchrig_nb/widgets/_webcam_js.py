@@ -1,0 +1,196 @@
+"""The page's half of :class:`~sketchrig_nb.widgets.Webcam`: an anywidget ES module.
+
+Kept apart from the Python so each reads on its own. The model (one per
+page, whatever the number of views) owns the camera: ``initialize`` watches
+``running`` and opens the camera with ``getUserMedia``; a timer at ``fps``
+draws the newest camera frame into an offscreen canvas of ``width`` x
+``height``, encodes it and sends it as a binary buffer. At most one frame is
+in flight: a tick while the kernel has not acknowledged the last frame
+counts a dropped frame and sends nothing. The acknowledgement (a custom
+message with the frame's id) comes after the kernel's callbacks ran and sent
+their own updates, so capture-to-ack is the latency to the updated mesh
+reaching the page; its median and 95th percentile ride on the next frame.
+Views show a preview of the stream and the status sentence.
+"""
+
+ESM = r"""
+const ACK_TIMEOUT_MS = 5000;   // an acknowledgement this late is lost (the kernel restarted): send again
+const KEEP = 600;              // latencies kept for the median and the 95th percentile
+const cameras = new Map();     // instance token -> Camera, for the views of this page
+
+function quantile(values, q) {
+  if (!values.length) return null;
+  const sorted = [...values].sort((a, b) => a - b);
+  const position = (sorted.length - 1) * q, low = Math.floor(position), high = Math.ceil(position);
+  return sorted[low] + (sorted[high] - sorted[low]) * (position - low);
+}
+
+class Camera {
+  constructor(model) {
+    this.model = model;
+    this.stream = null;
+    this.video = null;
+    this.canvas = null;
+    this.context = null;
+    this.timer = null;
+    this.asking = false;
+    this.inFlight = null;
+    this.session = null;
+    this.views = new Set();
+    this.clear();
+  }
+
+  clear() {
+    this.sent = 0; this.dropped = 0; this.lost = 0; this.next = 0; this.latencies = [];
+  }
+
+  stats() {
+    return {sent: this.sent, dropped: this.dropped, lost: this.lost, count: this.latencies.length,
+            median: quantile(this.latencies, 0.5), p95: quantile(this.latencies, 0.95),
+            last: this.latencies.length ? this.latencies[this.latencies.length - 1] : null};
+  }
+
+  tell(content, buffers) {
+    try { this.model.send(content, undefined, buffers || []); } catch (error) { /* the comm is gone */ }
+  }
+
+  sync() {
+    if (this.model.get("running")) this.start(); else this.stop("stopped");
+  }
+
+  async start() {
+    if (this.stream || this.asking) return;
+    const media = navigator.mediaDevices;
+    if (!media || !media.getUserMedia) {
+      this.tell({type: "error", name: "InsecureContext", message: "navigator.mediaDevices is undefined"});
+      return;
+    }
+    const width = this.model.get("width"), height = this.model.get("height"), fps = this.model.get("fps");
+    this.asking = true;
+    let stream;
+    try {
+      stream = await media.getUserMedia({audio: false, video: {width: {ideal: width}, height: {ideal: height},
+                                                              frameRate: {ideal: fps}}});
+    } catch (error) {
+      this.asking = false;
+      this.tell({type: "error", name: String(error && error.name), message: String(error && error.message)});
+      return;
+    }
+    this.asking = false;
+    if (!this.model.get("running")) {            // stopped while the browser asked
+      stream.getTracks().forEach(track => track.stop());
+      return;
+    }
+    const video = document.createElement("video");
+    video.muted = true; video.playsInline = true; video.srcObject = stream;
+    try { await video.play(); } catch (error) { /* a muted video plays; frames are checked per tick */ }
+    this.stream = stream; this.video = video;
+    this.canvas = document.createElement("canvas");
+    this.canvas.width = width; this.canvas.height = height;
+    this.context = this.canvas.getContext("2d", {willReadFrequently: true});
+    this.session = Math.random().toString(36).slice(2) + Date.now().toString(36);
+    this.inFlight = null;
+    this.clear();
+    const track = stream.getVideoTracks()[0];
+    const settings = track && track.getSettings ? track.getSettings() : {};
+    if (track) track.addEventListener("ended", () => this.stop("ended"));
+    this.tell({type: "started", session: this.session, label: track ? track.label : "",
+               camera_width: settings.width || null, camera_height: settings.height || null});
+    this.views.forEach(view => view.show(stream));
+    this.timer = setInterval(() => this.tick(), 1000 / Math.max(fps, 1));
+  }
+
+  tick() {
+    const video = this.video;
+    if (!video || video.readyState < 2) return;   // no frame decoded yet
+    const now = performance.now();
+    if (this.inFlight) {
+      if (now - this.inFlight.captured < ACK_TIMEOUT_MS) { this.dropped += 1; return; }
+      this.lost += 1;                               // never acknowledged: the kernel restarted or lost it
+      this.inFlight = null;
+    }
+    const width = this.canvas.width, height = this.canvas.height;
+    this.context.drawImage(video, 0, 0, width, height);
+    const frame = {id: this.next++, captured: now};
+    this.inFlight = frame;
+    const encoding = this.model.get("encoding");
+    const content = {type: "frame", session: this.session, id: frame.id, captured: now / 1000, width, height,
+                     encoding, stats: this.stats()};
+    if (encoding === "rgba") {
+      const pixels = this.context.getImageData(0, 0, width, height).data;
+      this.sent += 1;
+      this.tell(content, [pixels.buffer]);
+      return;
+    }
+    this.canvas.toBlob(blob => {
+      if (!blob || this.inFlight !== frame) { if (this.inFlight === frame) this.inFlight = null; return; }
+      blob.arrayBuffer().then(buffer => {
+        if (this.inFlight !== frame || !this.stream) return;
+        this.sent += 1;
+        content.stats.sent = this.sent;
+        this.tell(content, [buffer]);
+      });
+    }, "image/jpeg", this.model.get("quality"));
+  }
+
+  acknowledge(message) {
+    if (message.type !== "ack" || message.session !== this.session) return;
+    if (this.inFlight && this.inFlight.id === message.id) {
+      this.latencies.push(performance.now() - this.inFlight.captured);
+      if (this.latencies.length > KEEP) this.latencies.shift();
+      this.inFlight = null;
+    }
+  }
+
+  stop(reason) {
+    const had = this.stream !== null;
+    if (this.timer !== null) { clearInterval(this.timer); this.timer = null; }
+    if (this.stream) this.stream.getTracks().forEach(track => track.stop());
+    this.stream = null; this.video = null; this.inFlight = null;
+    this.views.forEach(view => view.show(null));
+    if (had || reason === "closed") this.tell({type: "stopped", reason, session: this.session, stats: this.stats()});
+  }
+}
+
+function initialize({ model }) {
+  const camera = new Camera(model);
+  const token = model.get("_instance");
+  cameras.set(token, camera);
+  const onRunning = () => camera.sync();
+  const onMessage = message => camera.acknowledge(message);
+  const onHide = () => camera.stop("closed");
+  model.on("change:running", onRunning);
+  model.on("msg:custom", onMessage);
+  window.addEventListener("pagehide", onHide);
+  if (model.get("running")) camera.start();
+  return () => {
+    window.removeEventListener("pagehide", onHide);
+    camera.stop("closed");
+    cameras.delete(token);
+  };
+}
+
+function render({ model, el }) {
+  el.classList.add("sketchrig-webcam");
+  const video = document.createElement("video");
+  video.muted = true; video.playsInline = true; video.autoplay = true;
+  video.style.cssText = "display:block;background:#222;transform:scaleX(-1)";
+  video.width = model.get("preview_width");
+  const status = document.createElement("div");
+  status.className = "sketchrig-webcam-status";
+  status.style.cssText = "font-size:12px;color:#444;max-width:" + model.get("preview_width") + "px";
+  el.append(video, status);
+  const showStatus = () => { status.textContent = model.get("status"); };
+  model.on("change:status", showStatus);
+  showStatus();
+  const view = {show(stream) { video.srcObject = stream; video.style.visibility = stream ? "visible" : "hidden"; }};
+  const camera = cameras.get(model.get("_instance"));
+  if (camera) { camera.views.add(view); view.show(camera.stream); }
+  return () => {
+    model.off("change:status", showStatus);
+    if (camera) camera.views.delete(view);
+  };
+}
+
+export default { initialize, render };
+"""
