@@ -46,7 +46,9 @@ def voila_options(cull_after: float = CULL_AFTER, max_kernels: int = MAX_KERNELS
     - the ``sketchrig`` template (:mod:`sketchrig_nb.demo_app`): no Font Awesome from a CDN;
     - a kernel no page is connected to (a closed tab that sent no shutdown, a bare HTTP GET)
       ends after ``cull_after`` idle seconds, checked every quarter of that (0: never);
-    - at most ``max_kernels`` kernels (:class:`sketchrig_nb.demo_app.kernels.DemoKernelManager`).
+    - at most ``max_kernels`` kernels (:class:`sketchrig_nb.demo_app.kernels.DemoKernelManager`);
+    - kernel messages sent at once, Nagle's algorithm off (:mod:`sketchrig_nb.demo_app.websocket`: a live
+      tool's replies otherwise wait about 40 ms each).
 
     Parameters
     ----------
@@ -64,7 +66,8 @@ def voila_options(cull_after: float = CULL_AFTER, max_kernels: int = MAX_KERNELS
     options = ["--Voila.ip=127.0.0.1", "--VoilaConfiguration.extension_denylist=@jupyter-notebook/lab-extension",
                "--VoilaConfiguration.template=sketchrig",
                "--VoilaConfiguration.multi_kernel_manager_class=sketchrig_nb.demo_app.kernels.DemoKernelManager",
-               f"--DemoKernelManager.max_kernels={int(max_kernels)}"]
+               f"--DemoKernelManager.max_kernels={int(max_kernels)}",
+               "--Voila.kernel_websocket_connection_class=sketchrig_nb.demo_app.websocket.NoDelayWebsocketConnection"]
     if cull_after > 0:
         interval = max(1, min(30, int(cull_after // 4)))
         options += [f"--MappingKernelManager.cull_idle_timeout={int(max(1, round(cull_after)))}",
