@@ -45,27 +45,40 @@ for (const C of [window.WebGLRenderingContext, window.WebGL2RenderingContext]) {
 """
 
 
+#: Decodes one Jupyter websocket message (protocol v1, binary: offsets, then channel, header, parent
+#: header, metadata, content, buffers; or the older JSON text frame) into {channel, header,
+#: parent_header, content}. Shared by the hooks below (``var`` and function declarations: each hook is
+#: its own init script in one global scope, where a second ``const`` would be a SyntaxError).
+_WIRE_DECODE = r"""
+var __wireText = new TextDecoder();
+function __wireDecode(data) {
+  if (typeof data === 'string') return JSON.parse(data);
+  const view = new DataView(data), n = Number(view.getBigUint64(0, true));
+  const offsets = [];
+  for (let i = 0; i < n; i++) offsets.push(Number(view.getBigUint64(8 * (i + 1), true)));
+  const part = i => __wireText.decode(new Uint8Array(data, offsets[i], offsets[i + 1] - offsets[i]));
+  return {channel: part(0), header: JSON.parse(part(1)), parent_header: JSON.parse(part(2)),
+          content: JSON.parse(part(4))};
+}
+function __wireTap(note) {
+  const send = WebSocket.prototype.send;
+  WebSocket.prototype.send = function(data) { note('out', data); return send.call(this, data); };
+  const Original = window.WebSocket;
+  window.WebSocket = class extends Original {
+    constructor(...args) { super(...args); this.addEventListener('message', e => note('in', e.data)); }
+  };
+}
+"""
+
 #: Records, in the page, the kernel messages of one widget model (``window.__commId``, set by the
 #: test once the kernel named it) and the idle/busy statuses answering them, in wire order, so a
-#: missing acknowledgement can be traced message by message (``Page.wire_log``). Jupyter's
-#: websocket protocol v1 is binary (offsets, then channel, header, parent header, metadata,
-#: content, buffers); the older JSON text frames are read too.
-WIRE_HOOK = r"""
+#: missing acknowledgement can be traced message by message (``Page.wire_log``).
+WIRE_HOOK = _WIRE_DECODE + r"""
 window.__wire = []; window.__wireSent = new Set();
 (() => {
-  const text = new TextDecoder();
-  function decode(data) {
-    if (typeof data === 'string') { const m = JSON.parse(data); return m; }
-    const view = new DataView(data), n = Number(view.getBigUint64(0, true));
-    const offsets = [];
-    for (let i = 0; i < n; i++) offsets.push(Number(view.getBigUint64(8 * (i + 1), true)));
-    const part = i => text.decode(new Uint8Array(data, offsets[i], offsets[i + 1] - offsets[i]));
-    return {channel: part(0), header: JSON.parse(part(1)), parent_header: JSON.parse(part(2)),
-            content: JSON.parse(part(4))};
-  }
   function note(direction, data) {
     let m;
-    try { m = decode(data); } catch (e) { return; }
+    try { m = __wireDecode(data); } catch (e) { return; }
     const content = m.content || {}, id = m.header && m.header.msg_id;
     const parent = m.parent_header && m.parent_header.msg_id;
     const type = m.header && m.header.msg_type;
@@ -78,12 +91,31 @@ window.__wire = []; window.__wireSent = new Set();
       window.__wire.push([performance.now(), direction, type, content.execution_state, '', null, id, parent]);
     }
   }
-  const send = WebSocket.prototype.send;
-  WebSocket.prototype.send = function(data) { note('out', data); return send.call(this, data); };
-  const Original = window.WebSocket;
-  window.WebSocket = class extends Original {
-    constructor(...args) { super(...args); this.addEventListener('message', e => note('in', e.data)); }
-  };
+  __wireTap(note);
+})();
+"""
+
+#: Records, in the page, every camera frame a Webcam widget sends and every acknowledgement that
+#: comes back (custom comm messages of type "frame" and "ack"), as [ms, "frame" | "ack", id], and
+#: the most frames ever outstanding (sent, not yet acknowledged): the backlog, seen on the wire.
+FRAME_HOOK = _WIRE_DECODE + r"""
+window.__frames = []; window.__frameBacklog = 0; window.__frameBacklogMax = 0;
+(() => {
+  const outstanding = new Set();
+  function note(direction, data) {
+    let m;
+    try { m = __wireDecode(data); } catch (e) { return; }
+    const d = (m.content || {}).data || {};
+    if (d.method !== 'custom' || !d.content) return;
+    const kind = d.content.type;
+    if (kind === 'frame' && direction === 'out') outstanding.add(d.content.session + ':' + d.content.id);
+    else if (kind === 'ack' && direction === 'in') outstanding.delete(d.content.session + ':' + d.content.id);
+    else return;
+    window.__frames.push([performance.now(), kind, d.content.id]);
+    window.__frameBacklog = outstanding.size;
+    window.__frameBacklogMax = Math.max(window.__frameBacklogMax, outstanding.size);
+  }
+  __wireTap(note);
 })();
 """
 
@@ -277,28 +309,70 @@ class PageErrors:
 
 
 @contextlib.contextmanager
-def chromium_page(width=1100, height=900, check_errors=True, scrollbars=False):
+def chromium_page(width=1100, height=900, check_errors=True, scrollbars=False, args=()):
     """A Chromium page (software WebGL); on a clean exit, fails on page or console errors not listed.
 
     The collector is ``page.errors`` (a :class:`PageErrors`). Playwright
     hides scrollbars (``--hide-scrollbars``); ``scrollbars=True`` shows them,
-    as an ordinary desktop browser does.
+    as an ordinary desktop browser does. ``args`` are further Chromium
+    switches (a fake camera: :func:`fake_camera_args`).
     """
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS,
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=[*CHROMIUM_ARGS, *args],
                                              ignore_default_args=["--hide-scrollbars"] if scrollbars else None)
         try:
             page = browser.new_page(viewport={"width": width, "height": height}, device_scale_factor=1)
             page.errors = PageErrors(page)
             page.add_init_script(UPLOAD_HOOK)
             page.add_init_script(WIRE_HOOK)
+            page.add_init_script(FRAME_HOOK)
             yield page
             if check_errors:
                 page.errors.check()
         finally:
             browser.close()
+
+
+def write_y4m(clip, path, size=(320, 240), max_frames=None) -> int:
+    """Write a video file as an uncompressed .y4m (4:2:0) for Chromium's fake camera; returns the frame count.
+
+    Chromium's ``--use-file-for-fake-video-capture`` reads .y4m or .mjpeg; a
+    y4m is a one-line header and, per frame, ``FRAME`` and the I420 planes.
+    """
+    import cv2
+
+    width, height = size
+    capture = cv2.VideoCapture(str(clip))
+    fps = capture.get(cv2.CAP_PROP_FPS) or 25.0
+    count = 0
+    with open(path, "wb") as out:
+        out.write(f"YUV4MPEG2 W{width} H{height} F{int(round(fps))}:1 Ip A1:1 C420jpeg\n".encode())
+        while max_frames is None or count < max_frames:
+            ok, frame = capture.read()
+            if not ok:
+                break
+            frame = cv2.resize(frame, (width, height), interpolation=cv2.INTER_AREA)
+            out.write(b"FRAME\n" + cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).tobytes())
+            count += 1
+    capture.release()
+    if count == 0:
+        raise RuntimeError(f"OpenCV read no frames from {clip}")
+    return count
+
+
+def fake_camera_args(video_file=None, allow=True) -> list:
+    """Chromium switches for a fake camera: the frames of ``video_file`` (.y4m), or a test pattern.
+
+    ``allow=False`` leaves the permission prompt to be refused
+    (``--deny-permission-prompts``), as a person pressing Block would.
+    """
+    args = ["--use-fake-device-for-media-stream"]
+    if video_file is not None:
+        args.append(f"--use-file-for-fake-video-capture={video_file}")
+    args.append("--use-fake-ui-for-media-stream" if allow else "--deny-permission-prompts")
+    return args
 
 
 def read_state(path) -> dict | None:

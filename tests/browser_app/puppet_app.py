@@ -1,0 +1,63 @@
+"""The pages ``tests/test_browser_puppet.py`` serves with Voila: a bare Webcam, and a PuppetTool.
+
+Each writes its state to the JSON file named by ``SKETCHRIG_BROWSER_STATE``
+(what the kernel received, posed and measured), so the test checks the
+kernel's side without reaching into it.
+"""
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+from sketchrig_nb.widgets import Webcam
+from sketchrig_nb.widgets._tool import write_json
+
+
+def webcam_state(webcam) -> dict:
+    """The Webcam's figures, JSON-ready."""
+    return {"running": webcam.running, "status": webcam.status, "received": webcam.frames_received,
+            "refused": webcam.frames_refused, "sent": webcam.frames_sent, "dropped": webcam.frames_dropped,
+            "lost": webcam.frames_lost, "latency_median": webcam.latency_median,
+            "latency_p95": webcam.latency_p95, "label": webcam.camera_label, "threads": threading.active_count(),
+            "thread_names": sorted(t.name for t in threading.enumerate()), "pid": os.getpid()}
+
+
+class Recorder:
+    """Writes ``state()`` to a JSON file (atomically, under one lock) at most ``rate`` times a second,
+    and at once on a status change."""
+
+    def __init__(self, state, path, rate=10.0):
+        self.state, self.path, self.interval = state, path, 1.0 / rate
+        self._lock = threading.RLock()
+        self._last = 0.0
+
+    def write(self, force=False):
+        if not self.path:
+            return
+        with self._lock:
+            now = time.time()
+            if not force and now - self._last < self.interval:
+                return
+            self._last = now
+            write_json(self.path, dict(self.state(), time=now))
+
+
+def build_webcam(state_path=None):
+    """A Webcam alone, started, with a callback that keeps the frames' ids and sizes."""
+    webcam = Webcam(width=320, height=240, fps=25, encoding=os.environ.get("SKETCHRIG_BROWSER_ENCODING", "jpeg"))
+    seen = {"ids": [], "shape": None, "mean": None}
+
+    def on_frame(image, frame_id, captured):
+        seen["ids"].append(int(frame_id))
+        seen["shape"], seen["mean"] = list(image.shape), float(image.mean())
+        recorder.write()
+
+    recorder = Recorder(lambda: dict(webcam_state(webcam), **seen), state_path or
+                        os.environ.get("SKETCHRIG_BROWSER_STATE"))
+    webcam.on_frame(on_frame)
+    webcam.observe(lambda change: recorder.write(force=True), names=["status", "running"])
+    webcam.recorder = recorder
+    recorder.write(force=True)
+    webcam.start()
+    return webcam
