@@ -240,7 +240,7 @@ def test_a_failing_frame_is_marked_and_carries_the_previous_pose(small_job, monk
 
 def test_interrupt_keeps_the_posed_frames(small_job, monkeypatch):
     rig, camera, refs, targets = small_job
-    original = animation_module._pose_frame
+    original = animation_module.pose_frame
     calls = {"n": 0}
 
     def interrupted(*args):
@@ -249,7 +249,7 @@ def test_interrupt_keeps_the_posed_frames(small_job, monkeypatch):
             raise KeyboardInterrupt
         return original(*args)
 
-    monkeypatch.setattr(animation_module, "_pose_frame", interrupted)
+    monkeypatch.setattr(animation_module, "pose_frame", interrupted)
     with pytest.warns(UserWarning, match="interrupted"):
         result = animate(rig, camera, refs, targets, progress=False)
     assert result.n_frames == 10 and result.failed.tolist() == [False] * 3 + [True] * 7

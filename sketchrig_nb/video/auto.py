@@ -41,7 +41,7 @@ from .retargeting import RetargetedCurves, closed_mouth_frame, neutral_frame, re
 from .sequence import animate
 from .tracking import TrackedCurves, track_curves
 
-__all__ = ["rig_landmarks", "lip_crossing_shapes",
+__all__ = ["rig_landmarks", "lip_crossing_shapes", "posing_setup", "curve_names",
            "ICT_VIDEO_FIFTEEN", "measurable_shapes", "pyramid_levels", "CURVE_SETS", "TRACKED_CURVES",
            "REFERENCE_ANCHORS", "VideoAnimation", "animate_video", "front_camera", "landmark_references"]
 
@@ -259,6 +259,35 @@ def lip_crossing_shapes(rig, landmark_vertices, tolerance: float = LIP_CROSSING)
     return np.flatnonzero(gaps.min(axis=1) < -tolerance * height).astype(np.int64)
 
 
+def posing_setup(rig, landmark_vertices, names, camera: Camera | None = None) -> tuple:
+    """What posing a rig from video needs, fixed before the first frame (offline and live alike).
+
+    Returns (camera, references, active): the mesh view (:func:`front_camera`
+    unless given), the reference curves through the landmarks
+    (:func:`landmark_references`, a dict name -> SurfaceCurve), and for a
+    blend-shape rig the shapes searched: :func:`measurable_shapes` but not
+    :func:`lip_crossing_shapes` ((k,) int64; None for other rigs).
+    """
+    camera = front_camera(rig, landmark_vertices) if camera is None else camera
+    references = landmark_references(rig, camera, landmark_vertices, names)
+    active = None
+    if hasattr(rig, "deltas"):
+        active = np.setdiff1d(measurable_shapes(rig, references.values()), lip_crossing_shapes(rig, landmark_vertices))
+    return camera, references, active
+
+
+def curve_names(curves) -> tuple:
+    """``curves=`` of :func:`animate_video` as curve names: a :data:`CURVE_SETS` key or names; raises for others."""
+    names = CURVE_SETS[curves] if isinstance(curves, str) and curves in CURVE_SETS else tuple(curves)
+    if isinstance(curves, str) and curves not in CURVE_SETS:
+        raise InputError(f"curves must be one of {sorted(CURVE_SETS)} or a list of {list(FEATURE_NAMES)}, "
+                         f"got {curves!r}")
+    unknown = [n for n in names if n not in FEATURE_NAMES]
+    if unknown or not names:
+        raise InputError(f"unknown curve names {unknown}; choose from {list(FEATURE_NAMES)}")
+    return names
+
+
 def animate_video(video, rig, curves="face", camera: Camera | None = None, landmark_vertices=None,
                   head_motion: str | None = "perspective", reference_frame: int | None = None, n_points: int = 16,
                   temporal_filter: dict | None = None, drift: str | None = "blend",
@@ -305,13 +334,7 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     ImportError, ValueError
         Without the ``video`` extra; no face on the rig or frame 0; unknown curve names.
     """
-    names = CURVE_SETS[curves] if isinstance(curves, str) and curves in CURVE_SETS else tuple(curves)
-    if isinstance(curves, str) and curves not in CURVE_SETS:
-        raise InputError(f"curves must be one of {sorted(CURVE_SETS)} or a list of {list(FEATURE_NAMES)}, "
-                         f"got {curves!r}")
-    unknown = [n for n in names if n not in FEATURE_NAMES]
-    if unknown or not names:
-        raise InputError(f"unknown curve names {unknown}; choose from {list(FEATURE_NAMES)}")
+    names = curve_names(curves)
     ids = rig_landmarks(rig) if landmark_vertices is None else landmark_vertices
     video = read_video(video)
     clock, cpu_clock = [time.perf_counter()], [time.process_time()]
@@ -357,17 +380,15 @@ def animate_video(video, rig, curves="face", camera: Camera | None = None, landm
     if reference_frame is None:
         reference_frame = neutral_frame(tracks)
     lap("track")
-    camera = front_camera(rig, ids) if camera is None else camera
-    references = landmark_references(rig, camera, ids, names)
+    camera, references, default_active = posing_setup(rig, ids, names, camera)
     if head_motion == "perspective":
         tracks = stabilise_perspective(tracks, rig.rest_vertices[np.asarray(ids)], reference_frame)
         head_motion = None
     targets = retarget(tracks, reference_strokes(rig, camera, references), reference_frame=reference_frame,
                        head_motion=head_motion, curve_frames={n: mouth_frame for n in MOUTH_CURVES if n in names})
     lap("head_motion")
-    if "active" not in animate_options and hasattr(rig, "deltas"):
-        animate_options["active"] = np.setdiff1d(measurable_shapes(rig, references.values()),
-                                                 lip_crossing_shapes(rig, ids))
+    if "active" not in animate_options and default_active is not None:
+        animate_options["active"] = default_active
     shifts = None
     if offsets and isinstance(rig, BlendShapeRig) and not animate_options.get("constraints"):
         animation, shifts = animate_with_offsets(rig, camera, references, targets, feature_groups(names),

@@ -105,7 +105,7 @@ def detect_landmarks(video, upsample: int = 0, progress: bool = False) -> np.nda
     """
     if int(upsample) != upsample or upsample < 0:
         raise InputError(f"upsample must be a whole number >= 0, got {upsample}")
-    finder, predictor, _ = _load()
+    _load()
     video = read_video(video)
     out = np.full((video.count, 68, 2), np.nan)
     box, missed = None, []
@@ -115,18 +115,32 @@ def detect_landmarks(video, upsample: int = 0, progress: bool = False) -> np.nda
         frames = tqdm(frames, desc="detecting", unit="frame")
     started = time.perf_counter()
     for f in frames:
-        rgb = np.ascontiguousarray(video.rgb(f))
-        found = _largest(finder(rgb, int(upsample)))
-        if found is None:
+        landmarks, box, found = detect_frame(video.rgb(f), box, upsample)
+        if not found:
             missed.append(f)
-        box = found if found is not None else box
-        if box is None:
-            continue
-        shape = predictor(rgb, box)
-        out[f] = [(p.x + 0.5, p.y + 0.5) for p in shape.parts()]
+        if landmarks is not None:
+            out[f] = landmarks
     detect_landmarks.last_missed = missed
     detect_landmarks.last_seconds = time.perf_counter() - started
     return out
+
+
+def detect_frame(rgb, box=None, upsample: int = 0) -> tuple:
+    """One frame of :func:`detect_landmarks`: (landmarks (68, 2) or None, box, found).
+
+    ``rgb`` is (H, W, 3) uint8. The largest face found gives the box; when
+    the finder misses, the landmarks are fitted inside ``box``, the previous
+    frame's (None before any face). ``found`` says whether the finder itself
+    saw a face. Offline and live detection share it.
+    """
+    finder, predictor, _ = _load()
+    rgb = np.ascontiguousarray(rgb)
+    found = _largest(finder(rgb, int(upsample)))
+    box = found if found is not None else box
+    if box is None:
+        return None, None, False
+    landmarks = np.array([(p.x + 0.5, p.y + 0.5) for p in predictor(rgb, box).parts()], dtype=np.float64)
+    return landmarks, box, found is not None
 
 
 detect_landmarks.last_missed = []

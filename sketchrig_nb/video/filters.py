@@ -25,7 +25,8 @@ import numpy as np
 from .._validation import InputError, InputTypeError
 from .tracking import TrackedCurves
 
-__all__ = ["one_euro", "filter_tracks", "fuse_landmarks", "blend_landmarks", "detector_gain", "DETECTOR_GAIN"]
+__all__ = ["one_euro", "filter_tracks", "fuse_landmarks", "blend_landmarks", "blend_step", "detector_gain",
+           "DETECTOR_GAIN"]
 
 
 def _alpha(cutoff, fps):
@@ -209,9 +210,21 @@ def _blend(flow, detected, seen, gain):
     out = np.empty_like(flow)
     out[0] = flow[0]
     for f in range(1, len(flow)):
-        predicted = out[f - 1] + (flow[f] - flow[f - 1])
-        out[f] = np.where(seen[f], (1.0 - gain) * predicted + gain * np.nan_to_num(detected[f]), predicted)
+        out[f] = blend_step(out[f - 1], flow[f] - flow[f - 1], detected[f], seen[f], gain)
     return out
+
+
+def blend_step(previous, flow_step, detected, seen, gain) -> np.ndarray:
+    """One frame of :func:`blend_landmarks`' filter: the previous estimate moved by the flow, pulled to the detection.
+
+    ``previous``, ``flow_step`` and ``detected`` are (..., 2) pixels (the flow's
+    motion since the previous frame; NaN detections count only where
+    ``seen`` is False), ``seen`` broadcasts to them, ``gain`` is g in [0, 1].
+    Returns p = (1 - g)(previous + flow_step) + g detected where seen, else
+    the prediction. The offline filter and the live pipeline share it.
+    """
+    predicted = previous + flow_step
+    return np.where(seen, (1.0 - gain) * predicted + gain * np.nan_to_num(detected), predicted)
 
 
 def blend_landmarks(tracks: TrackedCurves, landmark_tracks: TrackedCurves, gain="auto") -> TrackedCurves:

@@ -219,19 +219,36 @@ def fit_head_pose(stable, model, image_size, focal=None, valid=None):
     matrix = _pinhole(width, height, 2.0 * width if focal is None else float(focal))
     valid = np.isfinite(stable).all(axis=2) if valid is None else np.asarray(valid, bool) & np.isfinite(stable).all(2)
     rotations, translations = np.empty((len(stable), 3, 3)), np.empty((len(stable), 3))
-    rvec = tvec = None
+    guess = None
     for f in range(len(stable)):
-        keep = valid[f]
-        if keep.sum() >= 6:
-            pixels = stable[f, keep] - 0.5
-            if rvec is None:
-                _, rvec, tvec = cv2.solvePnP(model[keep], pixels, matrix, None, flags=cv2.SOLVEPNP_SQPNP)
-            _, rvec, tvec = cv2.solvePnP(model[keep], pixels, matrix, None, rvec.copy(), tvec.copy(),
-                                         useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
-        if rvec is None:
+        guess = head_pose_step(model, stable[f], valid[f], matrix, guess)
+        if guess is None:
             raise InputError(f"frame {f}: fewer than 6 stable points measured before any pose was found")
-        rotations[f], translations[f] = cv2.Rodrigues(rvec)[0], tvec.ravel()
+        rotations[f], translations[f] = cv2.Rodrigues(guess[0])[0], guess[1].ravel()
     return rotations, translations, matrix
+
+
+def head_pose_step(model, stable, valid, matrix, guess):
+    """One frame of :func:`fit_head_pose`: the head's (rvec, tvec) from the previous frame's.
+
+    ``model`` (k, 3) in OpenCV axes, ``stable`` (k, 2) package pixels,
+    ``valid`` (k,) bool, ``matrix`` (3, 3) the pinhole, ``guess`` the
+    previous (rvec, tvec) or None. With fewer than 6 points measured the
+    guess is kept (None before any pose). The offline fit and the live
+    pipeline share it: causal, one frame at a time.
+    """
+    import cv2
+    keep = valid
+    if keep.sum() < 6:
+        return guess
+    pixels = stable[keep] - 0.5
+    if guess is None:
+        _, rvec, tvec = cv2.solvePnP(model[keep], pixels, matrix, None, flags=cv2.SOLVEPNP_SQPNP)
+    else:
+        rvec, tvec = guess
+    _, rvec, tvec = cv2.solvePnP(model[keep], pixels, matrix, None, rvec.copy(), tvec.copy(),
+                                 useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+    return rvec, tvec
 
 
 def remove_head_motion_perspective(points, depth_points, rotations, translations, matrix, reference: int = 0):
@@ -261,20 +278,34 @@ def remove_head_motion_perspective(points, depth_points, rotations, translations
         p_f - (head-only position in frame f) + p_reference.
     """
     points = np.asarray(points, dtype=np.float64)
-    inverse = np.linalg.inv(matrix)
-    r_ref, t_ref = rotations[reference], translations[reference]
     out = np.empty_like(points)
     for c in range(points.shape[1]):
-        depth = _depths_along(((np.asarray(depth_points[c], dtype=np.float64) * [1.0, -1.0, -1.0]) @ r_ref.T
-                               + t_ref)[:, 2], points.shape[2])
-        rays = np.c_[points[reference, c] - 0.5, np.ones(points.shape[2])] @ inverse.T
-        on_head = (rays * (depth[:, None] / rays[:, 2:3]) - t_ref) @ r_ref   # rows: R^T (X - t)
+        on_head = lift_to_head(points[reference, c], depth_points[c], rotations[reference], translations[reference],
+                               matrix)
         for f in range(len(points)):
-            camera = on_head @ rotations[f].T + translations[f]
-            projected = camera @ matrix.T
-            head_only = projected[:, :2] / projected[:, 2:3] + 0.5
-            out[f, c] = points[f, c] - head_only + points[reference, c]
+            out[f, c] = points[f, c] - head_only_pixels(on_head, rotations[f], translations[f], matrix) \
+                + points[reference, c]
     return out
+
+
+def lift_to_head(pixels, depth_points, rotation, translation, matrix) -> np.ndarray:
+    """(P, 3) points on the head (model frame, OpenCV axes) under a curve's reference pixels.
+
+    Each pixel's ray is cut at its own depth, interpolated along the
+    curve's 3-D points ``depth_points`` (m, 3), model axes, seen at the head
+    pose (``rotation`` (3, 3), ``translation`` (3,)); see
+    :func:`remove_head_motion_perspective`. Done once per curve, offline or live.
+    """
+    depth = _depths_along(((np.asarray(depth_points, dtype=np.float64) * [1.0, -1.0, -1.0]) @ rotation.T
+                           + translation)[:, 2], len(pixels))
+    rays = np.c_[pixels - 0.5, np.ones(len(pixels))] @ np.linalg.inv(matrix).T
+    return (rays * (depth[:, None] / rays[:, 2:3]) - translation) @ rotation   # rows: R^T (X - t)
+
+
+def head_only_pixels(on_head, rotation, translation, matrix) -> np.ndarray:
+    """(P, 2) package pixels where head motion alone (``rotation``, ``translation``) puts ``on_head``."""
+    projected = (on_head @ rotation.T + translation) @ matrix.T
+    return projected[:, :2] / projected[:, 2:3] + 0.5
 
 
 def stabilise_perspective(tracks, landmarks_3d, reference: int = 0, focal=None):

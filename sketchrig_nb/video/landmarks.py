@@ -14,7 +14,8 @@ from .._validation import InputError
 from ..curves import arc_length_parameters
 from .tracking import TrackedCurves
 
-__all__ = ["FEATURE_NAMES", "LANDMARK_LAYOUTS", "curves_from_landmarks"]
+__all__ = ["FEATURE_NAMES", "LANDMARK_LAYOUTS", "curves_from_landmarks", "fixed_blend_weights", "inner_lip_gap",
+           "INNER_LIP_PAIRS_68"]
 
 #: The feature curves every landmark layout provides, in this order.
 FEATURE_NAMES = ("brow_R", "brow_L", "upper_lid_R", "lower_lid_R", "upper_lid_L", "lower_lid_L",
@@ -151,17 +152,26 @@ def curves_from_landmarks(landmarks, layout: str = "68", n_points: int = 16, fps
                          {"method": f"landmarks, layout {layout}"}, stable, np.isfinite(stable).all(axis=2))
 
 
+def fixed_blend_weights(reference, n_points):
+    """Where n_points at even arc length lie on a landmark chain (k, 2): (segment (P,) int, weight (P, 1)).
+
+    Point i is ``(1 - weight[i]) chain[segment[i]] + weight[i] chain[segment[i] + 1]``
+    in every frame, so it stays the same blend of the same two landmarks
+    (:func:`curves_from_landmarks`, and the live pipeline's detections).
+    """
+    knots = arc_length_parameters(reference)
+    t = np.linspace(0.0, 1.0, n_points)
+    segment = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
+    span = np.maximum(knots[segment + 1] - knots[segment], 1e-12)
+    return segment, np.clip((t - knots[segment]) / span, 0.0, 1.0)[:, None]
+
+
 def _fixed_blend(chain, n_points, name):
     """Sample a landmark chain (F, k, 2) at frame-0 arc-length fractions; carry missing frames."""
     ok = np.all(np.isfinite(chain), axis=(1, 2))
     if not ok.any():
         raise InputError(f"curve {name!r} has no frame in which all its landmarks are finite")
-    reference = chain[int(np.argmax(ok))]
-    knots = arc_length_parameters(reference)
-    t = np.linspace(0.0, 1.0, n_points)
-    segment = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
-    span = np.maximum(knots[segment + 1] - knots[segment], 1e-12)
-    weight = np.clip((t - knots[segment]) / span, 0.0, 1.0)[:, None]
+    segment, weight = fixed_blend_weights(chain[int(np.argmax(ok))], n_points)
     sampled = (1 - weight) * chain[:, segment] + weight * chain[:, segment + 1]
     # Missing frames carry the last good curve (or the first good one at the start).
     last = int(np.argmax(ok))
@@ -171,3 +181,21 @@ def _fixed_blend(chain, n_points, name):
         else:
             sampled[f] = sampled[last]
     return sampled, np.repeat(ok[:, None], n_points, axis=1)
+
+
+#: The inner lips' facing landmarks of the 68-point markup: 61-63 above, 67-65 below.
+INNER_LIP_PAIRS_68 = ((61, 67), (62, 66), (63, 65))
+
+
+def inner_lip_gap(points) -> np.ndarray:
+    """(F,) the mean distance of the facing inner-lip landmarks (:data:`INNER_LIP_PAIRS_68`).
+
+    ``points`` is (F, 68, 2) pixels from a detector or (F, 68, 3) vertices
+    of a face at its landmarks (``rig.deform(x)[ids]``); units are theirs.
+    The measure a lip-sync is judged by: it opens when the mouth does, whatever shapes open it.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 3 or points.shape[1] != 68 or points.shape[2] not in (2, 3):
+        raise InputError(f"points must be (F, 68, 2 or 3) landmarks, got shape {points.shape}")
+    upper, lower = [a for a, _ in INNER_LIP_PAIRS_68], [b for _, b in INNER_LIP_PAIRS_68]
+    return np.linalg.norm(points[:, upper] - points[:, lower], axis=-1).mean(axis=1)

@@ -183,30 +183,57 @@ def retarget(tracks: TrackedCurves, curves, mirror: bool = False, gain: float = 
     pairs = _pair(tracks, curves)
     frames = _curve_frames(tracks, curve_frames, r)
     points = _without_head_motion(tracks, head_motion, r)
-    n = tracks.points.shape[2]
     flip = np.array([-1.0, 1.0]) if mirror else np.ones(2)
     strokes, scales, flipped, names = [], [], [], []
     for index, name, drawn in pairs:
         r = frames.get(name, reference_frame)
         track = points[:, index]                                              # (F, n, 2)
-        length = polyline_length(track[r])
-        if length <= 0:
-            raise InputError(f"tracked curve {name!r} has zero length at frame {r}; it cannot set a scale")
-        # c_i: change of point i from the reference frame, in the mesh view's orientation.
-        change = (track - track[r]) * flip
-        d = resample(drawn, n)
-        run_tracked = (track[r, -1] - track[r, 0]) * flip
-        backwards = float(np.dot(d[-1] - d[0], run_tracked)) < 0
-        if backwards:
-            d = d[::-1].copy()
-        scale = polyline_length(d) / length
-        strokes.append(d[None] + gain * scale * change)
-        scales.append(scale)
-        flipped.append(backwards)
+        mapping = Eq8Curve.fitted(name, track[r], drawn, flip, gain, r)
+        strokes.append(mapping.strokes(track))
+        scales.append(mapping.scale)
+        flipped.append(mapping.backwards)
         names.append(name)
     lost = tracks.lost[:, [index for index, _, _ in pairs]]
     return RetargetedCurves(np.stack(strokes, axis=1), tuple(names), lost, tracks.fps, np.array(scales),
                             np.array(flipped))
+
+
+@dataclass(frozen=True)
+class Eq8Curve:
+    """Eq. 8 for one curve: d'_i = d_i + gain |C_u| / |C_v0| c_i, set up from its reference frame.
+
+    ``reference`` (n, 2) are the tracked curve's pixels in the frame that
+    matches the mesh, ``drawn`` (n, 2) is C_u resampled to n points (and
+    reversed when it runs against the tracked curve), ``scale`` is
+    |C_u| / |C_v0|. :func:`retarget` and the live pipeline share it.
+    """
+
+    reference: np.ndarray
+    drawn: np.ndarray
+    scale: float
+    backwards: bool
+    flip: np.ndarray
+    gain: float
+
+    @classmethod
+    def fitted(cls, name, reference, drawn, flip, gain, frame=None) -> Eq8Curve:
+        """Set up from the tracked curve's reference pixels (n, 2) and C_u (m, 2); raises for a zero length."""
+        length = polyline_length(reference)
+        if length <= 0:
+            where = "in its reference frame" if frame is None else f"at frame {frame}"
+            raise InputError(f"tracked curve {name!r} has zero length {where}; it cannot set a scale")
+        d = resample(drawn, len(reference))
+        run_tracked = (reference[-1] - reference[0]) * flip
+        backwards = float(np.dot(d[-1] - d[0], run_tracked)) < 0
+        if backwards:
+            d = d[::-1].copy()
+        return cls(reference, d, polyline_length(d) / length, backwards, flip, gain)
+
+    def strokes(self, track) -> np.ndarray:
+        """(..., n, 2) target pixels for tracked pixels (..., n, 2) of any frames."""
+        # c_i: change of point i from the reference frame, in the mesh view's orientation.
+        change = (track - self.reference) * self.flip
+        return self.drawn + self.gain * self.scale * change
 
 
 def _curve_frames(tracks, curve_frames, reference) -> dict:

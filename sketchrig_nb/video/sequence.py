@@ -46,7 +46,7 @@ from ..surface import SurfaceCurve
 from .animation import Animation
 from .retargeting import RetargetedCurves
 
-__all__ = ["animate"]
+__all__ = ["animate", "frame_job", "pose_frame", "VIDEO_PRIOR"]
 
 
 # ------------------------------------------------------------ one frame
@@ -82,8 +82,11 @@ def _use_kernels(kernels):
             pass
 
 
-def _pose_frame(job, x_previous, targets, lost, cache):
+def pose_frame(job, x_previous, targets, lost, cache):
     """Pose one frame from the previous pose: (x, energy, pixel_error, message); raises on failure.
+
+    ``targets``: a list of (n_k, 2) pixels, one per reference; ``lost``: (K,) bool, the curves left
+    out. ``animate`` takes this step per frame, the live pipeline (:mod:`~sketchrig_nb.video.live`) too.
 
     The search starts at ``x_previous``; constraints and cleanup are anchored
     at ``job.x_start`` (``pose(..., anchor=)``), with one cleanup budget per
@@ -141,7 +144,7 @@ def _pose_chunk(job, targets, lost, tick=None):
         for f in range(frames):
             started = time.perf_counter()
             try:
-                x, out["energy"][f], out["pixel_error"][f], out["messages"][f] = _pose_frame(
+                x, out["energy"][f], out["pixel_error"][f], out["messages"][f] = pose_frame(
                     job, x, [t[f] for t in targets], lost[f], cache)
             except Exception as error:  # noqa: BLE001 - any solver failure is kept per frame, the run goes on
                 out["failed"][f], out["messages"][f] = True, f"{type(error).__name__}: {error}"
@@ -251,6 +254,29 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     if set(pose_kwargs) - _OPTIONS:
         raise InputTypeError(f"unknown options {sorted(set(pose_kwargs) - _OPTIONS)}; animate takes {sorted(_OPTIONS)}")
     references, strokes, lost, target_fps = _as_inputs(references, targets)
+    job = frame_job(rig, camera, references, constraints, x0, solver=solver, multi=multi, **pose_kwargs)
+    frames = len(lost)
+    chunks = _chunks(frames, chunk_size, executor)
+    results = _run(job, strokes, lost, chunks, executor, progress)
+    animation = _assemble(results, chunks, rig, lost, fps or target_fps or 25.0)
+    if smoothing is not None:
+        options = {"sigma": float(smoothing)} if np.isscalar(smoothing) else dict(smoothing)
+        animation = animation.smoothed(bounds=rig.bounds, **options)
+    return animation
+
+
+def frame_job(rig: Rig, camera, references, constraints=(), x0=None, *, solver: str = "irls", multi: str = "joint",
+              **pose_kwargs) -> _Job:
+    """Everything that poses one frame after another from the same curves, checked and built once.
+
+    ``animate`` poses its chunks with it, and the live pipeline
+    (:mod:`~sketchrig_nb.video.live`) each frame as it comes, so both pose a
+    frame the same way: the compiled kernels (waited for, never switched to
+    mid-run), :data:`VIDEO_PRIOR` unless ``prior=`` is given, the anchor
+    ``x0`` (rest by default), and a blend-shape rig cut down to the curves'
+    vertices (:func:`_compact`). Parameters as :func:`animate`'s; references
+    a list of SurfaceCurve. Raises for curves off the rig or ``x0`` off its bounds.
+    """
     constraints = tuple(constraints)
     for k, curve in enumerate([*references, *constraints]):
         if not isinstance(curve, SurfaceCurve):
@@ -260,21 +286,13 @@ def animate(rig: Rig, camera, references, targets, constraints=(), x0=None, solv
     x_start = rig.rest.copy() if x0 is None else as_vector(x0, rig.n_params, "x0")
     if np.any(x_start < rig.bounds[:, 0]) or np.any(x_start > rig.bounds[:, 1]):
         raise InputError("x0 must lie within the rig's bounds")
-    frames = len(lost)
-    posed_rig, references, constraints = _compact(rig, references, constraints)
+    posed_rig, references, constraints = _compact(rig, list(references), constraints)
     # One set of kernels for every frame and worker: wait for the compiled ones (from numba's disk
     # cache, or compiled the first time on a machine) rather than switch to them mid-run.
     backend.warm_up_in_background().join()
-    job = _Job(posed_rig, camera, references, constraints, solver, multi, x_start,
-               {"prior": VIDEO_PRIOR, **pose_kwargs} if solver == "irls" else dict(pose_kwargs),
-               "compiled" if backend.ready() else "reference")
-    chunks = _chunks(frames, chunk_size, executor)
-    results = _run(job, strokes, lost, chunks, executor, progress)
-    animation = _assemble(results, chunks, rig, lost, fps or target_fps or 25.0)
-    if smoothing is not None:
-        options = {"sigma": float(smoothing)} if np.isscalar(smoothing) else dict(smoothing)
-        animation = animation.smoothed(bounds=rig.bounds, **options)
-    return animation
+    return _Job(posed_rig, camera, references, constraints, solver, multi, x_start,
+                {"prior": VIDEO_PRIOR, **pose_kwargs} if solver == "irls" else dict(pose_kwargs),
+                "compiled" if backend.ready() else "reference")
 
 
 def _compact(rig, references, constraints):

@@ -314,6 +314,90 @@ def _interpolate(previous, measured, ok):
     return result
 
 
+@dataclass(frozen=True)
+class FlowSettings:
+    """:func:`track_curves`' options for one frame's step (:func:`flow_step`); pixels as there."""
+
+    win_size: int
+    max_level: int
+    fb_threshold: float
+    size: tuple
+    smoothing: float
+    outlier: float
+    anchor: bool
+    anchor_tolerance: float
+
+    @property
+    def lk(self) -> tuple:
+        """(window, levels, forward-backward threshold, frame size), as :func:`_track` takes them."""
+        return self.win_size, self.max_level, self.fb_threshold, self.size
+
+
+@dataclass(frozen=True)
+class FlowStart:
+    """What tracking measures against: the first frame's grey image and points (OpenCV pixels).
+
+    ``points`` (C, P, 2) are the curves' points, ``stable`` (k, 2) or None the stable points.
+    """
+
+    gray: np.ndarray
+    points: np.ndarray
+    stable: np.ndarray | None = None
+
+    def first_frame(self) -> FlowFrame:
+        """The tracking state of the first frame: every point where it starts, measured."""
+        stable_valid = None if self.stable is None else np.ones(len(self.stable), dtype=bool)
+        return FlowFrame(self.points, np.ones(self.points.shape[:2], dtype=bool), self.stable, stable_valid)
+
+
+@dataclass(frozen=True)
+class FlowFrame:
+    """One frame's tracked points (OpenCV pixels): curves (C, P, 2), measured (C, P), stable (k, 2), (k,)."""
+
+    points: np.ndarray
+    valid: np.ndarray
+    stable: np.ndarray | None = None
+    stable_valid: np.ndarray | None = None
+
+
+def flow_step(settings: FlowSettings, origin: FlowStart, gray_prev, gray, previous: FlowFrame) -> FlowFrame:
+    """Track one frame on from the previous (:func:`track_curves`' step; the live pipeline's too).
+
+    LK of the previous points into ``gray`` with a forward-backward check;
+    with ``settings.anchor`` a track straight from ``origin`` corrects
+    them; every curve is re-formed from its measured points (:func:`_reform`).
+    Causal: it reads only the two frames and the start.
+    """
+    shape = origin.points.shape
+    curve_count = int(np.prod(shape[:2]))
+    # One LK call for the curves and the stable points: each point is tracked on its own, so
+    # the results are the same as two calls, and the frames' pyramids are built once, not twice.
+    together = previous.points.reshape(-1, 2) if origin.stable is None else \
+        np.concatenate([previous.points.reshape(-1, 2), previous.stable])
+    moved_all, ok_all = _track(gray_prev, gray, together, None, *settings.lk)
+    moved, ok = moved_all[:curve_count], ok_all[:curve_count]
+    # Only a point measured in the previous frame stays measured: a
+    # re-formed estimate that happens to track follows whatever texture
+    # is there (an occluder's edge), so it waits for the frame-0 anchor.
+    measured, ok = moved.reshape(shape), ok.reshape(shape[:2]) & previous.valid
+    if settings.anchor:
+        guess, _ = _reform(origin.points, previous.points, measured, ok, settings.smoothing, settings.outlier)
+        again, ok_again = _track(origin.gray, gray, origin.points.reshape(-1, 2), guess.reshape(-1, 2), *settings.lk)
+        close = np.linalg.norm(again - guess.reshape(-1, 2), axis=1) <= settings.anchor_tolerance
+        use = (ok_again & close).reshape(shape[:2])
+        measured = np.where(use[..., None], again.reshape(shape), measured)
+        ok = ok | use
+    estimate, ok = _reform(origin.points, previous.points, measured, ok, settings.smoothing, settings.outlier)
+    width, height = settings.size
+    estimate[..., 0] = np.clip(estimate[..., 0], 0, width - 1)
+    estimate[..., 1] = np.clip(estimate[..., 1], 0, height - 1)
+    if origin.stable is None:
+        return FlowFrame(estimate, ok)
+    stable, stable_ok = _track_stable(origin.gray, gray, previous.stable, origin.stable, settings.lk,
+                                      settings.anchor_tolerance, (moved_all[curve_count:], ok_all[curve_count:]))
+    return FlowFrame(estimate, ok, stable, stable_ok)
+
+
 def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_level: int = 3,
                  fb_threshold: float = 1.0, anchor: bool = True, anchor_tolerance: float = 4.0,
                  smoothing: float = 3.0, outlier: float = 2.0, stable=None, progress: bool = False) -> TrackedCurves:
@@ -389,55 +473,36 @@ def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_l
     frames, shape = video.count, start.shape
     points = np.empty((frames, *shape))
     valid = np.zeros((frames, *shape[:2]), dtype=bool)
-    points[0], valid[0] = start, True
-    first = start.reshape(-1, 2)
-    settings = (win_size, max_level, fb_threshold, video.size)
-    gray_first = gray_prev = video.gray(0)
-    stable_points = stable_ok = None
-    if stable_start is not None:
-        stable_start = stable_start - _HALF
-        stable_points = np.empty((frames, *stable_start.shape))
-        stable_ok = np.zeros((frames, len(stable_start)), dtype=bool)
-        stable_points[0], stable_ok[0] = stable_start, True
+    settings = FlowSettings(win_size, max_level, fb_threshold, video.size, smoothing, outlier, anchor,
+                            anchor_tolerance)
+    gray_prev = video.gray(0)
+    origin = FlowStart(gray_prev, start, None if stable_start is None else stable_start - _HALF)
+    frame = origin.first_frame()
+    stable_points = None if origin.stable is None else np.empty((frames, *origin.stable.shape))
+    stable_ok = None if origin.stable is None else np.zeros((frames, len(origin.stable)), dtype=bool)
     steps = range(1, frames)
     if progress:
         from tqdm.auto import tqdm
         steps = tqdm(steps, desc="tracking", unit="frame")
-    curve_count = int(np.prod(shape[:2]))
+    _record(frame, 0, (points, valid, stable_points, stable_ok))
     for f in steps:
         gray = video.gray(f)
-        previous = points[f - 1]
-        # One LK call for the curves and the stable points: each point is tracked on its own, so
-        # the results are the same as two calls, and the frames' pyramids are built once, not twice.
-        together = previous.reshape(-1, 2) if stable_start is None else \
-            np.concatenate([previous.reshape(-1, 2), stable_points[f - 1]])
-        moved_all, ok_all = _track(gray_prev, gray, together, None, *settings)
-        moved, ok = moved_all[:curve_count], ok_all[:curve_count]
-        # Only a point measured in the previous frame stays measured: a
-        # re-formed estimate that happens to track follows whatever texture
-        # is there (an occluder's edge), so it waits for the frame-0 anchor.
-        measured, ok = moved.reshape(shape), ok.reshape(shape[:2]) & valid[f - 1]
-        if anchor:
-            guess, _ = _reform(start, previous, measured, ok, smoothing, outlier)
-            again, ok_again = _track(gray_first, gray, first, guess.reshape(-1, 2), *settings)
-            close = np.linalg.norm(again - guess.reshape(-1, 2), axis=1) <= anchor_tolerance
-            use = (ok_again & close).reshape(shape[:2])
-            measured = np.where(use[..., None], again.reshape(shape), measured)
-            ok = ok | use
-        estimate, ok = _reform(start, previous, measured, ok, smoothing, outlier)
-        estimate[..., 0] = np.clip(estimate[..., 0], 0, width - 1)
-        estimate[..., 1] = np.clip(estimate[..., 1], 0, height - 1)
-        points[f], valid[f] = estimate, ok
-        if stable_start is not None:
-            stable_points[f], stable_ok[f] = _track_stable(gray_first, gray, stable_points[f - 1], stable_start,
-                                                           settings, anchor_tolerance,
-                                                           (moved_all[curve_count:], ok_all[curve_count:]))
+        frame = flow_step(settings, origin, gray_prev, gray, frame)
+        _record(frame, f, (points, valid, stable_points, stable_ok))
         gray_prev = gray
     info = {"method": "pyramidal Lucas-Kanade, forward-backward check", "win_size": win_size,
             "max_level": max_level, "fb_threshold": fb_threshold, "anchor": anchor,
             "anchor_tolerance": anchor_tolerance, "smoothing": smoothing, "outlier": outlier}
     return TrackedCurves(points + _HALF, valid, names, video.fps, video.size, info,
                          None if stable_points is None else stable_points + _HALF, stable_ok)
+
+
+def _record(frame: FlowFrame, f: int, arrays) -> None:
+    """Write one frame's state into :func:`track_curves`' (F, ...) arrays (points, valid, stable, stable_valid)."""
+    points, valid, stable, stable_valid = arrays
+    points[f], valid[f] = frame.points, frame.valid
+    if stable is not None:
+        stable[f], stable_valid[f] = frame.stable, frame.stable_valid
 
 
 def _track_stable(gray_first, gray, previous, start, settings, anchor_tolerance, tracked):
