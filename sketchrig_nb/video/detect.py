@@ -30,8 +30,8 @@ from .._validation import InputError
 from .landmarks import LANDMARK_LAYOUTS
 from .reading import read_video
 
-__all__ = ["detector_available", "detect_landmarks", "detect_image_landmarks", "automatic_curves",
-           "STABLE_LANDMARKS_68", "INSTALL_HINT"]
+__all__ = ["detector_available", "detect_landmarks", "detect_image_landmarks", "detect_frame", "face_box",
+           "automatic_curves", "STABLE_LANDMARKS_68", "INSTALL_HINT"]
 
 #: How to get the detector, said by every error that needs it.
 INSTALL_HINT = ('the face-landmark detector needs the "video" extra: pip install -e ".[video]" '
@@ -125,22 +125,30 @@ def detect_landmarks(video, upsample: int = 0, progress: bool = False) -> np.nda
     return out
 
 
-def detect_frame(rgb, box=None, upsample: int = 0) -> tuple:
+def detect_frame(rgb, box=None, upsample: int = 0, find: bool = True) -> tuple:
     """One frame of :func:`detect_landmarks`: (landmarks (68, 2) or None, box, found).
 
-    ``rgb`` is (H, W, 3) uint8. The largest face found gives the box; when
-    the finder misses, the landmarks are fitted inside ``box``, the previous
-    frame's (None before any face). ``found`` says whether the finder itself
+    ``rgb`` is (H, W, 3) uint8. The largest face the finder sees gives the
+    box; when it misses, or with ``find`` False (the live pipeline between
+    finder runs: the landmark fit costs a seventh of the finder), the
+    landmarks are fitted inside ``box`` (a ``dlib.rectangle``, the previous
+    frame's; None before any face). ``found`` says whether the finder itself
     saw a face. Offline and live detection share it.
     """
     finder, predictor, _ = _load()
     rgb = np.ascontiguousarray(rgb)
-    found = _largest(finder(rgb, int(upsample)))
+    found = _largest(finder(rgb, int(upsample))) if find or box is None else None
     box = found if found is not None else box
     if box is None:
         return None, None, False
     landmarks = np.array([(p.x + 0.5, p.y + 0.5) for p in predictor(rgb, box).parts()], dtype=np.float64)
     return landmarks, box, found is not None
+
+
+def face_box(left: float, top: float, right: float, bottom: float):
+    """A ``dlib.rectangle`` (whole pixels) for :func:`detect_frame`'s ``box``."""
+    _, _, rectangle = _load()
+    return rectangle(int(round(left)), int(round(top)), int(round(right)), int(round(bottom)))
 
 
 detect_landmarks.last_missed = []

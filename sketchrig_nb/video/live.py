@@ -5,10 +5,12 @@ as they come and poses the rig from each, with the steps of
 :func:`~sketchrig_nb.video.animate_video` and the very functions it runs:
 
 1. the detector (:func:`~.detect.detect_frame`) places the curves and the
-   stable points on the first frame with a face, and runs again every
-   ``detect_every`` frames and whenever tracking is lost; the optical flow
-   (:func:`~.tracking.flow_step`) carries the frames between;
-2. each detection pulls the flow's estimate towards it
+   stable points on the first frame with a face; its face finder runs again
+   every ``detect_every`` frames and whenever tracking is lost, and between
+   its runs the optical flow (:func:`~.tracking.flow_step`) carries the
+   points and the face's box, in which the landmarks are fitted again (a
+   seventh of the finder's cost);
+2. each frame's landmarks pull the flow's estimate towards them
    (:func:`~.filters.blend_step`) at a fixed ``gain``: the offline pipeline
    estimates its gain from the whole clip, which a live one has not seen;
 3. the first ``neutral_seconds`` of tracked frames (and those after
@@ -41,7 +43,7 @@ from ..curves import resample
 from ..posing.cache import PoseCache
 from ..rigs.blendshape import BlendShapeRig
 from .auto import MOUTH_CURVES, TRACKED_CURVES, curve_names, posing_setup, pyramid_levels, rig_landmarks
-from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_frame
+from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_frame, face_box
 from .filters import blend_step
 from .head_motion import HEAD_POSE_LANDMARKS_68, _pinhole, head_only_pixels, head_pose_step, lift_to_head
 from .landmarks import LANDMARK_LAYOUTS, fixed_blend_weights
@@ -52,14 +54,14 @@ from .tracking import FlowFrame, FlowSettings, FlowStart, TrackedCurves, flow_st
 
 __all__ = ["LivePipeline", "LiveStep", "LIVE_GAIN", "DETECT_EVERY"]
 
-#: The detector's pull on the flow's estimate in a frame it runs (:func:`~.filters.blend_step`'s g).
+#: The landmarks' pull on the flow's estimate each frame (:func:`~.filters.blend_step`'s g).
 #: The offline pipeline estimates g per curve from the whole clip and finds 0.7-1.0 on GRID's
-#: speakers; live, the detector runs one frame in :data:`DETECT_EVERY`, so each of its
-#: measurements is taken almost whole.
-LIVE_GAIN = 0.9
+#: speakers; a live one has not seen the clip, so it takes a value in that range.
+LIVE_GAIN = 0.8
 
-#: Frames between detections: dlib's face finder takes about 20 ms on a 320 x 240 frame here, the
-#: optical flow 2 ms, so one frame in five keeps the mean cost of detection under 5 ms a frame.
+#: Frames between runs of the face finder: it takes about 20 ms on a 320 x 240 frame here, the
+#: landmark fit in a known box 3 ms and the optical flow 2 ms, so one frame in five keeps the
+#: mean cost of finding the face under 5 ms a frame.
 DETECT_EVERY = 5
 
 #: Fewest stable points the flow must hold for the head's pose (PnP needs 6 of its 8).
@@ -86,7 +88,7 @@ class LiveStep:
     seconds : dict
         Seconds per stage: ``"detect"``, ``"track"``, ``"head_motion"`` (with eq. 8), ``"animate"``.
     detected : bool
-        Whether the detector ran on this frame.
+        Whether the face finder ran on this frame (the landmarks are fitted on every frame).
     targets : (C, n, 2) float64 or None
         Eq. 8's target pixels on the mesh view, one curve per posed curve (None unless posed).
     pixel_error : float
@@ -152,7 +154,7 @@ class LivePipeline:
     fps : float
         The frame rate the neutral's duration is counted in.
     detect_every : int
-        Frames between detections (>= 1); the detector also runs when tracking is lost.
+        Frames between runs of the face finder (>= 1); it also runs when tracking is lost.
     neutral_seconds : float
         Seconds of frames the neutral is chosen from (> 0).
     gain : float or (C_tracked,) float
@@ -275,19 +277,19 @@ class LivePipeline:
         flow = flow_step(previous.settings, previous.origin, previous.gray, gray, previous.flow)
         clock.lap("track")
         lost = (~flow.valid.any(axis=1)).any() or flow.stable_valid.sum() < _HEAD_POINTS
-        landmarks, box, found = None, previous.box, False
-        run = lost or index - previous.last_detection >= self.detect_every
-        if run:
-            landmarks, box, found = detect_frame(image[..., ::-1], previous.box)
-            clock.lap("detect")
+        find = lost or index - previous.last_detection >= self.detect_every
+        # Between the finder's runs the face's box moves with the stable points' flow.
+        box = _moved_box(previous.box, (flow.stable - previous.flow.stable).mean(axis=0)) if not find else previous.box
+        landmarks, box, found = detect_frame(image[..., ::-1], box, find=find)
+        clock.lap("detect")
         seen = index if found else previous.face_seen
         if lost and index - seen > self.fps:
-            return None, run                           # a second with tracking lost and no face found
+            return None, find                           # a second with tracking lost and no face found
         tracking = _followed(previous, flow, landmarks, (self.gain, self.stable_gain), gray, box)
         tracking = dataclasses.replace(tracking, head=self._head_pose(tracking, previous.head), face_seen=seen,
-                                       last_detection=index if run else previous.last_detection)
+                                       last_detection=index if find else previous.last_detection)
         clock.lap("track")
-        return tracking, run
+        return tracking, find
 
     def _started(self, landmarks, box, gray, index) -> _Tracking:
         """Tracking begun on a detection, as :func:`~.auto.animate_video` begins it on frame 0."""
@@ -433,6 +435,11 @@ def _followed(previous: _Tracking, flow: FlowFrame, landmarks, gains, gray, box)
     if seen:
         flow = _reseeded(flow, detected)
     return dataclasses.replace(previous, flow=flow, estimate=estimate, stable=stable_estimate, gray=gray, box=box)
+
+
+def _moved_box(box, shift):
+    """The detector's face box moved by ``shift`` (2,) pixels."""
+    return face_box(box.left() + shift[0], box.top() + shift[1], box.right() + shift[0], box.bottom() + shift[1])
 
 
 def _reseeded(flow: FlowFrame, detected) -> FlowFrame:
