@@ -2,15 +2,23 @@
 
 Kept apart from the Python so each reads on its own. The model (one per
 page, whatever the number of views) owns the camera: ``initialize`` watches
-``running`` and opens the camera with ``getUserMedia``; a timer at ``fps``
-draws the newest camera frame into an offscreen canvas of ``width`` x
-``height``, encodes it and sends it as a binary buffer. At most one frame is
-in flight: a tick while the kernel has not acknowledged the last frame
-counts a dropped frame and sends nothing. The acknowledgement (a custom
-message with the frame's id) comes after the kernel's callbacks ran and sent
-their own updates, so capture-to-ack is the latency to the updated mesh
-reaching the page; its median and 95th percentile ride on the next frame.
-Views show a preview of the stream and the status sentence.
+``running`` and opens the camera with ``getUserMedia``. Each camera frame
+(``requestVideoFrameCallback``, or a timer at ``fps`` where the browser
+lacks it), thinned to ``fps``, is drawn into an offscreen canvas of
+``width`` x ``height``, encoded and sent as a binary buffer.
+
+At most one frame is in flight. A camera frame that arrives while the
+kernel has not acknowledged the last one is dropped (counted), never kept:
+the next frame sent is the first the camera captures after the
+acknowledgement, so its latency, counted from its capture
+(``metadata.captureTime``), is not inflated by a wait in the page. (Sending
+the newest dropped frame on the acknowledgement instead raised the rate a
+little and the median latency from capture by half the round trip.) The
+acknowledgement (a custom message with the frame's id) comes after the
+kernel's callbacks ran and sent their own updates, so capture-to-ack is the
+latency to the updated mesh reaching the page; its median and 95th
+percentile ride on the next frame. Views show a preview of the stream and
+the status sentence.
 """
 
 ESM = r"""
@@ -83,42 +91,68 @@ class Camera {
     }
     const video = document.createElement("video");
     video.muted = true; video.playsInline = true; video.srcObject = stream;
-    try { await video.play(); } catch (error) { /* a muted video plays; frames are checked per tick */ }
+    // In the document (but invisible): Chromium presents, and so announces, frames of a video it lays out.
+    video.style.cssText = "position:fixed;left:0;top:0;width:2px;height:2px;opacity:0;pointer-events:none";
+    document.body.appendChild(video);
+    try { await video.play(); } catch (error) { /* a muted video plays; readyState is checked per frame */ }
     this.stream = stream; this.video = video;
     this.canvas = document.createElement("canvas");
     this.canvas.width = width; this.canvas.height = height;
     this.context = this.canvas.getContext("2d", {willReadFrequently: true});
     this.session = Math.random().toString(36).slice(2) + Date.now().toString(36);
-    this.inFlight = null;
+    this.inFlight = null; this.lastOffered = -Infinity;
     this.clear();
     const track = stream.getVideoTracks()[0];
     const settings = track && track.getSettings ? track.getSettings() : {};
     if (track) track.addEventListener("ended", () => this.stop("ended"));
     this.tell({type: "started", session: this.session, label: track ? track.label : "",
-               camera_width: settings.width || null, camera_height: settings.height || null});
+               camera_width: settings.width || null, camera_height: settings.height || null,
+               clock: "requestVideoFrameCallback" in video ? "camera frames" : "timer"});
     this.views.forEach(view => view.show(stream));
-    this.timer = setInterval(() => this.tick(), 1000 / Math.max(fps, 1));
+    if ("requestVideoFrameCallback" in video) {
+      const onFrame = (now, metadata) => {
+        if (this.video !== video) return;
+        this.offer(metadata.captureTime || metadata.presentationTime || now);
+        video.requestVideoFrameCallback(onFrame);
+      };
+      video.requestVideoFrameCallback(onFrame);
+    } else {
+      this.timer = setInterval(() => this.offer(performance.now()), 1000 / Math.max(fps, 1));
+    }
   }
 
-  tick() {
+  // A new camera frame, captured at `captured` (ms, the page's clock): send it, or drop it if one is in flight.
+  offer(captured) {
     const video = this.video;
     if (!video || video.readyState < 2) return;   // no frame decoded yet
+    // A camera faster than `fps` is thinned to it first (those frames were never asked for);
+    // drops are counted on the thinned stream.
+    if (captured - this.lastOffered < 1000 / this.model.get("fps") - 2) return;
+    this.lastOffered = captured;
     const now = performance.now();
     if (this.inFlight) {
-      if (now - this.inFlight.captured < ACK_TIMEOUT_MS) { this.dropped += 1; return; }
+      if (now - this.inFlight.captured < ACK_TIMEOUT_MS) {
+        this.dropped += 1;
+        return;
+      }
       this.lost += 1;                               // never acknowledged: the kernel restarted or lost it
       this.inFlight = null;
     }
+    this.send(captured);
+  }
+
+  send(captured) {
     const width = this.canvas.width, height = this.canvas.height;
-    this.context.drawImage(video, 0, 0, width, height);
-    const frame = {id: this.next++, captured: now};
+    this.context.drawImage(this.video, 0, 0, width, height);
+    const frame = {id: this.next++, captured};
     this.inFlight = frame;
     const encoding = this.model.get("encoding");
-    const content = {type: "frame", session: this.session, id: frame.id, captured: now / 1000, width, height,
+    const content = {type: "frame", session: this.session, id: frame.id, captured: captured / 1000, width, height,
                      encoding, stats: this.stats()};
     if (encoding === "rgba") {
       const pixels = this.context.getImageData(0, 0, width, height).data;
       this.sent += 1;
+      content.stats.sent = this.sent;
       this.tell(content, [pixels.buffer]);
       return;
     }
@@ -146,6 +180,7 @@ class Camera {
     const had = this.stream !== null;
     if (this.timer !== null) { clearInterval(this.timer); this.timer = null; }
     if (this.stream) this.stream.getTracks().forEach(track => track.stop());
+    if (this.video) this.video.remove();
     this.stream = null; this.video = null; this.inFlight = null;
     this.views.forEach(view => view.show(null));
     if (had || reason === "closed") this.tell({type: "stopped", reason, session: this.session, stats: this.stats()});

@@ -61,3 +61,46 @@ def build_webcam(state_path=None):
     recorder.write(force=True)
     webcam.start()
     return webcam
+
+
+def build_puppet(state_path=None):
+    """A PuppetTool on the ICT face (ICT-15 by default; ``SKETCHRIG_BROWSER_SHAPES=all`` for all 53) fed by a Webcam.
+
+    The state holds the Webcam's figures, the tool's, the viewport's geometry
+    accounting and, per frame posed, (frame id, kernel seconds, status, jawOpen).
+    """
+    from sketchrig_nb import datasets
+    from sketchrig_nb.widgets import PuppetTool
+
+    path = datasets.ict_facekit_path()
+    if path is None:
+        raise FileNotFoundError("the puppet page needs SKETCHRIG_DATA with ict-facekit/")
+    shapes = os.environ.get("SKETCHRIG_BROWSER_SHAPES", "ict15")
+    names = None if shapes == "all" else list(datasets.ICT_MOUTH_FIFTEEN)
+    rig = datasets.load_ict_facekit(path, expressions=names, skin_only=True)
+    webcam = Webcam(width=320, height=240, fps=25, encoding=os.environ.get("SKETCHRIG_BROWSER_ENCODING", "jpeg"))
+    tool = PuppetTool(rig, source=webcam, width=400, height=400,
+                      antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1")
+    jaw = rig.names.index("jawOpen")
+    frames = []
+
+    def on_frame(image, frame_id, captured):
+        # Runs after the tool's own callback (added first): its pose of this frame is known.
+        frames.append([int(frame_id), tool.frame_seconds, tool.live_status, float(tool._shown[jaw])])
+        recorder.write()
+
+    def state():
+        viewport = tool.viewport
+        return dict(webcam_state(webcam), frames_posed=tool.frames_posed, live_status=tool.live_status,
+                    pose_rate=tool.pose_rate, message=tool.message, error=tool.error, shapes=len(rig.names),
+                    n_vertices=int(rig.n_vertices), frames=list(frames), sent_meshes=viewport.sent,
+                    applied_meshes=viewport.applied, mesh_in_flight=viewport.in_flight,
+                    recording=tool.recording)
+
+    recorder = Recorder(state, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"))
+    webcam.on_frame(on_frame)
+    webcam.observe(lambda change: recorder.write(force=True), names=["status", "running"])
+    tool.observe(lambda change: recorder.write(force=True), names=["message", "error", "live_status"])
+    tool.recorder = recorder
+    recorder.write(force=True)
+    return tool
