@@ -178,8 +178,12 @@ def _jupyter_root(root, lab_settings=True):
 
 
 def _server_options(root, port):
+    # Nagle's algorithm off on the kernel's websocket, as sketchrig_nb.demo_app.websocket recommends.
+    from sketchrig_nb.demo_app.websocket import CLASS_NAME
+
     return ["--allow-root", "--no-browser", f"--port={port}", "--ServerApp.ip=127.0.0.1",
-            "--IdentityProvider.token=", "--ServerApp.password=", f"--ServerApp.root_dir={root / 'app'}"]
+            "--IdentityProvider.token=", "--ServerApp.password=", f"--ServerApp.root_dir={root / 'app'}",
+            f"--ServerApp.kernel_websocket_connection_class={CLASS_NAME}"]
 
 
 @contextlib.contextmanager
@@ -394,6 +398,27 @@ def wait_for(predicate, timeout, what, interval=0.1):
         time.sleep(interval)
 
 
+def run_all(page, timeout, ready=".sketchrig-viewport canvas"):
+    """JupyterLab and Notebook 7 open the notebook unexecuted: Run > Run All Cells once the kernel is idle.
+
+    Both have the menu command ``runmenu:run-all`` and the toolbar's
+    execution indicator, whose ``data-status`` says when the kernel is idle.
+    Returns once ``ready`` (a selector of what the notebook shows) is in the page.
+    """
+    page.wait_for_selector(".jp-Notebook", timeout=timeout * 1000)
+    page.wait_for_selector('.jp-Notebook-ExecutionIndicator[data-status="idle"]', state="attached",
+                           timeout=timeout * 1000)
+    for _ in range(3):  # the menu bar may not take the first click while the page settles
+        page.get_by_role("menuitem", name="Run", exact=True).click()
+        page.locator('li[data-command="runmenu:run-all"]').click()
+        try:
+            page.wait_for_selector(ready, state="attached", timeout=30000)
+            return
+        except Exception:  # noqa: BLE001 - playwright's TimeoutError; try the menu again
+            page.keyboard.press("Escape")
+    raise TimeoutError("the front end did not run the notebook")
+
+
 class Page:
     """The PosingTool page: its viewport's place on the page, strokes, screenshots."""
 
@@ -414,24 +439,7 @@ class Page:
         wait_for(lambda: self.rendered(), 60, "the face to be rendered")
 
     def _run_all(self, timeout):
-        """JupyterLab and Notebook 7 open the notebook unexecuted: Run > Run All Cells once the kernel is idle.
-
-        Both have the menu command ``runmenu:run-all`` and the toolbar's
-        execution indicator, whose ``data-status`` says when the kernel is idle.
-        """
-        page = self.page
-        page.wait_for_selector(".jp-Notebook", timeout=timeout * 1000)
-        page.wait_for_selector('.jp-Notebook-ExecutionIndicator[data-status="idle"]', state="attached",
-                               timeout=timeout * 1000)
-        for _ in range(3):  # the menu bar may not take the first click while the page settles
-            page.get_by_role("menuitem", name="Run", exact=True).click()
-            page.locator('li[data-command="runmenu:run-all"]').click()
-            try:
-                page.wait_for_selector(".sketchrig-viewport canvas", state="attached", timeout=30000)
-                return
-            except Exception:  # noqa: BLE001 - playwright's TimeoutError; try the menu again
-                page.keyboard.press("Escape")
-        raise TimeoutError("the front end did not run the notebook")
+        run_all(self.page, timeout)
 
     @property
     def state(self) -> dict:

@@ -1,6 +1,7 @@
 """The Webcam widget's kernel side without a browser: messages in, callbacks, acknowledgements out."""
 from __future__ import annotations
 
+import asyncio
 import threading
 
 import cv2
@@ -9,6 +10,7 @@ import pytest
 
 from sketchrig_nb.video.frames import decode_frame, latency_summary
 from sketchrig_nb.widgets import Webcam
+from sketchrig_nb.widgets import webcam as webcam_module
 from sketchrig_nb.widgets.webcam import CAMERA_ERRORS
 
 
@@ -87,6 +89,9 @@ def test_the_pages_counts_and_latencies_become_traits(camera):
     assert (webcam.latency_median, webcam.latency_p95) == (18.5, 40.25)
     page.frame(stats={"sent": "many", "median": -1, "p95": None})  # nonsense is ignored, not stored
     assert webcam.frames_sent == 7 and webcam.latency_median == 18.5
+    webcam.reset_figures()                                   # after a warm-up: the page starts its figures again
+    assert page.replies[-1] == {"type": "reset_figures"}
+    assert webcam.frames_received == webcam.frames_sent == 0 and webcam.latency_median is None
 
 
 @pytest.mark.parametrize("change, expected", [
@@ -212,3 +217,28 @@ def test_latency_summary():
     assert latency_summary([]) == (None, None)
     median, p95 = latency_summary([10.0, 20.0, 30.0, np.nan])
     assert median == 20.0 and 20.0 < p95 <= 30.0
+
+
+def test_a_page_gone_silent_is_said_and_frames_coming_back_are_too(monkeypatch):
+    """Voila and JupyterLab close the websocket before a closing page's last message: silence tells."""
+    monkeypatch.setattr(webcam_module, "SILENCE_SECONDS", 0.2)
+    webcam = Webcam()
+    page = Page(webcam)
+
+    async def session():
+        webcam.start()
+        page.started()
+        page.frame()
+        await asyncio.sleep(0.4)
+        silent = webcam.status
+        page.frame()
+        back = webcam.status
+        webcam.stop()
+        await asyncio.sleep(0.3)
+        return silent, back
+
+    silent, back = asyncio.run(session())
+    assert silent.startswith("No frames from the page for 0.") and "the page was closed or hidden" in silent, silent
+    assert "1 frame(s) received" in silent and webcam.running is False
+    assert back.startswith("Camera on again") and webcam._watch is None
+    assert webcam.status.startswith("Stopped: 2 frame(s) received")

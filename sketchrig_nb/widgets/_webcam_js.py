@@ -49,7 +49,7 @@ class Camera {
   }
 
   clear() {
-    this.sent = 0; this.dropped = 0; this.lost = 0; this.next = 0; this.latencies = [];
+    this.sent = 0; this.dropped = 0; this.lost = 0; this.latencies = [];
   }
 
   stats() {
@@ -100,7 +100,7 @@ class Camera {
     this.canvas.width = width; this.canvas.height = height;
     this.context = this.canvas.getContext("2d", {willReadFrequently: true});
     this.session = Math.random().toString(36).slice(2) + Date.now().toString(36);
-    this.inFlight = null; this.lastOffered = -Infinity;
+    this.inFlight = null; this.lastOffered = -Infinity; this.next = 0;
     this.clear();
     const track = stream.getVideoTracks()[0];
     const settings = track && track.getSettings ? track.getSettings() : {};
@@ -168,6 +168,7 @@ class Camera {
   }
 
   acknowledge(message) {
+    if (message.type === "reset_figures") { this.clear(); return; }   // ids keep counting
     if (message.type !== "ack" || message.session !== this.session) return;
     if (this.inFlight && this.inFlight.id === message.id) {
       this.latencies.push(performance.now() - this.inFlight.captured);
@@ -196,9 +197,13 @@ function initialize({ model }) {
   const onHide = () => camera.stop("closed");
   model.on("change:running", onRunning);
   model.on("msg:custom", onMessage);
+  // Before the front end's own unload handlers (capture runs first): Voila's close the kernel's
+  // connection there, and a message sent on pagehide never reaches the kernel.
+  window.addEventListener("beforeunload", onHide, {capture: true});
   window.addEventListener("pagehide", onHide);
   if (model.get("running")) camera.start();
   return () => {
+    window.removeEventListener("beforeunload", onHide, {capture: true});
     window.removeEventListener("pagehide", onHide);
     camera.stop("closed");
     cameras.delete(token);

@@ -42,8 +42,11 @@ from .webcam import Webcam
 
 __all__ = ["PuppetTool"]
 
-#: Most updates a second of the readouts and the sliders (each is a message to the page).
+#: Most updates a second of the readouts (a message to the page each).
 READOUT_RATE = 4.0
+#: Most updates a second of the sliders while the camera runs: a message per slider, which the page
+#: handles before the next frame's acknowledgement (so they add to its latency).
+SLIDER_RATE = 1.0
 #: Seconds of frames the pose rate is measured over.
 RATE_WINDOW = 2.0
 
@@ -125,7 +128,7 @@ class PuppetTool(ToolBase):
             name: ids for name, ids in feature_parameters(rig, landmarks).items() if len(ids)}
         self._x = rest.copy()
         self._times: deque = deque()
-        self._last_readout = -np.inf
+        self._last_readout = self._last_sliders = -np.inf
         self._recording = None
         #: The last recording, an Animation (None until one ends).
         self.recorded = None
@@ -312,7 +315,9 @@ class PuppetTool(ToolBase):
         self.pose_rate = (len(self._times) - 1) / span if span > 0 else 0.0
         x = getattr(self, "_shown", self._x)
         self.pose = [float(v) for v in x]
-        self.slider_panel.show(x)
+        if force or now - self._last_sliders >= 1.0 / SLIDER_RATE:
+            self._last_sliders = now
+            self.slider_panel.show(x)
         self.readout.value = self._readout_html()
 
     def _readout_html(self) -> str:

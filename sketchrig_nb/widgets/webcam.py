@@ -25,7 +25,9 @@ Notebook 7) and nothing stays pending once it returns.
 """
 from __future__ import annotations
 
+import asyncio
 import threading
+import time
 import traceback
 import uuid
 
@@ -36,7 +38,12 @@ from .._validation import InputError, as_number, as_whole
 from ..video.frames import ENCODINGS, FrameCallbacks, decode_frame
 from ._webcam_js import ESM
 
-__all__ = ["Webcam", "CAMERA_ERRORS"]
+__all__ = ["Webcam", "CAMERA_ERRORS", "SILENCE_SECONDS"]
+
+#: Seconds without a message from a running camera's page after which the status says so: the page was
+#: closed (Voila and JupyterLab close the kernel's websocket before a page's last message can go), its
+#: tab is hidden (browsers stop a hidden tab's video frames), or the camera stalled.
+SILENCE_SECONDS = 5.0
 
 #: The sentence for each error name ``getUserMedia`` rejects with (DOMException names).
 CAMERA_ERRORS = {
@@ -118,6 +125,9 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         self._init_callbacks()
         self._lock = threading.RLock()  # a cell's start()/stop() and the comm's thread share the counts
         self._session = None
+        self._heard = 0.0             # time.monotonic() of the page's last message
+        self._silent = False
+        self._watch = None            # (asyncio handle, loop) of the silence check, while running
         #: The traceback of the last callback that raised ('' if none did).
         self.last_error = ""
         super().__init__(width=width, height=height, fps=fps, encoding=encoding, quality=quality,
@@ -138,7 +148,9 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
             self.frames_sent = self.frames_dropped = self.frames_lost = 0
             self.latency_median = self.latency_p95 = None
             self.status = "Asking the browser for the camera (a page must show this widget)..."
+            self._heard, self._silent = time.monotonic(), False
             self.running = True
+            self._arm_watch()
 
     def stop(self) -> None:
         """Turn the camera off; the page stops it and reports its last counts."""
@@ -148,6 +160,14 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
             self.running = False
             self._session = None
             self.status = f"Stopped: {self._summary()}."
+
+    def reset_figures(self) -> None:
+        """Start the counts and the latency figures again (the page's and the kernel's), e.g. after a warm-up."""
+        with self._lock:
+            self.frames_received = self.frames_refused = 0
+            self.frames_sent = self.frames_dropped = self.frames_lost = 0
+            self.latency_median = self.latency_p95 = None
+            self.send({"type": "reset_figures"}, [])
 
     # ------------------------------------------------------------ messages
     def _on_message(self, widget, content, buffers):
@@ -159,7 +179,53 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
                    "error": self._on_camera_error}.get(kind)
         if handler is not None:
             with self._lock:
+                self._heard = time.monotonic()
+                if self._silent and kind == "frame":
+                    self._silent = False
+                    self.status = f"Camera on again: {self.width}x{self.height} frames at up to {self.fps:g} fps."
                 handler(content, buffers or [])
+
+    @traitlets.observe("running")
+    def _on_running(self, change):
+        # Before anyone hears of the stop (this observer is the widget's own, the first called).
+        if not change["new"]:
+            self._disarm_watch()
+
+    # ------------------------------------------------------------ silence
+    def _arm_watch(self):
+        """Check for silence five times per SILENCE_SECONDS on the running event loop (none in a script: no check)."""
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            return
+        self._disarm_watch()
+        self._watch = (loop.call_later(SILENCE_SECONDS / 5, self._check_silence), loop)
+
+    def _disarm_watch(self):
+        if self._watch is None:
+            return
+        handle, loop = self._watch
+        self._watch = None
+        try:
+            running = asyncio.get_running_loop()
+        except RuntimeError:
+            running = None
+        if running is loop:
+            handle.cancel()
+        elif not loop.is_closed():
+            loop.call_soon_threadsafe(handle.cancel)  # asyncio handles belong to their loop's thread
+
+    def _check_silence(self):
+        with self._lock:
+            self._watch = None
+            if not self.running:
+                return
+            quiet = time.monotonic() - self._heard
+            if quiet >= SILENCE_SECONDS and not self._silent:
+                self._silent = True
+                self.status = (f"No frames from the page for {quiet:.1f} s: the page was closed or hidden, "
+                               f"or the camera stalled ({self._summary()} so far).")
+            self._arm_watch()
 
     def _on_started(self, content, buffers):
         if not self.running:

@@ -20,6 +20,7 @@ def webcam_state(webcam) -> dict:
             "refused": webcam.frames_refused, "sent": webcam.frames_sent, "dropped": webcam.frames_dropped,
             "lost": webcam.frames_lost, "latency_median": webcam.latency_median,
             "latency_p95": webcam.latency_p95, "label": webcam.camera_label, "threads": threading.active_count(),
+            "watching": webcam._watch is not None,
             "thread_names": sorted(t.name for t in threading.enumerate()), "pid": os.getpid()}
 
 
@@ -83,10 +84,16 @@ def build_puppet(state_path=None):
                       antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1")
     jaw = rig.names.index("jawOpen")
     frames = []
+    # The page's figures start again after this many posed frames: the first frames pay for compiling
+    # and the detector's start, which says nothing of the steady latency.
+    warm = {"frames": int(os.environ.get("SKETCHRIG_BROWSER_WARMUP", "25")), "done": False}
 
     def on_frame(image, frame_id, captured):
         # Runs after the tool's own callback (added first): its pose of this frame is known.
         frames.append([int(frame_id), tool.frame_seconds, tool.live_status, float(tool._shown[jaw])])
+        if not warm["done"] and sum(f[2] == "posed" for f in frames) >= warm["frames"]:
+            warm["done"] = True
+            webcam.reset_figures()
         recorder.write()
 
     def state():
@@ -95,7 +102,7 @@ def build_puppet(state_path=None):
                     pose_rate=tool.pose_rate, message=tool.message, error=tool.error, shapes=len(rig.names),
                     n_vertices=int(rig.n_vertices), frames=list(frames), sent_meshes=viewport.sent,
                     applied_meshes=viewport.applied, mesh_in_flight=viewport.in_flight,
-                    recording=tool.recording)
+                    recording=tool.recording, warmed_up=warm["done"])
 
     recorder = Recorder(state, state_path or os.environ.get("SKETCHRIG_BROWSER_STATE"))
     webcam.on_frame(on_frame)
