@@ -68,7 +68,7 @@ class PuppetTool(ToolBase):
     pipeline : LivePipeline, optional
         Made from ``rig`` with ``pipeline_options`` by default.
     camera : Camera, optional
-        The view (a front view fitting the mesh by default).
+        The view (a front view fitting the face's landmarks, or the mesh, by default).
     width, height : int
         Pixels of the view.
     fps : float
@@ -133,7 +133,11 @@ class PuppetTool(ToolBase):
         #: The last recording, an Animation (None until one ends).
         self.recorded = None
         vertices = rig.deform(rest)
-        camera = as_camera(camera) if camera is not None else default_camera(vertices, width, height)
+        if camera is not None:
+            camera = as_camera(camera)
+        else:  # the face, not the whole head: the landmarks' box when they are known
+            framed = vertices if landmarks is None else vertices[np.asarray(landmarks, dtype=np.int64)]
+            camera = default_camera(framed, width, height)
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
         self.viewport.mode = "view"  # nothing to sketch here: the pointer orbits
         self.viewport.on_error = self.fail
