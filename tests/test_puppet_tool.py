@@ -205,3 +205,13 @@ def test_the_real_pipeline_follows_a_grid_clip_on_ict(ict15, tmp_path):
     assert tool.live_status == "posed" and tool.frames_posed == len(source.frames)
     assert np.ptp(jaw[30:]) > 0.1, jaw
     (tmp_path / "figures.json").write_text(json.dumps({"pose_rate": tool.pose_rate}))
+
+
+def test_the_pages_echo_of_a_slider_is_not_taken_for_a_hold(rig):
+    tool = PuppetTool(rig, source=ClipSource(clip([0, 0])), pipeline=StandInPipeline(rig, neutral_frames=0))
+    tool._on_frame(clip([102])[0], 0, 0.0)
+    tool._update_readout(force=True)                   # the sliders now show jawOpen 0.4
+    tool._on_frame(clip([204])[0], 1, 0.04)            # the live pose moves on (0.8), the sliders not yet
+    slider = tool.slider_panel.sliders[0]
+    tool._on_slider(0, slider.value + slider.step / 4)  # the page snaps 0.4 to its step and sends it back
+    assert tool.held == []

@@ -127,6 +127,8 @@ class PuppetTool(ToolBase):
         self.features = {} if landmarks is None else {
             name: ids for name, ids in feature_parameters(rig, landmarks).items() if len(ids)}
         self._x = rest.copy()
+        self._shown = rest.copy()           # the corrected pose on screen
+        self._slider_values = rest.copy()   # what the sliders were last set to (their echo is not a person)
         self._times: deque = deque()
         self._last_readout = self._last_sliders = -np.inf
         self._recording = None
@@ -271,8 +273,9 @@ class PuppetTool(ToolBase):
             self.release(name)
 
     def _on_slider(self, k, value):
-        if abs(value - self.pose[k]) <= self.slider_panel.sliders[k].step / 2 + 1e-12:
-            return  # the page's echo of a value we set, not a person's move
+        if abs(value - self._slider_values[k]) <= self.slider_panel.sliders[k].step / 2 + 1e-12:
+            return  # the page's echo of a value we set (snapped to the slider's step), not a person's move
+        self._slider_values[k] = value
         with self.guarded():
             with self._lock:
                 self.correction = self.correction.holding([k], [value])
@@ -317,10 +320,11 @@ class PuppetTool(ToolBase):
         self._last_readout = now
         span = self._times[-1] - self._times[0] if len(self._times) > 1 else 0.0
         self.pose_rate = (len(self._times) - 1) / span if span > 0 else 0.0
-        x = getattr(self, "_shown", self._x)
+        x = self._shown
         self.pose = [float(v) for v in x]
         if force or now - self._last_sliders >= 1.0 / SLIDER_RATE:
             self._last_sliders = now
+            self._slider_values = x.copy()
             self.slider_panel.show(x)
         self.readout.value = self._readout_html()
 

@@ -272,9 +272,9 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
     def _on_frame_message(self, content, buffers):
         frame_id = content.get("id")
         try:
-            self._take_stats(content.get("stats"))
             if not self.running or content.get("session") != self._session:
                 return  # a frame sent before a stop or by another page's camera: nobody asked for it
+            self._take_stats(content.get("stats"))
             image = self._decode(content, buffers)
             try:
                 self._deliver(image, int(frame_id), float(content.get("captured", 0.0)))
