@@ -80,7 +80,8 @@ def build_puppet(state_path=None):
     names = None if shapes == "all" else list(datasets.ICT_MOUTH_FIFTEEN)
     rig = datasets.load_ict_facekit(path, expressions=names, skin_only=True)
     webcam = Webcam(width=320, height=240, fps=25, encoding=os.environ.get("SKETCHRIG_BROWSER_ENCODING", "jpeg"))
-    tool = PuppetTool(rig, source=webcam, width=400, height=400,
+    size = int(os.environ.get("SKETCHRIG_BROWSER_VIEW", "400"))
+    tool = PuppetTool(rig, source=webcam, width=size, height=size,
                       antialias=os.environ.get("SKETCHRIG_BROWSER_ANTIALIAS", "1") == "1")
     jaw = rig.names.index("jawOpen")
     frames = []
