@@ -296,5 +296,6 @@ def neutral_frame(tracks: TrackedCurves) -> int:
     def drop(name):
         return tracks[name][:, :, 1].mean(axis=1) - tracks[name][0, :, 1].mean()
     blink = (drop("upper_lid_L") > 1.0) | (drop("upper_lid_R") > 1.0)
-    open_eyes = np.convolve(blink, np.ones(5), mode="same") == 0            # 2 frames clear of a blink
+    # 2 frames clear of a blink ("same" convolution, written so that it keeps fewer than 5 frames' length)
+    open_eyes = np.convolve(blink, np.ones(5))[2:2 + len(blink)] == 0
     return int(np.argmin(np.where(open_eyes, _mouth_gap(tracks), np.inf)))
