@@ -16,7 +16,9 @@ as they come and poses the rig from each, with the steps of
 3. the first ``neutral_seconds`` of tracked frames (and those after
    :meth:`LivePipeline.set_neutral`) stand in for the clip-wide neutral-frame
    search: :func:`~.retargeting.neutral_frame` and
-   :func:`~.retargeting.closed_mouth_frame` of them;
+   :func:`~.retargeting.closed_mouth_frame` of them; later, a mouth more
+   closed than any before it becomes the mouth's reference (the running
+   form of :func:`~.retargeting.closed_mouth_frame`);
 4. the head's motion (a rigid 3-D head, :func:`~.head_motion.head_pose_step`)
    is removed relative to the neutral, and eq. 8
    (:class:`~.retargeting.Eq8Curve`) carries each curve's change onto the
@@ -48,7 +50,7 @@ from .filters import blend_step
 from .head_motion import HEAD_POSE_LANDMARKS_68, _pinhole, head_only_pixels, head_pose_step, lift_to_head
 from .landmarks import LANDMARK_LAYOUTS, fixed_blend_weights
 from .offsets import feature_groups, with_offsets
-from .retargeting import Eq8Curve, closed_mouth_frame, neutral_frame, reference_strokes
+from .retargeting import Eq8Curve, closed_mouth_frame, mouth_gap, neutral_frame, reference_strokes
 from .sequence import frame_job, pose_frame
 from .tracking import FlowFrame, FlowSettings, FlowStart, TrackedCurves, flow_step
 
@@ -139,6 +141,8 @@ class _Neutral:
     pixels: tuple
     frame: int
     mouth_frame: int
+    #: The outer lips' gap (px, :func:`~.retargeting.mouth_gap`) in the mouth's reference frame.
+    mouth_gap: float
 
 
 class LivePipeline:
@@ -252,6 +256,8 @@ class LivePipeline:
             if self._neutral is None:
                 left = (self.neutral_frames - len(self._window)) / self.fps
                 return self._held(index, "neutral", f"Hold a neutral face: {left:.1f} s to go.", clock, detected)
+        if self.reference_frame is None:
+            self._neutral = self._closer_mouth(tracking, index)
         targets, lost = self._targets(tracking, head)
         clock.lap("head_motion")
         x_full, _, pixel_error, message = pose_frame(self._job, self._x, list(targets), lost, self._cache)
@@ -351,7 +357,30 @@ class LivePipeline:
             eq8.append(Eq8Curve.fitted(name, steady, self._drawn[len(eq8)], np.ones(2), 1.0))
             on_head.append(lifted)
             pixels.append(reference.estimate[c])
-        return _Neutral(tuple(eq8), tuple(on_head), tuple(pixels), frame, mouth)
+        return _Neutral(tuple(eq8), tuple(on_head), tuple(pixels), frame, mouth, self._mouth_gap(window[mouth]))
+
+    def _mouth_gap(self, tracking) -> float:
+        upper, lower = self.tracked.index("outer_upper_lip"), self.tracked.index("outer_lower_lip")
+        return float(mouth_gap(tracking.estimate[upper], tracking.estimate[lower]))
+
+    def _closer_mouth(self, tracking, index) -> _Neutral:
+        """The neutral, with the mouth's curves taken from this frame when its mouth is the most closed yet.
+
+        The causal :func:`~.retargeting.closed_mouth_frame`: a speaker whose
+        lips were not quite together in the neutral's window would otherwise
+        read every later closing as lips pressed through each other. Once the
+        most closed mouth of a clip has been seen, the mapping is the offline one.
+        """
+        gap = self._mouth_gap(tracking)
+        if gap >= self._neutral.mouth_gap:
+            return self._neutral
+        matrix, eq8 = self._matrix(tracking), list(self._neutral.eq8)
+        for k, name in enumerate(self.names):
+            if name in MOUTH_CURVES:
+                c = self.tracked.index(name)
+                steady = _stabilised(tracking, c, self._neutral.on_head[k], self._neutral.pixels[k], matrix)
+                eq8[k] = Eq8Curve.fitted(name, steady, self._drawn[k], np.ones(2), 1.0)
+        return dataclasses.replace(self._neutral, eq8=tuple(eq8), mouth_frame=index, mouth_gap=gap)
 
     def _targets(self, tracking, head) -> tuple:
         """((C, n, 2) eq. 8 targets of the posed curves, (C,) lost) for this frame."""

@@ -34,7 +34,8 @@ from ..surface import SurfaceCurve
 from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
 from .tracking import TrackedCurves
 
-__all__ = ["retarget", "RetargetedCurves", "reference_strokes", "neutral_frame"]
+__all__ = ["retarget", "RetargetedCurves", "reference_strokes", "neutral_frame", "closed_mouth_frame", "mouth_gap",
+           "Eq8Curve"]
 
 
 @dataclass
@@ -278,7 +279,15 @@ def closed_mouth_frame(tracks: TrackedCurves) -> int:
 
 def _mouth_gap(tracks) -> np.ndarray:
     """(F,) px: the mean gap between the outer lips' middle points."""
-    return np.linalg.norm(tracks["outer_lower_lip"][:, 5:11] - tracks["outer_upper_lip"][:, 5:11], axis=-1).mean(1)
+    return mouth_gap(tracks["outer_upper_lip"], tracks["outer_lower_lip"])
+
+
+def mouth_gap(upper, lower) -> np.ndarray:
+    """(...,) px: the mean gap between the middle points (5 to 10 of 16) of outer lips (..., 16, 2).
+
+    What :func:`closed_mouth_frame` minimises, and the live pipeline's running minimum.
+    """
+    return np.linalg.norm(np.asarray(lower)[..., 5:11, :] - np.asarray(upper)[..., 5:11, :], axis=-1).mean(-1)
 
 
 def neutral_frame(tracks: TrackedCurves) -> int:
