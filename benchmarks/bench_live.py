@@ -1,103 +1,97 @@
-"""The live pipeline on GRID clips fed as a 320 x 240 camera at 25 fps, in the kernel (issue: live puppeteering).
+"""One live update of PosingTool, without a browser: kernel milliseconds by stage and bytes sent.
 
-For each clip and rig, the frames (centre-cropped to 4:3 and scaled to
-320 x 240, as a webcam sends them) are pushed one by one into
-:class:`~sketchrig_nb.video.live.LivePipeline` the way the Puppet tool does,
-and separately through the offline :func:`~sketchrig_nb.video.animate_video`
-on the same frames. Printed per clip:
+Run from the repository root::
 
-- ``posed/s``: frames the kernel poses a second (1 / mean seconds a push);
-- ``p50`` / ``p95``: milliseconds a push takes (the kernel's share of the latency);
-- ``dropped``: frames a real-time 25 fps camera would have sent while the
-  kernel was busy (dropped, never queued: the page keeps one frame in flight);
-- ``r offline``: correlation of the face's inner-lip gap, live against offline,
-  over the frames the live pipeline posed (after its neutral second);
-- ``r speaker``: the live face's lip gap against the speaker's (dlib's landmarks).
+    python benchmarks/bench_live.py [--updates 40]
 
-Run: ``python benchmarks/bench_live.py [--clips bbaf2n lwbsza] [--rigs ict15 ict53] [--quick]``.
+A PosingTool on the demo face (all its shapes, as ``sketchrig demo`` shows)
+gets a reference along the lower lip and then a target stroke fed point by
+point, as the pen would; every partial stroke is posed (the throttle is
+opened) and the viewport's pushes are acknowledged at once, so each update
+runs in full. Reported, as medians: the stages of one update (solve with
+``pose``, full-mesh deform, the geometry push with its serialisation into a
+widget message, the curve overlays) and the bytes of vertex arrays sent.
+"Before" is the same update with what it did before issue 14: normals
+computed here and sent with the positions (``live=False``).
+The browser's side (how many of these the page can draw) is
+``bench_browser.py``. ``sketchrig demo`` runs its kernel with
+single-threaded BLAS (:func:`sketchrig_nb.cli.demo_environment`); run this
+with ``OPENBLAS_NUM_THREADS=1`` for the same, and without it to see what
+BLAS threads cost on a busy machine.
 """
 from __future__ import annotations
 
 import argparse
-import time
-from pathlib import Path
 
-import cv2
 import numpy as np
 
 from sketchrig_nb import datasets
-from sketchrig_nb.video import animate_video, detect_landmarks, read_video
-from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN
-from sketchrig_nb.video.landmarks import inner_lip_gap
-from sketchrig_nb.video.live import LivePipeline
-
-SIZE = (320, 240)
+from sketchrig_nb.posing import backend
+from sketchrig_nb.widgets import PosingTool
 
 
-def camera_frames(path, max_frames=None) -> np.ndarray:
-    """(F, 240, 320, 3) uint8 BGR: the clip centre-cropped to 4:3 and scaled, as a webcam would send it."""
-    video = read_video(path, max_frames=max_frames)
-    height, width = video.frames.shape[1:3]
-    crop = min(width, height * 4 // 3), min(height, width * 3 // 4)
-    left, top = (width - crop[0]) // 2, (height - crop[1]) // 2
-    return np.stack([cv2.resize(f[top:top + crop[1], left:left + crop[0]], SIZE, interpolation=cv2.INTER_AREA)
-                     for f in video.frames])
+class _Comm:
+    """Stands in for the kernel's comm so that each push is serialised as in a live session."""
+
+    kernel = True
+    comm_id = "bench"
+
+    def __init__(self):
+        self.bytes = 0
+
+    def send(self, data=None, metadata=None, buffers=None):
+        self.bytes += sum(memoryview(b).nbytes for b in (buffers or ()))
+
+    def on_msg(self, callback):
+        pass
+
+    def close(self, *args, **kwargs):
+        pass
 
 
-def live_run(frames, rig, fps=25.0):
-    """(steps, seconds a push, frames a real-time camera drops) for frames pushed one by one."""
-    pipeline = LivePipeline(rig, fps=fps)
-    steps, seconds = [], []
-    for frame in frames:
-        started = time.perf_counter()
-        steps.append(pipeline.push(frame))
-        seconds.append(time.perf_counter() - started)
-    return steps, np.array(seconds), _dropped(np.array(seconds), fps)
+def run(updates, live):
+    rig = datasets.demo_face()
+    tool = PosingTool(rig, antialias=False, live_rate=1e9)
+    viewport = tool.viewport
+    viewport._push.interval = 0.0
+    viewport.ack_timeout = 0.0          # every push goes at once: we time the kernel, not the page
+    comms = []
+    for attribute in viewport.geometry.attributes.values():
+        attribute.comm = _Comm()
+        comms.append(attribute.comm)
+    viewport.geometry.comm = _Comm()
+    comms.append(viewport.geometry.comm)
+    camera = tool.camera
+    lip = camera.project(rig.rest_vertices[datasets.demo_face_features()["lower_lip"]])[0]
+    tool.stroke(lip, mode="reference")
+    if not live:
+        original = viewport.set_vertices
+        viewport.set_vertices = lambda vertices, flush=False, live=False: original(vertices, flush, False)
+    target = lip + [0, 25]
+    points = np.concatenate([np.linspace(a, b, 4, endpoint=False) for a, b in zip(target[:-1], target[1:])])
+    viewport.handle_mouse_down(*points[0])
+    sent = sum(c.bytes for c in comms)
+    for point in points[1: updates + 1]:
+        viewport.handle_mouse_move(*point)
+    count = len(tool.live_solves)
+    per_update = (sum(c.bytes for c in comms) - sent) / max(count, 1)
+    stages = np.array([s[1:] for s in tool.live_solves]) * 1000
+    viewport.handle_mouse_up(*points[min(updates, len(points) - 1)])
+    return count, np.median(stages, axis=0), per_update
 
 
-def _dropped(seconds, fps) -> int:
-    """Frames a camera at ``fps`` sends while the kernel is busy: the page sends the newest when it is free."""
-    clock, dropped, period = 0.0, 0, 1.0 / fps
-    for f, spent in enumerate(seconds):
-        arrival = f * period
-        if clock > arrival + period:              # a later frame had already arrived: this one was dropped
-            dropped += 1
-            continue
-        clock = max(clock, arrival) + spent
-    return dropped
-
-
-def gap(rig, x):
-    return inner_lip_gap(np.stack([rig.deform(p)[rig.landmarks] for p in x]))
-
-
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--clips", nargs="*", default=None, help="GRID clip names (all by default)")
-    parser.add_argument("--rigs", nargs="*", default=["ict15", "ict53"], choices=["ict15", "ict53"])
-    parser.add_argument("--quick", action="store_true", help="two clips, 50 frames")
-    args = parser.parse_args()
-    grid = Path(datasets.data_path()) / "grid"
-    names = args.clips or sorted(p.stem for p in grid.glob("*.mpg"))
-    if args.quick:
-        names = names[:2]
-    rigs = {name: datasets.load_ict_facekit(datasets.ict_facekit_path(),
-                                            ICT_VIDEO_FIFTEEN if name == "ict15" else None) for name in args.rigs}
-    print(f"{'clip':14} {'rig':6} {'frames':>6} {'posed/s':>8} {'p50 ms':>7} {'p95 ms':>7} {'dropped':>8} "
-          f"{'r offline':>9} {'r speaker':>9}")
-    for clip in names:
-        frames = camera_frames(grid / f"{clip}.mpg", 50 if args.quick else None)
-        speaker = inner_lip_gap(detect_landmarks(read_video(frames)))
-        for rig_name, rig in rigs.items():
-            steps, seconds, dropped = live_run(frames, rig)
-            posed = np.array([s.status == "posed" for s in steps])
-            live_gap = gap(rig, np.stack([s.x for s in steps]))
-            offline_gap = gap(rig, animate_video(read_video(frames), rig).animation.x)
-            r_offline = np.corrcoef(live_gap[posed], offline_gap[posed])[0, 1]
-            r_speaker = np.corrcoef(live_gap[posed], speaker[posed])[0, 1]
-            print(f"{clip:14} {rig_name:6} {len(frames):6d} {1 / seconds.mean():8.1f} "
-                  f"{1e3 * np.median(seconds):7.1f} {1e3 * np.percentile(seconds, 95):7.1f} {dropped:8d} "
-                  f"{r_offline:9.3f} {r_speaker:9.3f}", flush=True)
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--updates", type=int, default=40)
+    args = parser.parse_args(argv)
+    backend.use("compiled")
+    print("| live update (demo face) | updates | total | solve | mesh | push | overlays | bytes sent |")
+    print("|---|---|---|---|---|---|---|---|")
+    for label, live in (("before: positions + normals", False), ("now: positions only", True)):
+        count, stages, per_update = run(args.updates, live)
+        print(f"| {label} | {count} | " + " | ".join(f"{v:.2f} ms" for v in stages)
+              + f" | {per_update / 1000:.0f} kB |")
+    print("\n(medians over the updates of one stroke each, run side by side)")
 
 
 if __name__ == "__main__":
