@@ -122,3 +122,13 @@ def test_the_command_line_refuses_a_rig_that_is_not_a_face_in_a_sentence(tmp_pat
     err = capsys.readouterr().err
     assert code == 2 and "found no face on this mesh" in err, err
     assert err.strip().count("\n") == 0 and "Traceback" not in err
+
+
+def test_the_skin_is_the_pieces_that_hold_most_picks():
+    """An eyeball-like piece that a few picks fall on is not skin; a skin cut in two large pieces stays whole."""
+    from sketchrig_nb.video.mesh_landmarks import _skin
+    vertices = np.random.default_rng(0).normal(size=(12, 3))
+    faces = np.array([[0, 1, 2], [1, 2, 3], [4, 5, 6], [5, 6, 7], [8, 9, 10], [9, 10, 11]])   # three pieces
+    picks = [np.array([0, 1, 2, 3] * 8 + [4, 5, 6, 7] * 7 + [8, 9]), np.array([0, 4, 8] * 2)]
+    skin = _skin(vertices, faces, picks)
+    assert skin.tolist() == [True] * 8 + [False] * 4

@@ -6,9 +6,10 @@ tool ships no landmark ids, so they are found the way a person would mark
 them: the rest face is rendered with the package's own rasteriser
 (:func:`~sketchrig_nb.render.snapshot`) from in front and from a few nearby
 views, dlib's 68-point predictor (:mod:`.detect`) reads each picture, and
-each landmark pixel is carried back to the visible vertex that projects
-nearest to it. A landmark's vertex is the one nearest the median, over the
-views, of its picks: one view's misreading does not move it.
+each landmark pixel is carried back to the visible vertex of the skin (the
+pieces of the mesh most picks fall on, not an eyeball or a lid's shell)
+that projects nearest to it. A landmark's vertex is the one nearest the
+median, over the views, of its picks: one view's misreading does not move it.
 
 The light comes from above the camera, as in most photographs: it shades
 under the brows, the nose and the lower lip, which is what the detector,
@@ -36,6 +37,10 @@ LIGHT = (0.0, 1.0, 1.0)
 
 #: The directions a face may look in, tried in turn: glTF's and ICT's front (+z), then the others.
 FRONTS = ((0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0))
+
+#: Fewest of the picks (a fraction) a piece of the mesh must hold to count as skin (:func:`_skin`):
+#: ICT's eyeball and lid shells hold 1-3 of 68 each, its skin all the rest.
+SKIN_SHARE = 0.2
 
 #: Pixels of the picture's side that the detected face box is framed to fill for the views.
 FACE_PIXELS = 330
@@ -100,16 +105,18 @@ def find_landmarks(vertices, faces, views=LANDMARK_VIEWS, size: int = 640) -> Me
     if not views or any(len(view) != 2 for view in views):
         raise InputError("views must be one or more (azimuth, elevation) pairs in degrees")
     front = _framed_front(vertices, faces, size, detect_image_landmarks)
-    picks = []
+    seen = []
     for azimuth, elevation in views:
         camera = front.orbit(azimuth, elevation)
         pixels = detect_image_landmarks(_render(vertices, faces, camera))
         if pixels is not None:
-            picks.append(vertices[_nearest_visible(vertices, faces, camera, pixels)])
-    if not picks:
+            seen.append((camera, pixels))
+    if not seen:
         raise InputError("the face detector found no face in the renders of the mesh's rest face")
-    picks = np.stack(picks)
-    ids = _sided(vertices, faces, _nearest(vertices, np.median(picks, axis=0)))
+    skin = _skin(vertices, faces, [_nearest_visible(vertices, faces, c, p) for c, p in seen])
+    picks = np.stack([vertices[_nearest_visible(vertices, faces, c, p, skin)] for c, p in seen])
+    on_skin = np.flatnonzero(skin)
+    ids = _sided(vertices, faces, on_skin[_nearest(vertices[on_skin], np.median(picks, axis=0))])
     spread = np.median(np.linalg.norm(picks - vertices[ids], axis=-1), axis=0)
     return MeshLandmarks(ids, spread, len(picks), front)
 
@@ -142,6 +149,29 @@ def _sided(vertices, faces, ids) -> np.ndarray:
                  for c in copies]
         ids[landmark] = copies[int(np.argmin(reach))]
     return ids
+
+
+def _skin(vertices, faces, picks) -> np.ndarray:
+    """(V,) bool: the vertices of the mesh's pieces that hold at least :data:`SKIN_SHARE` of the views' picks.
+
+    Landmarks lie on the skin. A face mesh often carries its eyeballs, lashes
+    or lid-occlusion shells as pieces of their own that meet the skin at the
+    eyes' rims, and at an eye's corner the picture shows them in front of
+    the skin (on ICT, eye landmarks were picked on them, up to 7 mm in front
+    of its own ids). Each holds a few picks; the skin holds most, and a skin
+    cut into a few large pieces (UV seams duplicate vertices) keeps them all.
+    ``picks`` is a list of (68,) vertex ids, one per view. Pieces are
+    vertices joined by faces.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rows = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
+    columns = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
+    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, columns)), shape=(len(vertices),) * 2)
+    labels = connected_components(graph, directed=False)[1]
+    held = np.bincount(labels[np.concatenate(picks)], minlength=labels.max() + 1)
+    return np.isin(labels, np.flatnonzero(held >= SKIN_SHARE * held.sum()))
 
 
 def _render(vertices, faces, camera) -> np.ndarray:
@@ -181,8 +211,8 @@ def _face_box(image, detect):
     return ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, float(max(high - low)))
 
 
-def _nearest_visible(vertices, faces, camera, pixels) -> np.ndarray:
-    """(68,) ids of the visible vertices that project nearest ``pixels`` (68, 2).
+def _nearest_visible(vertices, faces, camera, pixels, allowed=None) -> np.ndarray:
+    """(68,) ids of the visible vertices (among ``allowed``, (V,) bool) that project nearest ``pixels`` (68, 2).
 
     Nearest in the picture rather than under the pixel: an eye or a mouth
     with no inside (a hole in the mesh) shows the background, yet its
@@ -190,6 +220,8 @@ def _nearest_visible(vertices, faces, camera, pixels) -> np.ndarray:
     """
     face_id = render_buffers(vertices, faces, camera)[0]
     visible = np.unique(faces[face_id[face_id >= 0]])
+    if allowed is not None:
+        visible = visible[allowed[visible]]
     projected = camera.project(vertices[visible])[0]
     squared = ((projected[None] - pixels[:, None]) ** 2).sum(axis=-1)
     return visible[np.argmin(squared, axis=1)]
