@@ -14,7 +14,7 @@ on the same frames. Printed per clip:
   over the frames the live pipeline posed (after its neutral second);
 - ``r speaker``: the live face's lip gap against the speaker's (dlib's landmarks).
 
-Run: ``python benchmarks/bench_live.py [--clips bbaf2n lwbsza] [--rigs ict15 ict53] [--quick]``.
+Run: ``python benchmarks/bench_puppet.py [--clips bbaf2n lwbsza] [--rigs ict15 ict53] [--quick]``.
 """
 from __future__ import annotations
 

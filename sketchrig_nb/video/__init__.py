@@ -9,8 +9,9 @@ and pose every frame (:mod:`.sequence`), giving an :class:`Animation`
 ``video`` extra), :mod:`.head_motion` removes the head's motion before eq. 8,
 :mod:`.filters` holds the flow's drift with the detector, :mod:`.offsets`
 poses each feature with a free image shift, :mod:`.auto` chains it all
-(:func:`animate_video`), and :mod:`.batch` runs it on many clips, on any
-executor (:func:`animate_clips`).
+(:func:`animate_video`), :mod:`.batch` runs it on many clips, on any
+executor (:func:`animate_clips`), and :mod:`.live` runs the same steps one
+frame at a time as a camera sends them (:class:`LivePipeline`).
 """
 from .animation import Animation, smooth_poses
 from .auto import (
@@ -28,7 +29,8 @@ from .batch import ClipResult, animate_clips, write_animation
 from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_landmarks, detector_available
 from .filters import blend_landmarks, filter_tracks, one_euro
 from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
-from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
+from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks, inner_lip_gap
+from .live import LivePipeline, LiveStep
 from .mesh_landmarks import MeshLandmarks, find_landmarks
 from .offsets import animate_with_offsets
 from .reading import Video, read_video
@@ -47,4 +49,4 @@ __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "draw_tracks"
            "measurable_shapes", "ICT_VIDEO_FIFTEEN", "one_euro", "filter_tracks", "blend_landmarks",
            "animate_with_offsets", "rig_landmarks", "lip_crossing_shapes", "find_landmarks", "MeshLandmarks",
            "animate_clips",
-           "ClipResult", "write_animation"]
+           "ClipResult", "write_animation", "LivePipeline", "LiveStep", "inner_lip_gap"]
