@@ -251,14 +251,27 @@ def test_poses_with_the_negated_pairs_taken_as_their_partners_are_the_poses_mult
 
 
 def test_normal_equations_in_fours_are_one_product_at_a_time(compiled):
-    """_dot4 forms _dot's sums; the face's size (193 points, 27 parameters) and a strided Jacobian agree too."""
-    from sketchrig_nb.posing._jit_pairing import _dot, _dot4
+    """_dot4 and _dot2x4 form _dot's sums; the face's size (193 points, 27 parameters) and a strided Jacobian agree
+    too, and so do odd and even counts of columns (the 2 x 4 tiles leave an odd last row to _dot4)."""
+    from sketchrig_nb.posing._jit_pairing import _dot, _dot2x4, _dot4
     rng = np.random.default_rng(5)
     a, *b = rng.normal(size=(5, 579))
     # The two loops reassociate by the CPU's vector width (2 ulps of the value, 0.18 eps x scale, apart on AVX2;
     # 0.5 at most over 200 seeds): 4 ulps of sum_r |a_r b_r|, an explicit atol, as the terms cancel (the sums
     # are ~30, their terms' magnitudes ~460).
     assert_within_ulps(_dot4(a, *b), [_dot(a, column) for column in b], np.abs(a) @ np.abs(np.array(b)).T, ulps=4)
+    rows = np.array([a, rng.normal(size=579)])
+    assert_within_ulps(_dot2x4(*rows, *b), [_dot(row, column) for row in rows for column in b],
+                       (np.abs(rows) @ np.abs(np.array(b)).T).ravel(), ulps=4)
+    for size in (26, 27, 33):
+        residual, weights = rng.normal(size=(61, 3)), rng.uniform(0.1, 2, 61)
+        jacobian = rng.normal(size=(61, 3, size))
+        hessian, gradient = compiled["normal_equations"](residual, jacobian, weights, 1e-10, np.arange(size),
+                                                         np.ones(size))
+        reference = _reference.normal_equations(residual, jacobian, weights, 1e-10)
+        for found, expected in zip((hessian, gradient), reference):
+            np.testing.assert_allclose(found, expected, rtol=1e-12, atol=1e-10)
+        assert np.array_equal(hessian, hessian.T)
     residual, weights = rng.normal(size=(193, 3)), rng.uniform(0.1, 2, 193)
     strided = rng.normal(size=(193, 3, 54))[:, :, ::2]
     hessian, gradient = compiled["normal_equations"](residual, strided, weights, 1e-10, np.arange(27), np.ones(27))

@@ -324,6 +324,31 @@ def _dot4(a, b0, b1, b2, b3):
     return s0, s1, s2, s3
 
 
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _dot2x4(a0, a1, b0, b1, b2, b3):
+    """The eight products of ``a0`` and ``a1`` with ``b0`` to ``b3``, (a0.b0, ..., a0.b3, a1.b0, ..., a1.b3).
+
+    One pass over six rows for eight sums: :func:`_dot4` reads five rows for
+    four, and the normal equations' rows (3N of a face's 209 points, 627
+    doubles) come from the second-level cache, whose bandwidth, not the
+    multiplications, bounds the products. Each sum is reassociated by the
+    CPU's vector width, as :func:`_dot`'s, though its partial sums may be
+    grouped otherwise (a few ulps of the terms' magnitudes apart).
+    """
+    s00 = s01 = s02 = s03 = s10 = s11 = s12 = s13 = 0.0
+    for r in range(len(a0)):
+        x, y = a0[r], a1[r]
+        s00 += x * b0[r]
+        s01 += x * b1[r]
+        s02 += x * b2[r]
+        s03 += x * b3[r]
+        s10 += y * b0[r]
+        s11 += y * b1[r]
+        s12 += y * b2[r]
+        s13 += y * b3[r]
+    return s00, s01, s02, s03, s10, s11, s12, s13
+
+
 @_jit
 def _normal_equations(residual, jacobian, weights, ridge, source, sign):
     """IRLS normal equations H = sum_i w_i J_i^T J_i + ridge (d, d) and g = sum_i w_i J_i^T f_i (d,).
@@ -338,8 +363,10 @@ def _normal_equations(residual, jacobian, weights, ridge, source, sign):
     Written as u (u + 1) / 2 contiguous dot products over the 3N rows
     rather than a BLAS product, whose threads cost more than the product on
     a loaded machine; it never starts a thread. The rows of (sqrt(w) J)^T
-    are written one parameter at a time (contiguous stores) and four
-    products share each pass over a row (:func:`_dot4`).
+    are written one Jacobian row at a time (contiguous reads: the
+    transpose's cost is in its reads), and the upper triangle of H is
+    formed two rows by four columns a pass (:func:`_dot2x4`), then
+    mirrored, so H is symmetric to the bit.
 
     The parameters given by another's column (the one-sided feature
     offsets of :func:`sketchrig_nb.video.offsets.with_offsets` come in
@@ -354,16 +381,14 @@ def _normal_equations(residual, jacobian, weights, ridge, source, sign):
     rows = 3 * count
     columns = np.empty((computed, rows))             # (sqrt(w) J)^T, one contiguous row per parameter
     scaled_residual = np.empty(rows)
-    roots = np.empty(count)
     for i in range(count):
-        roots[i] = np.sqrt(weights[i])
+        root = np.sqrt(weights[i])
         for c in range(3):
-            scaled_residual[3 * i + c] = roots[i] * residual[i, c]
-    for a in range(computed):
-        column = columns[a]
-        for i in range(count):
-            for c in range(3):
-                column[3 * i + c] = roots[i] * jacobian[i, c, a]
+            r = 3 * i + c
+            scaled_residual[r] = root * residual[i, c]
+            moved = jacobian[i, c]
+            for a in range(computed):
+                columns[a, r] = root * moved[a]
     # Every parameter its own column (no pairs, the usual case): the products are H and g themselves.
     own = computed == d
     for p in range(d):
@@ -372,16 +397,28 @@ def _normal_equations(residual, jacobian, weights, ridge, source, sign):
     dots = np.empty(computed)
     for a in range(computed):
         dots[a] = _dot(columns[a], scaled_residual)
-        tail = a + (computed - a) // 4 * 4          # columns a..tail-1 in fours, the rest one by one
+    paired = computed - computed % 2                 # rows a, a + 1 together; an odd last row alone
+    for a in range(0, paired, 2):
+        tail = a + (computed - a) // 4 * 4           # columns a..tail-1 in fours, the rest one by one
+        for b in range(a, tail, 4):
+            values = _dot2x4(columns[a], columns[a + 1], columns[b], columns[b + 1], columns[b + 2], columns[b + 3])
+            for j in range(4):
+                products[a, b + j] = values[j]
+                products[a + 1, b + j] = values[4 + j]     # (a + 1, a) is below the diagonal: mirrored below
+        for b in range(tail, computed):
+            products[a, b] = _dot(columns[a], columns[b])
+            products[a + 1, b] = _dot(columns[a + 1], columns[b])
+    for a in range(paired, computed):
+        tail = a + (computed - a) // 4 * 4
         for b in range(a, tail, 4):
             values = _dot4(columns[a], columns[b], columns[b + 1], columns[b + 2], columns[b + 3])
             for j in range(4):
                 products[a, b + j] = values[j]
-                products[b + j, a] = values[j]
         for b in range(tail, computed):
-            value = _dot(columns[a], columns[b])
-            products[a, b] = value
-            products[b, a] = value
+            products[a, b] = _dot(columns[a], columns[b])
+    for a in range(computed):
+        for b in range(a + 1, computed):
+            products[b, a] = products[a, b]
     if own:
         hessian, gradient = products, dots
     else:

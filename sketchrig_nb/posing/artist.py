@@ -95,9 +95,10 @@ def charge_opposing(problem, pricing, prior, x):
     if price is None or prior.opposing <= 0:
         return None
     jacobian = problem.curve_jacobian(x)[: problem.n_reference]
-    motion = np.abs(x - pricing.regularisation.centre) * curve_motion(jacobian, problem.n_reference)
+    # A linear rig's Jacobian is the same at every x: its motion per unit, as its pairs, once per layout.
+    motion = np.abs(x - pricing.regularisation.centre) * problem.constant(
+        "reference motion", lambda: curve_motion(jacobian, problem.n_reference))
     factor = np.ones(len(x))
-    # A linear rig's Jacobian is the same at every x: its pairs are found once per layout.
     for i, j in problem.constant("opposing", lambda: opposing_pairs(jacobian)):
         both = motion[i] + motion[j]
         if both > 0:

@@ -103,7 +103,8 @@ def artist_pricing(problem, prior, hold_factors, anchor, l2=0.0, l1=0.0) -> Pric
         # weight 1/||r|| would freeze everything it touches (see irls).
         floors = np.zeros(len(weights))
         floors[-hold:] = prior.hold_pixels * pixel
-    motion = curve_motion(problem.curve_jacobian(anchor), n)
+    # Made once per layout for a linear rig, whose Jacobian is the same at every x (artist.charge_opposing's too).
+    motion = problem.constant("reference motion", lambda: curve_motion(problem.curve_jacobian(anchor), n))
     price = None
     if prior.price > 0:
         # A floor of price_pixels (px a unit): a shape that barely moves the curves is not cheap to set.

@@ -321,7 +321,8 @@ class PoseProblem:
         posed = points[: self.n_reference]
         targets = posed - residual[: self.n_reference]
         misses = _norms(self.model.project(posed)[0] - self.model.project(targets)[0])
-        per_curve = np.array([misses[part].mean() for part in self._slices])
+        # Each curve's mean as ndarray.mean forms it (its sum over the count), without mean's per-call overhead.
+        per_curve = np.array([misses[part].sum() for part in self._slices]) / self._layout.reference_sizes
         return (energy, targets, float(misses.mean())), per_curve
 
 
@@ -347,6 +348,8 @@ class _Layout:
         bounds = np.cumsum([0] + self.sizes[: len(references)])
         self.slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         self.n_reference = int(bounds[-1])
+        #: (K,) float: each reference curve's point count.
+        self.reference_sizes = np.diff(bounds).astype(np.float64)
         self.linear = bool(rig.is_linear)
         self.rig, self.references = rig, references
         if self.linear:

@@ -179,9 +179,9 @@ def _pose(request, settings, options, numbers, cache) -> PoseResult:
     """The pose of a validated request: the problem, the searched set, one strategy, the result."""
     rig, anchor = request.rig, request.anchor
     cleanup, active, prior = options["cleanup"], options["active"], options["prior"]
-    drawn_ids = np.unique(np.concatenate([c.vertex_ids for c in (*request.references, *request.constraints)]))
     # (d,) each parameter's reach of the drawn curves; computed once, only if asked for.
-    drawn_reach = functools.cache(lambda: rig.influence(drawn_ids))
+    drawn_reach = functools.cache(lambda: rig.influence(
+        np.unique(np.concatenate([c.vertex_ids for c in (*request.references, *request.constraints)]))))
     prior = _as_prior(prior, request.solver, lambda: searched_count(rig, drawn_reach, active))
     curves = (*request.references, *request.constraints)
     found = None if prior is None else far_field_hold(rig, curves, anchor, prior, cache)
@@ -194,7 +194,9 @@ def _pose(request, settings, options, numbers, cache) -> PoseResult:
     # vertices could only raise the energy.
     searched = searched_parameters(problem, active, anchor, None if hold is None else drawn_reach)
     # What is not searched is at the anchor, whatever x0 held: x0 only says where the search starts.
-    start = np.where(np.isin(np.arange(rig.n_params), searched), request.start, anchor)
+    is_searched = np.zeros(rig.n_params, dtype=bool)
+    is_searched[searched] = True
+    start = np.where(is_searched, request.start, anchor)
     if prior is not None:
         pricing = artist_pricing(problem, prior, factors, anchor, numbers["l2"], numbers["l1"])
         solved, reset = artist_pose(problem, pricing, prior, start, searched, settings), ()
