@@ -168,6 +168,10 @@ def as_stroke(value, name: str = "stroke", min_count: int = 2) -> np.ndarray:
             f"{name} needs at least {min_count} points, got {array.shape[0]}: "
             "draw a line rather than a dot"
         )
+    # One test for the usual stroke (finite, within MAX_PIXEL: NaN fails every comparison); as_pixels
+    # names what is wrong otherwise. Posing validates every stroke of every video frame.
+    if (np.abs(array) <= MAX_PIXEL).all():
+        return array
     return as_pixels(array, name)
 
 

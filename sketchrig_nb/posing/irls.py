@@ -105,6 +105,10 @@ class _Stepper:
         self.add_regularisation = pricing.regularisation.step_model(active, lo, hi)
         self.lo, self.hi = lo[active], hi[active]
         self.damping = 0.0
+        # Whether steps solve through H's low-rank factor: fixed by the solve's shapes (N points, the
+        # differentiated columns) and a dense ridge, which breaks the H = C C^T + diagonal form.
+        self.low_rank = (pricing.regularisation.ridge_matrix is None
+                         and _low_rank_pays_at(problem.n_points, len(self.differentiated)))
 
     def __call__(self, x, residual, jac, norms, objective, objective_of):
         """(candidate x, its objective, (residual, norms, state), evaluations): the step, damped until it descends."""
@@ -115,8 +119,7 @@ class _Stepper:
         row_weights = self.pricing.weights / np.maximum(norms, objective_of.floor)
         kernels = problem.kernels
         hessian, gradient = kernels.normal_equations(residual, jac, row_weights, RIDGE, self.source, self.sign)
-        # A dense ridge (the damped-SVD prior's) breaks the H = C C^T + diagonal form.
-        low_rank = self.pricing.regularisation.ridge_matrix is None and _low_rank_pays(jac)
+        low_rank = self.low_rank
         unregularised = hessian.diagonal().copy() if low_rank else None
         hessian, gradient = self.add_regularisation(hessian, gradient, x)
         diagonal = hessian.reshape(-1)[:: len(hessian) + 1]       # a view, for the damping below
@@ -184,19 +187,14 @@ def _columns_of(problem, active):
 _NO_START = np.empty(0)
 
 
-def _low_rank_pays(jacobian):
-    """Whether a step's parameters (d) outnumber its 3N residual rows enough for :func:`_low_rank_factor`."""
-    count, _, d = jacobian.shape
-    return _low_rank_pays_at(count, d)
-
-
 def _low_rank_pays_at(count, d):
-    """:func:`_low_rank_pays` for N = ``count`` points and d parameters."""
+    """Whether a step's d parameters outnumber its 3N residual rows (N = ``count`` points) enough for
+    :func:`_low_rank_factor`."""
     return d > 2 * 3 * count + 16
 
 
 def _low_rank_factor(jacobian, row_weights, added_diagonal):
-    """H = C C^T + diag(D) of a step whose parameters outnumber its rows enough to pay (:func:`_low_rank_pays`).
+    """H = C C^T + diag(D) of a step whose parameters outnumber its rows enough to pay (:func:`_low_rank_pays_at`).
 
     ``jacobian`` (N, 3, d), ``row_weights`` (N,) the majoriser weights;
     C (d, 3N) = (sqrt(w) J)^T and D (d,) the ridge that
