@@ -78,7 +78,7 @@ def irls(problem: PoseProblem, pricing, x, active, settings) -> Solved:
 
 def _objective(problem, pricing):
     """``objective(norms (N,), x)``: the pricing's weighted (Huber where floored) norms plus its regularisation."""
-    weights, regularisation = pricing.weights, pricing.regularisation
+    weights, penalty = pricing.weights, pricing.regularisation.penalty_of()
     floor = 1e-9 * problem.scale if pricing.floors is None else np.maximum(pricing.floors, 1e-9 * problem.scale)
 
     def objective(norms, x):
@@ -86,7 +86,7 @@ def _objective(problem, pricing):
             value = float(weights @ norms)
         else:
             value = float(weights @ np.where(norms < floor, 0.5 * (norms * norms / floor + floor), norms))
-        return value + regularisation.penalty(x)
+        return value + penalty(x)
     objective.floor = floor
     return objective
 

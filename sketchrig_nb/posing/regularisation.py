@@ -57,6 +57,29 @@ class Regularisation:
             value += float(z @ self.ridge_matrix @ z)
         return value
 
+    def penalty_of(self):
+        """:meth:`penalty` as a function of x alone, with what is zero left out: the same values.
+
+        For the objective a solve evaluates at every step: the price and
+        ridge alone (the artist prior) skip :meth:`penalty`'s checks of
+        which terms there are, and form the same sums in the same order.
+        """
+        if not self.active:
+            return _no_penalty
+        if self.l2 != 0 or self.l1 != 0 or self.ridge_matrix is not None:
+            return self.penalty
+        price, ridge, centre = self.price, self.ridge, self.centre
+
+        def penalty(x):
+            z = x - centre
+            value = 0.0
+            if price is not None:
+                value += float(price @ np.abs(z))
+            if ridge is not None:
+                value += float(ridge @ (z * z))
+            return value
+        return penalty
+
     def penalties(self, poses):
         """(m,) :meth:`penalty` of each of ``poses`` (m, d), value for value (the cleanup stage's batches).
 
@@ -165,6 +188,11 @@ def _prior_step_model(price, ridge, centre, active, lo, hi):
         hessian.reshape(-1)[:: len(hessian) + 1] += diagonal
         return hessian, gradient + linear
     return add
+
+
+def _no_penalty(x):
+    """The penalty of a regularisation that adds nothing."""
+    return 0.0
 
 
 def _unchanged(hessian, gradient, x):
