@@ -139,7 +139,8 @@ class PoseProblem:
         return np.einsum("nk,kcd->ncd", self._stacked, self.rig.jacobian(x, self.vertex_ids))
 
     def _active_jacobian(self, x, active):
-        """d(curve points)/dx over the active parameters (N, 3, a); cached for linear rigs."""
+        """d(curve points)/dx over the active parameters (N, 3, a); for linear rigs made once per layout (a video's
+        frames search the same few sets), the last one kept at hand."""
         if not self.linear:
             # C order, as the compiled kernels were warmed up with: a column pick of a
             # non-linear rig's Jacobian is strided, and a strided array is another
@@ -147,7 +148,8 @@ class PoseProblem:
             return np.ascontiguousarray(self.curve_jacobian(x)[:, :, active])
         key = active.tobytes()
         if getattr(self, "_jacobian_key", None) != key:
-            self._jacobian_key, self._jacobian = key, np.ascontiguousarray(self._basis[:, :, active])
+            self._jacobian_key, self._jacobian = key, self.constant(
+                ("active jacobian", key), lambda: np.ascontiguousarray(self._basis[:, :, active]))
         return self._jacobian
 
     def negated_columns(self, active) -> np.ndarray:
