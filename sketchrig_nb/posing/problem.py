@@ -139,7 +139,8 @@ class PoseProblem:
         return np.einsum("nk,kcd->ncd", self._stacked, self.rig.jacobian(x, self.vertex_ids))
 
     def _active_jacobian(self, x, active):
-        """d(curve points)/dx over the active parameters (N, 3, a); cached for linear rigs."""
+        """d(curve points)/dx over the active parameters (N, 3, a); for linear rigs made once per layout (a video's
+        frames search the same few sets), the last one kept at hand."""
         if not self.linear:
             # C order, as the compiled kernels were warmed up with: a column pick of a
             # non-linear rig's Jacobian is strided, and a strided array is another
@@ -147,7 +148,8 @@ class PoseProblem:
             return np.ascontiguousarray(self.curve_jacobian(x)[:, :, active])
         key = active.tobytes()
         if getattr(self, "_jacobian_key", None) != key:
-            self._jacobian_key, self._jacobian = key, np.ascontiguousarray(self._basis[:, :, active])
+            self._jacobian_key, self._jacobian = key, self.constant(
+                ("active jacobian", key), lambda: np.ascontiguousarray(self._basis[:, :, active]))
         return self._jacobian
 
     def negated_columns(self, active) -> np.ndarray:
@@ -321,7 +323,8 @@ class PoseProblem:
         posed = points[: self.n_reference]
         targets = posed - residual[: self.n_reference]
         misses = _norms(self.model.project(posed)[0] - self.model.project(targets)[0])
-        per_curve = np.array([misses[part].mean() for part in self._slices])
+        # Each curve's mean as ndarray.mean forms it (its sum over the count), without mean's per-call overhead.
+        per_curve = np.array([misses[part].sum() for part in self._slices]) / self._layout.reference_sizes
         return (energy, targets, float(misses.mean())), per_curve
 
 
@@ -347,6 +350,8 @@ class _Layout:
         bounds = np.cumsum([0] + self.sizes[: len(references)])
         self.slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         self.n_reference = int(bounds[-1])
+        #: (K,) float: each reference curve's point count.
+        self.reference_sizes = np.diff(bounds).astype(np.float64)
         self.linear = bool(rig.is_linear)
         self.rig, self.references = rig, references
         if self.linear:
