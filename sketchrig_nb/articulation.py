@@ -29,15 +29,20 @@ from .posing.correspondence import CameraModel, TargetCurve, fixed_targets
 from .rigs.base import Rig
 from .rigs.sketch import SketchDeformer, SketchRig
 from .surface import Surface, project_stroke
+from .weights import FALLOFFS, articulation_weights, smooth_weights
 
 __all__ = [
     "GeneralRegion", "Regions", "select_general", "select_specific", "select_regions",
     "articulation_weights", "estimate_reference_curve", "reference_from_stroke", "target_curve",
-    "make_deformer", "points_in_polygon", "distance_to_polygon", "MIN_COMPONENT", "mesh_to_articulate",
+    "make_deformer", "points_in_polygon", "distance_to_polygon", "MIN_COMPONENT", "PAIRINGS", "FALLOFFS",
+    "smooth_weights", "mesh_to_articulate",
 ]
 
 #: V_g must be a connected set of more than this many vertices (§3.2.1).
 MIN_COMPONENT = 10
+
+#: How :func:`target_curve` pairs a target stroke with the reference points.
+PAIRINGS = ("image", "even")
 
 
 # ------------------------------------------------------------ 2D geometry
@@ -111,6 +116,8 @@ class GeneralRegion:
         C_g, pixels.
     vertex_count : int
         V, the mesh's vertex count.
+    vertices, faces : (V, 3) float and (f, 3) int, optional
+        The mesh, which the smooth falloff is computed over.
     """
 
     vertex_ids: np.ndarray
@@ -119,6 +126,8 @@ class GeneralRegion:
     camera: Camera
     lasso: np.ndarray
     vertex_count: int
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -132,12 +141,15 @@ class Regions:
     specific : (s,) int64
         V_s vertex ids, V_s ⊆ V_g.
     weights : (V,) float
-        w_i of eq. 4 for every mesh vertex (0 outside V_g).
+        Articulation weights for every mesh vertex: 1 on V_s, 0 outside V_g,
+        falling in between by ``falloff``.
     g, c : (g,) float
-        Per V_g vertex: distance to C_g and to C_s, pixels.
+        Per V_g vertex: distance to C_g and to C_s, pixels (eq. 4's inputs).
     camera : Camera
     general_lasso, specific_lasso : (m, 2) float
         The lassos, pixels.
+    falloff : {"smooth", "paper"}
+        How the weights fall between the regions (:mod:`sketchrig_nb.weights`).
     """
 
     general: np.ndarray
@@ -148,6 +160,7 @@ class Regions:
     camera: Camera
     general_lasso: np.ndarray
     specific_lasso: np.ndarray
+    falloff: str = "paper"
 
 
 def _mesh_arrays(surface_or_mesh):
@@ -223,7 +236,8 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
     ids = np.flatnonzero(inside & (labels == chosen))
     region_pixels = pixels[ids]
     return GeneralRegion(_frozen(ids), _frozen(distance_to_polygon(region_pixels, polygon)),
-                         _frozen(region_pixels), camera, _frozen(polygon), len(vertices))
+                         _frozen(region_pixels), camera, _frozen(polygon), len(vertices), _frozen(vertices),
+                         _frozen(faces))
 
 
 def _as_mask(candidates, count):
@@ -243,16 +257,9 @@ def _frozen(array):
     return array
 
 
-def articulation_weights(g, c, in_specific) -> np.ndarray:
-    """Eq. 4: w_i = 1 on V_s, g_i / (g_i + c_i) elsewhere in V_g; shape (g,)."""
-    g, c = np.asarray(g, dtype=np.float64), np.asarray(c, dtype=np.float64)
-    total = g + c
-    ratio = np.divide(g, total, out=np.zeros_like(g), where=total > 0)
-    return np.where(in_specific, 1.0, ratio)
-
-
-def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None) -> Regions:
-    """Select V_s ⊆ V_g with a second lasso and compute the weights of eq. 4 (§3.2.1).
+def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None, *,
+                    falloff: str = "smooth") -> Regions:
+    """Select V_s ⊆ V_g with a second lasso and give V_g its articulation weights (§3.2.1, eq. 4).
 
     Parameters
     ----------
@@ -263,6 +270,11 @@ def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None)
     camera : Camera, optional
         The camera the lasso was drawn in; must be the general lasso's,
         since g_i and c_i are distances in one image.
+    falloff : {"smooth", "paper"}
+        ``"smooth"`` (default): 1 on V_s, 0 outside V_g and the smoothest
+        fall over the mesh in between (:func:`~sketchrig_nb.weights.smooth_weights`),
+        which leaves no crease along the lassos and no tent inside them.
+        ``"paper"``: eq. 4's ratio g_i / (g_i + c_i) as published.
 
     Returns
     -------
@@ -270,6 +282,11 @@ def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None)
     """
     if not isinstance(general, GeneralRegion):
         raise InputTypeError(f"general must be the GeneralRegion of select_general, got {type(general).__name__}")
+    if falloff not in FALLOFFS:
+        raise InputError(f"falloff must be one of {FALLOFFS}, got {falloff!r}")
+    if falloff == "smooth" and general.faces is None:
+        raise InputError("this GeneralRegion carries no mesh, so the smooth falloff cannot be computed: "
+                         "make it with select_general, or pass falloff='paper'")
     if camera is not None and as_camera(camera) != general.camera:
         raise InputError("the camera moved between the two lassos; the weights compare distances in one image, "
                          "so draw the specific lasso in the view of the general one (or redo both)")
@@ -279,21 +296,27 @@ def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None)
         raise InputError("the specific lasso selects no vertex of the general region: draw it inside the "
                          "general lasso, around the part that should move fully")
     c = distance_to_polygon(general.pixels, polygon)
-    weights = np.zeros(general.vertex_count)
-    weights[general.vertex_ids] = articulation_weights(general.g, c, in_specific)
-    return Regions(general.vertex_ids, _frozen(general.vertex_ids[in_specific]), _frozen(weights), general.g,
-                   _frozen(c), general.camera, general.lasso, _frozen(polygon))
+    specific = general.vertex_ids[in_specific]
+    if falloff == "smooth":
+        weights = smooth_weights(general.vertices, general.faces, general.vertex_ids, specific)
+    else:
+        weights = np.zeros(general.vertex_count)
+        weights[general.vertex_ids] = articulation_weights(general.g, c, in_specific)
+    return Regions(general.vertex_ids, _frozen(specific), _frozen(weights), general.g,
+                   _frozen(c), general.camera, general.lasso, _frozen(polygon), falloff)
 
 
 def select_regions(surface_or_mesh, camera, general_lasso, specific_lasso, min_component: int = MIN_COMPONENT,
-                   *, specific_camera: Camera | None = None, candidates=None) -> Regions:
+                   *, specific_camera: Camera | None = None, candidates=None, falloff: str = "smooth") -> Regions:
     """Both lassos of §3.2.1 at once: :func:`select_general` then :func:`select_specific`.
 
     ``specific_camera`` is the camera of the specific lasso when it was
     drawn in another view (which is refused); ``camera`` by default.
+    ``falloff`` is :func:`select_specific`'s (``"paper"``: eq. 4 as published).
     """
     general = select_general(surface_or_mesh, camera, general_lasso, min_component, candidates)
-    return select_specific(general, specific_lasso, camera if specific_camera is None else specific_camera)
+    return select_specific(general, specific_lasso, camera if specific_camera is None else specific_camera,
+                           falloff=falloff)
 
 
 # ------------------------------------------------------------------- curves
@@ -397,12 +420,25 @@ def reference_from_stroke(surface, camera, stroke, count: int | None = None, smo
     return _regularise(curve.points(surface.vertices), camera, count, smoothing)
 
 
-def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
+def target_curve(camera: Camera, reference, stroke, *, pairing: str = "image") -> np.ndarray:
     """The 3D target curve C_t of §3.2.2 from a target stroke.
 
     The stroke is reversed by the reversal rule, resampled to the
     reference's n points, and each point is put on its pixel ray at the
     distance of the matching reference point from the camera (d_1..d_n).
+
+    Which point of the stroke goes with reference point i: by default the
+    one at the same fraction of the stroke's length as r_i is of the
+    reference's *image* (``pairing="image"``). The reference is evenly spaced
+    in 3D, so where it recedes from the camera its image is not evenly
+    spaced; the paper's even fractions of the stroke (``pairing="even"``)
+    then slide each t_i along the curve away from where r_i was drawn to go.
+    Eq. 6 reads that slide as a turn of every segment, eq. 7 turns each
+    vertex's offset from the curve by it, and vertices far from the curve
+    (a curve estimated through the head, eq. 5) swing by centimetres: a
+    fold down the middle of a mouth, or a seam where two such deformers
+    meet. With image pairing a stroke that is the reference's image moved
+    rigidly gives a target that is the reference moved rigidly.
 
     Parameters
     ----------
@@ -413,6 +449,9 @@ def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
         World points.
     stroke : (m, 2) float
         Canvas pixels.
+    pairing : {"image", "even"}
+        The fractions of the stroke paired with the reference points: the
+        reference's image arc-length fractions, or the paper's even ones.
 
     Returns
     -------
@@ -422,14 +461,21 @@ def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
     camera = as_camera(camera)
     reference = as_points(reference, "reference", min_count=2)
     stroke = as_stroke(stroke, "target stroke")
+    if pairing not in PAIRINGS:
+        raise InputError(f"pairing must be one of {PAIRINGS}, got {pairing!r}")
     reference_pixels, depth = camera.project(reference)
     if np.any(depth <= camera.near):
         raise InputError("the reference curve is behind this camera, so the target cannot be placed at its "
                          "depth: turn the camera back towards the region before drawing the target")
-    # The paper's pairing, the same as posing's correspondence="fixed": even arc-length
-    # fractions of the (reversal-ruled) stroke, each at its reference point's distance.
+    # Arc-length fractions of the (reversal-ruled) stroke, each put at its reference
+    # point's distance; "even" is the paper's pairing and posing's correspondence="fixed".
     drawn = TargetCurve(orient_like(stroke, reference_pixels))    # refuses a stroke of zero length
-    target = fixed_targets(CameraModel(camera), drawn, reference)
+    fractions = None
+    if pairing == "image":
+        steps = np.linalg.norm(np.diff(reference_pixels, axis=0), axis=1)
+        if steps.sum() > 0:
+            fractions = np.concatenate([[0.0], np.cumsum(steps)]) / steps.sum()
+    target = fixed_targets(CameraModel(camera), drawn, reference, fractions)
     target_depth = camera.project(target)[1]
     if np.any(target_depth <= camera.near) or np.any(target_depth >= camera.far):
         raise InputError("the target stroke does not reach the mesh's depth range in this view (its ends run "
@@ -440,7 +486,7 @@ def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
 # ----------------------------------------------------------------- all four
 def make_deformer(mesh, camera: Camera, general_lasso, specific_lasso, target_stroke, reference_stroke=None, *,
                   target_camera: Camera | None = None, name: str = "deformer", candidates=None,
-                  **options) -> SketchDeformer:
+                  pairing: str = "image", falloff: str = "smooth", **options) -> SketchDeformer:
     """One deformer from the four strokes of §3.2 (Figure 4).
 
     Parameters
@@ -458,15 +504,21 @@ def make_deformer(mesh, camera: Camera, general_lasso, specific_lasso, target_st
     name : str
     candidates : optional
         Vertices that may be selected (see :func:`select_general`).
+    pairing : {"image", "even"}
+        How the target stroke is paired with the reference (:func:`target_curve`).
+    falloff : {"smooth", "paper"}
+        How the weights fall between the regions (:func:`select_specific`).
     **options
         Passed to :class:`SketchDeformer` (``interpolation``, ``sphere``,
         ``constraint``, ``bounds``, ``threshold_px``).
     """
     vertices, faces = _mesh_arrays(mesh)
-    regions = select_regions((vertices, faces), camera, general_lasso, specific_lasso, candidates=candidates)
+    regions = select_regions((vertices, faces), camera, general_lasso, specific_lasso, candidates=candidates,
+                             falloff=falloff)
     if reference_stroke is None:
         reference = estimate_reference_curve(vertices, regions)
     else:
         reference = reference_from_stroke(Surface(vertices, faces), camera, reference_stroke)
-    target = target_curve(camera if target_camera is None else target_camera, reference, target_stroke)
+    target = target_curve(camera if target_camera is None else target_camera, reference, target_stroke,
+                          pairing=pairing)
     return SketchDeformer(vertices, regions, reference, target, camera, name=name, **options)

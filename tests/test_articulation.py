@@ -97,9 +97,10 @@ def test_weights_are_eq_4_and_fall_monotonically_along_rays():
     center = CAMERA.project([[0, 0, 0]])[0][0]
     outer = CAMERA.project([[1.2, 0, 0]])[0][0][0] - center[0]
     inner = CAMERA.project([[0.5, 0, 0]])[0][0][0] - center[0]
-    regions = select_regions((vertices, faces), CAMERA, circle(center, outer, 360), circle(center, inner, 360))
+    regions = select_regions((vertices, faces), CAMERA, circle(center, outer, 360), circle(center, inner, 360),
+                             falloff="paper")
     w = regions.weights
-    assert isinstance(regions, Regions)
+    assert isinstance(regions, Regions) and regions.falloff == "paper"
     np.testing.assert_array_equal(w[regions.specific], 1.0)
     outside = np.setdiff1d(np.arange(len(vertices)), regions.general)
     np.testing.assert_array_equal(w[outside], 0.0)
@@ -207,14 +208,42 @@ def test_target_curve_is_reversed_resampled_and_at_the_reference_distances():
     mesh = sphere()
     reference = reference_from_stroke(mesh, CAMERA, [[150, 200], [250, 200]], count=12)
     stroke = np.column_stack([np.linspace(150, 250, 40), np.full(40, 230.0)])
-    target = target_curve(CAMERA, reference, stroke)
-    np.testing.assert_allclose(target_curve(CAMERA, reference, stroke[::-1]), target)
-    assert target.shape == reference.shape
-    np.testing.assert_allclose(CAMERA.distances(target), CAMERA.distances(reference))
+    for pairing in ("image", "even"):
+        target = target_curve(CAMERA, reference, stroke, pairing=pairing)
+        np.testing.assert_allclose(target_curve(CAMERA, reference, stroke[::-1], pairing=pairing), target)
+        assert target.shape == reference.shape
+        np.testing.assert_allclose(CAMERA.distances(target), CAMERA.distances(reference))
+        pixels, _ = CAMERA.project(target)
+        np.testing.assert_allclose(pixels[:, 1], 230.0, atol=1e-9)
+        np.testing.assert_allclose(pixels[[0, -1], 0], [150, 250], atol=1e-9)
+    # The paper's pairing: even fractions of the stroke.
     pixels, _ = CAMERA.project(target)
-    np.testing.assert_allclose(pixels[:, 1], 230.0, atol=1e-9)
     np.testing.assert_allclose(np.diff(pixels[:, 0]), 100 / 11, atol=1e-9)
-    np.testing.assert_allclose(pixels[[0, -1], 0], [150, 250], atol=1e-9)
+    with pytest.raises(ValueError, match="pairing must be one of"):
+        target_curve(CAMERA, reference, stroke, pairing="odd")
+
+
+def test_image_pairing_carries_a_moved_image_of_the_reference_rigidly():
+    """A stroke that is the reference's image shifted gives t_i on the ray of r_i's pixel shifted.
+
+    On a sphere the reference (even in 3D) is uneven in the image; the
+    paper's even pairing slides the targets along the curve, which eq. 6
+    turns into a rotation of every segment (the cause of issue 25's seams).
+    """
+    mesh = sphere()
+    reference = reference_from_stroke(mesh, CAMERA, [[120, 200], [280, 200]], count=16)
+    reference_pixels, _ = CAMERA.project(reference)
+    shift = np.array([3.0, 25.0])
+    target = target_curve(CAMERA, reference, reference_pixels + shift)
+    np.testing.assert_allclose(CAMERA.project(target)[0], reference_pixels + shift, atol=1e-9)
+    # Nearly a rigid turn about the camera: eq. 6's relative turns (after the first) stay small and even,
+    # where the even pairing's swing from 0.1 to 2 degrees along the curve.
+    from sketchrig_nb.interpolation import segment_rotations
+    image_turns = np.degrees(segment_rotations(reference, target)[1][1:])
+    even = target_curve(CAMERA, reference, reference_pixels + shift, pairing="even")
+    even_turns = np.degrees(segment_rotations(reference, even)[1][1:])
+    assert image_turns.max() < 0.2 and np.ptp(image_turns) < 0.06
+    assert even_turns.max() > 5 * image_turns.max()
 
 
 def test_bad_target_strokes_raise_sentences():

@@ -105,10 +105,15 @@ class TargetCurve:
         return self.pixels[segment] + u[:, None] * tangent, tangent
 
 
-def fixed_targets(model: CameraModel, target: TargetCurve, reference_points):
-    """The paper's targets (n, 3): even arc-length fractions, at the reference's distances."""
+def fixed_targets(model: CameraModel, target: TargetCurve, reference_points, fractions=None):
+    """The paper's targets (n, 3): even arc-length fractions, at the reference's distances.
+
+    ``fractions`` (n,) in [0, 1], increasing, gives other arc-length
+    fractions of the target stroke to pair with the reference points (see
+    :func:`sketchrig_nb.articulation.target_curve`).
+    """
     n = len(reference_points)
-    pixels, _ = target.at(np.linspace(0.0, 1.0, n))
+    pixels, _ = target.at(np.linspace(0.0, 1.0, n) if fractions is None else fractions)
     directions, _ = model.ray_directions(pixels)
     distances = np.linalg.norm(reference_points - model.eye, axis=1)
     return model.eye + directions * distances[:, None]
