@@ -335,8 +335,13 @@ def _rotated_target(reference, camera, hinge_point, hinge_axis, angle):
     return camera.project((reference - hinge_point) @ rotation.T + hinge_point)[0]
 
 
-def build_demo_rig(features: FaceFeatures | None = None, camera=None):
-    """The 15-deformer SketchRig and the camera its strokes were drawn through."""
+def build_demo_rig(features: FaceFeatures | None = None, camera=None, *, falloff: str = "smooth",
+                   pairing: str = "image"):
+    """The 15-deformer SketchRig and the camera its strokes were drawn through.
+
+    ``falloff`` and ``pairing`` are :func:`~sketchrig_nb.articulation.make_deformer`'s
+    (``"paper"`` and ``"even"`` build the rig as the paper's eq. 4 and pairing would).
+    """
     from sketchrig_nb.articulation import reference_from_stroke, select_regions, target_curve
     from sketchrig_nb.rigs.sketch import SketchDeformer
     from sketchrig_nb.surface import Surface
@@ -349,12 +354,13 @@ def build_demo_rig(features: FaceFeatures | None = None, camera=None):
         options = dict(options)
         candidates = options.pop("candidates", None)
         if isinstance(target_stroke, tuple):                   # the jaw: turn the sketched reference
-            regions = select_regions(surface, camera, general, specific, candidates=candidates)
+            regions = select_regions(surface, camera, general, specific, candidates=candidates, falloff=falloff)
             reference = reference_from_stroke(surface, camera, reference_stroke)
-            target = target_curve(camera, reference, _rotated_target(reference, camera, *target_stroke[1:]))
+            target = target_curve(camera, reference, _rotated_target(reference, camera, *target_stroke[1:]),
+                                  pairing=pairing)
             deformer = SketchDeformer(features.vertices, regions, reference, target, camera, name=name, **options)
         else:
             deformer = make_deformer(surface, camera, general, specific, target_stroke, reference_stroke,
-                                     name=name, candidates=candidates, **options)
+                                     name=name, candidates=candidates, falloff=falloff, pairing=pairing, **options)
         rig.add(deformer)
     return rig, camera
