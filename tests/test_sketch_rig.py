@@ -408,6 +408,47 @@ def test_demo_face_rig_has_the_papers_fifteen_deformers(demo_rig):
         assert moved.size > 10 and np.all(np.isin(moved, deformer.vertex_ids))
 
 
+def _normal_jumps(vertices, faces, edges):
+    """Degrees (e,) between the unit vertex normals at the two ends of each edge (e, 2)."""
+    from sketchrig_nb.normals import vertex_normals
+    normals = vertex_normals(vertices, faces)
+    cosine = np.einsum("ij,ij->i", normals[edges[:, 0]], normals[edges[:, 1]])
+    return np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
+
+
+def _edges(faces):
+    return np.unique(np.sort(np.vstack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1), axis=0)
+
+
+def test_demo_brow_jaw_and_lip_deformers_crease_no_more_than_the_rest_mesh(demo_rig):
+    """Issue 25's bar (benchmarks/bench_smoothness.py): over a deformer's general region at α = 1, no
+    neighbours' normals differ by more than the rest mesh's own largest difference there; none along
+    the midline in the pose the issue saw a seam in.
+
+    upper_lip_up is left out: it sharpens the rest mesh's own sharpest fold there (inside the mouth
+    corners) by 1.4 degrees (docs/smoothness.md).
+    """
+    rig, camera, features = demo_rig
+    for name in ("brow_up_L", "brow_up_R", "jaw_open", "lower_lip_down", "smile_L", "smile_R", "frown_L", "frown_R"):
+        deformer = rig.deformers[rig.index(name)]
+        inside = np.zeros(rig.n_vertices, dtype=bool)
+        inside[deformer.vertex_ids] = True
+        sub = rig.faces[inside[rig.faces].all(axis=1)]
+        edges = _edges(sub)
+        x = np.zeros(15)
+        x[rig.index(name)] = 1.0
+        rest, posed = _normal_jumps(rig.rest_vertices, sub, edges), _normal_jumps(rig.deform(x), sub, edges)
+        assert posed.max() <= rest.max() + 0.05, name
+    edges = _edges(rig.faces)
+    midline = np.abs(rig.rest_vertices[:, 0]) < 1e-9
+    seam = edges[midline[edges[:, 0]] | midline[edges[:, 1]]]
+    x = np.zeros(15)
+    for name, value in (("lower_lip_down", 0.69), ("jaw_open", 0.41), ("smile_R", 0.14)):
+        x[rig.index(name)] = value
+    rest, posed = _normal_jumps(rig.rest_vertices, rig.faces, seam), _normal_jumps(rig.deform(x), rig.faces, seam)
+    assert posed.max() <= rest.max() + 0.05 and (posed - rest).max() < 20.0
+
+
 def test_demo_eyelids_keep_their_distance_from_the_eyeball(demo_rig):
     rig, camera, features = demo_rig
     for side in "LR":
