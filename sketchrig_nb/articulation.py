@@ -3,11 +3,15 @@
 Four strokes make one deformer:
 
 1. a general lasso C_g selects the region V_g (:func:`select_general`);
-2. a specific lasso C_s selects V_s and gives the weights of eq. 4
-   (:func:`select_specific`; both steps at once: :func:`select_regions`);
+2. a specific lasso C_s selects V_s and gives the weights: 1 on V_s, 0
+   outside V_g, falling smoothly between (:mod:`sketchrig_nb.weights`; eq. 4
+   as published with ``falloff="paper"``) (:func:`select_specific`; both
+   steps at once: :func:`select_regions`);
 3. a reference curve is estimated from V_s (:func:`estimate_reference_curve`,
    eq. 5) or sketched (:func:`reference_from_stroke`);
-4. a target stroke becomes the 3D target curve (:func:`target_curve`).
+4. a target stroke becomes the 3D target curve (:func:`target_curve`),
+   paired with the reference by its image arc length (``pairing="even"``:
+   the paper's even fractions).
 
 :func:`make_deformer` runs all four. Lassos and strokes are ``(n, 2)`` canvas
 pixels (origin top-left, y down); lassos are closed implicitly. Every check
