@@ -14,7 +14,9 @@ counted as a crease), the table gives the rest mesh's largest jump, the
 posed mesh's largest, and the largest increase of one edge. A deformer meets
 issue 25's bar when its posed largest is no more than the rest mesh's own
 largest (within 0.05°). Along the midline (edges touching x = 0, whole-mesh
-normals) the same is measured for the pose the issue saw a seam in.
+normals) the same is measured for the pose the issue saw a seam in, and for
+each left and right pair of brow or mouth deformers at 1 together (their
+regions meet at the midline).
 
 "before" builds the same strokes with the paper's weights and pairing
 (``falloff="paper"``, ``pairing="even"``); "after" with the defaults. The
@@ -129,6 +131,12 @@ def measure():
                     figures.setdefault((label, name), {})[stage] = deformer_smoothness(rig, name)
             if pose is not None:
                 figures.setdefault((label, "midline"), {})[stage] = midline_seam(rig, pose)
+            # Two deformers whose regions meet at the midline, both at 1: the seam between them.
+            for left in rig.names:
+                right = left[:-2] + "_R"
+                if left.endswith("_L") and right in rig.names and any(kind in left.lower() for kind in KINDS):
+                    figures.setdefault((label, f"{left} + {right}, midline"), {})[stage] = midline_seam(
+                        rig, {left: 1.0, right: 1.0})
     return figures
 
 
