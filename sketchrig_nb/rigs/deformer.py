@@ -65,8 +65,9 @@ class SketchDeformer:
     rest_vertices : (V, 3) float
         The rest mesh the deformer is built on, world units.
     weights : Regions or (V,) float
-        Articulation weights of eq. 4 (a :class:`~sketchrig_nb.articulation.Regions`
-        or its ``weights``); only vertices with weight > 0 are stored and moved.
+        Articulation weights in [0, 1] (a :class:`~sketchrig_nb.articulation.Regions`
+        or its ``weights``: eq. 4, or by default its smooth falloff,
+        :mod:`sketchrig_nb.weights`); only vertices with weight > 0 are stored and moved.
     reference, target : (n, 3) float
         The reference curve C_r and the target curve C_t in 3D, in
         corresponding order (see :func:`~sketchrig_nb.articulation.target_curve`).
