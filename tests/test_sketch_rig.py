@@ -449,6 +449,31 @@ def test_demo_brow_jaw_and_lip_deformers_crease_no_more_than_the_rest_mesh(demo_
     assert posed.max() <= rest.max() + 0.05 and (posed - rest).max() < 20.0
 
 
+def test_notebook_01_rig_shows_no_midline_seam():
+    """Issue 25: notebook 01's own 15 deformers (its cells, run here) in the pose the issue saw a seam in.
+
+    With the paper's pairing the jaw's estimated reference (through the mouth cavity) turned by 0.3 to
+    4 degrees a segment, and the lips 9 cm in front of it split down the middle (a 77 degree jump).
+    """
+    import json
+    from pathlib import Path
+    cells = ["".join(c["source"]) for c in json.loads(
+        (Path(__file__).resolve().parents[1] / "notebooks" / "01_articulation.ipynb").read_text())["cells"]
+        if c["cell_type"] == "code"]
+    namespace: dict = {}
+    exec(cells[0], namespace)
+    exec(next(c for c in cells if "def build_face_rig" in c).split("started = time.perf_counter()")[0], namespace)
+    rig = namespace["build_face_rig"]()
+    edges = _edges(rig.faces)
+    midline = np.abs(rig.rest_vertices[:, 0]) < 1e-9
+    seam = edges[midline[edges[:, 0]] | midline[edges[:, 1]]]
+    x = np.zeros(rig.n_params)
+    for name, value in (("lowerLipDown", 0.69), ("jawDrop", 0.41), ("smile_R", 0.14)):
+        x[rig.index(name)] = value
+    rest, posed = _normal_jumps(rig.rest_vertices, rig.faces, seam), _normal_jumps(rig.deform(x), rig.faces, seam)
+    assert posed.max() <= rest.max() + 0.05 and (posed - rest).max() < 20.0
+
+
 def test_demo_eyelids_keep_their_distance_from_the_eyeball(demo_rig):
     rig, camera, features = demo_rig
     for side in "LR":
