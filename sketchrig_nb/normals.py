@@ -14,7 +14,7 @@ from scipy import sparse
 
 from ._typing import ArrayLike, Points
 
-__all__ = ["face_normals", "VertexNormals", "vertex_normals"]
+__all__ = ["face_normals", "VertexNormals", "vertex_normals", "folded_faces"]
 
 
 def face_normals(vertices: ArrayLike, faces: ArrayLike) -> Points:
@@ -75,3 +75,24 @@ class VertexNormals:
 def vertex_normals(vertices: ArrayLike, faces: ArrayLike) -> Points:
     """(V, 3) unit vertex normals, area-weighted; +z for vertices no face uses."""
     return VertexNormals(faces, len(vertices))(vertices)
+
+
+def folded_faces(before: ArrayLike, after: ArrayLike, faces: ArrayLike) -> np.ndarray:
+    """Indices (k,) int64 of the triangles whose normal turns by more than 90 degrees from ``before`` to ``after``.
+
+    A smooth deformation bends triangles; one that turns a triangle past a
+    right angle has folded the surface over onto itself there (a deformer
+    that compresses the skin between its lassos by more than their gap).
+    Triangles of no area in either position are left out.
+
+    Parameters
+    ----------
+    before, after : (V, 3) float
+        Two positions of the same mesh, world units.
+    faces : (f, 3) int
+    """
+    faces = np.asarray(faces)
+    first, second = face_normals(before, faces), face_normals(after, faces)
+    scale = np.linalg.norm(first, axis=1) * np.linalg.norm(second, axis=1)
+    turned = np.einsum("ij,ij->i", first, second) < 0
+    return np.flatnonzero(turned & (scale > 0)).astype(np.int64)

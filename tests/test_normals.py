@@ -2,7 +2,7 @@
 import numpy as np
 
 from sketchrig_nb.datasets import demo_face
-from sketchrig_nb.normals import VertexNormals, face_normals, vertex_normals
+from sketchrig_nb.normals import VertexNormals, face_normals, folded_faces, vertex_normals
 
 
 def test_face_normals_follow_the_winding_and_weigh_by_area():
@@ -32,3 +32,17 @@ def test_a_vertex_no_face_uses_gets_plus_z():
     normals = vertex_normals(vertices, np.array([[0, 2, 1]]))
     np.testing.assert_allclose(normals[:3], [[0, 1, 0]] * 3, atol=1e-12)
     np.testing.assert_allclose(normals[3], [0, 0, 1])
+
+
+def test_folded_faces_are_the_triangles_turned_past_a_right_angle():
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], dtype=float)
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    bent = vertices.copy()
+    bent[3, 2] = 0.9                       # the second triangle tilts by 42 degrees: bent, not folded
+    assert folded_faces(vertices, bent, faces).size == 0
+    over = vertices.copy()
+    over[3] = [0.2, 0.2, 0.1]              # its corner pulled back across the shared edge: folded over
+    np.testing.assert_array_equal(folded_faces(vertices, over, faces), [1])
+    flat = vertices.copy()
+    flat[3] = [0.5, 0.5, 0.0]              # no area: left out
+    assert folded_faces(vertices, flat, faces).size == 0

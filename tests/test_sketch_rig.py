@@ -307,6 +307,19 @@ def test_jacobian_and_influence(plane_rig):
     assert np.all(plane_rig.influence(plane_rig.deformers[1].vertex_ids)[1] > 0)
 
 
+def test_folds_are_found_where_the_motion_is_wider_than_the_gap_between_the_lassos(plane_rig):
+    # The lassos leave 0.6 world units (about 50 px) between them: a 30 px lift bends the plane, 110 px folds it.
+    for deformer in plane_rig.deformers:
+        assert plane_rig.folds(deformer.name).size == 0
+    vertices, faces = grid()
+    deformer, _ = plane_deformer(0.0, 110, interpolation="linear", name="over")
+    rig = SketchRig(vertices, faces, [deformer])
+    folds = rig.folds("over")
+    assert folds.size > 0 and rig.folds("over", alpha=0.2).size == 0
+    # Only triangles the deformer moves fold.
+    assert np.all(np.isin(faces[folds], deformer.vertex_ids).any(axis=1))
+
+
 def test_linear_rig_offers_an_exact_subset_basis():
     vertices, faces = grid()
     rig = SketchRig(vertices, faces, [plane_deformer(-2, 20, "linear", name="a")[0],

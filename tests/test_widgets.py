@@ -867,6 +867,15 @@ def test_articulation_four_steps_make_a_deformer(articulation):
     assert np.allclose(tool.viewport.vertices, vertices) and tool.mode == "general"
 
 
+def test_articulation_says_when_a_target_folds_the_surface(articulation):
+    tool = articulation
+    make_one(tool, drop_px=20)
+    assert tool.error == "" and "folds" not in tool.message
+    tool.start_over()
+    make_one(tool, drop_px=150)
+    assert tool.error == "" and "folds the surface over" in tool.message and "wider general lasso" in tool.message
+
+
 def test_articulation_options_change_the_preview(rig):
     spheres = {"ball": (np.array([0.0, -0.4, -0.5]), 0.75)}
     tool = ArticulationTool(rig, width=400, height=300, spheres=spheres)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import InputError, InputTypeError, as_faces, as_points
+from ..normals import folded_faces
 from .base import Rig
 from .constraints import MeshConstraint, SphereConstraint
 from .deformer import SketchDeformer
@@ -167,6 +168,25 @@ class SketchRig(Rig):
             gaps[k] = max(float(np.linalg.norm(deformer.displacement(a) - a * full, axis=1).max(initial=0.0))
                           for a in alphas)
         return gaps
+
+    def folds(self, key, alpha: float | None = None) -> np.ndarray:
+        """Triangles (k,) int64 that one deformer alone, at ``alpha``, folds over (:func:`.normals.folded_faces`).
+
+        A deformer folds the surface where it moves its specific region
+        across the gap between its lassos by more than the gap is wide: the
+        skin between is squeezed past nothing. No shape of weight falloff
+        avoids it (w must fall by 1 across the gap, so somewhere its slope
+        times the motion reaches 1); a wider general lasso or a shorter
+        target does. ``alpha`` is the deformer's upper bound by default.
+        """
+        k = self.index(key)
+        deformer = self._deformers[k]
+        x = np.zeros(self.n_params)
+        x[k] = deformer.bounds[1] if alpha is None else float(alpha)
+        inside = np.zeros(self.n_vertices, dtype=bool)
+        inside[deformer.vertex_ids] = True
+        near = np.flatnonzero(inside[self.faces].any(axis=1))
+        return near[folded_faces(self.rest_vertices, self.deform(x), self.faces[near])]
 
     def weights(self) -> list:
         """Each deformer's (V,) weights, for :func:`sketchrig_nb.render.region_colors`."""

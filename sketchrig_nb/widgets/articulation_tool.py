@@ -392,8 +392,16 @@ class ArticulationTool(ArticulationSession, ToolBase):
         self.step_cameras["target"] = self.camera
         self._show_preview()
         self.say(f"Preview: {preview.method} interpolation, {len(preview.vertex_ids)} vertices move. "
-                 "Adjust, then Add to rig.")
+                 f"{self._fold_note()}Adjust, then Add to rig.")
         self._changed()
+
+    def _fold_note(self) -> str:
+        """A sentence when the preview at full strength folds the surface over (SketchRig.folds), else ''."""
+        folds = SketchRig(self.rest_vertices, self.faces, [self.preview]).folds(0)
+        if folds.size == 0:
+            return ""
+        return (f"At full strength it folds the surface over in {folds.size} triangle(s): the motion is wider than "
+                "the gap between your lassos there, so draw a wider general lasso or a shorter target. ")
 
     def _deformer(self, target) -> SketchDeformer:
         sphere = self.spheres.get(self.sphere) if self.sphere != "none" else None
@@ -422,7 +430,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
                 raise
             self.preview = preview
             self._show_preview()
-            self.say(f"Preview: {self.preview.method} interpolation.")
+            self.say(f"Preview: {self.preview.method} interpolation. {self._fold_note()}")
             self._changed()
 
     @traitlets.observe("alpha")
