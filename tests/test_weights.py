@@ -59,6 +59,8 @@ def lift(n, falloff):
 def test_smooth_weights_are_one_on_the_specific_region_zero_outside_and_in_between(noise):
     mesh = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
     camera = Camera.look_at([0, 0, 6], [0, 0, 0], fov=30, width=400, height=400)
+    faces = np.asarray(mesh.faces)
+    edges = np.vstack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     for _ in range(3):
         centre = RNG.uniform(170, 230, 2)
         general = select_general(mesh, camera, ellipse(centre, RNG.uniform(60, 90), RNG.uniform(50, 80), noise=noise))
@@ -71,9 +73,14 @@ def test_smooth_weights_are_one_on_the_specific_region_zero_outside_and_in_betwe
         np.testing.assert_array_equal(w[outside], 0.0)
         between = np.setdiff1d(regions.general, regions.specific)
         assert np.mean(w[between] > 0) > 0.95 and np.mean(w[between] < 1) > 0.95
-        # It falls from the specific region to the border: closer to C_s means heavier.
+        # It falls from the specific region to the border: closer to C_s means heavier,
         c = regions.c[np.isin(regions.general, between)]
         assert np.corrcoef(c, w[between])[0, 1] < -0.8
+        # and nowhere between rises to a bump (a vertex heavier than every neighbour).
+        heaviest = np.zeros(len(w))
+        np.maximum.at(heaviest, edges[:, 0], w[edges[:, 1]])
+        np.maximum.at(heaviest, edges[:, 1], w[edges[:, 0]])
+        assert np.all(w[between] <= heaviest[between] + 1e-12)
 
 
 def test_smooth_weights_are_flat_at_both_borders():
