@@ -74,6 +74,12 @@ def _cases():
     cases.append(("demo face: brow_up_L at 1",
                   {s: (r["demo"], _pose(r["demo"], {"brow_up_L": 1.0})) for s, r in built.items()},
                   _close_camera(demo_camera, brow.reference.mean(axis=0), 6.0)))
+    jaw = demo.deformers[demo.index("jaw_open")]
+    centre = demo.rest_vertices[jaw.vertex_ids].mean(axis=0)
+    for title, view in (("demo face: jaw_open at 1, from below", demo_camera.orbit(elevation=-20)),
+                        ("demo face: jaw_open at 1, the jawline", demo_camera.orbit(azimuth=50, elevation=-20))):
+        cases.append((title, {s: (r["demo"], _pose(r["demo"], {"jaw_open": 1.0})) for s, r in built.items()},
+                      _close_camera(view, centre, 10.0)))
     smile = demo.deformers[demo.index("smile_L")]
     cases.append(("demo face: smile_L at 1",
                   {s: (r["demo"], _pose(r["demo"], {"smile_L": 1.0})) for s, r in built.items()},
@@ -102,5 +108,6 @@ def picture_sheet(path) -> np.ndarray:
     padded = [np.pad(r, ((0, 6), (0, width - r.shape[1]), (0, 0)), constant_values=255) for r in rows]
     sheet = np.vstack(padded)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(sheet).save(path, optimize=True)
+    # 256 colours keep the shading's gradients and a third of the bytes.
+    Image.fromarray(sheet).quantize(256, dither=Image.Dither.FLOYDSTEINBERG).save(path, optimize=True)
     return sheet
