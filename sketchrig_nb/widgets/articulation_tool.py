@@ -3,17 +3,19 @@
 Each deformer takes the paper's four steps:
 
 1. **General lasso** around the region that may move at all (V_g);
-2. **Specific lasso** around the part that moves fully (V_s): the weights of
-   eq. 4 tint the mesh from the skin tone (weight 0) to blue (weight 1), or
-   in the paper's colours (white outside V_g, blue 1 to black 0), or not at
-   all (``weight_display``); the camera is locked for these two steps, since
-   eq. 4 compares distances in one image;
+2. **Specific lasso** around the part that moves fully (V_s): the weights
+   (1 on V_s, falling smoothly to 0 at the edge of V_g, :mod:`sketchrig_nb.weights`)
+   tint the mesh from the skin tone (weight 0) to blue (weight 1), or in the
+   paper's colours (white outside V_g, blue 1 to black 0), or not at all
+   (``weight_display``); the camera is locked for these two steps, since
+   both lassos select vertices in one image (and eq. 4 compares distances in it);
 3. **Reference curve**: estimated from V_s (eq. 5) and shown in green. The
    tool stops here: *Use estimated curve* keeps it, or the next stroke is
    your own reference (the paper allows both);
 4. **Target stroke** where the reference should go (blue): a preview of the
    deformer appears, with a slider for α, a choice of interpolation
-   (auto / linear / rotation) and of a sphere to follow (eyelids).
+   (auto / linear / rotation) and of a sphere to follow (eyelids); a target
+   that folds the surface over at full strength is said, with what to do.
 
 A line above the view always says what the next stroke will be.
 
@@ -248,7 +250,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
 
     @traitlets.validate("mode")
     def _validate_mode(self, proposal):
-        # Between the two lassos the view must not move: eq. 4 compares distances in one image.
+        # Between the two lassos the view must not move: both select vertices in one image.
         if proposal["value"] == "view" and self.general is not None and self.regions is None:
             raise traitlets.TraitError("the camera is locked between the general and the specific lasso")
         return proposal["value"]
@@ -332,7 +334,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
         self._changed()
 
     def set_specific_lasso(self, lasso) -> None:
-        """Step 2: select V_s, colour the weights of eq. 4 and estimate the reference curve (eq. 5)."""
+        """Step 2: select V_s, colour its weights (the smooth falloff) and estimate the reference curve (eq. 5)."""
         lasso = thin_points(lasso)
         if self.general is None:
             raise InputError("draw the general lasso first (step 1)")
