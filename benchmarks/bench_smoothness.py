@@ -18,8 +18,9 @@ normals) the same is measured for the pose the issue saw a seam in, and for
 each left and right pair of brow or mouth deformers at 1 together (their
 regions meet at the midline).
 
-"before" builds the same strokes with the paper's weights and pairing
-(``falloff="paper"``, ``pairing="even"``); "after" with the defaults. The
+"before" builds the same strokes with the paper's weights, pairing and
+region rule (``falloff="paper"``, ``pairing="even"``, ``behind=None``);
+"after" with the defaults. The
 rigs: the demo face's 15-deformer rig (:func:`sketchrig_nb.datasets.demo_rig.build_demo_rig`,
 the tests' rig), the same strokes on ICT-FaceKit (when ``SKETCHRIG_DATA``
 has it) and notebook 01's rig (its own cells, run here).
@@ -44,7 +45,7 @@ KINDS = ("brow", "jaw", "lip", "smile", "frown")
 DEMO_POSE = {"lower_lip_down": 0.69, "jaw_open": 0.41, "smile_R": 0.14}
 NOTEBOOK_POSE = {"lowerLipDown": 0.69, "jawDrop": 0.41, "smile_R": 0.14}
 TOLERANCE = 0.05
-SETTINGS = {"before": {"falloff": "paper", "pairing": "even"}, "after": {}}
+SETTINGS = {"before": {"falloff": "paper", "pairing": "even", "behind": None}, "after": {}}
 
 
 def mesh_edges(faces) -> np.ndarray:
@@ -92,14 +93,14 @@ def midline_seam(rig, pose):
     return float(rest.max()), float(posed.max()), float((posed - rest).max())
 
 
-def notebook_rig(falloff="smooth", pairing="image"):
+def notebook_rig(falloff="smooth", pairing="image", behind=articulation.BEHIND):
     """Notebook 01's 15-deformer rig and camera, built by the notebook's own cells."""
     cells = ["".join(c["source"]) for c in json.loads((ROOT / "notebooks" / "01_articulation.ipynb").read_text())
              ["cells"] if c["cell_type"] == "code"]
     namespace: dict = {}
     exec(cells[0], namespace)
     shim = types.SimpleNamespace(**{n: getattr(articulation, n) for n in dir(articulation) if not n.startswith("__")})
-    shim.select_regions = functools.partial(articulation.select_regions, falloff=falloff)
+    shim.select_regions = functools.partial(articulation.select_regions, falloff=falloff, behind=behind)
     shim.target_curve = functools.partial(articulation.target_curve, pairing=pairing)
     namespace["art"] = shim
     build = next(c for c in cells if "def build_face_rig" in c)

@@ -39,11 +39,14 @@ __all__ = [
     "GeneralRegion", "Regions", "select_general", "select_specific", "select_regions",
     "articulation_weights", "estimate_reference_curve", "reference_from_stroke", "target_curve",
     "make_deformer", "points_in_polygon", "distance_to_polygon", "MIN_COMPONENT", "PAIRINGS", "FALLOFFS",
-    "smooth_weights", "mesh_to_articulate",
+    "BEHIND", "smooth_weights", "mesh_to_articulate",
 ]
 
 #: V_g must be a connected set of more than this many vertices (§3.2.1).
 MIN_COMPONENT = 10
+
+#: How deep behind the surface seen through a general lasso V_g may reach, in region sizes (:func:`select_general`).
+BEHIND = 2.0
 
 #: How :func:`target_curve` pairs a target stroke with the reference points.
 PAIRINGS = ("image", "even")
@@ -191,7 +194,7 @@ def _components(faces, vertex_count, selected):
 
 
 def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMPONENT,
-                   candidates=None) -> GeneralRegion:
+                   candidates=None, *, behind: float | None = BEHIND) -> GeneralRegion:
     """Select the region of general interest V_g with a lasso (§3.2.1).
 
     V_a holds the vertices in front of the camera whose projections fall
@@ -199,6 +202,15 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
     that contains the vertex nearest the camera among connected parts of
     more than ``min_component`` vertices, so vertices behind the surface
     (the back of the head) or on other pieces of mesh are left out.
+
+    Connectivity alone lets the back of the head in wherever the lasso
+    crosses the head's outline: the surface there turns away and runs on,
+    connected, round to the back, whose vertices project into the lasso too
+    (and into the specific lasso, where they would move fully). So V_a
+    keeps only the vertices that lie at most ``behind`` times the region's
+    size (half the lasso's width, at the depth of the surface seen through
+    it) behind that seen surface: the inside of a lip or an eyelid's shell
+    behind the eyeball stay, the far side of the head does not.
 
     Parameters
     ----------
@@ -210,6 +222,9 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
         Connected parts of at most this many vertices are ignored (10).
     candidates : (V,) bool or (k,) int, optional
         Only these vertices may be selected (e.g. the skin, not the eyeballs).
+    behind : float or None
+        How deep behind the surface seen through the lasso a vertex may be,
+        in region sizes (2); None: the paper's rule, connectivity only.
 
     Returns
     -------
@@ -229,6 +244,9 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
         inside &= _as_mask(candidates, len(vertices))
     if not inside.any():
         raise InputError("the general lasso selects no vertex: draw it around a part of the mesh you can see")
+    if behind is not None:
+        surface = surface_or_mesh if isinstance(surface_or_mesh, Surface) else Surface(vertices, faces)
+        inside &= ~_far_behind(surface, camera, vertices, np.flatnonzero(inside), polygon, float(behind))
     labels = _components(faces, len(vertices), inside)
     sizes = np.bincount(labels[inside], minlength=labels.max() + 1)
     eligible = inside & (sizes[labels] > min_component)
@@ -242,6 +260,23 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
     return GeneralRegion(_frozen(ids), _frozen(distance_to_polygon(region_pixels, polygon)),
                          _frozen(region_pixels), camera, _frozen(polygon), len(vertices), _frozen(vertices),
                          _frozen(faces))
+
+
+def _far_behind(surface, camera, vertices, ids, polygon, behind):
+    """(V,) bool: which of the vertices ``ids`` lie more than ``behind`` region sizes behind the surface seen there.
+
+    The seen surface is the first hit of each vertex's pixel ray (any part
+    of the mesh); the region's size is half the lasso's larger image extent
+    in world units at the median seen distance.
+    """
+    far = np.zeros(len(vertices), dtype=bool)
+    hits = surface.pick(camera, camera.project(vertices[ids])[0])
+    distance = camera.distances(vertices[ids])
+    seen = np.where(hits.hit, np.linalg.norm(np.nan_to_num(hits.points) - camera.position, axis=1), distance)
+    world_per_pixel = 2 * np.tan(np.radians(camera.fov) / 2) / camera.zoom / camera.height * float(np.median(seen))
+    size = 0.5 * float(np.ptp(polygon, axis=0).max()) * world_per_pixel
+    far[ids] = distance - seen > behind * size
+    return far
 
 
 def _as_mask(candidates, count):
@@ -311,14 +346,16 @@ def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None,
 
 
 def select_regions(surface_or_mesh, camera, general_lasso, specific_lasso, min_component: int = MIN_COMPONENT,
-                   *, specific_camera: Camera | None = None, candidates=None, falloff: str = "smooth") -> Regions:
+                   *, specific_camera: Camera | None = None, candidates=None, falloff: str = "smooth",
+                   behind: float | None = BEHIND) -> Regions:
     """Both lassos of §3.2.1 at once: :func:`select_general` then :func:`select_specific`.
 
     ``specific_camera`` is the camera of the specific lasso when it was
     drawn in another view (which is refused); ``camera`` by default.
-    ``falloff`` is :func:`select_specific`'s (``"paper"``: eq. 4 as published).
+    ``falloff`` is :func:`select_specific`'s (``"paper"``: eq. 4 as published),
+    ``behind`` :func:`select_general`'s (None: connectivity alone, as published).
     """
-    general = select_general(surface_or_mesh, camera, general_lasso, min_component, candidates)
+    general = select_general(surface_or_mesh, camera, general_lasso, min_component, candidates, behind=behind)
     return select_specific(general, specific_lasso, camera if specific_camera is None else specific_camera,
                            falloff=falloff)
 
@@ -490,7 +527,8 @@ def target_curve(camera: Camera, reference, stroke, *, pairing: str = "image") -
 # ----------------------------------------------------------------- all four
 def make_deformer(mesh, camera: Camera, general_lasso, specific_lasso, target_stroke, reference_stroke=None, *,
                   target_camera: Camera | None = None, name: str = "deformer", candidates=None,
-                  pairing: str = "image", falloff: str = "smooth", **options) -> SketchDeformer:
+                  pairing: str = "image", falloff: str = "smooth", behind: float | None = BEHIND,
+                  **options) -> SketchDeformer:
     """One deformer from the four strokes of §3.2 (Figure 4).
 
     Parameters
@@ -512,13 +550,15 @@ def make_deformer(mesh, camera: Camera, general_lasso, specific_lasso, target_st
         How the target stroke is paired with the reference (:func:`target_curve`).
     falloff : {"smooth", "paper"}
         How the weights fall between the regions (:func:`select_specific`).
+    behind : float or None
+        How deep behind the seen surface V_g may reach (:func:`select_general`).
     **options
         Passed to :class:`SketchDeformer` (``interpolation``, ``sphere``,
         ``constraint``, ``bounds``, ``threshold_px``).
     """
     vertices, faces = _mesh_arrays(mesh)
     regions = select_regions((vertices, faces), camera, general_lasso, specific_lasso, candidates=candidates,
-                             falloff=falloff)
+                             falloff=falloff, behind=behind)
     if reference_stroke is None:
         reference = estimate_reference_curve(vertices, regions)
     else:

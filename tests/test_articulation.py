@@ -76,6 +76,20 @@ def test_hidden_back_of_a_sphere_is_not_selected():
     assert np.all(region.g > 0) and np.all(region.g <= 60 + 1e-9)
 
 
+def test_a_lasso_across_the_outline_does_not_reach_round_to_the_back():
+    """Connected round the rim, the far side projects into the lasso too; V_g stops 2 region sizes behind."""
+    mesh = sphere()
+    rim = CAMERA.project(np.array([[1.0, 0.0, 0.0]]))[0][0]
+    radius = np.linalg.norm(CAMERA.project(np.array([[1.0, 0.35, 0.0]]))[0][0] - rim)
+    lasso = circle(rim, radius, 60)
+    paper = select_general(mesh, CAMERA, lasso, behind=None)
+    region = select_general(mesh, CAMERA, lasso)
+    z_paper, z = mesh.vertices[paper.vertex_ids, 2], mesh.vertices[region.vertex_ids, 2]
+    assert np.sum(z_paper < -0.3) > 20 and np.all(z > -0.3)
+    # What is kept is the seen side and its rim: the region is still one connected piece around the rim.
+    assert set(region.vertex_ids) < set(paper.vertex_ids) and np.sum(z > 0) == np.sum(z_paper > 0)
+
+
 def test_nearest_large_connected_set_wins_and_small_ones_are_ignored():
     far = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
     near = trimesh.creation.icosphere(subdivisions=3, radius=0.4)

@@ -336,11 +336,11 @@ def _rotated_target(reference, camera, hinge_point, hinge_axis, angle):
 
 
 def build_demo_rig(features: FaceFeatures | None = None, camera=None, *, falloff: str = "smooth",
-                   pairing: str = "image"):
+                   pairing: str = "image", behind: float | None = 2.0):
     """The 15-deformer SketchRig and the camera its strokes were drawn through.
 
-    ``falloff`` and ``pairing`` are :func:`~sketchrig_nb.articulation.make_deformer`'s
-    (``"paper"`` and ``"even"`` build the rig as the paper's eq. 4 and pairing would).
+    ``falloff``, ``pairing`` and ``behind`` are :func:`~sketchrig_nb.articulation.make_deformer`'s
+    (``"paper"``, ``"even"`` and None build the rig as the paper's §3.2 would).
     """
     from sketchrig_nb.articulation import reference_from_stroke, select_regions, target_curve
     from sketchrig_nb.rigs.sketch import SketchDeformer
@@ -354,13 +354,15 @@ def build_demo_rig(features: FaceFeatures | None = None, camera=None, *, falloff
         options = dict(options)
         candidates = options.pop("candidates", None)
         if isinstance(target_stroke, tuple):                   # the jaw: turn the sketched reference
-            regions = select_regions(surface, camera, general, specific, candidates=candidates, falloff=falloff)
+            regions = select_regions(surface, camera, general, specific, candidates=candidates, falloff=falloff,
+                                     behind=behind)
             reference = reference_from_stroke(surface, camera, reference_stroke)
             target = target_curve(camera, reference, _rotated_target(reference, camera, *target_stroke[1:]),
                                   pairing=pairing)
             deformer = SketchDeformer(features.vertices, regions, reference, target, camera, name=name, **options)
         else:
             deformer = make_deformer(surface, camera, general, specific, target_stroke, reference_stroke,
-                                     name=name, candidates=candidates, falloff=falloff, pairing=pairing, **options)
+                                     name=name, candidates=candidates, falloff=falloff, pairing=pairing,
+                                     behind=behind, **options)
         rig.add(deformer)
     return rig, camera
