@@ -263,19 +263,16 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
 
 
 def _far_behind(surface, camera, vertices, ids, polygon, behind):
-    """(V,) bool: which of the vertices ``ids`` lie more than ``behind`` region sizes behind the surface seen there.
+    """(V,) bool: which of the vertices ``ids`` lie more than ``behind`` region sizes behind the seen surface.
 
-    The seen surface is the first hit of each vertex's pixel ray (any part
-    of the mesh); the region's size is half the lasso's larger image extent
-    in world units at the median seen distance.
+    The region's size is half the lasso's larger image extent, in world
+    units at the median distance of the surface seen through it.
     """
     far = np.zeros(len(vertices), dtype=bool)
-    hits = surface.pick(camera, camera.project(vertices[ids])[0])
-    distance = camera.distances(vertices[ids])
-    seen = np.where(hits.hit, np.linalg.norm(np.nan_to_num(hits.points) - camera.position, axis=1), distance)
+    depth = surface.depth_behind(camera, vertices[ids])
+    seen = camera.distances(vertices[ids]) - depth
     world_per_pixel = 2 * np.tan(np.radians(camera.fov) / 2) / camera.zoom / camera.height * float(np.median(seen))
-    size = 0.5 * float(np.ptp(polygon, axis=0).max()) * world_per_pixel
-    far[ids] = distance - seen > behind * size
+    far[ids] = depth > behind * 0.5 * float(np.ptp(polygon, axis=0).max()) * world_per_pixel
     return far
 
 

@@ -139,6 +139,19 @@ class Surface:
             points[hit] = point
         return PickResult(hit, face_ids, barycentric, points)
 
+    def depth_behind(self, camera: Camera, points) -> np.ndarray:
+        """How far (n,) world units each world point (n, 3) lies behind the surface seen along its pixel ray.
+
+        The distance from the eye to the point less the distance to the ray's
+        nearest hit; 0 for a point on the seen surface (and where the ray
+        misses, which only round-off at a silhouette does for a point on the mesh).
+        """
+        points = as_points(points, "points")
+        result = self.pick(camera, camera.project(points)[0])
+        distance = camera.distances(points)
+        seen = np.where(result.hit, np.linalg.norm(np.nan_to_num(result.points) - camera.position, axis=1), distance)
+        return np.maximum(distance - seen, 0.0)
+
     def visible(self, camera: Camera, points, tolerance: float = 1e-3) -> np.ndarray:
         """Whether each world point (n, 3) is the nearest surface along its pixel ray.
 
