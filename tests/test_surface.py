@@ -116,3 +116,14 @@ def test_a_shared_surface_is_one_object_per_mesh_content():
     assert Surface.shared(vertices, faces) is not first
     with pytest.raises(ValueError):
         Surface.shared(vertices[:, :2], faces)
+
+
+def test_depth_behind_is_the_distance_behind_the_seen_surface(camera):
+    vertices, faces, _ = two_planes()
+    surface = Surface(vertices, faces)
+    seen = np.array([[0.2, 0.3, 1.005], [1.4, 1.4, -0.995]])   # the front square; the back one beyond its edge
+    hidden = np.array([[0.2, 0.3, -0.995]])                     # the back square behind the front one
+    np.testing.assert_allclose(surface.depth_behind(camera, seen), 0.0, atol=1e-9)
+    eye = np.asarray(camera.position)
+    expected = np.linalg.norm(hidden[0] - eye) * (1 - (10 - 1.005) / (10 + 0.995))
+    np.testing.assert_allclose(surface.depth_behind(camera, hidden), [expected], rtol=1e-6)
