@@ -3,11 +3,15 @@
 Four strokes make one deformer:
 
 1. a general lasso C_g selects the region V_g (:func:`select_general`);
-2. a specific lasso C_s selects V_s and gives the weights of eq. 4
-   (:func:`select_specific`; both steps at once: :func:`select_regions`);
+2. a specific lasso C_s selects V_s and gives the weights: 1 on V_s, 0
+   outside V_g, falling smoothly between (:mod:`sketchrig_nb.weights`; eq. 4
+   as published with ``falloff="paper"``) (:func:`select_specific`; both
+   steps at once: :func:`select_regions`);
 3. a reference curve is estimated from V_s (:func:`estimate_reference_curve`,
    eq. 5) or sketched (:func:`reference_from_stroke`);
-4. a target stroke becomes the 3D target curve (:func:`target_curve`).
+4. a target stroke becomes the 3D target curve (:func:`target_curve`),
+   paired with the reference by its image arc length (``pairing="even"``:
+   the paper's even fractions).
 
 :func:`make_deformer` runs all four. Lassos and strokes are ``(n, 2)`` canvas
 pixels (origin top-left, y down); lassos are closed implicitly. Every check
@@ -29,15 +33,23 @@ from .posing.correspondence import CameraModel, TargetCurve, fixed_targets
 from .rigs.base import Rig
 from .rigs.sketch import SketchDeformer, SketchRig
 from .surface import Surface, project_stroke
+from .weights import FALLOFFS, articulation_weights, smooth_weights
 
 __all__ = [
     "GeneralRegion", "Regions", "select_general", "select_specific", "select_regions",
     "articulation_weights", "estimate_reference_curve", "reference_from_stroke", "target_curve",
-    "make_deformer", "points_in_polygon", "distance_to_polygon", "MIN_COMPONENT", "mesh_to_articulate",
+    "make_deformer", "points_in_polygon", "distance_to_polygon", "MIN_COMPONENT", "PAIRINGS", "FALLOFFS",
+    "BEHIND", "smooth_weights", "mesh_to_articulate",
 ]
 
 #: V_g must be a connected set of more than this many vertices (§3.2.1).
 MIN_COMPONENT = 10
+
+#: How deep behind the surface seen through a general lasso V_g may reach, in region sizes (:func:`select_general`).
+BEHIND = 2.0
+
+#: How :func:`target_curve` pairs a target stroke with the reference points.
+PAIRINGS = ("image", "even")
 
 
 # ------------------------------------------------------------ 2D geometry
@@ -111,6 +123,8 @@ class GeneralRegion:
         C_g, pixels.
     vertex_count : int
         V, the mesh's vertex count.
+    vertices, faces : (V, 3) float and (f, 3) int, optional
+        The mesh, which the smooth falloff is computed over.
     """
 
     vertex_ids: np.ndarray
@@ -119,6 +133,8 @@ class GeneralRegion:
     camera: Camera
     lasso: np.ndarray
     vertex_count: int
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -132,12 +148,15 @@ class Regions:
     specific : (s,) int64
         V_s vertex ids, V_s ⊆ V_g.
     weights : (V,) float
-        w_i of eq. 4 for every mesh vertex (0 outside V_g).
+        Articulation weights for every mesh vertex: 1 on V_s, 0 outside V_g,
+        falling in between by ``falloff``.
     g, c : (g,) float
-        Per V_g vertex: distance to C_g and to C_s, pixels.
+        Per V_g vertex: distance to C_g and to C_s, pixels (eq. 4's inputs).
     camera : Camera
     general_lasso, specific_lasso : (m, 2) float
         The lassos, pixels.
+    falloff : {"smooth", "paper"}
+        How the weights fall between the regions (:mod:`sketchrig_nb.weights`).
     """
 
     general: np.ndarray
@@ -148,6 +167,7 @@ class Regions:
     camera: Camera
     general_lasso: np.ndarray
     specific_lasso: np.ndarray
+    falloff: str = "paper"
 
 
 def _mesh_arrays(surface_or_mesh):
@@ -174,7 +194,7 @@ def _components(faces, vertex_count, selected):
 
 
 def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMPONENT,
-                   candidates=None) -> GeneralRegion:
+                   candidates=None, *, behind: float | None = BEHIND) -> GeneralRegion:
     """Select the region of general interest V_g with a lasso (§3.2.1).
 
     V_a holds the vertices in front of the camera whose projections fall
@@ -182,6 +202,15 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
     that contains the vertex nearest the camera among connected parts of
     more than ``min_component`` vertices, so vertices behind the surface
     (the back of the head) or on other pieces of mesh are left out.
+
+    Connectivity alone lets the back of the head in wherever the lasso
+    crosses the head's outline: the surface there turns away and runs on,
+    connected, round to the back, whose vertices project into the lasso too
+    (and into the specific lasso, where they would move fully). So V_a
+    keeps only the vertices that lie at most ``behind`` times the region's
+    size (half the lasso's width, at the depth of the surface seen through
+    it) behind that seen surface: the inside of a lip or an eyelid's shell
+    behind the eyeball stay, the far side of the head does not.
 
     Parameters
     ----------
@@ -193,6 +222,9 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
         Connected parts of at most this many vertices are ignored (10).
     candidates : (V,) bool or (k,) int, optional
         Only these vertices may be selected (e.g. the skin, not the eyeballs).
+    behind : float or None
+        How deep behind the surface seen through the lasso a vertex may be,
+        in region sizes (2); None: the paper's rule, connectivity only.
 
     Returns
     -------
@@ -212,6 +244,9 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
         inside &= _as_mask(candidates, len(vertices))
     if not inside.any():
         raise InputError("the general lasso selects no vertex: draw it around a part of the mesh you can see")
+    if behind is not None:
+        surface = surface_or_mesh if isinstance(surface_or_mesh, Surface) else Surface(vertices, faces)
+        inside &= ~_far_behind(surface, camera, vertices, np.flatnonzero(inside), polygon, float(behind))
     labels = _components(faces, len(vertices), inside)
     sizes = np.bincount(labels[inside], minlength=labels.max() + 1)
     eligible = inside & (sizes[labels] > min_component)
@@ -223,7 +258,22 @@ def select_general(surface_or_mesh, camera, lasso, min_component: int = MIN_COMP
     ids = np.flatnonzero(inside & (labels == chosen))
     region_pixels = pixels[ids]
     return GeneralRegion(_frozen(ids), _frozen(distance_to_polygon(region_pixels, polygon)),
-                         _frozen(region_pixels), camera, _frozen(polygon), len(vertices))
+                         _frozen(region_pixels), camera, _frozen(polygon), len(vertices), _frozen(vertices),
+                         _frozen(faces))
+
+
+def _far_behind(surface, camera, vertices, ids, polygon, behind):
+    """(V,) bool: which of the vertices ``ids`` lie more than ``behind`` region sizes behind the seen surface.
+
+    The region's size is half the lasso's larger image extent, in world
+    units at the median distance of the surface seen through it.
+    """
+    far = np.zeros(len(vertices), dtype=bool)
+    depth = surface.depth_behind(camera, vertices[ids])
+    seen = camera.distances(vertices[ids]) - depth
+    world_per_pixel = 2 * np.tan(np.radians(camera.fov) / 2) / camera.zoom / camera.height * float(np.median(seen))
+    far[ids] = depth > behind * 0.5 * float(np.ptp(polygon, axis=0).max()) * world_per_pixel
+    return far
 
 
 def _as_mask(candidates, count):
@@ -243,16 +293,9 @@ def _frozen(array):
     return array
 
 
-def articulation_weights(g, c, in_specific) -> np.ndarray:
-    """Eq. 4: w_i = 1 on V_s, g_i / (g_i + c_i) elsewhere in V_g; shape (g,)."""
-    g, c = np.asarray(g, dtype=np.float64), np.asarray(c, dtype=np.float64)
-    total = g + c
-    ratio = np.divide(g, total, out=np.zeros_like(g), where=total > 0)
-    return np.where(in_specific, 1.0, ratio)
-
-
-def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None) -> Regions:
-    """Select V_s ⊆ V_g with a second lasso and compute the weights of eq. 4 (§3.2.1).
+def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None, *,
+                    falloff: str = "smooth") -> Regions:
+    """Select V_s ⊆ V_g with a second lasso and give V_g its articulation weights (§3.2.1, eq. 4).
 
     Parameters
     ----------
@@ -263,6 +306,11 @@ def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None)
     camera : Camera, optional
         The camera the lasso was drawn in; must be the general lasso's,
         since g_i and c_i are distances in one image.
+    falloff : {"smooth", "paper"}
+        ``"smooth"`` (default): 1 on V_s, 0 outside V_g and the smoothest
+        fall over the mesh in between (:func:`~sketchrig_nb.weights.smooth_weights`),
+        which leaves no crease along the lassos and no tent inside them.
+        ``"paper"``: eq. 4's ratio g_i / (g_i + c_i) as published.
 
     Returns
     -------
@@ -270,6 +318,11 @@ def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None)
     """
     if not isinstance(general, GeneralRegion):
         raise InputTypeError(f"general must be the GeneralRegion of select_general, got {type(general).__name__}")
+    if falloff not in FALLOFFS:
+        raise InputError(f"falloff must be one of {FALLOFFS}, got {falloff!r}")
+    if falloff == "smooth" and general.faces is None:
+        raise InputError("this GeneralRegion carries no mesh, so the smooth falloff cannot be computed: "
+                         "make it with select_general, or pass falloff='paper'")
     if camera is not None and as_camera(camera) != general.camera:
         raise InputError("the camera moved between the two lassos; the weights compare distances in one image, "
                          "so draw the specific lasso in the view of the general one (or redo both)")
@@ -279,21 +332,29 @@ def select_specific(general: GeneralRegion, lasso, camera: Camera | None = None)
         raise InputError("the specific lasso selects no vertex of the general region: draw it inside the "
                          "general lasso, around the part that should move fully")
     c = distance_to_polygon(general.pixels, polygon)
-    weights = np.zeros(general.vertex_count)
-    weights[general.vertex_ids] = articulation_weights(general.g, c, in_specific)
-    return Regions(general.vertex_ids, _frozen(general.vertex_ids[in_specific]), _frozen(weights), general.g,
-                   _frozen(c), general.camera, general.lasso, _frozen(polygon))
+    specific = general.vertex_ids[in_specific]
+    if falloff == "smooth":
+        weights = smooth_weights(general.vertices, general.faces, general.vertex_ids, specific)
+    else:
+        weights = np.zeros(general.vertex_count)
+        weights[general.vertex_ids] = articulation_weights(general.g, c, in_specific)
+    return Regions(general.vertex_ids, _frozen(specific), _frozen(weights), general.g,
+                   _frozen(c), general.camera, general.lasso, _frozen(polygon), falloff)
 
 
 def select_regions(surface_or_mesh, camera, general_lasso, specific_lasso, min_component: int = MIN_COMPONENT,
-                   *, specific_camera: Camera | None = None, candidates=None) -> Regions:
+                   *, specific_camera: Camera | None = None, candidates=None, falloff: str = "smooth",
+                   behind: float | None = BEHIND) -> Regions:
     """Both lassos of §3.2.1 at once: :func:`select_general` then :func:`select_specific`.
 
     ``specific_camera`` is the camera of the specific lasso when it was
     drawn in another view (which is refused); ``camera`` by default.
+    ``falloff`` is :func:`select_specific`'s (``"paper"``: eq. 4 as published),
+    ``behind`` :func:`select_general`'s (None: connectivity alone, as published).
     """
-    general = select_general(surface_or_mesh, camera, general_lasso, min_component, candidates)
-    return select_specific(general, specific_lasso, camera if specific_camera is None else specific_camera)
+    general = select_general(surface_or_mesh, camera, general_lasso, min_component, candidates, behind=behind)
+    return select_specific(general, specific_lasso, camera if specific_camera is None else specific_camera,
+                           falloff=falloff)
 
 
 # ------------------------------------------------------------------- curves
@@ -397,12 +458,25 @@ def reference_from_stroke(surface, camera, stroke, count: int | None = None, smo
     return _regularise(curve.points(surface.vertices), camera, count, smoothing)
 
 
-def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
+def target_curve(camera: Camera, reference, stroke, *, pairing: str = "image") -> np.ndarray:
     """The 3D target curve C_t of §3.2.2 from a target stroke.
 
     The stroke is reversed by the reversal rule, resampled to the
     reference's n points, and each point is put on its pixel ray at the
     distance of the matching reference point from the camera (d_1..d_n).
+
+    Which point of the stroke goes with reference point i: by default the
+    one at the same fraction of the stroke's length as r_i is of the
+    reference's *image* (``pairing="image"``). The reference is evenly spaced
+    in 3D, so where it recedes from the camera its image is not evenly
+    spaced; the paper's even fractions of the stroke (``pairing="even"``)
+    then slide each t_i along the curve away from where r_i was drawn to go.
+    Eq. 6 reads that slide as a turn of every segment, eq. 7 turns each
+    vertex's offset from the curve by it, and vertices far from the curve
+    (a curve estimated through the head, eq. 5) swing by centimetres: a
+    fold down the middle of a mouth, or a seam where two such deformers
+    meet. With image pairing a stroke that is the reference's image moved
+    rigidly gives a target that is the reference moved rigidly.
 
     Parameters
     ----------
@@ -413,6 +487,9 @@ def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
         World points.
     stroke : (m, 2) float
         Canvas pixels.
+    pairing : {"image", "even"}
+        The fractions of the stroke paired with the reference points: the
+        reference's image arc-length fractions, or the paper's even ones.
 
     Returns
     -------
@@ -422,14 +499,21 @@ def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
     camera = as_camera(camera)
     reference = as_points(reference, "reference", min_count=2)
     stroke = as_stroke(stroke, "target stroke")
+    if pairing not in PAIRINGS:
+        raise InputError(f"pairing must be one of {PAIRINGS}, got {pairing!r}")
     reference_pixels, depth = camera.project(reference)
     if np.any(depth <= camera.near):
         raise InputError("the reference curve is behind this camera, so the target cannot be placed at its "
                          "depth: turn the camera back towards the region before drawing the target")
-    # The paper's pairing, the same as posing's correspondence="fixed": even arc-length
-    # fractions of the (reversal-ruled) stroke, each at its reference point's distance.
+    # Arc-length fractions of the (reversal-ruled) stroke, each put at its reference
+    # point's distance; "even" is the paper's pairing and posing's correspondence="fixed".
     drawn = TargetCurve(orient_like(stroke, reference_pixels))    # refuses a stroke of zero length
-    target = fixed_targets(CameraModel(camera), drawn, reference)
+    fractions = None
+    if pairing == "image":
+        steps = np.linalg.norm(np.diff(reference_pixels, axis=0), axis=1)
+        if steps.sum() > 0:
+            fractions = np.concatenate([[0.0], np.cumsum(steps)]) / steps.sum()
+    target = fixed_targets(CameraModel(camera), drawn, reference, fractions)
     target_depth = camera.project(target)[1]
     if np.any(target_depth <= camera.near) or np.any(target_depth >= camera.far):
         raise InputError("the target stroke does not reach the mesh's depth range in this view (its ends run "
@@ -440,6 +524,7 @@ def target_curve(camera: Camera, reference, stroke) -> np.ndarray:
 # ----------------------------------------------------------------- all four
 def make_deformer(mesh, camera: Camera, general_lasso, specific_lasso, target_stroke, reference_stroke=None, *,
                   target_camera: Camera | None = None, name: str = "deformer", candidates=None,
+                  pairing: str = "image", falloff: str = "smooth", behind: float | None = BEHIND,
                   **options) -> SketchDeformer:
     """One deformer from the four strokes of §3.2 (Figure 4).
 
@@ -458,15 +543,23 @@ def make_deformer(mesh, camera: Camera, general_lasso, specific_lasso, target_st
     name : str
     candidates : optional
         Vertices that may be selected (see :func:`select_general`).
+    pairing : {"image", "even"}
+        How the target stroke is paired with the reference (:func:`target_curve`).
+    falloff : {"smooth", "paper"}
+        How the weights fall between the regions (:func:`select_specific`).
+    behind : float or None
+        How deep behind the seen surface V_g may reach (:func:`select_general`).
     **options
         Passed to :class:`SketchDeformer` (``interpolation``, ``sphere``,
         ``constraint``, ``bounds``, ``threshold_px``).
     """
     vertices, faces = _mesh_arrays(mesh)
-    regions = select_regions((vertices, faces), camera, general_lasso, specific_lasso, candidates=candidates)
+    regions = select_regions((vertices, faces), camera, general_lasso, specific_lasso, candidates=candidates,
+                             falloff=falloff, behind=behind)
     if reference_stroke is None:
         reference = estimate_reference_curve(vertices, regions)
     else:
         reference = reference_from_stroke(Surface(vertices, faces), camera, reference_stroke)
-    target = target_curve(camera if target_camera is None else target_camera, reference, target_stroke)
+    target = target_curve(camera if target_camera is None else target_camera, reference, target_stroke,
+                          pairing=pairing)
     return SketchDeformer(vertices, regions, reference, target, camera, name=name, **options)

@@ -9,10 +9,12 @@ and pose every frame (:mod:`.sequence`), giving an :class:`Animation`
 ``video`` extra), :mod:`.head_motion` removes the head's motion before eq. 8,
 :mod:`.filters` holds the flow's drift with the detector, :mod:`.offsets`
 poses each feature with a free image shift, :mod:`.auto` chains it all
-(:func:`animate_video`), and :mod:`.batch` runs it on many clips, on any
-executor (:func:`animate_clips`). :mod:`.clip_source` plays a clip to live
-callbacks as a camera would (:class:`ClipSource`), decoding what pages send
-with :mod:`.frames`.
+(:func:`animate_video`), :mod:`.batch` runs it on many clips, on any
+executor (:func:`animate_clips`), and :mod:`.live` runs the same steps one
+frame at a time as a camera sends them (:class:`LivePipeline`).
+:mod:`.clip_source` plays a clip to live callbacks as a camera would
+(:class:`ClipSource`), decoding what pages send with :mod:`.frames`;
+:mod:`.corrections` and :mod:`.recording` are what a puppet session adds.
 """
 from .animation import Animation, smooth_poses
 from .auto import (
@@ -31,7 +33,8 @@ from .clip_source import ClipSource
 from .detect import STABLE_LANDMARKS_68, automatic_curves, detect_landmarks, detector_available
 from .filters import blend_landmarks, filter_tracks, one_euro
 from .head_motion import HEAD_MODELS, fit_head_motion, remove_head_motion
-from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks
+from .landmarks import FEATURE_NAMES, LANDMARK_LAYOUTS, curves_from_landmarks, inner_lip_gap
+from .live import LivePipeline, LiveStep
 from .mesh_landmarks import MeshLandmarks, find_landmarks
 from .offsets import animate_with_offsets
 from .reading import Video, read_video
@@ -50,4 +53,4 @@ __all__ = ["Video", "read_video", "TrackedCurves", "track_curves", "draw_tracks"
            "measurable_shapes", "ICT_VIDEO_FIFTEEN", "one_euro", "filter_tracks", "blend_landmarks",
            "animate_with_offsets", "rig_landmarks", "lip_crossing_shapes", "find_landmarks", "MeshLandmarks",
            "animate_clips",
-           "ClipResult", "write_animation", "ClipSource"]
+           "ClipResult", "write_animation", "LivePipeline", "LiveStep", "inner_lip_gap", "ClipSource"]
