@@ -8,11 +8,13 @@ The PuppetTool page (``tests/browser_app/puppet.ipynb``, served by Voila as
 checks that frames reach the kernel and are posed, that the page never has
 more than one frame in flight (on the websocket, and by the page's own
 count), that the latency the page measures from a frame's capture to its
-acknowledgement (which follows the frame's mesh) is at most 150 ms median,
-and that stopping, restarting and closing the page each leave the kernel
-clean (and, where it survives the page, say so). A denied camera (``--deny-permission-prompts``) gives its
-sentence (the bare Webcam page, Voila); the same page sends frames under
-JupyterLab 4 and Notebook 7.
+acknowledgement (which follows the frame's mesh) stays bounded (a second
+would mean frames queue somewhere: the figure itself is a benchmark's, written
+to the artifacts, not a bar a loaded machine could trip), and that stopping,
+restarting and closing the page each leave the kernel clean (and, where it
+survives the page, say so). A denied camera (``--deny-permission-prompts``)
+gives its sentence (the bare Webcam page, Voila); the same page sends frames
+under JupyterLab 4 and Notebook 7.
 
 The figures go to ``artifacts/browser/puppet_figures.json`` with a
 screenshot of the face following the clip.
@@ -56,7 +58,8 @@ if not CLIP.is_file() or not (Path(os.environ["SKETCHRIG_DATA"]) / "ict-facekit"
 
 #: Frames posed before the figures are read (about 10 s of a 25 fps camera at the rates seen here).
 FRAMES = 120
-LATENCY_MEDIAN_MS = 150.0
+#: A median latency above this means frames wait in a queue (one in flight takes 25-150 ms here).
+QUEUED_MS = 1000.0
 
 
 @pytest.fixture(scope="module")
@@ -113,7 +116,7 @@ def test_the_puppet_follows_the_fake_camera_and_stop_restart_close_leave_the_ker
             "meshes_sent": state["sent_meshes"], "webgl_uploads": uploads, "load_average": os.getloadavg()[0],
         }
         (browser_artifacts / "puppet_figures.json").write_text(json.dumps(figures, indent=1))
-        assert state["latency_median"] <= LATENCY_MEDIAN_MS, figures
+        assert state["latency_median"] <= QUEUED_MS, figures
         assert state["sent_meshes"] >= len(posed) - 1  # each posed frame's mesh went with it (paced by the camera)
 
         # Stop: the page stops the camera and reports; nothing stays running in the kernel.
@@ -166,7 +169,7 @@ def test_the_webcam_sends_frames_in_jupyterlab_and_notebook_7(tmp_path, camera_f
                          "30 frames in the kernel")
         assert state["shape"] == [240, 320, 3] and state["status"].startswith("Camera on")
         assert state["ids"] == sorted(state["ids"]) and backlog(page)[0] == 1
-        assert state["latency_median"] is not None and state["latency_median"] <= LATENCY_MEDIAN_MS
+        assert state["latency_median"] is not None and state["latency_median"] <= QUEUED_MS
         assert state["watching"]
         # Closing the page: the camera's last message says so, and nothing is left scheduled.
         page.goto("about:blank")

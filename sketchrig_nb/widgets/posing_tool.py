@@ -411,11 +411,13 @@ class PosingTool(PosingSession, ToolBase):
         self._reference_used = True
         self.counts["target"] += 1
         self.reach = self._judge_reach(stroke, result.x)
-        self.say(self._posed_sentence(result, compiled))
         self._commit_pose(result.x, "pose")
         # After the commit, which clears the layer of the pose before.
         self.viewport.set_overlays("reach", [Overlay(segment, COLORS["missed"], 3.0) for segment in
                                              self.reach.segments] if self.reach.beyond else [])
+        # Last: the sentence describes the pose now kept, so nothing reads "posed" beside the pose before it
+        # (the browser tests' state file is written on each change and read by what it says).
+        self.say(self._posed_sentence(result, compiled))
 
     def _judge_reach(self, stroke, x) -> Reach:
         """How pose ``x`` meets the target ``stroke``: shapes at their limits, samples not followed."""
