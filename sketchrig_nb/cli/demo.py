@@ -48,7 +48,7 @@ def voila_options(cull_after: float = CULL_AFTER, max_kernels: int = MAX_KERNELS
       ends after ``cull_after`` idle seconds, checked every quarter of that (0: never);
     - at most ``max_kernels`` kernels (:class:`sketchrig_nb.demo_app.kernels.DemoKernelManager`);
     - kernel messages sent at once, Nagle's algorithm off (:mod:`sketchrig_nb.demo_app.websocket`: a live
-      tool's replies otherwise wait about 40 ms each).
+      tool's replies otherwise wait for the browser's delayed TCP acknowledgement).
 
     Parameters
     ----------

@@ -4,14 +4,11 @@ jupyter_server (2.x) and Voila (0.5) leave Nagle's algorithm on for the
 kernel's websocket. A kernel answers a message with several small ones in a
 row (the ``busy`` status, the comm's reply, the ``idle`` status); with Nagle
 on, each one after the first waits until the browser acknowledges the first,
-and browsers delay a bare TCP acknowledgement by about 40 ms. Measured with
-:class:`~sketchrig_nb.widgets.Webcam` on 127.0.0.1 (Voila 0.5.13, Chromium):
-a frame's acknowledgement reached the page 44 ms after the kernel sent it
-(the kernel's own round trip is 2-3 ms), so a frame's round trip was about
-50 ms and half the frames of a 25 fps camera were dropped; with
-``TCP_NODELAY`` the round trip is about 10 ms and none are. Tornado documents
-the remedy: ``WebSocketHandler.set_nodelay(True)`` once the connection is
-up.
+and browsers delay a bare TCP acknowledgement (Linux's delayed ACK). A live
+tool then waits that long for every reply, several times its own work, and a
+camera loses frames to it (the site's Benchmarks page, *Live*, has the
+figures). Tornado documents the remedy: ``WebSocketHandler.set_nodelay(True)``
+once the connection is up.
 
 Both servers take the class as configuration, so no code is patched:
 

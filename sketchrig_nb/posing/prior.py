@@ -246,7 +246,7 @@ def opposing_pairs(jacobian, cosine: float = -0.5) -> list[tuple[int, int]]:
     live = norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300)
     unit = np.where(live, columns / np.where(live, norms, 1.0), 0.0)
     # einsum, not BLAS: OpenBLAS splits this product (3N x d by d) over threads, and on a busy machine
-    # waiting for the other core cost 20 to 40 ms where one thread takes 0.2 (a video's layout finds it once).
+    # waiting for the other core costs a hundred times the product itself (a video's layout finds it once).
     similarity = np.einsum("ri,rj->ij", unit, unit)
     i, j = np.nonzero(np.triu(similarity < cosine, k=1))
     return [(int(a), int(b)) for a, b in zip(i, j)]

@@ -57,13 +57,12 @@ from .tracking import FlowFrame, FlowSettings, FlowStart, TrackedCurves, flow_st
 __all__ = ["LivePipeline", "LiveStep", "LIVE_GAIN", "DETECT_EVERY"]
 
 #: The landmarks' pull on the flow's estimate each frame (:func:`~.filters.blend_step`'s g).
-#: The offline pipeline estimates g per curve from the whole clip and finds 0.7-1.0 on GRID's
-#: speakers; a live one has not seen the clip, so it takes a value in that range.
+#: The offline pipeline estimates g per curve from the whole clip and finds 0.7-1.0 on the
+#: speakers of the site's benchmarks; a live one has not seen the clip, so it takes a value in that range.
 LIVE_GAIN = 0.8
 
-#: Frames between runs of the face finder: it takes about 20 ms on a 320 x 240 frame here, the
-#: landmark fit in a known box 3 ms and the optical flow 2 ms, so one frame in five keeps the
-#: mean cost of finding the face under 5 ms a frame.
+#: Frames between runs of the face finder: it costs about seven times the landmark fit in a known
+#: box, and more than the fit, the flow and the pose together, so it runs on one frame in five.
 DETECT_EVERY = 5
 
 #: Fewest stable points the flow must hold for the head's pose (PnP needs 6 of its 8).

@@ -12,13 +12,10 @@ front end as a prebuilt extension for JupyterLab 4, Notebook 7 and Voila,
 and carries binary buffers both ways (``model.send`` / ``Widget.send``).
 ipywebrtc, the older option, was last released in 2021.
 
-Why JPEG by default, measured (a GRID clip as Chromium's fake camera, Voila
-on 127.0.0.1, the kernel only acknowledging): a 320x240 frame is 307 kB as
-RGBA and about 8 kB as JPEG at quality 0.8, which OpenCV decodes in 1.1 ms.
-The round trip on the websocket was 11 ms median with JPEG and 24 ms with
-RGBA, and capture to acknowledgement 27 ms against 36 ms: the 40-fold bytes
-cost more than the encoding, even on the same machine, and a remote server
-would carry 7.7 MB/s of RGBA at 25 fps. ``encoding="rgba"`` is there for
+Why JPEG by default: a 320x240 frame is about forty times smaller as JPEG
+than as RGBA, and the bytes cost more than the encoding and decoding even on
+one machine (measured: the site's Benchmarks page, *Live*); a remote server
+would carry megabytes a second of RGBA. ``encoding="rgba"`` is there for
 exact pixels.
 
 The kernel holds no thread and no queue: a frame is handled in the comm's
@@ -29,7 +26,7 @@ runs, a check on the kernel's event loop says when the page goes quiet (see
 
 The latency figures assume the server sends kernel messages at once:
 serve with :class:`~sketchrig_nb.demo_app.websocket.NoDelayWebsocketConnection`
-(``sketchrig demo`` does), or each acknowledgement waits about 40 ms.
+(``sketchrig demo`` does), or each acknowledgement waits for the browser's delayed TCP acknowledgement.
 """
 from __future__ import annotations
 
