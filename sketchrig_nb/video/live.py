@@ -68,10 +68,6 @@ DETECT_EVERY = 5
 #: Fewest stable points the flow must hold for the head's pose (PnP needs 6 of its 8).
 _HEAD_POINTS = 6
 
-#: Statuses a :class:`LiveStep` reports.
-STATUSES = ("no face", "neutral", "posed")
-
-
 @dataclass(frozen=True)
 class LiveStep:
     """What :meth:`LivePipeline.push` made of one frame.
@@ -161,7 +157,7 @@ class LivePipeline:
     neutral_seconds : float
         Seconds of frames the neutral is chosen from (> 0).
     gain : float or (C_tracked,) float
-        The detector's pull in [0, 1] in a frame it runs (:data:`LIVE_GAIN`); one
+        The landmarks' pull in [0, 1] on the flow's estimate each frame (:data:`LIVE_GAIN`); one
         per tracked curve (:data:`~.auto.TRACKED_CURVES` order, then posed
         curves not among them) to match an offline run's.
     stable_gain : float, optional
@@ -226,7 +222,7 @@ class LivePipeline:
         ----------
         image : (H, W, 3) uint8
             The frame, in OpenCV's BGR order. A frame of another size than
-            the last starts tracking afresh (the neutral is kept only for the same size).
+            the last starts afresh, as :meth:`reset` (a new camera: tracking and neutral).
 
         Returns
         -------
