@@ -15,7 +15,7 @@ import numpy as np
 
 from ..curves import triangle_smooth
 
-__all__ = ["StrokeCapture", "Throttle", "smooth_stroke", "thin_points", "MAX_STROKE_POINTS"]
+__all__ = ["StrokeCapture", "Throttle", "smooth_stroke", "thin_points", "cancel_timer", "MAX_STROKE_POINTS"]
 
 #: Most positions a stroke or lasso keeps (:class:`StrokeCapture`, :func:`thin_points`).
 MAX_STROKE_POINTS = 2048
@@ -278,16 +278,7 @@ class Throttle:
         if self._scheduled is not None:
             handle, loop = self._scheduled
             self._scheduled = None
-            # A timer set from another thread's loop is cancelled on that loop: asyncio's
-            # handles are not thread-safe.
-            try:
-                running = asyncio.get_running_loop()
-            except RuntimeError:
-                running = None
-            if running is loop:
-                handle.cancel()
-            elif not loop.is_closed():
-                loop.call_soon_threadsafe(handle.cancel)
+            cancel_timer(handle, loop)
 
     def _run(self, args, kwargs):
         self.calls += 1
@@ -313,3 +304,19 @@ class Throttle:
             self._scheduled = None
             if self._pending is not None:
                 self.release()
+
+
+def cancel_timer(handle, loop) -> None:
+    """Cancel an asyncio timer ``handle`` of ``loop`` from any thread.
+
+    A timer set from another thread's loop is cancelled on that loop:
+    asyncio's handles are not thread-safe. A closed loop runs nothing more.
+    """
+    try:
+        running = asyncio.get_running_loop()
+    except RuntimeError:
+        running = None
+    if running is loop:
+        handle.cancel()
+    elif not loop.is_closed():
+        loop.call_soon_threadsafe(handle.cancel)

@@ -41,6 +41,7 @@ import traitlets
 
 from .._validation import InputError, as_number, as_whole
 from ..video.frames import ENCODINGS, FrameCallbacks, decode_frame
+from ._events import cancel_timer
 from ._webcam_js import ESM
 
 __all__ = ["Webcam", "CAMERA_ERRORS", "SILENCE_SECONDS"]
@@ -211,14 +212,7 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
             return
         handle, loop = self._watch
         self._watch = None
-        try:
-            running = asyncio.get_running_loop()
-        except RuntimeError:
-            running = None
-        if running is loop:
-            handle.cancel()
-        elif not loop.is_closed():
-            loop.call_soon_threadsafe(handle.cancel)  # asyncio handles belong to their loop's thread
+        cancel_timer(handle, loop)
 
     def _check_silence(self):
         with self._lock:
