@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 #: Face-mesh vertex pairs across the inner lips, left corner to right, matching
-#: dlib's 61-67, 62-66, 63-65 (the pairs ``bench_grid.lip_gap`` measures).
+#: dlib's 61-67, 62-66, 63-65 (the pairs ``video.inner_lip_gap`` measures).
 INNER_UP, INNER_DOWN = [82, 13, 312], [87, 14, 317]
 
 #: The face-mesh vertex at each of the 68 Multi-PIE landmarks (jaw 0-16, brows 17-26, nose 27-35,

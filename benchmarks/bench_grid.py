@@ -48,15 +48,11 @@ import numpy as np
 from sketchrig_nb import datasets
 from sketchrig_nb.posing import backend
 from sketchrig_nb.video import animate_video, detect_landmarks, read_video
+from sketchrig_nb.video import inner_lip_gap as lip_gap
 from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN as ICT_FIFTEEN
 
 UNTRACKED = {"lips": ("brow", "eye"), "face": ()}
 INNER_UP, INNER_DOWN = [61, 62, 63], [67, 66, 65]
-
-
-def lip_gap(points):
-    """(F,) mean inner-lip gap of (F, 68, 2 or 3) landmarks."""
-    return np.linalg.norm(points[:, INNER_UP] - points[:, INNER_DOWN], axis=-1).mean(axis=1)
 
 
 def run_clip(video, rig, curve_set, head_motion, measured, second_gap=None, repeat=1, measure_ids=None, **options):

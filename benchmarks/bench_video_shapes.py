@@ -25,11 +25,11 @@ import argparse
 from dataclasses import replace
 
 import numpy as np
-from bench_grid import lip_gap
 
 from sketchrig_nb import datasets
 from sketchrig_nb.posing.backend import warm_up
 from sketchrig_nb.video import animate_video, detect_landmarks, read_video
+from sketchrig_nb.video import inner_lip_gap as lip_gap
 from sketchrig_nb.video.auto import ICT_VIDEO_FIFTEEN
 from sketchrig_nb.video.sequence import VIDEO_PRIOR
 

@@ -446,10 +446,7 @@ def test_animate_video_with_no_coordinates_follows_the_speakers_lips():
         pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit")
     rig = load_ict_facekit(ict_facekit_path(), ICT_VIDEO_FIFTEEN)
     video = read_video(grid_clip().frames[:50])
-    inner = [61, 62, 63], [67, 66, 65]
-
-    def gap(points):
-        return np.linalg.norm(points[:, inner[0]] - points[:, inner[1]], axis=-1).mean(axis=1)
+    from sketchrig_nb.video import inner_lip_gap as gap
 
     speaker = gap(detect_landmarks(video))
     results = {}
@@ -759,10 +756,7 @@ def test_every_shape_of_a_rig_follows_the_speakers_lips():
     from sketchrig_nb.video import animate_video, detect_landmarks, rig_landmarks
     if ict_facekit_path() is None or grid_path() is None or not (grid_path() / "lwbsza.mpg").exists():
         pytest.skip("SKETCHRIG_DATA holds no ICT-FaceKit or no grid/lwbsza.mpg")
-    inner = [61, 62, 63], [67, 66, 65]
-
-    def gap(points):
-        return np.linalg.norm(points[:, inner[0]] - points[:, inner[1]], axis=-1).mean(axis=1)
+    from sketchrig_nb.video import inner_lip_gap as gap
 
     for clip, rig, least in (("lwbsza", load_ict_facekit(ict_facekit_path()), 0.85),
                              ("lbax4n", datasets.demo_face(), 0.8)):

@@ -164,12 +164,8 @@ def detect_image_landmarks(image, upsample: int = 1):
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         raise InputError(f"image must be (H, W, 3) uint8 RGB, got {image.dtype} of shape {image.shape}")
-    finder, predictor, _ = _load()
-    rgb = np.ascontiguousarray(image)
-    box = _largest(finder(rgb, int(upsample)))
-    if box is None:
-        return None
-    return np.array([(p.x + 0.5, p.y + 0.5) for p in predictor(rgb, box).parts()], dtype=np.float64)
+    landmarks, _, _ = detect_frame(image, None, upsample)
+    return landmarks
 
 
 def automatic_curves(video, frame: int = 0, names=None, landmarks=None) -> tuple[dict, np.ndarray]:
@@ -209,12 +205,11 @@ def automatic_curves(video, frame: int = 0, names=None, landmarks=None) -> tuple
         video = read_video(video)
         if int(frame) != frame or not 0 <= frame < video.count:
             raise InputError(f"frame must be an index in 0..{video.count - 1}, got {frame}")
-        finder, predictor, _ = _load()
-        rgb = np.ascontiguousarray(video.rgb(int(frame)))
-        box = _largest(finder(rgb, 0)) or _largest(finder(rgb, 1))
-        if box is None:
+        rgb = video.rgb(int(frame))
+        landmarks = detect_frame(rgb)[0]
+        landmarks = detect_frame(rgb, upsample=1)[0] if landmarks is None else landmarks
+        if landmarks is None:
             raise InputError(f"no face found in frame {frame}; draw the curves by hand instead")
-        landmarks = np.array([(p.x + 0.5, p.y + 0.5) for p in predictor(rgb, box).parts()], dtype=np.float64)
     landmarks = np.asarray(landmarks, dtype=np.float64)
     if landmarks.shape != (68, 2) or not np.all(np.isfinite(landmarks)):
         raise InputError(f"landmarks must be finite (68, 2) pixels, got shape {landmarks.shape}")

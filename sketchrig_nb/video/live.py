@@ -68,6 +68,7 @@ DETECT_EVERY = 5
 #: Fewest stable points the flow must hold for the head's pose (PnP needs 6 of its 8).
 _HEAD_POINTS = 6
 
+
 @dataclass(frozen=True)
 class LiveStep:
     """What :meth:`LivePipeline.push` made of one frame.
@@ -195,6 +196,12 @@ class LivePipeline:
         self.rig = rig
         self.landmark_ids = rig_landmarks(rig) if landmark_vertices is None else np.asarray(landmark_vertices)
         self.camera, references, active = posing_setup(rig, self.landmark_ids, self.names, camera)
+        #: Each posed curve's column among the tracked ones.
+        self._columns = tuple(self.tracked.index(n) for n in self.names)
+        # The rigid head PnP fits: its stable landmarks on the rest mesh, in OpenCV's axes, and their
+        # columns among the tracked stable points (head_motion.fit_head_pose's).
+        self._head_columns = [STABLE_LANDMARKS_68.index(k) for k in HEAD_POSE_LANDMARKS_68]
+        self._head_model = rig.rest_vertices[self.landmark_ids[list(HEAD_POSE_LANDMARKS_68)]] * [1.0, -1.0, -1.0]
         drawn = reference_strokes(rig, self.camera, references)
         self._drawn = tuple(drawn[n] for n in self.names)
         self._job, self._anchor = _posing_job(rig, self.camera, references, active, offsets)
@@ -245,7 +252,6 @@ class LivePipeline:
             self._tracking = None
             return self._held(index, "no face", "No face in view: look at the camera.", clock, detected)
         self._tracking = tracking
-        head = tracking.head
         if self._neutral is None:
             self._collect(tracking)
             if self._neutral is None:
@@ -253,7 +259,7 @@ class LivePipeline:
                 return self._held(index, "neutral", f"Hold a neutral face: {left:.1f} s to go.", clock, detected)
         if self.reference_frame is None:
             self._neutral = self._closer_mouth(tracking, index)
-        targets, lost = self._targets(tracking, head)
+        targets, lost = self._targets(tracking)
         clock.lap("head_motion")
         x_full, _, pixel_error, message = pose_frame(self._job, self._x, list(targets), lost, self._cache)
         self._x = x_full
@@ -309,10 +315,9 @@ class LivePipeline:
 
     def _head_pose(self, tracking, guess):
         """The head's (rvec, tvec) in this frame, from the previous (:func:`~.head_motion.head_pose_step`)."""
-        columns = [STABLE_LANDMARKS_68.index(k) for k in HEAD_POSE_LANDMARKS_68]
-        model = self.rig.rest_vertices[self.landmark_ids[list(HEAD_POSE_LANDMARKS_68)]] * [1.0, -1.0, -1.0]
+        columns = self._head_columns
         valid = tracking.flow.stable_valid[columns] & np.isfinite(tracking.stable[columns]).all(axis=1)
-        return head_pose_step(model, tracking.stable[columns], valid, self._matrix(tracking), guess)
+        return head_pose_step(self._head_model, tracking.stable[columns], valid, self._matrix(tracking), guess)
 
     def _matrix(self, tracking) -> np.ndarray:
         width, height = tracking.settings.size
@@ -343,18 +348,22 @@ class LivePipeline:
         rotation, translation = cv2.Rodrigues(reference.head[0])[0], reference.head[1].ravel()
         matrix = self._matrix(reference)
         eq8, on_head, pixels = [], [], []
-        for name in self.names:
-            c = self.tracked.index(name)
+        for k, (name, c) in enumerate(zip(self.names, self._columns)):
             depth = self.rig.rest_vertices[self.landmark_ids[spec[name]]]
             lifted = lift_to_head(reference.estimate[c], depth, rotation, translation, matrix)
             own = window[mouth] if name in MOUTH_CURVES else reference
-            steady = _stabilised(own, c, lifted, reference.estimate[c], matrix)
-            eq8.append(Eq8Curve.fitted(name, steady, self._drawn[len(eq8)], np.ones(2), 1.0))
+            eq8.append(self._eq8(k, own, lifted, reference.estimate[c], matrix))
             on_head.append(lifted)
             pixels.append(reference.estimate[c])
         return _Neutral(tuple(eq8), tuple(on_head), tuple(pixels), frame, mouth, self._mouth_gap(window[mouth]))
 
+    def _eq8(self, k, tracking, on_head, pixels, matrix) -> Eq8Curve:
+        """Eq. 8 for posed curve k, with ``tracking``'s frame (its head motion removed) as the curve's reference."""
+        steady = _stabilised(tracking, self._columns[k], on_head, pixels, matrix)
+        return Eq8Curve.fitted(self.names[k], steady, self._drawn[k], np.ones(2), 1.0)
+
     def _mouth_gap(self, tracking) -> float:
+        """The outer lips' gap (px, :func:`~.retargeting.mouth_gap`) in ``tracking``'s frame."""
         upper, lower = self.tracked.index("outer_upper_lip"), self.tracked.index("outer_lower_lip")
         return float(mouth_gap(tracking.estimate[upper], tracking.estimate[lower]))
 
@@ -372,18 +381,15 @@ class LivePipeline:
         matrix, eq8 = self._matrix(tracking), list(self._neutral.eq8)
         for k, name in enumerate(self.names):
             if name in MOUTH_CURVES:
-                c = self.tracked.index(name)
-                steady = _stabilised(tracking, c, self._neutral.on_head[k], self._neutral.pixels[k], matrix)
-                eq8[k] = Eq8Curve.fitted(name, steady, self._drawn[k], np.ones(2), 1.0)
+                eq8[k] = self._eq8(k, tracking, self._neutral.on_head[k], self._neutral.pixels[k], matrix)
         return dataclasses.replace(self._neutral, eq8=tuple(eq8), mouth_frame=index, mouth_gap=gap)
 
-    def _targets(self, tracking, head) -> tuple:
+    def _targets(self, tracking) -> tuple:
         """((C, n, 2) eq. 8 targets of the posed curves, (C,) lost) for this frame."""
         matrix = self._matrix(tracking)
         strokes, lost = [], []
-        for k, name in enumerate(self.names):
-            c = self.tracked.index(name)
-            steady = _stabilised(tracking, c, self._neutral.on_head[k], self._neutral.pixels[k], matrix, head)
+        for k, c in enumerate(self._columns):
+            steady = _stabilised(tracking, c, self._neutral.on_head[k], self._neutral.pixels[k], matrix)
             strokes.append(self._neutral.eq8[k].strokes(steady))
             lost.append(not tracking.flow.valid[c].any())
         return np.stack(strokes), np.array(lost)
@@ -475,8 +481,8 @@ def _reseeded(flow: FlowFrame, detected) -> FlowFrame:
     return dataclasses.replace(flow, points=points, valid=flow.valid | lost[:, None])
 
 
-def _stabilised(tracking: _Tracking, c: int, on_head, reference_pixels, matrix, head=None) -> np.ndarray:
+def _stabilised(tracking: _Tracking, c: int, on_head, reference_pixels, matrix) -> np.ndarray:
     """(P, 2) curve c's pixels with the head's motion since the neutral removed (eq. 8's input)."""
-    rvec, tvec = tracking.head if head is None else head
+    rvec, tvec = tracking.head
     rotation = cv2.Rodrigues(rvec)[0]
     return tracking.estimate[c] - head_only_pixels(on_head, rotation, tvec.ravel(), matrix) + reference_pixels
