@@ -554,12 +554,14 @@ def make_deformer(mesh, camera: Camera, general_lasso, specific_lasso, target_st
         ``constraint``, ``bounds``, ``threshold_px``).
     """
     vertices, faces = _mesh_arrays(mesh)
-    regions = select_regions((vertices, faces), camera, general_lasso, specific_lasso, candidates=candidates,
+    # One ray-casting structure for the general lasso's depth rule and the sketched reference.
+    surface = mesh if isinstance(mesh, Surface) else Surface(vertices, faces)
+    regions = select_regions(surface, camera, general_lasso, specific_lasso, candidates=candidates,
                              falloff=falloff, behind=behind)
     if reference_stroke is None:
         reference = estimate_reference_curve(vertices, regions)
     else:
-        reference = reference_from_stroke(Surface(vertices, faces), camera, reference_stroke)
+        reference = reference_from_stroke(surface, camera, reference_stroke)
     target = target_curve(camera if target_camera is None else target_camera, reference, target_stroke,
                           pairing=pairing)
     return SketchDeformer(vertices, regions, reference, target, camera, name=name, **options)

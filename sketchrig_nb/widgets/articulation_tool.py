@@ -319,7 +319,7 @@ class ArticulationTool(ArticulationSession, ToolBase):
     def set_general_lasso(self, lasso) -> None:
         """Step 1: select V_g with a lasso (n, 2) pixels; restarts this deformer."""
         lasso = thin_points(lasso)                     # a selection's cost grows with the lasso's length
-        general = select_general((self.rest_vertices, self.faces), self.camera, lasso, candidates=self.candidates)
+        general = select_general(self._surface, self.camera, lasso, candidates=self.candidates)
         self._clear_steps()
         self.general, self.lassos["general"] = general, np.asarray(lasso, dtype=np.float64)
         self.step_cameras["lassos"] = self.camera
