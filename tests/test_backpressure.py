@@ -354,3 +354,34 @@ def test_an_orbit_reported_while_the_kernel_sets_the_camera_is_not_dropped(monke
     # The page reports in its frame, the world moved by -viewport.origin (the camera's target).
     assert np.allclose(viewport.camera.position, np.add(reported, viewport.origin)), "the page's orbit was dropped"
     assert np.allclose(viewport.three_camera.position, reported)
+
+
+def test_shown_reports_the_tag_of_the_positions_the_page_applied_and_skips_replaced_ones(setup):
+    rig, viewport, page, clock = setup
+    shown = []
+    viewport.on_stroke(shown.append, "shown")
+    viewport.set_vertices(pose(rig, 0.1), tag=1)          # goes at once
+    viewport.set_vertices(pose(rig, 0.2), tag=2)          # waits for the page...
+    viewport.set_vertices(pose(rig, 0.3), tag=3)          # ...and is replaced before it went
+    assert len(page.inbox) == 1 and shown == []
+    clock.now += 0.01
+    page.apply()                                          # 1 applied: 3, the newest, goes
+    assert shown == [1] and len(page.inbox) == 1
+    page.apply()
+    assert shown == [1, 3]
+    clock.now += 1.0
+    viewport.set_vertices(pose(rig, 0.4))                 # untagged: nobody asked to hear of it
+    page.apply()
+    viewport.set_vertices(pose(rig, 0.4), tag=5)          # equal positions send nothing: nothing to show
+    assert shown == [1, 3] and page.inbox == []
+
+
+def test_shown_of_a_report_applied_by_the_comm_comes_after_the_lock_and_before_ready(setup):
+    rig, viewport, page, clock = setup
+    events = []
+    viewport.on_stroke(lambda tag: events.append(("shown", tag, viewport._geometry_lock._is_owned())), "shown")
+    viewport.on_stroke(lambda: events.append(("ready", None, viewport._geometry_lock._is_owned())), "ready")
+    viewport.set_vertices(pose(rig, 0.1), tag="frame 7")
+    page.inbox.clear()
+    viewport.geometry.attributes["position"].set_state({"version": 3})
+    assert events == [("shown", "frame 7", False), ("ready", None, False)]

@@ -5,12 +5,14 @@ The clip (``$SKETCHRIG_DATA/grid/bbaf2n.mpg``) is written at test time as a
 (``--use-fake-device-for-media-stream --use-file-for-fake-video-capture``).
 The PuppetTool page (``tests/browser_app/puppet.ipynb``, served by Voila as
 ``sketchrig demo`` serves) is started with its *Start* button; the test
-checks that frames reach the kernel and are posed, that the page never has
-more than one frame in flight (on the websocket, and by the page's own
-count), that the latency the page measures from a frame's capture to its
-acknowledgement (which follows the frame's mesh) stays bounded (a second
-would mean frames queue somewhere: the figure itself is a benchmark's, written
-to the artifacts, not a bar a loaded machine could trip), and that stopping,
+checks that frames reach the kernel and are posed, that the face's lip gap
+follows the offline ``animate_video`` of the same clip (each frame posed is
+matched to the clip's frame by its thumbnail), that the page never has more
+than one frame in flight (on the websocket, and by the page's own count),
+that the latency the page measures from a frame's capture to its mesh on the
+page stays bounded (a second would mean frames queue somewhere: the figure
+itself is a benchmark's, written to the artifacts, not a bar a loaded
+machine could trip), and that stopping,
 restarting and closing the page each leave the kernel clean (and, where it
 survives the page, say so). A denied camera (``--deny-permission-prompts``)
 gives its sentence (the bare Webcam page, Voila); the same page sends frames
@@ -41,6 +43,8 @@ from browser_support import (
     write_y4m,
 )
 
+from sketchrig_nb import datasets
+from sketchrig_nb.video import animate_video, inner_lip_gap, read_video
 from sketchrig_nb.widgets.webcam import CAMERA_ERRORS
 
 pytestmark = [pytest.mark.browser, pytest.mark.data]
@@ -60,6 +64,10 @@ if not CLIP.is_file() or not (Path(os.environ["SKETCHRIG_DATA"]) / "ict-facekit"
 FRAMES = 120
 #: A median latency above this means frames wait in a queue (one in flight takes 25-150 ms here).
 QUEUED_MS = 1000.0
+#: The issue's bar: the face's lip gap, live in the page against offline on the same clip.
+AGREEMENT = 0.8
+#: Thumbnail size of the page app (puppet_app.THUMBNAIL).
+THUMBNAIL = (40, 30)
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +76,65 @@ def camera_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("camera") / "bbaf2n.y4m"
     write_y4m(CLIP, path, size=(320, 240))
     return path
+
+
+def camera_thumbnails(path) -> np.ndarray:
+    """(F, 30, 40) float grey thumbnails of the .y4m the fake camera plays (as the page app makes them)."""
+    import cv2
+
+    data = Path(path).read_bytes()
+    header, _, body = data.partition(b"\n")
+    fields = {field[:1]: field[1:] for field in header.split()[1:]}
+    width, height = int(fields[b"W"]), int(fields[b"H"])
+    size = width * height * 3 // 2
+    frames = body.split(b"FRAME\n")[1:]
+    return np.stack([cv2.resize(np.frombuffer(frame[:size], np.uint8)[:width * height].reshape(height, width),
+                                THUMBNAIL, interpolation=cv2.INTER_AREA) for frame in frames]).astype(np.float64)
+
+
+def standard(images):
+    """Each image less its mean, over its deviation: the camera's colour conversions shift and scale grey."""
+    centred = images - images.mean(axis=(-2, -1), keepdims=True)
+    return centred / centred.std(axis=(-2, -1), keepdims=True)
+
+
+def posed_lines(state_path) -> list:
+    """The page app's lines of the frames posed (an unfinished last line left out)."""
+    path = Path(f"{state_path}.frames.jsonl")
+    lines = []
+    for line in path.read_text().splitlines():
+        try:
+            lines.append(json.loads(line))
+        except json.JSONDecodeError:
+            break
+    return lines
+
+
+def offline_agreement(lines, camera_file, names) -> float:
+    """Correlation of the face's lip gap as posed live in the page against animate_video of the clip.
+
+    ``names`` are the page's rig's shapes. Each frame posed is matched to the clip frame nearest its thumbnail (the
+    page sent it as JPEG): a frame between two alike ones gets either, whose
+    lip gaps are alike too.
+    """
+    import base64
+
+    import cv2
+
+    posed = [line for line in lines if line[2] == "posed"]
+    thumbs = camera_thumbnails(camera_file)
+    seen = np.stack([np.frombuffer(base64.b64decode(line[5]), np.uint8).reshape(THUMBNAIL[::-1])
+                     for line in posed]).astype(np.float64)
+    index = np.argmin(((standard(seen)[:, None] - standard(thumbs)[None]) ** 2).sum(axis=(2, 3)), axis=1)
+    capture = cv2.VideoCapture(str(CLIP))
+    clip = []
+    while (frame := capture.read())[0]:
+        clip.append(cv2.resize(frame[1], (320, 240), interpolation=cv2.INTER_AREA))
+    rig = datasets.load_ict_facekit(datasets.ict_facekit_path(), expressions=names, skin_only=True)
+    offline = animate_video(read_video(np.stack(clip)), rig).animation.x
+    offline_gap = inner_lip_gap(np.stack([rig.deform(x)[rig.landmarks] for x in offline]))
+    live_gap = np.array([line[4] for line in posed])
+    return float(np.corrcoef(live_gap, offline_gap[index])[0, 1])
 
 
 def state_of(path):
@@ -98,9 +165,10 @@ def test_the_puppet_follows_the_fake_camera_and_stop_restart_close_leave_the_ker
         assert state["status"].startswith("Camera on"), state["status"]
         most, now = backlog(page)
         assert most == 1 and now <= 1, f"frames outstanding on the wire: at most {most}, now {now}"
-        statuses = [frame[2] for frame in state["frames"]]
+        lines = posed_lines(state_path)
+        statuses = [frame[2] for frame in lines]
         assert statuses[0] == "neutral" and statuses[-1] == "posed", statuses
-        posed = [frame for frame in state["frames"] if frame[2] == "posed"]
+        posed = [frame for frame in lines if frame[2] == "posed"]
         jaw = np.array([frame[3] for frame in posed])
         assert np.ptp(jaw) > 0.05, f"the jaw did not move with the speaker: {jaw.round(3).tolist()}"
         assert state["lost"] == 0 and state["refused"] == 0
@@ -110,14 +178,19 @@ def test_the_puppet_follows_the_fake_camera_and_stop_restart_close_leave_the_ker
         figures = {
             "shapes": state["shapes"], "vertices": state["n_vertices"], "encoding": "jpeg",
             "frames_posed": state["frames_posed"], "frames_sent": state["sent"], "frames_dropped": state["dropped"],
-            "latency_median_ms": state["latency_median"], "latency_p95_ms": state["latency_p95"],
+            "capture_to_mesh_median_ms": state["mesh_latency_median"],
+            "capture_to_mesh_p95_ms": state["mesh_latency_p95"], "meshes_shown": state["shown"],
+            "capture_to_ack_median_ms": state["latency_median"], "capture_to_ack_p95_ms": state["latency_p95"],
+            "capture_to_ack_stages_ms": state["stages"],
             "kernel_pose_rate": state["pose_rate"],
             "kernel_ms_median": 1000 * float(np.median([f[1] for f in posed])),
             "meshes_sent": state["sent_meshes"], "webgl_uploads": uploads, "load_average": os.getloadavg()[0],
         }
+        figures["lip_gap_r_offline"] = offline_agreement(lines, camera_file, state["names"])
         (browser_artifacts / "puppet_figures.json").write_text(json.dumps(figures, indent=1))
+        assert figures["lip_gap_r_offline"] >= AGREEMENT, figures
+        assert state["mesh_latency_median"] is not None and state["mesh_latency_median"] <= QUEUED_MS, figures
         assert state["latency_median"] <= QUEUED_MS, figures
-        assert state["sent_meshes"] >= len(posed) - 1  # each posed frame's mesh went with it (paced by the camera)
 
         # Stop: the page stops the camera and reports; nothing stays running in the kernel.
         page.get_by_role("button", name="Stop").click()

@@ -131,23 +131,37 @@ def test_record_makes_an_animation_and_save_writes_csv_npz_and_glb(rig, tmp_path
     assert load_gltf_rig(tmp_path / "take1" / "puppet.glb").names == tuple(rig.names)
 
 
-def test_with_a_webcam_the_mesh_goes_before_the_frames_acknowledgement(rig):
+def test_with_a_webcam_frames_and_meshes_each_keep_their_own_back_pressure(rig):
+    """Each frame is acknowledged first and posed; a mesh goes once the page has the last one, always
+    the newest; the page hears which frame each mesh it has came from."""
+    from test_backpressure import FakePage
+
     webcam = Webcam()
     page = Page(webcam)
     tool = PuppetTool(rig, source=webcam, pipeline=StandInPipeline(rig, neutral_frames=0))
-    log = []
-    page.webcam.send = lambda content, buffers=None: log.append(("ack", content["id"]))
-    position = tool.viewport.geometry.attributes["position"]
-    position.observe(lambda change: log.append(("mesh", None)), names="array")
+    meshes = FakePage(tool.viewport)
     tool.start_button.click()
     assert webcam.running and "Asking the browser" in tool.message
     page.started()
-    for k in range(3):
-        page.frame(frame_image(k + 1), encoding="rgba")
-    assert log == [("mesh", None), ("ack", 0), ("mesh", None), ("ack", 1), ("mesh", None), ("ack", 2)]
+    page.frame(frame_image(1), encoding="rgba")
+    assert page.replies == [{"type": "ack", "session": "page-1", "id": 0}] and len(meshes.inbox) == 1
+    page.frame(frame_image(2), encoding="rgba")
+    page.frame(frame_image(3), encoding="rgba")           # the page still draws frame 0's mesh
+    assert [r["id"] for r in page.replies] == [0, 1, 2] and len(meshes.inbox) == 1
     assert tool.frames_posed == 3 and webcam.frames_received == 3
+    meshes.apply()                                        # frame 0's mesh drawn: frame 2's goes (1's never)
+    tool.viewport.flush()                                 # (the throttle's timer: no event loop here)
+    assert page.replies[-1] == {"type": "shown", "session": "page-1", "id": 0} and len(meshes.inbox) == 1
+    meshes.apply()
+    assert page.replies[-1] == {"type": "shown", "session": "page-1", "id": 2}
+    assert np.allclose(tool.viewport.vertices, rig.deform(tool._shown))
+    page.frame(frame_image(4), encoding="rgba", stats={"shown": 2, "mesh_median": 61.5, "mesh_p95": 80.0})
+    assert webcam.frames_shown == 2 and webcam.mesh_latency_median == 61.5 and webcam.mesh_latency_p95 == 80.0
+    tool._update_readout(force=True)
+    assert "capture to screen <b>62</b> ms" in tool.readout.value
     tool.stop_button.click()
-    assert not webcam.running and tool.message.startswith("Stopped: 3 frame(s) received")
+    assert not webcam.running and tool.message.startswith("Stopped: 4 frame(s) received")
+    assert "capture to screen median 62 ms" in tool.message
 
 
 def test_a_frame_the_pipeline_refuses_is_a_sentence_and_the_camera_goes_on(rig):

@@ -65,7 +65,7 @@ def camera():
     return webcam, page, received
 
 
-def test_a_frame_is_decoded_handed_to_the_callback_and_then_acknowledged(camera):
+def test_a_frame_is_acknowledged_as_it_is_taken_up_then_decoded_and_handed_to_the_callback(camera):
     webcam, page, received = camera
     order = []
     webcam.on_frame(lambda image, frame_id, captured: order.append(("callback", len(page.replies))))
@@ -74,7 +74,7 @@ def test_a_frame_is_decoded_handed_to_the_callback_and_then_acknowledged(camera)
     (got, frame_id, captured), = received
     assert got.shape == (240, 320, 3) and got.dtype == np.uint8 and np.array_equal(got, image)  # BGR kept
     assert frame_id == 0 and captured == 0.0
-    assert order == [("callback", 0)]                      # no acknowledgement before the callback
+    assert order == [("callback", 1)]                      # the page's next frame travels meanwhile
     assert page.replies == [{"type": "ack", "session": "page-1", "id": 0}]
     assert webcam.frames_received == 1 and webcam.frames_refused == 0
     page.frame(frame_image(4), encoding="jpeg")

@@ -46,7 +46,7 @@ class GeometryBackPressure:
     """Mixin of :class:`~sketchrig_nb.widgets.viewport.Viewport`: counting pushes sent and applied.
 
     The viewport sets ``sent``, ``applied``, ``acks``, ``ack_timeout``,
-    ``_version_base``, ``_last_version``, ``_sent_at``, ``_geometry_lock``
+    ``_version_base``, ``_last_version``, ``_sent_at``, ``_sent_tag``, ``_geometry_lock``
     (a ``threading.RLock``), ``_page_update`` (a ``threading.local``) and
     its throttled ``_push`` (holding that lock) before observing the
     position attribute, whose page updates go through
@@ -62,7 +62,7 @@ class GeometryBackPressure:
         dispatched once the lock is released.
         """
         local = self._page_update  # per thread: a report on one thread defers only its own "ready"
-        ready = False
+        ready, shown = False, None
         try:
             with self._geometry_lock:
                 local.depth = getattr(local, "depth", 0) + 1
@@ -72,12 +72,18 @@ class GeometryBackPressure:
                     local.depth -= 1
                     ready = local.depth == 0 and getattr(local, "ready", False)
                     if ready:
-                        local.ready = False
+                        local.ready, shown, local.shown = False, getattr(local, "shown", None), None
         finally:
             # Even when set_state raised after the acknowledgement was counted (another observer
             # failing): the viewport is ready for the next mesh, and its listeners are told.
             if ready:
-                self._dispatch("ready")
+                self._announce(shown)
+
+    def _announce(self, shown):
+        """Tell the listeners the page has the last mesh: "shown" with its tag (if it had one), then "ready"."""
+        if shown is not None:
+            self._dispatch("shown", shown)
+        self._dispatch("ready")
 
     def _on_position_sent(self, change):
         # The array trait compares values (np.array_equal): positions equal
@@ -125,15 +131,20 @@ class GeometryBackPressure:
                 self._version_base = version - self.sent
             self.applied = max(self.applied, version - self._version_base)
             self.acks += 1
+            shown = None
             if self.in_flight <= 0:
+                # Taken before the release below sends the next mesh (and its tag).
+                shown, self._sent_tag = self._sent_tag, None
                 self._sent_at = None
                 self._push.release()
         # Outside the lock: a listener may push (and take other locks) from this thread.
         # A report applied by _apply_page_state holds the lock here: it dispatches after.
         if getattr(self._page_update, "depth", 0):
             self._page_update.ready = True
+            if shown is not None:
+                self._page_update.shown = shown
             return
-        self._dispatch("ready")
+        self._announce(shown)
 
     def geometry_wait(self) -> float:
         """Seconds before the browser will take new geometry (0: now); see ``on_stroke(..., "ready")``."""

@@ -14,16 +14,20 @@ acknowledgement, so its latency, counted from its capture
 (``metadata.captureTime``), is not inflated by a wait in the page. (Sending
 the newest dropped frame on the acknowledgement instead raised the rate a
 little and the median latency from capture by half the round trip.) The
-acknowledgement (a custom message with the frame's id) comes after the
-kernel's callbacks ran and sent their own updates, so capture-to-ack is the
-latency to the updated mesh reaching the page; its median and 95th
-percentile ride on the next frame. Views show a preview of the stream and
-the status sentence.
+acknowledgement (a custom message with the frame's id) comes as the kernel
+takes the frame up: capture-to-ack is the way there. What a person sees
+comes later: a consumer that shows something made
+from a frame (the PuppetTool's mesh) tells the page when that reached it
+(``Webcam.mesh_shown``, a ``"shown"`` message with the frame's id), and the
+page counts capture-to-mesh from the capture times it keeps. Both figures'
+medians and 95th percentiles ride on the next frame. Views show a preview
+of the stream and the status sentence.
 """
 
 ESM = r"""
 const ACK_TIMEOUT_MS = 5000;   // an acknowledgement this late is lost (the kernel restarted): send again
 const KEEP = 600;              // latencies kept for the median and the 95th percentile
+const CAPTURES = 64;           // capture times kept for the frames whose mesh may yet be shown
 const cameras = new Map();     // instance token -> Camera, for the views of this page
 
 function quantile(values, q) {
@@ -49,13 +53,18 @@ class Camera {
   }
 
   clear() {
-    this.sent = 0; this.dropped = 0; this.lost = 0; this.latencies = [];
+    this.sent = 0; this.dropped = 0; this.lost = 0; this.latencies = []; this.meshLatencies = [];
+    this.stages = {camera: [], encode: [], trip: []};   // where capture-to-ack goes (ms), per frame
+    this.captures = new Map();   // frame id -> capture time (ms), until its mesh is shown or it is too old
   }
 
   stats() {
     return {sent: this.sent, dropped: this.dropped, lost: this.lost, count: this.latencies.length,
             median: quantile(this.latencies, 0.5), p95: quantile(this.latencies, 0.95),
-            last: this.latencies.length ? this.latencies[this.latencies.length - 1] : null};
+            last: this.latencies.length ? this.latencies[this.latencies.length - 1] : null,
+            shown: this.meshLatencies.length, mesh_median: quantile(this.meshLatencies, 0.5),
+            mesh_p95: quantile(this.meshLatencies, 0.95),
+            stages: Object.fromEntries(Object.entries(this.stages).map(([key, ms]) => [key, quantile(ms, 0.5)]))};
   }
 
   tell(content, buffers) {
@@ -138,14 +147,16 @@ class Camera {
       this.lost += 1;                               // never acknowledged: the kernel restarted or lost it
       this.inFlight = null;
     }
-    this.send(captured);
+    this.send(captured, now);
   }
 
-  send(captured) {
+  send(captured, offered) {
     const width = this.canvas.width, height = this.canvas.height;
     this.context.drawImage(this.video, 0, 0, width, height);
-    const frame = {id: this.next++, captured};
+    const frame = {id: this.next++, captured, offered, sentAt: null};
     this.inFlight = frame;
+    this.captures.set(frame.id, captured);
+    if (this.captures.size > CAPTURES) this.captures.delete(this.captures.keys().next().value);
     const encoding = this.model.get("encoding");
     const content = {type: "frame", session: this.session, id: frame.id, captured: captured / 1000, width, height,
                      encoding, stats: this.stats()};
@@ -153,6 +164,7 @@ class Camera {
       const pixels = this.context.getImageData(0, 0, width, height).data;
       this.sent += 1;
       content.stats.sent = this.sent;
+      frame.sentAt = performance.now();
       this.tell(content, [pixels.buffer]);
       return;
     }
@@ -162,6 +174,7 @@ class Camera {
         if (this.inFlight !== frame || !this.stream) return;
         this.sent += 1;
         content.stats.sent = this.sent;
+        frame.sentAt = performance.now();
         this.tell(content, [buffer]);
       });
     }, "image/jpeg", this.model.get("quality"));
@@ -169,12 +182,32 @@ class Camera {
 
   acknowledge(message) {
     if (message.type === "reset_figures") { this.clear(); return; }   // ids keep counting
-    if (message.type !== "ack" || message.session !== this.session) return;
+    if (message.session !== this.session) return;
+    if (message.type === "shown") { this.shown(message.id); return; }
+    if (message.type !== "ack") return;
     if (this.inFlight && this.inFlight.id === message.id) {
-      this.latencies.push(performance.now() - this.inFlight.captured);
+      const now = performance.now(), frame = this.inFlight;
+      this.latencies.push(now - frame.captured);
       if (this.latencies.length > KEEP) this.latencies.shift();
+      if (frame.sentAt !== null) {
+        const stages = {camera: frame.offered - frame.captured, encode: frame.sentAt - frame.offered,
+                        trip: now - frame.sentAt};
+        for (const key in stages) {
+          this.stages[key].push(stages[key]);
+          if (this.stages[key].length > KEEP) this.stages[key].shift();
+        }
+      }
       this.inFlight = null;
     }
+  }
+
+  // The kernel says the mesh made from frame `id` reached the page: its latency from capture.
+  shown(id) {
+    const captured = this.captures.get(id);
+    if (captured === undefined) return;
+    this.meshLatencies.push(performance.now() - captured);
+    if (this.meshLatencies.length > KEEP) this.meshLatencies.shift();
+    for (const key of [...this.captures.keys()]) if (key <= id) this.captures.delete(key);  // older ones never will be
   }
 
   stop(reason) {

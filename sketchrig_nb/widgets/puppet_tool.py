@@ -9,11 +9,15 @@ and the view shows ``rig.deform(x)``. *Record* keeps the poses shown; they
 become an :class:`~sketchrig_nb.video.Animation` at the camera's rate (CSV,
 ``.npz`` and glTF out).
 
-With a :class:`~.webcam.Webcam`, the camera's own back-pressure paces the
-view: the page sends the next frame only once the kernel has acknowledged
-the last, and the acknowledgement follows the mesh of that frame, so each
-mesh is sent at once. A :class:`~sketchrig_nb.video.ClipSource` has no page
-behind it: its meshes go through the viewport's usual throttle.
+Two back-pressures, one for each way: the camera's page sends its next
+frame once the kernel has posed the last (:class:`~.webcam.Webcam`), and the
+viewport sends the newest mesh once the page has drawn the one before (its
+geometry acknowledgement). Decoupled, the kernel poses every frame the
+camera gives while a slow page (software WebGL) is shown fewer meshes, each
+of the latest pose; tied together, every frame waited for a mesh to be
+drawn. When the page reports a mesh applied, the tool tells the camera
+which frame it came from (:meth:`~.webcam.Webcam.mesh_shown`), so the page
+measures capture to screen.
 
 The tool holds no maths: the pipeline, the corrections and the recording are
 the core's.
@@ -143,7 +147,7 @@ class PuppetTool(ToolBase):
         self.viewport = Viewport(vertices, rig.faces, camera, width, height, antialias=antialias)
         self.viewport.mode = "view"  # nothing to sketch here: the pointer orbits
         self.viewport.on_error = self.fail
-        self._paced_by_page = isinstance(self.source, Webcam)
+        self.viewport.on_stroke(self._on_mesh_shown, "shown")
         self._build_status()
         self._build_controls()
         super().__init__(children=self._layout(), **kwargs)
@@ -295,7 +299,7 @@ class PuppetTool(ToolBase):
             x_live = np.asarray(step.x, dtype=np.float64)
             self._x = x_live
             x = self.correction.apply(x_live)
-            self._show(x, flush=self._paced_by_page)
+            self._show(x, tag=int(frame_id))
             if self._recording is not None:
                 self._recording.append(x, captured, getattr(step, "pixel_error", np.nan),
                                        time.perf_counter() - start, step.status == "no face", step.message)
@@ -309,9 +313,14 @@ class PuppetTool(ToolBase):
                 self.say(step.message)
             self._update_readout()
 
-    def _show(self, x, flush=False):
-        self.viewport.set_vertices(self.rig.deform(x), live=True, flush=flush)
+    def _show(self, x, flush=False, tag=None):
+        self.viewport.set_vertices(self.rig.deform(x), live=True, flush=flush, tag=tag)
         self._shown = x
+
+    def _on_mesh_shown(self, frame_id):
+        report = getattr(self.source, "mesh_shown", None)
+        if callable(report):
+            report(frame_id)
 
     def _update_readout(self, force=False):
         now = time.perf_counter()
@@ -332,9 +341,9 @@ class PuppetTool(ToolBase):
         parts = [f"<b>{self.pose_rate:.1f}</b> poses/s"]
         if self.frame_seconds is not None:
             parts.append(f"{1000 * self.frame_seconds:.0f} ms a frame in the kernel")
-        median, p95 = getattr(self.source, "latency_median", None), getattr(self.source, "latency_p95", None)
+        median, p95 = getattr(self.source, "mesh_latency_median", None), getattr(self.source, "mesh_latency_p95", None)
         if median is not None:
-            parts.append(f"latency <b>{median:.0f}</b> ms (p95 {p95:.0f} ms)")
+            parts.append(f"capture to screen <b>{median:.0f}</b> ms (p95 {p95:.0f} ms)")
         parts.append(f"{getattr(self.source, 'frames_dropped', 0)} dropped")
         if self.recording and self._recording is not None:
             parts.append(f'<span style="color:#c00">&#9679; {len(self._recording)} recorded</span>')

@@ -188,7 +188,7 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         self._capture = StrokeCapture()
         self._ink = []                         # pen positions not drawn yet (handle_mouse_move)
         self._ink_throttle = Throttle(self._draw_ink, 1.0 / INK_RATE)
-        self._callbacks = {"start": [], "move": [], "end": [], "camera": [], "ready": [], "software": []}
+        self._callbacks = {"start": [], "move": [], "end": [], "camera": [], "ready": [], "shown": [], "software": []}
         self._syncing = False
         self.on_error = None
         #: Longest wait (s) for the browser to acknowledge a geometry push before sending the next.
@@ -201,6 +201,7 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         self._version_base = None
         self._last_version = None
         self._sent_at = None
+        self._sent_tag = None  # the tag of the last positions sent, until the page reports them applied
         fps = as_number(fps, "fps (updates per second)", low=0, low_open=True)
         # Pushes and acknowledgements may come from two threads (see GeometryBackPressure):
         # one lock orders a push's message, its count and any report of it.
@@ -469,7 +470,7 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         self._dispatch("camera", change["new"])
 
     # ------------------------------------------------------------ geometry
-    def set_vertices(self, vertices, flush: bool = False, live: bool = False) -> None:
+    def set_vertices(self, vertices, flush: bool = False, live: bool = False, tag=None) -> None:
         """Show the mesh at new positions (V, 3); pushes are throttled to ``fps``.
 
         The latest positions always arrive: a throttled push is delivered
@@ -483,12 +484,18 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         :class:`~sketchrig_nb.normals.VertexNormals`): half the bytes, and
         no normals to compute here. Other pushes send our normals too, so
         the mesh a pose leaves on screen never depends on the browser's.
+
+        ``tag`` (any value but None) is handed to the ``"shown"`` listeners
+        once the page reports these positions applied, so a producer can
+        tell which of its frames reached the screen, and when. Positions a
+        newer call replaced before they went are never shown: their tag is
+        dropped with them.
         """
         vertices = np.asarray(vertices, dtype=np.float64)
         if vertices.shape != self._vertices.shape:
             raise InputError(f"vertices must be {self._vertices.shape}, got shape {vertices.shape}")
         self._vertices = vertices.copy()
-        self._push(self._vertices, bool(live))
+        self._push(self._vertices, bool(live), tag)
         if flush:
             self._push.flush()
 
@@ -496,8 +503,9 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         """Deliver a throttled geometry push now."""
         self._push.flush()
 
-    def _push_vertices(self, vertices, live=False):
+    def _push_vertices(self, vertices, live=False, tag=None):
         attributes = self.geometry.attributes
+        sent = self.sent
         normals = None if live else to_browser(self._normals(vertices))
         # Positions and normals are two messages; without the hold the page
         # may draw between them, which costs a whole extra frame in software GL.
@@ -515,6 +523,8 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
                 self.geometry.exec_three_obj_method("computeVertexNormals")
             else:
                 attributes["normal"].array = normals
+        if self.sent > sent:  # the positions went (equal ones send nothing): theirs is the tag to report
+            self._sent_tag = tag
         self.bytes_sent += vertices.size * 4 + (0 if live else normals.nbytes)
 
     def set_colors(self, colors=None) -> None:
@@ -607,7 +617,9 @@ class Viewport(GeometryBackPressure, widgets.GridBox):
         (n, 2) pixels so far)) or ``"end"`` (callback(smoothed (m, 2)
         pixels)); ``"camera"`` gives callback(Camera) after a view change;
         ``"ready"`` gives callback() when the browser acknowledged the last
-        geometry, so producers of frames can wait for it; ``"software"`` gives
+        geometry, so producers of frames can wait for it; ``"shown"`` gives
+        callback(tag) then, with the ``tag`` of the positions acknowledged
+        (see :meth:`set_vertices`; none for untagged ones); ``"software"`` gives
         callback(renderer name) when the page turned out to draw with software
         WebGL (antialiasing is then off and pushes are fewer).
         """

@@ -2,10 +2,15 @@
 
 A small anywidget (:mod:`._webcam_js` is the page's half) asks the browser
 for the camera and sends downscaled frames to the kernel as binary buffers.
-Each frame is decoded (:func:`~sketchrig_nb.video.frames.decode_frame`),
-handed to the ``on_frame`` callbacks and then acknowledged. The page keeps at
-most one frame in flight and drops (and counts) the frames captured
-meanwhile, so a slow kernel gets fewer frames, never a queue of stale ones.
+Each frame is acknowledged as the kernel takes it up, then decoded
+(:func:`~sketchrig_nb.video.frames.decode_frame`) and handed to the
+``on_frame`` callbacks. The page keeps at most one frame unacknowledged and
+drops (and counts) the frames captured meanwhile, so a frame waits in the
+kernel for one frame's handling at most: a slow kernel gets fewer frames,
+never a queue of stale ones. Acknowledged only after the callbacks, a frame
+travelled only while the kernel sat idle, and a frame's trip (capture,
+encoding, the websocket both ways, its handling) of a little over one
+camera interval halved the rate.
 
 Why anywidget: it is a small custom widget's convention today, ships its
 front end as a prebuilt extension for JupyterLab 4, Notebook 7 and Voila,
@@ -37,6 +42,7 @@ import traceback
 import uuid
 
 import anywidget
+import numpy as np
 import traitlets
 
 from .._validation import InputError, as_number, as_whole
@@ -44,12 +50,16 @@ from ..video.frames import ENCODINGS, FrameCallbacks, decode_frame
 from ._events import cancel_timer
 from ._webcam_js import ESM
 
-__all__ = ["Webcam", "CAMERA_ERRORS", "SILENCE_SECONDS"]
+__all__ = ["Webcam", "CAMERA_ERRORS", "SILENCE_SECONDS", "STAGES"]
 
 #: Seconds without a message from a running camera's page after which the status says so: the page was
 #: closed (Voila and JupyterLab close the kernel's websocket before a page's last message can go), its
 #: tab is hidden (browsers stop a hidden tab's video frames), or the camera stalled.
 SILENCE_SECONDS = 5.0
+
+#: The parts of a frame's capture-to-acknowledgement the page times: from the camera's capture to the
+#: page's frame callback, drawing and encoding it, and from sending it to its acknowledgement.
+STAGES = ("camera", "encode", "trip")
 
 #: The sentence for each error name ``getUserMedia`` rejects with (DOMException names).
 CAMERA_ERRORS = {
@@ -98,7 +108,13 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         flight (not sent); frames whose acknowledgement never came.
     latency_median, latency_p95 : float or None
         Milliseconds from a frame's capture to its acknowledgement reaching
-        the page (after the callbacks' updates), as the page measured them.
+        the page (the kernel took it up), as the page measured them.
+    mesh_latency_median, mesh_latency_p95 : float or None
+        Milliseconds from a frame's capture to what was made from it
+        reaching the page (see :meth:`mesh_shown`), as the page measured
+        them; None until a consumer reports one.
+    frames_shown : int
+        Frames whose result the page reported received (:meth:`mesh_shown`).
     """
 
     _esm = ESM
@@ -119,6 +135,9 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
     frames_lost = traitlets.Int(0)
     latency_median = traitlets.Float(None, allow_none=True)
     latency_p95 = traitlets.Float(None, allow_none=True)
+    mesh_latency_median = traitlets.Float(None, allow_none=True)
+    mesh_latency_p95 = traitlets.Float(None, allow_none=True)
+    frames_shown = traitlets.Int(0)
 
     def __init__(self, width: int = 320, height: int = 240, fps: float = 25.0, encoding: str = "jpeg",
                  quality: float = 0.8, **kwargs):
@@ -134,6 +153,8 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         self._heard = 0.0             # time.monotonic() of the page's last message
         self._silent = False
         self._watch = None            # (asyncio handle, loop) of the silence check, while running
+        #: Medians (ms) of where capture-to-acknowledgement goes, by :data:`STAGES` (the page's figures).
+        self.latency_stages = {}
         #: The traceback of the last callback that raised ('' if none did).
         self.last_error = ""
         super().__init__(width=width, height=height, fps=fps, encoding=encoding, quality=quality,
@@ -150,9 +171,7 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
             if self.running:
                 return
             self._session = None
-            self.frames_received = self.frames_refused = 0
-            self.frames_sent = self.frames_dropped = self.frames_lost = 0
-            self.latency_median = self.latency_p95 = None
+            self._clear_figures()
             self.status = "Asking the browser for the camera (a page must show this widget)..."
             self._heard, self._silent = time.monotonic(), False
             self.running = True
@@ -170,10 +189,30 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
     def reset_figures(self) -> None:
         """Start the counts and the latency figures again (the page's and the kernel's), e.g. after a warm-up."""
         with self._lock:
-            self.frames_received = self.frames_refused = 0
-            self.frames_sent = self.frames_dropped = self.frames_lost = 0
-            self.latency_median = self.latency_p95 = None
+            self._clear_figures()
             self.send({"type": "reset_figures"}, [])
+
+    def mesh_shown(self, frame_id: int) -> None:
+        """Tell the page that what was made from frame ``frame_id`` (a mesh) has reached it.
+
+        Call it when the page reports it has the result (a Viewport's
+        ``"shown"`` event): the page then counts the frame's latency from
+        its capture to the screen (:attr:`mesh_latency_median`), which the
+        acknowledgement alone cannot see when results go on their own
+        back-pressure. The figure errs high by the report's way back to the
+        page (a few ms on one machine).
+        """
+        if isinstance(frame_id, bool) or not isinstance(frame_id, (int, np.integer)):
+            raise InputError(f"frame_id must be an integer frame id, got {frame_id!r}")
+        with self._lock:
+            if self.running and self._session is not None:
+                self.send({"type": "shown", "session": self._session, "id": int(frame_id)}, [])
+
+    def _clear_figures(self):
+        self.frames_received = self.frames_refused = self.frames_shown = 0
+        self.frames_sent = self.frames_dropped = self.frames_lost = 0
+        self.latency_median = self.latency_p95 = None
+        self.mesh_latency_median = self.mesh_latency_p95 = None
 
     # ------------------------------------------------------------ messages
     def _on_message(self, widget, content, buffers):
@@ -262,6 +301,9 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
 
     def _on_frame_message(self, content, buffers):
         frame_id = content.get("id")
+        # First: the page's next frame travels while this one is handled, and waits in the kernel
+        # for this handler at most (the kernel takes one message at a time).
+        self.send({"type": "ack", "session": content.get("session"), "id": frame_id}, [])
         try:
             if not self.running or content.get("session") != self._session:
                 return  # a frame sent before a stop or by another page's camera: nobody asked for it
@@ -277,9 +319,6 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         except InputError as error:
             self.frames_refused += 1
             self.status = f"Frame {frame_id!r} was refused, nothing changed: {error}."
-        finally:
-            # After the callbacks (and the updates they sent): the page's next frame may go.
-            self.send({"type": "ack", "session": content.get("session"), "id": frame_id}, [])
 
     def _decode(self, content, buffers):
         if not isinstance(content.get("id"), int) or isinstance(content.get("id"), bool):
@@ -292,17 +331,25 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         """Copy the page's counts and latencies (milliseconds) into the traits."""
         if not isinstance(stats, dict):
             return
-        for key, trait in (("sent", "frames_sent"), ("dropped", "frames_dropped"), ("lost", "frames_lost")):
+        stages = stats.get("stages")
+        if isinstance(stages, dict):
+            self.latency_stages = {key: float(value) for key, value in stages.items()
+                                   if key in STAGES and isinstance(value, (int, float)) and not isinstance(value, bool)}
+        for key, trait in (("sent", "frames_sent"), ("dropped", "frames_dropped"), ("lost", "frames_lost"),
+                           ("shown", "frames_shown")):
             value = stats.get(key)
             if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
                 setattr(self, trait, value)
-        for key, trait in (("median", "latency_median"), ("p95", "latency_p95")):
+        for key, trait in (("median", "latency_median"), ("p95", "latency_p95"),
+                           ("mesh_median", "mesh_latency_median"), ("mesh_p95", "mesh_latency_p95")):
             value = stats.get(key)
             if isinstance(value, (int, float)) and not isinstance(value, bool) and value >= 0:
                 setattr(self, trait, float(value))
 
     def _summary(self) -> str:
         text = f"{self.frames_received} frame(s) received, {self.frames_dropped} dropped in the page"
-        if self.latency_median is not None:
+        if self.mesh_latency_median is not None:
+            text += f", capture to screen median {self.mesh_latency_median:.0f} ms (p95 {self.mesh_latency_p95:.0f} ms)"
+        elif self.latency_median is not None:
             text += f", latency median {self.latency_median:.0f} ms (p95 {self.latency_p95:.0f} ms)"
         return text
