@@ -227,5 +227,5 @@ def test_the_pages_echo_of_a_slider_is_not_taken_for_a_hold(rig):
     tool._update_readout(force=True)                   # the sliders now show jawOpen 0.4
     tool._on_frame(clip([204])[0], 1, 0.04)            # the live pose moves on (0.8), the sliders not yet
     slider = tool.slider_panel.sliders[0]
-    tool._on_slider(0, slider.value + slider.step / 4)  # the page snaps 0.4 to its step and sends it back
+    slider.value = slider.value + slider.step / 4       # the page snaps 0.4 to its step and sends it back
     assert tool.held == []

@@ -17,8 +17,9 @@ import time
 import cv2
 import numpy as np
 
+from .._timers import cancel_timer
 from .._validation import InputError, as_whole
-from .frames import FrameCallbacks, latency_summary
+from .frames import FrameCallbacks, latency_phrase, latency_summary
 from .reading import read_video
 
 __all__ = ["ClipSource"]
@@ -62,12 +63,19 @@ class ClipSource(FrameCallbacks):
         self.running = False
         self.status = f"Clip of {len(frames)} frames at {self.fps:g} fps, ready: call run() or start()."
         self.frames_sent = self.frames_dropped = 0
-        self.latency_median = self.latency_p95 = None
         self._latencies: list = []
         self._next = 0
         self._start = None
         self._realtime = True
-        self._handle = None
+        self._handle = None  # (asyncio handle, loop) of the next frame, while playing on a loop
+
+    @property
+    def latency_median(self) -> float | None:
+        return latency_summary(self._latencies)[0]
+
+    @property
+    def latency_p95(self) -> float | None:
+        return latency_summary(self._latencies)[1]
 
     @property
     def size(self) -> tuple:
@@ -107,15 +115,16 @@ class ClipSource(FrameCallbacks):
                              "(a script?): call run() instead") from None
         self.stop(quiet=True)
         self._begin(realtime)
-        self._handle = loop.call_soon(self._tick)
+        self._handle = (loop.call_soon(self._tick), loop)
 
     def stop(self, quiet: bool = False) -> None:
         """Stop delivering frames; nothing stays scheduled."""
         was_running = self.running
         self.running = False
-        if self._handle is not None:
-            self._handle.cancel()
+        if self._handle is not None:  # a button's thread may stop a clip the kernel's loop plays
+            handle, loop = self._handle
             self._handle = None
+            cancel_timer(handle, loop)
         if was_running and not quiet:
             self.status = f"Stopped after {self._summary()}."
 
@@ -124,7 +133,6 @@ class ClipSource(FrameCallbacks):
         self._realtime = bool(realtime)
         self.frames_sent = self.frames_dropped = 0
         self._latencies = []
-        self.latency_median = self.latency_p95 = None
         self._next = 0
         self._start = time.perf_counter()
         self.status = f"Playing {len(self.frames)} frames at {self.fps:g} fps."
@@ -135,7 +143,8 @@ class ClipSource(FrameCallbacks):
             return
         wait = self._step()
         if self.running:
-            self._handle = asyncio.get_running_loop().call_later(max(wait, 0.0), self._tick)
+            loop = asyncio.get_running_loop()
+            self._handle = (loop.call_later(max(wait, 0.0), self._tick), loop)
 
     def _step(self) -> float:
         """Deliver the frame due (if any); seconds until the next one is due."""
@@ -153,7 +162,6 @@ class ClipSource(FrameCallbacks):
         end = time.perf_counter()
         self.frames_sent += 1
         self._latencies.append(1000.0 * (end - due))
-        self.latency_median, self.latency_p95 = latency_summary(self._latencies)
         self._next = index + 1
         if self._realtime:
             # A camera hands over its latest frame: the ones due while the callbacks ran are gone.
@@ -170,9 +178,7 @@ class ClipSource(FrameCallbacks):
 
     def _summary(self) -> str:
         text = f"{self.frames_sent} frame(s) delivered, {self.frames_dropped} dropped"
-        if self.latency_median is not None:
-            text += f", latency median {self.latency_median:.0f} ms (p95 {self.latency_p95:.0f} ms)"
-        return text
+        return text + latency_phrase("latency", *latency_summary(self._latencies))
 
 
 def _size(size) -> tuple:

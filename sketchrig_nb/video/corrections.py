@@ -57,21 +57,36 @@ def correct_pose(x_live, anchor, gain=1.0, hold=None, held=None, bounds=None) ->
     d = len(x_live)
     anchor = as_vector(anchor, d, name="anchor")
     gain = as_number(gain, "gain") if np.ndim(gain) == 0 else as_vector(gain, d, "gain")
-    x = anchor + gain * (x_live - anchor)
     if hold is not None:
-        hold = np.asarray(hold, dtype=bool)
-        if hold.shape != (d,):
-            raise InputError(f"hold must be ({d},) booleans, got shape {hold.shape}")
+        hold = _as_hold(hold, d)
         if held is None:
             raise InputError("hold needs held: the values to keep the held parameters at")
         held = as_vector(held, d, name="held")
+    return _corrected(x_live, anchor, gain, hold, held, None if bounds is None else _as_bounds(bounds, d))
+
+
+def _corrected(x_live, anchor, gain, hold, held, bounds) -> np.ndarray:
+    """:func:`correct_pose` on arguments already checked (a :class:`Correction` checks its own once)."""
+    x = anchor + gain * (x_live - anchor)
+    if hold is not None:
         x = np.where(hold, held, x)
     if bounds is not None:
-        bounds = np.asarray(bounds, dtype=np.float64)
-        if bounds.shape != (d, 2):
-            raise InputError(f"bounds must be ({d}, 2), got shape {bounds.shape}")
         x = np.clip(x, bounds[:, 0], bounds[:, 1])
     return x
+
+
+def _as_hold(hold, d) -> np.ndarray:
+    hold = np.asarray(hold, dtype=bool)
+    if hold.shape != (d,):
+        raise InputError(f"hold must be ({d},) booleans, got shape {hold.shape}")
+    return hold
+
+
+def _as_bounds(bounds, d) -> np.ndarray:
+    bounds = np.asarray(bounds, dtype=np.float64)
+    if bounds.shape != (d, 2):
+        raise InputError(f"bounds must be ({d}, 2), got shape {bounds.shape}")
+    return bounds
 
 
 @dataclass(frozen=True)
@@ -98,12 +113,11 @@ class Correction:
         anchor = as_vector(self.anchor, name="anchor")
         d = len(anchor)
         object.__setattr__(self, "anchor", anchor)
-        hold = np.zeros(d, bool) if self.hold is None else np.asarray(self.hold, bool)
-        if hold.shape != (d,):
-            raise InputError(f"hold must be ({d},) booleans, got shape {hold.shape}")
-        object.__setattr__(self, "hold", hold)
+        object.__setattr__(self, "hold", np.zeros(d, bool) if self.hold is None else _as_hold(self.hold, d))
         object.__setattr__(self, "held", anchor.copy() if self.held is None else as_vector(self.held, d, "held"))
         object.__setattr__(self, "gain", as_number(self.gain, "gain"))
+        if self.bounds is not None:
+            object.__setattr__(self, "bounds", _as_bounds(self.bounds, d))
 
     @classmethod
     def for_rig(cls, rig, gain: float = 1.0) -> Correction:
@@ -111,8 +125,9 @@ class Correction:
         return cls(np.asarray(rig.rest, np.float64), gain, bounds=np.asarray(rig.bounds, np.float64))
 
     def apply(self, x_live) -> np.ndarray:
-        """The corrected (d,) pose of a live one."""
-        return correct_pose(x_live, self.anchor, self.gain, self.hold, self.held, self.bounds)
+        """The corrected (d,) pose of a live one (only ``x_live`` is checked: the rest was, when made)."""
+        return _corrected(as_vector(x_live, len(self.anchor), name="x_live"), self.anchor, self.gain, self.hold,
+                          self.held, self.bounds)
 
     def holding(self, indices, values) -> Correction:
         """A correction that also holds parameters ``indices`` at ``values`` ((k,) or a whole (d,) pose)."""

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._validation import InputError, InputTypeError
 
-__all__ = ["ENCODINGS", "FrameCallbacks", "decode_frame", "latency_summary"]
+__all__ = ["ENCODINGS", "FrameCallbacks", "decode_frame", "latency_phrase", "latency_summary"]
 
 #: How a page may encode a frame: ``"jpeg"`` (a JPEG file's bytes) or ``"rgba"`` (W*H*4 bytes, row-major).
 ENCODINGS = ("jpeg", "rgba")
@@ -76,6 +76,13 @@ def latency_summary(latencies) -> tuple:
     if values.size == 0:
         return None, None
     return float(np.median(values)), float(np.percentile(values, 95))
+
+
+def latency_phrase(label: str, median: float | None, p95: float | None) -> str:
+    """``", <label> median M ms (p95 P ms)"`` for a status sentence, or ``""`` without figures (ms)."""
+    if median is None:
+        return ""
+    return f", {label} median {median:.0f} ms (p95 {p95:.0f} ms)"
 
 
 class FrameCallbacks:

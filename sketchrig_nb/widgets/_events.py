@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from .._timers import cancel_timer
 from ..curves import triangle_smooth
 
 __all__ = ["StrokeCapture", "Throttle", "smooth_stroke", "thin_points", "cancel_timer", "MAX_STROKE_POINTS"]
@@ -304,19 +305,3 @@ class Throttle:
             self._scheduled = None
             if self._pending is not None:
                 self.release()
-
-
-def cancel_timer(handle, loop) -> None:
-    """Cancel an asyncio timer ``handle`` of ``loop`` from any thread.
-
-    A timer set from another thread's loop is cancelled on that loop:
-    asyncio's handles are not thread-safe. A closed loop runs nothing more.
-    """
-    try:
-        running = asyncio.get_running_loop()
-    except RuntimeError:
-        running = None
-    if running is loop:
-        handle.cancel()
-    elif not loop.is_closed():
-        loop.call_soon_threadsafe(handle.cancel)

@@ -40,6 +40,7 @@ class ParameterSliders(widgets.VBox):
         self.names, self.rest = tuple(rig.names), np.asarray(rig.rest, dtype=np.float64)
         self._on_change = on_change
         self._updating = False
+        self._values = self.rest.copy()  # what show() last set: the page's echo of it is not a person's move
         #: True while a person drags a slider: the order then stays put.
         self.dragging = False
         self.sliders = [self._slider(k, *(float(v) for v in rig.bounds[k])) for k in range(len(self.names))]
@@ -62,8 +63,12 @@ class ParameterSliders(widgets.VBox):
         return slider
 
     def _moved_by_hand(self, k, value):
-        if not self._updating:
-            self._on_change(k, value)
+        # The page's slider snaps a value show() set to its step and sends it back: within half a
+        # step of what was set, that is no person's move.
+        if self._updating or abs(value - self._values[k]) <= self.steps[k] / 2 + 1e-12:
+            return
+        self._values[k] = value
+        self._on_change(k, value)
 
     def moved(self, x) -> np.ndarray:
         """(d,) bool: the parameters of pose ``x`` away from rest by more than the display threshold."""
@@ -82,6 +87,7 @@ class ParameterSliders(widgets.VBox):
     def show(self, x) -> None:
         """Set every slider to pose ``x`` (d,) and show which ones moved."""
         self._updating = True
+        self._values = np.array(x, dtype=np.float64)
         try:
             for slider, value in zip(self.sliders, x):
                 if slider.value != value:

@@ -272,10 +272,6 @@ class PosingTool(PosingSession, ToolBase):
         return [self.rig.names[k] for k in self.slider_panel.moved_order(self.x if x is None else x)]
 
     def _on_slider(self, k, value):
-        if abs(value - self.pose[k]) <= self.sliders[k].step / 2 + 1e-12:
-            # The page's slider snaps a value we set to its step and sends it
-            # back; that is not the user moving it.
-            return
         with self.guarded():
             x = self.x
             x[k] = value

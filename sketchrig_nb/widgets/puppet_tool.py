@@ -48,8 +48,8 @@ __all__ = ["PuppetTool"]
 
 #: Most updates a second of the readouts (a message to the page each).
 READOUT_RATE = 4.0
-#: Most updates a second of the sliders while the camera runs: a message per slider, which the page
-#: handles before the next frame's acknowledgement (so they add to its latency).
+#: Most updates a second of the sliders while the camera runs: a message per slider, each of which
+#: the page's main thread handles between the meshes it draws.
 SLIDER_RATE = 1.0
 #: Seconds of frames the pose rate is measured over.
 RATE_WINDOW = 2.0
@@ -132,7 +132,6 @@ class PuppetTool(ToolBase):
             name: ids for name, ids in feature_parameters(rig, landmarks).items() if len(ids)}
         self._x = rest.copy()
         self._shown = rest.copy()           # the corrected pose on screen
-        self._slider_values = rest.copy()   # what the sliders were last set to (their echo is not a person)
         self._times: deque = deque()
         self._last_readout = self._last_sliders = -np.inf
         self._recording = None
@@ -277,9 +276,6 @@ class PuppetTool(ToolBase):
             self.release(name)
 
     def _on_slider(self, k, value):
-        if abs(value - self._slider_values[k]) <= self.slider_panel.sliders[k].step / 2 + 1e-12:
-            return  # the page's echo of a value we set (snapped to the slider's step), not a person's move
-        self._slider_values[k] = value
         with self.guarded():
             with self._lock:
                 self.correction = self.correction.holding([k], [value])
@@ -333,7 +329,6 @@ class PuppetTool(ToolBase):
         self.pose = [float(v) for v in x]
         if force or now - self._last_sliders >= 1.0 / SLIDER_RATE:
             self._last_sliders = now
-            self._slider_values = x.copy()
             self.slider_panel.show(x)
         self.readout.value = self._readout_html()
 

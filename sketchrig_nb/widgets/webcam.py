@@ -45,9 +45,9 @@ import anywidget
 import numpy as np
 import traitlets
 
+from .._timers import cancel_timer
 from .._validation import InputError, as_number, as_whole
-from ..video.frames import ENCODINGS, FrameCallbacks, decode_frame
-from ._events import cancel_timer
+from ..video.frames import ENCODINGS, FrameCallbacks, decode_frame, latency_phrase
 from ._webcam_js import ESM
 
 __all__ = ["Webcam", "CAMERA_ERRORS", "SILENCE_SECONDS", "STAGES"]
@@ -170,7 +170,6 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         with self._lock:
             if self.running:
                 return
-            self._session = None
             self._clear_figures()
             self.status = "Asking the browser for the camera (a page must show this widget)..."
             self._heard, self._silent = time.monotonic(), False
@@ -183,7 +182,6 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
             if not self.running:
                 return
             self.running = False
-            self._session = None
             self.status = f"Stopped: {self._summary()}."
 
     def reset_figures(self) -> None:
@@ -232,8 +230,10 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
 
     @traitlets.observe("running")
     def _on_running(self, change):
-        # Before anyone hears of the stop (this observer is the widget's own, the first called).
+        # Before anyone hears of the stop (this observer is the widget's own, the first called):
+        # no check stays scheduled, and no frame of the page's camera session is taken any more.
         if not change["new"]:
+            self._session = None
             self._disarm_watch()
 
     # ------------------------------------------------------------ silence
@@ -278,7 +278,6 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         sentence = CAMERA_ERRORS.get(name, f"The camera could not be opened ({name}: "
                                            f"{content.get('message', '')}); press Start to try again.")
         self.running = False
-        self._session = None
         self.status = sentence
 
     def _on_stopped(self, content, buffers):
@@ -286,13 +285,11 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         if content.get("reason") == "closed":
             was = self.running
             self.running = False
-            self._session = None
             if was:
                 self.status = f"The page was closed: the camera is off after {self._summary()}."
             return
         if content.get("reason") == "ended":
             self.running = False
-            self._session = None
             self.status = f"The camera stopped on its own (unplugged or taken by another program) after " \
                           f"{self._summary()}."
             return
@@ -349,7 +346,5 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
     def _summary(self) -> str:
         text = f"{self.frames_received} frame(s) received, {self.frames_dropped} dropped in the page"
         if self.mesh_latency_median is not None:
-            text += f", capture to screen median {self.mesh_latency_median:.0f} ms (p95 {self.mesh_latency_p95:.0f} ms)"
-        elif self.latency_median is not None:
-            text += f", latency median {self.latency_median:.0f} ms (p95 {self.latency_p95:.0f} ms)"
-        return text
+            return text + latency_phrase("capture to screen", self.mesh_latency_median, self.mesh_latency_p95)
+        return text + latency_phrase("latency", self.latency_median, self.latency_p95)
