@@ -24,6 +24,7 @@ from pathlib import Path
 
 from .._validation import InputError, InputTypeError
 from ..rigs.blendshape import BlendShapeRig
+from ..rigs.sketch import SketchRig
 from .animation import Animation
 
 __all__ = ["ClipResult", "animate_clips", "write_animation", "clip_folders"]
@@ -71,7 +72,9 @@ def write_animation(out, rig, animation) -> list:
         The output path without extension; its folder is made when missing.
     rig : Rig
         The animated rig; the ``.glb`` (its mesh with the animation as morph
-        target weights) is written for a blend-shape rig only.
+        target weights) is written for the rigs glTF can carry: blend shapes,
+        and a SketchRig as its deformers' full strokes
+        (:func:`~sketchrig_nb.gltf.export_glb`).
     animation : Animation
 
     Returns
@@ -86,7 +89,7 @@ def write_animation(out, rig, animation) -> list:
     animation.save(out)
     animation.to_csv(out.with_suffix(".csv"))
     written = [out.with_suffix(".json"), out.with_suffix(".npz"), out.with_suffix(".csv")]
-    if isinstance(rig, BlendShapeRig):
+    if isinstance(rig, (BlendShapeRig, SketchRig)):
         written.append(Path(export_glb(out.with_suffix(".glb"), rig, animation)))
     return written
 

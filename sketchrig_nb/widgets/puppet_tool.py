@@ -35,8 +35,8 @@ import traitlets
 
 from .._validation import InputError, InputTypeError, as_number
 from ..camera import Camera, as_camera
-from ..gltf.export import export_glb
 from ..rigs.base import Rig
+from ..video.batch import write_animation
 from ..video.corrections import Correction, feature_parameters
 from ..video.recording import LiveRecording
 from ._sliders import ParameterSliders
@@ -369,6 +369,10 @@ class PuppetTool(ToolBase):
     def save(self, folder) -> Path:
         """Write the last recording into ``folder``: ``puppet.csv``, ``puppet.json/.npz`` and ``puppet.glb``.
 
+        As ``sketchrig animate`` writes a clip's
+        (:func:`~sketchrig_nb.video.write_animation`): the ``.glb`` for the
+        rigs glTF can carry (blend shapes and sketched rigs).
+
         Raises
         ------
         InputError
@@ -377,9 +381,7 @@ class PuppetTool(ToolBase):
         if self.recorded is None:
             raise InputError("nothing to save yet: press Record, then press it again to end the recording")
         folder = Path(folder).expanduser()
-        folder.mkdir(parents=True, exist_ok=True)
-        self.recorded.to_csv(folder / "puppet.csv")
-        self.recorded.save(folder / "puppet")
-        export_glb(folder / "puppet.glb", self.rig, self.recorded)
-        self.say(f"Saved {self.recorded.n_frames} frames to {folder} (CSV, .npz and .glb).")
+        written = write_animation(folder / "puppet", self.rig, self.recorded)
+        kinds = ", ".join(path.suffix for path in written)
+        self.say(f"Saved {self.recorded.n_frames} frames to {folder} ({kinds}).")
         return folder
