@@ -127,20 +127,15 @@ class RigPanel(widgets.VBox):
     def load(self) -> SketchRig:
         """Read the rig and pose saved in the folder; the rig must be a SketchRig of this mesh."""
         folder = self._path()
-        restored = PosingTool.from_autosave(folder, autosave=None, camera=self.posing.camera,
-                                            width=self.posing.viewport.width, height=self.posing.viewport.height)
-        try:
-            rig = restored.rig
-            if not isinstance(rig, SketchRig):
-                raise InputError(f"{folder} holds a {type(rig).__name__}, not a sketched rig: open it in the "
-                                 "Posing tool instead")
-            if rig.n_vertices != self.rig.n_vertices or not np.array_equal(rig.rest_vertices,
-                                                                          self.rig.rest_vertices):
-                raise InputError(f"the rig in {folder} was built on another mesh ({rig.n_vertices} vertices): "
-                                 "load it in a tool over that mesh")
-            pose = restored.x
-        finally:
-            restored.close()
+        # The files Save wrote, read and checked as the Posing tool restores them (no tool is made).
+        _, rig, session, _, _ = PosingTool._read_autosave(folder)
+        if not isinstance(rig, SketchRig):
+            raise InputError(f"{folder} holds a {type(rig).__name__}, not a sketched rig: open it in the "
+                             "Posing tool instead")
+        if rig.n_vertices != self.rig.n_vertices or not np.array_equal(rig.rest_vertices, self.rig.rest_vertices):
+            raise InputError(f"the rig in {folder} was built on another mesh ({rig.n_vertices} vertices): "
+                             "load it in a tool over that mesh")
+        pose = session["pose"]
         self._on_loaded(rig)          # the tool takes the rig and calls refresh
         self.posing.pose = [float(v) for v in pose]
         self.posing.say(f"Loaded {len(rig.names)} deformer(s) and their pose from {folder}.")
