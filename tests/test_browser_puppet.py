@@ -42,9 +42,8 @@ from browser_support import (
     wait_for,
     write_y4m,
 )
+from puppet_figures import figures, follow, offline_agreement, state_of
 
-from sketchrig_nb import datasets
-from sketchrig_nb.video import animate_video, inner_lip_gap, read_video
 from sketchrig_nb.widgets.webcam import CAMERA_ERRORS
 
 pytestmark = [pytest.mark.browser, pytest.mark.data]
@@ -66,8 +65,6 @@ FRAMES = 120
 QUEUED_MS = 1000.0
 #: The issue's bar: the face's lip gap, live in the page against offline on the same clip.
 AGREEMENT = 0.8
-#: Thumbnail size of the page app (puppet_app.THUMBNAIL).
-THUMBNAIL = (40, 30)
 
 
 @pytest.fixture(scope="module")
@@ -76,69 +73,6 @@ def camera_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("camera") / "bbaf2n.y4m"
     write_y4m(CLIP, path, size=(320, 240))
     return path
-
-
-def camera_thumbnails(path) -> np.ndarray:
-    """(F, 30, 40) float grey thumbnails of the .y4m the fake camera plays (as the page app makes them)."""
-    import cv2
-
-    data = Path(path).read_bytes()
-    header, _, body = data.partition(b"\n")
-    fields = {field[:1]: field[1:] for field in header.split()[1:]}
-    width, height = int(fields[b"W"]), int(fields[b"H"])
-    size = width * height * 3 // 2
-    frames = body.split(b"FRAME\n")[1:]
-    return np.stack([cv2.resize(np.frombuffer(frame[:size], np.uint8)[:width * height].reshape(height, width),
-                                THUMBNAIL, interpolation=cv2.INTER_AREA) for frame in frames]).astype(np.float64)
-
-
-def standard(images):
-    """Each image less its mean, over its deviation: the camera's colour conversions shift and scale grey."""
-    centred = images - images.mean(axis=(-2, -1), keepdims=True)
-    return centred / centred.std(axis=(-2, -1), keepdims=True)
-
-
-def posed_lines(state_path) -> list:
-    """The page app's lines of the frames posed (an unfinished last line left out)."""
-    path = Path(f"{state_path}.frames.jsonl")
-    lines = []
-    for line in path.read_text().splitlines():
-        try:
-            lines.append(json.loads(line))
-        except json.JSONDecodeError:
-            break
-    return lines
-
-
-def offline_agreement(lines, camera_file, names) -> float:
-    """Correlation of the face's lip gap as posed live in the page against animate_video of the clip.
-
-    ``names`` are the page's rig's shapes. Each frame posed is matched to the clip frame nearest its thumbnail (the
-    page sent it as JPEG): a frame between two alike ones gets either, whose
-    lip gaps are alike too.
-    """
-    import base64
-
-    import cv2
-
-    posed = [line for line in lines if line[2] == "posed"]
-    thumbs = camera_thumbnails(camera_file)
-    seen = np.stack([np.frombuffer(base64.b64decode(line[5]), np.uint8).reshape(THUMBNAIL[::-1])
-                     for line in posed]).astype(np.float64)
-    index = np.argmin(((standard(seen)[:, None] - standard(thumbs)[None]) ** 2).sum(axis=(2, 3)), axis=1)
-    capture = cv2.VideoCapture(str(CLIP))
-    clip = []
-    while (frame := capture.read())[0]:
-        clip.append(cv2.resize(frame[1], (320, 240), interpolation=cv2.INTER_AREA))
-    rig = datasets.load_ict_facekit(datasets.ict_facekit_path(), expressions=names, skin_only=True)
-    offline = animate_video(read_video(np.stack(clip)), rig).animation.x
-    offline_gap = inner_lip_gap(np.stack([rig.deform(x)[rig.landmarks] for x in offline]))
-    live_gap = np.array([line[4] for line in posed])
-    return float(np.corrcoef(live_gap, offline_gap[index])[0, 1])
-
-
-def state_of(path):
-    return wait_for(lambda: read_state(path), 10, "a readable state file")
 
 
 def backlog(page) -> tuple:
@@ -157,15 +91,11 @@ def test_the_puppet_follows_the_fake_camera_and_stop_restart_close_leave_the_ker
         before = wait_for(lambda: read_state(state_path), 60, "the kernel's first state")
         assert not before["running"] and before["received"] == 0
 
-        start_button.click()
-        # The page's figures start again after 25 posed frames (the page app's warm-up), then FRAMES more.
-        state = wait_for(lambda: (s := state_of(state_path))["warmed_up"] and s["received"] >= FRAMES and s, 180,
-                         f"{FRAMES} frames posed after the warm-up")
+        state, lines = follow(page, state_path, FRAMES)
         assert state["error"] == "", state["error"]
         assert state["status"].startswith("Camera on"), state["status"]
         most, now = backlog(page)
         assert most == 1 and now <= 1, f"frames outstanding on the wire: at most {most}, now {now}"
-        lines = posed_lines(state_path)
         statuses = [frame[2] for frame in lines]
         assert statuses[0] == "neutral" and statuses[-1] == "posed", statuses
         posed = [frame for frame in lines if frame[2] == "posed"]
@@ -174,23 +104,12 @@ def test_the_puppet_follows_the_fake_camera_and_stop_restart_close_leave_the_ker
         assert state["lost"] == 0 and state["refused"] == 0
         assert state["latency_median"] is not None
         page.screenshot(path=str(browser_artifacts / "puppet_following.png"))
-        uploads = page.evaluate("window.__uploads").__len__()
-        figures = {
-            "shapes": state["shapes"], "vertices": state["n_vertices"], "encoding": "jpeg",
-            "frames_posed": state["frames_posed"], "frames_sent": state["sent"], "frames_dropped": state["dropped"],
-            "capture_to_mesh_median_ms": state["mesh_latency_median"],
-            "capture_to_mesh_p95_ms": state["mesh_latency_p95"], "meshes_shown": state["shown"],
-            "capture_to_ack_median_ms": state["latency_median"], "capture_to_ack_p95_ms": state["latency_p95"],
-            "capture_to_ack_stages_ms": state["stages"],
-            "kernel_pose_rate": state["pose_rate"],
-            "kernel_ms_median": 1000 * float(np.median([f[1] for f in posed])),
-            "meshes_sent": state["sent_meshes"], "webgl_uploads": uploads, "load_average": os.getloadavg()[0],
-        }
-        figures["lip_gap_r_offline"] = offline_agreement(lines, camera_file, state["names"])
-        (browser_artifacts / "puppet_figures.json").write_text(json.dumps(figures, indent=1))
-        assert figures["lip_gap_r_offline"] >= AGREEMENT, figures
-        assert state["mesh_latency_median"] is not None and state["mesh_latency_median"] <= QUEUED_MS, figures
-        assert state["latency_median"] <= QUEUED_MS, figures
+        measured = dict(figures(state, lines, len(page.evaluate("window.__uploads"))),
+                        lip_gap_r_offline=offline_agreement(lines, camera_file, CLIP, state["names"]))
+        (browser_artifacts / "puppet_figures.json").write_text(json.dumps(measured, indent=1))
+        assert measured["lip_gap_r_offline"] >= AGREEMENT, measured
+        assert state["mesh_latency_median"] is not None and state["mesh_latency_median"] <= QUEUED_MS, measured
+        assert state["latency_median"] <= QUEUED_MS, measured
 
         # Stop: the page stops the camera and reports; nothing stays running in the kernel.
         page.get_by_role("button", name="Stop").click()

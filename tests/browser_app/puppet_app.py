@@ -88,8 +88,8 @@ def build_puppet(state_path=None):
     The state holds the Webcam's figures, the tool's and the viewport's
     geometry accounting. Each frame posed is a line of ``<state>.frames.jsonl``
     (appended, so the state stays small): frame id, kernel seconds, status,
-    jawOpen, the face's inner-lip gap (world units) and the frame's thumbnail
-    (:func:`thumbnail`).
+    jawOpen, the face's inner-lip gap (world units), the frame's thumbnail
+    (:func:`thumbnail`) and when it was posed (``time.time()``, seconds).
     """
     from sketchrig_nb import datasets
     from sketchrig_nb.widgets import PuppetTool
@@ -120,7 +120,7 @@ def build_puppet(state_path=None):
         if frames_path:
             with open(frames_path, "a") as out:
                 out.write(json.dumps([int(frame_id), tool.frame_seconds, tool.live_status, float(tool._shown[jaw]),
-                                      gap, thumbnail(image)]) + "\n")
+                                      gap, thumbnail(image), time.time()]) + "\n")
         if not warm["done"] and frames.count("posed") >= warm["frames"]:
             warm["done"] = True
             webcam.reset_figures()
