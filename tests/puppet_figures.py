@@ -109,8 +109,9 @@ def figures(state, lines, uploads=None) -> dict:
     posed = [line for line in lines if line[2] == "posed"]
     return {
         "frames_posed_a_second": posed_rate(lines, state["received"]),
+        "seconds": float(lines[-1][6] - lines[-state["received"]][6]) if state["received"] > 1 else 0.0,
         "shapes": state["shapes"], "vertices": state["n_vertices"], "frames_posed": state["frames_posed"],
-        "frames_sent": state["sent"], "frames_dropped": state["dropped"],
+        "frames_sent": state["sent"], "frames_dropped": state["dropped"], "frames_missed": state["missed"],
         "capture_to_mesh_median_ms": state["mesh_latency_median"],
         "capture_to_mesh_p95_ms": state["mesh_latency_p95"], "meshes_shown": state["shown"],
         "capture_to_ack_median_ms": state["latency_median"], "capture_to_ack_p95_ms": state["latency_p95"],

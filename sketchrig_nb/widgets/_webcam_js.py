@@ -53,13 +53,14 @@ class Camera {
   }
 
   clear() {
-    this.sent = 0; this.dropped = 0; this.lost = 0; this.latencies = []; this.meshLatencies = [];
+    this.sent = 0; this.dropped = 0; this.lost = 0; this.missed = 0; this.latencies = []; this.meshLatencies = [];
     this.stages = {camera: [], encode: [], trip: []};   // where capture-to-ack goes (ms), per frame
     this.captures = new Map();   // frame id -> capture time (ms), until its mesh is shown or it is too old
   }
 
   stats() {
-    return {sent: this.sent, dropped: this.dropped, lost: this.lost, count: this.latencies.length,
+    return {sent: this.sent, dropped: this.dropped, lost: this.lost, missed: this.missed,
+            count: this.latencies.length,
             median: quantile(this.latencies, 0.5), p95: quantile(this.latencies, 0.95),
             last: this.latencies.length ? this.latencies[this.latencies.length - 1] : null,
             shown: this.meshLatencies.length, mesh_median: quantile(this.meshLatencies, 0.5),
@@ -119,8 +120,14 @@ class Camera {
                clock: "requestVideoFrameCallback" in video ? "camera frames" : "timer"});
     this.views.forEach(view => view.show(stream));
     if ("requestVideoFrameCallback" in video) {
+      let presented = null;
       const onFrame = (now, metadata) => {
         if (this.video !== video) return;
+        // Frames the video presented while the page was too busy to call back (counted, never seen).
+        if (presented !== null && metadata.presentedFrames > presented + 1) {
+          this.missed += metadata.presentedFrames - presented - 1;
+        }
+        presented = metadata.presentedFrames;
         this.offer(metadata.captureTime || metadata.presentationTime || now);
         video.requestVideoFrameCallback(onFrame);
       };

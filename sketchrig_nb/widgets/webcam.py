@@ -103,9 +103,11 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         Frames decoded and handed to the callbacks since the last start.
     frames_refused : int
         Frames whose buffer did not decode (the callbacks never saw them).
-    frames_sent, frames_dropped, frames_lost : int
+    frames_sent, frames_dropped, frames_lost, frames_missed : int
         The page's counts: frames sent; frames captured while one was in
-        flight (not sent); frames whose acknowledgement never came.
+        flight (not sent); frames whose acknowledgement never came; frames
+        the camera's video presented that the page never saw (its main
+        thread busy between two frame callbacks).
     latency_median, latency_p95 : float or None
         Milliseconds from a frame's capture to its acknowledgement reaching
         the page (the kernel took it up), as the page measured them.
@@ -133,6 +135,7 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
     frames_sent = traitlets.Int(0)
     frames_dropped = traitlets.Int(0)
     frames_lost = traitlets.Int(0)
+    frames_missed = traitlets.Int(0)
     latency_median = traitlets.Float(None, allow_none=True)
     latency_p95 = traitlets.Float(None, allow_none=True)
     mesh_latency_median = traitlets.Float(None, allow_none=True)
@@ -208,7 +211,7 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
 
     def _clear_figures(self):
         self.frames_received = self.frames_refused = self.frames_shown = 0
-        self.frames_sent = self.frames_dropped = self.frames_lost = 0
+        self.frames_sent = self.frames_dropped = self.frames_lost = self.frames_missed = 0
         self.latency_median = self.latency_p95 = None
         self.mesh_latency_median = self.mesh_latency_p95 = None
 
@@ -333,7 +336,7 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
             self.latency_stages = {key: float(value) for key, value in stages.items()
                                    if key in STAGES and isinstance(value, (int, float)) and not isinstance(value, bool)}
         for key, trait in (("sent", "frames_sent"), ("dropped", "frames_dropped"), ("lost", "frames_lost"),
-                           ("shown", "frames_shown")):
+                           ("missed", "frames_missed"), ("shown", "frames_shown")):
             value = stats.get(key)
             if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
                 setattr(self, trait, value)

@@ -34,6 +34,7 @@ def webcam_state(webcam) -> dict:
     """The Webcam's figures, JSON-ready."""
     return {"running": webcam.running, "status": webcam.status, "received": webcam.frames_received,
             "refused": webcam.frames_refused, "sent": webcam.frames_sent, "dropped": webcam.frames_dropped,
+            "missed": webcam.frames_missed,
             "lost": webcam.frames_lost, "latency_median": webcam.latency_median,
             "latency_p95": webcam.latency_p95, "mesh_latency_median": webcam.mesh_latency_median,
             "mesh_latency_p95": webcam.mesh_latency_p95, "shown": webcam.frames_shown, "stages": webcam.latency_stages,
