@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
+from sketchrig_nb._validation import InputError
 from sketchrig_nb.video.frames import decode_frame, latency_summary
 from sketchrig_nb.widgets import Webcam
 from sketchrig_nb.widgets import webcam as webcam_module
@@ -242,3 +243,24 @@ def test_a_page_gone_silent_is_said_and_frames_coming_back_are_too(monkeypatch):
     assert "1 frame(s) received" in silent and webcam.running is False
     assert back.startswith("Camera on again") and webcam._watch is None
     assert webcam.status.startswith("Stopped: 2 frame(s) received")
+
+
+def test_mesh_shown_tells_the_page_which_frame_reached_it_and_the_page_figures_come_back(camera):
+    webcam, page, received = camera
+    page.frame()
+    webcam.mesh_shown(0)
+    assert page.replies[-1] == {"type": "shown", "session": "page-1", "id": 0}
+    replies = len(page.replies)
+    with pytest.raises(InputError, match="frame_id must be an integer frame id, got '0'"):
+        webcam.mesh_shown("0")
+    assert len(page.replies) == replies                      # nothing sent
+    page.frame(stats={"shown": 1, "mesh_median": 70.0, "mesh_p95": 120.0, "missed": 3,
+                      "stages": {"camera": 8.0, "encode": 3.5, "trip": 6.0, "other": "x"}})
+    assert webcam.frames_shown == 1 and webcam.frames_missed == 3
+    assert (webcam.mesh_latency_median, webcam.mesh_latency_p95) == (70.0, 120.0)
+    assert webcam.latency_stages == {"camera": 8.0, "encode": 3.5, "trip": 6.0}
+    webcam.stop()
+    assert "capture to screen median 70 ms (p95 120 ms)" in webcam.status
+    replies = len(page.replies)
+    webcam.mesh_shown(1)                                      # stopped: no page session to tell
+    assert page.replies[replies:] == []

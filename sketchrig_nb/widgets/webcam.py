@@ -200,8 +200,12 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         ``"shown"`` event): the page then counts the frame's latency from
         its capture to the screen (:attr:`mesh_latency_median`), which the
         acknowledgement alone cannot see when results go on their own
-        back-pressure. The figure errs high by the report's way back to the
-        page (a few ms on one machine).
+        back-pressure. The figure errs high by this message's way to the page.
+
+        Raises
+        ------
+        InputError
+            When ``frame_id`` is not an integer (nothing is sent).
         """
         if isinstance(frame_id, bool) or not isinstance(frame_id, (int, np.integer)):
             raise InputError(f"frame_id must be an integer frame id, got {frame_id!r}")
@@ -214,6 +218,7 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         self.frames_sent = self.frames_dropped = self.frames_lost = self.frames_missed = 0
         self.latency_median = self.latency_p95 = None
         self.mesh_latency_median = self.mesh_latency_p95 = None
+        self.latency_stages = {}
 
     # ------------------------------------------------------------ messages
     def _on_message(self, widget, content, buffers):
