@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._beside import beside
 from .irls import irls
 from .prior import curve_motion, opposing_pairs
 from .result import Solved, SolveSettings
@@ -32,19 +33,36 @@ def artist_pose(problem, pricing, prior, start, active, settings) -> Solved:
     """The artist prior's pose of ``problem`` (module docstring), searched from ``start`` over ``active``.
 
     With caps or a callback in ``settings``, the caller sees one solve: step 1 alone.
+    Step 3's solve of eq. 2 + eq. 3 alone starts from the anchor and reads
+    nothing of steps 1 and 2, so it runs beside them on the helper thread
+    (:mod:`._beside`): the same solve, wherever it runs.
     """
-    priced = irls(problem, pricing, start, active, settings)
     if settings.capped:
-        return priced
-    more = SolveSettings(settings.tol)
+        return irls(problem, pricing, start, active, settings)
+    anchor = pricing.regularisation.centre
+    plain = pricing.plain()
+    reach = beside(lambda stop: irls(problem, plain, anchor, active, SolveSettings(settings.tol, stop=_when(stop))))
+    try:
+        return _staged(problem, pricing, prior, start, active, SolveSettings(settings.tol), reach)
+    finally:
+        reach.drop()
+
+
+def _when(event):
+    """An IRLS ``stop(x, objective)`` that answers whether ``event`` is set: a dropped solve ends at its next step."""
+    return lambda x, objective: event.is_set()
+
+
+def _staged(problem, pricing, prior, start, active, more, reach) -> Solved:
+    """Steps 1 to 3 of the module docstring; ``reach.result()`` is step 3's solve of eq. 2 + eq. 3 alone."""
+    priced = irls(problem, pricing, start, active, more)
     charged = charge_opposing(problem, pricing, prior, priced.x)
     if charged is not None:
         pricing = charged
         priced = irls(problem, pricing, priced.x, active, more).after(priced)
     if problem.curve_misses(priced.x).max() <= prior.fit_loss[0]:
         return priced                 # every curve within fit_loss[0]: the weight is 1 whatever eq. 2 reaches
-    anchor = pricing.regularisation.centre
-    plain = irls(problem, pricing.plain(), anchor, active, more)
+    plain = reach.result()
     weight = prior_weight(problem, prior, plain.x, priced.x)
     counted = plain.after(priced)
     if weight == 1:

@@ -147,10 +147,12 @@ class PoseProblem:
             # signature, which numba would compile on the spot (8 s) at its first pose.
             return np.ascontiguousarray(self.curve_jacobian(x)[:, :, active])
         key = active.tobytes()
-        if getattr(self, "_jacobian_key", None) != key:
-            self._jacobian_key, self._jacobian = key, self.constant(
-                ("active jacobian", key), lambda: np.ascontiguousarray(self._basis[:, :, active]))
-        return self._jacobian
+        # One (key, Jacobian) tuple, replaced whole: two solves of a pose may run on two threads (artist_pose).
+        held = getattr(self, "_jacobian_at", None)
+        if held is None or held[0] != key:
+            held = self._jacobian_at = (key, self.constant(
+                ("active jacobian", key), lambda: np.ascontiguousarray(self._basis[:, :, active])))
+        return held[1]
 
     def negated_columns(self, active) -> np.ndarray:
         """(a,) int64: for each active parameter, its own place, or the place of the one whose column it is minus.
