@@ -16,7 +16,7 @@ import numbers
 
 import numpy as np
 
-__all__ = ["InputError", "InputTypeError", "as_points", "as_stroke", "as_faces", "as_vector", "as_bounds",
+__all__ = ["InputError", "InputTypeError", "as_points", "as_stroke", "as_strokes", "as_faces", "as_vector", "as_bounds",
            "as_landmark_ids",
            "as_index_array", "as_float_array", "as_pixels", "as_int_array", "as_number", "as_whole"]
 
@@ -173,6 +173,26 @@ def as_stroke(value, name: str = "stroke", min_count: int = 2) -> np.ndarray:
     if (np.abs(array) <= MAX_PIXEL).all():
         return array
     return as_pixels(array, name)
+
+
+def as_strokes(values, name: str = "stroke", indexed: bool = True) -> tuple:
+    """Validate a sequence of strokes as :func:`as_stroke` does: a tuple of ``(n, 2)`` float64 copies.
+
+    Strokes given as numeric arrays of one shape (a video frame's curves)
+    are copied and checked together, in one array (rows of it are
+    returned): posing validates every frame's strokes, and one check of
+    all of them costs what one stroke's does. Any other input, or one that
+    fails, is checked stroke by stroke, so the error names the stroke:
+    ``name[i]`` (``name`` alone with ``indexed=False``).
+    """
+    values = list(values)
+    if len(values) > 1 and all(isinstance(v, np.ndarray) and v.dtype.kind in "fiu" for v in values) \
+            and len({v.shape for v in values}) == 1:
+        stacked = np.array(values, dtype=np.float64)
+        if stacked.ndim == 3 and stacked.shape[2] == 2 and stacked.shape[1] >= 2 \
+                and (np.abs(stacked) <= MAX_PIXEL).all():
+            return tuple(stacked)
+    return tuple(as_stroke(v, f"{name}[{i}]" if indexed else name) for i, v in enumerate(values))
 
 
 def as_faces(value, vertex_count: int, name: str = "faces") -> np.ndarray:

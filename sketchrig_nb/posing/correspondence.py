@@ -27,8 +27,8 @@ from .._validation import InputError
 from ..camera import Camera
 from . import _kernels
 
-__all__ = ["CameraModel", "TargetCurve", "fixed_targets", "reprojected_residual", "reprojected_targets",
-           "reprojected_distances"]
+__all__ = ["CameraModel", "TargetCurve", "target_curves", "fixed_targets", "reprojected_residual",
+           "reprojected_targets", "reprojected_distances"]
 
 
 def _norms(vectors):
@@ -96,6 +96,15 @@ class TargetCurve:
         #: The arguments the compiled pairing kernels take for this curve.
         self.kernel_args = (self.s, self.pixels, self.padded_tangents)
 
+    @classmethod
+    def _parameterised(cls, pixels, s, padded_tangents, length):
+        """A TargetCurve of arrays :func:`target_curves` computed (the same numbers ``__init__`` gives)."""
+        curve = cls.__new__(cls)
+        curve.pixels, curve.s, curve.length = pixels, s, length
+        curve.padded_tangents, curve.tangents = padded_tangents, padded_tangents[:-1]
+        curve.kernel_args = (s, pixels, padded_tangents)
+        return curve
+
     def at(self, s):
         """Points T(s) (n, 2) and derivatives dT/ds (n, 2) at fractions s (n,)."""
         s = np.clip(s, 0.0, 1.0)
@@ -103,6 +112,31 @@ class TargetCurve:
         u = s - self.s[segment]
         tangent = self.tangents[segment]
         return self.pixels[segment] + u[:, None] * tangent, tangent
+
+
+def target_curves(strokes) -> list:
+    """:class:`TargetCurve` of each (m, 2) float64 stroke, several of one length parameterised at once.
+
+    A video frame poses many strokes of the same point count: their arc
+    lengths are one batch of the very operations ``TargetCurve`` does on
+    each (elementwise, and each row's running sum in order), so the
+    numbers are the same. Strokes with a repeated point, or of different
+    lengths, are made one by one.
+    """
+    if len(strokes) < 2 or len({np.shape(stroke) for stroke in strokes}) != 1:
+        return [TargetCurve(stroke) for stroke in strokes]
+    pixels = np.array(strokes, dtype=np.float64)                    # (K, m, 2)
+    steps = pixels[:, 1:] - pixels[:, :-1]
+    segment = np.sqrt(steps[..., 0] ** 2 + steps[..., 1] ** 2)
+    if not (segment > 0).all():
+        return [TargetCurve(stroke) for stroke in strokes]
+    cumulative = np.zeros(pixels.shape[:2])
+    np.cumsum(segment, axis=1, out=cumulative[:, 1:])
+    length = cumulative[:, -1]
+    s = cumulative / length[:, None]
+    padded = np.zeros(pixels.shape)
+    padded[:, :-1] = steps * (length[:, None] / segment)[..., None]
+    return [TargetCurve._parameterised(pixels[k], s[k], padded[k], float(length[k])) for k in range(len(pixels))]
 
 
 def fixed_targets(model: CameraModel, target: TargetCurve, reference_points, fractions=None):

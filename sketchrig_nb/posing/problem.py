@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import InputError, as_stroke
+from .._validation import InputError, as_strokes
 from ..curves import _reversed_rule
 from ..surface import SurfaceCurve
 from . import _kernels
-from .correspondence import CameraModel, TargetCurve, _norms, fixed_targets
+from .correspondence import CameraModel, _norms, fixed_targets, target_curves
 
 __all__ = ["PoseProblem"]
 
@@ -60,8 +60,9 @@ class PoseProblem:
         #: What does not depend on the targets (:class:`_Layout`); the problem reads it through the names below.
         self._layout = _Layout.of(rig, camera, self.references, self.constraints, x_start, cache)
         pixels = self._layout.pixels
-        self.target_curves = [TargetCurve(_oriented(stroke, pixels[part]))
-                              for stroke, part in zip(target_strokes, self._slices)]
+        strokes = as_strokes(target_strokes, "target", indexed=False)
+        self.target_curves = target_curves([_oriented(stroke, pixels[part])
+                                            for stroke, part in zip(strokes, self._slices)])
         # (camera, targets, constraint targets): what every kernel pass of this problem reads.
         self._pairing_args = (self.model.kernel_args, _pack_targets(self.target_curves, self._slices),
                               np.ascontiguousarray(self.constraint_targets))
@@ -414,13 +415,12 @@ class _Layout:
         return self._reference_reach
 
 
-def _oriented(stroke, reference_pixels):
-    """The target stroke validated (a float64 copy), reversed when §3.1's rule says so.
+def _oriented(target, reference_pixels):
+    """The validated target stroke (a float64 copy), reversed when §3.1's rule says so.
 
     As :func:`~sketchrig_nb.curves.orient_like`, but the reference's pixels are the layout's own
-    projection, so only the stroke needs checking.
+    projection, and the strokes are checked together (``as_strokes``) before.
     """
-    target = as_stroke(stroke, "target")
     return target[::-1].copy() if _reversed_rule(target, reference_pixels) else target
 
 

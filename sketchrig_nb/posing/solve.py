@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import InputError, InputTypeError, as_number, as_stroke, as_vector, as_whole
+from .._validation import InputError, InputTypeError, as_number, as_stroke, as_strokes, as_vector, as_whole
 from ..camera import Camera, as_camera
 from ..rigs.base import Rig
 from ..surface import SurfaceCurve
@@ -271,5 +271,5 @@ def _as_pairs(reference, target, vertex_count):
         raise InputError(f"give one target stroke per reference curve: {len(reference)} references, "
                          f"got {len(target) if isinstance(target, (list, tuple)) else 'a single stroke'}")
     references = tuple(_check_curve(c, f"reference[{i}]", vertex_count) for i, c in enumerate(reference))
-    targets = tuple(as_stroke(t, f"target[{i}]") for i, t in enumerate(target))
+    targets = as_strokes(target, "target")
     return references, targets
