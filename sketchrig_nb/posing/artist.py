@@ -39,18 +39,25 @@ def artist_pose(problem, pricing, prior, start, active, settings) -> Solved:
     """
     if settings.capped:
         return irls(problem, pricing, start, active, settings)
-    anchor = pricing.regularisation.centre
-    plain = pricing.plain()
-    reach = beside(lambda stop: irls(problem, plain, anchor, active, SolveSettings(settings.tol, stop=_when(stop))))
+    reach = beside(lambda stop: _reach(problem, pricing.plain(), active, settings.tol, stop))
     try:
         return _staged(problem, pricing, prior, start, active, SolveSettings(settings.tol), reach)
     finally:
         reach.drop()
 
 
-def _when(event):
-    """An IRLS ``stop(x, objective)`` that answers whether ``event`` is set: a dropped solve ends at its next step."""
-    return lambda x, objective: event.is_set()
+def _reach(problem, plain, active, tol, stop) -> Solved:
+    """Eq. 2 + eq. 3 alone (``plain``) solved from the anchor, and its misses per curve, remembered by the problem.
+
+    :func:`prior_weight` asks for those misses; evaluated here, on the
+    helper thread, they are ready when it does. ``stop`` (an Event) ends
+    the solve at its next step once the pose is not wanted.
+    """
+    solved = irls(problem, plain, plain.regularisation.centre, active,
+                  SolveSettings(tol, stop=lambda x, objective: stop.is_set()))
+    if not stop.is_set():
+        problem.curve_misses(solved.x)
+    return solved
 
 
 def _staged(problem, pricing, prior, start, active, more, reach) -> Solved:
@@ -116,12 +123,20 @@ def charge_opposing(problem, pricing, prior, x):
     # A linear rig's Jacobian is the same at every x: its motion per unit, as its pairs, once per layout.
     motion = np.abs(x - pricing.regularisation.centre) * problem.constant(
         "reference motion", lambda: curve_motion(jacobian, problem.n_reference))
+    first, second = problem.constant("opposing", lambda: _as_columns(opposing_pairs(jacobian)))
+    both = motion[first] + motion[second]
+    moved = both > 0
+    first, second, both = first[moved], second[moved], both[moved]
+    # Each shape keeps its largest charge over its pairs (a maximum: in any order the same number).
     factor = np.ones(len(x))
-    for i, j in problem.constant("opposing", lambda: opposing_pairs(jacobian)):
-        both = motion[i] + motion[j]
-        if both > 0:
-            factor[i] = max(factor[i], 1 + prior.opposing * motion[j] / both)
-            factor[j] = max(factor[j], 1 + prior.opposing * motion[i] / both)
+    np.maximum.at(factor, first, 1 + prior.opposing * motion[second] / both)
+    np.maximum.at(factor, second, 1 + prior.opposing * motion[first] / both)
     if (factor == 1).all():
         return None
     return pricing.with_price(price * factor)
+
+
+def _as_columns(pairs):
+    """(i (k,), j (k,)) int64 of a list of k index pairs: the pairs' two sides, for vectorised charges."""
+    both = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    return both[:, 0].copy(), both[:, 1].copy()
