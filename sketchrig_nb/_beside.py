@@ -1,16 +1,14 @@
 """Work started on a helper thread while the caller goes on: :func:`beside`.
 
-Two places compute something that reads nothing of what the caller does
-next, in code that releases the GIL: the artist prior's eq. 2 alone solve
-(:func:`.posing.artist.artist_pose`, compiled kernels with ``nogil=True``)
-beside the priced solves, and a tracked frame's stable points (OpenCV's
-optical flow, :func:`.video.tracking.flow_step`) beside the curves'
-re-forming. The helper is one thread a process, made on first use (again
-in a forked child, where the parent's thread does not exist). A job the
-helper has not started when its value is asked for is run by the caller
-instead, so callers never wait in a queue (several threads posing at once
-share the helper) and no job waits on another: the value is the same
-number wherever it is computed, only the time differs.
+The artist prior's eq. 2 alone solve (:func:`.posing.artist.artist_pose`)
+reads nothing of the priced solves before it, and its inner loops are
+compiled with ``nogil=True``: it runs on the second core beside them. The
+helper is one thread a process, made on first use (again in a forked
+child, where the parent's thread does not exist). A job the helper has not
+started when its value is asked for is run by the caller instead, so
+callers never wait in a queue (several threads posing at once share the
+helper) and no job waits on another: the value is the same number
+wherever it is computed, only the time differs.
 """
 from __future__ import annotations
 

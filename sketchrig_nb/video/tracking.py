@@ -15,7 +15,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._beside import beside
 from .._validation import InputError, as_float_array, as_number, as_whole
 from ..curves import resample
 from ..io import built_from, load_bundle, save_bundle
@@ -381,11 +380,6 @@ def flow_step(settings: FlowSettings, origin: FlowStart, gray_prev, gray, previo
     # re-formed estimate that happens to track follows whatever texture
     # is there (an occluder's edge), so it waits for the frame-0 anchor.
     measured, ok = moved.reshape(shape), ok.reshape(shape[:2]) & previous.valid
-    # The stable points' correction from the first frame (OpenCV, which releases the GIL) reads
-    # nothing the curves' re-forming below writes: it runs beside it, on the helper thread.
-    stable = None if origin.stable is None else beside(lambda stop: _track_stable(
-        origin.gray, gray, previous.stable, origin.stable, settings.lk, settings.anchor_tolerance,
-        (moved_all[curve_count:], ok_all[curve_count:])))
     if settings.anchor:
         guess, _ = _reform(origin.points, previous.points, measured, ok, settings.smoothing, settings.outlier)
         again, ok_again = _track(origin.gray, gray, origin.points.reshape(-1, 2), guess.reshape(-1, 2), *settings.lk)
@@ -397,9 +391,11 @@ def flow_step(settings: FlowSettings, origin: FlowStart, gray_prev, gray, previo
     width, height = settings.size
     estimate[..., 0] = np.clip(estimate[..., 0], 0, width - 1)
     estimate[..., 1] = np.clip(estimate[..., 1], 0, height - 1)
-    if stable is None:
+    if origin.stable is None:
         return FlowFrame(estimate, ok)
-    return FlowFrame(estimate, ok, *stable.result())
+    stable, stable_ok = _track_stable(origin.gray, gray, previous.stable, origin.stable, settings.lk,
+                                      settings.anchor_tolerance, (moved_all[curve_count:], ok_all[curve_count:]))
+    return FlowFrame(estimate, ok, stable, stable_ok)
 
 
 def track_curves(video, curves, n_points: int = 16, *, win_size: int = 15, max_level: int = 3,
