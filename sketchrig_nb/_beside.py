@@ -42,32 +42,35 @@ def _executor() -> ThreadPoolExecutor:
 
 
 class Beside:
-    """A job ``compute(stop)`` under way on the helper thread (:func:`beside`).
+    """A job ``compute(stop)`` under way on the helper thread, or kept for later (:func:`beside`).
 
     ``stop`` is a :class:`threading.Event` the job may poll: it is set by
     :meth:`drop`, when the value is no longer wanted.
     """
 
-    def __init__(self, compute):
+    def __init__(self, compute, on_helper: bool):
         self._compute, self._stop = compute, threading.Event()
-        self._future = _executor().submit(compute, self._stop)
+        self._future = _executor().submit(compute, self._stop) if on_helper else None
 
     def result(self):
-        """The job's value: computed here if the helper has not started it, else waited for."""
-        if self._future.cancel():
+        """The job's value: computed here if the helper has not started it (or was not asked), else waited for."""
+        if self._future is None or self._future.cancel():
             return self._compute(self._stop)
         return self._future.result()
 
     def drop(self) -> None:
         """The value is not wanted: a job not started never runs, one under way is asked to stop."""
-        if not self._future.cancel():
+        if self._future is not None and not self._future.cancel():
             self._stop.set()
 
 
-def beside(compute) -> Beside:
+def beside(compute, on_helper: bool = True) -> Beside:
     """Start ``compute(stop)`` on the helper thread; ask the returned :class:`Beside` for its value.
 
     ``compute`` must be a function of its arguments alone (it may run on
-    either thread) and safe to run beside the caller's own work.
+    either thread) and safe to run beside the caller's own work. With
+    ``on_helper`` False it is only kept, and runs in the caller when its
+    value is asked for (never, if it is dropped first): for work not known
+    to be safe on two threads at once.
     """
-    return Beside(compute)
+    return Beside(compute, on_helper)

@@ -89,3 +89,15 @@ def test_fixed_targets_are_evenly_spaced_along_the_stroke(setup):
 def test_a_dot_is_refused():
     with pytest.raises(ValueError, match="zero length"):
         TargetCurve(np.array([[3.0, 4.0], [3.0, 4.0]]))
+
+
+def test_strokes_parameterised_together_are_those_parameterised_one_by_one(rng):
+    from sketchrig_nb.posing.correspondence import target_curves
+
+    strokes = [np.cumsum(rng.normal(size=(9, 2)), axis=0) for _ in range(4)]
+    for made, one in zip(target_curves(strokes), (TargetCurve(s) for s in strokes)):
+        assert made.length == one.length
+        for a, b in zip(made.kernel_args, one.kernel_args):
+            assert np.array_equal(a, b)
+    repeated = [strokes[0], np.vstack([strokes[1][:1], strokes[1][:-1]])]      # a repeated point: one by one
+    assert len(target_curves(repeated)[1].pixels) == 8

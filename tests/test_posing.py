@@ -410,3 +410,38 @@ def test_a_summary_is_remembered_only_while_what_it_depends_on_stays(demo15, cam
     assert problem.summary(x.copy()) is first
     doubled = problem.summary(x, problem.weights * 2)          # a pricing's weights (the prior's hold)
     assert doubled is not first and doubled[0] == pytest.approx(2 * first[0]) and doubled[2] == first[2]
+
+
+def test_the_eq2_solve_beside_the_priced_ones_poses_as_it_does_after_them(demo15, camera, lower_lip, rng,
+                                                                            monkeypatch):
+    """The artist prior's eq. 2 alone solve on the helper thread, or after the priced ones in the caller: one pose."""
+    import sketchrig_nb.posing.artist as artist
+    from sketchrig_nb._beside import beside
+
+    curves = [lower_lip, feature_curve(demo15, camera, "upper_lip"), feature_curve(demo15, camera, "brow_L")]
+    # Strokes off what the rig draws, so that the prior's weight is asked (step 3 of artist_pose).
+    strokes = [target_from_pose(demo15, camera, c, random_pose(rng, demo15)) + rng.normal(0, 3, (len(c), 2))
+               for c in curves]
+    starts = (None, random_pose(rng, demo15))
+    on_helper = [pose(demo15, camera, curves, strokes, x0=x0) for x0 in starts]
+    monkeypatch.setattr(artist, "beside", lambda compute, on_helper=True: beside(compute, on_helper=False))
+    after = [pose(demo15, camera, curves, strokes, x0=x0) for x0 in starts]
+    for a, b in zip(on_helper, after):
+        assert np.array_equal(a.x, b.x) and a.nit == b.nit
+
+
+def test_a_job_beside_is_run_by_the_caller_when_the_helper_has_not_started_it():
+    import threading
+
+    from sketchrig_nb._beside import beside
+
+    release = threading.Event()
+    busy = beside(lambda stop: release.wait(5))              # holds the helper
+    queued = beside(lambda stop: threading.current_thread().name)
+    assert queued.result() == threading.current_thread().name
+    release.set()
+    assert busy.result() is True
+    dropped = beside(lambda stop: stop.wait(5))
+    dropped.drop()                                           # asked to stop: the helper is free at once
+    assert beside(lambda stop: 1).result() == 1
+    assert beside(lambda stop: 2, on_helper=False).result() == 2

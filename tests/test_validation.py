@@ -420,3 +420,17 @@ def test_complex_arrays_are_refused_not_silently_cast():
 
     with pytest.raises(InputError, match="real numbers, got complex"):
         resample(np.array([[0, 0], [1j, 1]]), 5)
+
+
+def test_strokes_checked_together_are_checked_as_one_by_one():
+    from sketchrig_nb._validation import as_strokes
+
+    strokes = [np.arange(8.0).reshape(4, 2), np.ones((4, 2), dtype=np.int32)]
+    checked = as_strokes(strokes, "target")
+    assert all(c.dtype == np.float64 and np.array_equal(c, s) for c, s in zip(checked, strokes))
+    checked[0][0, 0] = 99.0
+    assert strokes[0][0, 0] == 0.0                            # copies
+    with pytest.raises(ValueError, match=r"target\[1\]"):
+        as_strokes([strokes[0], np.full((4, 2), np.nan)], "target")
+    with pytest.raises(ValueError, match="^target must be"):
+        as_strokes([np.ones((4, 3))] * 2, "target", indexed=False)

@@ -34,12 +34,15 @@ def artist_pose(problem, pricing, prior, start, active, settings) -> Solved:
 
     With caps or a callback in ``settings``, the caller sees one solve: step 1 alone.
     Step 3's solve of eq. 2 + eq. 3 alone starts from the anchor and reads
-    nothing of steps 1 and 2, so it runs beside them on the helper thread
-    (:mod:`._beside`): the same solve, wherever it runs.
+    nothing of steps 1 and 2, so for a linear rig, whose every evaluation is
+    a compiled kernel over the problem's own arrays, it runs beside them on
+    the helper thread (:mod:`sketchrig_nb._beside`): the same solve, wherever
+    it runs. Other rigs evaluate through their own code (a deformer's mesh
+    constraint queries trimesh), so theirs runs after them, as it did.
     """
     if settings.capped:
         return irls(problem, pricing, start, active, settings)
-    reach = beside(lambda stop: _reach(problem, pricing.plain(), active, settings.tol, stop))
+    reach = beside(lambda stop: _reach(problem, pricing.plain(), active, settings.tol, stop), on_helper=problem.linear)
     try:
         return _staged(problem, pricing, prior, start, active, SolveSettings(settings.tol), reach)
     finally:
