@@ -49,8 +49,12 @@ class Beside:
     """
 
     def __init__(self, compute, on_helper: bool):
-        self._compute, self._stop = compute, threading.Event()
-        self._future = _executor().submit(compute, self._stop) if on_helper else None
+        self._compute, self._stop, self._future = compute, threading.Event(), None
+        if on_helper:
+            try:
+                self._future = _executor().submit(compute, self._stop)
+            except RuntimeError:            # the interpreter is shutting down: no new threads, run it here
+                self._future = None
 
     def result(self):
         """The job's value: computed here if the helper has not started it (or was not asked), else waited for."""
