@@ -6,10 +6,10 @@ tool ships no landmark ids, so they are found the way a person would mark
 them: the rest face is rendered with the package's own rasteriser
 (:func:`~sketchrig_nb.render.snapshot`) from in front and from a few nearby
 views, dlib's 68-point predictor (:mod:`.detect`) reads each picture, and
-each landmark is carried back to the vertex of the skin (the pieces of the
-mesh most picks fall on, not an eyeball or a lid's shell) whose projections
-lie nearest its detections, over the views that see the vertex: a
-triangulation held to the surface, where the views' readings agree.
+each landmark pixel is carried back to the visible vertex of the skin (the
+pieces of the mesh most picks fall on, not an eyeball or a lid's shell)
+that projects nearest to it. A landmark's vertex is the one nearest the
+median, over the views, of its picks: one view's misreading does not move it.
 
 The light comes from above the camera, as in most photographs: it shades
 under the brows, the nose and the lower lip, which is what the detector,
@@ -110,12 +110,13 @@ def find_landmarks(vertices, faces, views=LANDMARK_VIEWS, size: int = 640) -> Me
         camera = front.orbit(azimuth, elevation)
         pixels = detect_image_landmarks(_render(vertices, faces, camera))
         if pixels is not None:
-            seen.append((camera, pixels, _visible(vertices, faces, camera)))
+            seen.append((camera, pixels))
     if not seen:
         raise InputError("the face detector found no face in the renders of the mesh's rest face")
-    skin = _skin(vertices, faces, [_nearest_visible(vertices, c, p, shown) for c, p, shown in seen])
-    picks = np.stack([vertices[_nearest_visible(vertices, c, p, shown[skin[shown]])] for c, p, shown in seen])
-    ids = _sided(vertices, faces, _reprojected(vertices, seen, skin))
+    skin = _skin(vertices, faces, [_nearest_visible(vertices, faces, c, p) for c, p in seen])
+    picks = np.stack([vertices[_nearest_visible(vertices, faces, c, p, skin)] for c, p in seen])
+    on_skin = np.flatnonzero(skin)
+    ids = _sided(vertices, faces, on_skin[_nearest(vertices[on_skin], np.median(picks, axis=0))])
     spread = np.median(np.linalg.norm(picks - vertices[ids], axis=-1), axis=0)
     return MeshLandmarks(ids, spread, len(picks), front)
 
@@ -123,6 +124,11 @@ def find_landmarks(vertices, faces, views=LANDMARK_VIEWS, size: int = 640) -> Me
 #: Inner-lip landmarks and the outer-lip landmark on their side (Multi-PIE numbering): a mouth modelled
 #: closed has an upper and a lower vertex at each point of its slit, and each inner landmark takes its own.
 LIP_SIDES = {61: 51, 62: 51, 63: 51, 65: 57, 66: 57, 67: 57}
+
+
+def _nearest(vertices, points) -> np.ndarray:
+    """(n,) int64 ids of the vertices nearest each of ``points`` (n, 3)."""
+    return np.argmin(((vertices[None] - points[:, None]) ** 2).sum(axis=-1), axis=1).astype(np.int64)
 
 
 def _sided(vertices, faces, ids) -> np.ndarray:
@@ -205,42 +211,17 @@ def _face_box(image, detect):
     return ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, float(max(high - low)))
 
 
-def _visible(vertices, faces, camera) -> np.ndarray:
-    """Sorted ids of the vertices of the triangles ``camera`` sees at some pixel."""
-    face_id = render_buffers(vertices, faces, camera)[0]
-    return np.unique(faces[face_id[face_id >= 0]])
-
-
-def _nearest_visible(vertices, camera, pixels, visible) -> np.ndarray:
-    """(68,) ids among ``visible`` (ids the view sees) of the vertices that project nearest ``pixels`` (68, 2).
+def _nearest_visible(vertices, faces, camera, pixels, allowed=None) -> np.ndarray:
+    """(68,) ids of the visible vertices (among ``allowed``, (V,) bool) that project nearest ``pixels`` (68, 2).
 
     Nearest in the picture rather than under the pixel: an eye or a mouth
     with no inside (a hole in the mesh) shows the background, yet its
     corners are vertices on the rim.
     """
+    face_id = render_buffers(vertices, faces, camera)[0]
+    visible = np.unique(faces[face_id[face_id >= 0]])
+    if allowed is not None:
+        visible = visible[allowed[visible]]
     projected = camera.project(vertices[visible])[0]
     squared = ((projected[None] - pixels[:, None]) ** 2).sum(axis=-1)
     return visible[np.argmin(squared, axis=1)]
-
-
-def _reprojected(vertices, seen, allowed) -> np.ndarray:
-    """(68,) ids of the ``allowed`` vertices whose projections lie nearest the detections, over the views.
-
-    Each landmark is the vertex with the least mean squared pixel distance
-    from the landmark's detections, over the views that see the vertex;
-    only vertices seen in at least half the views compete. Where the
-    surface turns away (a nostril's wing, the temple), the views' picks lie
-    apart in depth and their median is a point off the surface whose
-    nearest vertex none of the views would pick; a vertex scored in the
-    pictures is where the views agree. ``seen`` holds (camera, pixels (68, 2),
-    visible ids) per view, ``allowed`` is (V,) bool.
-    """
-    total = np.zeros((68, len(vertices)))
-    count = np.zeros(len(vertices), dtype=np.int64)
-    for camera, pixels, visible in seen:
-        visible = visible[allowed[visible]]
-        projected = camera.project(vertices[visible])[0]
-        total[:, visible] += ((projected[None] - pixels[:, None]) ** 2).sum(axis=-1)
-        count[visible] += 1
-    candidates = np.flatnonzero(2 * count >= len(seen))
-    return candidates[np.argmin(total[:, candidates] / count[candidates], axis=1)]
