@@ -18,7 +18,8 @@ fps), presses *Start*, lets 25 posed frames warm up and then reads, over
   once the page applied that frame's mesh), median and 95th percentile;
   meshes shown (the viewport sends the newest once the page drew the last);
 * where capture to acknowledgement goes (the camera to the page's frame
-  callback, encoding, the websocket both ways);
+  callback, held while the last frame was in flight, encoding, the
+  websocket both ways);
 * the correlation of the face's lip gap, posed live in the page, with
   ``animate_video`` of the same clip offline (each posed frame matched to
   the clip's frame by its thumbnail).
@@ -84,7 +85,7 @@ def main():
     grid = Path(os.environ["SKETCHRIG_DATA"]) / "grid"
     clips = [grid / f"{name}.mpg" for name in args.clips] if args.clips else sorted(grid.glob("*.mpg"))
     print("| clip | rig | posed/s | dropped, missed / captured | capture to mesh median / p95 ms | meshes shown | "
-          "camera, encode, trip ms | kernel ms | r offline | load |")
+          "camera, wait, encode, trip ms | kernel ms | r offline | load |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,13 +93,14 @@ def main():
             for rig in args.rigs:
                 row = run(clip, rig, args.frames, Path(tmp))
                 rows.append(row)
-                stages = row["capture_to_ack_stages_ms"]
+                stages = ", ".join(f"{row['capture_to_ack_stages_ms'].get(key, 0):.0f}"
+                                   for key in ("camera", "wait", "encode", "trip"))
                 captured = row["frames_sent"] + row["frames_dropped"] + row["frames_missed"]
                 print(f"| {row['clip']} | {rig} | {row['frames_posed_a_second']:.1f} | {row['frames_dropped']}, "
                       f"{row['frames_missed']} / {captured} | {row['capture_to_mesh_median_ms']:.0f} / "
-                      f"{row['capture_to_mesh_p95_ms']:.0f} | {row['meshes_shown']} | {stages.get('camera', 0):.0f}, "
-                      f"{stages.get('encode', 0):.0f}, {stages.get('trip', 0):.0f} | {row['kernel_ms_median']:.1f} | "
-                      f"{row['lip_gap_r_offline']:.3f} | {row['load_average']:.1f} |", flush=True)
+                      f"{row['capture_to_mesh_p95_ms']:.0f} | {row['meshes_shown']} | {stages} | "
+                      f"{row['kernel_ms_median']:.1f} | {row['lip_gap_r_offline']:.3f} | {row['load_average']:.1f} |",
+                      flush=True)
     out = ROOT / "artifacts" / "browser"
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench_page_puppet.json").write_text(json.dumps(rows, indent=1))

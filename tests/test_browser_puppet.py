@@ -116,7 +116,10 @@ def test_the_puppet_follows_the_fake_camera_and_stop_restart_close_leave_the_ker
         stopped = wait_for(lambda: (s := state_of(state_path))["status"].startswith("Stopped") and s, 30,
                            "the stop to be reported")
         assert not stopped["running"]
-        assert stopped["thread_names"] == before["thread_names"], "the camera left a thread behind"
+        # The posing helper (sketchrig_nb._beside: one thread a process, made on the first pose and kept,
+        # as a pool's) is the engine's, not the camera's.
+        assert [name for name in stopped["thread_names"] if not name.startswith("sketchrig-beside")] == \
+            before["thread_names"], "the camera left a thread behind"
         time.sleep(1.0)
         assert state_of(state_path)["received"] == stopped["received"], "frames still arrive after Stop"
         assert backlog(page)[1] == 0

@@ -8,12 +8,13 @@ lacks it), thinned to ``fps``, is drawn into an offscreen canvas of
 ``width`` x ``height``, encoded and sent as a binary buffer.
 
 At most one frame is in flight. A camera frame that arrives while the
-kernel has not acknowledged the last one is dropped (counted), never kept:
-the next frame sent is the first the camera captures after the
-acknowledgement, so its latency, counted from its capture
-(``metadata.captureTime``), is not inflated by a wait in the page. (Sending
-the newest dropped frame on the acknowledgement instead raised the rate a
-little and the median latency from capture by half the round trip.) The
+kernel has not acknowledged the last one is held (drawn into a second
+canvas) and sent when the acknowledgement comes; a newer one replaces it,
+and the one replaced is dropped (counted). So nothing queues: the frame
+sent is always the newest, and it waited at most one camera interval. (Not
+holding one, only the first frame captured after the acknowledgement went,
+and a trip of a little over one interval halved the rate.) Latency counts
+from each frame's capture (``metadata.captureTime``). The
 acknowledgement (a custom message with the frame's id) comes as the kernel
 takes the frame up: capture-to-ack is the way there. What a person sees
 comes later: a consumer that shows something made
@@ -42,8 +43,9 @@ class Camera {
     this.model = model;
     this.stream = null;
     this.video = null;
-    this.canvas = null;
-    this.context = null;
+    this.sending = null;         // {canvas, context} pairs, made when the camera starts
+    this.holding = null;
+    this.waiting = null;
     this.timer = null;
     this.asking = false;
     this.inFlight = null;
@@ -54,7 +56,7 @@ class Camera {
 
   clear() {
     this.sent = 0; this.dropped = 0; this.lost = 0; this.missed = 0; this.latencies = []; this.meshLatencies = [];
-    this.stages = {camera: [], encode: [], trip: []};   // where capture-to-ack goes (ms), per frame
+    this.stages = {camera: [], wait: [], encode: [], trip: []};   // where capture-to-ack goes (ms), per frame
     this.captures = new Map();   // frame id -> capture time (ms), until its mesh is shown or it is too old
   }
 
@@ -106,9 +108,14 @@ class Camera {
     document.body.appendChild(video);
     try { await video.play(); } catch (error) { /* a muted video plays; readyState is checked per frame */ }
     this.stream = stream; this.video = video;
-    this.canvas = document.createElement("canvas");
-    this.canvas.width = width; this.canvas.height = height;
-    this.context = this.canvas.getContext("2d", {willReadFrequently: true});
+    const canvas = () => {
+      const element = document.createElement("canvas");
+      element.width = width; element.height = height;
+      return {canvas: element, context: element.getContext("2d", {willReadFrequently: true})};
+    };
+    this.sending = canvas();     // the frame being encoded and sent
+    this.holding = canvas();     // the newest frame captured while one was in flight
+    this.waiting = null;
     this.session = Math.random().toString(36).slice(2) + Date.now().toString(36);
     this.inFlight = null; this.lastOffered = -Infinity; this.next = 0;
     this.clear();
@@ -137,7 +144,8 @@ class Camera {
     }
   }
 
-  // A new camera frame, captured at `captured` (ms, the page's clock): send it, or drop it if one is in flight.
+  // A new camera frame, captured at `captured` (ms, the page's clock): send it, or hold it if one is in
+  // flight (replacing, and dropping, the one held before).
   offer(captured) {
     const video = this.video;
     if (!video || video.readyState < 2) return;   // no frame decoded yet
@@ -148,19 +156,30 @@ class Camera {
     const now = performance.now();
     if (this.inFlight) {
       if (now - this.inFlight.captured < ACK_TIMEOUT_MS) {
-        this.dropped += 1;
+        if (this.waiting) this.dropped += 1;
+        this.holding.context.drawImage(video, 0, 0, this.holding.canvas.width, this.holding.canvas.height);
+        this.waiting = {captured, offered: now};
         return;
       }
       this.lost += 1;                               // never acknowledged: the kernel restarted or lost it
       this.inFlight = null;
     }
+    this.waiting = null;
+    this.sending.context.drawImage(video, 0, 0, this.sending.canvas.width, this.sending.canvas.height);
     this.send(captured, now);
   }
 
+  // The frame held while the last was in flight goes now that the kernel took that one up.
+  sendHeld() {
+    const held = this.waiting;
+    this.waiting = null;
+    [this.sending, this.holding] = [this.holding, this.sending];
+    this.send(held.captured, held.offered);
+  }
+
   send(captured, offered) {
-    const width = this.canvas.width, height = this.canvas.height;
-    this.context.drawImage(this.video, 0, 0, width, height);
-    const frame = {id: this.next++, captured, offered, sentAt: null};
+    const {canvas, context} = this.sending, width = canvas.width, height = canvas.height;
+    const frame = {id: this.next++, captured, offered, started: performance.now(), sentAt: null};
     this.inFlight = frame;
     this.captures.set(frame.id, captured);
     if (this.captures.size > CAPTURES) this.captures.delete(this.captures.keys().next().value);
@@ -168,14 +187,14 @@ class Camera {
     const content = {type: "frame", session: this.session, id: frame.id, captured: captured / 1000, width, height,
                      encoding, stats: this.stats()};
     if (encoding === "rgba") {
-      const pixels = this.context.getImageData(0, 0, width, height).data;
+      const pixels = context.getImageData(0, 0, width, height).data;
       this.sent += 1;
       content.stats.sent = this.sent;
       frame.sentAt = performance.now();
       this.tell(content, [pixels.buffer]);
       return;
     }
-    this.canvas.toBlob(blob => {
+    canvas.toBlob(blob => {
       if (!blob || this.inFlight !== frame) { if (this.inFlight === frame) this.inFlight = null; return; }
       blob.arrayBuffer().then(buffer => {
         if (this.inFlight !== frame || !this.stream) return;
@@ -197,14 +216,15 @@ class Camera {
       this.latencies.push(now - frame.captured);
       if (this.latencies.length > KEEP) this.latencies.shift();
       if (frame.sentAt !== null) {
-        const stages = {camera: frame.offered - frame.captured, encode: frame.sentAt - frame.offered,
-                        trip: now - frame.sentAt};
+        const stages = {camera: frame.offered - frame.captured, wait: frame.started - frame.offered,
+                        encode: frame.sentAt - frame.started, trip: now - frame.sentAt};
         for (const key in stages) {
           this.stages[key].push(stages[key]);
           if (this.stages[key].length > KEEP) this.stages[key].shift();
         }
       }
       this.inFlight = null;
+      if (this.waiting && this.stream) this.sendHeld();
     }
   }
 
@@ -222,7 +242,7 @@ class Camera {
     if (this.timer !== null) { clearInterval(this.timer); this.timer = null; }
     if (this.stream) this.stream.getTracks().forEach(track => track.stop());
     if (this.video) this.video.remove();
-    this.stream = null; this.video = null; this.inFlight = null;
+    this.stream = null; this.video = null; this.inFlight = null; this.waiting = null;
     this.views.forEach(view => view.show(null));
     if (had || reason === "closed") this.tell({type: "stopped", reason, session: this.session, stats: this.stats()});
   }

@@ -5,9 +5,9 @@ for the camera and sends downscaled frames to the kernel as binary buffers.
 Each frame is acknowledged as the kernel takes it up, then decoded
 (:func:`~sketchrig_nb.video.frames.decode_frame`) and handed to the
 ``on_frame`` callbacks. The page keeps at most one frame unacknowledged and
-drops (and counts) the frames captured meanwhile, so a frame waits in the
-kernel for one frame's handling at most: a slow kernel gets fewer frames,
-never a queue of stale ones. Acknowledged only after the callbacks, a frame
+holds the newest frame captured meanwhile (dropping, and counting, older
+ones), so a frame waits in the kernel for one frame's handling at most: a
+slow kernel gets fewer frames, never a queue of stale ones. Acknowledged only after the callbacks, a frame
 travelled only while the kernel sat idle, and a frame's trip (capture,
 encoding, the websocket both ways, its handling) of a little over one
 camera interval halved the rate.
@@ -58,8 +58,9 @@ __all__ = ["Webcam", "CAMERA_ERRORS", "SILENCE_SECONDS", "STAGES"]
 SILENCE_SECONDS = 5.0
 
 #: The parts of a frame's capture-to-acknowledgement the page times: from the camera's capture to the
-#: page's frame callback, drawing and encoding it, and from sending it to its acknowledgement.
-STAGES = ("camera", "encode", "trip")
+#: page's frame callback, held while the last frame was in flight, encoding it, and from sending it to
+#: its acknowledgement.
+STAGES = ("camera", "wait", "encode", "trip")
 
 #: The sentence for each error name ``getUserMedia`` rejects with (DOMException names).
 CAMERA_ERRORS = {
@@ -105,7 +106,7 @@ class Webcam(FrameCallbacks, anywidget.AnyWidget):
         Frames whose buffer did not decode (the callbacks never saw them).
     frames_sent, frames_dropped, frames_lost, frames_missed : int
         The page's counts: frames sent; frames captured while one was in
-        flight (not sent); frames whose acknowledgement never came; frames
+        flight and replaced by a newer one before they could go; frames whose acknowledgement never came; frames
         the camera's video presented that the page never saw (its main
         thread busy between two frame callbacks).
     latency_median, latency_p95 : float or None
