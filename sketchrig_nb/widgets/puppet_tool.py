@@ -10,7 +10,7 @@ become an :class:`~sketchrig_nb.video.Animation` at the camera's rate (CSV,
 ``.npz`` and glTF out).
 
 Two back-pressures, one for each way: the camera's page sends its next
-frame once the kernel has posed the last (:class:`~.webcam.Webcam`), and the
+frame once the kernel has taken up the last (:class:`~.webcam.Webcam`), and the
 viewport sends the newest mesh once the page has drawn the one before (its
 geometry acknowledgement). Decoupled, the kernel poses every frame the
 camera gives while a slow page (software WebGL) is shown fewer meshes, each
