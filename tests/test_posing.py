@@ -423,9 +423,12 @@ def test_the_eq2_solve_beside_the_priced_ones_poses_as_it_does_after_them(demo15
     strokes = [target_from_pose(demo15, camera, c, random_pose(rng, demo15)) + rng.normal(0, 3, (len(c), 2))
                for c in curves]
     starts = (None, random_pose(rng, demo15))
-    on_helper = [pose(demo15, camera, curves, strokes, x0=x0) for x0 in starts]
+    on_helper = [pose(demo15, camera, curves, strokes, x0=x0, second_core=True) for x0 in starts]
     monkeypatch.setattr(artist, "beside", lambda compute, on_helper=True: beside(compute, on_helper=False))
-    after = [pose(demo15, camera, curves, strokes, x0=x0) for x0 in starts]
+    after = [pose(demo15, camera, curves, strokes, x0=x0, second_core=True) for x0 in starts]
+    in_order = [pose(demo15, camera, curves, strokes, x0=x0) for x0 in starts]      # the default: no helper
+    for a, b in zip(on_helper, in_order):
+        assert np.array_equal(a.x, b.x) and a.nit == b.nit
     for a, b in zip(on_helper, after):
         assert np.array_equal(a.x, b.x) and a.nit == b.nit
 

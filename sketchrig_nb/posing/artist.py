@@ -29,20 +29,23 @@ from .result import Solved, SolveSettings
 __all__ = ["artist_pose", "charge_opposing", "prior_weight"]
 
 
-def artist_pose(problem, pricing, prior, start, active, settings) -> Solved:
+def artist_pose(problem, pricing, prior, start, active, settings, second_core: bool = False) -> Solved:
     """The artist prior's pose of ``problem`` (module docstring), searched from ``start`` over ``active``.
 
     With caps or a callback in ``settings``, the caller sees one solve: step 1 alone.
     Step 3's solve of eq. 2 + eq. 3 alone starts from the anchor and reads
-    nothing of steps 1 and 2, so for a linear rig, whose every evaluation is
-    a compiled kernel over the problem's own arrays, it runs beside them on
-    the helper thread (:mod:`sketchrig_nb._beside`): the same solve, wherever
-    it runs. Other rigs evaluate through their own code (a deformer's mesh
-    constraint queries trimesh), so theirs runs after them, as it did.
+    nothing of steps 1 and 2, so with ``second_core``, for a linear rig,
+    whose every evaluation is a compiled kernel over the problem's own
+    arrays, it runs beside them on the helper thread
+    (:mod:`sketchrig_nb._beside`): the same solve, wherever it runs. Other
+    rigs evaluate through their own code (a deformer's mesh constraint
+    queries trimesh), so theirs runs after them, as it does without
+    ``second_core``.
     """
     if settings.capped:
         return irls(problem, pricing, start, active, settings)
-    reach = beside(lambda stop: _reach(problem, pricing.plain(), active, settings.tol, stop), on_helper=problem.linear)
+    reach = beside(lambda stop: _reach(problem, pricing.plain(), active, settings.tol, stop),
+                   on_helper=second_core and problem.linear)
     try:
         return _staged(problem, pricing, prior, start, active, SolveSettings(settings.tol), reach)
     finally:

@@ -69,7 +69,7 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
          correspondence: str = "reproject", cleanup_threshold: float = DEFAULT_CLEANUP_THRESHOLD,
          active="auto", l2: float = 0.0, l1: float = 0.0, constraint_weight: float = 1.0,
          max_iterations: int | None = None, max_evaluations: int | None = None, anchor=None,
-         prior="auto", cache: PoseCache | None = None) -> PoseResult:
+         prior="auto", cache: PoseCache | None = None, second_core: bool = False) -> PoseResult:
     """Pose a rig so that a reference curve meets a sketched target (paper §3.1; the module docstring).
 
     Parameters
@@ -100,6 +100,14 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
         :data:`AUTO_PRIOR_MAX_SEARCHED` parameters.
     cache : PoseCache, optional
         Yours to keep between poses of the same curves (a drag, a video); the same pose either way.
+    second_core : bool
+        Start the artist prior's eq. 2 alone solve (the third step of
+        :func:`.artist.artist_pose`) on a helper thread beside the priced
+        solves, for blend-shape rigs: the same pose, sooner when the solves
+        are long (a video frame of many shapes, which ``animate`` poses this
+        way), later when they are short (a stroke's pose: the threads then
+        mostly wait for each other's interpreter lock, and the step is often
+        not needed).
 
     Returns
     -------
@@ -114,6 +122,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
     started = time.perf_counter()
     request = _Request.validated(rig, camera, reference, target, constraints=constraints, x0=x0, anchor=anchor,
                                  solver=solver, correspondence=correspondence)
+    if not isinstance(second_core, (bool, np.bool_)):
+        raise InputTypeError(f"second_core must be True or False, got {second_core!r}")
     if cache is not None and not isinstance(cache, PoseCache):
         raise InputTypeError(f"cache must be a PoseCache (sketchrig_nb.posing.PoseCache) or None, got "
                              f"{type(cache).__name__}")
@@ -121,7 +131,8 @@ def pose(rig: Rig, camera: Camera, reference: SurfaceCurve, target, constraints=
                        max_iterations=max_iterations, max_evaluations=max_evaluations)
     settings = SolveSettings(numbers["tol"], numbers["max_iterations"], numbers["max_evaluations"],
                              callback_stop(callback))
-    result = _pose(request, settings, {"cleanup": cleanup, "active": active, "prior": prior}, numbers, cache)
+    options = {"cleanup": cleanup, "active": active, "prior": prior, "second_core": bool(second_core)}
+    result = _pose(request, settings, options, numbers, cache)
     result.time = time.perf_counter() - started
     return result
 
@@ -199,7 +210,8 @@ def _pose(request, settings, options, numbers, cache) -> PoseResult:
     start = np.where(is_searched, request.start, anchor)
     if prior is not None:
         pricing = artist_pricing(problem, prior, factors, anchor, numbers["l2"], numbers["l1"])
-        solved, reset = artist_pose(problem, pricing, prior, start, searched, settings), ()
+        solved = artist_pose(problem, pricing, prior, start, searched, settings, options["second_core"])
+        reset = ()
     else:
         pricing = plain_pricing(problem, numbers["l2"], numbers["l1"])
         solved, reset = _paper_pose(problem, pricing, start, searched, settings, solver=request.solver,

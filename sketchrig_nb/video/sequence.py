@@ -96,7 +96,9 @@ def pose_frame(job, x_previous, targets, lost, cache):
     if not keep:
         return x_previous.copy(), np.nan, np.nan, "every curve lost in this frame: pose carried"
     references, strokes = [job.references[k] for k in keep], [targets[k] for k in keep]
-    common = dict(constraints=job.constraints, solver=job.solver, anchor=job.x_start, cache=cache, **job.options)
+    # A frame's solves are long enough for the prior's eq. 2 alone solve to pay on the second core.
+    common = dict({"second_core": True, **job.options}, constraints=job.constraints, solver=job.solver,
+                  anchor=job.x_start, cache=cache)
     if job.multi == "sequential":
         x = x_previous
         for reference, stroke in zip(references, strokes):
