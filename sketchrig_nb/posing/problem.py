@@ -141,19 +141,14 @@ class PoseProblem:
 
     def _active_jacobian(self, x, active):
         """d(curve points)/dx over the active parameters (N, 3, a); for linear rigs made once per layout (a video's
-        frames search the same few sets), the last one kept at hand."""
+        frames search the same few sets)."""
         if not self.linear:
             # C order, as the compiled kernels were warmed up with: a column pick of a
             # non-linear rig's Jacobian is strided, and a strided array is another
             # signature, which numba would compile on the spot (8 s) at its first pose.
             return np.ascontiguousarray(self.curve_jacobian(x)[:, :, active])
-        key = active.tobytes()
-        # One (key, Jacobian) tuple, replaced whole: two solves of a pose may run on two threads (artist_pose).
-        held = getattr(self, "_jacobian_at", None)
-        if held is None or held[0] != key:
-            held = self._jacobian_at = (key, self.constant(
-                ("active jacobian", key), lambda: np.ascontiguousarray(self._basis[:, :, active])))
-        return held[1]
+        return self.constant(("active jacobian", active.tobytes()),
+                             lambda: np.ascontiguousarray(self._basis[:, :, active]))
 
     def negated_columns(self, active) -> np.ndarray:
         """(a,) int64: for each active parameter, its own place, or the place of the one whose column it is minus.
